@@ -1,0 +1,182 @@
+"""The full forced dynamics of a submerged rigid body, written once as a ``casadi.Function``.
+
+State ``x = (b, q, xi)`` (13 numbers): position ``b`` (m, NED), attitude
+quaternion ``q = (w, x, y, z)`` (body to NED) and body velocity ``xi = (nu,
+Omega)`` relative to the water (m/s, rad/s, body frame).  Controls ``sigma``
+(m numbers, one per input field, in the actuators' units).  An optional
+constant current ``c`` (m/s, NED).
+
+Equations (paper eqs. 18-21 in the form of eq. 17):
+
+    b'  = R(q) nu + c
+    q'  = 1/2 q (x) (0, Omega) + k_q (1 - |q|^2) q
+    G xi' = ad_xi^T G xi - D xi|xi| + f_restoring(R) + G Y sigma
+
+A constant, uniform current is a Galilean change of frame: in the frame that
+drifts with the water the body obeys the still-water equations exactly, so the
+velocity relative to the water obeys them, and the current only adds ``c`` to
+``b'``.  The term ``k_q (1 - |q|^2) q`` vanishes on unit quaternions and pulls
+numerical drift back to the unit sphere.
+
+The same function serves the simulator (:func:`simulate`) and the OCP, which
+calls it symbolically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+from models.actuators import ActuatorSet
+from models.se3 import quaternion_to_rotation, se3_from_parts
+from models.vehicle import Vehicle
+
+Array = NDArray[np.float64]
+
+STATE_SIZE = 13
+QUATERNION_STABILISATION_PER_S = 1.0
+
+
+def quaternion_rotation_casadi(q: ca.SX | ca.MX) -> ca.SX | ca.MX:
+    """Rotation matrix of a unit quaternion ``(w, x, y, z)``, symbolically."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def _quaternion_rate(q: ca.SX, omega: ca.SX) -> ca.SX:
+    """``1/2 q (x) (0, omega)``."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    p, r1, r2 = omega[0], omega[1], omega[2]
+    return 0.5 * ca.vertcat(
+        -x * p - y * r1 - z * r2,
+        w * p + y * r2 - z * r1,
+        w * r1 - x * r2 + z * p,
+        w * r2 + x * r1 - y * p,
+    )
+
+
+def build_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Function:
+    """``auv_dynamics(x[13], sigma[m], current_ned[3]) -> xdot[13]`` for this vehicle and
+    actuator set (their numbers are constants of the function)."""
+    m = actuators.size
+    x = ca.SX.sym("x", STATE_SIZE)
+    sigma = ca.SX.sym("sigma", m)
+    current = ca.SX.sym("current_ned", 3)
+    q = x[3:7]
+    xi = x[7:13]
+    nu, omega = xi[0:3], xi[3:6]
+    R = quaternion_rotation_casadi(q)
+
+    G = ca.DM(vehicle.metric)
+    Ginv = ca.DM(vehicle.metric_inverse)
+    Y = ca.DM(actuators.fields)
+    momentum = G @ xi
+    mu_n, mu_o = momentum[0:3], momentum[3:6]
+    ad_t = ca.vertcat(-ca.cross(omega, mu_n), -ca.cross(nu, mu_n) - ca.cross(omega, mu_o))
+    drag = -ca.DM(vehicle.drag) * xi * ca.fabs(xi)
+    k = R[2, :].T  # R^T e3: gravity direction in the body frame
+    lever = ca.DM(vehicle.weight_n * vehicle.cg_m - vehicle.buoyancy_n * vehicle.cb_m)
+    restoring = ca.vertcat((vehicle.weight_n - vehicle.buoyancy_n) * k, ca.cross(lever, k))
+
+    b_dot = R @ nu + current
+    q_dot = _quaternion_rate(q, omega) + QUATERNION_STABILISATION_PER_S * (1 - ca.dot(q, q)) * q
+    xi_dot = Ginv @ (ad_t + drag + restoring) + Y @ sigma
+    return ca.Function(
+        "auv_dynamics",
+        [x, sigma, current],
+        [ca.vertcat(b_dot, q_dot, xi_dot)],
+        ["x", "sigma", "current_ned"],
+        ["xdot"],
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicsModel:
+    """A vehicle with an actuator set and its dynamics function."""
+
+    vehicle: Vehicle
+    actuators: ActuatorSet
+
+    @cached_property
+    def function(self) -> ca.Function:
+        return build_dynamics_function(self.vehicle, self.actuators)
+
+    def state_derivative(
+        self, x: ArrayLike, sigma: ArrayLike, current_ned: ArrayLike = (0.0, 0.0, 0.0)
+    ) -> Array:
+        return np.asarray(self.function(x, sigma, current_ned)).reshape(-1)
+
+
+def rest_state(position: ArrayLike, quaternion: ArrayLike) -> Array:
+    """State at rest (relative to the water) at a pose."""
+    return np.concatenate([np.asarray(position, float), np.asarray(quaternion, float), np.zeros(6)])
+
+
+def state_pose(x: ArrayLike) -> Array:
+    """4x4 configuration of a state (the quaternion normalised)."""
+    s = np.asarray(x, dtype=float)
+    q = s[3:7] / np.linalg.norm(s[3:7])
+    return se3_from_parts(quaternion_to_rotation(q), s[0:3])
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Simulated states ``x[k]`` (13 each, quaternion normalised) at times ``t_s[k]``."""
+
+    t_s: Array
+    states: Array
+    success: bool
+    message: str
+
+
+def simulate(
+    model: DynamicsModel,
+    x0: ArrayLike,
+    control: Callable[[float], ArrayLike],
+    t_eval: ArrayLike,
+    *,
+    breakpoints: Sequence[float] = (),
+    current_ned: ArrayLike = (0.0, 0.0, 0.0),
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+) -> SimulationResult:
+    """Integrate the dynamics from ``x0`` under ``control(t)`` (DOP853).
+
+    ``t_eval`` is increasing and starts at the initial time.  ``breakpoints`` are times
+    where the control may lose smoothness (segment ends): the integration restarts
+    there so that no step straddles a kink.  Tolerances are those of ``solve_ivp``.
+    """
+    f = model.function
+    c = np.asarray(current_ned, dtype=float)
+    times = np.asarray(t_eval, dtype=float)
+    t0, t1 = float(times[0]), float(times[-1])
+    cuts = sorted({t0, t1, *(float(b) for b in breakpoints if t0 < b < t1)})
+
+    def rhs(t: float, x: Array) -> Array:
+        return np.asarray(f(x, control(t), c)).reshape(-1)
+
+    states = np.empty((times.size, STATE_SIZE))
+    x = np.asarray(x0, dtype=float).copy()
+    ok, message = True, "ok"
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        mask = (times >= a) & (times <= b)
+        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=rtol, atol=atol, dense_output=True)
+        if not sol.success:
+            ok, message = False, str(sol.message)
+            states[times >= a] = np.nan
+            break
+        states[mask] = sol.sol(times[mask]).T
+        x = sol.y[:, -1]
+    q = states[:, 3:7]
+    states[:, 3:7] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return SimulationResult(t_s=times, states=states, success=ok, message=message)

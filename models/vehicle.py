@@ -1,0 +1,205 @@
+"""Rigid-body vehicle models: kinetic-energy metric, quadratic drag, restoring forces.
+
+Frames and units: body frame at the origin of the body axes (x forward, y
+starboard, z down); spatial frame NED with gravity along +z.  The metric ``G``
+(6x6, SPD) is the generalised inertia including added mass, acting on body
+velocities ``xi = (nu, Omega)`` (m/s, rad/s): kinetic energy ``xi^T G xi / 2``
+(paper eqs. 5-8).  Its blocks carry kg, kg m and kg m^2.  Drag is the body
+force/moment ``-D_i xi_i |xi_i|`` with ``D_i >= 0`` (kg/m for translation,
+kg m^2 for rotation; paper eq. 14).  Weight ``W`` and buoyancy ``B`` (N) act
+at ``r_G`` and ``r_B`` (m, body frame) along +z and -z of NED.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+GRAVITY_MPS2 = 9.81
+
+
+class ModelError(ValueError):
+    """An invalid model parameter; ``field`` names the parameter, the message the reason."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+
+def _finite_array(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, "must be numbers") from exc
+    if arr.shape != shape:
+        raise ModelError(name, f"must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ModelError(name, "must be finite (no NaN or infinity)")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Vehicle:
+    """A submerged rigid body.  Arrays are copied and made read-only.
+
+    Parameters
+    ----------
+    name : str
+    mass_kg : float
+        Dry mass m (kg); enters the restoring forces through ``W = m g`` only when
+        ``weight_n`` is not given.
+    metric : (6, 6) array
+        Kinetic-energy metric ``G`` including added mass, symmetric positive definite.
+    drag : (6,) array
+        Quadratic drag coefficients ``D_1..D_6 >= 0``.
+    weight_n, buoyancy_n : float
+        ``W`` and ``B`` (N).
+    cg_m, cb_m : (3,) arrays
+        Centres of gravity and buoyancy in the body frame (m).
+    """
+
+    name: str
+    mass_kg: float
+    metric: Array
+    drag: Array
+    weight_n: float
+    buoyancy_n: float
+    cg_m: Array = field(default_factory=lambda: np.zeros(3))
+    cb_m: Array = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.mass_kg) or self.mass_kg <= 0:
+            raise ModelError("mass_kg", "must be a positive finite number")
+        G = _finite_array(self.metric, "metric", (6, 6))
+        if not np.allclose(G, G.T, rtol=1e-12, atol=1e-12 * np.abs(G).max()):
+            raise ModelError("metric", "must be symmetric")
+        G = 0.5 * (G + G.T)
+        eigenvalues = np.linalg.eigvalsh(G)
+        if eigenvalues[0] <= 1e-12 * eigenvalues[-1]:
+            raise ModelError(
+                "metric", f"must be positive definite (smallest eigenvalue {eigenvalues[0]:.3g})"
+            )
+        D = _finite_array(self.drag, "drag", (6,))
+        if np.any(D < 0):
+            raise ModelError("drag", "coefficients must be >= 0 (drag dissipates energy)")
+        for name in ("weight_n", "buoyancy_n"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise ModelError(name, "must be a finite number >= 0")
+        cg = _finite_array(self.cg_m, "cg_m", (3,))
+        cb = _finite_array(self.cb_m, "cb_m", (3,))
+        for name, arr in (("metric", G), ("drag", D), ("cg_m", cg), ("cb_m", cb)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "mass_kg", float(self.mass_kg))
+        object.__setattr__(self, "weight_n", float(self.weight_n))
+        object.__setattr__(self, "buoyancy_n", float(self.buoyancy_n))
+
+    # -- derived quantities ------------------------------------------------
+
+    @property
+    def metric_inverse(self) -> Array:
+        """``G^{-1}`` (the musical map G#)."""
+        return np.asarray(np.linalg.inv(self.metric))
+
+    @property
+    def is_diagonal(self) -> bool:
+        G = self.metric
+        return bool(np.all(G == np.diag(np.diag(G))))
+
+    @property
+    def has_restoring_forces(self) -> bool:
+        """True unless neutrally buoyant with C_G = C_B (then gravity and buoyancy cancel)."""
+        return bool(
+            self.weight_n != self.buoyancy_n
+            or np.any(self.weight_n * self.cg_m != self.buoyancy_n * self.cb_m)
+        )
+
+    def restoring_wrench(self, rotation: ArrayLike) -> Array:
+        """Generalised restoring force (N, N m; body frame) at attitude ``R`` (body to NED).
+
+        Weight ``W e3`` acts at ``r_G`` and buoyancy ``-B e3`` at ``r_B`` (NED, e3 down);
+        in the body frame ``k = R^T e3``, so the force is ``(W - B) k`` and the moment
+        ``r_G x W k - r_B x B k``.  With ZYX Euler angles, ``k = (-s theta, c theta s phi,
+        c theta c phi)``, which reproduces paper eq. 13 times ``G``.
+        """
+        k = np.asarray(rotation, dtype=float)[2, :]  # = R^T e3
+        force = (self.weight_n - self.buoyancy_n) * k
+        moment = np.cross(self.weight_n * self.cg_m - self.buoyancy_n * self.cb_m, k)
+        return np.concatenate([force, moment])
+
+    def drag_wrench(self, xi: ArrayLike) -> Array:
+        """Drag force and moment ``-D xi |xi|`` (N, N m; body frame) at body velocity ``xi``
+        relative to the water."""
+        v = np.asarray(xi, dtype=float)
+        return -self.drag * v * np.abs(v)
+
+
+def diagonal_vehicle(
+    name: str,
+    mass_kg: float,
+    metric_diagonal: ArrayLike,
+    drag: ArrayLike,
+    *,
+    weight_n: float | None = None,
+    buoyancy_n: float | None = None,
+    cg_m: ArrayLike = (0.0, 0.0, 0.0),
+    cb_m: ArrayLike = (0.0, 0.0, 0.0),
+) -> Vehicle:
+    """Vehicle with ``G = diag(m1, m2, m3, j1, j2, j3)`` (paper eq. 33); neutrally
+    buoyant (``W = B = m g``) unless told otherwise."""
+    diagonal = _finite_array(metric_diagonal, "metric", (6,))
+    weight = mass_kg * GRAVITY_MPS2 if weight_n is None else weight_n
+    buoyancy = weight if buoyancy_n is None else buoyancy_n
+    return Vehicle(
+        name=name,
+        mass_kg=mass_kg,
+        metric=np.diag(diagonal),
+        drag=np.asarray(drag, dtype=float),
+        weight_n=weight,
+        buoyancy_n=buoyancy,
+        cg_m=np.asarray(cg_m, dtype=float),
+        cb_m=np.asarray(cb_m, dtype=float),
+    )
+
+
+REMUS100_METRIC = (31.43, 66.0, 66.0, 0.0704, 4.88, 4.88)
+REMUS100_DRAG = (3.9, 131.0, 131.0, 0.13, 188.0, 94.0)
+REMUS100_MASS_KG = 30.5
+
+
+def remus100_paper() -> Vehicle:
+    """The paper's REMUS 100 (Section 6, eq. 42, from Prestero 2001): neutrally
+    buoyant, C_G = C_B at the body origin."""
+    return diagonal_vehicle("remus100-paper", REMUS100_MASS_KG, REMUS100_METRIC, REMUS100_DRAG)
+
+
+def remus100_righting() -> Vehicle:
+    """REMUS 100 of the paper with C_G 2 cm below C_B (a righting moment), still W = B."""
+    return diagonal_vehicle(
+        "remus100-righting",
+        REMUS100_MASS_KG,
+        REMUS100_METRIC,
+        REMUS100_DRAG,
+        cg_m=(0.0, 0.0, 0.02),
+    )
+
+
+VEHICLE_PRESETS = {
+    "remus100-paper": remus100_paper,
+    "remus100-righting": remus100_righting,
+}
+
+
+def vehicle_preset(name: str) -> Vehicle:
+    """A preset by name; ``ModelError`` naming ``vehicle`` if unknown."""
+    try:
+        return VEHICLE_PRESETS[name]()
+    except KeyError:
+        known = ", ".join(sorted(VEHICLE_PRESETS))
+        raise ModelError("vehicle", f"unknown preset {name!r} (known: {known})") from None
