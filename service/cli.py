@@ -1,0 +1,40 @@
+"""The ``auvplan`` console script: one subcommand per module of ``service.commands``.
+
+Each command module exposes ``register(subparsers)``, which adds its subparser and
+sets ``handler`` (a function of the parsed arguments returning the exit status).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+COMMAND_MODULES = ("decoupling", "plan", "survey", "refine", "serve")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="auvplan", description="Motion planning for under-actuated underwater vehicles."
+    )
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"service.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"service.commands.{name}":
+                raise
+            continue  # a command not (yet) shipped in this build
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    status: int = args.handler(args)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
