@@ -1,0 +1,176 @@
+"""The one adapter between pydantic schemas and the numpy models.
+
+Every domain problem becomes a :class:`DomainError` naming the request field and
+the reason; the CLI prints it and the HTTP API answers it as problem+json.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from models import actuators as act
+from models.decoupling import analyse_decoupling, check_candidate
+from models.se3 import euler_zyx_to_rotation, normalize_quaternion, quaternion_to_rotation
+from models.se3 import se3_from_parts
+from models.vehicle import ModelError, Vehicle, diagonal_vehicle, vehicle_preset
+from service.schemas.common import ActuatorSpec, PoseSpec, VehicleParameters, VehicleSpec
+from service.schemas.decoupling import (
+    CandidateOut,
+    DecouplingRequest,
+    DecouplingResponse,
+    FamilyOut,
+)
+
+Array = NDArray[np.float64]
+
+
+class DomainError(ValueError):
+    """A request that is well formed but cannot be served: ``field`` and ``reason``."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+
+def _prefixed(exc: ModelError, prefix: str) -> DomainError:
+    field = exc.field if exc.field.startswith(prefix) else f"{prefix}.{exc.field}"
+    return DomainError(field, exc.reason)
+
+
+def to_vehicle(spec: VehicleSpec) -> Vehicle:
+    """A preset name or parameters to a :class:`Vehicle`."""
+    try:
+        if isinstance(spec, str):
+            return vehicle_preset(spec)
+        return _vehicle_from_parameters(spec)
+    except ModelError as exc:
+        raise _prefixed(exc, "vehicle") from exc
+
+
+def _vehicle_from_parameters(p: VehicleParameters) -> Vehicle:
+    metric = np.asarray(p.metric, dtype=float)
+    if metric.ndim == 1:
+        return diagonal_vehicle(
+            p.name,
+            p.mass_kg,
+            metric,
+            p.drag,
+            weight_n=p.weight_n,
+            buoyancy_n=p.buoyancy_n,
+            cg_m=p.cg_m,
+            cb_m=p.cb_m,
+        )
+    weight = p.mass_kg * 9.81 if p.weight_n is None else p.weight_n
+    return Vehicle(
+        name=p.name,
+        mass_kg=p.mass_kg,
+        metric=metric,
+        drag=np.asarray(p.drag, dtype=float),
+        weight_n=weight,
+        buoyancy_n=weight if p.buoyancy_n is None else p.buoyancy_n,
+        cg_m=np.asarray(p.cg_m, dtype=float),
+        cb_m=np.asarray(p.cb_m, dtype=float),
+    )
+
+
+def to_actuators(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
+    """An :class:`ActuatorSpec` to an :class:`ActuatorSet` for ``vehicle``."""
+    try:
+        if spec.preset is not None:
+            if spec.preset == "coordinates":
+                raise ModelError("actuators.preset", "use the field 'coordinates' for I_i inputs")
+            result = act.torpedo_inputs(vehicle, spec.preset, **spec.parameters)
+        elif spec.parameters:
+            raise ModelError("actuators.parameters", "only presets take parameters")
+        elif spec.coordinates is not None:
+            result = act.coordinate_inputs(vehicle, spec.coordinates)
+        elif spec.fields is not None:
+            result = act.from_fields(np.asarray(spec.fields, dtype=float).T)
+        else:
+            assert spec.thrusters is not None  # the schema requires exactly one source
+            result = act.from_thrusters(
+                vehicle,
+                [
+                    act.Thruster(
+                        t.name,
+                        (t.position_m[0], t.position_m[1], t.position_m[2]),
+                        (t.direction[0], t.direction[1], t.direction[2]),
+                        np.inf if t.max_force_n is None else t.max_force_n,
+                    )
+                    for t in spec.thrusters
+                ],
+            )
+        names = result.names if spec.names is None else tuple(spec.names)
+        if len(names) != result.size:
+            raise ModelError("actuators.names", f"need {result.size} names, got {len(names)}")
+        bounds = result.max_controls if spec.max_controls is None else spec.max_controls
+        return act.ActuatorSet(result.fields, names, result.units, np.asarray(bounds, float))
+    except ModelError as exc:
+        raise _prefixed(exc, "actuators") from exc
+
+
+def to_pose(spec: PoseSpec, field: str) -> Array:
+    """A :class:`PoseSpec` to a 4x4 configuration (identity attitude if none given)."""
+    try:
+        if spec.quaternion is not None:
+            R = quaternion_to_rotation(normalize_quaternion(spec.quaternion))
+        elif spec.euler_deg is not None:
+            roll, pitch, yaw = np.radians(spec.euler_deg)
+            R = euler_zyx_to_rotation(roll, pitch, yaw)
+        else:
+            R = np.eye(3)
+    except ValueError as exc:
+        raise DomainError(f"{field}.quaternion", str(exc)) from exc
+    return se3_from_parts(R, np.asarray(spec.position, dtype=float))
+
+
+def _rows(matrix: Array) -> list[list[float]]:
+    return [[float(v) for v in row] for row in np.atleast_2d(matrix)]
+
+
+def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
+    """Serve a decoupling request."""
+    vehicle = to_vehicle(request.vehicle)
+    actuators = to_actuators(request.actuators, vehicle)
+    result = analyse_decoupling(vehicle, actuators, request.fluid)
+    families = [
+        FamilyOut(
+            kind=f.kind,
+            dimension=f.dimension,
+            basis=_rows(f.basis.T),
+            equations=[_rows(q) for q in f.equations],
+            sign_conditions=[(int(i), int(s)) for i, s in f.sign_conditions],
+            members=_rows(f.members),
+            description=f.description,
+        )
+        for f in result.families
+    ]
+    candidates = []
+    for k, candidate in enumerate(request.candidates):
+        try:
+            check = check_candidate(vehicle, actuators, request.fluid, np.asarray(candidate))
+        except ModelError as exc:
+            raise DomainError(f"candidates[{k}]", exc.reason) from exc
+        candidates.append(
+            CandidateOut(
+                field=list(candidate),
+                in_span=check.in_span,
+                span_residual=check.span_residual,
+                decoupling=check.decoupling,
+                residual=check.residual,
+            )
+        )
+    return DecouplingResponse(
+        fluid=request.fluid,
+        input_names=list(actuators.names),
+        input_fields=_rows(actuators.fields.T),
+        fully_actuated=result.fully_actuated,
+        families=families,
+        candidates=candidates,
+        kinematically_controllable=result.kinematically_controllable,
+        lie_algebra_dimension=result.lie_algebra_dimension,
+        missing_directions=_rows(result.missing_directions.T) if result.missing_directions.size else [],
+        elapsed_s=result.elapsed_s,
+    )
