@@ -209,7 +209,8 @@ def quaternion_to_rotation(q: ArrayLike) -> Array:
 
 def rotation_to_quaternion(rotation: ArrayLike) -> Array:
     """Unit quaternion ``(w, x, y, z)`` of a rotation matrix, with ``w >= 0``."""
-    q = np.asarray(Rotation.from_matrix(np.asarray(rotation, dtype=float)).as_quat(scalar_first=True))
+    rot = Rotation.from_matrix(np.asarray(rotation, dtype=float))
+    q = np.asarray(rot.as_quat(scalar_first=True))
     return np.where(q[..., :1] < 0.0, -q, q)
 
 

@@ -11,8 +11,12 @@ from numpy.typing import NDArray
 
 from models import actuators as act
 from models.decoupling import analyse_decoupling, check_candidate
-from models.se3 import euler_zyx_to_rotation, normalize_quaternion, quaternion_to_rotation
-from models.se3 import se3_from_parts
+from models.se3 import (
+    euler_zyx_to_rotation,
+    normalize_quaternion,
+    quaternion_to_rotation,
+    se3_from_parts,
+)
 from models.vehicle import ModelError, Vehicle, diagonal_vehicle, vehicle_preset
 from service.schemas.common import ActuatorSpec, PoseSpec, VehicleParameters, VehicleSpec
 from service.schemas.decoupling import (
@@ -171,6 +175,8 @@ def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
         candidates=candidates,
         kinematically_controllable=result.kinematically_controllable,
         lie_algebra_dimension=result.lie_algebra_dimension,
-        missing_directions=_rows(result.missing_directions.T) if result.missing_directions.size else [],
+        missing_directions=_rows(result.missing_directions.T)
+        if result.missing_directions.size
+        else [],
         elapsed_s=result.elapsed_s,
     )

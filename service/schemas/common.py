@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, field_validator, model_validator
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
@@ -19,8 +19,8 @@ Quaternion = Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)]
 
 Fluid = Literal["ideal", "viscous"]
 
-REMUS_METRIC = [31.43, 66.0, 66.0, 0.0704, 4.88, 4.88]
-REMUS_DRAG = [3.9, 131.0, 131.0, 0.13, 188.0, 94.0]
+REMUS_METRIC: list[JsonValue] = [31.43, 66.0, 66.0, 0.0704, 4.88, 4.88]
+REMUS_DRAG: list[JsonValue] = [3.9, 131.0, 131.0, 0.13, 188.0, 94.0]
 
 
 class StrictModel(BaseModel):
@@ -46,7 +46,9 @@ class VehicleParameters(StrictModel):
 
     @field_validator("metric")
     @classmethod
-    def _metric_shape(cls, value: list[float] | list[list[float]]) -> list[float] | list[list[float]]:
+    def _metric_shape(
+        cls, value: list[float] | list[list[float]]
+    ) -> list[float] | list[list[float]]:
         if len(value) != 6:
             raise ValueError("metric needs 6 numbers (a diagonal) or 6 rows of 6 (a matrix)")
         return value
@@ -102,9 +104,8 @@ class ActuatorSpec(StrictModel):
 
     @model_validator(mode="after")
     def _exactly_one_source(self) -> ActuatorSpec:
-        given = [
-            k for k in ("preset", "coordinates", "fields", "thrusters") if getattr(self, k) is not None
-        ]
+        sources = ("preset", "coordinates", "fields", "thrusters")
+        given = [k for k in sources if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError(
                 "give exactly one of preset, coordinates, fields, thrusters (got "
