@@ -1,0 +1,190 @@
+"""The FastAPI application factory.
+
+``create_app(settings)`` builds a new app each call: its metrics registry, its job
+store and solver processes (opened by the lifespan, closed at shutdown) and its
+middleware belong to it, so tests run several side by side.  Serve it with
+``auvplan serve`` or ``uvicorn --factory service.app:create_app``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import logging
+import math
+from collections.abc import AsyncIterator, Mapping
+from contextlib import asynccontextmanager
+from importlib.resources import files
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from service.errors import install_error_handlers
+from service.jobs import Job, JobManager, JobStore
+from service.metrics import Metrics
+from service.observability import BodyLimitMiddleware, RequestContextMiddleware
+from service.settings import Settings, get_settings
+
+logger = logging.getLogger("service.app")
+
+API_VERSION = "0.1.0"
+DESCRIPTION = """
+Motion plans for under-actuated underwater vehicles (torpedo AUVs such as REMUS 100):
+decoupling vector fields of an actuator set, kinematic plans with their open-loop
+controls checked by simulating the full dynamics, lawnmower surveys, and
+direct-collocation refinements (asynchronous jobs).  SI units; body velocities
+`(u, v, w, p, q, r)`; NED positions; quaternions `(w, x, y, z)` body to NED.
+Errors are `application/problem+json` (RFC 9457).
+"""
+
+# Routers, by module of service.routers; a resource whose schemas are not in this
+# build is left out (its module fails to import with ModuleNotFoundError on them).
+ROUTERS = (
+    "health",
+    "vehicles",
+    "actuator_sets",
+    "connection",
+    "decoupling",
+    "plans",
+    "survey",
+    "refinements",
+    "exports",
+)
+
+# Job kinds and the task each runs in a solver process.
+TASKS: dict[str, str] = {"refinement": "service.tasks:run_refinement_task"}
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+class SafeJSONResponse(JSONResponse):
+    """JSON with NaN and infinities as ``null`` (strict JSON has neither)."""
+
+    def render(self, content: Any) -> bytes:
+        try:
+            return json.dumps(
+                content, ensure_ascii=False, allow_nan=False, separators=(",", ":")
+            ).encode("utf-8")
+        except ValueError:
+            return json.dumps(_finite(content), ensure_ascii=False, separators=(",", ":")).encode(
+                "utf-8"
+            )
+
+
+def available_routers() -> list[Any]:
+    routers = []
+    for name in ROUTERS:
+        try:
+            module = importlib.import_module(f"service.routers.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name is not None and exc.name.startswith(("service.", "planning", "ocp")):
+                logger.warning("resource left out", extra={"router": name, "missing": exc.name})
+                continue
+            raise
+        routers.append(module.router)
+    return routers
+
+
+def _install_offline_docs(app: FastAPI) -> None:
+    """``/docs`` and ``/redoc`` with their scripts and styles from an installed package
+    (fastapi-offline's copies of swagger-ui and redoc), never from a CDN."""
+    static = files("fastapi_offline") / "static"
+    app.mount("/static/docs", StaticFiles(directory=str(static)), name="docs-static")
+
+    @app.get("/docs", include_in_schema=False)
+    async def swagger_ui(request: Request) -> HTMLResponse:
+        root = request.scope.get("root_path", "")
+        return get_swagger_ui_html(
+            openapi_url=f"{root}{app.openapi_url}",
+            title=f"{app.title} - Swagger UI",
+            swagger_js_url=f"{root}/static/docs/swagger-ui-bundle.js",
+            swagger_css_url=f"{root}/static/docs/swagger-ui.css",
+            swagger_favicon_url=f"{root}/static/docs/favicon.png",
+            swagger_ui_parameters={"tryItOutEnabled": True, "displayRequestDuration": True},
+        )
+
+    @app.get("/redoc", include_in_schema=False)
+    async def redoc(request: Request) -> HTMLResponse:
+        root = request.scope.get("root_path", "")
+        return get_redoc_html(
+            openapi_url=f"{root}{app.openapi_url}",
+            title=f"{app.title} - ReDoc",
+            redoc_js_url=f"{root}/static/docs/redoc.standalone.js",
+            redoc_favicon_url=f"{root}/static/docs/favicon.png",
+            with_google_fonts=False,
+        )
+
+
+def create_app(
+    settings: Settings | None = None, *, tasks: Mapping[str, str] | None = None
+) -> FastAPI:
+    """A new app.  ``settings`` default to :func:`get_settings`; ``tasks`` (job kind to
+    ``"module:function"``) to :data:`TASKS`."""
+    settings = settings if settings is not None else get_settings()
+    metrics = Metrics()
+    job_tasks = dict(TASKS if tasks is None else tasks)
+
+    def observe_job(job: Job, seconds: float) -> None:
+        status = job.state
+        if job.result is not None and isinstance(job.result.get("status"), str):
+            status = f"{job.state}:{job.result['status']}"
+        metrics.observe_solve(job.kind, status, seconds)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        current = app.dependency_overrides.get(get_settings, get_settings)()
+        store = JobStore(current.db_path)
+        manager = JobManager(
+            store,
+            job_tasks,
+            workers=current.workers,
+            time_limit_s=current.job_time_limit_s,
+            rerun_interrupted=current.rerun_interrupted_jobs,
+            max_attempts=current.max_job_attempts,
+            on_finished=observe_job,
+        )
+        manager.start()
+        app.state.jobs = manager
+        logger.info(
+            "service started",
+            extra={"db_path": str(current.db_path), "workers": current.workers},
+        )
+        try:
+            yield
+        finally:
+            manager.shutdown()
+            store.close()
+            app.state.jobs = None
+            logger.info("service stopped")
+
+    app = FastAPI(
+        title="auvplan",
+        version=API_VERSION,
+        description=DESCRIPTION,
+        docs_url=None,
+        redoc_url=None,
+        lifespan=lifespan,
+        default_response_class=SafeJSONResponse,
+    )
+    app.state.metrics = metrics
+    app.state.jobs = None
+    app.dependency_overrides[get_settings] = lambda: settings
+    install_error_handlers(app)
+    for router in available_routers():
+        app.include_router(router)
+    _install_offline_docs(app)
+    # Outermost first: the request id must exist before the body limit answers.
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(RequestContextMiddleware, metrics=metrics)
+    return app

@@ -1,0 +1,104 @@
+"""``GET /v1/actuator-sets``: the actuator presets, as they act on a vehicle preset."""
+
+from __future__ import annotations
+
+import inspect
+from typing import Annotated
+
+from fastapi import APIRouter, Query
+
+from models import actuators as act
+from models.vehicle import VEHICLE_PRESETS
+from service.adapter import to_actuators, to_vehicle
+from service.errors import NOT_FOUND_RESPONSES, NotFound
+from service.schemas.common import ActuatorSpec
+from service.schemas.presets import ActuatorSetOut, InputOut
+
+router = APIRouter(prefix="/v1/actuator-sets", tags=["presets"])
+
+_DESCRIPTIONS = {
+    "coordinates": "the paper's coordinate inputs I_1^-1..I_6^-1 (Def. 4): a unit force "
+    "along or torque about each body axis; ask for a subset with 'coordinates'",
+    "torpedo-surge-pitch-yaw": "paper T1, T2, T3 (Section 6, first scenario): propeller "
+    "with pitch and yaw fins",
+    "torpedo-surge-roll-pitch-yaw": "paper T1..T4 (Section 6, second scenario): propeller "
+    "with roll, pitch and yaw fins",
+    "torpedo-surge-rudder": "paper T1, T5 (the survey mission): propeller and a rudder force "
+    "at the tail",
+}
+
+
+def _defaults() -> dict[str, float]:
+    signature = inspect.signature(act.torpedo_wrenches)
+    return {k: float(p.default) for k, p in signature.parameters.items()}
+
+
+def _spec(name: str) -> ActuatorSpec:
+    if name == "coordinates":
+        return ActuatorSpec.model_validate({"coordinates": [1, 2, 3, 4, 5, 6]})
+    return ActuatorSpec.model_validate({"preset": name})
+
+
+def actuator_set_out(name: str, vehicle_name: str) -> ActuatorSetOut:
+    vehicle = to_vehicle(vehicle_name)
+    spec = _spec(name)
+    actuators = to_actuators(spec, vehicle)
+    inputs = [
+        InputOut(
+            name=actuators.names[a],
+            unit=actuators.units[a],
+            field=[float(v) for v in actuators.fields[:, a]],
+            wrench=[float(v) for v in vehicle.metric @ actuators.fields[:, a]],
+            max_control=(
+                float(actuators.max_controls[a])
+                if actuators.max_controls[a] < float("inf")
+                else None
+            ),
+        )
+        for a in range(actuators.size)
+    ]
+    return ActuatorSetOut(
+        name=name,
+        description=_DESCRIPTIONS.get(name, ""),
+        vehicle=vehicle_name,
+        spec=spec,
+        parameters={} if name == "coordinates" else _defaults(),
+        inputs=inputs,
+    )
+
+
+VehicleName = Annotated[
+    str,
+    Query(description="vehicle preset the fields are computed for", examples=["remus100-paper"]),
+]
+
+
+def _check_vehicle(vehicle: str) -> None:
+    if vehicle not in VEHICLE_PRESETS:
+        known = ", ".join(sorted(VEHICLE_PRESETS))
+        raise NotFound(f"no vehicle preset {vehicle!r} (known: {known})", field="query.vehicle")
+
+
+@router.get(
+    "",
+    response_model=list[ActuatorSetOut],
+    summary="The actuator presets, with their input fields for a vehicle",
+    responses=NOT_FOUND_RESPONSES,
+)
+def list_actuator_sets(vehicle: VehicleName = "remus100-paper") -> list[ActuatorSetOut]:
+    _check_vehicle(vehicle)
+    return [actuator_set_out(name, vehicle) for name in act.ACTUATOR_PRESETS]
+
+
+@router.get(
+    "/{name}",
+    response_model=ActuatorSetOut,
+    summary="One actuator preset",
+    responses=NOT_FOUND_RESPONSES,
+)
+def get_actuator_set(name: str, vehicle: VehicleName = "remus100-paper") -> ActuatorSetOut:
+    _check_vehicle(vehicle)
+    if name not in act.ACTUATOR_PRESETS:
+        known = ", ".join(act.ACTUATOR_PRESETS)
+        raise NotFound(f"no actuator preset {name!r} (known: {known})", field="path.name")
+    return actuator_set_out(name, vehicle)

@@ -1,0 +1,49 @@
+"""``GET /v1/vehicles``: the vehicle presets, with their parameters."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from models.vehicle import VEHICLE_PRESETS, Vehicle
+from service.errors import NOT_FOUND_RESPONSES, NotFound
+from service.schemas.presets import VehicleOut
+
+router = APIRouter(prefix="/v1/vehicles", tags=["presets"])
+
+
+def vehicle_out(vehicle: Vehicle, description: str = "") -> VehicleOut:
+    return VehicleOut(
+        name=vehicle.name,
+        description=description,
+        mass_kg=vehicle.mass_kg,
+        metric=[[float(v) for v in row] for row in vehicle.metric],
+        drag=[float(v) for v in vehicle.drag],
+        weight_n=vehicle.weight_n,
+        buoyancy_n=vehicle.buoyancy_n,
+        cg_m=[float(v) for v in vehicle.cg_m],
+        cb_m=[float(v) for v in vehicle.cb_m],
+        has_restoring_forces=vehicle.has_restoring_forces,
+    )
+
+
+def _description(name: str) -> str:
+    doc = VEHICLE_PRESETS[name].__doc__ or ""
+    return " ".join(doc.split())
+
+
+@router.get("", response_model=list[VehicleOut], summary="The vehicle presets")
+def list_vehicles() -> list[VehicleOut]:
+    return [vehicle_out(make(), _description(name)) for name, make in VEHICLE_PRESETS.items()]
+
+
+@router.get(
+    "/{name}",
+    response_model=VehicleOut,
+    summary="One vehicle preset",
+    responses=NOT_FOUND_RESPONSES,
+)
+def get_vehicle(name: str) -> VehicleOut:
+    if name not in VEHICLE_PRESETS:
+        known = ", ".join(sorted(VEHICLE_PRESETS))
+        raise NotFound(f"no vehicle preset {name!r} (known: {known})", field="path.name")
+    return vehicle_out(VEHICLE_PRESETS[name](), _description(name))

@@ -1,0 +1,54 @@
+"""Service settings, from the environment (prefix ``AUVPLAN_``) or a ``.env`` file.
+
+One cached :func:`get_settings` serves the whole process; tests override it with
+``app.dependency_overrides[get_settings]`` or pass a :class:`Settings` to
+:func:`service.app.create_app`.  Nothing is read at import time.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Every knob of the HTTP service.  Limits stop one request from taking the machine."""
+
+    model_config = SettingsConfigDict(env_prefix="AUVPLAN_", env_file=".env", extra="ignore")
+
+    # -- serving -----------------------------------------------------------
+    host: str = Field(default="127.0.0.1", description="address uvicorn binds")
+    port: int = Field(default=8000, ge=0, le=65535)
+    db_path: Path = Field(default=Path("auvplan-jobs.sqlite3"), description="SQLite job store")
+    workers: int = Field(default=2, ge=1, le=64, description="solver processes for refinement jobs")
+    log_level: str = Field(default="info")
+    log_json: bool = Field(default=True, description="one JSON object per log line")
+
+    # -- jobs --------------------------------------------------------------
+    job_time_limit_s: float = Field(default=300.0, gt=0, description="wall-clock limit of one job")
+    max_wait_s: float = Field(default=60.0, ge=0, description="largest ?wait= a caller may ask for")
+    rerun_interrupted_jobs: bool = Field(
+        default=True, description="re-run jobs found running at start-up (else mark them failed)"
+    )
+    max_job_attempts: int = Field(default=2, ge=1, description="runs of one job across restarts")
+    max_queued_jobs: int = Field(default=100, ge=1, description="jobs queued or running at once")
+
+    # -- request limits ------------------------------------------------------
+    max_body_bytes: int = Field(default=1_000_000, ge=1024)
+    max_intervals: int = Field(
+        default=200, ge=1, description="collocation intervals of a refinement"
+    )
+    max_horizon_s: float = Field(
+        default=3600.0, gt=0, description="duration of a plan or refinement"
+    )
+    max_survey_legs: int = Field(default=50, ge=1)
+    max_samples: int = Field(default=5000, ge=2, description="samples of a returned trajectory")
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process's settings (read once, from the environment)."""
+    return Settings()
