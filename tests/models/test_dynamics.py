@@ -1,0 +1,120 @@
+"""The dynamics function and the simulator against independent truths.
+
+- Free motion against Kirchhoff's equations integrated by a separate RK45 (1e-7).
+- Controls from the connection along a prescribed motion reproduce that motion
+  when simulated (1e-7 m, 1e-7 rad over 5 s).
+- Terminal surge speed sqrt(thrust / D1) (1e-6 relative).
+- A constant current drifts the body with the water (Galilean frame), 1e-9 m."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from models.actuators import coordinate_inputs, from_fields
+from models.connection import connection_with_drag
+from models.dynamics import DynamicsModel, rest_state, simulate
+from models.se3 import quaternion_to_rotation, rotation_to_quaternion, so3_exp
+from models.vehicle import Vehicle, remus100_paper, vehicle_preset
+from tests.oracles import kirchhoff_velocity_rate, random_spd
+
+
+def full_model(vehicle: Vehicle) -> DynamicsModel:
+    return DynamicsModel(vehicle, coordinate_inputs(vehicle, range(1, 7)))
+
+
+def test_free_motion_is_kirchhoff_for_a_full_metric() -> None:
+    rng = np.random.default_rng(5)
+    G = random_spd(rng, condition=10.0)
+    vehicle = Vehicle("full", 10.0, G, np.zeros(6), 98.1, 98.1)
+    model = full_model(vehicle)
+    xi0 = rng.standard_normal(6) * 0.5
+    x0 = np.concatenate([[0, 0, 0], [1, 0, 0, 0], xi0])
+    t = np.linspace(0, 3, 7)
+    sim = simulate(model, x0, lambda _t: np.zeros(6), t)
+
+    def rhs(_t: float, s: np.ndarray) -> np.ndarray:
+        R = s[3:12].reshape(3, 3)
+        xi = s[12:]
+        return np.concatenate([R @ xi[:3], (R @ _hat(xi[3:])).reshape(-1),
+                               kirchhoff_velocity_rate(G, xi)])
+
+    ref = solve_ivp(rhs, (0, 3), np.concatenate([[0, 0, 0], np.eye(3).reshape(-1), xi0]),
+                    t_eval=t, rtol=1e-11, atol=1e-12, method="RK45")
+    assert np.allclose(sim.states[:, 7:], ref.y[12:].T, atol=1e-7)
+    assert np.allclose(sim.states[:, :3], ref.y[:3].T, atol=1e-7)
+    for k in range(len(t)):
+        R = quaternion_to_rotation(sim.states[k, 3:7])
+        assert np.allclose(R, ref.y[3:12, k].reshape(3, 3), atol=1e-7)
+
+
+def _hat(w: np.ndarray) -> np.ndarray:
+    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+
+
+def test_controls_from_the_connection_reproduce_the_motion() -> None:
+    v = remus100_paper()
+    Y = coordinate_inputs(v, range(1, 7)).fields
+    model = DynamicsModel(v, from_fields(Y))
+    a, b = np.array([0.5, -0.2, 0.1, 0.05, 0.3, -0.4]), np.array([0.2, 0.1, -0.3, 0.2, -0.1, 0.3])
+
+    def xi(t: float) -> np.ndarray:  # a smooth body-velocity history
+        return a * np.sin(t) + b * t**2 / 10
+
+    def xi_dot(t: float) -> np.ndarray:
+        return a * np.cos(t) + b * t / 5
+
+    def control(t: float) -> np.ndarray:  # Y sigma = xi' + nabla~_xi xi
+        return np.linalg.solve(Y, xi_dot(t) + connection_with_drag(v.metric, v.drag, xi(t)))
+
+    t = np.linspace(0, 5, 11)
+    sim = simulate(model, rest_state([0, 0, 0], [1, 0, 0, 0]), control, t)
+    assert np.allclose(sim.states[:, 7:], np.array([xi(s) for s in t]), atol=1e-7)
+
+    def kinematics(_t: float, s: np.ndarray) -> np.ndarray:
+        R = s[3:].reshape(3, 3)
+        w = xi(_t)
+        return np.concatenate([R @ w[:3], (R @ _hat(w[3:])).reshape(-1)])
+
+    ref = solve_ivp(kinematics, (0, 5), np.concatenate([[0, 0, 0], np.eye(3).reshape(-1)]),
+                    t_eval=t, rtol=1e-11, atol=1e-12)
+    assert np.allclose(sim.states[:, :3], ref.y[:3].T, atol=1e-7)
+
+
+def test_terminal_surge_speed() -> None:
+    v = remus100_paper()
+    model = full_model(v)
+    sim = simulate(model, rest_state([0, 0, 0], [1, 0, 0, 0]),
+                   lambda _t: np.array([10.0, 0, 0, 0, 0, 0]), np.linspace(0, 200, 3))
+    assert np.isclose(sim.states[-1, 7], np.sqrt(10 / 3.9), rtol=1e-6)
+
+
+def test_current_drifts_the_body_with_the_water() -> None:
+    v = vehicle_preset("remus100-righting")
+    model = full_model(v)
+    q = rotation_to_quaternion(so3_exp([0, 0, 0.7]))
+    sim = simulate(model, rest_state([1, 2, 3], q), lambda _t: np.zeros(6),
+                   np.linspace(0, 10, 5), current_ned=[0.3, -0.2, 0.0])
+    assert np.allclose(sim.states[-1, :3], [1 + 3.0, 2 - 2.0, 3], atol=1e-9)
+    assert np.allclose(sim.states[:, 7:], 0, atol=1e-12)  # level and at rest in the water
+
+
+def test_energy_is_conserved_with_restoring_forces_and_no_drag() -> None:
+    # E = xi^T G xi / 2 - W (R r_G + b) . e3 + B (R r_B + b) . e3: with e3 down, weight
+    # (force +W e3) has the potential -W z
+    rng = np.random.default_rng(9)
+    G = random_spd(rng, condition=10.0)
+    vehicle = Vehicle("heavy", 10.0, G, np.zeros(6), 100.0, 98.0, np.array([0.01, 0, 0.03]),
+                      np.zeros(3))
+    model = full_model(vehicle)
+    x0 = np.concatenate([[0, 0, 0], rotation_to_quaternion(so3_exp([0.4, -0.3, 0.2])),
+                         rng.standard_normal(6) * 0.3])
+    sim = simulate(model, x0, lambda _t: np.zeros(6), np.linspace(0, 5, 6))
+
+    def energy(s: np.ndarray) -> float:
+        R, b, xi = quaternion_to_rotation(s[3:7]), s[:3], s[7:]
+        potential = -100.0 * (R @ vehicle.cg_m + b)[2] + 98.0 * (R @ vehicle.cb_m + b)[2]
+        return float(0.5 * xi @ G @ xi + potential)
+
+    energies = [energy(s) for s in sim.states]
+    assert np.allclose(energies, energies[0], atol=1e-7 * abs(energies[0]) + 1e-8)

@@ -1,0 +1,120 @@
+"""Property tests of SE(3): group axioms, exp/log, adjoint, bracket, attitude conversions.
+
+Seeded random samples; tolerances are stated per test (double precision, ~1e-12
+for compositions of a few matrices of unit size)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from models import se3
+
+TOL = 1e-12
+vectors6 = st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6).map(np.array)
+
+
+def random_pose(rng: np.random.Generator) -> np.ndarray:
+    xi = rng.uniform(-2, 2, 6)
+    xi[3:] *= 1.4 / max(np.linalg.norm(xi[3:]), 1.0)  # keep the angle below pi
+    return se3.se3_exp(xi)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(7)
+
+
+def test_hat_vee_round_trip_and_cross_product(rng: np.random.Generator) -> None:
+    a, b = rng.standard_normal(3), rng.standard_normal(3)
+    assert np.allclose(se3.hat(a) @ b, np.cross(a, b), atol=TOL)
+    assert np.allclose(se3.vee(se3.hat(a)), a, atol=0)
+    xi = rng.standard_normal(6)
+    assert np.allclose(se3.se3_vee(se3.se3_hat(xi)), xi, atol=0)
+
+
+def test_group_axioms(rng: np.random.Generator) -> None:
+    for _ in range(20):
+        g1, g2, g3 = (random_pose(rng) for _ in range(3))
+        lhs = se3.se3_compose(se3.se3_compose(g1, g2), g3)
+        rhs = se3.se3_compose(g1, se3.se3_compose(g2, g3))
+        assert np.allclose(lhs, rhs, atol=1e-11)
+        assert np.allclose(se3.se3_compose(g1, se3.se3_inverse(g1)), np.eye(4), atol=TOL)
+        assert np.allclose(se3.se3_compose(np.eye(4), g1), g1, atol=0)
+        R = g1[:3, :3]
+        assert np.allclose(R.T @ R, np.eye(3), atol=TOL) and np.linalg.det(R) > 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(vectors6)
+def test_exp_log_round_trip(xi: np.ndarray) -> None:
+    # principal branch: rotation angle below pi
+    if np.linalg.norm(xi[3:]) >= np.pi - 1e-3:
+        xi = xi.copy()
+        xi[3:] *= (np.pi - 0.1) / np.linalg.norm(xi[3:])
+    g = se3.se3_exp(xi)
+    assert np.allclose(se3.se3_log(g), xi, atol=1e-9)
+
+
+def test_exp_matches_matrix_exponential(rng: np.random.Generator) -> None:
+    from scipy.linalg import expm
+
+    for scale in (1e-7, 1e-3, 0.5, 2.0):
+        xi = scale * rng.standard_normal(6)
+        assert np.allclose(se3.se3_exp(xi), expm(se3.se3_hat(xi)), atol=1e-13)
+
+
+def test_exp_is_the_flow_of_a_constant_body_velocity(rng: np.random.Generator) -> None:
+    xi = rng.standard_normal(6)
+    t, h = 0.7, 1e-6
+    derivative = (se3.se3_exp((t + h) * xi) - se3.se3_exp((t - h) * xi)) / (2 * h)
+    assert np.allclose(derivative, se3.se3_exp(t * xi) @ se3.se3_hat(xi), atol=1e-8)
+
+
+def test_adjoint_is_a_homomorphism_and_conjugation(rng: np.random.Generator) -> None:
+    for _ in range(20):
+        g1, g2 = random_pose(rng), random_pose(rng)
+        xi = rng.standard_normal(6)
+        ad12 = se3.se3_adjoint(se3.se3_compose(g1, g2))
+        assert np.allclose(ad12, se3.se3_adjoint(g1) @ se3.se3_adjoint(g2), atol=1e-11)
+        conj = se3.se3_vee(g1 @ se3.se3_hat(xi) @ se3.se3_inverse(g1))
+        assert np.allclose(se3.se3_adjoint(g1) @ xi, conj, atol=1e-11)
+
+
+def test_bracket_is_the_matrix_commutator_and_ad(rng: np.random.Generator) -> None:
+    a, b = rng.standard_normal(6), rng.standard_normal(6)
+    A, B = se3.se3_hat(a), se3.se3_hat(b)
+    assert np.allclose(se3.lie_bracket(a, b), se3.se3_vee(A @ B - B @ A), atol=TOL)
+    assert np.allclose(se3.ad_matrix(a) @ b, se3.lie_bracket(a, b), atol=TOL)
+    # paper eq. 31 written out
+    n1, o1, n2, o2 = a[:3], a[3:], b[:3], b[3:]
+    eq31 = np.concatenate([np.cross(o1, n2) - np.cross(o2, n1), np.cross(o1, o2)])
+    assert np.allclose(se3.lie_bracket(a, b), eq31, atol=TOL)
+
+
+def test_quaternion_rotation_euler_round_trips(rng: np.random.Generator) -> None:
+    for _ in range(50):
+        q = se3.normalize_quaternion(rng.standard_normal(4))
+        R = se3.quaternion_to_rotation(q)
+        q2 = se3.rotation_to_quaternion(R)
+        assert np.allclose(q2, q if q[0] >= 0 else -q, atol=1e-12)
+        phi, theta, psi = se3.rotation_to_euler_zyx(R)
+        assert np.allclose(se3.euler_zyx_to_rotation(phi, theta, psi), R, atol=1e-12)
+
+
+def test_euler_zyx_convention() -> None:
+    # R = Rz(psi) Ry(theta) Rx(phi): a yaw of +90 deg turns body x (forward) to NED east
+    R = se3.euler_zyx_to_rotation(0.0, 0.0, np.pi / 2)
+    assert np.allclose(R @ [1, 0, 0], [0, 1, 0], atol=1e-15)
+    # a pitch of +90 deg (nose up) turns body x to NED up, i.e. -z
+    R = se3.euler_zyx_to_rotation(0.0, np.pi / 2, 0.0)
+    assert np.allclose(R @ [1, 0, 0], [0, 0, -1], atol=1e-15)
+
+
+def test_normalize_quaternion_refuses_zero() -> None:
+    with pytest.raises(ValueError, match="zero"):
+        se3.normalize_quaternion([0, 0, 0, 0])
+    with pytest.raises(ValueError, match="unit norm"):
+        se3.quaternion_to_rotation([2.0, 0, 0, 0])
