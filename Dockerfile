@@ -1,0 +1,35 @@
+# auvplan HTTP service: one uvicorn process, a pool of solver processes, SQLite job
+# store on a volume.  Build: docker build -t auvplan .  Run: see README.md.
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    MPLBACKEND=Agg \
+    AUVPLAN_HOST=0.0.0.0 \
+    AUVPLAN_PORT=8000 \
+    AUVPLAN_DB_PATH=/data/jobs.sqlite3 \
+    AUVPLAN_WORKERS=2
+
+RUN groupadd --system --gid 10001 auvplan \
+    && useradd --system --uid 10001 --gid auvplan --home-dir /app --shell /usr/sbin/nologin auvplan \
+    && mkdir -p /data \
+    && chown auvplan:auvplan /data
+
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY models ./models
+COPY planning ./planning
+COPY ocp ./ocp
+COPY service ./service
+RUN pip install --no-cache-dir .
+
+USER 10001:10001
+VOLUME ["/data"]
+EXPOSE 8000
+
+HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
+    CMD ["python", "-c", "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:' + os.environ.get('AUVPLAN_PORT', '8000') + '/healthz', timeout=4)"]
+
+CMD ["auvplan", "serve"]

@@ -1,0 +1,39 @@
+"""Job tasks for the tests of the job store (run in the solver processes)."""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+from service.adapter import DomainError
+
+
+def echo(request: dict[str, Any]) -> dict[str, Any]:
+    return {"status": "Solve_Succeeded", "echo": request, "pid": os.getpid()}
+
+
+def sleep(request: dict[str, Any]) -> dict[str, Any]:
+    time.sleep(float(request.get("seconds", 1.0)))
+    return {"slept": request.get("seconds", 1.0)}
+
+
+def domain_failure(request: dict[str, Any]) -> dict[str, Any]:
+    raise DomainError("horizon_s", "the goal is not reachable in this horizon")
+
+
+def crash(request: dict[str, Any]) -> dict[str, Any]:
+    os._exit(3)
+
+
+def spin(request: dict[str, Any]) -> dict[str, Any]:
+    """Burn CPU for ``seconds`` (a stand-in for IPOPT in the latency test)."""
+    end = time.monotonic() + float(request.get("seconds", 1.0))
+    x = 0
+    while time.monotonic() < end:
+        x += 1
+    return {"iterations": x}
+
+
+TASKS = {name: f"tests.service.job_tasks:{name}" for name in
+         ("echo", "sleep", "domain_failure", "crash", "spin")}

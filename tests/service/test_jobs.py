@@ -1,0 +1,175 @@
+"""The job store and the solver pool, without HTTP."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from pathlib import Path
+
+import pytest
+
+from service.jobs import CANCELLED, FAILED, QUEUED, RUNNING, SUCCEEDED, JobManager, JobStore
+from tests.service.job_tasks import TASKS
+
+
+def wait_until(manager: JobManager, job_id: str, timeout_s: float = 30.0) -> str:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        job = manager.get(job_id)
+        assert job is not None
+        if job.finished:
+            return job.state
+        time.sleep(0.02)
+    raise AssertionError(f"job {job_id} did not finish")
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> JobStore:
+    return JobStore(tmp_path / "jobs.sqlite3")
+
+
+def manager_for(store: JobStore, **kwargs: object) -> JobManager:
+    manager = JobManager(store, TASKS, workers=1, **kwargs)  # type: ignore[arg-type]
+    manager.start()
+    return manager
+
+
+def test_store_round_trip_and_conditional_finish(store: JobStore) -> None:
+    job = store.create("echo", {"a": [1, 2.5]})
+    assert job.state == QUEUED and job.request == {"a": [1, 2.5]}
+    assert store.mark_running(job.id)
+    assert not store.mark_running(job.id)  # only from queued
+    assert store.finish(job.id, SUCCEEDED, result={"x": 1})
+    assert not store.finish(job.id, FAILED, error={"detail": "late"})  # first end wins
+    again = store.get(job.id)
+    assert again is not None and again.state == SUCCEEDED and again.result == {"x": 1}
+    assert again.attempts == 1 and again.finished_at is not None
+    assert store.counts()[SUCCEEDED] == 1
+    assert store.get("missing") is None
+
+
+def test_jobs_run_in_another_process_and_succeed(store: JobStore) -> None:
+    import os
+
+    manager = manager_for(store)
+    try:
+        job = manager.submit("echo", {"n": 3})
+        assert wait_until(manager, job.id) == SUCCEEDED
+        done = manager.get(job.id)
+        assert done is not None and done.result is not None
+        assert done.result["echo"] == {"n": 3}
+        assert done.result["pid"] != os.getpid()
+    finally:
+        manager.shutdown()
+
+
+def test_domain_errors_and_crashes_fail_the_job_with_the_reason(store: JobStore) -> None:
+    manager = manager_for(store)
+    try:
+        bad = manager.submit("domain_failure", {})
+        assert wait_until(manager, bad.id) == FAILED
+        job = manager.get(bad.id)
+        assert job is not None and job.error is not None
+        assert job.error["field"] == "horizon_s" and "not reachable" in job.error["detail"]
+
+        crashed = manager.submit("crash", {})
+        assert wait_until(manager, crashed.id) == FAILED
+        job = manager.get(crashed.id)
+        assert job is not None and job.error is not None
+        assert "died" in job.error["detail"]
+
+        # the slot's process was replaced: the next job runs
+        after = manager.submit("echo", {})
+        assert wait_until(manager, after.id) == SUCCEEDED
+    finally:
+        manager.shutdown()
+
+
+def test_time_limit_kills_the_solve(store: JobStore) -> None:
+    manager = manager_for(store, time_limit_s=0.5)
+    try:
+        job = manager.submit("sleep", {"seconds": 30})
+        started = time.monotonic()
+        assert wait_until(manager, job.id) == FAILED
+        assert time.monotonic() - started < 10
+        failed = manager.get(job.id)
+        assert failed is not None and failed.error is not None
+        assert "time limit" in failed.error["detail"]
+    finally:
+        manager.shutdown()
+
+
+def test_cancel_running_and_queued_jobs(store: JobStore) -> None:
+    manager = manager_for(store)
+    try:
+        running = manager.submit("sleep", {"seconds": 30})
+        queued = manager.submit("echo", {})
+        deadline = time.monotonic() + 20
+        while (job := manager.get(running.id)) is not None and job.state != RUNNING:
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        cancelled = manager.cancel(queued.id)
+        assert cancelled is not None and cancelled.state == CANCELLED
+        cancelled = manager.cancel(running.id)
+        assert cancelled is not None and cancelled.state == CANCELLED
+        # the killed process is replaced and takes new work
+        after = manager.submit("echo", {})
+        assert wait_until(manager, after.id) == SUCCEEDED
+        final = manager.get(queued.id)
+        assert final is not None and final.state == CANCELLED  # never ran
+        assert final.attempts == 0
+    finally:
+        manager.shutdown()
+
+
+def test_wait_returns_when_the_job_finishes(store: JobStore) -> None:
+    manager = manager_for(store)
+    try:
+        job = manager.submit("sleep", {"seconds": 0.3})
+
+        async def main() -> tuple[str, str]:
+            early = await manager.wait(job.id, 0.01)
+            late = await manager.wait(job.id, 30)
+            assert early is not None and late is not None
+            return early.state, late.state
+
+        early, late = asyncio.run(main())
+        assert early in (QUEUED, RUNNING) and late == SUCCEEDED
+    finally:
+        manager.shutdown()
+
+
+def test_restart_reruns_or_fails_interrupted_jobs(tmp_path: Path) -> None:
+    path = tmp_path / "jobs.sqlite3"
+    store = JobStore(path)
+    queued = store.create("echo", {"k": "queued"})
+    interrupted = store.create("echo", {"k": "interrupted"})
+    store.mark_running(interrupted.id)
+    exhausted = store.create("echo", {"k": "exhausted"})
+    store.mark_running(exhausted.id)
+    store.requeue(exhausted.id)
+    store.mark_running(exhausted.id)  # second attempt, also interrupted
+    store.close()
+
+    store = JobStore(path)  # "the server restarts"
+    manager = manager_for(store, max_attempts=2)
+    try:
+        assert wait_until(manager, queued.id) == SUCCEEDED
+        assert wait_until(manager, interrupted.id) == SUCCEEDED
+        job = manager.get(exhausted.id)
+        assert job is not None and job.state == FAILED and job.error is not None
+        assert "interrupted by a restart" in job.error["detail"]
+    finally:
+        manager.shutdown()
+
+
+def test_restart_marks_running_jobs_failed_when_told_not_to_rerun(tmp_path: Path) -> None:
+    store = JobStore(tmp_path / "jobs.sqlite3")
+    job = store.create("echo", {})
+    store.mark_running(job.id)
+    manager = manager_for(store, rerun_interrupted=False)
+    try:
+        failed = manager.get(job.id)
+        assert failed is not None and failed.state == FAILED
+    finally:
+        manager.shutdown()
