@@ -1,0 +1,827 @@
+"""Motion planning by concatenating kinematic motions of verified decoupling fields.
+
+Given a start and a goal configuration ``g_start, g_goal`` (4x4, NED), the
+planner looks for displacements ``xi_i = L_i V_i`` with every ``V_i`` a member of
+a decoupling family of :func:`models.decoupling.analyse_decoupling` such that
+
+    g_goal = g_start exp(xi_1) exp(xi_2) ... exp(xi_k),
+
+each segment a rest-to-rest kinematic motion (:mod:`planning.timescaling`)
+with the open-loop controls of :mod:`planning.controls`.
+
+Search.  A family of kind ``subspace`` contributes ``xi = B y`` with ``y`` free,
+a ``ray`` ``xi = y b`` with ``y >= 0``, a ``cone`` ``xi = B y`` with ``y^T Q y = 0``
+and the sign conditions ``s xi_i >= 0``.  For each sequence of families (up to
+``segment_budget`` segments, consecutive repeats of a one-dimensional family
+merged) a nonlinear least-squares problem (``scipy.optimize.least_squares``)
+drives the pose error ``(position error (m), rotation vector error (rad))`` of
+``(g_start^-1 g_goal)^-1 prod exp(xi_i)`` to zero, with the family constraints as
+extra residuals, from several seeded random starts.  A first pass with a small
+penalty on ``|y|`` prefers short motions among the many exact ones of an
+under-determined sequence; a second pass without it polishes the solution to
+roundoff.  Among the exact solutions (pose error below ``1e-9`` m and rad,
+every field re-checked as decoupling), the plan of least total duration under
+the limits wins.  A fully actuated set (a six-dimensional subspace family) and
+any goal whose screw ``log(g_start^-1 g_goal)`` is itself a member get the single
+screw motion in closed form.
+
+A goal the fields cannot reach is answered, not raised: status
+``unreachable``, the directions of se(3) that the decoupling fields and their
+brackets leave out (body frame at the start), and the closest configuration
+that the search reached.
+
+Every plan is then checked by simulating the full forced dynamics
+(:func:`models.trajectory.verify_by_simulation`): a plan whose simulation misses
+the goal beyond the verification tolerance is not returned as planned.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+from models.actuators import COORDINATE_NAMES, ActuatorSet
+from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
+from models.dynamics import DynamicsModel
+from models.se3 import (
+    rotation_to_quaternion,
+    se3_compose,
+    se3_distance,
+    se3_exp,
+    se3_inverse,
+    se3_log,
+    so3_log,
+)
+from models.trajectory import Trajectory, Verification, verify_by_simulation
+from models.vehicle import ModelError, Vehicle
+from planning.controls import (
+    KinematicSegment,
+    PiecewisePolynomial,
+    sample_times,
+    segment_control_coefficients,
+    segment_control_factors,
+)
+from planning.timescaling import PROFILES, Profile, minimum_duration
+
+Array = NDArray[np.float64]
+Fluid = Literal["ideal", "viscous"]
+Status = Literal["planned", "unreachable"]
+
+GOAL_TOLERANCE_M = 1e-6
+GOAL_TOLERANCE_RAD = 1e-6
+_SEARCH_TOLERANCE = 1e-9  # what the least squares must reach, well inside the goal tolerance
+_MAX_SAMPLES = 200_000
+
+
+# --- inputs ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Kinematic limits of a plan: ``max_speed_mps`` bounds ``|nu|`` (m/s, body frame) and
+    ``max_angular_rate_radps`` bounds ``|Omega|`` (rad/s).  Control bounds come from the
+    actuators' ``max_controls``."""
+
+    max_speed_mps: float
+    max_angular_rate_radps: float
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed_mps", "max_angular_rate_radps"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ModelError(f"limits.{name}", "must be a positive finite number")
+
+
+@dataclass(frozen=True)
+class VerificationTolerance:
+    """How far the simulated final pose may be from the goal: ``position_m +
+    position_per_m * path length`` (m) and ``attitude_rad`` (rad).  The integration
+    itself (DOP853, rtol 1e-10) contributes about 1e-10 of the distance travelled."""
+
+    position_m: float = 1e-5
+    position_per_m: float = 1e-8
+    attitude_rad: float = 1e-5
+
+
+# --- results --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlanSegment:
+    """One kinematic motion: body velocity ``s'(t) extent field`` on
+    ``[t_start_s, t_start_s + duration_s]``.
+
+    Attributes
+    ----------
+    field : (6,) array
+        The decoupling field ``V`` (unit norm, body-velocity coordinates).
+    extent : float
+        ``L >= 0``: the segment is ``exp(L V)``.
+    coefficients : (m, n) array
+        Control ``a`` is ``sum_j coefficients[a, j] (t - t_start_s)^j`` (actuator units).
+    family_index, family_kind
+        Which family of the decoupling analysis ``V`` belongs to.
+    binding_limit : str
+        The limit that sets the duration (``max_speed``, ``max_angular_rate``,
+        ``max_controls[a]``, or ``fixed`` when imposed by the caller).
+    decoupling_residual : float
+        Relative part of ``nabla~_V V`` outside span Y (independent re-check).
+    description : str
+        The motion in words; ``unusual`` flags reverse surge or turns without surge.
+    """
+
+    field: Array
+    extent: float
+    duration_s: float
+    t_start_s: float
+    profile: Profile
+    coefficients: Array
+    family_index: int
+    family_kind: str
+    binding_limit: str
+    decoupling_residual: float
+    description: str
+    unusual: bool
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The answer of :func:`plan_motion`.
+
+    ``status`` is ``planned`` (the composition reaches the goal within 1e-6 m and
+    1e-6 rad and the simulation confirms it) or ``unreachable`` (with ``reason``).
+    ``samples`` is the planned trajectory sampled at ``sample_dt_s``;
+    ``verification`` the simulation check; ``composition_error`` the position (m)
+    and attitude (rad) error of the kinematic composition itself.
+    ``missing_directions`` (6 x d, body frame at the start) and
+    ``unreachable_directions`` (their names) say what the decoupling fields cannot
+    change; ``closest_pose`` is the closest configuration the search reached.
+    ``timings_s`` holds ``analysis``, ``search``, ``assembly`` and ``verification``."""
+
+    status: Status
+    reason: str
+    input_names: tuple[str, ...]
+    input_fields: Array
+    start_pose: Array
+    goal_pose: Array
+    segments: tuple[PlanSegment, ...]
+    controls: PiecewisePolynomial
+    samples: Trajectory
+    verification: Verification | None
+    composition_error: tuple[float, float]
+    missing_directions: Array
+    unreachable_directions: tuple[str, ...]
+    closest_pose: Array | None
+    total_duration_s: float
+    sample_dt_s: float
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def planned(self) -> bool:
+        return self.status == "planned"
+
+
+# --- the search -------------------------------------------------------------------
+
+
+def _sequences(
+    families: Sequence[DecouplingFamily], budget: int, cap: int, needed: int
+) -> list[list[int]]:
+    """Sequences of family indices, shortest first and within a length the most
+    parameters first.  Left out: consecutive repeats of a one-dimensional family (they
+    merge into one segment) and sequences with fewer parameters than ``needed`` (the
+    dimension of the goal's directions), which generically cannot reach it."""
+    out: list[list[int]] = []
+    for k in range(1, budget + 1):
+        level = []
+        for seq in itertools.product(range(len(families)), repeat=k):
+            if any(a == b and families[a].dimension == 1 for a, b in itertools.pairwise(seq)):
+                continue
+            if sum(families[i].dimension for i in seq) < needed:
+                continue
+            level.append(list(seq))
+        level.sort(key=lambda s: -sum(families[i].dimension for i in s))
+        out.extend(level)
+        if len(out) >= cap:
+            break
+    return out[:cap]
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    xis: Array  # (k, 6)
+    indices: tuple[int, ...]
+    error: float  # norm of the pose and constraint residuals (m and rad together)
+    exact: bool
+
+
+def _compose(xis: Array) -> Array:
+    """``exp(xi_1) ... exp(xi_k)`` of the rows of ``xis`` (4x4)."""
+    g = np.eye(4)
+    for m in se3_exp(xis):
+        g = g @ m
+    return g
+
+
+@dataclass(frozen=True)
+class _SequenceProblem:
+    """The least-squares problem of one sequence of families, evaluated on a batch of
+    parameter vectors at once (the finite-difference Jacobian is one batched call).
+
+    ``z`` stacks the coordinates ``y_i`` of every segment in its family's basis; the
+    residual is the pose error ``(p, log R)`` of ``target^-1 exp(xi_1)...exp(xi_k)``
+    (m, rad), then the family constraints: ``y^T Q y / |y|`` for cone equations
+    (homogeneous of degree one, so it weighs like a displacement) and
+    ``min(0, s xi_i)`` for sign conditions."""
+
+    families: tuple[DecouplingFamily, ...]
+    target_inverse: Array
+
+    @property
+    def offsets(self) -> Array:
+        return np.concatenate([[0], np.cumsum([f.dimension for f in self.families])]).astype(int)
+
+    def lower_bounds(self) -> Array:
+        o = self.offsets
+        lower = np.full(int(o[-1]), -np.inf)
+        for f, start in zip(self.families, o[:-1], strict=True):
+            if f.kind == "ray":
+                lower[start] = 0.0
+        return lower
+
+    def xis(self, z: Array) -> Array:
+        """``(B, k, 6)`` displacements of a batch ``z (B, n)``."""
+        o = self.offsets
+        return np.stack(
+            [z[:, a:b] @ f.basis.T for f, a, b in zip(self.families, o[:-1], o[1:], strict=True)],
+            axis=1,
+        )
+
+    def residuals(self, z: Array) -> Array:
+        """``(B, 6 + c)`` residuals of a batch ``z (B, n)``."""
+        xis = self.xis(z)
+        exps = se3_exp(xis)  # (B, k, 4, 4)
+        g = np.broadcast_to(self.target_inverse, exps.shape[:1] + (4, 4))
+        for k in range(exps.shape[1]):
+            g = g @ exps[:, k]
+        parts = [g[:, :3, 3], so3_log(g[:, :3, :3]).reshape(-1, 3)]
+        o = self.offsets
+        for f, a, b, k in zip(self.families, o[:-1], o[1:], range(len(self.families)), strict=True):
+            y = z[:, a:b]
+            norm = np.sqrt(np.einsum("bi,bi->b", y, y) + 1e-24)
+            for Q in f.equations:
+                scale = max(1.0, float(np.abs(Q).max()))
+                parts.append((np.einsum("bi,ij,bj->b", y, Q, y) / norm / scale)[:, None])
+            for i, sign in f.sign_conditions:
+                parts.append(np.minimum(0.0, sign * xis[:, k, i])[:, None])
+        return np.hstack(parts)
+
+
+def _solve_sequence(
+    families: Sequence[DecouplingFamily],
+    indices: Sequence[int],
+    target: Array,
+    rng: np.random.Generator,
+    starts: int,
+    scale: float,
+    needed: int,
+) -> list[_Candidate]:
+    problem = _SequenceProblem(tuple(families[i] for i in indices), se3_inverse(target))
+    lower = problem.lower_bounds()
+    n = lower.size
+    # more unknowns than the goal has directions: first prefer short motions
+    penalty = 1e-3 if n > needed else 0.0
+
+    def fun(z: Array, weight: float) -> Array:
+        r = problem.residuals(z[None, :])[0]
+        return np.concatenate([r, weight * z]) if weight > 0 else r
+
+    def jac(z: Array, weight: float) -> Array:
+        # central differences (one-sided at a bound), all 2n evaluations in one batch
+        h = 1e-6 * np.maximum(1.0, np.abs(z))
+        plus = z + h
+        minus = np.where(np.isfinite(lower), np.maximum(z - h, lower), z - h)
+        eye = np.eye(n)
+        r = problem.residuals(np.vstack([z + eye * (plus - z), z + eye * (minus - z)]))
+        J = ((r[:n] - r[n:]) / (plus - minus)[:, None]).T
+        return np.vstack([J, weight * eye]) if weight > 0 else J
+
+    found: list[_Candidate] = []
+    for _ in range(starts):
+        z = rng.standard_normal(n) * scale / np.sqrt(len(indices))
+        z = np.where(np.isfinite(lower), np.abs(z), z)
+        try:
+            if penalty > 0:
+                z = least_squares(
+                    fun, z, jac=jac, bounds=(lower, np.inf), args=(penalty,), max_nfev=50
+                ).x
+            sol = least_squares(
+                fun,
+                z,
+                jac=jac,
+                bounds=(lower, np.inf),
+                args=(0.0,),
+                xtol=1e-15,
+                ftol=1e-15,
+                gtol=1e-15,
+                max_nfev=100,
+            )
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        r = fun(sol.x, 0.0)
+        error = float(np.linalg.norm(r[:6]))
+        constraints = float(np.linalg.norm(r[6:])) if r.size > 6 else 0.0
+        exact = error <= _SEARCH_TOLERANCE and constraints <= _SEARCH_TOLERANCE
+        xis = problem.xis(sol.x[None, :])[0]
+        found.append(_Candidate(xis, tuple(indices), error + constraints, exact))
+        if sum(c.exact for c in found) >= 2:
+            break
+    return found
+
+
+def _members_verified(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    families: Sequence[DecouplingFamily],
+    candidate: _Candidate,
+) -> bool:
+    for xi, idx in zip(candidate.xis, candidate.indices, strict=True):
+        if np.linalg.norm(xi) == 0.0:
+            continue
+        if not families[idx].contains(xi):
+            return False
+        if not check_candidate(vehicle, actuators, fluid, xi).decoupling:
+            return False
+    return True
+
+
+def _drop_empty(candidate: _Candidate) -> _Candidate:
+    keep = [k for k, xi in enumerate(candidate.xis) if np.linalg.norm(xi) > 1e-12]
+    return _Candidate(
+        candidate.xis[keep].reshape(-1, 6),
+        tuple(candidate.indices[k] for k in keep),
+        candidate.error,
+        candidate.exact,
+    )
+
+
+# --- segment assembly ---------------------------------------------------------------
+
+
+def describe_motion(xi: ArrayLike) -> tuple[str, bool]:
+    """The motion of a body velocity in words, and whether it is unusual for a torpedo
+    (surge in reverse, or turning with no surge)."""
+    x = np.asarray(xi, dtype=float)
+    big = np.abs(x) > 1e-9 * max(float(np.abs(x).max()), 1e-300)
+    words = []
+    for i in np.flatnonzero(big):
+        sense = ""
+        if i == 0:
+            sense = " forward" if x[0] > 0 else " in reverse"
+        words.append(COORDINATE_NAMES[i] + sense)
+    turning = bool(big[3:].any())
+    unusual = bool(big[0] and x[0] < 0) or (turning and not big[0] and big[1:3].any())
+    return " + ".join(words) if words else "rest", unusual
+
+
+def _segments(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    xis: Array,
+    indices: Sequence[int],
+    families: Sequence[DecouplingFamily],
+    limits: Limits,
+    profile: Profile,
+    durations_s: Sequence[float | None] | None = None,
+) -> list[PlanSegment]:
+    out: list[PlanSegment] = []
+    t = 0.0
+    for k, (xi, idx) in enumerate(zip(xis, indices, strict=True)):
+        alpha, beta, _ = segment_control_factors(vehicle, actuators.fields, fluid == "viscous", xi)
+        duration, binding = minimum_duration(
+            profile,
+            xi,
+            alpha,
+            beta,
+            max_speed_mps=limits.max_speed_mps,
+            max_angular_rate_radps=limits.max_angular_rate_radps,
+            max_controls=actuators.max_controls,
+        )
+        fixed = None if durations_s is None else durations_s[k]
+        if fixed is not None:
+            if fixed < duration * (1 - 1e-9):
+                raise ModelError(
+                    "duration_s", f"{fixed:.6g} s is below the least duration {duration:.6g} s"
+                )
+            duration, binding = float(fixed), "fixed"
+        extent = float(np.linalg.norm(xi))
+        check = check_candidate(vehicle, actuators, fluid, xi)
+        text, unusual = describe_motion(xi)
+        out.append(
+            PlanSegment(
+                field=xi / extent,
+                extent=extent,
+                duration_s=duration,
+                t_start_s=t,
+                profile=profile,
+                coefficients=segment_control_coefficients(profile, alpha, beta, duration),
+                family_index=int(idx),
+                family_kind=families[idx].kind if families else "subspace",
+                binding_limit=binding,
+                decoupling_residual=check.residual,
+                description=text,
+                unusual=unusual,
+            )
+        )
+        t += duration
+    return out
+
+
+def segment_duration(segments: Sequence[PlanSegment]) -> float:
+    return float(sum(s.duration_s for s in segments))
+
+
+def _total_duration(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    xis: Array,
+    limits: Limits,
+    profile: Profile,
+) -> float:
+    total = 0.0
+    for xi in xis:
+        alpha, beta, _ = segment_control_factors(vehicle, actuators.fields, fluid == "viscous", xi)
+        total += minimum_duration(
+            profile,
+            xi,
+            alpha,
+            beta,
+            max_speed_mps=limits.max_speed_mps,
+            max_angular_rate_radps=limits.max_angular_rate_radps,
+            max_controls=actuators.max_controls,
+        )[0]
+    return total
+
+
+def _sample(
+    segments: Sequence[PlanSegment],
+    g_start: Array,
+    controls: PiecewisePolynomial,
+    dt_s: float,
+) -> Trajectory:
+    total = segment_duration(segments)
+    breaks = [s.t_start_s for s in segments] + [total]
+    t = sample_times(total, dt_s, breaks)
+    poses = np.tile(g_start, (t.size, 1, 1))
+    velocity = np.zeros((t.size, 6))
+    g = g_start
+    for s in segments:
+        ks = KinematicSegment(s.extent * s.field, s.duration_s, s.t_start_s, s.profile, g)
+        mask = (t >= s.t_start_s) & (t <= s.t_start_s + s.duration_s)
+        poses[mask], velocity[mask] = ks.poses(t[mask])
+        g = se3_compose(g, se3_exp(s.extent * s.field))
+        poses[t > s.t_start_s + s.duration_s] = g
+    # at a shared breakpoint the vehicle is at rest: both segments agree
+    return Trajectory(
+        t_s=t,
+        position=poses[:, :3, 3].copy(),
+        quaternion=rotation_to_quaternion(poses[:, :3, :3]),
+        velocity=velocity,
+        controls=np.atleast_2d(controls(t)).reshape(t.size, controls.size),
+    )
+
+
+@lru_cache(maxsize=32)
+def _dynamics_model(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> DynamicsModel:
+    """The full dynamics of the plan's model: in the ideal fluid the same vehicle
+    without drag (the fluid is part of the model the plan is exact for)."""
+    if fluid == "ideal":
+        vehicle = dataclasses.replace(vehicle, drag=np.zeros(6))
+    return DynamicsModel(vehicle, actuators)
+
+
+def direction_names(missing: Array) -> tuple[str, ...]:
+    """Names of the directions of se(3) in the columns of ``missing`` (body frame)."""
+    names = []
+    for k in range(missing.shape[1]):
+        v = missing[:, k]
+        axes = np.flatnonzero(np.abs(v) > 1e-6)
+        label = " + ".join(
+            ("heave (depth)" if i == 2 else COORDINATE_NAMES[i]) for i in axes
+        )
+        names.append(label if axes.size == 1 else f"({label})")
+    return tuple(names)
+
+
+# --- the planner --------------------------------------------------------------------
+
+
+def assemble_plan(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    g_start: ArrayLike,
+    g_goal: ArrayLike,
+    xis: ArrayLike,
+    *,
+    limits: Limits,
+    profile: Profile = "cubic",
+    family_indices: Sequence[int] | None = None,
+    families: Sequence[DecouplingFamily] = (),
+    durations_s: Sequence[float | None] | None = None,
+    sample_dt_s: float | None = None,
+    verify: bool = True,
+    current_ned: ArrayLike = (0.0, 0.0, 0.0),
+    tolerance: VerificationTolerance | None = None,
+    missing_directions: Array | None = None,
+    timings_s: dict[str, float] | None = None,
+) -> Plan:
+    """A plan from given displacements ``xi_i`` (rows): durations, controls, samples and
+    the simulation check.  ``durations_s`` may impose a duration on some segments (not
+    below the least one under the limits).  Used by :func:`plan_motion` and the survey."""
+    timings = dict(timings_s or {})
+    t0 = time.perf_counter()
+    start = np.asarray(g_start, dtype=float)
+    goal = np.asarray(g_goal, dtype=float)
+    X = np.asarray(xis, dtype=float).reshape(-1, 6)
+    indices = list(family_indices) if family_indices is not None else [0] * len(X)
+    segments = _segments(
+        vehicle, actuators, fluid, X, indices, families, limits, profile, durations_s
+    )
+    total = segment_duration(segments)
+    controls = PiecewisePolynomial(
+        breakpoints=np.array([s.t_start_s for s in segments] + [total]),
+        coefficients=tuple(s.coefficients for s in segments),
+        size=actuators.size,
+    )
+    if sample_dt_s is None:
+        dt = max(total / 200.0, 1e-3)
+    else:
+        dt = max(float(sample_dt_s), total / _MAX_SAMPLES)
+    samples = _sample(segments, start, controls, dt)
+    reached = se3_compose(start, _compose(X)) if len(X) else start
+    composition = se3_distance(reached, goal)
+    timings["assembly"] = time.perf_counter() - t0
+    missing = missing_directions if missing_directions is not None else np.zeros((6, 0))
+
+    status: Status = "planned"
+    reason = f"{len(segments)} kinematic motion(s), {total:.6g} s"
+    if composition[0] > GOAL_TOLERANCE_M or composition[1] > GOAL_TOLERANCE_RAD:
+        status = "unreachable"
+        reason = (
+            f"the kinematic composition misses the goal by {composition[0]:.3g} m and "
+            f"{composition[1]:.3g} rad"
+        )
+    verification = None
+    if verify and segments:
+        t1 = time.perf_counter()
+        verification = verify_by_simulation(
+            _dynamics_model(vehicle, actuators, fluid),
+            samples,
+            controls.scalar,
+            goal,
+            breakpoints=[s.t_start_s for s in segments[1:]],
+            current_ned=current_ned,
+        )
+        timings["verification"] = time.perf_counter() - t1
+        tol = tolerance or VerificationTolerance()
+        path = float(np.sum(np.linalg.norm(np.diff(samples.position, axis=0), axis=1)))
+        allowed_m = tol.position_m + tol.position_per_m * path
+        if not verification.success:
+            status = "unreachable"
+            reason = f"simulation of the full dynamics failed: {verification.message}"
+        elif status == "planned" and (
+            verification.final_position_error_m > allowed_m
+            or verification.final_attitude_error_rad > tol.attitude_rad
+        ):
+            status = "unreachable"
+            if vehicle.has_restoring_forces or np.any(np.asarray(current_ned) != 0):
+                why = (
+                    "restoring forces or the current, which kinematic motions do not "
+                    "compensate, push it off the plan"
+                )
+            else:
+                why = (
+                    "the motion is exact but open-loop unstable, so integration errors "
+                    "grow along it"
+                )
+            reason = (
+                "the open-loop controls, simulated on the full dynamics, miss the goal by "
+                f"{verification.final_position_error_m:.3g} m and "
+                f"{verification.final_attitude_error_rad:.3g} rad (allowed {allowed_m:.3g} m, "
+                f"{tol.attitude_rad:.3g} rad): {why}; refine with the OCP or close the loop"
+            )
+    elif verify:
+        verification = Verification(
+            composition[0], composition[1], 0.0, 0.0, True, "empty plan", samples.states
+        )
+    return Plan(
+        status=status,
+        reason=reason,
+        input_names=actuators.names,
+        input_fields=actuators.fields,
+        start_pose=start,
+        goal_pose=goal,
+        segments=tuple(segments),
+        controls=controls,
+        samples=samples,
+        verification=verification,
+        composition_error=composition,
+        missing_directions=missing,
+        unreachable_directions=direction_names(missing) if status == "unreachable" else (),
+        closest_pose=reached if status == "unreachable" else None,
+        total_duration_s=total,
+        sample_dt_s=dt,
+        timings_s=timings,
+    )
+
+
+def plan_motion(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    g_start: ArrayLike,
+    g_goal: ArrayLike,
+    limits: Limits,
+    *,
+    profile: Profile = "cubic",
+    sample_dt_s: float | None = None,
+    segment_budget: int = 5,
+    starts: int = 4,
+    max_sequences: int = 48,
+    exhaustive: bool = False,
+    seed: int = 0,
+    verify: bool = True,
+    current_ned: ArrayLike = (0.0, 0.0, 0.0),
+    tolerance: VerificationTolerance | None = None,
+) -> Plan:
+    """Plan rest-to-rest kinematic motions from ``g_start`` to ``g_goal`` (4x4, NED).
+
+    Parameters
+    ----------
+    vehicle, actuators, fluid
+        The model; ``fluid`` is ``"ideal"`` (no drag) or ``"viscous"`` (drag ``-D v|v|``).
+    g_start, g_goal : (4, 4) arrays
+        Configurations (rotation body to NED, position NED in m).
+    limits : Limits
+        Speed and angular-rate limits; control bounds are ``actuators.max_controls``.
+    profile : {"cubic", "quintic"}
+    sample_dt_s : float, optional
+        Step of the sampled trajectory (s); default 1/200 of the plan.
+    segment_budget : int
+        Largest number of kinematic motions in a sequence.
+    starts, max_sequences, seed
+        Random starts per sequence, the most sequences tried, and the seed: the
+        search is deterministic for a given seed.
+    exhaustive : bool
+        Search every sequence up to the budget for the least duration; by default the
+        search stops after the shortest length that has a solution (more rest-to-rest
+        segments rarely make a faster plan, and each length costs more than the last).
+    verify : bool
+        Simulate the full dynamics and reject the plan if it misses the goal.
+    current_ned : (3,) array
+        Constant current (m/s, NED) for the simulation check.
+    """
+    if profile not in PROFILES:
+        raise ModelError("profile", f"must be one of {', '.join(PROFILES)}")
+    if segment_budget < 1:
+        raise ModelError("segment_budget", "must be at least 1")
+    if sample_dt_s is not None and (not np.isfinite(sample_dt_s) or sample_dt_s <= 0):
+        raise ModelError("sample_dt_s", "must be a positive finite number")
+    start = np.asarray(g_start, dtype=float)
+    goal = np.asarray(g_goal, dtype=float)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    analysis = analyse_decoupling(vehicle, actuators, fluid)
+    families = list(analysis.families)
+    timings["analysis"] = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    target = se3_compose(se3_inverse(start), goal)
+    screw = se3_log(target)
+    common = dict(
+        limits=limits,
+        profile=profile,
+        families=families,
+        sample_dt_s=sample_dt_s,
+        verify=verify,
+        current_ned=current_ned,
+        tolerance=tolerance,
+        missing_directions=analysis.missing_directions,
+    )
+    if float(np.linalg.norm(screw)) <= 1e-12:
+        timings["search"] = time.perf_counter() - t1
+        return assemble_plan(
+            vehicle, actuators, fluid, start, goal, np.zeros((0, 6)), timings_s=timings, **common  # type: ignore[arg-type]
+        )
+
+    best: _Candidate | None = None
+    best_duration = np.inf
+    closest: _Candidate | None = None
+    tried = 0
+    # the single screw motion, when it is a member of some family
+    for idx, fam in enumerate(families):
+        cand = _Candidate(screw[None, :], (idx,), 0.0, True)
+        if fam.contains(screw) and _members_verified(vehicle, actuators, fluid, families, cand):
+            duration = _total_duration(vehicle, actuators, fluid, cand.xis, limits, profile)
+            if duration < best_duration:
+                best, best_duration = cand, duration
+    missing = analysis.missing_directions
+    off_algebra = bool(missing.size) and float(np.linalg.norm(missing.T @ screw)) > 1e-9
+    if off_algebra:
+        # the goal is (almost surely) outside the reachable set: search only for the
+        # closest configuration, with a smaller effort
+        segment_budget, starts, max_sequences = min(segment_budget, 3), min(starts, 2), 12
+    needed = 0 if off_algebra else analysis.lie_algebra_dimension
+    if best is None or (exhaustive and not analysis.fully_actuated):
+        rng = np.random.default_rng(seed)
+        scale = max(float(np.linalg.norm(screw)), 1.0)
+        solved_length = 1 if best is not None else None
+        for seq in _sequences(families, segment_budget, max_sequences, needed):
+            if solved_length is not None and len(seq) > solved_length and not exhaustive:
+                break
+            tried += 1
+            for cand in _solve_sequence(families, seq, target, rng, starts, scale, needed):
+                if closest is None or cand.error < closest.error:
+                    closest = cand
+                if not cand.exact:
+                    continue
+                cand = _drop_empty(cand)
+                if not _members_verified(vehicle, actuators, fluid, families, cand):
+                    continue
+                duration = _total_duration(vehicle, actuators, fluid, cand.xis, limits, profile)
+                if duration < best_duration:
+                    best, best_duration = cand, duration
+                    solved_length = len(seq) if solved_length is None else solved_length
+    timings["search"] = time.perf_counter() - t1
+
+    if best is not None:
+        return assemble_plan(
+            vehicle,
+            actuators,
+            fluid,
+            start,
+            goal,
+            best.xis,
+            family_indices=best.indices,
+            timings_s=timings,
+            **common,  # type: ignore[arg-type]
+        )
+
+    # unreachable: say what cannot change and how close the search came
+    off = missing.T @ screw if missing.size else np.zeros(0)
+    names = direction_names(missing)
+    if off_algebra:
+        parts = ", ".join(
+            f"{n} {abs(c):.3g}" for n, c in zip(names, off, strict=True) if abs(c) > 1e-9
+        )
+        reason = (
+            "the goal differs from the start in directions that no concatenation of "
+            f"decoupling motions can change ({parts}; body frame at the start, m and rad)"
+        )
+    else:
+        reason = (
+            f"no concatenation of up to {segment_budget} decoupling motions reaches the goal "
+            f"(tried {tried} sequences); raise segment_budget or refine with the OCP"
+        )
+    closest_xis = closest.xis if closest is not None else np.zeros((0, 6))
+    closest_pose = se3_compose(start, _compose(closest_xis)) if len(closest_xis) else start
+    empty = PiecewisePolynomial(np.zeros(1), (), actuators.size)
+    samples = Trajectory(
+        t_s=np.zeros(1),
+        position=start[None, :3, 3].copy(),
+        quaternion=rotation_to_quaternion(start[None, :3, :3]),
+        velocity=np.zeros((1, 6)),
+        controls=np.zeros((1, actuators.size)),
+    )
+    return Plan(
+        status="unreachable",
+        reason=reason,
+        input_names=actuators.names,
+        input_fields=actuators.fields,
+        start_pose=start,
+        goal_pose=goal,
+        segments=(),
+        controls=empty,
+        samples=samples,
+        verification=None,
+        composition_error=se3_distance(start, goal),
+        missing_directions=missing,
+        unreachable_directions=names,
+        closest_pose=closest_pose,
+        total_duration_s=0.0,
+        sample_dt_s=0.0,
+        timings_s=timings,
+    )
