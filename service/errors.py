@@ -210,7 +210,9 @@ async def _domain_error_handler(request: Request, exc: Exception) -> JSONRespons
 async def _http_exception_handler(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
     detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
-    title = {404: "Not found", 405: "Method not allowed"}.get(exc.status_code, "HTTP error")
+    title = {400: "Bad request", 404: "Not found", 405: "Method not allowed"}.get(
+        exc.status_code, "HTTP error"
+    )
     return _problem_response(
         request, exc.status_code, title, detail, headers=dict(exc.headers or {}) or None
     )
@@ -254,6 +256,7 @@ def _problem_content() -> dict[str, Any]:
 
 
 PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
+    400: {"model": Problem, "description": "Body not readable", "content": _problem_content()},
     413: {"model": Problem, "description": "Request body too large", "content": _problem_content()},
     422: {
         "model": Problem,

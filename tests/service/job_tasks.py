@@ -35,5 +35,7 @@ def spin(request: dict[str, Any]) -> dict[str, Any]:
     return {"iterations": x}
 
 
-TASKS = {name: f"tests.service.job_tasks:{name}" for name in
-         ("echo", "sleep", "domain_failure", "crash", "spin")}
+TASKS = {
+    name: f"tests.service.job_tasks:{name}"
+    for name in ("echo", "sleep", "domain_failure", "crash", "spin")
+}

@@ -80,8 +80,11 @@ def test_actuator_sets(client: TestClient) -> None:
 
 
 def test_connection_tables_match_the_library(client: TestClient) -> None:
-    body = {"vehicle": "remus100-paper", "actuators": {"preset": "torpedo-surge-rudder"},
-            "drag_signs": [1, 1, 1, 1, 1, 1]}
+    body = {
+        "vehicle": "remus100-paper",
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "drag_signs": [1, 1, 1, 1, 1, 1],
+    }
     r = client.post("/v1/connection", json=body)
     assert r.status_code == 200, r.text
     out = r.json()
@@ -113,8 +116,11 @@ def test_decoupling(client: TestClient) -> None:
 
 
 def test_schema_errors_name_the_bad_field(client: TestClient) -> None:
-    body = {"vehicle": "remus100-paper", "actuators": {"coordinates": [1, 5, 6]},
-            "candidates": [[1, 0, 0]]}
+    body = {
+        "vehicle": "remus100-paper",
+        "actuators": {"coordinates": [1, 5, 6]},
+        "candidates": [[1, 0, 0]],
+    }
     r = client.post("/v1/decoupling", json=body)
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
     problem = r.json()
@@ -123,13 +129,17 @@ def test_schema_errors_name_the_bad_field(client: TestClient) -> None:
     assert "body.candidates[0]" in problem["detail"]
     assert problem["request_id"] == r.headers["x-request-id"]
 
-    nan = client.post("/v1/decoupling", content=b'{"actuators": {"coordinates": [1]}, '
-                      b'"candidates": [[NaN, 0, 0, 0, 0, 0]]}',
-                      headers={"content-type": "application/json"})
+    nan = client.post(
+        "/v1/decoupling",
+        content=b'{"actuators": {"coordinates": [1]}, "candidates": [[NaN, 0, 0, 0, 0, 0]]}',
+        headers={"content-type": "application/json"},
+    )
     assert nan.status_code == 422
     assert nan.json()["errors"][0]["path"].startswith("body.candidates[0]")
 
-    not_json = client.post("/v1/decoupling", content=b"{", headers={"content-type": "application/json"})
+    not_json = client.post(
+        "/v1/decoupling", content=b"{", headers={"content-type": "application/json"}
+    )
     assert not_json.status_code == 422 and not_json.headers["content-type"] == PROBLEM
 
 
@@ -155,8 +165,9 @@ def test_body_size_limit(settings: Settings) -> None:
     with TestClient(create_app(small)) as test_client:
         big = json.dumps({"actuators": {"coordinates": [1]}, "candidates": [[0.5] * 6] * 100})
         assert len(big) > 2048
-        r = test_client.post("/v1/decoupling", content=big,
-                             headers={"content-type": "application/json"})
+        r = test_client.post(
+            "/v1/decoupling", content=big, headers={"content-type": "application/json"}
+        )
         assert r.status_code == 413 and r.headers["content-type"] == PROBLEM
         assert "2048" in r.json()["detail"]
 
@@ -164,8 +175,9 @@ def test_body_size_limit(settings: Settings) -> None:
             for _ in range(10):
                 yield b" " * 500
 
-        r = test_client.post("/v1/decoupling", content=chunks(),
-                             headers={"content-type": "application/json"})
+        r = test_client.post(
+            "/v1/decoupling", content=chunks(), headers={"content-type": "application/json"}
+        )
         assert r.status_code == 413
 
 

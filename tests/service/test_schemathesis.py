@@ -1,0 +1,66 @@
+"""Property-based tests of the whole API from its own ``/openapi.json``: no server
+error, and every response conforms to its documented status, media type and schema.
+
+Bounded: a few examples per operation (the whole run takes well under a minute).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import schemathesis
+from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, settings
+from schemathesis.checks import not_a_server_error
+from schemathesis.specs.openapi.checks import (
+    content_type_conformance,
+    response_schema_conformance,
+    status_code_conformance,
+)
+
+from service.app import create_app
+from service.settings import Settings
+
+EXAMPLES_PER_OPERATION = 12
+
+
+# The schema is loaded when the module is collected (schemathesis parametrizes by
+# operation then); the app's job store and solver process start in the fixture below.
+_APP = create_app(
+    Settings(
+        db_path=Path(tempfile.mkdtemp(prefix="auvplan-schemathesis-")) / "jobs.sqlite3",
+        workers=1,
+        job_time_limit_s=5.0,  # generated refinements must not hold the pool
+        max_wait_s=0.2,  # nor ?wait= the test
+        max_queued_jobs=20,
+    )
+)
+schema = schemathesis.openapi.from_asgi("/openapi.json", _APP)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def running_app() -> Iterator[None]:
+    with TestClient(_APP):  # runs the lifespan: job store and solver process
+        yield
+
+
+@schema.parametrize()
+@settings(
+    max_examples=EXAMPLES_PER_OPERATION,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=list(HealthCheck),
+)
+def test_api_conforms_to_its_schema(case: schemathesis.Case) -> None:
+    case.call_and_validate(
+        checks=[
+            not_a_server_error,
+            status_code_conformance,
+            content_type_conformance,
+            response_schema_conformance,
+        ]
+    )
