@@ -1,0 +1,96 @@
+"""Exports on a synthetic trajectory: CSV, PNG figure, GeoJSON."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+
+from service.exports import (
+    TrajectoryTable,
+    controls_csv,
+    figure_png,
+    ned_to_geodetic,
+    path_geojson,
+    samples_csv,
+)
+
+
+@pytest.fixture
+def table() -> TrajectoryTable:
+    t = np.linspace(0.0, 10.0, 51)
+    position = np.column_stack([t, np.sin(t), 0.1 * t])
+    yaw = 0.1 * t
+    quaternion = np.column_stack([np.cos(yaw / 2), 0 * t, 0 * t, np.sin(yaw / 2)])
+    velocity = np.tile([1.0, 0, 0, 0, 0, 0.1], (len(t), 1))
+    controls = np.column_stack([np.cos(t), np.sin(t)])
+    return TrajectoryTable(
+        t,
+        position,
+        quaternion,
+        velocity,
+        controls,
+        ("T1", "T5"),
+        ("N", "N"),
+        title="synthetic",
+        breaks_s=(5.0,),
+    )
+
+
+def test_controls_csv(table: TrajectoryTable) -> None:
+    rows = list(csv.reader(io.StringIO(controls_csv(table))))
+    assert rows[0] == ["t_s", "T1_N", "T5_N"]
+    assert len(rows) == 52
+    assert np.allclose([float(v) for v in rows[11]], [2.0, np.cos(2.0), np.sin(2.0)])
+
+
+def test_samples_csv_has_pose_velocity_and_controls(table: TrajectoryTable) -> None:
+    rows = list(csv.DictReader(io.StringIO(samples_csv(table))))
+    assert len(rows) == 51
+    last = rows[-1]
+    assert float(last["north_m"]) == pytest.approx(10.0)
+    assert float(last["down_m"]) == pytest.approx(1.0)
+    assert float(last["yaw_deg"]) == pytest.approx(np.degrees(1.0))
+    assert float(last["r_radps"]) == pytest.approx(0.1)
+    assert float(last["T5_N"]) == pytest.approx(np.sin(10.0))
+
+
+def test_missing_values_are_empty_cells() -> None:
+    table = TrajectoryTable.from_lists([0, 1], [[0, 0, 0], [1, 0, 0]], None, None, None, [])
+    rows = list(csv.DictReader(io.StringIO(samples_csv(table))))
+    assert rows[0]["u_mps"] == "" and rows[0]["qw"] == "1.0"
+
+
+def test_figure_is_a_png(table: TrajectoryTable) -> None:
+    png = figure_png(table)
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert width == 1000 and height == 800  # 10 x (4 + 2 m) inches at 100 dpi
+
+
+def test_geodetic_offsets_match_known_arc_lengths() -> None:
+    # one degree of latitude at 45 deg is 111 132 m; of longitude on the equator 111 319 m
+    lon, lat, alt = ned_to_geodetic(np.array([[111_132.0, 0.0, 0.0]]), 45.0, 10.0)[0]
+    assert lat == pytest.approx(46.0, abs=2e-3) and lon == pytest.approx(10.0)
+    lon, lat, alt = ned_to_geodetic(np.array([[0.0, 111_319.5, 25.0]]), 0.0, 179.5)[0]
+    assert lon == pytest.approx(-179.5, abs=1e-4)  # wrapped across the antimeridian
+    assert alt == pytest.approx(-25.0)
+
+
+def test_geojson_feature_collection(table: TrajectoryTable) -> None:
+    doc = path_geojson(table, 41.52, -70.67)
+    assert doc["type"] == "FeatureCollection"
+    line, start, goal = doc["features"]
+    coords = line["geometry"]["coordinates"]
+    assert line["geometry"]["type"] == "LineString" and len(coords) == 51
+    assert coords[0] == [-70.67, 41.52, 0.0]
+    assert start["geometry"]["coordinates"] == coords[0]
+    assert goal["geometry"]["coordinates"] == coords[-1]
+    assert goal["geometry"]["coordinates"][2] == pytest.approx(-1.0)  # 1 m deep
+    assert coords[-1][1] > 41.52  # moved north
+    assert (
+        len(path_geojson(table, 0, 0, max_points=10)["features"][0]["geometry"]["coordinates"])
+        == 10
+    )
