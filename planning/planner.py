@@ -132,7 +132,7 @@ class PlanSegment:
         Which family of the decoupling analysis ``V`` belongs to.
     binding_limit : str
         The limit that sets the duration (``max_speed``, ``max_angular_rate``,
-        ``max_controls[a]``, or ``fixed`` when imposed by the caller).
+        ``max_controls[a]``, or ``requested`` when the caller asked for a longer one).
     decoupling_residual : float
         Relative part of ``nabla~_V V`` outside span Y (independent re-check).
     description : str
@@ -348,6 +348,10 @@ def _solve_sequence(
     return found
 
 
+def _same(a: _Candidate, b: _Candidate) -> bool:
+    return a.xis.shape == b.xis.shape and bool(np.allclose(a.xis, b.xis, atol=1e-6))
+
+
 def _members_verified(
     vehicle: Vehicle,
     actuators: ActuatorSet,
@@ -418,13 +422,10 @@ def _segments(
             max_angular_rate_radps=limits.max_angular_rate_radps,
             max_controls=actuators.max_controls,
         )
-        fixed = None if durations_s is None else durations_s[k]
-        if fixed is not None:
-            if fixed < duration * (1 - 1e-9):
-                raise ModelError(
-                    "duration_s", f"{fixed:.6g} s is below the least duration {duration:.6g} s"
-                )
-            duration, binding = float(fixed), "fixed"
+        wanted = None if durations_s is None else durations_s[k]
+        if wanted is not None and wanted > duration:
+            # a longer duration asked for (a survey's average speed); never a shorter one
+            duration, binding = float(wanted), "requested"
         extent = float(np.linalg.norm(xi))
         check = check_candidate(vehicle, actuators, fluid, xi)
         text, unusual = describe_motion(xi)
@@ -549,8 +550,8 @@ def assemble_plan(
     timings_s: dict[str, float] | None = None,
 ) -> Plan:
     """A plan from given displacements ``xi_i`` (rows): durations, controls, samples and
-    the simulation check.  ``durations_s`` may impose a duration on some segments (not
-    below the least one under the limits).  Used by :func:`plan_motion` and the survey."""
+    the simulation check.  ``durations_s`` may ask for longer durations of some segments
+    (a shorter one than the least under the limits is raised to it).  Used by :func:`plan_motion` and the survey."""
     timings = dict(timings_s or {})
     t0 = time.perf_counter()
     start = np.asarray(g_start, dtype=float)
@@ -662,6 +663,7 @@ def plan_motion(
     starts: int = 4,
     max_sequences: int = 48,
     exhaustive: bool = False,
+    max_verifications: int = 4,
     seed: int = 0,
     verify: bool = True,
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
@@ -691,6 +693,8 @@ def plan_motion(
         segments rarely make a faster plan, and each length costs more than the last).
     verify : bool
         Simulate the full dynamics and reject the plan if it misses the goal.
+    max_verifications : int
+        How many exact plans (least duration first) to simulate before giving up.
     current_ned : (3,) array
         Constant current (m/s, NED) for the simulation check.
     """
@@ -729,6 +733,7 @@ def plan_motion(
 
     best: _Candidate | None = None
     best_duration = np.inf
+    exact: list[tuple[float, _Candidate]] = []  # every verified-member solution found
     closest: _Candidate | None = None
     tried = 0
     # the single screw motion, when it is a member of some family
@@ -736,6 +741,7 @@ def plan_motion(
         cand = _Candidate(screw[None, :], (idx,), 0.0, True)
         if fam.contains(screw) and _members_verified(vehicle, actuators, fluid, families, cand):
             duration = _total_duration(vehicle, actuators, fluid, cand.xis, limits, profile)
+            exact.append((duration, cand))
             if duration < best_duration:
                 best, best_duration = cand, duration
     missing = analysis.missing_directions
@@ -762,23 +768,41 @@ def plan_motion(
                 if not _members_verified(vehicle, actuators, fluid, families, cand):
                     continue
                 duration = _total_duration(vehicle, actuators, fluid, cand.xis, limits, profile)
+                exact.append((duration, cand))
                 if duration < best_duration:
                     best, best_duration = cand, duration
                     solved_length = len(seq) if solved_length is None else solved_length
     timings["search"] = time.perf_counter() - t1
 
     if best is not None:
-        return assemble_plan(
-            vehicle,
-            actuators,
-            fluid,
-            start,
-            goal,
-            best.xis,
-            family_indices=best.indices,
-            timings_s=timings,
-            **common,  # type: ignore[arg-type]
-        )
+        # least duration first; a plan whose simulation misses the goal (an open-loop
+        # unstable ordering, say a surge right after a turn) gives way to the next
+        rejected: Plan | None = None
+        exact.sort(key=lambda item: item[0])
+        distinct = [c for k, (_, c) in enumerate(exact) if k == 0 or not _same(c, exact[k - 1][1])]
+        for cand in distinct[: max(1, max_verifications)]:
+            plan = assemble_plan(
+                vehicle,
+                actuators,
+                fluid,
+                start,
+                goal,
+                cand.xis,
+                family_indices=cand.indices,
+                timings_s=timings,
+                **common,  # type: ignore[arg-type]
+            )
+            if plan.planned:
+                return plan
+            rejected = rejected or plan
+        assert rejected is not None
+        if len(distinct) > 1:
+            tried_n = min(len(distinct), max(1, max_verifications))
+            rejected = dataclasses.replace(
+                rejected,
+                reason=rejected.reason + f" (and {tried_n - 1} other exact plan(s) also failed)",
+            )
+        return rejected
 
     # unreachable: say what cannot change and how close the search came
     off = missing.T @ screw if missing.size else np.zeros(0)

@@ -1,0 +1,352 @@
+"""Lawnmower survey missions from kinematic motions.
+
+The survey area is a rectangle at constant depth: ``origin_ned`` (m, NED) is the
+start of the first lane, the lanes run along ``heading_rad`` (yaw, rad, from
+north towards east) for ``length_m`` and are stacked across ``width_m`` to
+starboard (or port) at the lane spacing, given directly or from a sensor's swath
+width and overlap as mission tools do: ``spacing = swath (1 - overlap)``.  Lanes
+are placed at ``0, spacing, 2 spacing, ...`` until the width is covered.
+
+Legs alternate: a *transect* (a pure surge along the lane, when surge is a
+decoupling field) and a *turn-around* from the end of one lane to the start of
+the next, at rest at both ends, planned by :func:`planning.planner.plan_motion`
+from whatever decoupling motions the actuator set has.  A turn may be exact but
+odd (surge in reverse, or sway and yaw with no surge): its segments say so.  A
+leg that no concatenation of kinematic motions reaches is flagged
+``needs_refinement`` (for the OCP) and the survey goes on from the intended start
+of the next lane.
+
+All turn-arounds of a survey are congruent (two mirror images, left-invariance
+of the plans) and so are the transects: each distinct relative displacement is
+planned and simulated once and reused, so the cost grows linearly with the
+number of lanes with a small constant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.actuators import ActuatorSet, torpedo_inputs
+from models.decoupling import analyse_decoupling, check_candidate
+from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
+from models.vehicle import ModelError, Vehicle, remus100_paper
+from planning.planner import (
+    Fluid,
+    Limits,
+    Plan,
+    VerificationTolerance,
+    assemble_plan,
+    plan_motion,
+)
+from planning.timescaling import Profile
+
+Array = NDArray[np.float64]
+Side = Literal["starboard", "port"]
+
+# The paper's Section 6 mission: two 10 km transects at an average 1.6 m/s (6250 s
+# legs) joined by a 30 s turn along V2 = 10 T5 = (0.2, 0.1, 0, 0, 0, -1).
+PAPER_TRANSECT_LENGTH_M = 10_000.0
+PAPER_AVERAGE_SPEED_MPS = 1.6
+PAPER_TURN_FIELD = (0.2, 0.1, 0.0, 0.0, 0.0, -1.0)
+PAPER_TURN_DURATION_S = 30.0
+
+
+@dataclass(frozen=True)
+class SurveyArea:
+    """A rectangle to sweep (see the module docstring); lengths in m, angles in rad."""
+
+    origin_ned: tuple[float, float, float]
+    heading_rad: float
+    length_m: float
+    width_m: float
+    lane_spacing_m: float | None = None
+    swath_width_m: float | None = None
+    overlap: float | None = None
+    side: Side = "starboard"
+
+    def __post_init__(self) -> None:
+        if len(self.origin_ned) != 3 or not all(math.isfinite(c) for c in self.origin_ned):
+            raise ModelError("area.origin_ned", "must be three finite numbers (m, NED)")
+        if not math.isfinite(self.heading_rad):
+            raise ModelError("area.heading_rad", "must be finite")
+        for name in ("length_m", "width_m"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0:
+                raise ModelError(f"area.{name}", "must be a positive finite number")
+        if self.side not in ("starboard", "port"):
+            raise ModelError("area.side", "must be 'starboard' or 'port'")
+        if self.lane_spacing_m is not None:
+            if self.swath_width_m is not None or self.overlap is not None:
+                raise ModelError(
+                    "area.lane_spacing_m", "give the lane spacing or swath width and overlap"
+                )
+            if not math.isfinite(self.lane_spacing_m) or self.lane_spacing_m <= 0:
+                raise ModelError("area.lane_spacing_m", "must be a positive finite number")
+        else:
+            if self.swath_width_m is None:
+                raise ModelError(
+                    "area.lane_spacing_m", "give the lane spacing or the swath width (and overlap)"
+                )
+            if not math.isfinite(self.swath_width_m) or self.swath_width_m <= 0:
+                raise ModelError("area.swath_width_m", "must be a positive finite number")
+            overlap = 0.0 if self.overlap is None else self.overlap
+            if not math.isfinite(overlap) or not 0.0 <= overlap < 1.0:
+                raise ModelError("area.overlap", "must be a fraction in [0, 1)")
+
+    @property
+    def spacing_m(self) -> float:
+        """Lane spacing (m): direct, or ``swath (1 - overlap)``."""
+        if self.lane_spacing_m is not None:
+            return float(self.lane_spacing_m)
+        assert self.swath_width_m is not None
+        return float(self.swath_width_m) * (1.0 - (self.overlap or 0.0))
+
+    @property
+    def lane_count(self) -> int:
+        """Lanes at ``0, spacing, ...`` until one is at or beyond the far edge."""
+        return int(math.ceil(self.width_m / self.spacing_m - 1e-9)) + 1
+
+    def lane_poses(self) -> list[tuple[Array, Array]]:
+        """``(start, end)`` 4x4 configurations of each lane, heading along the lane."""
+        north = np.array([math.cos(self.heading_rad), math.sin(self.heading_rad), 0.0])
+        right = np.array([-north[1], north[0], 0.0]) * (1.0 if self.side == "starboard" else -1.0)
+        origin = np.asarray(self.origin_ned, dtype=float)
+        out = []
+        for k in range(self.lane_count):
+            base = origin + k * self.spacing_m * right
+            forward = k % 2 == 0
+            a = base if forward else base + self.length_m * north
+            b = base + self.length_m * north if forward else base
+            yaw = self.heading_rad + (0.0 if forward else math.pi)
+            R = euler_zyx_to_rotation(0.0, 0.0, yaw)
+            out.append((se3_from_parts(R, a), se3_from_parts(R, b)))
+        return out
+
+
+@dataclass(frozen=True)
+class SurveyLeg:
+    """One leg: ``kind`` transect or turn, its plan (absolute poses and times from the
+    leg's own start), its start time in the mission, and whether it needs the OCP."""
+
+    index: int
+    kind: Literal["transect", "turn"]
+    plan: Plan
+    t_start_s: float
+    needs_refinement: bool
+    note: str
+
+
+@dataclass(frozen=True)
+class Survey:
+    """A lawnmower mission: the legs, the mission duration (s) of the legs that are
+    planned, the indices of legs needing refinement, and notes for people."""
+
+    area: SurveyArea
+    fluid: Fluid
+    legs: tuple[SurveyLeg, ...]
+    total_duration_s: float
+    needs_refinement: tuple[int, ...]
+    notes: tuple[str, ...]
+
+    @property
+    def exact(self) -> bool:
+        return not self.needs_refinement
+
+
+def _key(relative: Array, rotation: Array) -> bytes:
+    # left-invariance: a plan depends on the relative displacement, and its simulation
+    # on the start attitude too (restoring forces, current); positions drop out
+    return np.round(np.concatenate([relative.ravel(), rotation.ravel()]), 9).tobytes()
+
+
+def _transect_plan(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    start: Array,
+    end: Array,
+    limits: Limits,
+    profile: Profile,
+    average_speed_mps: float | None,
+    current_ned: ArrayLike,
+    tolerance: VerificationTolerance | None,
+) -> Plan:
+    relative = se3_compose(se3_inverse(start), end)
+    xi = np.zeros(6)
+    xi[0] = float(np.linalg.norm(relative[:3, 3]))
+    analysis = analyse_decoupling(vehicle, actuators, fluid)
+    for idx, family in enumerate(analysis.families):
+        if family.contains(xi) and check_candidate(vehicle, actuators, fluid, xi).decoupling:
+            wanted = None if average_speed_mps is None else xi[0] / average_speed_mps
+            return assemble_plan(
+                vehicle,
+                actuators,
+                fluid,
+                start,
+                end,
+                xi[None, :],
+                limits=limits,
+                profile=profile,
+                family_indices=[idx],
+                families=analysis.families,
+                durations_s=[wanted],
+                current_ned=current_ned,
+                tolerance=tolerance,
+                missing_directions=analysis.missing_directions,
+            )
+    return plan_motion(
+        vehicle, actuators, fluid, start, end, limits, profile=profile, current_ned=current_ned
+    )
+
+
+def plan_survey(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    area: SurveyArea,
+    limits: Limits,
+    *,
+    profile: Profile = "cubic",
+    average_speed_mps: float | None = None,
+    turn_segment_budget: int = 5,
+    current_ned: ArrayLike = (0.0, 0.0, 0.0),
+    tolerance: VerificationTolerance | None = None,
+    seed: int = 0,
+) -> Survey:
+    """Plan a lawnmower survey of ``area`` (transects and turn-arounds, at rest between).
+
+    ``average_speed_mps`` sets the duration of each transect to ``length / speed``
+    (never below the least duration under ``limits``).  Turn-arounds use at most
+    ``turn_segment_budget`` kinematic motions.  Each distinct leg is simulated on the
+    full dynamics once (see the module docstring)."""
+    if average_speed_mps is not None and (
+        not math.isfinite(average_speed_mps) or average_speed_mps <= 0
+    ):
+        raise ModelError("average_speed_mps", "must be a positive finite number")
+    lanes = area.lane_poses()
+    cache: dict[tuple[str, bytes], Plan] = {}
+    legs: list[SurveyLeg] = []
+    t = 0.0
+
+    def leg(kind: Literal["transect", "turn"], a: Array, b: Array) -> None:
+        nonlocal t
+        key = (kind, _key(se3_compose(se3_inverse(a), b), a[:3, :3]))
+        cached = cache.get(key)
+        if cached is None:
+            if kind == "transect":
+                plan = _transect_plan(
+                    vehicle, actuators, fluid, a, b, limits, profile, average_speed_mps,
+                    current_ned, tolerance,
+                )
+            else:
+                plan = plan_motion(
+                    vehicle, actuators, fluid, a, b, limits, profile=profile,
+                    segment_budget=turn_segment_budget, current_ned=current_ned,
+                    tolerance=tolerance, seed=seed,
+                )
+            cache[key] = plan
+        else:
+            plan = _moved(vehicle, actuators, fluid, cached, a, b, limits, profile)
+        needs = not plan.planned
+        if needs:
+            note = f"needs OCP refinement: {plan.reason}"
+        elif any(s.unusual for s in plan.segments):
+            odd = "; ".join(s.description for s in plan.segments if s.unusual)
+            note = f"exact, with unusual motions: {odd}"
+        else:
+            note = "exact"
+        legs.append(SurveyLeg(len(legs), kind, plan, t, needs, note))
+        t += plan.total_duration_s
+
+    for k, (a, b) in enumerate(lanes):
+        leg("transect", a, b)
+        if k + 1 < len(lanes):
+            leg("turn", b, lanes[k + 1][0])
+
+    refinement = tuple(g.index for g in legs if g.needs_refinement)
+    notes = [
+        f"{area.lane_count} lanes of {area.length_m:g} m, spacing {area.spacing_m:g} m, "
+        f"{len(legs)} legs in the {fluid} fluid"
+    ]
+    if refinement:
+        notes.append(
+            f"legs {list(refinement)} have no exact kinematic plan and need the OCP refinement; "
+            "the mission duration counts only the planned legs"
+        )
+    return Survey(area, fluid, tuple(legs), t, refinement, tuple(notes))
+
+
+def _moved(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    plan: Plan,
+    start: Array,
+    goal: Array,
+    limits: Limits,
+    profile: Profile,
+) -> Plan:
+    """The plan of a congruent leg: the same displacements from another start, with the
+    verification of the original (the dynamics are invariant under the move)."""
+    if not plan.segments:
+        return dataclasses.replace(plan, start_pose=start, goal_pose=goal, closest_pose=None)
+    moved = assemble_plan(
+        vehicle,
+        actuators,
+        fluid,
+        start,
+        goal,
+        np.array([s.extent * s.field for s in plan.segments]),
+        limits=limits,
+        profile=profile,
+        family_indices=[s.family_index for s in plan.segments],
+        families=analyse_decoupling(vehicle, actuators, fluid).families,
+        durations_s=[s.duration_s for s in plan.segments],
+        verify=False,
+        missing_directions=plan.missing_directions,
+        sample_dt_s=plan.sample_dt_s,
+    )
+    return dataclasses.replace(
+        moved, status=plan.status, reason=plan.reason, verification=plan.verification
+    )
+
+
+def paper_mission_area(lane_spacing_m: float = 50.0) -> SurveyArea:
+    """The paper's two 10 km transects (Section 6) at 10 m depth, heading north; the
+    paper gives no lane spacing, 50 m is a side-scan swath with some overlap."""
+    return SurveyArea(
+        origin_ned=(0.0, 0.0, 10.0),
+        heading_rad=0.0,
+        length_m=PAPER_TRANSECT_LENGTH_M,
+        width_m=lane_spacing_m,
+        lane_spacing_m=lane_spacing_m,
+    )
+
+
+def paper_mission(
+    fluid: Fluid = "viscous",
+    *,
+    lane_spacing_m: float = 50.0,
+    limits: Limits | None = None,
+    profile: Profile = "cubic",
+) -> Survey:
+    """The paper's Section 6 mission for its REMUS 100 with surge and rudder (T1, T5):
+    two 10 km transects at an average 1.6 m/s (6250 s each, peak 2.4 m/s with the cubic
+    profile) joined by the turn-around that the physics allows."""
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
+    return plan_survey(
+        vehicle,
+        actuators,
+        fluid,
+        paper_mission_area(lane_spacing_m),
+        limits or Limits(max_speed_mps=2.5, max_angular_rate_radps=0.5),
+        profile=profile,
+        average_speed_mps=PAPER_AVERAGE_SPEED_MPS,
+    )
