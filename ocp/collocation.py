@@ -1,0 +1,925 @@
+"""Direct collocation of the refinement problem with ``casadi.Opti``.
+
+Transcription
+-------------
+The horizon ``[0, T]`` is cut into N equal intervals of length ``h = T / N``.  On
+interval k the control ``u_k`` is constant (so a re-simulation with the same
+piecewise-constant control is the same continuous problem) and the state is a
+polynomial of degree d through the grid state ``x_k`` and d collocation states
+``X_k,j`` at ``t_k + tau_j h``, Legendre or Radau points (degree 3, Radau by default).
+The collocation equations ``h f(X_k,j, u_k, c) = sum_r C_rj X_k,r`` use THE dynamics
+function of :mod:`models.dynamics` (called symbolically, mapped over the stages), and
+continuity ``x_k+1 = sum_r D_r X_k,r`` closes the gaps.
+
+The attitude is a quaternion.  Its norm is kept by the dynamics themselves: the
+function carries the stabilising term ``k (1 - |q|^2) q``, under which the unit
+sphere is invariant and attracting, so the collocated quaternion stays unit to the
+collocation error (reported as ``max_quaternion_norm_error``).  Imposing ``|q| = 1``
+at the nodes as well would over-determine the problem.  The goal attitude is imposed
+as ``vec(q_goal^* (x) q_N) = 0`` (three equations, either sign of ``q_N``).
+
+Ordering for FATROP
+-------------------
+FATROP's ``structure_detection: auto`` needs a stage-wise NLP.  The variables are
+declared stage by stage: ``s_k`` (the state, augmented with ``T`` when the horizon is
+free and with the previous control when control rates are bounded, so that nothing
+couples stages but the dynamics), then ``u_k`` and the collocation states, then
+``s_k+1``.  The constraints are added stage by stage too: first the gap-closing
+equality ``s_k+1 = F(s_k, u_k, X_k)``, then that stage's path constraints (start
+state, collocation equations, bounds).  IPOPT solves the same NLP.
+
+Structure cache
+---------------
+An NLP is built once per structure (vehicle, actuators, N, degree, scheme, objective
+kind, free or fixed horizon, rate bounds or not) and solver configuration; start,
+goal, horizon bounds, current, control bounds, limits and weights are Opti parameters,
+so a second request of the same structure only sets values and solves.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Hashable
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation, Slerp
+
+from models.actuators import ActuatorSet
+from models.dynamics import STATE_SIZE, DynamicsModel, state_pose
+from models.trajectory import Trajectory, Verification, verify_by_simulation
+from models.vehicle import Vehicle
+from ocp.problem import ObjectiveKind, RefinementProblem
+from ocp.solution import RefinementResult, classify_status
+
+Array = NDArray[np.float64]
+
+SolverName = Literal["ipopt", "fatrop"]
+Scheme = Literal["radau", "legendre"]
+
+NX = STATE_SIZE
+BIG = 1e20  # "no bound" in a parameter (Opti takes finite values only) ...
+INFINITE = 1e19  # ... and beyond this a bound becomes inf for the solver (FATROP needs it)
+RATE_NONE = 1e6  # a rate bound enters a constraint expression, so "none" must be finite
+
+
+# =============================================================================
+# Options
+# =============================================================================
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """How to transcribe and solve.
+
+    Parameters
+    ----------
+    intervals : int
+        N, the number of collocation intervals.
+    degree : int
+        Collocation polynomial degree d (1..9).
+    scheme : {"radau", "legendre"}
+    solver : {"ipopt", "fatrop"}
+        IPOPT with MUMPS (as casadi ships it), or FATROP (stage-wise structure).
+    tolerance : float
+        The solver's convergence tolerance; also the bound on the constraint
+        violation for our ``solved`` status is ``max(10 * tolerance, 1e-6)``.
+    max_iterations : int
+    max_cpu_s : float
+        CPU-time limit of the solver (IPOPT ``max_cpu_time``; for FATROP, which has no
+        such option, checked between iterations by a callback).
+    sample_dt_s : float
+        Spacing of the dense trajectory (s).
+    verify : bool
+        Re-simulate the refined controls through the simulator.
+    expand : bool
+        Expand the MX graph to SX before solving (faster evaluations, slower build).
+    """
+
+    intervals: int = 50
+    degree: int = 3
+    scheme: Scheme = "radau"
+    solver: SolverName = "ipopt"
+    tolerance: float = 1e-6
+    max_iterations: int = 500
+    max_cpu_s: float = 30.0
+    sample_dt_s: float = 0.5
+    verify: bool = True
+    expand: bool = True
+    print_level: int = 0
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.intervals <= 2000:
+            raise ValueError("intervals: must be in 1..2000")
+        if not 1 <= self.degree <= 9:
+            raise ValueError("degree: must be in 1..9")
+        if self.scheme not in ("radau", "legendre"):
+            raise ValueError("scheme: must be 'radau' or 'legendre'")
+        if self.solver not in ("ipopt", "fatrop"):
+            raise ValueError("solver: must be 'ipopt' or 'fatrop'")
+        if not self.tolerance > 0:
+            raise ValueError("tolerance: must be > 0")
+        if self.max_iterations < 1:
+            raise ValueError("max_iterations: must be >= 1")
+        if not self.max_cpu_s > 0:
+            raise ValueError("max_cpu_s: must be > 0")
+        if not self.sample_dt_s > 0:
+            raise ValueError("sample_dt_s: must be > 0")
+
+    @property
+    def violation_tolerance(self) -> float:
+        return max(10.0 * self.tolerance, 1e-6)
+
+    def solver_settings(self) -> dict[str, Any]:
+        """The options handed to ``Opti.solver`` (reported with the result)."""
+        if self.solver == "ipopt":
+            return {
+                "expand": self.expand,
+                "print_time": False,
+                "ipopt": {
+                    "tol": self.tolerance,
+                    "max_iter": self.max_iterations,
+                    "max_cpu_time": self.max_cpu_s,
+                    "print_level": self.print_level,
+                    "sb": "yes",
+                    "linear_solver": "mumps",
+                    "mumps_pivot_order": 0,  # AMD: half the factorisation time of the default
+                    "mu_strategy": "adaptive",
+                },
+            }
+        return {
+            "expand": True,  # FATROP needs SX to detect the structure
+            "print_time": False,
+            "structure_detection": "auto",
+            "fatrop": {
+                "tol": self.tolerance,
+                "max_iter": self.max_iterations,
+                "print_level": self.print_level,
+            },
+        }
+
+
+# =============================================================================
+# Collocation coefficients
+# =============================================================================
+
+
+@dataclass(frozen=True)
+class CollocationScheme:
+    """Points ``tau_0 = 0, tau_1..tau_d`` and the matrices of the collocation equations:
+    ``C[r, j]`` is the derivative of the r-th Lagrange basis polynomial at ``tau_j``,
+    ``D[r]`` its value at 1, ``B[r]`` its integral over [0, 1]."""
+
+    degree: int
+    name: str
+    tau: Array
+    C: Array
+    D: Array
+    B: Array
+
+    @classmethod
+    def build(cls, degree: int, name: str) -> CollocationScheme:
+        tau = np.concatenate([[0.0], np.asarray(ca.collocation_points(degree, name), float)])
+        n = degree + 1
+        C = np.zeros((n, n))
+        D = np.zeros(n)
+        B = np.zeros(n)
+        for r in range(n):
+            basis = np.poly1d([1.0])
+            for s in range(n):
+                if s != r:
+                    basis *= np.poly1d([1.0, -tau[s]]) / (tau[r] - tau[s])
+            D[r] = basis(1.0)
+            derivative = np.polyder(basis)
+            for j in range(n):
+                C[r, j] = derivative(tau[j])
+            B[r] = np.polyint(basis)(1.0)
+        return cls(degree, name, tau, C, D, B)
+
+    def basis_at(self, tau: Array) -> Array:
+        """``(len(tau), d + 1)`` values of the Lagrange basis at ``tau`` in [0, 1]."""
+        t = np.asarray(tau, dtype=float)
+        n = self.degree + 1
+        out = np.ones((t.size, n))
+        for r in range(n):
+            for s in range(n):
+                if s != r:
+                    out[:, r] *= (t - self.tau[s]) / (self.tau[r] - self.tau[s])
+        return out
+
+    @property
+    def ends_on_point(self) -> bool:
+        """Radau's last point is tau = 1: the last collocation state is x_k+1."""
+        return bool(abs(self.tau[-1] - 1.0) < 1e-12)
+
+
+# =============================================================================
+# Structure key and the NLP
+# =============================================================================
+
+
+def _fingerprint(*arrays: Any) -> str:
+    digest = hashlib.sha1()
+    for a in arrays:
+        digest.update(np.ascontiguousarray(np.asarray(a, dtype=float)).tobytes())
+        digest.update(b"|")
+    return digest.hexdigest()
+
+
+def vehicle_fingerprint(vehicle: Vehicle) -> str:
+    """Everything of a vehicle that enters the dynamics function."""
+    return _fingerprint(
+        vehicle.metric,
+        vehicle.drag,
+        [vehicle.weight_n, vehicle.buoyancy_n],
+        vehicle.cg_m,
+        vehicle.cb_m,
+    )
+
+
+def actuators_fingerprint(actuators: ActuatorSet) -> str:
+    """The input fields (the bounds are parameters, not structure)."""
+    return _fingerprint(actuators.fields)
+
+
+def structure_key(problem: RefinementProblem, options: RefineOptions) -> tuple[Hashable, ...]:
+    """What fixes the NLP's structure; everything else is a parameter value."""
+    return (
+        vehicle_fingerprint(problem.vehicle),
+        actuators_fingerprint(problem.actuators),
+        options.intervals,
+        options.degree,
+        options.scheme,
+        problem.objective.kind,
+        not problem.horizon.is_fixed,
+        problem.has_rate_limits,
+        problem.limits.depth_band_m is not None,
+        problem.limits.max_speed_mps is not None,
+    )
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+@dataclass
+class InitialGuess:
+    """Values for every decision variable: grid states ``(N+1, 13)``, collocation
+    states ``(N, d, 13)``, controls ``(N, m)``, horizon (s)."""
+
+    states: Array
+    collocation_states: Array
+    controls: Array
+    horizon_s: float
+
+
+@dataclass
+class RawSolution:
+    solver_status: str
+    iterations: int
+    objective: float
+    max_violation: float
+    solve_time_s: float
+    guess: InitialGuess  # the returned point, in the same layout
+
+
+class CollocationNLP:
+    """One built NLP: an Opti problem of a fixed structure with its solver."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        actuators: ActuatorSet,
+        *,
+        intervals: int,
+        degree: int,
+        scheme: Scheme,
+        objective_kind: ObjectiveKind,
+        free_horizon: bool,
+        rate_limited: bool,
+        depth_limited: bool = False,
+        speed_limited: bool = False,
+    ) -> None:
+        start_clock = time.perf_counter()
+        self.intervals = N = intervals
+        self.collocation = coll = CollocationScheme.build(degree, scheme)
+        self.free_horizon = free_horizon
+        self.rate_limited = rate_limited
+        self.objective_kind = objective_kind
+        self.m = m = actuators.size
+        d = degree
+        dynamics = DynamicsModel(vehicle, actuators).function
+        opti = self.opti = ca.Opti()
+
+        # ---------------------------------------------------------------------
+        # Parameters: everything a request may change without a rebuild
+        # ---------------------------------------------------------------------
+        self.p_start = opti.parameter(NX)
+        self.p_goal_position = opti.parameter(3)
+        self.p_goal_quaternion = opti.parameter(4)
+        self.p_goal_velocity = opti.parameter(6)
+        self.p_horizon = opti.parameter(2)  # (T_min, T_max); equal when fixed
+        self.p_current = opti.parameter(3)
+        self.p_max_controls = opti.parameter(m)
+        self.p_control_scale = opti.parameter(m)  # energy weight 1 / scale^2
+        self.p_rates = opti.parameter(m)
+        self.p_depth = opti.parameter(2)  # (z_min, z_max)
+        self.p_max_speed_sq = opti.parameter()
+        self.p_weights = opti.parameter(2)  # (time, energy)
+
+        # ---------------------------------------------------------------------
+        # Variables, declared stage by stage (FATROP ordering)
+        # ---------------------------------------------------------------------
+        self.X: list[ca.MX] = []  # grid states
+        self.T: list[ca.MX] = []  # horizon copies (free horizon)
+        self.U_prev: list[ca.MX] = []  # previous controls (rate bounds)
+        self.U: list[ca.MX] = []
+        self.XC: list[ca.MX] = []  # (13, d) collocation states
+        for k in range(N + 1):
+            self.X.append(opti.variable(NX))
+            if free_horizon:
+                self.T.append(opti.variable())
+            if rate_limited:
+                self.U_prev.append(opti.variable(m))
+            if k < N:
+                self.U.append(opti.variable(m))
+                self.XC.append(opti.variable(NX, d))
+
+        # ---------------------------------------------------------------------
+        # One stage as a function, mapped over the N stages
+        # ---------------------------------------------------------------------
+        xs = ca.SX.sym("x", NX)
+        xcs = ca.SX.sym("xc", NX, d)
+        us = ca.SX.sym("u", m)
+        hs = ca.SX.sym("h")
+        cs = ca.SX.sym("c", 3)
+        points = [xs] + [xcs[:, j] for j in range(d)]
+        residuals = []
+        for j in range(1, d + 1):
+            slope = sum(coll.C[r, j] * points[r] for r in range(d + 1))
+            residuals.append(hs * dynamics(points[j], us, cs) - slope)
+        x_end = sum(coll.D[r] * points[r] for r in range(d + 1))
+        stage = ca.Function(
+            "collocation_stage",
+            [xs, xcs, us, hs, cs],
+            [ca.vertcat(*residuals), x_end],
+            ["x", "xc", "u", "h", "current_ned"],
+            ["residual", "x_end"],
+        )
+        horizon = ca.hcat(self.T[:N]) if free_horizon else self.p_horizon[0]
+        steps = horizon / N
+        mapped = stage.map(N)
+        residual_all, x_end_all = mapped(
+            ca.hcat(self.X[:N]),
+            ca.hcat(self.XC),
+            ca.hcat(self.U),
+            steps if free_horizon else ca.repmat(steps, 1, N),
+            ca.repmat(self.p_current, 1, N),
+        )
+
+        # ---------------------------------------------------------------------
+        # Constraints, stage by stage: gap closing first, then path constraints
+        # ---------------------------------------------------------------------
+        path_points = list(range(d - 1 if coll.ends_on_point else d))  # x_k+1 is a node
+        for k in range(N + 1):
+            if k < N:
+                gap = [self.X[k + 1] - x_end_all[:, k]]
+                if free_horizon:
+                    gap.append(self.T[k + 1] - self.T[k])
+                if rate_limited:
+                    gap.append(self.U_prev[k + 1] - self.U[k])
+                opti.subject_to(ca.vertcat(*gap) == 0)
+            x = self.X[k]
+            if k == 0:
+                opti.subject_to(x - self.p_start == 0)
+                if free_horizon:
+                    opti.subject_to(opti.bounded(self.p_horizon[0], self.T[0], self.p_horizon[1]))
+                if rate_limited:
+                    opti.subject_to(self.U_prev[0] - self.U[0] == 0)
+            if k < N:
+                u = self.U[k]
+                opti.subject_to(residual_all[:, k] == 0)
+                opti.subject_to(opti.bounded(-self.p_max_controls, u, self.p_max_controls))
+                if rate_limited and k > 0:
+                    h_k = self.T[k] / N if free_horizon else steps
+                    opti.subject_to(
+                        opti.bounded(-ca.inf, u - self.U_prev[k] - self.p_rates * h_k, 0)
+                    )
+                    opti.subject_to(
+                        opti.bounded(-ca.inf, self.U_prev[k] - u - self.p_rates * h_k, 0)
+                    )
+            # depth and speed at the node and at the interior collocation points
+            samples = [x] + ([self.XC[k][:, j] for j in path_points] if k < N else [])
+            for point in samples if k > 0 else samples[1:]:
+                if depth_limited:
+                    opti.subject_to(opti.bounded(self.p_depth[0], point[2], self.p_depth[1]))
+                if speed_limited:
+                    nu = point[7:10]
+                    opti.subject_to(opti.bounded(-ca.inf, ca.dot(nu, nu), self.p_max_speed_sq))
+            if k == N:
+                q = x[3:7]
+                qg = self.p_goal_quaternion
+                vector_error = qg[0] * q[1:4] - q[0] * qg[1:4] - ca.cross(qg[1:4], q[1:4])
+                opti.subject_to(
+                    ca.vertcat(
+                        x[0:3] - self.p_goal_position, vector_error, x[7:13] - self.p_goal_velocity
+                    )
+                    == 0
+                )
+
+        # ---------------------------------------------------------------------
+        # Objective
+        # ---------------------------------------------------------------------
+        weights = 1.0 / self.p_control_scale**2
+        energy = 0
+        for k in range(N):
+            h_k = self.T[k] / N if free_horizon else steps
+            energy = energy + h_k * ca.dot(weights, self.U[k] ** 2)
+        total_time = self.T[0] if free_horizon else self.p_horizon[0]
+        if objective_kind == "energy":
+            self.objective = energy
+        elif objective_kind == "time":
+            self.objective = total_time
+        else:
+            self.objective = self.p_weights[0] * total_time + self.p_weights[1] * energy
+        opti.minimize(self.objective)
+
+        # ---------------------------------------------------------------------
+        # The NLP as Opti baked it, and the layout of its variable vector
+        # ---------------------------------------------------------------------
+        self._set_neutral_values()
+        opti.advanced.bake()
+        self.nlp = {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}
+        self._bounds = ca.Function("nlp_bounds", [opti.p], [opti.lbg, opti.ubg])
+        lbg0, ubg0 = (np.asarray(b, float).reshape(-1) for b in self._bounds(opti.value(opti.p)))
+        self.equality = [bool(e) for e in lbg0 == ubg0]  # equal at neutral values: equations
+        self._layout = self._variable_layout()
+        self.transcription_time_s = time.perf_counter() - start_clock
+        self.solvers: dict[str, tuple[ca.Function, float]] = {}
+        self.lock = threading.Lock()
+
+    # -- layout ----------------------------------------------------------------
+
+    def _variable_layout(self) -> dict[str, Array]:
+        """Positions of each variable group in Opti's ``x`` (by evaluating the unpacking
+        of ``x = 0, 1, 2, ...``): no hand-indexed lists."""
+        N = self.intervals
+        groups = {
+            "states": ca.hcat(self.X),
+            "collocation": ca.hcat([ca.vec(xc) for xc in self.XC]),
+            "controls": ca.hcat(self.U),
+        }
+        if self.free_horizon:
+            groups["horizon"] = ca.hcat(self.T)
+        if self.rate_limited:
+            groups["previous_controls"] = ca.hcat(self.U_prev)
+        unpack = ca.Function("unpack", [self.opti.x], list(groups.values()))
+        index = unpack(np.arange(self.opti.nx, dtype=float))
+        if not isinstance(index, (list, tuple)):
+            index = [index]
+        layout = {k: np.asarray(v, float).astype(int) for k, v in zip(groups, index, strict=True)}
+        assert layout["states"].shape == (NX, N + 1)
+        return layout
+
+    def pack(self, guess: InitialGuess) -> Array:
+        """The flat initial point of a guess."""
+        x0 = np.zeros(self.opti.nx)
+        lay = self._layout
+        x0[lay["states"].T.reshape(-1)] = guess.states.reshape(-1)
+        # collocation: column k is vec(XC_k) of (13, d), column-major
+        coll = np.transpose(guess.collocation_states, (0, 2, 1))  # (N, 13, d)
+        x0[lay["collocation"].T.reshape(-1)] = np.array(
+            [c.reshape(-1, order="F") for c in coll]
+        ).reshape(-1)
+        x0[lay["controls"].T.reshape(-1)] = guess.controls.reshape(-1)
+        if self.free_horizon:
+            x0[lay["horizon"].reshape(-1)] = guess.horizon_s
+        if self.rate_limited:
+            previous = np.vstack([guess.controls[:1], guess.controls])
+            x0[lay["previous_controls"].T.reshape(-1)] = previous.reshape(-1)
+        return x0
+
+    def unpack(self, x: Array, horizon_parameter: float) -> InitialGuess:
+        N, d = self.intervals, self.collocation.degree
+        lay = self._layout
+        states = x[lay["states"]].T
+        coll = np.array([x[lay["collocation"][:, k]].reshape(NX, d, order="F").T for k in range(N)])
+        controls = x[lay["controls"]].T
+        horizon = float(x[lay["horizon"][0, 0]]) if self.free_horizon else horizon_parameter
+        return InitialGuess(states, coll, controls, horizon)
+
+    # -- solvers ---------------------------------------------------------------
+
+    def solver(self, options: RefineOptions) -> tuple[ca.Function, float, bool]:
+        """The solver of these options (built on first use): function, build time, hit."""
+        key = repr(sorted(_flatten(options.solver_settings()).items()))
+        if key in self.solvers:
+            function, built = self.solvers[key]
+            return function, built, True
+        start = time.perf_counter()
+        settings = options.solver_settings()
+        if options.solver == "fatrop":
+            settings = {**settings, "equality": self.equality}
+        function = ca.nlpsol(f"refine_{options.solver}", options.solver, self.nlp, settings)
+        built = time.perf_counter() - start
+        self.solvers[key] = (function, built)
+        return function, built, False
+
+    def _set_neutral_values(self) -> None:
+        o = self.opti
+        o.set_value(self.p_start, np.r_[0, 0, 0, 1, 0, 0, 0, np.zeros(6)])
+        o.set_value(self.p_goal_position, np.zeros(3))
+        o.set_value(self.p_goal_quaternion, [1, 0, 0, 0])
+        o.set_value(self.p_goal_velocity, np.zeros(6))
+        o.set_value(self.p_horizon, [1.0, 2.0])
+        o.set_value(self.p_current, np.zeros(3))
+        o.set_value(self.p_max_controls, np.full(self.m, BIG))
+        o.set_value(self.p_control_scale, np.ones(self.m))
+        o.set_value(self.p_rates, np.full(self.m, RATE_NONE))
+        o.set_value(self.p_depth, [-BIG, BIG])
+        o.set_value(self.p_max_speed_sq, BIG)
+        o.set_value(self.p_weights, [1.0, 1.0])
+
+    def set_problem(self, problem: RefinementProblem) -> Array:
+        """Parameter values of a request, as the flat ``p`` of the NLP."""
+        o = self.opti
+        lim = problem.limits
+        o.set_value(self.p_start, problem.start)
+        o.set_value(self.p_goal_position, problem.goal[0:3])
+        o.set_value(self.p_goal_quaternion, problem.goal[3:7])
+        o.set_value(self.p_goal_velocity, problem.goal[7:13])
+        o.set_value(self.p_horizon, [problem.horizon.minimum_s, problem.horizon.maximum_s])
+        o.set_value(self.p_current, problem.current_ned)
+        o.set_value(self.p_max_controls, np.minimum(problem.actuators.max_controls, BIG))
+        o.set_value(self.p_control_scale, problem.control_scale)
+        rates = lim.max_control_rates if lim.max_control_rates is not None else [RATE_NONE] * self.m
+        o.set_value(self.p_rates, np.minimum(np.asarray(rates, float), RATE_NONE))
+        depth = lim.depth_band_m if lim.depth_band_m is not None else (-BIG, BIG)
+        o.set_value(self.p_depth, np.clip(np.asarray(depth, float), -BIG, BIG))
+        speed = lim.max_speed_mps
+        o.set_value(self.p_max_speed_sq, BIG if speed is None or speed > 1e10 else speed**2)
+        o.set_value(
+            self.p_weights, [problem.objective.time_weight, problem.objective.energy_weight]
+        )
+        return np.asarray(o.value(o.p), float).reshape(-1)
+
+    def solve(
+        self, problem: RefinementProblem, guess: InitialGuess, options: RefineOptions
+    ) -> RawSolution:
+        """Set the request's values and initial guess, solve, and read the point back."""
+        function, _, _ = self.solver(options)
+        start = time.perf_counter()
+        p = self.set_problem(problem)
+        lbg, ubg = (np.asarray(b, float).reshape(-1) for b in self._bounds(p))
+        lbg[lbg <= -INFINITE] = -np.inf
+        ubg[ubg >= INFINITE] = np.inf
+        x0 = self.pack(guess)
+        try:
+            out = function(x0=x0, p=p, lbg=lbg, ubg=ubg)
+            stats = function.stats()
+            x = np.asarray(out["x"], float).reshape(-1)
+            g = np.asarray(out["g"], float).reshape(-1)
+            objective = float(out["f"])
+        except RuntimeError as exc:  # an evaluation error that casadi raises
+            stats = {"return_status": _short(str(exc)), "iter_count": -1}
+            x, g, objective = x0, np.full(len(lbg), np.nan), float("nan")
+        elapsed = time.perf_counter() - start
+        status = str(stats.get("return_status", "unknown"))
+        iterations = int(stats.get("iter_count", -1))
+        with np.errstate(invalid="ignore"):
+            gaps = np.concatenate([[0.0], lbg - g, g - ubg])
+        violation = float(np.max(gaps)) if np.all(np.isfinite(g)) else float("inf")
+        point = self.unpack(x, problem.horizon.minimum_s)
+        return RawSolution(status, iterations, objective, violation, elapsed, point)
+
+
+def _short(message: str) -> str:
+    last = [line for line in message.strip().splitlines() if line.strip()]
+    return last[-1][:200] if last else "error"
+
+
+# =============================================================================
+# Cache
+# =============================================================================
+
+CACHE_SIZE = 16
+_cache: OrderedDict[tuple[Hashable, ...], CollocationNLP] = OrderedDict()
+_cache_lock = threading.Lock()
+
+
+def clear_cache() -> None:
+    with _cache_lock:
+        _cache.clear()
+
+
+def cached_nlp(problem: RefinementProblem, options: RefineOptions) -> tuple[CollocationNLP, bool]:
+    """The built NLP for this structure, and whether it came from the cache."""
+    key = structure_key(problem, options)
+    with _cache_lock:
+        nlp = _cache.get(key)
+        if nlp is not None:
+            _cache.move_to_end(key)
+            return nlp, True
+    nlp = CollocationNLP(
+        problem.vehicle,
+        problem.actuators,
+        intervals=options.intervals,
+        degree=options.degree,
+        scheme=options.scheme,
+        objective_kind=problem.objective.kind,
+        free_horizon=not problem.horizon.is_fixed,
+        rate_limited=problem.has_rate_limits,
+        depth_limited=problem.limits.depth_band_m is not None,
+        speed_limited=problem.limits.max_speed_mps is not None,
+    )
+    with _cache_lock:
+        _cache[key] = nlp
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+    return nlp, False
+
+
+# =============================================================================
+# Initial guesses
+# =============================================================================
+
+
+def _time_grid(horizon_s: float, intervals: int, tau: Array) -> tuple[Array, Array]:
+    """Grid times ``(N+1,)`` and collocation times ``(N, d)``."""
+    h = horizon_s / intervals
+    nodes = np.arange(intervals + 1, dtype=float) * h
+    colloc = np.asarray(nodes[:-1, None] + h * tau[None, 1:], dtype=float)
+    return nodes, colloc
+
+
+def straight_line_states(problem: RefinementProblem, times: Array, horizon_s: float) -> Array:
+    """A cold-start guess: the position along the straight line and the attitude along
+    the slerp from start to goal, both with the rest-to-rest profile ``3 s^2 - 2 s^3``;
+    the body velocity is the one of that motion."""
+    s_of = np.clip(np.asarray(times, float) / horizon_s, 0.0, 1.0)
+    s = 3 * s_of**2 - 2 * s_of**3
+    ds = (6 * s_of - 6 * s_of**2) / horizon_s
+    b0, b1 = problem.start[0:3], problem.goal[0:3]
+    q0, q1 = problem.start[3:7], problem.goal[3:7]
+    rotations = Rotation.from_quat(np.array([np.r_[q0[1:], q0[0]], np.r_[q1[1:], q1[0]]]))
+    slerp = Slerp([0.0, 1.0], rotations)
+    R = slerp(s)
+    relative = (rotations[0].inv() * rotations[1]).as_rotvec()  # body-frame rotation vector
+    quat = R.as_quat()
+    quat = np.column_stack([quat[:, 3], quat[:, :3]])
+    quat = _continuous_sign(quat, q0)
+    position = b0[None, :] + s[:, None] * (b1 - b0)[None, :]
+    v_ned = ds[:, None] * (b1 - b0)[None, :]
+    matrices = R.as_matrix()
+    nu = np.einsum("kji,kj->ki", matrices, v_ned)
+    omega = ds[:, None] * relative[None, :]
+    return np.hstack([position, quat, nu, omega])
+
+
+def _continuous_sign(quat: Array, reference: Array) -> Array:
+    out = quat.copy()
+    previous = np.asarray(reference, float)
+    for k in range(len(out)):
+        if np.dot(out[k], previous) < 0:
+            out[k] = -out[k]
+        previous = out[k]
+    return out
+
+
+def _states_from_trajectory(trajectory: Trajectory, times: Array, horizon_s: float) -> Array:
+    """Trajectory states at ``times`` of the refinement horizon (the trajectory's own
+    time rescaled onto ``[0, horizon_s]``; velocities scaled accordingly)."""
+    t = np.asarray(trajectory.t_s, float) - float(trajectory.t_s[0])
+    duration = float(t[-1]) if t[-1] > 0 else horizon_s
+    scale = duration / horizon_s
+    tt = np.clip(np.asarray(times, float).reshape(-1) * scale, 0.0, duration)
+    position = np.column_stack([np.interp(tt, t, trajectory.position[:, i]) for i in range(3)])
+    velocity = scale * np.column_stack(
+        [np.interp(tt, t, trajectory.velocity[:, i]) for i in range(6)]
+    )
+    q = _continuous_sign(np.asarray(trajectory.quaternion, float), trajectory.quaternion[0])
+    rotations = Rotation.from_quat(np.column_stack([q[:, 1:], q[:, 0]]))
+    if len(t) > 1:
+        R = Slerp(t, rotations)(tt)
+    else:
+        R = Rotation.from_quat(np.tile(rotations.as_quat(), (len(tt), 1)))
+    quat = R.as_quat()
+    quat = _continuous_sign(np.column_stack([quat[:, 3], quat[:, :3]]), q[0])
+    return np.hstack([position, quat, velocity])
+
+
+def _controls_from_trajectory(
+    trajectory: Trajectory, times: Array, horizon_s: float, m: int
+) -> Array:
+    t = np.asarray(trajectory.t_s, float) - float(trajectory.t_s[0])
+    duration = float(t[-1]) if t[-1] > 0 else horizon_s
+    scale = duration / horizon_s
+    tt = np.clip(times * scale, 0.0, duration)
+    controls = np.asarray(trajectory.controls, float)
+    if controls.ndim != 2 or controls.shape[1] != m:
+        return np.zeros((len(tt), m))
+    # forces scale with accelerations (~ 1 / time^2) where the horizon differs
+    return scale**2 * np.column_stack([np.interp(tt, t, controls[:, a]) for a in range(m)])
+
+
+def initial_guess(
+    problem: RefinementProblem,
+    options: RefineOptions,
+    warm_start: Trajectory | None = None,
+) -> InitialGuess:
+    """Grid and collocation values from a trajectory (warm start) or the straight line
+    (cold start).  The horizon is the problem's guess, or for a free horizon without a
+    guess the warm start's duration when it lies within the bounds."""
+    coll = CollocationScheme.build(options.degree, options.scheme)
+    horizon = problem.horizon.initial_s
+    if warm_start is not None and problem.horizon.guess_s is None:
+        duration = float(warm_start.t_s[-1] - warm_start.t_s[0])
+        if problem.horizon.minimum_s <= duration <= problem.horizon.maximum_s:
+            horizon = duration
+    nodes, colloc = _time_grid(horizon, options.intervals, coll.tau)
+    N, d, m = options.intervals, options.degree, problem.actuators.size
+    mids = nodes[:-1] + 0.5 * horizon / N
+    if warm_start is None:
+        states = straight_line_states(problem, nodes, horizon)
+        cstates = straight_line_states(problem, colloc.reshape(-1), horizon)
+        controls = np.zeros((N, m))
+    else:
+        states = _states_from_trajectory(warm_start, nodes, horizon)
+        cstates = _states_from_trajectory(warm_start, colloc.reshape(-1), horizon)
+        controls = _controls_from_trajectory(warm_start, mids, horizon, m)
+        bounds = np.asarray(problem.actuators.max_controls, float)
+        controls = np.clip(controls, -bounds, bounds)
+    states[0] = problem.start
+    return InitialGuess(states, cstates.reshape(N, d, NX), controls, horizon)
+
+
+# =============================================================================
+# Results: grid, dense trajectory, re-simulation
+# =============================================================================
+
+
+def _grid_trajectory(point: InitialGuess) -> Trajectory:
+    N = len(point.controls)
+    t = np.linspace(0.0, point.horizon_s, N + 1)
+    x = point.states
+    controls = np.vstack([point.controls, point.controls[-1:]])
+    q = x[:, 3:7] / np.linalg.norm(x[:, 3:7], axis=1, keepdims=True)
+    return Trajectory(t, x[:, 0:3].copy(), q, x[:, 7:13].copy(), controls)
+
+
+def dense_trajectory(point: InitialGuess, scheme: CollocationScheme, dt_s: float) -> Trajectory:
+    """The collocation polynomials sampled every ``dt_s`` (and at the end)."""
+    N = len(point.controls)
+    T = point.horizon_s
+    h = T / N
+    count = max(int(math.ceil(T / dt_s)), N) + 1
+    t = np.linspace(0.0, T, count)
+    k = np.minimum((t / h).astype(int), N - 1)
+    tau = t / h - k
+    basis = scheme.basis_at(tau)  # (count, d+1)
+    values = np.stack(
+        [np.vstack([point.states[i], point.collocation_states[i]]) for i in range(N)]
+    )  # (N, d+1, 13)
+    x = np.einsum("kr,krn->kn", basis, values[k])
+    x[-1] = point.states[-1]
+    q = x[:, 3:7] / np.linalg.norm(x[:, 3:7], axis=1, keepdims=True)
+    return Trajectory(t, x[:, 0:3], q, x[:, 7:13], point.controls[k])
+
+
+def _verify(problem: RefinementProblem, point: InitialGuess, dense: Trajectory) -> Verification:
+    model = DynamicsModel(problem.vehicle, problem.actuators)
+    N = len(point.controls)
+    h = point.horizon_s / N
+    controls = point.controls
+
+    def control(t: float) -> Array:
+        return np.asarray(controls[min(max(int(t / h), 0), N - 1)])
+
+    goal_pose = state_pose(problem.goal)
+    # Start exactly at the problem's start: the collocated first state equals it only to
+    # rounding, and a torpedo in surge is open-loop unstable (Munk moment), so even
+    # 1e-15 off the symmetry plane would grow into a visible out-of-plane drift.
+    first = problem.start
+    position, quaternion, velocity = (
+        a.copy() for a in (dense.position, dense.quaternion, dense.velocity)
+    )
+    position[0], quaternion[0], velocity[0] = first[0:3], first[3:7], first[7:13]
+    planned = replace(dense, position=position, quaternion=quaternion, velocity=velocity)
+    return verify_by_simulation(
+        model,
+        planned,
+        control,
+        goal_pose,
+        breakpoints=[k * h for k in range(1, N)],
+        current_ned=problem.current_ned,
+        rtol=1e-9,
+        atol=1e-9,
+    )
+
+
+def _quaternion_norm_error(point: InitialGuess) -> float:
+    q = np.vstack([point.states[:, 3:7], point.collocation_states.reshape(-1, NX)[:, 3:7]])
+    return float(np.max(np.abs(np.linalg.norm(q, axis=1) - 1.0)))
+
+
+# =============================================================================
+# Entry point
+# =============================================================================
+
+
+@dataclass
+class _Notes:
+    items: list[str] = field(default_factory=list)
+
+
+def refine(
+    problem: RefinementProblem,
+    options: RefineOptions | None = None,
+    warm_start: Trajectory | None = None,
+) -> RefinementResult:
+    """Solve the refinement OCP; picklable in, picklable out, never raises on an
+    infeasible or failed solve (the status says what happened).
+
+    The built NLP is taken from the per-process cache when its structure was seen
+    before (``cache_hit``; ``build_time_s`` is then 0)."""
+    options = options or RefineOptions()
+    notes = _Notes()
+    nlp, hit = cached_nlp(problem, options)
+    guess = initial_guess(problem, options, warm_start)
+    with nlp.lock:
+        _, solver_build_s, solver_hit = nlp.solver(options)
+        raw = nlp.solve(problem, guess, options)
+    build_time_s = (0.0 if hit else nlp.transcription_time_s) + (
+        0.0 if solver_hit else solver_build_s
+    )
+    status = classify_status(
+        options.solver,
+        raw.solver_status,
+        raw.max_violation,
+        options.violation_tolerance,
+        iterations=raw.iterations,
+        max_iterations=options.max_iterations,
+        elapsed_s=raw.solve_time_s,
+        max_cpu_s=options.max_cpu_s,
+    )
+    point = raw.guess
+    grid = _grid_trajectory(point)
+    dense = dense_trajectory(point, nlp.collocation, options.sample_dt_s)
+    verification = None
+    finite = all(
+        np.all(np.isfinite(a)) for a in (point.states, point.collocation_states, point.controls)
+    )
+    if options.verify and finite and status != "infeasible":
+        verification = _verify(problem, point, dense)
+    elif not finite:
+        notes.items.append("the solver returned non-finite values; no re-simulation")
+    q_error = _quaternion_norm_error(point) if finite else float("nan")
+    return RefinementResult(
+        status=status,
+        solver_status=raw.solver_status,
+        solver=options.solver,
+        solver_options=options.solver_settings(),
+        objective=raw.objective,
+        iterations=raw.iterations,
+        build_time_s=build_time_s,
+        solve_time_s=raw.solve_time_s,
+        cache_hit=hit and solver_hit,
+        max_violation=raw.max_violation,
+        horizon_s=point.horizon_s,
+        grid=grid,
+        dense=dense,
+        verification=verification,
+        max_quaternion_norm_error=q_error,
+        warm_started=warm_start is not None,
+        intervals=options.intervals,
+        degree=options.degree,
+        scheme=options.scheme,
+        notes=tuple(notes.items),
+    )
+
+
+__all__ = [
+    "CollocationNLP",
+    "CollocationScheme",
+    "InitialGuess",
+    "RefineOptions",
+    "cached_nlp",
+    "clear_cache",
+    "dense_trajectory",
+    "initial_guess",
+    "refine",
+    "structure_key",
+]

@@ -1,0 +1,184 @@
+"""The refinement problem: what a direct-collocation OCP on the full forced dynamics
+is asked to do.
+
+The spec is plain data (frozen dataclasses of numbers and arrays), so it pickles and
+can be sent to a worker process.  Frames and units are those of
+:mod:`models.dynamics`: states ``x = (b, q, xi)`` with ``b`` NED position (m), ``q``
+the attitude quaternion ``(w, x, y, z)`` body to NED, ``xi = (nu, Omega)`` the body
+velocity relative to the water (m/s, rad/s); controls in the actuators' units;
+currents NED (m/s); times s.
+
+The restoring forces (``W != B``, ``C_G != C_B``) are part of the vehicle and so of
+the dynamics function: nothing is switched on here, they simply act.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.actuators import ActuatorSet
+from models.dynamics import STATE_SIZE
+from models.se3 import normalize_quaternion
+from models.vehicle import ModelError, Vehicle
+
+Array = NDArray[np.float64]
+
+ObjectiveKind = Literal["energy", "time", "weighted"]
+OBJECTIVE_KINDS: tuple[ObjectiveKind, ...] = ("energy", "time", "weighted")
+
+
+class ProblemError(ModelError):
+    """An invalid refinement problem; ``field`` names the offending entry."""
+
+
+def _state(value: ArrayLike, name: str) -> Array:
+    try:
+        x = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(name, "must be 13 numbers (b, q, xi)") from exc
+    if x.shape != (STATE_SIZE,):
+        raise ProblemError(name, f"must be 13 numbers (b, q, xi), got {x.size}")
+    if not np.all(np.isfinite(x)):
+        raise ProblemError(name, "must be finite")
+    try:
+        x[3:7] = normalize_quaternion(x[3:7])
+    except ValueError as exc:
+        raise ProblemError(f"{name}.quaternion", str(exc)) from exc
+    x.setflags(write=False)
+    return x
+
+
+@dataclass(frozen=True)
+class Objective:
+    """``energy``: ``J = int sigma^T W sigma dt`` with ``W = diag(1/scale_a^2)`` (the
+    control in units of its scale; the scale is the bound where there is one, else 1).
+    ``time``: ``J = T`` (s).  ``weighted``: ``J = time_weight * T + energy_weight *
+    energy``.  For ``energy`` alone the horizon should be fixed (a free horizon
+    drifts to its upper bound, since slower motions cost less)."""
+
+    kind: ObjectiveKind = "energy"
+    time_weight: float = 1.0
+    energy_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in OBJECTIVE_KINDS:
+            raise ProblemError("objective", f"must be one of {', '.join(OBJECTIVE_KINDS)}")
+        for name in ("time_weight", "energy_weight"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise ProblemError(f"objective.{name}", "must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """The duration ``T`` (s): fixed (``minimum_s == maximum_s``) or free within
+    ``[minimum_s, maximum_s]``; ``guess_s`` starts the solver (default: the midpoint)."""
+
+    minimum_s: float
+    maximum_s: float
+    guess_s: float | None = None
+
+    def __post_init__(self) -> None:
+        lo, hi = self.minimum_s, self.maximum_s
+        if not (np.isfinite(lo) and np.isfinite(hi)) or lo <= 0 or hi < lo:
+            raise ProblemError("horizon_s", "need 0 < minimum <= maximum, both finite")
+        if self.guess_s is not None and not lo <= self.guess_s <= hi:
+            raise ProblemError("horizon_s", "the guess must lie within the bounds")
+
+    @classmethod
+    def fixed(cls, duration_s: float) -> Horizon:
+        return cls(duration_s, duration_s)
+
+    @property
+    def is_fixed(self) -> bool:
+        return self.minimum_s == self.maximum_s
+
+    @property
+    def initial_s(self) -> float:
+        if self.guess_s is not None:
+            return self.guess_s
+        return 0.5 * (self.minimum_s + self.maximum_s)
+
+
+@dataclass(frozen=True)
+class PathLimits:
+    """Path constraints, enforced at the grid and collocation points.
+
+    ``depth_band_m``: ``(z_min, z_max)`` bounds on the NED depth ``b_z`` (m); ``None``
+    for none.  ``max_speed_mps``: bound on the speed through the water ``|nu|`` (m/s).
+    ``max_control_rates``: ``|d sigma_a / dt| <= rate_a`` (units per s) between
+    consecutive intervals (controls are piecewise constant); ``None`` for none."""
+
+    depth_band_m: tuple[float, float] | None = None
+    max_speed_mps: float | None = None
+    max_control_rates: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.depth_band_m is not None:
+            lo, hi = self.depth_band_m
+            if np.isnan(lo) or np.isnan(hi) or hi < lo:
+                raise ProblemError("limits.depth_band_m", "need z_min <= z_max")
+        if self.max_speed_mps is not None and not self.max_speed_mps > 0:
+            raise ProblemError("limits.max_speed_mps", "must be > 0")
+        if self.max_control_rates is not None:
+            rates = np.asarray(self.max_control_rates, dtype=float)
+            if rates.ndim != 1 or np.any(np.isnan(rates)) or np.any(rates <= 0):
+                raise ProblemError("limits.max_control_rates", "must be positive numbers")
+
+
+@dataclass(frozen=True, eq=False)
+class RefinementProblem:
+    """One refinement request, solver-independent.
+
+    Parameters
+    ----------
+    vehicle, actuators
+        The model; ``actuators.max_controls`` bound the controls (``inf``: none).
+    start, goal : (13,) arrays
+        States ``(b, q, xi)``; build rest states with :func:`models.dynamics.rest_state`.
+        The goal attitude is met up to the sign of the quaternion (same rotation).
+    horizon : Horizon
+    objective : Objective
+    limits : PathLimits
+    current_ned : (3,) array
+        Constant, uniform ocean current (m/s, NED).
+    """
+
+    vehicle: Vehicle
+    actuators: ActuatorSet
+    start: Array
+    goal: Array
+    horizon: Horizon
+    objective: Objective = field(default_factory=Objective)
+    limits: PathLimits = field(default_factory=PathLimits)
+    current_ned: Array = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _state(self.start, "start"))
+        object.__setattr__(self, "goal", _state(self.goal, "goal"))
+        c = np.array(self.current_ned, dtype=float).reshape(-1)
+        if c.shape != (3,) or not np.all(np.isfinite(c)):
+            raise ProblemError("current_ned", "must be 3 finite numbers (m/s, NED)")
+        c.setflags(write=False)
+        object.__setattr__(self, "current_ned", c)
+        rates = self.limits.max_control_rates
+        if rates is not None and len(rates) != self.actuators.size:
+            raise ProblemError(
+                "limits.max_control_rates", f"need one rate per input ({self.actuators.size})"
+            )
+        if self.objective.kind == "time" and self.horizon.is_fixed:
+            raise ProblemError("horizon_s", "a time-optimal problem needs a free horizon")
+
+    @property
+    def control_scale(self) -> Array:
+        """Per-input scale of the energy objective: the bound where finite, else 1."""
+        bounds = np.asarray(self.actuators.max_controls, dtype=float)
+        return np.where(np.isfinite(bounds), bounds, 1.0)
+
+    @property
+    def has_rate_limits(self) -> bool:
+        return self.limits.max_control_rates is not None
