@@ -519,9 +519,7 @@ def direction_names(missing: Array) -> tuple[str, ...]:
     for k in range(missing.shape[1]):
         v = missing[:, k]
         axes = np.flatnonzero(np.abs(v) > 1e-6)
-        label = " + ".join(
-            ("heave (depth)" if i == 2 else COORDINATE_NAMES[i]) for i in axes
-        )
+        label = " + ".join(("heave (depth)" if i == 2 else COORDINATE_NAMES[i]) for i in axes)
         names.append(label if axes.size == 1 else f"({label})")
     return tuple(names)
 
@@ -548,10 +546,12 @@ def assemble_plan(
     tolerance: VerificationTolerance | None = None,
     missing_directions: Array | None = None,
     timings_s: dict[str, float] | None = None,
+    max_samples: int = _MAX_SAMPLES,
 ) -> Plan:
     """A plan from given displacements ``xi_i`` (rows): durations, controls, samples and
     the simulation check.  ``durations_s`` may ask for longer durations of some segments
-    (a shorter one than the least under the limits is raised to it).  Used by :func:`plan_motion` and the survey."""
+    (a shorter one than the least under the limits is raised to it).  Used by
+    :func:`plan_motion` and the survey."""
     timings = dict(timings_s or {})
     t0 = time.perf_counter()
     start = np.asarray(g_start, dtype=float)
@@ -567,10 +567,11 @@ def assemble_plan(
         coefficients=tuple(s.coefficients for s in segments),
         size=actuators.size,
     )
+    # at most max_samples samples: a finer step than that is coarsened (and reported)
     if sample_dt_s is None:
-        dt = max(total / 200.0, 1e-3)
+        dt = max(total / min(200, max_samples - 1), 1e-3)
     else:
-        dt = max(float(sample_dt_s), total / _MAX_SAMPLES)
+        dt = max(float(sample_dt_s), total / max(max_samples - 1, 1))
     samples = _sample(segments, start, controls, dt)
     reached = se3_compose(start, _compose(X)) if len(X) else start
     composition = se3_distance(reached, goal)
@@ -664,6 +665,7 @@ def plan_motion(
     max_sequences: int = 48,
     exhaustive: bool = False,
     max_verifications: int = 4,
+    max_samples: int = _MAX_SAMPLES,
     seed: int = 0,
     verify: bool = True,
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
@@ -681,7 +683,8 @@ def plan_motion(
         Speed and angular-rate limits; control bounds are ``actuators.max_controls``.
     profile : {"cubic", "quintic"}
     sample_dt_s : float, optional
-        Step of the sampled trajectory (s); default 1/200 of the plan.
+        Step of the sampled trajectory (s); default 1/200 of the plan.  Coarsened if the
+        plan would have more than ``max_samples`` samples (``Plan.sample_dt_s`` says).
     segment_budget : int
         Largest number of kinematic motions in a sequence.
     starts, max_sequences, seed
@@ -724,11 +727,19 @@ def plan_motion(
         current_ned=current_ned,
         tolerance=tolerance,
         missing_directions=analysis.missing_directions,
+        max_samples=max_samples,
     )
     if float(np.linalg.norm(screw)) <= 1e-12:
         timings["search"] = time.perf_counter() - t1
         return assemble_plan(
-            vehicle, actuators, fluid, start, goal, np.zeros((0, 6)), timings_s=timings, **common  # type: ignore[arg-type]
+            vehicle,
+            actuators,
+            fluid,
+            start,
+            goal,
+            np.zeros((0, 6)),
+            timings_s=timings,
+            **common,  # type: ignore[arg-type]
         )
 
     best: _Candidate | None = None

@@ -144,8 +144,8 @@ class SurveyLeg:
 
 @dataclass(frozen=True)
 class Survey:
-    """A lawnmower mission: the legs, the mission duration (s) of the legs that are
-    planned, the indices of legs needing refinement, and notes for people."""
+    """A lawnmower mission: the legs, the mission duration (s; see ``notes`` for legs
+    needing refinement), the indices of legs needing refinement, and notes for people."""
 
     area: SurveyArea
     fluid: Fluid
@@ -159,10 +159,11 @@ class Survey:
         return not self.needs_refinement
 
 
-def _key(relative: Array, rotation: Array) -> bytes:
-    # left-invariance: a plan depends on the relative displacement, and its simulation
-    # on the start attitude too (restoring forces, current); positions drop out
-    return np.round(np.concatenate([relative.ravel(), rotation.ravel()]), 9).tobytes()
+def _key(relative: Array, rotation: Array | None) -> bytes:
+    # left-invariance: a plan depends on the relative displacement only, and so does its
+    # simulation unless restoring forces or a current single out the start attitude
+    parts = [relative.ravel()] if rotation is None else [relative.ravel(), rotation.ravel()]
+    return np.round(np.concatenate(parts), 9).tobytes()
 
 
 def _transect_plan(
@@ -230,25 +231,42 @@ def plan_survey(
     ):
         raise ModelError("average_speed_mps", "must be a positive finite number")
     lanes = area.lane_poses()
+    attitude_matters = vehicle.has_restoring_forces or bool(np.any(np.asarray(current_ned) != 0))
     cache: dict[tuple[str, bytes], Plan] = {}
     legs: list[SurveyLeg] = []
     t = 0.0
 
     def leg(kind: Literal["transect", "turn"], a: Array, b: Array) -> None:
         nonlocal t
-        key = (kind, _key(se3_compose(se3_inverse(a), b), a[:3, :3]))
+        key = (kind, _key(se3_compose(se3_inverse(a), b), a[:3, :3] if attitude_matters else None))
         cached = cache.get(key)
         if cached is None:
             if kind == "transect":
                 plan = _transect_plan(
-                    vehicle, actuators, fluid, a, b, limits, profile, average_speed_mps,
-                    current_ned, tolerance,
+                    vehicle,
+                    actuators,
+                    fluid,
+                    a,
+                    b,
+                    limits,
+                    profile,
+                    average_speed_mps,
+                    current_ned,
+                    tolerance,
                 )
             else:
                 plan = plan_motion(
-                    vehicle, actuators, fluid, a, b, limits, profile=profile,
-                    segment_budget=turn_segment_budget, current_ned=current_ned,
-                    tolerance=tolerance, seed=seed,
+                    vehicle,
+                    actuators,
+                    fluid,
+                    a,
+                    b,
+                    limits,
+                    profile=profile,
+                    segment_budget=turn_segment_budget,
+                    current_ned=current_ned,
+                    tolerance=tolerance,
+                    seed=seed,
                 )
             cache[key] = plan
         else:
@@ -276,8 +294,9 @@ def plan_survey(
     ]
     if refinement:
         notes.append(
-            f"legs {list(refinement)} have no exact kinematic plan and need the OCP refinement; "
-            "the mission duration counts only the planned legs"
+            f"legs {list(refinement)} have no verified kinematic plan and need the OCP "
+            "refinement; the mission duration counts their kinematic plan where one exists "
+            "(it is exact on paper but fails in simulation) and zero where none does"
         )
     return Survey(area, fluid, tuple(legs), t, refinement, tuple(notes))
 

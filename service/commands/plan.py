@@ -1,0 +1,140 @@
+"""``auvplan plan``: a kinematic motion plan between two configurations.
+
+:func:`run_plan` serves a :class:`~service.schemas.plans.PlanRequest` (the HTTP
+router calls it too); :func:`plan_response` turns a :class:`planning.planner.Plan`
+into its JSON schema.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
+from models.vehicle import ModelError
+from planning.planner import Limits, Plan, PlanSegment, plan_motion
+from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
+from service.commands.jsonio import add_input_argument, run_json_command
+from service.schemas.plans import (
+    PlanRequest,
+    PlanResponse,
+    PoseOut,
+    SamplesOut,
+    SegmentOut,
+    VerificationOut,
+)
+
+DEFAULT_MAX_SAMPLES = 5000
+
+
+def _rows(matrix: NDArray[np.float64]) -> list[list[float]]:
+    return [[float(v) for v in row] for row in np.atleast_2d(matrix)]
+
+
+def pose_out(g: NDArray[np.float64]) -> PoseOut:
+    """A 4x4 configuration as position, quaternion and ZYX Euler angles (degrees)."""
+    return PoseOut(
+        position=[float(v) for v in g[:3, 3]],
+        quaternion=[float(v) for v in rotation_to_quaternion(g[:3, :3])],
+        euler_deg=[float(v) for v in np.degrees(rotation_to_euler_zyx(g[:3, :3]))],
+    )
+
+
+def segment_out(s: PlanSegment) -> SegmentOut:
+    return SegmentOut(
+        field=[float(v) for v in s.field],
+        extent=s.extent,
+        duration_s=s.duration_s,
+        t_start_s=s.t_start_s,
+        profile=s.profile,
+        coefficients=_rows(s.coefficients),
+        family_index=s.family_index,
+        family_kind=s.family_kind,  # type: ignore[arg-type]
+        binding_limit=s.binding_limit,
+        decoupling_residual=s.decoupling_residual,
+        description=s.description,
+        unusual=s.unusual,
+    )
+
+
+def plan_response(plan: Plan, elapsed_s: float, *, samples: bool = True) -> PlanResponse:
+    """The JSON answer of a plan (``samples=False`` leaves the sample lists empty)."""
+    v = plan.verification
+    traj = plan.samples
+    keep = slice(None) if samples else slice(0, 0)
+    return PlanResponse(
+        status=plan.status,
+        reason=plan.reason,
+        input_names=list(plan.input_names),
+        input_fields=_rows(plan.input_fields.T),
+        segments=[segment_out(s) for s in plan.segments],
+        samples=SamplesOut(
+            t_s=[float(t) for t in traj.t_s[keep]],
+            position=_rows(traj.position[keep]) if samples else [],
+            quaternion=_rows(traj.quaternion[keep]) if samples else [],
+            velocity=_rows(traj.velocity[keep]) if samples else [],
+            controls=_rows(traj.controls[keep]) if samples else [],
+        ),
+        verification=None
+        if v is None
+        else VerificationOut(
+            final_position_error_m=v.final_position_error_m,
+            final_attitude_error_rad=v.final_attitude_error_rad,
+            max_deviation_m=v.max_deviation_m,
+            final_speed_mps=v.final_speed_mps,
+        ),
+        total_duration_s=plan.total_duration_s,
+        sample_dt_s=plan.sample_dt_s,
+        composition_error_m=plan.composition_error[0],
+        composition_error_rad=plan.composition_error[1],
+        unreachable_directions=list(plan.unreachable_directions),
+        missing_directions=_rows(plan.missing_directions.T) if plan.missing_directions.size else [],
+        closest=None if plan.closest_pose is None else pose_out(plan.closest_pose),
+        elapsed_s=elapsed_s,
+    )
+
+
+def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> PlanResponse:
+    """Serve a plan request; domain problems raise :class:`DomainError` naming the field."""
+    t0 = time.perf_counter()
+    vehicle = to_vehicle(request.vehicle)
+    actuators = to_actuators(request.actuators, vehicle)
+    start = to_pose(request.start, "start")
+    goal = to_pose(request.goal, "goal")
+    try:
+        limits = Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
+        plan = plan_motion(
+            vehicle,
+            actuators,
+            request.fluid,
+            start,
+            goal,
+            limits,
+            profile=request.profile,
+            sample_dt_s=request.sample_dt_s,
+            segment_budget=request.segment_budget,
+            current_ned=np.asarray(request.current_ned_mps, dtype=float),
+            seed=request.seed,
+            max_samples=max_samples,
+        )
+    except ModelError as exc:
+        raise DomainError(exc.field, exc.reason) from exc
+    return plan_response(plan, time.perf_counter() - t0)
+
+
+def _handle(args: argparse.Namespace) -> int:
+    return run_json_command(args, PlanRequest, run_plan)
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "plan",
+        help="concatenated kinematic motions from a start to a goal, with controls and a "
+        "simulation check",
+    )
+    add_input_argument(parser)
+    parser.set_defaults(handler=_handle)

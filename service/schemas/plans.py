@@ -1,0 +1,122 @@
+"""Schemas of kinematic motion plans (``POST /v1/plans``, ``auvplan plan``).
+
+Units SI; body-velocity 6-vectors ``(u, v, w, p, q, r)`` (m/s, rad/s); positions NED
+(m); quaternions ``(w, x, y, z)`` body to NED; Euler angles ZYX ``(roll, pitch,
+yaw)`` in degrees.  Control polynomial coefficients are ascending powers of the
+local time ``t - t_start_s`` of their segment, in the actuators' units.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from service.schemas.common import FiniteFloat, PoseSpec, StrictModel, Vector3, Vector6
+from service.schemas.decoupling import DecouplingRequest
+
+Profile = Literal["cubic", "quintic"]
+
+_EXAMPLE = {
+    "vehicle": "remus100-paper",
+    "actuators": {"preset": "torpedo-surge-rudder"},
+    "fluid": "viscous",
+    "start": {"position": [0.0, 0.0, 10.0], "euler_deg": [0, 0, 0]},
+    "goal": {"position": [20.0, 10.0, 10.0], "euler_deg": [0, 0, 180]},
+    "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+    "profile": "cubic",
+    "sample_dt_s": 0.5,
+}
+
+
+class LimitsSpec(StrictModel):
+    """Kinematic limits; control bounds come from the actuators' ``max_controls``."""
+
+    max_speed_mps: FiniteFloat = Field(gt=0, description="bound on |nu| (m/s)")
+    max_angular_rate_radps: FiniteFloat = Field(gt=0, description="bound on |Omega| (rad/s)")
+
+
+class PlanRequest(DecouplingRequest):
+    """A decoupling request plus the start, the goal, the limits and the sampling."""
+
+    start: PoseSpec
+    goal: PoseSpec
+    limits: LimitsSpec
+    profile: Profile = Field("cubic", description="rest-to-rest time scaling of each segment")
+    sample_dt_s: FiniteFloat | None = Field(
+        None, gt=0, description="step of the sampled trajectory (s); default 1/200 of the plan"
+    )
+    segment_budget: int = Field(5, ge=1, le=8, description="most kinematic motions in a plan")
+    current_ned_mps: Vector3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="constant current (m/s, NED) in the simulation check",
+    )
+    seed: int = Field(0, ge=0, description="seed of the multi-start search (deterministic)")
+
+    model_config = {"extra": "forbid", "json_schema_extra": {"examples": [_EXAMPLE]}}
+
+
+class SegmentOut(StrictModel):
+    """One kinematic motion ``g(t) = g_begin exp(s(t) extent field)``."""
+
+    field: Vector6 = Field(description="decoupling field V, unit norm, body velocity")
+    extent: float = Field(description="L >= 0: the segment is exp(L V)")
+    duration_s: float
+    t_start_s: float
+    profile: Profile
+    coefficients: list[list[float]] = Field(
+        description="per input: ascending powers of (t - t_start_s), actuator units"
+    )
+    family_index: int
+    family_kind: Literal["subspace", "ray", "cone"]
+    binding_limit: str = Field(description="the limit that sets the duration")
+    decoupling_residual: float = Field(description="relative part of nabla~_V V outside span Y")
+    description: str
+    unusual: bool = Field(description="surge in reverse, or turning without surge")
+
+
+class SamplesOut(StrictModel):
+    """The planned trajectory, one row per sample in each list."""
+
+    t_s: list[float]
+    position: list[Vector3]
+    quaternion: list[list[float]] = Field(description="(w, x, y, z), body to NED")
+    velocity: list[Vector6] = Field(description="body velocity (m/s, rad/s)")
+    controls: list[list[float]] = Field(description="one value per input (actuator units)")
+
+
+class VerificationOut(StrictModel):
+    """The simulation of the full forced dynamics under the open-loop controls."""
+
+    final_position_error_m: float
+    final_attitude_error_rad: float
+    max_deviation_m: float = Field(description="largest simulated-planned distance at samples")
+    final_speed_mps: float
+
+
+class PoseOut(StrictModel):
+    position: Vector3
+    quaternion: list[float] = Field(description="(w, x, y, z)")
+    euler_deg: Vector3 = Field(description="ZYX (roll, pitch, yaw) in degrees")
+
+
+class PlanResponse(StrictModel):
+    status: Literal["planned", "unreachable"]
+    reason: str
+    input_names: list[str]
+    input_fields: list[Vector6] = Field(description="one body-velocity 6-vector per input")
+    segments: list[SegmentOut]
+    samples: SamplesOut
+    verification: VerificationOut | None
+    total_duration_s: float
+    sample_dt_s: float
+    composition_error_m: float = Field(description="position error of the kinematic composition")
+    composition_error_rad: float
+    unreachable_directions: list[str] = Field(
+        default_factory=list, description="what cannot change (body frame at the start)"
+    )
+    missing_directions: list[Vector6] = Field(
+        default_factory=list, description="directions of se(3) the fields' Lie algebra leaves out"
+    )
+    closest: PoseOut | None = Field(None, description="closest configuration reached")
+    elapsed_s: float
