@@ -213,6 +213,10 @@ def _sequences(
         out.extend(level)
         if len(out) >= cap:
             break
+    if not out and needed > 0:
+        # the budget is too small for a generic goal: still try what it allows (the
+        # goal may lie in a smaller set, e.g. a product of few motions)
+        return _sequences(families, budget, cap, 0)
     return out[:cap]
 
 
@@ -320,21 +324,24 @@ def _solve_sequence(
         z = rng.standard_normal(n) * scale / np.sqrt(len(indices))
         z = np.where(np.isfinite(lower), np.abs(z), z)
         try:
-            if penalty > 0:
-                z = least_squares(
-                    fun, z, jac=jac, bounds=(lower, np.inf), args=(penalty,), max_nfev=50
-                ).x
-            sol = least_squares(
-                fun,
-                z,
-                jac=jac,
-                bounds=(lower, np.inf),
-                args=(0.0,),
-                xtol=1e-15,
-                ftol=1e-15,
-                gtol=1e-15,
-                max_nfev=100,
-            )
+            # scipy's trust-region step divides by zero on exactly singular Jacobians (a
+            # zero-length segment); it recovers, the warning is noise
+            with np.errstate(divide="ignore", invalid="ignore"):
+                if penalty > 0:
+                    z = least_squares(
+                        fun, z, jac=jac, bounds=(lower, np.inf), args=(penalty,), max_nfev=50
+                    ).x
+                sol = least_squares(
+                    fun,
+                    z,
+                    jac=jac,
+                    bounds=(lower, np.inf),
+                    args=(0.0,),
+                    xtol=1e-15,
+                    ftol=1e-15,
+                    gtol=1e-15,
+                    max_nfev=100,
+                )
         except (ValueError, np.linalg.LinAlgError):
             continue
         r = fun(sol.x, 0.0)
@@ -660,7 +667,7 @@ def plan_motion(
     *,
     profile: Profile = "cubic",
     sample_dt_s: float | None = None,
-    segment_budget: int = 5,
+    segment_budget: int = 6,
     starts: int = 4,
     max_sequences: int = 48,
     exhaustive: bool = False,

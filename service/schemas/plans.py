@@ -8,16 +8,16 @@ local time ``t - t_start_s`` of their segment, in the actuators' units.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import ConfigDict, Field
 
 from service.schemas.common import FiniteFloat, PoseSpec, StrictModel, Vector3, Vector6
 from service.schemas.decoupling import DecouplingRequest
 
 Profile = Literal["cubic", "quintic"]
 
-_EXAMPLE = {
+_EXAMPLE: dict[str, Any] = {
     "vehicle": "remus100-paper",
     "actuators": {"preset": "torpedo-surge-rudder"},
     "fluid": "viscous",
@@ -46,14 +46,14 @@ class PlanRequest(DecouplingRequest):
     sample_dt_s: FiniteFloat | None = Field(
         None, gt=0, description="step of the sampled trajectory (s); default 1/200 of the plan"
     )
-    segment_budget: int = Field(5, ge=1, le=8, description="most kinematic motions in a plan")
+    segment_budget: int = Field(6, ge=1, le=8, description="most kinematic motions in a plan")
     current_ned_mps: Vector3 = Field(
         default_factory=lambda: [0.0, 0.0, 0.0],
         description="constant current (m/s, NED) in the simulation check",
     )
     seed: int = Field(0, ge=0, description="seed of the multi-start search (deterministic)")
 
-    model_config = {"extra": "forbid", "json_schema_extra": {"examples": [_EXAMPLE]}}
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 
 
 class SegmentOut(StrictModel):

@@ -5,9 +5,9 @@ Lengths in m, angles in degrees at the API, speeds in m/s, positions NED.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
 from service.schemas.common import FiniteFloat, StrictModel, Vector3
 from service.schemas.decoupling import DecouplingRequest
@@ -19,7 +19,7 @@ from service.schemas.plans import (
     VerificationOut,
 )
 
-_EXAMPLE = {
+_EXAMPLE: dict[str, Any] = {
     "vehicle": "remus100-paper",
     "actuators": {"preset": "torpedo-surge-rudder"},
     "fluid": "viscous",
@@ -70,10 +70,10 @@ class SurveyRequest(DecouplingRequest):
     average_speed_mps: FiniteFloat | None = Field(
         None, gt=0, description="transect duration = length / speed (never below the least)"
     )
-    turn_segment_budget: int = Field(5, ge=1, le=8)
+    turn_segment_budget: int = Field(6, ge=1, le=8)
     current_ned_mps: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
 
-    model_config = {"extra": "forbid", "json_schema_extra": {"examples": [_EXAMPLE]}}
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 
 
 class SurveyLegOut(StrictModel):
