@@ -1,0 +1,334 @@
+"""The kinematic planner, checked against independent truths: Kirchhoff's equations
+(tests/oracles.py) integrated here with rotation matrices, the group composition, and
+the control bounds sampled densely."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from models.actuators import ActuatorSet, coordinate_inputs, torpedo_inputs
+from models.decoupling import analyse_decoupling
+from models.se3 import (
+    euler_zyx_to_rotation,
+    hat,
+    quaternion_to_rotation,
+    se3_distance,
+    se3_exp,
+    se3_from_parts,
+)
+from models.vehicle import ModelError, Vehicle, remus100_paper
+from planning.planner import Limits, Plan, plan_motion
+from tests.oracles import kirchhoff_velocity_rate
+
+LIMITS = Limits(max_speed_mps=1.5, max_angular_rate_radps=0.5)
+START = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, 0.3), [5.0, -2.0, 10.0])
+
+
+def pose(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
+    return se3_from_parts(euler_zyx_to_rotation(roll, pitch, yaw), [x, y, z])
+
+
+@pytest.fixture(scope="module")
+def remus() -> Vehicle:
+    return remus100_paper()
+
+
+def oracle_final_pose(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, plan: Plan):  # type: ignore[no-untyped-def]
+    """Integrate Kirchhoff's equations with drag under the plan's controls, pose as
+    (R, b) with R' = R hat(Omega), b' = R nu; independent of models.dynamics."""
+    G = vehicle.metric
+    D = vehicle.drag if fluid == "viscous" else np.zeros(6)
+    Y = actuators.fields
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        R = x[3:12].reshape(3, 3)
+        xi = x[12:]
+        wrench = -D * xi * np.abs(xi) + G @ Y @ plan.controls.scalar(t)
+        return np.concatenate(
+            [R @ xi[:3], (R @ hat(xi[3:])).ravel(), kirchhoff_velocity_rate(G, xi, wrench)]
+        )
+
+    x = np.concatenate([plan.start_pose[:3, 3], plan.start_pose[:3, :3].ravel(), np.zeros(6)])
+    for s in plan.segments:  # restart at each segment: the controls kink there
+        sol = solve_ivp(
+            rhs,
+            (s.t_start_s, s.t_start_s + s.duration_s),
+            x,
+            method="DOP853",
+            rtol=1e-11,
+            atol=1e-11,
+        )
+        x = sol.y[:, -1]
+    return se3_from_parts(x[3:12].reshape(3, 3), x[:3]), x[12:]
+
+
+def oracle_segment_errors(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, plan: Plan):  # type: ignore[no-untyped-def]
+    """Each segment on its own: from its planned start at rest, integrate Kirchhoff under
+    its controls and compare with its planned end (m, rad).  Free of the amplification
+    of errors from one segment to the next along an open-loop unstable plan."""
+    G = vehicle.metric
+    D = vehicle.drag if fluid == "viscous" else np.zeros(6)
+    Y = actuators.fields
+    errors = []
+    g = plan.start_pose.copy()
+    for s in plan.segments:
+
+        def rhs(t: float, x: np.ndarray, s=s) -> np.ndarray:  # type: ignore[no-untyped-def]
+            R = x[3:12].reshape(3, 3)
+            xi = x[12:]
+            wrench = -D * xi * np.abs(xi) + G @ Y @ plan.controls.scalar(t)
+            return np.concatenate(
+                [R @ xi[:3], (R @ hat(xi[3:])).ravel(), kirchhoff_velocity_rate(G, xi, wrench)]
+            )
+
+        x0 = np.concatenate([g[:3, 3], g[:3, :3].ravel(), np.zeros(6)])
+        t0, t1 = s.t_start_s, s.t_start_s + s.duration_s
+        sol = solve_ivp(
+            rhs, (t0, t1 - 1e-9 * s.duration_s), x0, method="DOP853", rtol=1e-11, atol=1e-11
+        )
+        x = sol.y[:, -1]
+        g = g @ se3_exp(s.extent * s.field)
+        errors.append(se3_distance(se3_from_parts(x[3:12].reshape(3, 3), x[:3]), g))
+    return errors
+
+
+def decoupling_residual_oracle(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, V) -> float:  # type: ignore[no-untyped-def]
+    """Along gamma' = V (constant) Kirchhoff needs Y sigma = -xi'_free(V): the part of it
+    outside span Y, relative to its size."""
+    D = vehicle.drag if fluid == "viscous" else np.zeros(6)
+    need = -kirchhoff_velocity_rate(vehicle.metric, V, -D * V * np.abs(V))
+    c, *_ = np.linalg.lstsq(actuators.fields, need, rcond=None)
+    scale = max(float(np.linalg.norm(need)), float(np.linalg.norm(V)) ** 2)
+    return float(np.linalg.norm(actuators.fields @ c - need)) / scale
+
+
+def check_plan(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, plan: Plan, goal) -> None:  # type: ignore[no-untyped-def]
+    assert plan.status == "planned", plan.reason
+    # the composition reaches the goal
+    g = plan.start_pose.copy()
+    for s in plan.segments:
+        g = g @ se3_exp(s.extent * s.field)
+        assert s.extent > 0 and s.duration_s > 0
+        assert decoupling_residual_oracle(vehicle, actuators, fluid, s.field) < 1e-9
+    dp, da = se3_distance(g, goal)
+    assert dp < 1e-6 and da < 1e-6
+    # segments are back to back
+    t = 0.0
+    for s in plan.segments:
+        assert s.t_start_s == pytest.approx(t, abs=1e-12)
+        t += s.duration_s
+    assert plan.total_duration_s == pytest.approx(t)
+    # the full dynamics (independent integration) reach the goal at rest
+    final, xi = oracle_final_pose(vehicle, actuators, fluid, plan)
+    dp, da = se3_distance(final, goal)
+    assert dp < 1e-5 and da < 1e-5
+    assert np.linalg.norm(xi) < 1e-6
+    assert plan.verification is not None and plan.verification.final_position_error_m < 1e-5
+    # speed and rate limits hold at every sample
+    v = plan.samples.velocity
+    assert np.linalg.norm(v[:, :3], axis=1).max() <= LIMITS.max_speed_mps * (1 + 1e-9)
+    assert np.linalg.norm(v[:, 3:], axis=1).max() <= LIMITS.max_angular_rate_radps * (1 + 1e-9)
+
+
+def reachable_goal(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, rng, k: int = 3):  # type: ignore[no-untyped-def]
+    analysis = analyse_decoupling(vehicle, actuators, fluid)  # type: ignore[arg-type]
+    g = START.copy()
+    for _ in range(k):
+        family = analysis.families[rng.integers(len(analysis.families))]
+        V = family.members[rng.integers(len(family.members))]
+        g = g @ se3_exp(V * rng.uniform(0.5, 2.0))
+    return g
+
+
+@pytest.mark.parametrize("fluid", ["ideal"])
+def test_fully_actuated_is_one_screw_motion(remus: Vehicle, fluid: str) -> None:
+    actuators = coordinate_inputs(remus, range(1, 7))
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        goal = START @ se3_exp(np.concatenate([rng.uniform(-5, 5, 3), rng.uniform(-1, 1, 3)]))
+        plan = plan_motion(remus, actuators, fluid, START, goal, LIMITS)  # type: ignore[arg-type]
+        assert len(plan.segments) == 1
+        check_plan(remus, actuators, fluid, plan, goal)
+
+
+def _controllable_subsets(vehicle: Vehicle, fluid: str) -> list[tuple[int, ...]]:
+    out = []
+    for m in range(3, 6):
+        for sub in itertools.combinations(range(1, 7), m):
+            if analyse_decoupling(
+                vehicle, coordinate_inputs(vehicle, sub), fluid
+            ).kinematically_controllable:  # type: ignore[arg-type]
+                out.append(sub)
+    return out
+
+
+FAST_SUBSETS = [(1, 5, 6), (3, 4, 6), (2, 3, 5, 6), (1, 2, 3, 4, 5)]
+
+
+@pytest.mark.parametrize("subset", FAST_SUBSETS)
+@pytest.mark.parametrize("fluid", ["ideal", "viscous"])
+def test_proposition_7_subsets_between_reachable_goals(
+    remus: Vehicle, subset: tuple[int, ...], fluid: str
+) -> None:
+    actuators = coordinate_inputs(remus, subset)
+    assert analyse_decoupling(remus, actuators, fluid).kinematically_controllable  # type: ignore[arg-type]
+    rng = np.random.default_rng(sum(subset))
+    goal = reachable_goal(remus, actuators, fluid, rng)
+    plan = plan_motion(remus, actuators, fluid, START, goal, LIMITS)  # type: ignore[arg-type]
+    check_plan(remus, actuators, fluid, plan, goal)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fluid", ["ideal", "viscous"])
+def test_every_controllable_coordinate_subset(remus: Vehicle, fluid: str) -> None:
+    subsets = _controllable_subsets(remus, fluid)
+    assert len(subsets) >= 20  # REMUS has m2 = m3 and j2 = j3: more than Prop. 7's generic list
+    rng = np.random.default_rng(11)
+    for subset in subsets:
+        actuators = coordinate_inputs(remus, subset)
+        for _ in range(2):
+            goal = reachable_goal(remus, actuators, fluid, rng)
+            plan = plan_motion(remus, actuators, fluid, START, goal, LIMITS)  # type: ignore[arg-type]
+            check_plan(remus, actuators, fluid, plan, goal)
+
+
+def test_generic_goal_with_surge_pitch_yaw(remus: Vehicle) -> None:
+    # A goal that is not a short product needs brackets (four motions).  The plan is
+    # exact, but a surge after a pitch/yaw rotation is open-loop unstable (the Munk
+    # moment; quadratic drag has no linear damping): over a distance d a yaw error grows
+    # like exp(1.84 d / m) for REMUS, so the simulation of the whole plan amplifies
+    # integration errors of 1e-11 to metres and the planner rejects it.  Each segment
+    # on its own is exact: check that against Kirchhoff.
+    actuators = coordinate_inputs(remus, (1, 5, 6))
+    goal = pose(8.0, 3.0, 12.0, 0.2, 0.1, 1.0)
+    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS)
+    assert len(plan.segments) >= 4
+    g = plan.start_pose.copy()
+    for s in plan.segments:
+        g = g @ se3_exp(s.extent * s.field)
+        assert decoupling_residual_oracle(remus, actuators, "viscous", s.field) < 1e-9
+    dp, da = se3_distance(g, goal)
+    assert dp < 1e-6 and da < 1e-6
+    for dp, da in oracle_segment_errors(remus, actuators, "viscous", plan):
+        assert dp < 1e-6 and da < 1e-6
+    if plan.status != "planned":
+        assert "open-loop unstable" in plan.reason
+        assert plan.verification is not None and plan.verification.final_position_error_m > 1e-5
+
+
+def test_torpedo_surge_rudder_plans_planar_goal_with_reverse_turns(remus: Vehicle) -> None:
+    actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
+    start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+    goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
+    plan = plan_motion(remus, actuators, "viscous", start, goal, Limits(2.0, 0.5))
+    global LIMITS
+    saved, LIMITS = LIMITS, Limits(2.0, 0.5)
+    try:
+        check_plan(remus, actuators, "viscous", plan, goal)
+    finally:
+        LIMITS = saved
+    turns = [s for s in plan.segments if abs(s.field[5]) > 1e-9]
+    assert turns and all(s.field[0] < 0 and s.unusual for s in turns)  # exact turns reverse
+
+
+def test_torpedo_surge_rudder_straight_goal_is_one_surge(remus: Vehicle) -> None:
+    actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
+    start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.5)
+    goal = start @ se3_exp([30.0, 0, 0, 0, 0, 0])
+    plan = plan_motion(remus, actuators, "viscous", start, goal, LIMITS)
+    assert len(plan.segments) == 1
+    np.testing.assert_allclose(plan.segments[0].field, [1, 0, 0, 0, 0, 0], atol=1e-12)
+    check_plan(remus, actuators, "viscous", plan, goal)
+    # least duration under the speed limit: cubic peak 1.5 L / T = v_max
+    assert plan.total_duration_s == pytest.approx(1.5 * 30.0 / LIMITS.max_speed_mps, rel=1e-9)
+
+
+def test_unreachable_depth_and_pitch_with_surge_and_rudder(remus: Vehicle) -> None:
+    actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
+    start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+    goal = pose(20.0, 0.0, 15.0, 0.0, 0.2, 0.0)
+    plan = plan_motion(remus, actuators, "viscous", start, goal, LIMITS)
+    assert plan.status == "unreachable"
+    assert not plan.segments
+    names = " ".join(plan.unreachable_directions)
+    assert "heave (depth)" in names and "pitch" in names
+    assert plan.closest_pose is not None
+    # the closest reachable configuration keeps the start's depth and attitude plane
+    assert plan.closest_pose[2, 3] == pytest.approx(10.0, abs=1e-6)
+    assert abs(plan.closest_pose[0, 3] - 20.0) < 3.0
+
+
+def test_controls_respect_their_bounds_and_one_binds(remus: Vehicle) -> None:
+    bounds = np.array([4.0, 0.5, 0.3])
+    actuators = coordinate_inputs(remus, (1, 5, 6), max_controls=bounds)
+    goal = pose(8.0, 3.0, 12.0, 0.2, 0.1, 1.0)
+    fast = Limits(10.0, 10.0)  # only the control bounds limit the durations
+    plan = plan_motion(remus, actuators, "ideal", START, goal, fast, profile="quintic")
+    assert plan.status == "planned", plan.reason
+    t = np.linspace(0.0, plan.total_duration_s, 40001)
+    sigma = plan.controls(t)
+    ratio = np.abs(sigma).max(axis=0) / bounds
+    assert ratio.max() <= 1.0 + 1e-9
+    for s in plan.segments:  # every segment is stretched until a control touches its bound
+        assert s.binding_limit.startswith("max_controls")
+        tt = np.linspace(s.t_start_s, s.t_start_s + s.duration_s, 4001)[1:-1]
+        peak = (np.abs(plan.controls(tt)) / bounds).max()
+        assert peak == pytest.approx(1.0, rel=1e-5)
+
+
+def test_start_equal_to_goal_is_an_empty_plan(remus: Vehicle) -> None:
+    actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
+    plan = plan_motion(remus, actuators, "viscous", START, START.copy(), LIMITS)
+    assert plan.status == "planned" and not plan.segments
+    assert plan.total_duration_s == 0.0
+
+
+def test_search_is_deterministic_for_a_seed(remus: Vehicle) -> None:
+    actuators = coordinate_inputs(remus, (1, 5, 6))
+    goal = reachable_goal(remus, actuators, "ideal", np.random.default_rng(2), k=2)
+    a = plan_motion(remus, actuators, "ideal", START, goal, LIMITS, seed=5, verify=False)
+    b = plan_motion(remus, actuators, "ideal", START, goal, LIMITS, seed=5, verify=False)
+    assert [s.extent for s in a.segments] == [s.extent for s in b.segments]
+
+
+def test_bad_limits_and_profile_are_errors() -> None:
+    with pytest.raises(ModelError, match="limits.max_speed_mps"):
+        Limits(0.0, 1.0)
+    with pytest.raises(ModelError, match="limits.max_angular_rate_radps"):
+        Limits(1.0, float("nan"))
+    vehicle = remus100_paper()
+    with pytest.raises(ModelError, match="profile"):
+        plan_motion(
+            vehicle,
+            coordinate_inputs(vehicle, range(1, 7)),
+            "ideal",
+            START,
+            START,
+            LIMITS,
+            profile="septic",  # type: ignore[arg-type]
+        )
+
+
+def test_samples_follow_the_plan(remus: Vehicle) -> None:
+    actuators = coordinate_inputs(remus, (3, 4, 6))
+    families = analyse_decoupling(remus, actuators, "viscous").families
+    goal = START @ se3_exp(1.5 * families[0].members[0]) @ se3_exp(1.0 * families[1].members[0])
+    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS, sample_dt_s=0.25)
+    assert plan.status == "planned", plan.reason
+    assert len(plan.segments) >= 2
+    samples = plan.samples
+    assert samples.t_s[0] == 0.0 and samples.t_s[-1] == pytest.approx(plan.total_duration_s)
+    assert np.all(np.diff(samples.t_s) > 0)
+    np.testing.assert_allclose(samples.position[-1], goal[:3, 3], atol=1e-6)
+    R_end = quaternion_to_rotation(samples.quaternion[-1])
+    np.testing.assert_allclose(R_end, goal[:3, :3], atol=1e-6)
+    # at rest at every segment boundary
+    for s in plan.segments:
+        k = int(np.argmin(np.abs(samples.t_s - s.t_start_s)))
+        assert np.abs(samples.velocity[k]).max() < 1e-12
+    # the simulation follows the samples closely
+    assert plan.verification is not None and plan.verification.max_deviation_m < 1e-5

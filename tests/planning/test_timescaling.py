@@ -1,0 +1,95 @@
+"""Rest-to-rest profiles and least durations, against analytic formulas and dense sampling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.polynomial import Polynomial
+
+from planning.timescaling import (
+    control_shape,
+    minimum_duration,
+    peak_rate,
+    polynomial_abs_max,
+    profile_polynomial,
+    scaling,
+)
+
+TAU = np.linspace(0.0, 1.0, 20001)
+
+
+@pytest.mark.parametrize("profile", ["cubic", "quintic"])
+def test_rest_to_rest_boundary_conditions(profile: str) -> None:
+    f = profile_polynomial(profile)  # type: ignore[arg-type]
+    assert f(0.0) == pytest.approx(0.0, abs=1e-15)
+    assert f(1.0) == pytest.approx(1.0, abs=1e-15)
+    assert f.deriv()(0.0) == pytest.approx(0.0, abs=1e-15)
+    assert f.deriv()(1.0) == pytest.approx(0.0, abs=1e-14)
+    assert np.all(f.deriv()(TAU) >= -1e-15)  # never reverses: keeps the drag sign pattern
+    if profile == "quintic":  # zero acceleration at the ends: continuous controls
+        assert f.deriv(2)(0.0) == pytest.approx(0.0, abs=1e-14)
+        assert f.deriv(2)(1.0) == pytest.approx(0.0, abs=1e-13)
+
+
+def test_peak_rates_match_the_closed_forms() -> None:
+    # cubic 6 tau (1 - tau) peaks at 3/2, quintic 30 tau^2 (1 - tau)^2 at 15/8
+    assert peak_rate("cubic") == pytest.approx(1.5, rel=1e-15)
+    assert peak_rate("quintic") == pytest.approx(15 / 8, rel=1e-15)
+    for profile in ("cubic", "quintic"):
+        assert peak_rate(profile) == pytest.approx(  # type: ignore[arg-type]
+            profile_polynomial(profile).deriv()(TAU).max(),
+            rel=1e-8,  # type: ignore[arg-type]
+        )
+
+
+def test_scaling_derivatives_match_finite_differences() -> None:
+    T = 7.0
+    t = np.linspace(0.1, 6.9, 50)
+    s, ds, dds = scaling("quintic", T, t)
+    h = 1e-5
+    sp, _, _ = scaling("quintic", T, t + h)
+    sm, _, _ = scaling("quintic", T, t - h)
+    np.testing.assert_allclose(ds, (sp - sm) / (2 * h), rtol=1e-7, atol=1e-10)
+    h = 1e-3  # second differences: truncation O(h^2), roundoff O(eps / h^2)
+    sp, _, _ = scaling("quintic", T, t + h)
+    sm, _, _ = scaling("quintic", T, t - h)
+    np.testing.assert_allclose(dds, (sp - 2 * s + sm) / h**2, rtol=1e-5, atol=1e-7)
+
+
+def test_polynomial_abs_max_is_exact() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        p = Polynomial(rng.standard_normal(7))
+        dense = float(np.abs(p(TAU)).max())
+        assert polynomial_abs_max(p) == pytest.approx(dense, rel=1e-7)
+        assert polynomial_abs_max(p) >= dense * (1 - 1e-12)
+
+
+@pytest.mark.parametrize("profile", ["cubic", "quintic"])
+def test_minimum_duration_meets_every_limit_and_binds_one(profile: str) -> None:
+    xi = np.array([3.0, 0.5, 0.0, 0.0, 0.2, 0.4])
+    alpha = np.array([2.0, -1.0])
+    beta = np.array([0.5, 3.0])
+    for v_max, w_max, bounds in [
+        (0.5, 10.0, [np.inf, np.inf]),  # speed binds
+        (100.0, 0.05, [np.inf, np.inf]),  # angular rate binds
+        (100.0, 10.0, [0.01, 0.02]),  # a control bound binds
+    ]:
+        T, binding = minimum_duration(
+            profile,  # type: ignore[arg-type]
+            xi,
+            alpha,
+            beta,
+            max_speed_mps=v_max,
+            max_angular_rate_radps=w_max,
+            max_controls=bounds,
+        )
+        _, ds, _ = scaling(profile, T, TAU * T)  # type: ignore[arg-type]
+        speed = ds.max() * np.linalg.norm(xi[:3])
+        rate = ds.max() * np.linalg.norm(xi[3:])
+        controls = np.array([p(TAU) for p in control_shape(profile, alpha, beta)]) / T**2  # type: ignore[arg-type]
+        ratios = [speed / v_max, rate / w_max] + [
+            float(np.abs(c).max()) / b for c, b in zip(controls, bounds, strict=True)
+        ]
+        assert max(ratios) <= 1.0 + 1e-9
+        assert max(ratios) == pytest.approx(1.0, rel=1e-6), binding
