@@ -60,6 +60,9 @@ DECOUPLING_TOLERANCE = 1e-9  # relative residual of nabla~_V V outside span Y
 SPAN_TOLERANCE = 1e-9  # relative distance of V from span Y
 _ZERO = 1e-10  # relative size below which an eigenvalue or a quadric counts as zero
 _MEMBERS_PER_FAMILY = 6
+_SAMPLE_ATTEMPTS = 8  # random tries per wanted member of a single-quadric piece
+_SLICES = 12  # random linear slices tried on a piece of several quadrics
+_SECTOR_STARTS = 6  # local searches before a sign sector counts as empty
 _VELOCITY_NAMES = ("u", "v", "w", "p", "q", "r")
 
 
@@ -199,7 +202,7 @@ def relative_decoupling_residual(
     acc = connection_with_drag(vehicle.metric, drag, V)
     _, complement = _span_basis(fields)
     scale = _residual_scale(vehicle, drag, V)
-    if scale == 0.0:
+    if scale == 0.0 or complement.shape[1] == 0:
         return 0.0, acc
     return float(np.linalg.norm(complement.T @ acc)) / scale, acc
 
@@ -395,7 +398,9 @@ def _build_system(vehicle: Vehicle, fields: Array, drag: Array | None) -> _Syste
     if drag is None:
         return _System(span, geodesic, np.zeros((6 - m, 6)), ())
     drag_rows = complement.T @ vehicle.metric_inverse @ np.diag(drag)
-    size = np.abs(drag_rows).max() if drag_rows.size else 0.0
+    if drag_rows.size == 0:  # six inputs: nothing leaves span Y
+        return _System(span, geodesic, drag_rows, ())
+    size = np.abs(drag_rows).max()
     relevant = tuple(
         i
         for i in range(6)
@@ -482,28 +487,86 @@ def _random_members(
     rows_z = rows @ (basis.T @ basis) if rows.size else rows
     found: list[Array] = []
     single = _single_quadric_sampler(restricted[0]) if len(restricted) == 1 else None
-    for _ in range(40 * count):
+    attempts = _SAMPLE_ATTEMPTS * count if len(restricted) <= 1 else _SLICES
+    for _ in range(attempts):
         if len(found) >= count:
             break
         z0 = rng.standard_normal(r)
         if single is not None:
-            z = single(z0)
-            if z is None:
-                continue
+            point = single(z0)
+            points = [] if point is None else [point]
         elif restricted:
-
-            def fun(z: Array) -> Array:
-                return np.array([z @ q @ z for q in restricted] + [z @ z - 1.0])
-
-            z = least_squares(fun, z0 / np.linalg.norm(z0), xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+            points = _slice_points(restricted, rng)
         else:
-            z = z0
-        z = z / np.linalg.norm(z)
-        for candidate in (z, -z):  # the quadrics are even: try both orientations
-            if not rows_z.size or np.all(rows_z @ candidate >= -1e-12):
-                found.append(basis @ candidate)
-                break
-    return found
+            points = [z0]
+        for z in points:
+            z = z / np.linalg.norm(z)
+            for candidate in (z, -z):  # the quadrics are even: try both orientations
+                if not rows_z.size or np.all(rows_z @ candidate >= -1e-12):
+                    found.append(basis @ candidate)
+                    break
+    if not found and restricted:
+        found = _search_sector(restricted, rows_z, rng)
+        found = [basis @ z for z in found]
+    return found[: max(count, 1)]
+
+
+def _sector_centre(rows: Array) -> Array | None:
+    """A point deep inside ``{z : rows z >= 0}`` (largest slack within the unit box)."""
+    r = rows.shape[1]
+    res = linprog(
+        np.concatenate([np.zeros(r), [-1.0]]),
+        A_ub=np.hstack([-rows, np.ones((rows.shape[0], 1))]),
+        b_ub=np.zeros(rows.shape[0]),
+        bounds=[(-1, 1)] * r + [(None, 1)],
+        method="highs",
+    )
+    if res.status != 0 or -res.fun <= 1e-12:
+        return None
+    return np.asarray(res.x[:r])
+
+
+def _search_sector(quadrics: list[Array], rows: Array, rng: np.random.Generator) -> list[Array]:
+    """Last resort for a piece whose slices met no point of its sector: local least
+    squares from random points of the sector, with the sign conditions as hinge terms."""
+    r = quadrics[0].shape[0]
+
+    rows = rows.reshape(-1, r)
+
+    def fun(z: Array) -> Array:
+        hinge = np.minimum(rows @ z, 0.0)
+        return np.concatenate([[z @ q @ z for q in quadrics], hinge, [z @ z - 1.0]])
+
+    def jac(z: Array) -> Array:
+        active = (rows @ z < 0.0)[:, None]
+        return np.vstack([*(2.0 * q @ z for q in quadrics), rows * active, 2.0 * z])
+
+    centre = _sector_centre(rows) if rows.size else None
+    for k in range(_SECTOR_STARTS):
+        z0 = rng.standard_normal(r)
+        if centre is not None:  # start inside the sector, spread around its centre
+            z0 = centre / np.linalg.norm(centre) + (0.1 * k / _SECTOR_STARTS) * z0
+        sol = least_squares(
+            fun, z0 / np.linalg.norm(z0), jac=jac, xtol=1e-15, ftol=1e-15, gtol=1e-15
+        )
+        if np.linalg.norm(sol.fun) < 1e-13:
+            return [sol.x / np.linalg.norm(sol.x)]
+    return []
+
+
+def _slice_points(quadrics: list[Array], rng: np.random.Generator) -> list[Array]:
+    """Real points of ``{z : z^T Q z = 0}`` (several quadrics) on random linear slices
+    of the right codimension, found exactly by :func:`_decompose`: a slice meets the
+    zero set in finitely many lines, which the pencil splitting separates."""
+    r = quadrics[0].shape[0]
+    k = len(quadrics)
+    cuts = max(r - 1 - k, 0)
+    slice_basis = linalg.null_space(rng.standard_normal((cuts, r))) if cuts else np.eye(r)
+    points = []
+    for piece in _decompose(slice_basis, tuple(quadrics)):
+        if not piece.quadrics:
+            points.append(piece.basis @ rng.standard_normal(piece.basis.shape[1]))
+    return points
 
 
 def _single_quadric_sampler(q: Array):  # type: ignore[no-untyped-def]

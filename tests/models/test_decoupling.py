@@ -1,0 +1,157 @@
+"""The decoupling families: exact (every member passes the definition) and complete
+(an independent numerical search finds no decoupling field outside them).
+
+The search minimises ``|A nabla~_V V|`` over unit ``V`` in span Y from random
+starts with scipy's least squares, calling only ``models.connection``; a converged
+zero (relative residual below 1e-12) must lie in a reported family (to 1e-6).
+Members must pass ``check_candidate`` at the library's 1e-9 relative tolerance."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from models import actuators as act
+from models.connection import connection_with_drag
+from models.decoupling import DecouplingResult, analyse_decoupling, check_candidate
+from models.vehicle import Vehicle, diagonal_vehicle, remus100_paper
+from tests.oracles import random_spd
+
+UNIQUE = diagonal_vehicle("unique", 30.0, [50, 40, 70, 3, 5, 2], [10, 20, 30, 1, 2, 3])
+SEARCH_STARTS = 20
+
+
+def decoupling_zeros(vehicle: Vehicle, Y: np.ndarray, fluid: str, rng: np.random.Generator,
+                     starts: int = SEARCH_STARTS) -> list[np.ndarray]:
+    """Unit decoupling fields found by an independent search from random starts."""
+    q, _ = np.linalg.qr(Y, mode="complete")
+    span, comp = q[:, : Y.shape[1]], q[:, Y.shape[1]:]
+    drag = None if fluid == "ideal" else vehicle.drag
+    scale = np.linalg.norm(vehicle.metric, 2) * np.linalg.norm(vehicle.metric_inverse, 2)
+
+    def residual(y: np.ndarray) -> np.ndarray:
+        V = span @ y
+        return np.concatenate([comp.T @ connection_with_drag(vehicle.metric, drag, V) / scale,
+                               [y @ y - 1.0]])
+
+    zeros = []
+    for _ in range(starts):
+        y0 = rng.standard_normal(span.shape[1])
+        sol = least_squares(residual, y0 / np.linalg.norm(y0), xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                            max_nfev=400)
+        if np.linalg.norm(sol.fun) < 1e-12:
+            zeros.append(span @ sol.x / np.linalg.norm(sol.x))
+    return zeros
+
+
+def assert_exact(vehicle: Vehicle, actuators: act.ActuatorSet, fluid: str,
+                 result: DecouplingResult, rng: np.random.Generator) -> None:
+    for family in result.families:
+        assert family.members.shape[0] >= 1, family.description
+        for V in family.members:
+            check = check_candidate(vehicle, actuators, fluid, V)  # type: ignore[arg-type]
+            assert check.decoupling, (family.description, check.residual)
+            assert family.contains(V)
+        if family.kind == "subspace":
+            for _ in range(5):  # every combination, with either sign
+                V = family.basis @ rng.standard_normal(family.dimension)
+                assert check_candidate(vehicle, actuators, fluid, V).decoupling  # type: ignore[arg-type]
+        if family.kind == "ray" and fluid == "viscous":
+            assert not check_candidate(vehicle, actuators, fluid, -family.basis[:, 0]).decoupling  # type: ignore[arg-type]
+
+
+def assert_complete(vehicle: Vehicle, actuators: act.ActuatorSet, fluid: str,
+                    result: DecouplingResult, rng: np.random.Generator) -> int:
+    zeros = decoupling_zeros(vehicle, actuators.fields, fluid, rng)
+    for V in zeros:
+        assert any(f.contains(V, tol=1e-6) for f in result.families), (
+            V, [f.description for f in result.families])
+    return len(zeros)
+
+
+SUBSETS = [s for k in range(1, 7) for s in itertools.combinations(range(1, 7), k)]
+
+
+@pytest.mark.parametrize("subset", SUBSETS, ids=lambda s: "".join(map(str, s)))
+def test_coordinate_subsets_exact_and_complete(subset: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(sum(10**k * i for k, i in enumerate(subset)))
+    actuators = act.coordinate_inputs(UNIQUE, subset)
+    for fluid in ("ideal", "viscous"):
+        result = analyse_decoupling(UNIQUE, actuators, fluid)
+        assert_exact(UNIQUE, actuators, fluid, result, rng)
+        assert_complete(UNIQUE, actuators, fluid, result, rng)
+
+
+@pytest.mark.parametrize("preset", sorted(act.TORPEDO_PRESETS))
+@pytest.mark.parametrize("fluid", ["ideal", "viscous"])
+def test_torpedo_sets_exact_and_complete(preset: str, fluid: str) -> None:
+    rng = np.random.default_rng(1)
+    v = remus100_paper()
+    actuators = act.torpedo_inputs(v, preset)
+    result = analyse_decoupling(v, actuators, fluid)  # type: ignore[arg-type]
+    assert_exact(v, actuators, fluid, result, rng)
+    found = assert_complete(v, actuators, fluid, result, rng)
+    assert found > 0  # the search does find the decoupling fields (it is not vacuous)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_thrusters_on_a_full_metric(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    G = random_spd(rng, condition=20.0)
+    v = Vehicle("full", 20.0, G, rng.uniform(0.5, 5.0, 6), 196.2, 196.2)
+    count = int(rng.integers(2, 6))
+    thrusters = [
+        act.Thruster(f"t{k}", tuple(rng.uniform(-1, 1, 3)), tuple(rng.standard_normal(3)))
+        for k in range(count)
+    ]
+    actuators = act.from_thrusters(v, thrusters)
+    for fluid in ("ideal", "viscous"):
+        result = analyse_decoupling(v, actuators, fluid)
+        assert_exact(v, actuators, fluid, result, rng)
+        assert_complete(v, actuators, fluid, result, rng)
+
+
+def test_six_inputs_everything_decouples() -> None:
+    v = remus100_paper()
+    result = analyse_decoupling(v, act.coordinate_inputs(v, range(1, 7)), "viscous")
+    assert result.fully_actuated and result.kinematically_controllable
+    assert [f.kind for f in result.families] == ["subspace"] and result.families[0].dimension == 6
+
+
+def test_quadric_cone_of_five_inputs_is_reported_with_its_equation() -> None:
+    # I_1..I_5: the only condition is the yaw component of nabla_V V,
+    # (m2 - m1) V1 V2 + (j2 - j1) V4 V5 = 0 (paper eq. 9), in velocity components V_i
+    actuators = act.coordinate_inputs(UNIQUE, [1, 2, 3, 4, 5])
+    result = analyse_decoupling(UNIQUE, actuators, "ideal")
+    (cone,) = result.families
+    assert cone.kind == "cone" and cone.dimension == 5 and len(cone.equations) == 1
+    m1, m2, _, j1, j2, _ = np.diag(UNIQUE.metric)
+    rng = np.random.default_rng(0)
+    for _ in range(20):  # points of the analytic cone are members, others are not
+        V = rng.standard_normal(6)
+        V[5] = 0.0
+        V[4] = -(m2 - m1) * V[0] * V[1] / ((j2 - j1) * V[3])
+        assert cone.contains(V, tol=1e-9)
+        V[4] *= 1.5
+        assert not cone.contains(V, tol=1e-6)
+
+
+def test_candidate_check_reports_span_and_residual() -> None:
+    v = remus100_paper()
+    actuators = act.torpedo_inputs(v, "torpedo-surge-rudder")
+    surge = check_candidate(v, actuators, "viscous", [1, 0, 0, 0, 0, 0])
+    assert surge.in_span and surge.decoupling and surge.residual == 0.0
+    t5 = check_candidate(v, actuators, "viscous", actuators.fields[:, 1])
+    assert t5.in_span and not t5.decoupling and t5.residual > 1e-3
+    off = check_candidate(v, actuators, "viscous", [0, 0, 1, 0, 0, 0])
+    assert not off.in_span and np.isclose(off.span_residual, 1.0)
+
+
+def test_cached_call_returns_the_same_result() -> None:
+    v = remus100_paper()
+    a1 = act.torpedo_inputs(v, "torpedo-surge-rudder")
+    a2 = act.torpedo_inputs(remus100_paper(), "torpedo-surge-rudder")
+    assert analyse_decoupling(v, a1, "viscous") is analyse_decoupling(v, a2, "viscous")
