@@ -114,6 +114,7 @@ class RefineOptions:
     verify: bool = True
     expand: bool = True
     print_level: int = 0
+    objective_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if not 1 <= self.intervals <= 2000:
@@ -333,20 +334,24 @@ class CollocationNLP:
         self.p_goal_velocity = opti.parameter(6)
         self.p_horizon = opti.parameter(2)  # (T_min, T_max); equal when fixed
         self.p_current = opti.parameter(3)
-        self.p_max_controls = opti.parameter(m)
-        self.p_control_scale = opti.parameter(m)  # energy weight 1 / scale^2
-        self.p_rates = opti.parameter(m)
+        # Controls are decision variables in units of their scale (the bound where there
+        # is one): sigma = scale * w.  FATROP's tolerances are absolute, so an objective
+        # Hessian of h / scale^2 ~ 1e-4 (newtons) would stall it; in w it is ~ h.
+        self.p_control_scale = opti.parameter(m)
+        self.p_max_controls = opti.parameter(m)  # bounds on w (1 where bounded)
+        self.p_rates = opti.parameter(m)  # bounds on dw/dt
         self.p_depth = opti.parameter(2)  # (z_min, z_max)
         self.p_max_speed_sq = opti.parameter()
         self.p_weights = opti.parameter(2)  # (time, energy)
+        self.p_objective_scale = opti.parameter()  # the solver sees scale * J
 
         # ---------------------------------------------------------------------
         # Variables, declared stage by stage (FATROP ordering)
         # ---------------------------------------------------------------------
         self.X: list[ca.MX] = []  # grid states
         self.T: list[ca.MX] = []  # horizon copies (free horizon)
-        self.U_prev: list[ca.MX] = []  # previous controls (rate bounds)
-        self.U: list[ca.MX] = []
+        self.U_prev: list[ca.MX] = []  # previous scaled controls (rate bounds)
+        self.U: list[ca.MX] = []  # scaled controls w
         self.XC: list[ca.MX] = []  # (13, d) collocation states
         for k in range(N + 1):
             self.X.append(opti.variable(NX))
@@ -385,7 +390,7 @@ class CollocationNLP:
         residual_all, x_end_all = mapped(
             ca.hcat(self.X[:N]),
             ca.hcat(self.XC),
-            ca.hcat(self.U),
+            ca.repmat(self.p_control_scale, 1, N) * ca.hcat(self.U),
             steps if free_horizon else ca.repmat(steps, 1, N),
             ca.repmat(self.p_current, 1, N),
         )
@@ -443,11 +448,10 @@ class CollocationNLP:
         # ---------------------------------------------------------------------
         # Objective
         # ---------------------------------------------------------------------
-        weights = 1.0 / self.p_control_scale**2
         energy = 0
         for k in range(N):
             h_k = self.T[k] / N if free_horizon else steps
-            energy = energy + h_k * ca.dot(weights, self.U[k] ** 2)
+            energy = energy + h_k * ca.sumsqr(self.U[k])
         total_time = self.T[0] if free_horizon else self.p_horizon[0]
         if objective_kind == "energy":
             self.objective = energy
@@ -455,7 +459,7 @@ class CollocationNLP:
             self.objective = total_time
         else:
             self.objective = self.p_weights[0] * total_time + self.p_weights[1] * energy
-        opti.minimize(self.objective)
+        opti.minimize(self.p_objective_scale * self.objective)
 
         # ---------------------------------------------------------------------
         # The NLP as Opti baked it, and the layout of its variable vector
@@ -504,11 +508,12 @@ class CollocationNLP:
         x0[lay["collocation"].T.reshape(-1)] = np.array(
             [c.reshape(-1, order="F") for c in coll]
         ).reshape(-1)
-        x0[lay["controls"].T.reshape(-1)] = guess.controls.reshape(-1)
+        scaled = guess.controls / self._scale[None, :]
+        x0[lay["controls"].T.reshape(-1)] = scaled.reshape(-1)
         if self.free_horizon:
             x0[lay["horizon"].reshape(-1)] = guess.horizon_s
         if self.rate_limited:
-            previous = np.vstack([guess.controls[:1], guess.controls])
+            previous = np.vstack([scaled[:1], scaled])
             x0[lay["previous_controls"].T.reshape(-1)] = previous.reshape(-1)
         return x0
 
@@ -517,7 +522,7 @@ class CollocationNLP:
         lay = self._layout
         states = x[lay["states"]].T
         coll = np.array([x[lay["collocation"][:, k]].reshape(NX, d, order="F").T for k in range(N)])
-        controls = x[lay["controls"]].T
+        controls = x[lay["controls"]].T * self._scale[None, :]
         horizon = float(x[lay["horizon"][0, 0]]) if self.free_horizon else horizon_parameter
         return InitialGuess(states, coll, controls, horizon)
 
@@ -548,10 +553,12 @@ class CollocationNLP:
         o.set_value(self.p_current, np.zeros(3))
         o.set_value(self.p_max_controls, np.full(self.m, BIG))
         o.set_value(self.p_control_scale, np.ones(self.m))
+        self._scale = np.ones(self.m)
         o.set_value(self.p_rates, np.full(self.m, RATE_NONE))
         o.set_value(self.p_depth, [-BIG, BIG])
         o.set_value(self.p_max_speed_sq, BIG)
         o.set_value(self.p_weights, [1.0, 1.0])
+        o.set_value(self.p_objective_scale, 1.0)
 
     def set_problem(self, problem: RefinementProblem) -> Array:
         """Parameter values of a request, as the flat ``p`` of the NLP."""
@@ -563,10 +570,11 @@ class CollocationNLP:
         o.set_value(self.p_goal_velocity, problem.goal[7:13])
         o.set_value(self.p_horizon, [problem.horizon.minimum_s, problem.horizon.maximum_s])
         o.set_value(self.p_current, problem.current_ned)
-        o.set_value(self.p_max_controls, np.minimum(problem.actuators.max_controls, BIG))
-        o.set_value(self.p_control_scale, problem.control_scale)
+        scale = self._scale = problem.control_scale
+        o.set_value(self.p_control_scale, scale)
+        o.set_value(self.p_max_controls, np.minimum(problem.actuators.max_controls / scale, BIG))
         rates = lim.max_control_rates if lim.max_control_rates is not None else [RATE_NONE] * self.m
-        o.set_value(self.p_rates, np.minimum(np.asarray(rates, float), RATE_NONE))
+        o.set_value(self.p_rates, np.minimum(np.asarray(rates, float) / scale, RATE_NONE))
         depth = lim.depth_band_m if lim.depth_band_m is not None else (-BIG, BIG)
         o.set_value(self.p_depth, np.clip(np.asarray(depth, float), -BIG, BIG))
         speed = lim.max_speed_mps
@@ -574,6 +582,7 @@ class CollocationNLP:
         o.set_value(
             self.p_weights, [problem.objective.time_weight, problem.objective.energy_weight]
         )
+        o.set_value(self.p_objective_scale, self._objective_scale)
         return np.asarray(o.value(o.p), float).reshape(-1)
 
     def solve(
@@ -582,6 +591,7 @@ class CollocationNLP:
         """Set the request's values and initial guess, solve, and read the point back."""
         function, _, _ = self.solver(options)
         start = time.perf_counter()
+        self._objective_scale = options.objective_scale
         p = self.set_problem(problem)
         lbg, ubg = (np.asarray(b, float).reshape(-1) for b in self._bounds(p))
         lbg[lbg <= -INFINITE] = -np.inf
@@ -592,7 +602,7 @@ class CollocationNLP:
             stats = function.stats()
             x = np.asarray(out["x"], float).reshape(-1)
             g = np.asarray(out["g"], float).reshape(-1)
-            objective = float(out["f"])
+            objective = float(out["f"]) / options.objective_scale
         except RuntimeError as exc:  # an evaluation error that casadi raises
             stats = {"return_status": _short(str(exc)), "iter_count": -1}
             x, g, objective = x0, np.full(len(lbg), np.nan), float("nan")

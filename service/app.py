@@ -9,9 +9,7 @@ middleware belong to it, so tests run several side by side.  Serve it with
 from __future__ import annotations
 
 import importlib
-import json
 import logging
-import math
 from collections.abc import AsyncIterator, Mapping
 from contextlib import asynccontextmanager
 from importlib.resources import files
@@ -19,13 +17,15 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from service.errors import install_error_handlers
 from service.jobs import Job, JobManager, JobStore
 from service.metrics import Metrics
 from service.observability import BodyLimitMiddleware, RequestContextMiddleware
+from service.pool import SolvePool
+from service.responses import SafeJSONResponse
 from service.settings import Settings, get_settings
 
 logger = logging.getLogger("service.app")
@@ -56,30 +56,6 @@ ROUTERS = (
 
 # Job kinds and the task each runs in a solver process.
 TASKS: dict[str, str] = {"refinement": "service.tasks:run_refinement_task"}
-
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
-
-
-class SafeJSONResponse(JSONResponse):
-    """JSON with NaN and infinities as ``null`` (strict JSON has neither)."""
-
-    def render(self, content: Any) -> bytes:
-        try:
-            return json.dumps(
-                content, ensure_ascii=False, allow_nan=False, separators=(",", ":")
-            ).encode("utf-8")
-        except ValueError:
-            return json.dumps(_finite(content), ensure_ascii=False, separators=(",", ":")).encode(
-                "utf-8"
-            )
 
 
 def available_routers() -> list[Any]:
@@ -155,7 +131,10 @@ def create_app(
             on_finished=observe_job,
         )
         manager.start()
+        solves = SolvePool(current.plan_workers)
+        solves.start()
         app.state.jobs = manager
+        app.state.solves = solves
         logger.info(
             "service started",
             extra={"db_path": str(current.db_path), "workers": current.workers},
@@ -163,6 +142,8 @@ def create_app(
         try:
             yield
         finally:
+            solves.shutdown()
+            app.state.solves = None
             manager.shutdown()
             store.close()
             app.state.jobs = None
@@ -179,6 +160,7 @@ def create_app(
     )
     app.state.metrics = metrics
     app.state.jobs = None
+    app.state.solves = None
     app.dependency_overrides[get_settings] = lambda: settings
     install_error_handlers(app)
     for router in available_routers():

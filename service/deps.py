@@ -9,6 +9,7 @@ from fastapi import Depends, Request
 from service.errors import Unavailable
 from service.jobs import JobManager
 from service.metrics import Metrics
+from service.pool import SolvePool
 from service.settings import Settings, get_settings
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
@@ -26,5 +27,13 @@ def get_metrics(request: Request) -> Metrics:
     return metrics
 
 
+def get_solves(request: Request) -> SolvePool:
+    pool: SolvePool | None = getattr(request.app.state, "solves", None)
+    if pool is None:
+        raise Unavailable("the solver pool is not running")
+    return pool
+
+
+SolvesDep = Annotated[SolvePool, Depends(get_solves)]
 JobsDep = Annotated[JobManager, Depends(get_jobs)]
 MetricsDep = Annotated[Metrics, Depends(get_metrics)]

@@ -18,10 +18,11 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from models.vehicle import ModelError
+from service.responses import SafeJSONResponse
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
 logger = logging.getLogger("service.errors")
@@ -76,6 +77,15 @@ class TooManyJobs(ServiceError):
     type = "/problems/too-many-jobs"
 
 
+class DomainFailure(Exception):
+    """A domain error (``field``, ``reason``) carried back from a solver process."""
+
+    def __init__(self, field: str | None, reason: str) -> None:
+        super().__init__(f"{field}: {reason}" if field else reason)
+        self.field = field
+        self.reason = reason
+
+
 class FieldError(BaseModel):
     """One schema error: where it is, and what is wrong."""
 
@@ -86,7 +96,10 @@ class FieldError(BaseModel):
 
 
 class Problem(BaseModel):
-    """An RFC 9457 problem document."""
+    """An RFC 9457 problem document; some kinds add members (``plan`` for an
+    unreachable goal)."""
+
+    model_config = ConfigDict(extra="allow")
 
     type: str = Field("about:blank", description="URI reference naming the kind of problem")
     title: str
@@ -97,8 +110,9 @@ class Problem(BaseModel):
     errors: list[FieldError] | None = Field(None, description="schema errors, one per field")
     request_id: str | None = None
 
-    model_config = {
-        "json_schema_extra": {
+    model_config = ConfigDict(
+        extra="allow",
+        json_schema_extra={
             "examples": [
                 {
                     "type": "/problems/domain-error",
@@ -109,11 +123,11 @@ class Problem(BaseModel):
                     "instance": "/v1/plans",
                 }
             ]
-        }
-    }
+        },
+    )
 
 
-def _problem_response(
+def problem_response(
     request: Request,
     status: int,
     title: str,
@@ -123,7 +137,9 @@ def _problem_response(
     field: str | None = None,
     errors: Sequence[FieldError] | None = None,
     headers: dict[str, str] | None = None,
+    extensions: dict[str, Any] | None = None,
 ) -> JSONResponse:
+    """An RFC 9457 document; ``extensions`` are added as members (RFC 9457, 3.2)."""
     problem = Problem(
         type=type_,
         title=title,
@@ -134,8 +150,9 @@ def _problem_response(
         errors=list(errors) if errors is not None else None,
         request_id=getattr(request.state, "request_id", None),
     )
-    return JSONResponse(
-        problem.model_dump(exclude_none=True),
+    content = {**problem.model_dump(exclude_none=True), **(extensions or {})}
+    return SafeJSONResponse(
+        content,
         status_code=status,
         media_type=PROBLEM_MEDIA_TYPE,
         headers=headers,
@@ -179,7 +196,7 @@ async def _validation_handler(request: Request, exc: Exception) -> JSONResponse:
     summary = "; ".join(f"{e.path}: {e.msg}" for e in errors[:5]) or "invalid request"
     if len(errors) > 5:
         summary += f"; and {len(errors) - 5} more"
-    return _problem_response(
+    return problem_response(
         request,
         422,
         "Invalid request",
@@ -192,7 +209,7 @@ async def _validation_handler(request: Request, exc: Exception) -> JSONResponse:
 
 async def _service_error_handler(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, ServiceError)
-    return _problem_response(
+    return problem_response(
         request, exc.status, exc.title, exc.detail, type_=exc.type, field=exc.field
     )
 
@@ -202,7 +219,7 @@ async def _domain_error_handler(request: Request, exc: Exception) -> JSONRespons
     field = domain_field(getattr(exc, "field", None))
     reason = getattr(exc, "reason", None) or str(exc)
     detail = f"{field.removeprefix('body.')}: {reason}" if field else str(reason)
-    return _problem_response(
+    return problem_response(
         request, 422, "Unprocessable request", detail, type_="/problems/domain-error", field=field
     )
 
@@ -213,14 +230,14 @@ async def _http_exception_handler(request: Request, exc: Exception) -> JSONRespo
     title = {400: "Bad request", 404: "Not found", 405: "Method not allowed"}.get(
         exc.status_code, "HTTP error"
     )
-    return _problem_response(
+    return problem_response(
         request, exc.status_code, title, detail, headers=dict(exc.headers or {}) or None
     )
 
 
 async def _unexpected_handler(request: Request, exc: Exception) -> JSONResponse:
     logger.exception("unhandled error", extra={"path": request.url.path})
-    return _problem_response(
+    return problem_response(
         request,
         500,
         "Internal error",
@@ -231,7 +248,7 @@ async def _unexpected_handler(request: Request, exc: Exception) -> JSONResponse:
 
 def domain_error_types() -> tuple[type[Exception], ...]:
     """``ModelError``, and the adapter's ``DomainError`` once the adapter exists."""
-    types: list[type[Exception]] = [ModelError]
+    types: list[type[Exception]] = [ModelError, DomainFailure]
     try:
         from service.adapter import DomainError
     except ImportError:

@@ -27,6 +27,13 @@ class Settings(BaseSettings):
     log_level: str = Field(default="info")
     log_json: bool = Field(default=True, description="one JSON object per log line")
 
+    plan_workers: int = Field(
+        default=2, ge=0, le=64, description="processes for plans and surveys (0: in-process)"
+    )
+    sync_time_limit_s: float = Field(
+        default=60.0, gt=0, description="limit of a synchronous solve (plan, survey)"
+    )
+
     # -- jobs --------------------------------------------------------------
     job_time_limit_s: float = Field(default=300.0, gt=0, description="wall-clock limit of one job")
     max_wait_s: float = Field(default=60.0, ge=0, description="largest ?wait= a caller may ask for")

@@ -5,10 +5,11 @@ from __future__ import annotations
 import time
 
 from fastapi import APIRouter
+from fastapi.responses import Response
 
-from service.adapter import run_decoupling
-from service.deps import MetricsDep
+from service.deps import MetricsDep, SettingsDep, SolvesDep
 from service.errors import PROBLEM_RESPONSES
+from service.responses import SafeJSONResponse
 from service.schemas.decoupling import DecouplingRequest, DecouplingResponse
 
 router = APIRouter(prefix="/v1/decoupling", tags=["analysis"], responses=PROBLEM_RESPONSES)
@@ -19,12 +20,16 @@ router = APIRouter(prefix="/v1/decoupling", tags=["analysis"], responses=PROBLEM
     response_model=DecouplingResponse,
     summary="Decoupling vector fields of an actuator set, and kinematic controllability",
 )
-def decoupling(request: DecouplingRequest, metrics: MetricsDep) -> DecouplingResponse:
+async def decoupling(
+    body: DecouplingRequest, solves: SolvesDep, settings: SettingsDep, metrics: MetricsDep
+) -> Response:
     started = time.perf_counter()
     status = "failed"
     try:
-        response = run_decoupling(request)
+        result = await solves.run(
+            "decoupling", body.model_dump(mode="json"), timeout_s=settings.sync_time_limit_s
+        )
         status = "succeeded"
-        return response
     finally:
         metrics.observe_solve("decoupling", status, time.perf_counter() - started)
+    return SafeJSONResponse(result)
