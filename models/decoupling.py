@@ -543,7 +543,7 @@ def _search_sector(quadrics: list[Array], rows: Array, rng: np.random.Generator)
 
     centre = _sector_centre(rows) if rows.size else None
     for k in range(_SECTOR_STARTS):
-        z0: Array = rng.standard_normal(r)
+        z0: Array = np.asarray(rng.standard_normal(r), dtype=float)
         if centre is not None:  # start inside the sector, spread around its centre
             z0 = centre / np.linalg.norm(centre) + (0.1 * k / _SECTOR_STARTS) * z0
         sol = least_squares(

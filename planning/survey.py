@@ -4,8 +4,9 @@ The survey area is a rectangle at constant depth: ``origin_ned`` (m, NED) is the
 start of the first lane, the lanes run along ``heading_rad`` (yaw, rad, from
 north towards east) for ``length_m`` and are stacked across ``width_m`` to
 starboard (or port) at the lane spacing, given directly or from a sensor's swath
-width and overlap as mission tools do: ``spacing = swath (1 - overlap)``.  Lanes
-are placed at ``0, spacing, 2 spacing, ...`` until the width is covered.
+width and overlap as mission tools do: ``spacing = swath (1 - overlap)``.  The
+first and last lanes lie on the edges of the rectangle and the fewest lanes no
+further apart than the spacing are spread evenly between them.
 
 Legs alternate: a *transect* (a pure surge along the lane, when surge is a
 decoupling field) and a *turn-around* from the end of one lane to the start of
@@ -109,8 +110,14 @@ class SurveyArea:
 
     @property
     def lane_count(self) -> int:
-        """Lanes at ``0, spacing, ...`` until one is at or beyond the far edge."""
+        """The fewest lanes, from edge to edge, no further apart than the spacing."""
         return int(math.ceil(self.width_m / self.spacing_m - 1e-9)) + 1
+
+    @property
+    def lane_offset_m(self) -> float:
+        """Distance between neighbouring lanes (m): the width spread evenly over the
+        lanes, at most :attr:`spacing_m`."""
+        return self.width_m / (self.lane_count - 1)
 
     def lane_poses(self) -> list[tuple[Array, Array]]:
         """``(start, end)`` 4x4 configurations of each lane, heading along the lane."""
@@ -119,7 +126,7 @@ class SurveyArea:
         origin = np.asarray(self.origin_ned, dtype=float)
         out = []
         for k in range(self.lane_count):
-            base = origin + k * self.spacing_m * right
+            base = origin + k * self.lane_offset_m * right
             forward = k % 2 == 0
             a = base if forward else base + self.length_m * north
             b = base + self.length_m * north if forward else base
@@ -289,7 +296,7 @@ def plan_survey(
 
     refinement = tuple(g.index for g in legs if g.needs_refinement)
     notes = [
-        f"{area.lane_count} lanes of {area.length_m:g} m, spacing {area.spacing_m:g} m, "
+        f"{area.lane_count} lanes of {area.length_m:g} m, {area.lane_offset_m:g} m apart, "
         f"{len(legs)} legs in the {fluid} fluid"
     ]
     if refinement:

@@ -95,7 +95,7 @@ class SurveyResponse(StrictModel):
     fluid: Literal["ideal", "viscous"]
     input_names: list[str]
     lane_count: int
-    lane_spacing_m: float
+    lane_spacing_m: float = Field(description="distance between neighbouring lanes (m)")
     legs: list[SurveyLegOut]
     total_duration_s: float = Field(description="sum of the planned legs (s)")
     needs_refinement: list[int] = Field(description="indices of legs that need the OCP")
