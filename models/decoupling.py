@@ -165,6 +165,15 @@ class DecouplingResult:
     fully_actuated: bool
     elapsed_s: float
 
+    @property
+    def missing_direction_names(self) -> tuple[str, ...]:
+        """The missing directions in words: an axis name (``heave``, ``pitch``, ...)
+        where the direction is a coordinate axis, else its 6-vector."""
+        return tuple(
+            _describe_vector(self.missing_directions[:, k])
+            for k in range(self.missing_directions.shape[1])
+        )
+
 
 # --- the check of a candidate ----------------------------------------------------
 

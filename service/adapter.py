@@ -178,5 +178,6 @@ def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
         missing_directions=_rows(result.missing_directions.T)
         if result.missing_directions.size
         else [],
+        missing_direction_names=list(result.missing_direction_names),
         elapsed_s=result.elapsed_s,
     )

@@ -71,4 +71,7 @@ class DecouplingResponse(StrictModel):
     missing_directions: list[Vector6] = Field(
         description="orthonormal basis of the directions of se(3) the Lie algebra leaves out"
     )
+    missing_direction_names: list[str] = Field(
+        description="the same in words: an axis (surge, sway, heave, roll, pitch, yaw) or a vector"
+    )
     elapsed_s: float
