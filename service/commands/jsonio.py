@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from service.adapter import DomainError
+from service.errors import dotted_path
 
 Request = TypeVar("Request", bound=BaseModel)
 
@@ -54,7 +55,7 @@ def run_json_command(
     except ValidationError as exc:
         return _fail(
             [
-                {"field": ".".join(str(p) for p in e["loc"]) or "request", "reason": e["msg"]}
+                {"field": dotted_path(e["loc"]) or "request", "reason": e["msg"]}
                 for e in exc.errors()
             ]
         )
