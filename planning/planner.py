@@ -329,7 +329,7 @@ def _solve_sequence(
             with np.errstate(divide="ignore", invalid="ignore"):
                 if penalty > 0:
                     z = least_squares(
-                        fun, z, jac=jac, bounds=(lower, np.inf), args=(penalty,), max_nfev=50
+                        fun, z, jac=jac, bounds=(lower, np.inf), args=(penalty,), max_nfev=30
                     ).x
                 sol = least_squares(
                     fun,
@@ -340,7 +340,9 @@ def _solve_sequence(
                     xtol=1e-15,
                     ftol=1e-15,
                     gtol=1e-15,
-                    max_nfev=100,
+                    # Gauss-Newton converges in ~15 steps from a good start; a start
+                    # still far after 40 is in the basin of a non-zero minimum
+                    max_nfev=40,
                 )
         except (ValueError, np.linalg.LinAlgError):
             continue
@@ -777,7 +779,9 @@ def plan_motion(
             if solved_length is not None and len(seq) > solved_length and not exhaustive:
                 break
             tried += 1
-            for cand in _solve_sequence(families, seq, target, rng, starts, scale, needed):
+            # once the length is solved, the rest of it only gets one start each
+            tries = starts if best is None or exhaustive else 1
+            for cand in _solve_sequence(families, seq, target, rng, tries, scale, needed):
                 if closest is None or cand.error < closest.error:
                     closest = cand
                 if not cand.exact:

@@ -226,13 +226,15 @@ def plan_survey(
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
     tolerance: VerificationTolerance | None = None,
     seed: int = 0,
+    reuse_congruent: bool = True,
 ) -> Survey:
     """Plan a lawnmower survey of ``area`` (transects and turn-arounds, at rest between).
 
     ``average_speed_mps`` sets the duration of each transect to ``length / speed``
     (never below the least duration under ``limits``).  Turn-arounds use at most
     ``turn_segment_budget`` kinematic motions.  Each distinct leg is simulated on the
-    full dynamics once (see the module docstring)."""
+    full dynamics once (see the module docstring); ``reuse_congruent=False`` plans and
+    simulates every leg afresh (benchmarks use it to check the cost per leg)."""
     if average_speed_mps is not None and (
         not math.isfinite(average_speed_mps) or average_speed_mps <= 0
     ):
@@ -246,7 +248,7 @@ def plan_survey(
     def leg(kind: Literal["transect", "turn"], a: Array, b: Array) -> None:
         nonlocal t
         key = (kind, _key(se3_compose(se3_inverse(a), b), a[:3, :3] if attitude_matters else None))
-        cached = cache.get(key)
+        cached = cache.get(key) if reuse_congruent else None
         if cached is None:
             if kind == "transect":
                 plan = _transect_plan(
