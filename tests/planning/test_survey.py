@@ -21,6 +21,7 @@ from planning.survey import (
     paper_mission,
     plan_survey,
 )
+from tests.planning.test_planner import oracle_segment_errors
 
 
 @pytest.fixture(scope="module")
@@ -115,6 +116,12 @@ def test_paper_turn_the_physics_allows(paper_viscous: Survey) -> None:
     assert turning and all(s.field[0] < 0 and s.unusual for s in turning)
     assert turn.needs_refinement and paper_viscous.needs_refinement == (1,)
     assert "open-loop unstable" in plan.reason
+    # each segment on its own, from rest, is followed exactly by Kirchhoff's equations:
+    # the miss comes from amplification across segments, not from wrong controls
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
+    for dp, da in oracle_segment_errors(vehicle, actuators, "viscous", plan):
+        assert dp < 1e-8 and da < 1e-8
     # the legs follow each other in time
     assert paper_viscous.legs[2].t_start_s == pytest.approx(6250.0 + plan.total_duration_s)
 
