@@ -14,8 +14,9 @@ import pytest
 from service.cli import main
 
 
-def run(request: dict | str, capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> tuple[int, dict]:
+def run(
+    request: dict | str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> tuple[int, dict]:
     text = request if isinstance(request, str) else json.dumps(request)
     monkeypatch.setattr(sys, "stdin", io.StringIO(text))
     status = main(["decoupling"])
@@ -49,8 +50,11 @@ def test_vehicle_parameters_full_metric_and_explicit_fields(capsys, monkeypatch)
     status, body = run(
         {
             "vehicle": {"mass_kg": 30.5, "metric": metric, "drag": [3.9, 131, 131, 0.13, 188, 94]},
-            "actuators": {"fields": [[0.03, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0.2]],
-                          "names": ["prop", "rudder"], "max_controls": [20, 5]},
+            "actuators": {
+                "fields": [[0.03, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0.2]],
+                "names": ["prop", "rudder"],
+                "max_controls": [20, 5],
+            },
             "fluid": "ideal",
         },
         capsys,
@@ -71,8 +75,10 @@ def test_vehicle_parameters_full_metric_and_explicit_fields(capsys, monkeypatch)
         ({"actuators": {"coordinates": [1]}, "candidates": [[0, 0, 0, 0, 0, 0]]}, "candidates[0]"),
         ('{"actuators": {"fields": [[NaN, 0, 0, 0, 0, 0]]}}', "actuators.fields[0][0]"),
         ({"actuators": {"coordinates": [1]}, "fluid": "honey"}, "fluid"),
-        ({"actuators": {"preset": "torpedo-surge-rudder", "parameters": {"fin": 1}}},
-         "actuators.parameters"),
+        (
+            {"actuators": {"preset": "torpedo-surge-rudder", "parameters": {"fin": 1}}},
+            "actuators.parameters",
+        ),
         ({"actuators": {"coordinates": [1, 2]}, "colour": "red"}, "colour"),
     ],
 )
@@ -85,11 +91,18 @@ def test_bad_requests_name_the_field(request_body, field, capsys, monkeypatch) -
 def test_console_script_reads_a_file(tmp_path: Path) -> None:
     request = tmp_path / "request.json"
     request.write_text(json.dumps({"actuators": {"coordinates": [1, 5, 6]}}))
-    done = subprocess.run([sys.executable, "-m", "service.cli", "decoupling", str(request)],
-                          capture_output=True, text=True, check=False)
+    done = subprocess.run(
+        [sys.executable, "-m", "service.cli", "decoupling", str(request)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["kinematically_controllable"] is True
-    missing = subprocess.run([sys.executable, "-m", "service.cli", "decoupling",
-                              str(tmp_path / "absent.json")], capture_output=True, text=True,
-                             check=False)
+    missing = subprocess.run(
+        [sys.executable, "-m", "service.cli", "decoupling", str(tmp_path / "absent.json")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert missing.returncode == 2 and "request" in missing.stderr

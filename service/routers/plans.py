@@ -1,0 +1,74 @@
+"""``POST /v1/plans``: a kinematic plan, answered synchronously.
+
+The plan is computed in a solver process (:mod:`service.pool`).  A goal that the
+decoupling fields cannot reach is a domain error (422, ``/problems/unreachable-goal``)
+whose problem document carries the planner's whole answer under ``plan``: the
+directions that cannot change and the closest configuration reached.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import Response
+
+from service.deps import MetricsDep, SettingsDep, SolvesDep
+from service.errors import PROBLEM_RESPONSES, problem_response
+from service.responses import SafeJSONResponse
+from service.schemas.plans import PlanRequest, PlanResponse
+
+router = APIRouter(prefix="/v1/plans", tags=["plans"], responses=PROBLEM_RESPONSES)
+
+
+async def compute_plan(
+    request: PlanRequest, solves: SolvesDep, settings: SettingsDep, metrics: MetricsDep
+) -> dict[str, Any]:
+    """The plan as JSON (``status`` planned or unreachable); metrics recorded."""
+    started = time.perf_counter()
+    status = "failed"
+    try:
+        result = await solves.run(
+            "plan",
+            request.model_dump(mode="json"),
+            timeout_s=settings.sync_time_limit_s,
+            max_samples=settings.max_samples,
+        )
+        status = str(result.get("status", "planned"))
+        return result
+    finally:
+        metrics.observe_solve("plan", status, time.perf_counter() - started)
+
+
+def unreachable(http_request: Request, result: dict[str, Any]) -> Response:
+    return problem_response(
+        http_request,
+        422,
+        "Unreachable goal",
+        str(result.get("reason") or "the decoupling fields cannot reach the goal"),
+        type_="/problems/unreachable-goal",
+        field="body.goal",
+        extensions={"plan": result},
+    )
+
+
+@router.post(
+    "",
+    response_model=PlanResponse,
+    summary="A kinematic plan from start to goal, with its open-loop controls",
+    description="Concatenated kinematic motions of verified decoupling fields, each a "
+    "rest-to-rest motion, with the actuator controls that fly it, checked by simulating "
+    "the full forced dynamics.  An unreachable goal is answered 422 with the diagnosis.",
+)
+async def create_plan(
+    body: PlanRequest,
+    http_request: Request,
+    solves: SolvesDep,
+    settings: SettingsDep,
+    metrics: MetricsDep,
+) -> Response:
+    result = await compute_plan(body, solves, settings, metrics)
+    if result.get("status") == "unreachable":
+        return unreachable(http_request, result)
+    return SafeJSONResponse(result)

@@ -1,0 +1,57 @@
+"""The job resource (``/v1/refinements/{id}``): ``id``, ``state``, ``result``, ``error``."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Generic, Literal, TypeVar
+
+from pydantic import BaseModel, Field
+
+from service.jobs import Job
+
+JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+ResultT = TypeVar("ResultT")
+
+
+class JobError(BaseModel):
+    detail: str = Field(description="why the job failed or was cancelled")
+    field: str | None = Field(default=None, description="offending request field, if any")
+
+
+class JobOut(BaseModel, Generic[ResultT]):
+    """An asynchronous job.  ``result`` is set once ``succeeded``; ``error`` once
+    ``failed`` or ``cancelled``."""
+
+    id: str = Field(examples=["3f2c9a6e0b9d4b1c8e7f6a5d4c3b2a10"])
+    kind: str = Field(examples=["refinement"])
+    state: JobState
+    attempts: int = Field(description="runs started (a restart may run a job again)")
+    created_at: datetime
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    result: ResultT | None = None
+    error: JobError | None = None
+    links: dict[str, str] = Field(default_factory=dict, examples=[{"self": "/v1/refinements/…"}])
+
+
+def _time(seconds: float | None) -> datetime | None:
+    return None if seconds is None else datetime.fromtimestamp(seconds, tz=UTC)
+
+
+def job_fields(job: Job, self_url: str) -> dict[str, object]:
+    """The fields of :class:`JobOut` for a stored job (``result`` still JSON)."""
+    error = None
+    if job.error is not None:
+        error = JobError(detail=str(job.error.get("detail", "")), field=job.error.get("field"))
+    return {
+        "id": job.id,
+        "kind": job.kind,
+        "state": job.state,
+        "attempts": job.attempts,
+        "created_at": _time(job.created_at),
+        "started_at": _time(job.started_at),
+        "finished_at": _time(job.finished_at),
+        "result": job.result,
+        "error": error,
+        "links": {"self": self_url},
+    }

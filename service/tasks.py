@@ -1,0 +1,39 @@
+"""Solve functions run in the solver processes: request JSON in, response JSON out.
+
+Each validates its request with the same schema as the HTTP layer (the request was
+valid there: this is cheap), calls the library through the CLI's functions, and
+returns ``model_dump(mode="json")``.  Domain errors propagate with their ``field``
+and ``reason``; :mod:`service.pool` and :mod:`service.jobs` carry them back.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+JSON = dict[str, Any]
+
+
+def run_plan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
+    from service.commands.plan import run_plan
+    from service.schemas.plans import PlanRequest
+
+    parsed = PlanRequest.model_validate(request)
+    if max_samples is None:
+        return run_plan(parsed).model_dump(mode="json")
+    return run_plan(parsed, max_samples=max_samples).model_dump(mode="json")
+
+
+def run_survey_task(request: JSON, *, max_legs: int | None = None) -> JSON:
+    from service.commands.survey import run_survey
+    from service.schemas.survey import SurveyRequest
+
+    return run_survey(SurveyRequest.model_validate(request), max_legs=max_legs).model_dump(
+        mode="json"
+    )
+
+
+def run_decoupling_task(request: JSON) -> JSON:
+    from service.adapter import run_decoupling
+    from service.schemas.decoupling import DecouplingRequest
+
+    return run_decoupling(DecouplingRequest.model_validate(request)).model_dump(mode="json")
