@@ -618,10 +618,16 @@ def assemble_plan(
             or verification.final_attitude_error_rad > tol.attitude_rad
         ):
             status = "unreachable"
-            if vehicle.has_restoring_forces or np.any(np.asarray(current_ned) != 0):
+            drift = float(np.linalg.norm(current_ned)) * total
+            if drift > 0 or vehicle.has_restoring_forces:
+                causes = []
+                if drift > 0:
+                    causes.append(f"the current (it drifts the vehicle {drift:.3g} m)")
+                if vehicle.has_restoring_forces:
+                    causes.append("restoring forces")
                 why = (
-                    "restoring forces or the current, which kinematic motions do not "
-                    "compensate, push it off the plan"
+                    " and ".join(causes)
+                    + ", which kinematic motions do not compensate, push it off the plan"
                 )
             else:
                 why = (

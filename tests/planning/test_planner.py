@@ -20,7 +20,7 @@ from models.se3 import (
     se3_exp,
     se3_from_parts,
 )
-from models.vehicle import ModelError, Vehicle, remus100_paper
+from models.vehicle import ModelError, Vehicle, remus100_paper, remus100_righting
 from planning.planner import Limits, Plan, plan_motion
 from tests.oracles import kirchhoff_velocity_rate
 
@@ -332,3 +332,29 @@ def test_samples_follow_the_plan(remus: Vehicle) -> None:
         assert np.abs(samples.velocity[k]).max() < 1e-12
     # the simulation follows the samples closely
     assert plan.verification is not None and plan.verification.max_deviation_m < 1e-5
+
+
+def test_restoring_forces_vanish_on_planar_motions_of_a_righting_vehicle() -> None:
+    # C_G below C_B: the righting moment r_G x W k is zero while roll and pitch stay zero,
+    # so the planar plan stays exact on the full dynamics
+    vehicle = remus100_righting()
+    assert vehicle.has_restoring_forces
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
+    start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+    goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
+    plan = plan_motion(vehicle, actuators, "viscous", start, goal, Limits(2.0, 0.5))
+    assert plan.status == "planned", plan.reason
+    assert plan.verification is not None and plan.verification.final_position_error_m < 1e-6
+
+
+def test_a_current_drifts_the_plan_by_c_times_t_and_is_rejected(remus: Vehicle) -> None:
+    # a constant current is a Galilean change of frame: the vehicle ends c T away
+    actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
+    goal = START @ se3_exp([30.0, 0, 0, 0, 0, 0])
+    current = np.array([0.1, 0.05, 0.0])
+    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS, current_ned=current)
+    assert plan.status == "unreachable" and "current" in plan.reason
+    assert plan.segments  # the kinematic plan is still given (an initial guess for the OCP)
+    assert plan.verification is not None
+    drift = float(np.linalg.norm(current)) * plan.total_duration_s
+    assert plan.verification.final_position_error_m == pytest.approx(drift, rel=1e-9)
