@@ -168,6 +168,30 @@ def diagonal_vehicle(
     )
 
 
+def rigid_body_metric(
+    mass_kg: float,
+    inertia_origin_kgm2: ArrayLike,
+    cg_m: ArrayLike,
+    added_mass: ArrayLike | None = None,
+) -> Array:
+    """Metric of paper eq. 6 for a body whose C_G is off the body origin:
+
+        G = [[m I + M_f, -m hat(r_G) + C_f^T], [m hat(r_G) + C_f, J_b + J_f]]
+
+    ``inertia_origin_kgm2`` is ``J_b`` about the body origin (3x3) and ``added_mass`` the
+    6x6 added-mass matrix ``[[M_f, C_f^T], [C_f, J_f]]`` (zero when omitted)."""
+    r = np.asarray(cg_m, dtype=float)
+    r_hat = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+    G = np.zeros((6, 6))
+    G[:3, :3] = mass_kg * np.eye(3)
+    G[:3, 3:] = -mass_kg * r_hat
+    G[3:, :3] = mass_kg * r_hat
+    G[3:, 3:] = np.asarray(inertia_origin_kgm2, dtype=float)
+    if added_mass is not None:
+        G = G + np.asarray(added_mass, dtype=float)
+    return G
+
+
 REMUS100_METRIC = (31.43, 66.0, 66.0, 0.0704, 4.88, 4.88)
 REMUS100_DRAG = (3.9, 131.0, 131.0, 0.13, 188.0, 94.0)
 REMUS100_MASS_KG = 30.5

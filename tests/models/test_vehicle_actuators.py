@@ -129,3 +129,20 @@ def test_failure_is_removal_and_bad_sets_are_refused() -> None:
         act.from_fields(np.full((6, 1), np.nan))
     with pytest.raises(ModelError, match="positive"):
         full.with_bounds([1, 1, 1, 1, 1, 0])
+
+
+def test_rigid_body_metric_gives_the_kinetic_energy_of_a_body_off_its_centre() -> None:
+    # T = m |nu + Omega x r_G|^2 / 2 + Omega^T I_G Omega / 2, with J_b = I_G + m (|r|^2 I - r r^T)
+    from models.vehicle import rigid_body_metric
+
+    rng = np.random.default_rng(4)
+    m, r = 12.0, np.array([0.05, -0.02, 0.1])
+    I_G = np.diag([0.4, 1.5, 1.6])
+    J_b = I_G + m * (r @ r * np.eye(3) - np.outer(r, r))
+    G = rigid_body_metric(m, J_b, r)
+    Vehicle("offset", m, G, np.zeros(6), 1.0, 1.0, r, r)  # symmetric positive definite
+    for _ in range(10):
+        nu, om = rng.standard_normal(3), rng.standard_normal(3)
+        energy = 0.5 * m * np.sum((nu + np.cross(om, r)) ** 2) + 0.5 * om @ I_G @ om
+        xi = np.concatenate([nu, om])
+        assert np.isclose(0.5 * xi @ G @ xi, energy, rtol=1e-12)
