@@ -1,0 +1,142 @@
+"""Plans and surveys through TestClient: the schema examples work as they stand."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+from fastapi.testclient import TestClient
+
+from service.app import create_app
+from service.schemas.plans import PlanRequest
+from service.settings import Settings
+
+PROBLEM = "application/problem+json"
+
+
+def example(model: Any) -> dict[str, Any]:
+    return copy.deepcopy(model.model_config["json_schema_extra"]["examples"][0])
+
+
+def straight_plan() -> dict[str, Any]:
+    body = example(PlanRequest)
+    body["goal"] = {"position": [20.0, 0.0, 10.0], "euler_deg": [0, 0, 0]}
+    return body
+
+
+def test_plan_example_reaches_the_goal(client: TestClient) -> None:
+    body = example(PlanRequest)
+    r = client.post("/v1/plans", json=body)
+    assert r.status_code == 200, r.text
+    plan = r.json()
+    assert plan["status"] == "planned"
+    assert plan["input_names"] == ["T1", "T5"]
+    samples = plan["samples"]
+    assert np.allclose(samples["position"][0], [0, 0, 10])
+    assert np.allclose(samples["position"][-1], body["goal"]["position"], atol=1e-4)
+    assert plan["verification"]["final_position_error_m"] < 1e-3
+    assert len(samples["controls"][0]) == 2
+    metrics = client.get("/metrics").text
+    assert 'auvplan_solves_total{kind="plan",status="planned"} 1.0' in metrics
+
+
+def test_unreachable_goal_is_a_problem_with_the_diagnosis(client: TestClient) -> None:
+    body = straight_plan()
+    body["actuators"] = {"coordinates": [1]}  # surge only: nothing but straight ahead
+    body["goal"] = {"position": [0.0, 10.0, 10.0], "euler_deg": [0, 0, 0]}
+    r = client.post("/v1/plans", json=body)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
+    problem = r.json()
+    assert problem["type"] == "/problems/unreachable-goal"
+    assert problem["field"] == "body.goal"
+    assert problem["plan"]["status"] == "unreachable"
+    assert problem["plan"]["unreachable_directions"]
+
+
+def test_plan_domain_and_schema_errors(client: TestClient) -> None:
+    body = straight_plan()
+    body["goal"] = {"position": [1, 2, 3], "quaternion": [0, 0, 0, 0]}
+    r = client.post("/v1/plans", json=body)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
+    assert r.json()["field"].startswith("body.goal")
+    assert "zero norm" in r.json()["detail"]
+
+    body = straight_plan()
+    body["limits"]["max_speed_mps"] = -1
+    r = client.post("/v1/plans", json=body)
+    assert r.status_code == 422
+    assert r.json()["field"] == "body.limits.max_speed_mps"
+
+    body = straight_plan()
+    body["vehicle"] = {"mass_kg": 30, "metric": [1, 1, 1, 1, 1, 0], "drag": [0] * 6}
+    r = client.post("/v1/plans", json=body)
+    assert r.status_code == 422 and r.json()["field"] == "body.vehicle.metric"
+
+
+def test_samples_are_bounded(settings: Settings) -> None:
+    few = settings.model_copy(update={"max_samples": 20})
+    with TestClient(create_app(few)) as test_client:
+        body = straight_plan()
+        body["sample_dt_s"] = 0.001
+        r = test_client.post("/v1/plans", json=body)
+        if r.status_code == 200:  # the grid, plus the segments' end points
+            plan = r.json()
+            assert len(plan["samples"]["t_s"]) <= 20 + len(plan["segments"]) + 1
+        else:
+            assert r.status_code == 422 and "sample" in r.json()["detail"]
+
+
+def test_plans_in_solver_processes(settings: Settings) -> None:
+    """The production path: plans in a process pool, domain errors carried back."""
+    pooled = settings.model_copy(update={"plan_workers": 1})
+    with TestClient(create_app(pooled)) as test_client:
+        r = test_client.post("/v1/plans", json=straight_plan())
+        assert r.status_code == 200 and r.json()["status"] == "planned"
+        body = straight_plan()
+        body["actuators"] = {"preset": "torpedo-surge-rudder", "parameters": {"bogus": 1.0}}
+        r = test_client.post("/v1/plans", json=body)
+        assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
+        assert r.json()["field"].startswith("body.actuators")
+
+
+def test_survey_small_area(client: TestClient) -> None:
+    body = {
+        "vehicle": "remus100-paper",
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "fluid": "viscous",
+        "area": {
+            "origin_ned": [0, 0, 10],
+            "heading_deg": 0,
+            "length_m": 100,
+            "width_m": 20,
+            "lane_spacing_m": 20,
+        },
+        "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+        "average_speed_mps": 1.5,
+    }
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code == 200, r.text
+    survey = r.json()
+    assert survey["lane_count"] == 2
+    kinds = [leg["kind"] for leg in survey["legs"]]
+    assert kinds == ["transect", "turn", "transect"]
+    assert survey["legs"][0]["status"] == "planned"
+
+
+def test_survey_legs_are_limited(settings: Settings) -> None:
+    few = settings.model_copy(update={"max_survey_legs": 3})
+    with TestClient(create_app(few)) as test_client:
+        body = {
+            "actuators": {"preset": "torpedo-surge-rudder"},
+            "area": {
+                "origin_ned": [0, 0, 10],
+                "length_m": 100,
+                "width_m": 100,
+                "lane_spacing_m": 10,
+            },
+            "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+        }
+        r = test_client.post("/v1/missions/survey", json=body)
+        assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
+        assert "exceed the limit of 3" in r.json()["detail"]
