@@ -249,10 +249,22 @@ class _SequenceProblem:
 
     families: tuple[DecouplingFamily, ...]
     target_inverse: Array
+    offsets: Array = field(init=False)
+    _to_xis: Array = field(init=False)  # (n, 6k) block-diagonal map z -> (xi_1, ..., xi_k)
+    _constrained: tuple[int, ...] = field(init=False)
 
-    @property
-    def offsets(self) -> Array:
-        return np.concatenate([[0], np.cumsum([f.dimension for f in self.families])]).astype(int)
+    def __post_init__(self) -> None:
+        dims = [f.dimension for f in self.families]
+        offsets = np.concatenate([[0], np.cumsum(dims)]).astype(int)
+        to_xis = np.zeros((int(offsets[-1]), 6 * len(self.families)))
+        for k, f in enumerate(self.families):
+            to_xis[offsets[k] : offsets[k + 1], 6 * k : 6 * k + 6] = f.basis.T
+        constrained = tuple(
+            k for k, f in enumerate(self.families) if f.equations or f.sign_conditions
+        )
+        object.__setattr__(self, "offsets", offsets)
+        object.__setattr__(self, "_to_xis", to_xis)
+        object.__setattr__(self, "_constrained", constrained)
 
     def lower_bounds(self) -> Array:
         o = self.offsets
@@ -264,23 +276,20 @@ class _SequenceProblem:
 
     def xis(self, z: Array) -> Array:
         """``(B, k, 6)`` displacements of a batch ``z (B, n)``."""
-        o = self.offsets
-        return np.stack(
-            [z[:, a:b] @ f.basis.T for f, a, b in zip(self.families, o[:-1], o[1:], strict=True)],
-            axis=1,
-        )
+        return (z @ self._to_xis).reshape(z.shape[0], len(self.families), 6)
 
     def residuals(self, z: Array) -> Array:
         """``(B, 6 + c)`` residuals of a batch ``z (B, n)``."""
         xis = self.xis(z)
         exps = se3_exp(xis)  # (B, k, 4, 4)
-        g = np.broadcast_to(self.target_inverse, exps.shape[:1] + (4, 4))
-        for k in range(exps.shape[1]):
+        g = self.target_inverse @ exps[:, 0]
+        for k in range(1, exps.shape[1]):
             g = g @ exps[:, k]
         parts = [g[:, :3, 3], so3_log(g[:, :3, :3]).reshape(-1, 3)]
         o = self.offsets
-        for f, a, b, k in zip(self.families, o[:-1], o[1:], range(len(self.families)), strict=True):
-            y = z[:, a:b]
+        for k in self._constrained:
+            f = self.families[k]
+            y = z[:, o[k] : o[k + 1]]
             norm = np.sqrt(np.einsum("bi,bi->b", y, y) + 1e-24)
             for Q in f.equations:
                 scale = max(1.0, float(np.abs(Q).max()))
