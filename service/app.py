@@ -27,6 +27,7 @@ from service.observability import BodyLimitMiddleware, RequestContextMiddleware
 from service.pool import SolvePool
 from service.responses import SafeJSONResponse
 from service.settings import Settings, get_settings
+from service.tasks import refinement_error
 
 logger = logging.getLogger("service.app")
 
@@ -117,6 +118,9 @@ def create_app(
             status = f"{job.state}:{job.result['status']}"
         metrics.observe_solve(job.kind, status, seconds)
 
+    def judge_job(kind: str, result: dict[str, Any]) -> dict[str, Any] | None:
+        return refinement_error(result) if kind == "refinement" else None
+
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         current = app.dependency_overrides.get(get_settings, get_settings)()
@@ -129,6 +133,7 @@ def create_app(
             rerun_interrupted=current.rerun_interrupted_jobs,
             max_attempts=current.max_job_attempts,
             on_finished=observe_job,
+            judge=judge_job,
         )
         manager.start()
         solves = SolvePool(current.plan_workers)

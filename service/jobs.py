@@ -300,6 +300,8 @@ class _Slot:
 # =============================================================================
 
 JobObserver = Callable[[Job, float], None]
+# (kind, result) -> error of a job whose task returned but did not succeed, or None
+OutcomeJudge = Callable[[str, JSON], JSON | None]
 
 
 class JobManager:
@@ -319,6 +321,9 @@ class JobManager:
         Runs of one job across restarts before it is marked failed.
     on_finished : callable, optional
         ``(job, solve_seconds)`` after each job ends (metrics).
+    judge : callable, optional
+        ``(kind, result) -> error or None``: a task that returned a result may still
+        fail its job (an infeasible refinement); the result is kept for diagnosis.
     """
 
     def __init__(
@@ -331,6 +336,7 @@ class JobManager:
         rerun_interrupted: bool = True,
         max_attempts: int = 2,
         on_finished: JobObserver | None = None,
+        judge: OutcomeJudge | None = None,
     ) -> None:
         self.store = store
         self.tasks = dict(tasks)
@@ -339,6 +345,7 @@ class JobManager:
         self.rerun_interrupted = rerun_interrupted
         self.max_attempts = max_attempts
         self.on_finished = on_finished
+        self.judge = judge
         self._queue: queue.Queue[str | None] = queue.Queue()
         self._cancel_requested: set[str] = set()
         self._lock = threading.Lock()
@@ -414,7 +421,11 @@ class JobManager:
             return job
         with self._lock:
             self._cancel_requested.add(job_id)
-        self._finish(job_id, CANCELLED, error={"detail": "cancelled by a client", "field": None})
+        self._finish(
+            job_id,
+            CANCELLED,
+            error={"type": "/problems/cancelled", "detail": "cancelled by a client", "field": None},
+        )
         return self.store.get(job_id)
 
     async def wait(self, job_id: str, timeout_s: float) -> Job | None:
@@ -468,6 +479,15 @@ class JobManager:
             except RuntimeError:  # the waiting loop has closed
                 pass
 
+    def _judge(self, kind: str, result: JSON) -> JSON | None:
+        if self.judge is None:
+            return None
+        try:
+            return self.judge(kind, result)
+        except Exception:  # noqa: BLE001 - a result is never lost to its judge
+            logger.exception("job judge failed")
+            return None
+
     def _cancelled(self, job_id: str) -> bool:
         with self._lock:
             return job_id in self._cancel_requested
@@ -513,7 +533,7 @@ class JobManager:
                 self._finish(
                     job.id,
                     FAILED,
-                    error={"detail": detail, "field": None},
+                    error={"type": "/problems/time-limit", "detail": detail, "field": None},
                     solve_s=time.monotonic() - started,
                 )
                 return
@@ -540,7 +560,9 @@ class JobManager:
                 return
             elapsed = time.monotonic() - started
             if outcome == "ok":
-                self._finish(job.id, SUCCEEDED, result=payload, solve_s=elapsed)
+                error = self._judge(job.kind, payload)
+                state = SUCCEEDED if error is None else FAILED
+                self._finish(job.id, state, result=payload, error=error, solve_s=elapsed)
             else:
                 self._finish(job.id, FAILED, error=payload, solve_s=elapsed)
             return

@@ -37,3 +37,29 @@ def run_decoupling_task(request: JSON) -> JSON:
     from service.schemas.decoupling import DecouplingRequest
 
     return run_decoupling(DecouplingRequest.model_validate(request)).model_dump(mode="json")
+
+
+def run_refinement_task(request: JSON) -> JSON:
+    from service.commands.refine import run_refine
+    from service.schemas.refinements import RefineRequest
+
+    return run_refine(RefineRequest.model_validate(request)).model_dump(mode="json")
+
+
+def refinement_error(result: JSON) -> JSON | None:
+    """A refinement that ran but did not solve fails its job, keeping the result (the
+    solver's last iterate, for diagnosis): infeasible, iteration or time limit."""
+    status = str(result.get("status", "failed"))
+    if status == "solved":
+        return None
+    titles = {
+        "infeasible": "the refinement is infeasible under the limits given",
+        "iteration_limit": "the solver reached its iteration limit before converging",
+        "time_limit": "the solver reached its CPU-time limit before converging",
+    }
+    detail = titles.get(status, "the solver failed")
+    return {
+        "type": f"/problems/refinement-{status.replace('_', '-')}",
+        "detail": f"{detail} (solver status: {result.get('solver_status', '?')})",
+        "field": "body.refine" if status != "infeasible" else None,
+    }

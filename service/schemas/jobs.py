@@ -14,6 +14,9 @@ ResultT = TypeVar("ResultT")
 
 
 class JobError(BaseModel):
+    """Why a job failed or was cancelled, as the members of an RFC 9457 problem."""
+
+    type: str = Field(default="about:blank", description="kind of problem")
     detail: str = Field(description="why the job failed or was cancelled")
     field: str | None = Field(default=None, description="offending request field, if any")
 
@@ -42,7 +45,11 @@ def job_fields(job: Job, self_url: str) -> dict[str, object]:
     """The fields of :class:`JobOut` for a stored job (``result`` still JSON)."""
     error = None
     if job.error is not None:
-        error = JobError(detail=str(job.error.get("detail", "")), field=job.error.get("field"))
+        error = JobError(
+            type=str(job.error.get("type") or "about:blank"),
+            detail=str(job.error.get("detail", "")),
+            field=job.error.get("field"),
+        )
     return {
         "id": job.id,
         "kind": job.kind,

@@ -6,6 +6,7 @@ import copy
 from typing import Any
 
 import numpy as np
+import pytest
 from fastapi.testclient import TestClient
 
 from service.app import create_app
@@ -140,3 +141,29 @@ def test_survey_legs_are_limited(settings: Settings) -> None:
         r = test_client.post("/v1/missions/survey", json=body)
         assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
         assert "exceed the limit of 3" in r.json()["detail"]
+
+
+def test_plan_exports(client: TestClient) -> None:
+    body = straight_plan()
+    controls = client.post("/v1/exports/plans/controls.csv", json=body)
+    assert controls.status_code == 200 and controls.headers["content-type"].startswith("text/csv")
+    assert controls.text.splitlines()[0] == "t_s,T1_N,T5_N"
+    samples = client.post("/v1/exports/plans/samples.csv", json=body)
+    assert samples.status_code == 200 and "north_m" in samples.text.splitlines()[0]
+    last = samples.text.splitlines()[-1].split(",")
+    assert float(last[1]) == pytest.approx(20.0, abs=1e-4)  # north of the goal
+    png = client.post("/v1/exports/plans/figure.png", json=body)
+    assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+    geo = client.post(
+        "/v1/exports/plans/path.geojson",
+        json=body,
+        params={"latitude_deg": 41.5, "longitude_deg": -70.7, "altitude_m": 0},
+    )
+    assert geo.status_code == 200 and geo.headers["content-type"] == "application/geo+json"
+    line = geo.json()["features"][0]["geometry"]["coordinates"]
+    assert line[0][2] == pytest.approx(-10.0)  # 10 m deep
+    assert line[-1][1] > line[0][1]  # north
+    bad = client.post(
+        "/v1/exports/plans/path.geojson", json=body, params={"latitude_deg": 91, "longitude_deg": 0}
+    )
+    assert bad.status_code == 422 and bad.json()["field"] == "query.latitude_deg"

@@ -1,0 +1,247 @@
+"""``/v1/refinements``: OCP refinements as asynchronous jobs.
+
+``POST`` stores the job and answers ``202`` with its id and a ``Location``;
+``GET /{id}`` reads ``state`` (queued, running, succeeded, failed, cancelled),
+``result`` and ``error``; ``DELETE /{id}`` cancels; ``?wait=SECONDS`` on either
+blocks until the job ends or the time passes (at most ``max_wait_s``).  A refinement
+that ran but did not solve (infeasible, iteration or time limit) fails its job with
+the reason in ``error`` and keeps the solver's last iterate in ``result``.
+``GET /{id}/controls.csv``, ``samples.csv``, ``figure.png``, ``path.geojson`` export
+a finished result.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Path, Query
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import Response
+
+from service.adapter import to_actuators, to_vehicle
+from service.deps import JobsDep, SettingsDep
+from service.errors import (
+    NOT_FOUND_RESPONSES,
+    PROBLEM_RESPONSES,
+    Conflict,
+    LimitExceeded,
+    NotFound,
+    Problem,
+    TooManyJobs,
+)
+from service.exports import TrajectoryTable, controls_csv, figure_png, path_geojson, samples_csv
+from service.jobs import QUEUED, RUNNING, Job, JobManager
+from service.responses import SafeJSONResponse
+from service.routers.exports import CSV, GEOJSON, PNG, Altitude, Latitude, Longitude, content
+from service.schemas.jobs import JobOut, job_fields
+from service.schemas.refinements import RefineRequest, RefineResponse
+from service.settings import Settings
+
+router = APIRouter(prefix="/v1/refinements", tags=["refinements"], responses=PROBLEM_RESPONSES)
+
+RefinementJob = JobOut[RefineResponse]
+KIND = "refinement"
+
+Wait = Annotated[
+    float,
+    Query(ge=0, le=3600, description="block up to this many seconds for the job to end"),
+]
+JobId = Annotated[str, Path(max_length=64, description="the job's id")]
+
+_PROBLEM_CONTENT: dict[str, Any] = {
+    "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
+}
+_CONFLICT: dict[int | str, dict[str, Any]] = {
+    409: {
+        "model": Problem,
+        "description": "the job is not in a state for this",
+        "content": _PROBLEM_CONTENT,
+    }
+}
+_BUSY: dict[int | str, dict[str, Any]] = {
+    429: {"model": Problem, "description": "too many jobs queued", "content": _PROBLEM_CONTENT},
+    503: {"model": Problem, "description": "job store not running", "content": _PROBLEM_CONTENT},
+}
+
+
+def check_limits(request: RefineRequest, settings: Settings) -> None:
+    options = request.refine
+    if options.intervals > settings.max_intervals:
+        raise LimitExceeded(
+            f"{options.intervals} intervals exceed the limit of {settings.max_intervals}",
+            "body.refine.intervals",
+        )
+    horizon = options.horizon_s
+    longest = max(horizon) if isinstance(horizon, list) else horizon
+    if longest is not None and longest > settings.max_horizon_s:
+        raise LimitExceeded(
+            f"a horizon of {longest:g} s exceeds the limit of {settings.max_horizon_s:g} s",
+            "body.refine.horizon_s",
+        )
+    if longest is not None and request.sample_dt_s is not None:
+        samples = longest / request.sample_dt_s
+        if samples > settings.max_samples:
+            raise LimitExceeded(
+                f"{samples:.0f} samples (horizon / sample_dt_s) exceed the limit of "
+                f"{settings.max_samples}",
+                "body.sample_dt_s",
+            )
+
+
+def job_url(job_id: str) -> str:
+    return f"/v1/refinements/{job_id}"
+
+
+def job_response(job: Job, status_code: int = 200, **headers: str) -> Response:
+    fields = job_fields(job, job_url(job.id))
+    for key in ("created_at", "started_at", "finished_at"):
+        value = fields[key]
+        fields[key] = None if value is None else value.isoformat()  # type: ignore[attr-defined]
+    error = fields["error"]
+    fields["error"] = None if error is None else error.model_dump()  # type: ignore[attr-defined]
+    return SafeJSONResponse(fields, status_code=status_code, headers=headers or None)
+
+
+def _job(jobs: JobManager, job_id: str) -> Job:
+    job = jobs.get(job_id)
+    if job is None or job.kind != KIND:
+        raise NotFound(f"no refinement job {job_id!r}", field="path.job_id")
+    return job
+
+
+@router.post(
+    "",
+    status_code=202,
+    response_model=RefinementJob,
+    summary="Start a refinement job (202, Location); ?wait= blocks for a short solve",
+    responses=_BUSY,
+)
+async def create_refinement(
+    body: RefineRequest, jobs: JobsDep, settings: SettingsDep, wait: Wait = 0.0
+) -> Response:
+    check_limits(body, settings)
+    # The request is checked now, not in the job: a bad vehicle is a 422 here.
+    vehicle = to_vehicle(body.vehicle)
+    to_actuators(body.actuators, vehicle)
+    counts = await run_in_threadpool(jobs.store.counts)
+    if counts[QUEUED] + counts[RUNNING] >= settings.max_queued_jobs:
+        raise TooManyJobs(
+            f"{counts[QUEUED] + counts[RUNNING]} jobs are queued or running "
+            f"(limit {settings.max_queued_jobs}); retry later"
+        )
+    job = await run_in_threadpool(jobs.submit, KIND, body.model_dump(mode="json"))
+    if wait > 0:
+        job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
+    return job_response(job, 202, location=job_url(job.id))
+
+
+@router.get(
+    "/{job_id}",
+    response_model=RefinementJob,
+    summary="A refinement job: state, result, error",
+    responses=NOT_FOUND_RESPONSES,
+)
+async def get_refinement(
+    job_id: JobId, jobs: JobsDep, settings: SettingsDep, wait: Wait = 0.0
+) -> Response:
+    job = await run_in_threadpool(_job, jobs, job_id)
+    if wait > 0 and not job.finished:
+        job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
+    return job_response(job)
+
+
+@router.delete(
+    "/{job_id}",
+    response_model=RefinementJob,
+    summary="Cancel a queued or running refinement job",
+    responses={**NOT_FOUND_RESPONSES, **_CONFLICT},
+)
+async def cancel_refinement(job_id: JobId, jobs: JobsDep) -> Response:
+    job = await run_in_threadpool(_job, jobs, job_id)
+    if job.finished:
+        raise Conflict(f"the job has already ended ({job.state})", field="path.job_id")
+    cancelled = await run_in_threadpool(jobs.cancel, job.id)
+    return job_response(cancelled or job)
+
+
+# -- exports of a finished result ----------------------------------------------
+
+
+def _result_table(job: Job) -> TrajectoryTable:
+    if job.result is None or "samples" not in job.result:
+        raise Conflict(f"the job has no result to export ({job.state})", field="path.job_id")
+    result: dict[str, Any] = job.result
+    request = RefineRequest.model_validate(job.request)
+    vehicle = to_vehicle(request.vehicle)
+    units = to_actuators(request.actuators, vehicle).units
+    samples = result["samples"]
+    names = result["input_names"]
+    return TrajectoryTable.from_lists(
+        samples["t_s"],
+        samples["position"],
+        samples["quaternion"],
+        samples["velocity"],
+        samples["controls"],
+        names,
+        units if len(units) == len(names) else None,
+        title=f"{vehicle.name}: refinement ({result.get('status')})",
+    )
+
+
+async def _finished_table(jobs: JobManager, job_id: str) -> TrajectoryTable:
+    job = await run_in_threadpool(_job, jobs, job_id)
+    return await run_in_threadpool(_result_table, job)
+
+
+_EXPORT: dict[int | str, dict[str, Any]] = {**NOT_FOUND_RESPONSES, **_CONFLICT}
+
+
+@router.get(
+    "/{job_id}/controls.csv",
+    response_class=Response,
+    summary="The refined controls against time, as CSV",
+    responses={**_EXPORT, **content(CSV, "t_s and one column per control")},
+)
+async def refinement_controls_csv(job_id: JobId, jobs: JobsDep) -> Response:
+    table = await _finished_table(jobs, job_id)
+    return Response(controls_csv(table), media_type=CSV)
+
+
+@router.get(
+    "/{job_id}/samples.csv",
+    response_class=Response,
+    summary="The refined trajectory's samples, as CSV",
+    responses={**_EXPORT, **content(CSV, "one row per sample")},
+)
+async def refinement_samples_csv(job_id: JobId, jobs: JobsDep) -> Response:
+    table = await _finished_table(jobs, job_id)
+    return Response(samples_csv(table), media_type=CSV)
+
+
+@router.get(
+    "/{job_id}/figure.png",
+    response_class=Response,
+    summary="A figure of the refined motion: path from above, from the side, controls",
+    responses={**_EXPORT, **content(PNG, "PNG image")},
+)
+async def refinement_figure_png(job_id: JobId, jobs: JobsDep) -> Response:
+    table = await _finished_table(jobs, job_id)
+    return Response(await run_in_threadpool(figure_png, table), media_type=PNG)
+
+
+@router.get(
+    "/{job_id}/path.geojson",
+    response_class=Response,
+    summary="The refined path as GeoJSON, given the geodetic origin of the NED frame",
+    responses={**_EXPORT, **content(GEOJSON, "FeatureCollection")},
+)
+async def refinement_path_geojson(
+    job_id: JobId,
+    jobs: JobsDep,
+    latitude_deg: Latitude,
+    longitude_deg: Longitude,
+    altitude_m: Altitude = 0.0,
+) -> Response:
+    table = await _finished_table(jobs, job_id)
+    doc = path_geojson(table, latitude_deg, longitude_deg, altitude_m)
+    return SafeJSONResponse(doc, media_type=GEOJSON)

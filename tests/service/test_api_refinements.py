@@ -1,0 +1,132 @@
+"""Refinement jobs through TestClient: 202 + Location, wait, read, cancel, export."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import time
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from service.schemas.refinements import RefineRequest
+
+PROBLEM = "application/problem+json"
+
+
+def small_refinement() -> dict[str, Any]:
+    body = copy.deepcopy(RefineRequest.model_config["json_schema_extra"]["examples"][0])
+    body["goal"] = {"position": [10.0, 0.0, 10.0], "euler_deg": [0, 0, 0]}
+    body["refine"].update(intervals=10, horizon_s=15.0)
+    return body
+
+
+def wait_for(client: TestClient, url: str, timeout_s: float = 60.0) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        job = client.get(url, params={"wait": 5}).json()
+        if job["state"] not in ("queued", "running"):
+            return job
+    raise AssertionError(f"{url} did not finish")
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """One solved refinement, shared by the read and export tests."""
+    from service.app import create_app
+    from service.settings import Settings
+
+    settings = Settings(
+        db_path=tmp_path_factory.mktemp("refine") / "jobs.sqlite3", workers=1, plan_workers=0
+    )
+    with TestClient(create_app(settings)) as test_client:
+        r = test_client.post("/v1/refinements", json=small_refinement(), params={"wait": 50})
+        yield test_client, r
+
+
+def test_post_answers_202_with_location_and_waits(finished: Any) -> None:
+    client, r = finished
+    assert r.status_code == 202
+    job = r.json()
+    assert r.headers["location"] == f"/v1/refinements/{job['id']}"
+    assert job["links"]["self"] == r.headers["location"]
+    job = wait_for(client, r.headers["location"])
+    assert job["state"] == "succeeded", job
+    assert job["result"]["status"] == "solved"
+    assert job["error"] is None and job["attempts"] == 1
+    assert job["result"]["input_names"] == ["T1", "T5"]
+    metrics = client.get("/metrics").text
+    assert 'auvplan_solves_total{kind="refinement",status="succeeded:solved"} 1.0' in metrics
+
+
+def test_exports_of_a_finished_refinement(finished: Any) -> None:
+    client, r = finished
+    url = wait_for(client, r.headers["location"])["links"]["self"]
+    rows = list(csv.reader(io.StringIO(client.get(f"{url}/controls.csv").text)))
+    assert rows[0] == ["t_s", "T1_N", "T5_N"] and len(rows) > 10
+    samples = client.get(f"{url}/samples.csv")
+    assert samples.headers["content-type"].startswith("text/csv")
+    assert "north_m" in samples.text.splitlines()[0]
+    png = client.get(f"{url}/figure.png")
+    assert png.headers["content-type"] == "image/png" and png.content[:4] == b"\x89PNG"
+    geo = client.get(f"{url}/path.geojson", params={"latitude_deg": 41.5, "longitude_deg": -70.7})
+    assert geo.headers["content-type"] == "application/geo+json"
+    assert geo.json()["features"][0]["geometry"]["type"] == "LineString"
+    assert client.get(f"{url}/path.geojson").status_code == 422  # origin required
+
+
+def test_finished_jobs_cannot_be_cancelled(finished: Any) -> None:
+    client, r = finished
+    url = wait_for(client, r.headers["location"])["links"]["self"]
+    d = client.delete(url)
+    assert d.status_code == 409 and d.headers["content-type"] == PROBLEM
+
+
+def test_unknown_jobs_are_404(client: TestClient) -> None:
+    for url in ("/v1/refinements/nope", "/v1/refinements/nope/figure.png"):
+        r = client.get(url)
+        assert r.status_code == 404 and r.headers["content-type"] == PROBLEM
+    assert client.delete("/v1/refinements/nope").status_code == 404
+
+
+def test_cancel_a_job(client: TestClient) -> None:
+    body = small_refinement()
+    body["refine"].update(intervals=150, horizon_s=[5.0, 60.0], objective="time")
+    r = client.post("/v1/refinements", json=body)
+    assert r.status_code == 202
+    url = r.headers["location"]
+    d = client.delete(url)
+    assert d.status_code == 200, d.text
+    job = d.json()
+    assert job["state"] == "cancelled" and job["error"]["type"] == "/problems/cancelled"
+    assert client.get(url).json()["state"] == "cancelled"
+    assert client.get(f"{url}/controls.csv").status_code == 409  # nothing to export
+
+
+def test_unsolved_refinement_fails_the_job_with_the_reason(client: TestClient) -> None:
+    body = small_refinement()
+    body["actuators"]["max_controls"] = [1.0, 1.0]  # 10 m in 2 s on 1 N: cannot
+    body["refine"].update(horizon_s=2.0, max_iterations=60)
+    r = client.post("/v1/refinements", json=body, params={"wait": 50})
+    job = wait_for(client, r.headers["location"])
+    assert job["state"] == "failed"
+    assert job["error"]["type"].startswith("/problems/refinement-")
+    assert job["result"] is not None and job["result"]["status"] != "solved"
+
+
+def test_refinement_limits_and_domain_errors(client: TestClient) -> None:
+    body = small_refinement()
+    body["refine"]["intervals"] = 400
+    r = client.post("/v1/refinements", json=body)
+    assert r.status_code == 422 and r.json()["field"] == "body.refine.intervals"
+    body = small_refinement()
+    body["refine"]["horizon_s"] = 1e6
+    r = client.post("/v1/refinements", json=body)
+    assert r.status_code == 422 and r.json()["field"] == "body.refine.horizon_s"
+    body = small_refinement()
+    body["actuators"] = {"coordinates": [1, 1]}
+    r = client.post("/v1/refinements", json=body)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
+    assert r.json()["field"].startswith("body.actuators")
