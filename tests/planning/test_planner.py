@@ -144,7 +144,7 @@ def reachable_goal(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, rng, k:
     return g
 
 
-@pytest.mark.parametrize("fluid", ["ideal"])
+@pytest.mark.parametrize("fluid", ["ideal", "viscous"])
 def test_fully_actuated_is_one_screw_motion(remus: Vehicle, fluid: str) -> None:
     actuators = coordinate_inputs(remus, range(1, 7))
     rng = np.random.default_rng(7)
