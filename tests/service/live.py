@@ -66,6 +66,7 @@ class LiveServer:
             env=self.env,
             stdout=log,
             stderr=subprocess.STDOUT,
+            start_new_session=True,  # its own process group: kill=True takes the solvers too
         )
         log.close()
         deadline = time.monotonic() + timeout_s
@@ -84,8 +85,13 @@ class LiveServer:
     def stop(self, *, kill: bool = False) -> None:
         if self.process is None:
             return
+        if kill:  # a crash: the server and its solver processes die at once
+            try:
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
         if self.process.poll() is None:
-            self.process.send_signal(signal.SIGKILL if kill else signal.SIGTERM)
+            self.process.send_signal(signal.SIGTERM)
             try:
                 self.process.wait(timeout=20)
             except subprocess.TimeoutExpired:

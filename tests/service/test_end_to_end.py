@@ -1,0 +1,77 @@
+"""End to end: ``auvplan serve`` on a loopback port, a plan and a refinement job, a
+restart, and the finished job read back; a crash while a job runs, and the job run
+again by the next server."""
+
+from __future__ import annotations
+
+import copy
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from service.schemas.plans import PlanRequest
+from service.schemas.refinements import RefineRequest
+from tests.service.live import LiveServer
+
+
+def example(model: Any) -> dict[str, Any]:
+    return copy.deepcopy(model.model_config["json_schema_extra"]["examples"][0])
+
+
+def wait_state(url: str, states: set[str], timeout_s: float = 90.0) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        job = httpx.get(url, params={"wait": 2}, timeout=10).json()
+        if job["state"] in states:
+            return job
+        time.sleep(0.05)
+    raise AssertionError(f"{url} never reached {states}")
+
+
+def test_plan_refine_restart_and_read_back(tmp_path: Path) -> None:
+    db = tmp_path / "jobs.sqlite3"
+    server = LiveServer(db, workers=1, env={"AUVPLAN_PLAN_WORKERS": "1"}).start()
+    try:
+        plan = httpx.post(f"{server.url}/v1/plans", json=example(PlanRequest), timeout=60)
+        assert plan.status_code == 200, plan.text
+        assert plan.json()["status"] == "planned"
+        assert plan.headers["x-request-id"]
+
+        body = example(RefineRequest)
+        body["refine"].update(intervals=12)
+        created = httpx.post(f"{server.url}/v1/refinements", json=body, timeout=30)
+        assert created.status_code == 202
+        url = server.url + created.headers["location"]
+        done = wait_state(url, {"succeeded", "failed"})
+        assert done["state"] == "succeeded", done
+    finally:
+        server.stop()
+
+    # a new server process on the same store reads the finished job back
+    with LiveServer(db, workers=1) as again:
+        job = httpx.get(again.url + created.headers["location"], timeout=10).json()
+        assert job["state"] == "succeeded"
+        assert job["result"] == done["result"]
+        assert httpx.get(f"{again.url}/healthz", timeout=5).json() == {"status": "ok"}
+
+
+def test_a_job_running_when_the_server_dies_is_run_again(tmp_path: Path) -> None:
+    db = tmp_path / "jobs.sqlite3"
+    server = LiveServer(db, workers=1).start()
+    body = example(RefineRequest)  # a few seconds of solve, NLP built from scratch
+    try:
+        created = httpx.post(f"{server.url}/v1/refinements", json=body, timeout=30)
+        assert created.status_code == 202
+        location = created.headers["location"]
+        wait_state(server.url + location, {"running"}, timeout_s=60)
+    finally:
+        server.stop(kill=True)  # the server and its solver die mid-solve
+
+    with LiveServer(db, workers=1) as again:
+        job = wait_state(again.url + location, {"succeeded", "failed"}, timeout_s=120)
+        assert job["state"] == "succeeded", job
+        assert job["attempts"] == 2  # run again after the crash
+        ready = httpx.get(f"{again.url}/readyz", timeout=5).json()
+        assert ready["jobs"]["succeeded"] == 1
