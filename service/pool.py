@@ -104,7 +104,15 @@ class SolvePool:
         with self._lock:
             executor, self._executor = self._executor, None
         if executor is not None:
+            # The executor's own shutdown waits for running solves, or (wait=False)
+            # may leave its workers behind when the server exits: stop them here.
+            processes = list(getattr(executor, "_processes", {}).values())
             executor.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                if process.is_alive():
+                    process.terminate()
+            for process in processes:
+                process.join(timeout=5)
 
     async def run(
         self, name: str, request: JSON, *, timeout_s: float | None = None, **options: Any
