@@ -607,18 +607,37 @@ def assemble_plan(
     verification = None
     if verify and segments:
         t1 = time.perf_counter()
-        verification = verify_by_simulation(
-            _dynamics_model(vehicle, actuators, fluid),
-            samples,
-            controls.scalar,
-            goal,
-            breakpoints=[s.t_start_s for s in segments[1:]],
-            current_ned=current_ned,
-        )
-        timings["verification"] = time.perf_counter() - t1
         tol = tolerance or VerificationTolerance()
         path = float(np.sum(np.linalg.norm(np.diff(samples.position, axis=0), axis=1)))
         allowed_m = tol.position_m + tol.position_per_m * path
+        model = _dynamics_model(vehicle, actuators, fluid)
+        breaks = [s.t_start_s for s in segments[1:]]
+        # a cheap screening run first: a plan that misses by a thousand times the
+        # tolerance at rtol 1e-7 (an open-loop unstable one) is not worth the precise run
+        verification = verify_by_simulation(
+            model,
+            samples,
+            controls.scalar,
+            goal,
+            breakpoints=breaks,
+            current_ned=current_ned,
+            rtol=1e-7,
+            atol=1e-7,
+        )
+        screened_out = verification.success and (
+            verification.final_position_error_m > 1e3 * allowed_m + 1e-3
+            or verification.final_attitude_error_rad > 1e3 * tol.attitude_rad + 1e-3
+        )
+        if not screened_out:
+            verification = verify_by_simulation(
+                model,
+                samples,
+                controls.scalar,
+                goal,
+                breakpoints=breaks,
+                current_ned=current_ned,
+            )
+        timings["verification"] = time.perf_counter() - t1
         if not verification.success:
             status = "unreachable"
             reason = f"simulation of the full dynamics failed: {verification.message}"
@@ -644,7 +663,9 @@ def assemble_plan(
                     "grow along it"
                 )
             reason = (
-                "the open-loop controls, simulated on the full dynamics, miss the goal by "
+                "the open-loop controls, simulated on the full dynamics"
+                + (" (screening run, rtol 1e-7)" if screened_out else "")
+                + ", miss the goal by "
                 f"{verification.final_position_error_m:.3g} m and "
                 f"{verification.final_attitude_error_rad:.3g} rad (allowed {allowed_m:.3g} m, "
                 f"{tol.attitude_rad:.3g} rad): {why}; refine with the OCP or close the loop"
