@@ -357,4 +357,5 @@ def test_a_current_drifts_the_plan_by_c_times_t_and_is_rejected(remus: Vehicle) 
     assert plan.segments  # the kinematic plan is still given (an initial guess for the OCP)
     assert plan.verification is not None
     drift = float(np.linalg.norm(current)) * plan.total_duration_s
-    assert plan.verification.final_position_error_m == pytest.approx(drift, rel=1e-9)
+    # (reported from the screening run at rtol 1e-7, the miss being far beyond tolerance)
+    assert plan.verification.final_position_error_m == pytest.approx(drift, rel=1e-7)
