@@ -281,10 +281,16 @@ def plan_survey(
         else:
             plan = _moved(vehicle, actuators, fluid, cached, a, b, limits, profile)
         needs = not plan.planned
-        if needs:
+        odd = "; ".join(s.description for s in plan.segments if s.unusual)
+        if needs and plan.segments:
+            note = (
+                "needs OCP refinement: an exact kinematic plan exists"
+                + (f" (with unusual motions: {odd})" if odd else "")
+                + f" but {plan.reason}"
+            )
+        elif needs:
             note = f"needs OCP refinement: {plan.reason}"
-        elif any(s.unusual for s in plan.segments):
-            odd = "; ".join(s.description for s in plan.segments if s.unusual)
+        elif odd:
             note = f"exact, with unusual motions: {odd}"
         else:
             note = "exact"
