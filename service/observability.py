@@ -15,7 +15,7 @@ import re
 import sys
 import time
 import uuid
-from typing import Any
+from typing import Any, TextIO
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -52,9 +52,12 @@ class JsonFormatter(logging.Formatter):
         return json.dumps(entry)
 
 
-def configure_logging(level: str = "info", json_lines: bool = True) -> None:
-    """Route the service's and uvicorn's loggers to stderr (JSON lines by default)."""
-    handler = logging.StreamHandler(sys.stderr)
+def configure_logging(
+    level: str = "info", json_lines: bool = True, stream: TextIO | None = None
+) -> None:
+    """Route the service's and uvicorn's loggers to ``stream`` (stderr), JSON lines by
+    default, each line with the request id of the request it belongs to."""
+    handler = logging.StreamHandler(stream or sys.stderr)
     if json_lines:
         handler.setFormatter(JsonFormatter())
     else:
