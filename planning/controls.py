@@ -20,6 +20,7 @@ than in the absolute time of the paper's eq. 43, whose coefficients (down to
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,8 +110,19 @@ class PiecewisePolynomial:
         return out[0] if ts.ndim == 0 else out
 
     def scalar(self, t: float) -> Array:
-        """The controls at one time (the callable the simulator takes)."""
-        return np.asarray(self(float(t)))
+        """The controls at one time (the callable the simulator takes): Horner's rule on
+        the segment's coefficients, several times faster than the vectorised call."""
+        b = self.breakpoints
+        t = float(t)
+        if not self.coefficients or t < b[0] or t > b[-1]:
+            return np.zeros(self.size)
+        k = min(bisect.bisect_right(b, t) - 1, len(self.coefficients) - 1)
+        c = self.coefficients[k]
+        local = t - float(b[k])
+        out = c[:, -1].copy()
+        for j in range(c.shape[1] - 2, -1, -1):
+            out = out * local + c[:, j]
+        return out
 
 
 @dataclass(frozen=True)

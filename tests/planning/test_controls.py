@@ -40,6 +40,8 @@ def test_piecewise_polynomial_is_zero_outside_and_local_inside() -> None:
     t = np.array([-1.0, 0.0, 1.0, 2.0, 3.0, 5.0, 6.0])
     np.testing.assert_allclose(pp(t)[:, 0], [0.0, 1.0, 2.0, 0.0, 1.0, 9.0, 0.0])
     assert pp.scalar(1.0).shape == (1,)
+    for t_k in t:  # Horner's rule agrees with the vectorised evaluation
+        np.testing.assert_allclose(pp.scalar(t_k), pp(t_k), rtol=1e-15, atol=0)
 
 
 def test_sample_times_include_breakpoints_and_end() -> None:
