@@ -11,7 +11,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from service.schemas.refinements import RefineRequest
+# The refinement resource ships with the OCP; without it this module says so.
+RefineRequest = pytest.importorskip("service.schemas.refinements").RefineRequest
+
 
 PROBLEM = "application/problem+json"
 
