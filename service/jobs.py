@@ -105,7 +105,7 @@ class JobStore:
         self._lock = threading.Lock()
         self._db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
         self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
+        self._db.execute("PRAGMA synchronous=FULL")  # a 202 survives a power cut too
         self._db.executescript(_SCHEMA)
 
     @contextmanager
