@@ -93,8 +93,8 @@ class RefineOptions:
         violation for our ``solved`` status is ``max(10 * tolerance, 1e-6)``.
     max_iterations : int
     max_cpu_s : float
-        CPU-time limit of the solver (IPOPT ``max_cpu_time``; for FATROP, which has no
-        such option, checked between iterations by a callback).
+        CPU-time limit of the solver (IPOPT ``max_cpu_time``).  FATROP has no such
+        option: there only ``max_iterations`` bounds the work.
     sample_dt_s : float
         Spacing of the dense trajectory (s).
     verify : bool

@@ -33,12 +33,9 @@ _IPOPT_STATUS: dict[str, RefinementStatus] = {
     "Maximum_WallTime_Exceeded": "time_limit",
 }
 _FATROP_STATUS: dict[str, RefinementStatus] = {
-    "Solve_Succeeded": "solved",
-    "Acceptable": "solved",
-    "Infeasible_Problem_Detected": "infeasible",
-    "Restoration_Failed": "infeasible",
-    "Maximum_Iterations_Exceeded": "iteration_limit",
-    "Maximum_CpuTime_Exceeded": "time_limit",
+    # FATROP returns a number: 0 converged, 1 iteration limit; others are failures
+    "0": "solved",
+    "1": "iteration_limit",
 }
 
 

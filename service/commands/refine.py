@@ -1,0 +1,220 @@
+"""``auvplan refine``: refine a motion by direct collocation on the full forced dynamics.
+
+:func:`refinement_problem` turns a :class:`~service.schemas.refinements.RefineRequest`
+into an :class:`ocp.problem.RefinementProblem` (and the kinematic plan used as warm
+start, if any); :func:`run_refine` serves the request; :func:`refine_response` turns a
+:class:`ocp.solution.RefinementResult` into its JSON schema.  The HTTP service runs
+:func:`ocp.collocation.refine` in a process pool on the same problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from models.dynamics import rest_state
+from models.se3 import rotation_to_quaternion, se3_distance
+from models.trajectory import Trajectory
+from models.vehicle import ModelError
+from ocp.collocation import RefineOptions, refine
+from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
+from ocp.solution import RefinementResult
+from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
+from service.commands.jsonio import add_input_argument, run_json_command
+from service.schemas.plans import SamplesOut, VerificationOut
+from service.schemas.refinements import RefineRequest, RefineResponse
+
+Array = NDArray[np.float64]
+
+MAX_SAMPLES = 5000
+
+
+def _rows(matrix: Array) -> list[list[float]]:
+    return [[float(v) for v in row] for row in np.atleast_2d(matrix)]
+
+
+def samples_out(trajectory: Trajectory) -> SamplesOut:
+    return SamplesOut(
+        t_s=[float(t) for t in trajectory.t_s],
+        position=_rows(trajectory.position),
+        quaternion=_rows(trajectory.quaternion),
+        velocity=_rows(trajectory.velocity),
+        controls=_rows(trajectory.controls),
+    )
+
+
+def _estimated_duration(start: Array, goal: Array, speed_mps: float, rate_radps: float) -> float:
+    """A rest-to-rest duration guess: the slower of translation and rotation at half
+    the limits (a cubic profile peaks at 1.5 times its mean speed)."""
+    distance, angle = se3_distance(start, goal)
+    return float(max(2.0 * distance / speed_mps, 2.0 * angle / rate_radps, 5.0))
+
+
+def _warm_plan(request: RefineRequest, vehicle: Any, actuators: Any) -> Trajectory | None:
+    """The kinematic plan's samples, when the planner finds a verified plan."""
+    try:
+        from planning.planner import Limits, plan_motion
+    except ImportError:  # planning not shipped in this build
+        return None
+    try:
+        plan = plan_motion(
+            vehicle,
+            actuators,
+            request.fluid,
+            to_pose(request.start, "start"),
+            to_pose(request.goal, "goal"),
+            Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
+            profile=request.profile,
+            segment_budget=request.segment_budget,
+            seed=request.seed,
+            verify=False,
+        )
+    except (ModelError, ValueError):
+        return None
+    return plan.samples if plan.planned else None
+
+
+def refinement_problem(
+    request: RefineRequest,
+) -> tuple[RefinementProblem, RefineOptions, Trajectory | None]:
+    """The library problem, options and warm start of a request; :class:`DomainError`
+    naming the field for what the schema cannot check."""
+    vehicle = to_vehicle(request.vehicle)
+    if request.fluid == "ideal":
+        vehicle = dataclasses.replace(vehicle, drag=np.zeros(6))
+    actuators = to_actuators(request.actuators, vehicle)
+    g_start = to_pose(request.start, "start")
+    g_goal = to_pose(request.goal, "goal")
+    spec = request.refine
+    warm = _warm_plan(request, vehicle, actuators) if spec.warm_start == "plan" else None
+
+    free = spec.objective != "energy"
+    if spec.horizon_s is None:
+        if warm is not None:
+            nominal = float(warm.t_s[-1] - warm.t_s[0])
+        else:
+            nominal = _estimated_duration(
+                g_start, g_goal, request.limits.max_speed_mps, request.limits.max_angular_rate_radps
+            )
+        horizon = Horizon(0.2 * nominal, 2.0 * nominal, nominal) if free else Horizon.fixed(nominal)
+    elif isinstance(spec.horizon_s, list):
+        horizon = Horizon(spec.horizon_s[0], spec.horizon_s[1])
+    else:
+        horizon = Horizon.fixed(spec.horizon_s)
+    if spec.objective == "time" and horizon.is_fixed:
+        raise DomainError("refine.horizon_s", "a time-optimal refinement needs [min, max]")
+    current = spec.current_mps if spec.current_mps is not None else request.current_ned_mps
+    rates = spec.max_control_rates
+    if rates is not None and len(rates) != actuators.size:
+        raise DomainError("refine.max_control_rates", f"need one rate per input ({actuators.size})")
+    band = None if spec.depth_band_m is None else (spec.depth_band_m[0], spec.depth_band_m[1])
+    try:
+        problem = RefinementProblem(
+            vehicle=vehicle,
+            actuators=actuators,
+            start=rest_state(g_start[:3, 3], rotation_to_quaternion(g_start[:3, :3])),
+            goal=rest_state(g_goal[:3, 3], rotation_to_quaternion(g_goal[:3, :3])),
+            horizon=horizon,
+            objective=Objective(spec.objective, time_weight=spec.time_weight),
+            limits=PathLimits(
+                depth_band_m=band,
+                max_speed_mps=request.limits.max_speed_mps,
+                max_control_rates=None if rates is None else tuple(rates),
+            ),
+            current_ned=np.asarray(current, dtype=float),
+        )
+        options = RefineOptions(
+            intervals=spec.intervals,
+            degree=spec.degree,
+            scheme=spec.scheme,
+            solver=spec.solver,
+            tolerance=spec.tolerance,
+            max_iterations=spec.max_iterations,
+            max_cpu_s=spec.max_cpu_s,
+            sample_dt_s=request.sample_dt_s or max(horizon.maximum_s / 200.0, 0.05),
+        )
+    except ProblemError as exc:
+        field = exc.field if exc.field.startswith(("start", "goal")) else f"refine.{exc.field}"
+        raise DomainError(field, exc.reason) from exc
+    except ValueError as exc:
+        field, _, reason = str(exc).partition(": ")
+        raise DomainError(f"refine.{field}", reason or str(exc)) from exc
+    return problem, options, warm
+
+
+def refine_response(
+    result: RefinementResult, input_names: tuple[str, ...], elapsed_s: float
+) -> RefineResponse:
+    v = result.verification
+    dense = result.dense
+    if len(dense.t_s) > MAX_SAMPLES:
+        keep = np.unique(np.linspace(0, len(dense.t_s) - 1, MAX_SAMPLES).astype(int))
+        dense = Trajectory(
+            dense.t_s[keep],
+            dense.position[keep],
+            dense.quaternion[keep],
+            dense.velocity[keep],
+            dense.controls[keep],
+        )
+    return RefineResponse(
+        status=result.status,
+        solver_status=result.solver_status,
+        solver=result.solver,  # type: ignore[arg-type]
+        solver_options=result.solver_options,
+        objective=_finite(result.objective),
+        iterations=result.iterations,
+        build_time_s=result.build_time_s,
+        solve_time_s=result.solve_time_s,
+        cache_hit=result.cache_hit,
+        max_violation=_finite(result.max_violation),
+        horizon_s=result.horizon_s,
+        intervals=result.intervals,
+        degree=result.degree,
+        scheme=result.scheme,
+        warm_started=result.warm_started,
+        input_names=list(input_names),
+        samples=samples_out(dense),
+        grid=samples_out(result.grid),
+        verification=None
+        if v is None or not v.success
+        else VerificationOut(
+            final_position_error_m=v.final_position_error_m,
+            final_attitude_error_rad=v.final_attitude_error_rad,
+            max_deviation_m=v.max_deviation_m,
+            final_speed_mps=v.final_speed_mps,
+        ),
+        max_quaternion_norm_error=_finite(result.max_quaternion_norm_error),
+        notes=list(result.notes),
+        elapsed_s=elapsed_s,
+    )
+
+
+def _finite(value: float) -> float:
+    """JSON has no NaN or infinity: such values become -1 (documented as 'none')."""
+    return float(value) if np.isfinite(value) else -1.0
+
+
+def run_refine(request: RefineRequest) -> RefineResponse:
+    """Serve a refine request; domain problems raise :class:`DomainError`."""
+    t0 = time.perf_counter()
+    problem, options, warm = refinement_problem(request)
+    result = refine(problem, options, warm_start=warm)
+    return refine_response(result, problem.actuators.names, time.perf_counter() - t0)
+
+
+def _handle(args: argparse.Namespace) -> int:
+    return run_json_command(args, RefineRequest, run_refine)
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "refine",
+        help="direct-collocation refinement on the full forced dynamics with actuator limits",
+    )
+    add_input_argument(parser)
+    parser.set_defaults(handler=_handle)

@@ -1,0 +1,130 @@
+"""Schemas of the OCP refinement (``auvplan refine``; the HTTP job API runs the same).
+
+A refine request is a plan request (vehicle, actuators, fluid, start, goal, limits,
+profile, sample_dt_s, current) plus ``refine`` options.  Units SI; positions NED (m);
+quaternions ``(w, x, y, z)`` body to NED; body velocities ``(u, v, w, p, q, r)``
+(m/s, rad/s); controls in the actuators' units.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import ConfigDict, Field, field_validator
+
+from service.schemas.common import FiniteFloat, StrictModel, Vector3
+from service.schemas.plans import PlanRequest, SamplesOut, VerificationOut
+
+_EXAMPLE: dict[str, Any] = {
+    "vehicle": "remus100-paper",
+    "actuators": {"preset": "torpedo-surge-rudder", "max_controls": [20.0, 10.0]},
+    "fluid": "viscous",
+    "start": {"position": [0.0, 0.0, 10.0], "euler_deg": [0, 0, 0]},
+    "goal": {"position": [0.0, 10.0, 10.0], "euler_deg": [0, 0, 180]},
+    "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+    "sample_dt_s": 0.5,
+    "refine": {"intervals": 40, "objective": "energy", "horizon_s": 40.0, "warm_start": "none"},
+}
+
+
+class RefineOptionsSpec(StrictModel):
+    """How to refine: transcription size, objective, solver, horizon, current."""
+
+    intervals: int = Field(50, ge=2, le=400, description="N collocation intervals")
+    degree: int = Field(3, ge=1, le=7, description="collocation polynomial degree")
+    scheme: Literal["radau", "legendre"] = "radau"
+    objective: Literal["energy", "time", "weighted"] = Field(
+        "energy",
+        description="energy: integral of sum (sigma_a / bound_a)^2 dt; time: T; weighted: "
+        "time_weight * T + energy",
+    )
+    time_weight: FiniteFloat = Field(1.0, ge=0, description="weight of T in 'weighted' (1/s)")
+    solver: Literal["ipopt", "fatrop"] = "ipopt"
+    horizon_s: FiniteFloat | list[FiniteFloat] | None = Field(
+        None,
+        description="fixed duration T (s), or [min, max] for a free horizon; default: the "
+        "kinematic plan's duration (fixed for 'energy', free within [0.2, 2] times it "
+        "otherwise), or an estimate from distance and speed limit",
+    )
+    max_cpu_s: FiniteFloat = Field(30.0, gt=0, le=600, description="solver CPU-time limit (s)")
+    max_iterations: int = Field(500, ge=1, le=10000)
+    tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)
+    current_mps: Vector3 | None = Field(
+        None, description="constant current (m/s, NED); default the request's current_ned_mps"
+    )
+    depth_band_m: list[FiniteFloat] | None = Field(
+        None, min_length=2, max_length=2, description="[z_min, z_max] NED depth bounds (m)"
+    )
+    max_control_rates: list[FiniteFloat] | None = Field(
+        None, description="|d sigma_a / dt| bounds, one per input (units per s)"
+    )
+    warm_start: Literal["plan", "none"] = Field(
+        "plan",
+        description="'plan': start from the kinematic plan when one exists; 'none': from the "
+        "straight line (slerped attitude)",
+    )
+
+    @field_validator("horizon_s")
+    @classmethod
+    def _horizon(cls, value: float | list[float] | None) -> float | list[float] | None:
+        if isinstance(value, list):
+            if len(value) != 2:
+                raise ValueError("give a number or [min, max]")
+            if not 0 < value[0] <= value[1]:
+                raise ValueError("need 0 < min <= max")
+        elif value is not None and value <= 0:
+            raise ValueError("must be > 0")
+        return value
+
+    @field_validator("depth_band_m")
+    @classmethod
+    def _band(cls, value: list[float] | None) -> list[float] | None:
+        if value is not None and value[0] > value[1]:
+            raise ValueError("need z_min <= z_max")
+        return value
+
+    @field_validator("max_control_rates")
+    @classmethod
+    def _rates(cls, value: list[float] | None) -> list[float] | None:
+        if value is not None and any(v <= 0 for v in value):
+            raise ValueError("rates must be > 0")
+        return value
+
+
+class RefineRequest(PlanRequest):
+    """A plan request plus refinement options.  ``limits.max_speed_mps`` bounds the
+    speed through the water along the refined motion; the control bounds are the
+    actuators' ``max_controls``."""
+
+    refine: RefineOptionsSpec = Field(default_factory=lambda: RefineOptionsSpec())
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
+
+
+class RefineResponse(StrictModel):
+    """What the refinement produced (see ``ocp.solution.RefinementResult``)."""
+
+    status: Literal["solved", "infeasible", "iteration_limit", "time_limit", "failed"]
+    solver_status: str = Field(description="the solver's own return status")
+    solver: Literal["ipopt", "fatrop"]
+    solver_options: dict[str, Any]
+    objective: float
+    iterations: int
+    build_time_s: float = Field(description="0 when the NLP came from the cache")
+    solve_time_s: float
+    cache_hit: bool
+    max_violation: float = Field(description="largest constraint violation of the NLP")
+    horizon_s: float
+    intervals: int
+    degree: int
+    scheme: str
+    warm_started: bool
+    input_names: list[str]
+    samples: SamplesOut = Field(description="dense trajectory; controls piecewise constant")
+    grid: SamplesOut = Field(description="the N + 1 grid points")
+    verification: VerificationOut | None = Field(
+        description="simulation of the piecewise-constant controls against the goal"
+    )
+    max_quaternion_norm_error: float
+    notes: list[str] = Field(default_factory=list)
+    elapsed_s: float
