@@ -359,3 +359,45 @@ def test_a_current_drifts_the_plan_by_c_times_t_and_is_rejected(remus: Vehicle) 
     drift = float(np.linalg.norm(current)) * plan.total_duration_s
     # (reported from the screening run at rtol 1e-7, the miss being far beyond tolerance)
     assert plan.verification.final_position_error_m == pytest.approx(drift, rel=1e-7)
+
+
+def test_quintic_controls_are_continuous_and_cubic_ones_jump(remus: Vehicle) -> None:
+    # at a segment's ends s' = 0, and for the quintic s'' = 0 too: the controls
+    # sigma = s'' alpha + s'^2 beta vanish there, so they are continuous across segments;
+    # the cubic starts and ends each segment with a step of m1 * 6 L / T^2 in surge
+    actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
+    start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+    goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
+    for profile, continuous in (("quintic", True), ("cubic", False)):
+        plan = plan_motion(
+            remus,
+            actuators,
+            "viscous",
+            start,
+            goal,
+            Limits(2.0, 0.5),
+            profile=profile,
+            verify=False,
+        )
+        assert plan.segments
+        for s in plan.segments:
+            # the segment's own polynomials at its two ends (local times 0 and T)
+            sigma = np.array(
+                [np.polynomial.polynomial.polyval(t, s.coefficients.T) for t in (0.0, s.duration_s)]
+            )
+            inside = np.linspace(0.0, s.duration_s, 2001)
+            scale = np.abs(np.polynomial.polynomial.polyval(inside, s.coefficients.T)).max()
+            if continuous:
+                assert np.abs(sigma).max() < 1e-9 * scale
+            else:
+                assert np.abs(sigma).max() > 1e-2 * scale
+
+
+def test_motions_are_described_for_people() -> None:
+    from planning.planner import describe_motion, direction_names
+
+    assert describe_motion([1.0, 0, 0, 0, 0, 0]) == ("surge forward", False)
+    text, unusual = describe_motion([-0.98, 0.02, 0, 0, 0, -0.19])
+    assert text == "surge in reverse + sway + yaw" and unusual
+    assert describe_motion([0.0, -0.1, 0, 0, 0, 1.0])[1]  # turning without surge
+    assert direction_names(np.eye(6)[:, [2, 4]]) == ("heave (depth)", "pitch")
