@@ -103,8 +103,13 @@ class JobStore:
         if str(path) != ":memory:":
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
-        self._db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
+        try:
+            self._db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
+            self._db.execute("PRAGMA journal_mode=WAL")
+        except sqlite3.OperationalError as exc:
+            raise RuntimeError(
+                f"cannot open the job store {path} ({exc}): is its directory writable?"
+            ) from exc
         self._db.execute("PRAGMA synchronous=FULL")  # a 202 survives a power cut too
         self._db.executescript(_SCHEMA)
 
