@@ -96,7 +96,7 @@ class RefineRequest(PlanRequest):
     speed through the water along the refined motion; the control bounds are the
     actuators' ``max_controls``."""
 
-    refine: RefineOptionsSpec = Field(default_factory=lambda: RefineOptionsSpec())
+    refine: RefineOptionsSpec = Field(default_factory=lambda: RefineOptionsSpec.model_validate({}))
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 

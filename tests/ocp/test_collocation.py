@@ -1,0 +1,239 @@
+"""The transcription: collocation coefficients, cache, warm start, limits, solvers,
+status reporting.  Small solves (N <= 40)."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from models.actuators import coordinate_inputs, torpedo_inputs
+from models.dynamics import rest_state
+from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
+from models.vehicle import diagonal_vehicle, remus100_paper, remus100_righting
+from ocp.collocation import (
+    CollocationScheme,
+    RefineOptions,
+    cached_nlp,
+    clear_cache,
+    initial_guess,
+    refine,
+    structure_key,
+)
+from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
+
+LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
+M1 = 31.43
+
+
+TWENTY_SECONDS = Horizon.fixed(20.0)
+
+
+def surge(length=20.0, horizon=TWENTY_SECONDS, bound=None, drag=3.9, **kwargs):
+    vehicle = diagonal_vehicle(
+        "surge", 30.5, (M1, 66.0, 66.0, 0.0704, 4.88, 4.88), (drag, 131, 131, 0.13, 188, 94)
+    )
+    actuators = coordinate_inputs(vehicle, [1], max_controls=None if bound is None else [bound])
+    return RefinementProblem(
+        vehicle,
+        actuators,
+        rest_state([0, 0, 10], LEVEL),
+        rest_state([length, 0, 10], LEVEL),
+        horizon,
+        **kwargs,
+    )
+
+
+# --- collocation coefficients -------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["radau", "legendre"])
+@pytest.mark.parametrize("degree", [1, 2, 3, 5])
+def test_scheme_is_exact_on_polynomials(name, degree):
+    s = CollocationScheme.build(degree, name)
+    tau = s.tau
+    for k in range(degree + 1):
+        # derivative of tau^k at the collocation points, value at 1, integral over [0, 1]
+        derivative = s.C.T @ tau**k
+        expected = k * tau ** max(k - 1, 0) if k > 0 else np.zeros_like(tau)
+        np.testing.assert_allclose(derivative[1:], expected[1:], atol=1e-10)
+        assert s.D @ tau**k == pytest.approx(1.0, abs=1e-12)
+        assert s.B @ tau**k == pytest.approx(1.0 / (k + 1), abs=1e-12)
+    assert s.ends_on_point == (name == "radau")
+    np.testing.assert_allclose(s.basis_at(tau), np.eye(degree + 1), atol=1e-12)
+
+
+# --- cache -------------------------------------------------------------------------------
+
+
+def test_second_request_of_a_structure_reuses_the_built_nlp():
+    clear_cache()
+    options = RefineOptions(intervals=12)
+    first = refine(surge(20.0), options)
+    second = refine(surge(15.0, Horizon.fixed(18.0), current_ned=[0.05, 0.0, 0.0]), options)
+    assert not first.cache_hit and first.build_time_s > 0
+    assert second.cache_hit and second.build_time_s == 0.0
+    assert second.status == "solved"
+    assert second.grid.position[-1, 0] == pytest.approx(15.0, abs=1e-6)
+    # the cached NLP answers exactly as a freshly built one
+    clear_cache()
+    fresh = refine(surge(15.0, Horizon.fixed(18.0), current_ned=[0.05, 0.0, 0.0]), options)
+    assert fresh.objective == pytest.approx(second.objective, rel=1e-9)
+
+
+def test_structure_key_ignores_parameter_values_not_structure():
+    options = RefineOptions(intervals=12)
+    base = structure_key(surge(20.0, bound=30.0), options)
+    assert structure_key(surge(5.0, Horizon.fixed(9.0), bound=50.0), options) == base
+    assert structure_key(surge(20.0, drag=4.0), options) != base  # other vehicle
+    assert structure_key(surge(20.0), RefineOptions(intervals=13)) != base
+    free = surge(20.0, Horizon(5.0, 30.0), objective=Objective("time"))
+    assert structure_key(free, options) != base
+
+
+# --- goals, warm start, schemes ------------------------------------------------------------
+
+
+def test_goal_attitude_up_to_quaternion_sign():
+    options = RefineOptions(intervals=12)
+    a = refine(surge(), options)
+    flipped = surge()
+    goal = flipped.goal.copy()
+    goal[3:7] *= -1
+    b = refine(
+        RefinementProblem(flipped.vehicle, flipped.actuators, flipped.start, goal, flipped.horizon),
+        options,
+    )
+    assert b.status == "solved"
+    assert b.objective == pytest.approx(a.objective, rel=1e-8)
+
+
+def test_warm_start_from_a_trajectory_saves_iterations():
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
+    problem = RefinementProblem(
+        vehicle,
+        actuators,
+        rest_state([0, 0, 10], LEVEL),
+        rest_state([0, 10, 10], rotation_to_quaternion(euler_zyx_to_rotation(0, 0, np.pi))),
+        Horizon.fixed(40.0),
+    )
+    options = RefineOptions(intervals=20)
+    cold = refine(problem, options)
+    warm = refine(problem, options, warm_start=cold.dense)
+    assert cold.status == warm.status == "solved"
+    assert warm.warm_started and not cold.warm_started
+    assert warm.iterations < cold.iterations
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-3)
+
+
+def test_cold_guess_is_the_straight_line_with_slerped_attitude():
+    problem = surge(20.0)
+    guess = initial_guess(problem, RefineOptions(intervals=10))
+    np.testing.assert_allclose(guess.states[0], problem.start, atol=1e-12)
+    np.testing.assert_allclose(guess.states[-1], problem.goal, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(guess.states[:, 3:7], axis=1), 1.0)
+    assert np.all(np.diff(guess.states[:, 0]) > 0)
+    assert guess.collocation_states.shape == (10, 3, 13)
+
+
+def test_legendre_and_radau_agree():
+    radau = refine(surge(), RefineOptions(intervals=20))
+    legendre = refine(surge(), RefineOptions(intervals=20, scheme="legendre"))
+    assert legendre.status == "solved"
+    assert legendre.objective == pytest.approx(radau.objective, rel=1e-3)
+
+
+# --- objectives and limits -----------------------------------------------------------------
+
+
+def test_time_optimal_double_integrator_is_bang_bang():
+    """No drag, ``|sigma| <= F``: ``T* = 2 sqrt(L m1 / F)``, switching at T*/2 (a grid
+    point for even N, so the piecewise-constant optimum is the continuous one)."""
+    L, F = 20.0, 10.0
+    problem = surge(
+        L, Horizon(5.0, 60.0, guess_s=30.0), bound=F, drag=0.0, objective=Objective("time")
+    )
+    result = refine(problem, RefineOptions(intervals=20))
+    assert result.status == "solved"
+    assert result.horizon_s == pytest.approx(2 * np.sqrt(L * M1 / F), rel=1e-4)
+    u = result.controls_on_intervals[:, 0]
+    np.testing.assert_allclose(u[:10], F, atol=1e-3)
+    np.testing.assert_allclose(u[10:], -F, atol=1e-3)
+
+
+def test_control_rate_bound_holds():
+    free = refine(surge(), RefineOptions(intervals=20))
+    problem = surge(limits=PathLimits(max_control_rates=(2.0,)))
+    limited = refine(problem, RefineOptions(intervals=20))
+    assert limited.status == "solved"
+    h = limited.horizon_s / 20
+    rates = np.abs(np.diff(limited.controls_on_intervals[:, 0])) / h
+    assert rates.max() <= 2.0 + 1e-6
+    assert np.abs(np.diff(free.controls_on_intervals[:, 0])).max() / h > 2.0  # it was active
+    assert limited.objective > free.objective
+
+
+def test_speed_limit_holds():
+    free = refine(surge(), RefineOptions(intervals=20))
+    assert np.abs(free.grid.velocity[:, 0]).max() > 1.3
+    limited = refine(surge(limits=PathLimits(max_speed_mps=1.3)), RefineOptions(intervals=20))
+    assert limited.status == "solved"
+    assert np.abs(limited.grid.velocity[:, 0]).max() <= 1.3 + 1e-6
+
+
+def test_depth_band_holds():
+    vehicle = remus100_righting()
+    actuators = coordinate_inputs(vehicle, [1, 5, 6], max_controls=[20.0, 10.0, 10.0])
+    problem = RefinementProblem(
+        vehicle,
+        actuators,
+        rest_state([0, 0, 10], LEVEL),
+        rest_state([15, 0, 15], LEVEL),
+        Horizon.fixed(30.0),
+        limits=PathLimits(depth_band_m=(9.0, 15.0)),
+    )
+    result = refine(problem, RefineOptions(intervals=30))
+    assert result.status == "solved"
+    assert result.grid.position[:, 2].max() <= 15.0 + 1e-6
+    assert result.final_position_error_m < 0.1
+
+
+# --- solvers and statuses ----------------------------------------------------------------------
+
+
+def test_iteration_and_time_limits_are_statuses():
+    problem = surge(bound=50.0)
+    few = refine(problem, RefineOptions(intervals=12, max_iterations=1))
+    assert few.status == "iteration_limit"
+    assert few.solver_status == "Maximum_Iterations_Exceeded"
+    slow = refine(problem, RefineOptions(intervals=12, max_cpu_s=1e-6))
+    assert slow.status == "time_limit"
+
+
+def test_fatrop_detects_the_stage_structure_and_reports_its_solver():
+    """FATROP builds on the stage-wise ordering (else "specified structure of A does not
+    correspond"); it answers with a status, whichever."""
+    problem = surge(bound=50.0)
+    options = RefineOptions(intervals=12, solver="fatrop", max_iterations=30)
+    result = refine(problem, options)
+    assert result.solver == "fatrop"
+    assert result.status in {"solved", "iteration_limit", "failed"}
+    assert result.max_violation < 1e-6  # primal feasible whatever the dual did
+    nlp, hit = cached_nlp(problem, options)
+    assert hit
+    assert len(nlp.solvers) >= 1
+
+
+def test_result_pickles_and_dense_trajectory_is_consistent():
+    result = refine(surge(), RefineOptions(intervals=12, sample_dt_s=0.25))
+    back = pickle.loads(pickle.dumps(result))
+    assert back.objective == result.objective
+    dense = result.dense
+    assert np.diff(dense.t_s).max() <= 0.25 + 1e-12
+    np.testing.assert_allclose(dense.position[-1], result.grid.position[-1], atol=1e-12)
+    np.testing.assert_allclose(dense.position[0], result.grid.position[0], atol=1e-12)
+    # dense positions agree with the re-simulation (a symmetric motion: tiny errors)
+    assert result.verification is not None
+    assert result.verification.max_deviation_m < 1e-3
