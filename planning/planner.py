@@ -388,7 +388,10 @@ def _members_verified(
 
 
 def _drop_empty(candidate: _Candidate) -> _Candidate:
-    keep = [k for k, xi in enumerate(candidate.xis) if np.linalg.norm(xi) > 1e-12]
+    """Leave out segments too short to matter: removing one of extent below 1e-8 moves
+    the end by less than that (the goal tolerance is 1e-6), and a rest-to-rest motion
+    over it would only cost time or, without control bounds, huge brief controls."""
+    keep = [k for k, xi in enumerate(candidate.xis) if np.linalg.norm(xi) > 1e-8]
     return _Candidate(
         candidate.xis[keep].reshape(-1, 6),
         tuple(candidate.indices[k] for k in keep),
@@ -850,6 +853,11 @@ def plan_motion(
                 timings_s=timings,
                 **common,  # type: ignore[arg-type]
             )
+            # the time spent on every candidate's simulation counts
+            timings["verification"] = timings.get("verification", 0.0) + plan.timings_s.get(
+                "verification", 0.0
+            )
+            plan.timings_s.update(timings)
             if plan.planned:
                 return plan
             rejected = rejected or plan
