@@ -23,10 +23,12 @@ def example(model: Any) -> dict[str, Any]:
     return copy.deepcopy(model.model_config["json_schema_extra"]["examples"][0])
 
 
-def wait_state(url: str, states: set[str], timeout_s: float = 90.0) -> dict[str, Any]:
+def wait_state(
+    url: str, states: set[str], timeout_s: float = 90.0, block_s: float = 2.0
+) -> dict[str, Any]:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        job = httpx.get(url, params={"wait": 2}, timeout=10).json()
+        job = httpx.get(url, params={"wait": block_s}, timeout=10).json()
         if job["state"] in states:
             return job
         time.sleep(0.05)
@@ -64,11 +66,13 @@ def test_a_job_running_when_the_server_dies_is_run_again(tmp_path: Path) -> None
     db = tmp_path / "jobs.sqlite3"
     server = LiveServer(db, workers=1).start()
     body = example(RefineRequest)  # a few seconds of solve, NLP built from scratch
+    body["refine"]["intervals"] = 80
     try:
         created = httpx.post(f"{server.url}/v1/refinements", json=body, timeout=30)
         assert created.status_code == 202
         location = created.headers["location"]
-        wait_state(server.url + location, {"running"}, timeout_s=60)
+        running = wait_state(server.url + location, {"running", "succeeded"}, 60, block_s=0)
+        assert running["state"] == "running", "the solve ended before the crash"
     finally:
         server.stop(kill=True)  # the server and its solver die mid-solve
 
