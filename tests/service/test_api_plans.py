@@ -167,3 +167,19 @@ def test_plan_exports(client: TestClient) -> None:
         "/v1/exports/plans/path.geojson", json=body, params={"latitude_deg": 91, "longitude_deg": 0}
     )
     assert bad.status_code == 422 and bad.json()["field"] == "query.latitude_deg"
+
+
+def test_a_library_failure_is_a_problem_not_a_500(client: TestClient) -> None:
+    """Found by schemathesis: an absurdly small transect speed made the survey planner
+    divide into NaN.  The service answers 422 with the reason and logs the traceback."""
+    body = {
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "area": {"origin_ned": [0, 0, 10], "length_m": 100, "width_m": 20, "lane_spacing_m": 20},
+        "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+        "average_speed_mps": 1e-308,
+    }
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code in (200, 422), r.text
+    if r.status_code == 422:
+        assert r.headers["content-type"] == PROBLEM
+        assert r.json()["type"] in ("/problems/solve-failed", "/problems/domain-error")
