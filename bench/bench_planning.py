@@ -1,6 +1,7 @@
 """Benchmarks of the kinematic planner and the survey missions.
 
-Prints medians (wall clock, s) and ratios; no timed asserts.  Run with
+Prints medians (wall clock, s; the survey ratios in process CPU time, which other
+processes on a shared machine do not inflate) and ratios; no timed asserts.  Run with
 ``.venv/bin/python bench/bench_planning.py`` (``--quick`` for fewer repeats).
 
 - a plan with up to three segments (REMUS surge + rudder, viscous, a planar goal
@@ -32,12 +33,15 @@ from planning.planner import Limits, plan_motion  # noqa: E402
 from planning.survey import SurveyArea, paper_mission, plan_survey  # noqa: E402
 
 
-def median_time(fn: Callable[[], object], repeats: int) -> float:
+def median_time(fn: Callable[[], object], repeats: int, clock: str = "wall") -> float:
+    """Median of ``repeats`` runs, wall clock or process CPU time (s); CPU time is the
+    robust one on a shared machine."""
+    timer = time.perf_counter if clock == "wall" else time.process_time
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = timer()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(timer() - t0)
     return statistics.median(times)
 
 
@@ -94,11 +98,11 @@ def main() -> None:
 
     for reuse in (True, False):
         r = 1 if not reuse else max(1, repeats // 2)
-        t10 = median_time(lanes(10, reuse), r)
-        t100 = median_time(lanes(100, reuse), r)
+        t10 = median_time(lanes(10, reuse), r, clock="cpu")
+        t100 = median_time(lanes(100, reuse), r, clock="cpu")
         label = "reusing congruent legs" if reuse else "every leg afresh     "
         print(
-            f"survey {label}  10 lanes {t10:7.3f} s  100 lanes {t100:7.3f} s  "
+            f"survey {label}  CPU 10 lanes {t10:7.3f} s  100 lanes {t100:7.3f} s  "
             f"ratio {t100 / t10:5.2f}  (legs 19 -> 199: {199 / 19:.2f})  "
             f"per extra leg {(t100 - t10) / 180 * 1e3:.1f} ms"
         )
