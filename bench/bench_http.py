@@ -1,11 +1,14 @@
 """Benchmark of the HTTP service: kinematic plans over loopback against in-process calls.
 
 Starts ``auvplan serve`` on a loopback port (its own job store in a temporary
-directory, ``--plan-workers`` solver processes for plans), sends the same plan
-request from ``--clients`` concurrent HTTP clients for ``--seconds``, and prints
-plans per second and the p50/p99 latency.  Then the same plans are made in this
-process, sequentially and in a pool of as many processes as the server has, and the
-ratios (HTTP / in-process) are the service's overhead.  No timed asserts.  Target of
+directory, ``--plan-workers`` solver processes for plans), sends plan requests
+from ``--clients`` concurrent HTTP clients for ``--seconds``, and prints plans per
+second and the p50/p99 latency: distinct requests (the goal moved by a millimetre
+each time, so that every one is solved) and one request repeated (answered from the
+server's plan cache: the planner is seeded, so the same request gives the same plan).
+Then the same plans are made in this process, sequentially and in a pool of as many
+processes as the server has, and the ratios (HTTP / in-process) are the service's
+overhead.  No timed asserts.  Target of
 issue 5: at least 100 plans per second on 2 cores.
 
 The plan is a straight surge of 20 m by REMUS 100 (paper) on its propeller and rudder
@@ -54,16 +57,28 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[k]
 
 
-async def http_load(url: str, body: dict[str, Any], clients: int, seconds: float) -> list[float]:
+def distinct(body: dict[str, Any], k: int) -> dict[str, Any]:
+    """The plan with its goal moved by ``k`` mm: a new request, solved afresh."""
+    other = copy.deepcopy(body)
+    other["goal"]["position"][0] += 1e-3 * k
+    return other
+
+
+async def http_load(
+    url: str, body: dict[str, Any], clients: int, seconds: float, *, repeat: bool
+) -> list[float]:
     latencies: list[float] = []
     errors = 0
+    counter = 0
     stop = time.perf_counter() + seconds
 
     async def client(http: httpx.AsyncClient) -> None:
-        nonlocal errors
+        nonlocal errors, counter
         while time.perf_counter() < stop:
+            counter += 1
+            request = body if repeat else distinct(body, counter)
             t0 = time.perf_counter()
-            r = await http.post(f"{url}/v1/plans", json=body)
+            r = await http.post(f"{url}/v1/plans", json=request)
             if r.status_code == 200:
                 latencies.append(time.perf_counter() - t0)
             else:
@@ -117,14 +132,25 @@ def main() -> None:
         )
         with server:
             # warm the plan processes (imports, caches) before measuring
-            for _ in range(2 * args.plan_workers):
-                httpx.post(f"{server.url}/v1/plans", json=body, timeout=120)
-            latencies = asyncio.run(http_load(server.url, body, args.clients, args.seconds))
+            for k in range(2 * args.plan_workers):
+                httpx.post(f"{server.url}/v1/plans", json=distinct(body, -k - 1), timeout=120)
+            latencies = asyncio.run(
+                http_load(server.url, body, args.clients, args.seconds, repeat=False)
+            )
+            repeated = asyncio.run(
+                http_load(server.url, body, args.clients, min(args.seconds, 5.0), repeat=True)
+            )
     http_rate = len(latencies) / args.seconds
     print(
-        f"HTTP, {args.clients} clients: {http_rate:.1f} plans/s, "
+        f"HTTP, {args.clients} clients, distinct plans: {http_rate:.1f} plans/s, "
         f"p50 {1000 * percentile(latencies, 50):.1f} ms, "
         f"p99 {1000 * percentile(latencies, 99):.1f} ms ({len(latencies)} plans)"
+    )
+    cached_rate = len(repeated) / min(args.seconds, 5.0)
+    print(
+        f"HTTP, {args.clients} clients, one plan repeated (the server's plan cache): "
+        f"{cached_rate:.1f} plans/s, p50 {1000 * percentile(repeated, 50):.1f} ms, "
+        f"p99 {1000 * percentile(repeated, 99):.1f} ms"
     )
 
     sequential = in_process_sequential(body, min(args.seconds, 5.0))
@@ -140,7 +166,7 @@ def main() -> None:
     print(f"ratio HTTP / in-process pool: {http_rate / pool_rate:.2f}")
     print(f"ratio HTTP / in-process sequential: {http_rate / seq_rate:.2f}")
     print(
-        f"target {TARGET_PLANS_PER_S:.0f} plans/s: "
+        f"target {TARGET_PLANS_PER_S:.0f} plans/s for distinct plans: "
         + ("met" if http_rate >= TARGET_PLANS_PER_S else f"not met ({http_rate:.1f})")
     )
 

@@ -20,6 +20,7 @@ from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
+from service.cache import ResultCache
 from service.errors import install_error_handlers
 from service.jobs import Job, JobManager, JobStore
 from service.metrics import Metrics
@@ -164,6 +165,7 @@ def create_app(
         default_response_class=SafeJSONResponse,
     )
     app.state.metrics = metrics
+    app.state.plan_cache = ResultCache(settings.plan_cache_size)
     app.state.jobs = None
     app.state.solves = None
     app.dependency_overrides[get_settings] = lambda: settings

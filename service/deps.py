@@ -6,6 +6,7 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
+from service.cache import ResultCache
 from service.errors import Unavailable
 from service.jobs import JobManager
 from service.metrics import Metrics
@@ -37,3 +38,11 @@ def get_solves(request: Request) -> SolvePool:
 SolvesDep = Annotated[SolvePool, Depends(get_solves)]
 JobsDep = Annotated[JobManager, Depends(get_jobs)]
 MetricsDep = Annotated[Metrics, Depends(get_metrics)]
+
+
+def get_plan_cache(request: Request) -> ResultCache:
+    cache: ResultCache = request.app.state.plan_cache
+    return cache
+
+
+PlanCacheDep = Annotated[ResultCache, Depends(get_plan_cache)]

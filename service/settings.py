@@ -30,6 +30,9 @@ class Settings(BaseSettings):
     plan_workers: int = Field(
         default=2, ge=0, le=64, description="processes for plans and surveys (0: in-process)"
     )
+    plan_cache_size: int = Field(
+        default=256, ge=0, description="plans kept for repeated requests (0: none)"
+    )
     sync_time_limit_s: float = Field(
         default=60.0, gt=0, description="limit of a synchronous solve (plan, survey)"
     )

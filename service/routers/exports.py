@@ -15,7 +15,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 from service.adapter import to_actuators, to_vehicle
-from service.deps import MetricsDep, SettingsDep, SolvesDep
+from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
 from service.errors import PROBLEM_RESPONSES
 from service.exports import TrajectoryTable, controls_csv, figure_png, path_geojson, samples_csv
 from service.responses import SafeJSONResponse
@@ -67,8 +67,9 @@ async def _plan_table(
     solves: SolvesDep,
     settings: SettingsDep,
     metrics: MetricsDep,
+    cache: PlanCacheDep,
 ) -> TrajectoryTable | Response:
-    result = await compute_plan(body, solves, settings, metrics)
+    result = await compute_plan(body, solves, settings, metrics, cache)
     if result.get("status") == "unreachable":
         return unreachable(http_request, result)
     vehicle = to_vehicle(body.vehicle)
@@ -92,8 +93,9 @@ async def plan_controls_csv(
     solves: SolvesDep,
     settings: SettingsDep,
     metrics: MetricsDep,
+    cache: PlanCacheDep,
 ) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics)
+    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
     if isinstance(table, Response):
         return table
     return Response(controls_csv(table), media_type=CSV, headers=_filename("controls.csv"))
@@ -111,8 +113,9 @@ async def plan_samples_csv(
     solves: SolvesDep,
     settings: SettingsDep,
     metrics: MetricsDep,
+    cache: PlanCacheDep,
 ) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics)
+    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
     if isinstance(table, Response):
         return table
     return Response(samples_csv(table), media_type=CSV, headers=_filename("samples.csv"))
@@ -130,8 +133,9 @@ async def plan_figure_png(
     solves: SolvesDep,
     settings: SettingsDep,
     metrics: MetricsDep,
+    cache: PlanCacheDep,
 ) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics)
+    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
     if isinstance(table, Response):
         return table
     png = await run_in_threadpool(figure_png, table)
@@ -152,9 +156,10 @@ async def plan_path_geojson(
     metrics: MetricsDep,
     latitude_deg: Latitude,
     longitude_deg: Longitude,
+    cache: PlanCacheDep,
     altitude_m: Altitude = 0.0,
 ) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics)
+    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
     if isinstance(table, Response):
         return table
     doc = path_geojson(table, latitude_deg, longitude_deg, altitude_m)

@@ -14,7 +14,8 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
-from service.deps import MetricsDep, SettingsDep, SolvesDep
+from service.cache import request_key
+from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
 from service.errors import PROBLEM_RESPONSES, problem_response
 from service.responses import SafeJSONResponse
 from service.schemas.plans import PlanRequest, PlanResponse
@@ -23,19 +24,27 @@ router = APIRouter(prefix="/v1/plans", tags=["plans"], responses=PROBLEM_RESPONS
 
 
 async def compute_plan(
-    request: PlanRequest, solves: SolvesDep, settings: SettingsDep, metrics: MetricsDep
+    request: PlanRequest,
+    solves: SolvesDep,
+    settings: SettingsDep,
+    metrics: MetricsDep,
+    cache: PlanCacheDep,
 ) -> dict[str, Any]:
     """The plan as JSON (``status`` planned or unreachable); metrics recorded."""
     started = time.perf_counter()
+    body = request.model_dump(mode="json")
+    key = request_key(body, settings.max_samples)
+    cached = cache.get(key)
+    if cached is not None:  # the planner is seeded: the same request, the same plan
+        metrics.observe_solve("plan", "cached", time.perf_counter() - started)
+        return cached
     status = "failed"
     try:
         result = await solves.run(
-            "plan",
-            request.model_dump(mode="json"),
-            timeout_s=settings.sync_time_limit_s,
-            max_samples=settings.max_samples,
+            "plan", body, timeout_s=settings.sync_time_limit_s, max_samples=settings.max_samples
         )
         status = str(result.get("status", "planned"))
+        cache.put(key, result)
         return result
     finally:
         metrics.observe_solve("plan", status, time.perf_counter() - started)
@@ -67,8 +76,9 @@ async def create_plan(
     solves: SolvesDep,
     settings: SettingsDep,
     metrics: MetricsDep,
+    cache: PlanCacheDep,
 ) -> Response:
-    result = await compute_plan(body, solves, settings, metrics)
+    result = await compute_plan(body, solves, settings, metrics, cache)
     if result.get("status") == "unreachable":
         return unreachable(http_request, result)
     return SafeJSONResponse(result)

@@ -183,3 +183,17 @@ def test_a_library_failure_is_a_problem_not_a_500(client: TestClient) -> None:
     if r.status_code == 422:
         assert r.headers["content-type"] == PROBLEM
         assert r.json()["type"] in ("/problems/solve-failed", "/problems/domain-error")
+
+
+def test_repeated_plans_come_from_the_cache(client: TestClient) -> None:
+    body = straight_plan()
+    first = client.post("/v1/plans", json=body)
+    second = client.post("/v1/plans", json=body)
+    assert first.status_code == second.status_code == 200
+    assert first.json() == second.json()
+    body["goal"]["position"][0] = 21.0  # another request: solved afresh
+    third = client.post("/v1/plans", json=body)
+    assert third.json()["samples"]["position"][-1][0] == pytest.approx(21.0, abs=1e-4)
+    metrics = client.get("/metrics").text
+    assert 'auvplan_solves_total{kind="plan",status="cached"} 1.0' in metrics
+    assert 'auvplan_solves_total{kind="plan",status="planned"} 2.0' in metrics
