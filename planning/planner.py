@@ -698,6 +698,21 @@ def assemble_plan(
     )
 
 
+def _configuration(g: ArrayLike, name: str) -> Array:
+    """A 4x4 configuration, checked: finite, a rotation block, ``[0, 0, 0, 1]`` below."""
+    m = np.asarray(g, dtype=float)
+    if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+        raise ModelError(name, "must be a finite 4x4 configuration")
+    R = m[:3, :3]
+    if (
+        not np.allclose(R.T @ R, np.eye(3), atol=1e-9)
+        or np.linalg.det(R) <= 0
+        or not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0])
+    ):
+        raise ModelError(name, "must hold a rotation matrix and the row [0, 0, 0, 1]")
+    return m
+
+
 def plan_motion(
     vehicle: Vehicle,
     actuators: ActuatorSet,
@@ -755,8 +770,8 @@ def plan_motion(
         raise ModelError("segment_budget", "must be at least 1")
     if sample_dt_s is not None and (not np.isfinite(sample_dt_s) or sample_dt_s <= 0):
         raise ModelError("sample_dt_s", "must be a positive finite number")
-    start = np.asarray(g_start, dtype=float)
-    goal = np.asarray(g_goal, dtype=float)
+    start = _configuration(g_start, "start")
+    goal = _configuration(g_goal, "goal")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     analysis = analyse_decoupling(vehicle, actuators, fluid)

@@ -401,3 +401,17 @@ def test_motions_are_described_for_people() -> None:
     assert text == "surge in reverse + sway + yaw" and unusual
     assert describe_motion([0.0, -0.1, 0, 0, 0, 1.0])[1]  # turning without surge
     assert direction_names(np.eye(6)[:, [2, 4]]) == ("heave (depth)", "pitch")
+
+
+def test_bad_configurations_name_start_or_goal(remus: Vehicle) -> None:
+    actuators = coordinate_inputs(remus, range(1, 7))
+    bad = START.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ModelError) as info:
+        plan_motion(remus, actuators, "ideal", bad, START, LIMITS)
+    assert info.value.field == "start"
+    sheared = START.copy()
+    sheared[0, 1] += 0.1
+    with pytest.raises(ModelError) as info:
+        plan_motion(remus, actuators, "ideal", START, sheared, LIMITS)
+    assert info.value.field == "goal"
