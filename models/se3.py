@@ -89,13 +89,54 @@ def ad_matrix(xi: ArrayLike) -> Array:
 
 
 def so3_exp(omega: ArrayLike) -> Array:
-    """Rotation matrix ``exp(hat(omega))`` of a rotation vector (rad), or a stack of them."""
-    return np.asarray(Rotation.from_rotvec(np.asarray(omega, dtype=float)).as_matrix())
+    """Rotation matrix ``exp(hat(omega))`` of a rotation vector (rad), or a stack of them
+    (Rodrigues' formula, with series below ``1e-4`` rad)."""
+    w = np.asarray(omega, dtype=float)
+    t = np.linalg.norm(w, axis=-1)
+    small = t < _SMALL_ANGLE
+    ts = np.where(small, 1.0, t)
+    a = np.where(small, 1.0 - t**2 / 6.0, np.sin(ts) / ts)
+    b = np.where(small, 0.5 - t**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
+    # hat(w)^2 = w w^T - |w|^2 I: no batched matrix product (slow on stacks of 3x3)
+    outer = w[..., :, None] * w[..., None, :]
+    diagonal = (1.0 - b * t**2)[..., None, None] * np.eye(3)
+    return diagonal + a[..., None, None] * hat(w) + b[..., None, None] * outer
+
+
+_NEAR_PI = 0.99  # below cos(theta) = -0.99 the axis comes from the symmetric part
 
 
 def so3_log(rotation: ArrayLike) -> Array:
-    """Rotation vector (rad, norm in [0, pi]) of a rotation matrix."""
-    return np.asarray(Rotation.from_matrix(np.asarray(rotation, dtype=float)).as_rotvec())
+    """Rotation vector (rad, norm in [0, pi]) of a rotation matrix, or a stack of them.
+
+    The angle is ``atan2(|vee(R - R^T)| / 2, (tr R - 1) / 2)``; the axis comes from the
+    skew part, or near pi (where that part vanishes) from the symmetric part
+    ``(R + R^T) / 2 - cos(theta) I = (1 - cos(theta)) u u^T``."""
+    R = np.asarray(rotation, dtype=float)
+    skew = vee(R - np.swapaxes(R, -1, -2))  # 2 sin(theta) u
+    sin_t = 0.5 * np.linalg.norm(skew, axis=-1)
+    cos_t = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
+    theta = np.arctan2(sin_t, cos_t)
+    small = theta < _SMALL_ANGLE
+    factor = np.where(small, 0.5 + theta**2 / 12.0, 0.5 * theta / np.where(small, 1.0, sin_t))
+    out = factor[..., None] * skew
+    near_pi = cos_t < -_NEAR_PI
+    if np.any(near_pi):
+        Rn = R[near_pi] if R.ndim > 2 else R[None]
+        cn = np.atleast_1d(cos_t[near_pi] if R.ndim > 2 else cos_t)
+        sym = 0.5 * (Rn + np.swapaxes(Rn, -1, -2)) - cn[:, None, None] * np.eye(3)
+        k = np.argmax(np.diagonal(sym, axis1=-2, axis2=-1), axis=-1)
+        u = sym[np.arange(len(k)), :, k]
+        u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+        sk = skew[near_pi] if R.ndim > 2 else skew[None]
+        sign = np.where(np.sum(u * sk, axis=-1) < 0.0, -1.0, 1.0)
+        th = np.atleast_1d(theta[near_pi] if R.ndim > 2 else theta)
+        axis_vectors = (sign * th)[:, None] * u
+        if R.ndim > 2:
+            out[near_pi] = axis_vectors
+        else:
+            out = axis_vectors[0]
+    return np.asarray(out)
 
 
 def _left_jacobian_coefficients(theta: Array) -> tuple[Array, Array]:
@@ -144,14 +185,26 @@ def se3_from_parts(rotation: ArrayLike, position: ArrayLike) -> Array:
     return out
 
 
+def _cross(a: Array, b: Array) -> Array:
+    """``a x b`` over the last axis (cheaper than ``np.cross`` on small stacks)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def se3_exp(xi: ArrayLike) -> Array:
     """Group exponential of ``xi = (nu, Omega)``: the configuration reached from the
     identity after unit time at constant body velocity ``xi``.  Accepts a stack
-    ``(..., 6)`` and returns ``(..., 4, 4)``."""
+    ``(..., 6)`` and returns ``(..., 4, 4)``.
+
+    ``R = exp(hat(Omega))`` and ``b = nu + a Omega x nu + c Omega x (Omega x nu)`` with
+    ``a = (1 - cos t) / t^2``, ``c = (t - sin t) / t^3`` (the left Jacobian of SO(3))."""
     x = np.asarray(xi, dtype=float)
-    R = so3_exp(x[..., 3:])
-    b = np.einsum("...ij,...j->...i", so3_left_jacobian(x[..., 3:]), x[..., :3])
-    return se3_from_parts(R, b)
+    nu, om = x[..., :3], x[..., 3:]
+    a, c = _left_jacobian_coefficients(np.linalg.norm(om, axis=-1))
+    w_nu = _cross(om, nu)
+    b = nu + a[..., None] * w_nu + c[..., None] * _cross(om, w_nu)
+    return se3_from_parts(so3_exp(om), b)
 
 
 def se3_log(g: ArrayLike) -> Array:

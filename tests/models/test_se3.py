@@ -118,3 +118,22 @@ def test_normalize_quaternion_refuses_zero() -> None:
         se3.normalize_quaternion([0, 0, 0, 0])
     with pytest.raises(ValueError, match="unit norm"):
         se3.quaternion_to_rotation([2.0, 0, 0, 0])
+
+
+def test_so3_exp_and_log_agree_with_scipy_including_near_pi(rng: np.random.Generator) -> None:
+    # scipy's Rotation is the independent reference; angles span 0, tiny, generic and pi
+    from scipy.spatial.transform import Rotation
+
+    axes = rng.standard_normal((200, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([[0.0, 1e-9, 1e-5], rng.uniform(0, np.pi, 187),
+                             np.pi - np.logspace(-12, -1, 10)])
+    vectors = axes * angles[:, None]
+    ours = se3.so3_exp(vectors)
+    assert np.allclose(ours, Rotation.from_rotvec(vectors).as_matrix(), atol=1e-14)
+    logs = se3.so3_log(ours)
+    ref = Rotation.from_matrix(ours).as_rotvec()
+    assert np.allclose(logs, ref, atol=1e-9)  # near pi the angle is ill-conditioned
+    for k in range(0, 200, 17):  # single matrices take the same path as stacks
+        assert np.allclose(se3.so3_log(ours[k]), logs[k], atol=1e-12)
+    assert np.allclose(se3.so3_exp(logs), ours, atol=1e-12)
