@@ -10,7 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service.app import create_app
-from service.schemas.plans import PlanRequest
+from service.schemas.plans import PlanRequest, PlanResponse
 from service.settings import Settings
 
 PROBLEM = "application/problem+json"
@@ -31,6 +31,7 @@ def test_plan_example_reaches_the_goal(client: TestClient) -> None:
     r = client.post("/v1/plans", json=body)
     assert r.status_code == 200, r.text
     plan = r.json()
+    PlanResponse.model_validate(plan)  # the answer is what /openapi.json says it is
     assert plan["status"] == "planned"
     assert plan["input_names"] == ["T1", "T5"]
     samples = plan["samples"]

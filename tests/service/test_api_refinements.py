@@ -59,6 +59,10 @@ def test_post_answers_202_with_location_and_waits(finished: Any) -> None:
     assert job["result"]["status"] == "solved"
     assert job["error"] is None and job["attempts"] == 1
     assert job["result"]["input_names"] == ["T1", "T5"]
+    # the answer is what /openapi.json says it is
+    from service.routers.refinements import RefinementJob
+
+    RefinementJob.model_validate(job)
     metrics = client.get("/metrics").text
     assert 'auvplan_solves_total{kind="refinement",status="succeeded:solved"} 1.0' in metrics
 
