@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 
 from service.app import create_app
 from service.schemas.plans import PlanRequest, PlanResponse
+from service.schemas.survey import SurveyResponse
 from service.settings import Settings
 
 PROBLEM = "application/problem+json"
@@ -120,6 +121,7 @@ def test_survey_small_area(client: TestClient) -> None:
     r = client.post("/v1/missions/survey", json=body)
     assert r.status_code == 200, r.text
     survey = r.json()
+    SurveyResponse.model_validate(survey)
     assert survey["lane_count"] == 2
     kinds = [leg["kind"] for leg in survey["legs"]]
     assert kinds == ["transect", "turn", "transect"]
