@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -587,7 +588,7 @@ def _slice_points(quadrics: list[Array], rng: np.random.Generator) -> list[Array
     return points
 
 
-def _single_quadric_sampler(q: Array):  # type: ignore[no-untyped-def]
+def _single_quadric_sampler(q: Array) -> Callable[[Array], Array | None]:
     """Exact zeros of one indefinite quadric: rescale the positive and negative
     eigen-components of a random point so that they cancel."""
     lam, vec = np.linalg.eigh(q)
@@ -627,7 +628,7 @@ def _analyse(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> Decoupli
             DecouplingFamily("subspace", np.eye(6), (), (), np.eye(6))
         ]
     else:
-        families = _families(system, vehicle, fields, fluid, rng, verified)
+        families = _families(system, m, rng, verified)
 
     lie, lie_sym = _lie_algebras(families)
     complement = linalg.null_space(lie.T) if lie.shape[1] < 6 else np.zeros((6, 0))
@@ -682,8 +683,10 @@ def _subspace_fully_decoupling(system: _System, basis_y: Array) -> bool:
     return all(np.abs(c).max() <= _ZERO * size for _, c in groups)
 
 
-def _families(system, vehicle, fields, fluid, rng, verified) -> list[DecouplingFamily]:  # type: ignore[no-untyped-def]
-    m = fields.shape[1]
+def _families(
+    system: _System, m: int, rng: np.random.Generator, verified: Callable[[list[Array]], Array]
+) -> list[DecouplingFamily]:
+    """Decompose the system for every sign pattern and sort the pieces into families."""
     patterns: list[dict[int, int]] = [{}]
     for i in system.relevant:
         patterns = [{**p, i: s} for p in patterns for s in (1, -1)]
