@@ -510,7 +510,7 @@ def _random_members(
     for _ in range(attempts):
         if len(found) >= count:
             break
-        z0 = rng.standard_normal(r)
+        z0: Array = np.asarray(rng.standard_normal(r), dtype=float)
         if single is not None:
             point = single(z0)
             points = [] if point is None else [point]
