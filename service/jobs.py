@@ -386,7 +386,8 @@ class JobManager:
                         f"interrupted by a restart of the server while running "
                         f"(attempt {job.attempts} of {self.max_attempts})"
                     )
-                    self._finish(job.id, FAILED, error={"detail": reason, "field": None})
+                    error = {"type": "/problems/interrupted", "detail": reason, "field": None}
+                    self._finish(job.id, FAILED, error=error)
                     continue
             self._queue.put(job.id)
 
