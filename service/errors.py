@@ -275,6 +275,11 @@ def _problem_content() -> dict[str, Any]:
 PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
     400: {"model": Problem, "description": "Body not readable", "content": _problem_content()},
     413: {"model": Problem, "description": "Request body too large", "content": _problem_content()},
+    429: {
+        "model": Problem,
+        "description": "Solvers busy; retry later",
+        "content": _problem_content(),
+    },
     422: {
         "model": Problem,
         "description": "Schema error (``errors`` lists each bad field) or domain error",

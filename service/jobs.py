@@ -26,6 +26,7 @@ import queue
 import sqlite3
 import threading
 import time
+import traceback
 import uuid
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -230,7 +231,9 @@ def resolve_task(path: str) -> Callable[[JSON], JSON]:
 
 
 def _worker_main(conn: Connection, tasks: Mapping[str, str]) -> None:
-    """Loop of a solver process: receive ``(kind, request)``, send ``(outcome, payload)``."""
+    """Loop of a solver process: receive ``(kind, request[, options])``, send
+    ``(outcome, payload)``: ``("ok", result)``, ``("domain", {detail, field, reason})``
+    or ``("error", {detail, field, traceback})``."""
     for path in tasks.values():  # import the solvers before the first job arrives
         try:
             resolve_task(path)
@@ -243,17 +246,20 @@ def _worker_main(conn: Connection, tasks: Mapping[str, str]) -> None:
             return
         if message is None:
             return
-        kind, request = message
+        kind, request, *rest = message
+        options: JSON = rest[0] if rest else {}
         try:
-            result = resolve_task(tasks[kind])(request)
+            result = resolve_task(tasks[kind])(request, **options)
         except Exception as exc:  # noqa: BLE001 - every failure is reported to the job
             field = getattr(exc, "field", None)
             reason = getattr(exc, "reason", None)
             if reason is not None:
-                conn.send(("domain", {"detail": f"{field}: {reason}", "field": field}))
+                detail = f"{field}: {reason}" if field else str(reason)
+                conn.send(("domain", {"detail": detail, "field": field, "reason": str(reason)}))
             else:
-                detail = f"{type(exc).__name__}: {exc}"
-                conn.send(("error", {"detail": detail[:2000], "field": None}))
+                detail = f"{type(exc).__name__}: {exc}"[:2000]
+                trace = traceback.format_exc()
+                conn.send(("error", {"detail": detail, "field": None, "traceback": trace}))
         else:
             conn.send(("ok", result))
 
@@ -570,5 +576,9 @@ class JobManager:
                 state = SUCCEEDED if error is None else FAILED
                 self._finish(job.id, state, result=payload, error=error, solve_s=elapsed)
             else:
+                trace = payload.pop("traceback", None)
+                payload.pop("reason", None)
+                if trace:
+                    logger.error("job failed", extra={"job": job.id, "traceback": trace})
                 self._finish(job.id, FAILED, error=payload, solve_s=elapsed)
             return

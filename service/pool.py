@@ -1,32 +1,31 @@
 """Synchronous solves (plans, surveys, decoupling analyses) off the event loop.
 
-With ``plan_workers > 0`` they run in a pool of ``spawn``ed processes, so that both
+With ``plan_workers > 0`` they run in solver processes of their own (``spawn``ed,
+the same loop as the job pool's, :func:`service.jobs._worker_main`), so that both
 cores plan at once and the server's own process (the event loop, ``/healthz``)
-never competes with them for the GIL; with ``plan_workers = 0`` they run in the
-server's thread pool (tests, and the in-process baseline of the benchmark).
+never competes with them for the GIL.  A solve past its time limit has its process
+killed and replaced: the limit frees the machine, not only the caller.  With
+``plan_workers = 0`` they run in the server's thread pool (tests, and the
+in-process baseline of the benchmark), where a time limit only stops the waiting.
 
-A solve function takes the request as JSON and returns the response as JSON;
-the request is validated again in the worker, cheaply, so that nothing but plain
-data crosses the process boundary.  Errors that name a field (``DomainError``,
+A solve function takes the request as JSON and returns the response as JSON; the
+request is validated again in the worker, cheaply, so that nothing but plain data
+crosses the process boundary.  Errors that name a field (``DomainError``,
 ``ModelError``) cross it as data too: they do not pickle faithfully.
 """
 
 from __future__ import annotations
 
 import asyncio
-import importlib
 import logging
-import multiprocessing
-import threading
+import time
 import traceback
-from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from starlette.concurrency import run_in_threadpool
 
-from service.errors import DomainFailure, LimitExceeded, ServiceError, Unavailable
+from service.errors import DomainFailure, LimitExceeded, ServiceError, TooManyJobs
+from service.jobs import _Slot, resolve_task
 
 logger = logging.getLogger("service.pool")
 
@@ -40,34 +39,6 @@ SOLVES: dict[str, str] = {
 }
 
 
-def _resolve(path: str) -> Callable[..., JSON]:
-    module, _, name = path.partition(":")
-    function: Callable[..., JSON] = getattr(importlib.import_module(module), name)
-    return function
-
-
-def _warm_up() -> None:
-    for path in SOLVES.values():
-        try:
-            _resolve(path)
-        except Exception:  # noqa: BLE001 - reported when that solve is asked for
-            pass
-
-
-def _call(path: str, request: JSON, options: JSON) -> tuple[str, Any]:
-    """Run in a worker: ``("ok", response)``, ``("field", (field, reason))``,
-    ``("service", ...)`` or ``("failed", (message, traceback))``."""
-    try:
-        return "ok", _resolve(path)(request, **options)
-    except Exception as exc:  # noqa: BLE001 - classified for the parent
-        reason = getattr(exc, "reason", None)
-        if reason is not None:
-            return "field", (getattr(exc, "field", None), str(reason))
-        if isinstance(exc, ServiceError):
-            return "service", (exc.field, exc.detail, exc.status)
-        return "failed", (f"{type(exc).__name__}: {exc}"[:500], traceback.format_exc())
-
-
 class SolveFailed(ServiceError):
     """The library failed on a valid request: answered 422, logged with its traceback."""
 
@@ -75,77 +46,123 @@ class SolveFailed(ServiceError):
     type = "/problems/solve-failed"
 
 
+def _call_here(path: str, request: JSON, options: JSON) -> tuple[str, Any]:
+    """The worker's protocol, run in a thread of this process."""
+    try:
+        return "ok", resolve_task(path)(request, **options)
+    except Exception as exc:  # noqa: BLE001 - classified for the caller
+        reason = getattr(exc, "reason", None)
+        if reason is not None:
+            field = getattr(exc, "field", None)
+            return "domain", {"field": field, "reason": str(reason)}
+        detail = f"{type(exc).__name__}: {exc}"[:2000]
+        return "error", {"detail": detail, "traceback": traceback.format_exc()}
+
+
 class SolvePool:
-    """Runs solve functions in processes (``workers > 0``) or threads (``workers = 0``)."""
+    """Runs solve functions in ``workers`` processes, or in threads (``workers = 0``)."""
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, solves: dict[str, str] | None = None) -> None:
         self.workers = workers
-        self._lock = threading.Lock()
-        self._executor: ProcessPoolExecutor | None = None
-
-    def _pool(self) -> ProcessPoolExecutor:
-        with self._lock:
-            if self._executor is None:
-                self._executor = ProcessPoolExecutor(
-                    max_workers=self.workers,
-                    mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_warm_up,
-                )
-            return self._executor
+        self.solves = dict(SOLVES if solves is None else solves)
+        self._slots: list[_Slot] = []
+        self._free: asyncio.Queue[_Slot] | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
 
     def start(self) -> None:
-        """Start the worker processes now (they import the solvers while idle)."""
-        if self.workers > 0:
-            pool = self._pool()
-            for _ in range(self.workers):
-                pool.submit(_warm_up)
+        """Start the solver processes (they import the solvers while idle); call from
+        the event loop that will serve the requests."""
+        if self.workers == 0:
+            return
+        self._loop = asyncio.get_running_loop()
+        self._free = asyncio.Queue()
+        for _ in range(self.workers):
+            slot = _Slot(self.solves)
+            self._slots.append(slot)
+            self._free.put_nowait(slot)
 
     def shutdown(self) -> None:
-        with self._lock:
-            executor, self._executor = self._executor, None
-        if executor is not None:
-            # The executor's own shutdown waits for running solves, or (wait=False)
-            # may leave its workers behind when the server exits: stop them here.
-            processes = list(getattr(executor, "_processes", {}).values())
-            executor.shutdown(wait=False, cancel_futures=True)
-            for process in processes:
-                if process.is_alive():
-                    process.terminate()
-            for process in processes:
-                process.join(timeout=5)
+        for slot in self._slots:
+            slot.kill()
+        self._slots.clear()
+        self._free = None
+
+    def alive(self) -> int:
+        return sum(1 for s in self._slots if s.process is not None and s.process.is_alive())
+
+    def _release(self, slot: _Slot) -> None:
+        free = self._free
+        if free is not None and self._loop is not None:
+            self._loop.call_soon_threadsafe(free.put_nowait, slot)
+
+    def _exchange(
+        self, slot: _Slot, name: str, request: JSON, options: JSON, timeout_s: float | None
+    ) -> tuple[str, Any]:
+        """In a thread: one solve on ``slot``, which is released here, whatever happens
+        to the request that asked for it."""
+        try:
+            if slot.process is None or not slot.process.is_alive():
+                slot.restart()
+            assert slot.conn is not None
+            slot.conn.send((name, request, options))
+            if not slot.conn.poll(timeout_s):
+                slot.restart()  # the only way to stop a solver stuck in compiled code
+                return "timeout", None
+            try:
+                outcome, payload = slot.conn.recv()
+            except (EOFError, OSError):
+                code = slot.process.exitcode if slot.process is not None else None
+                slot.restart()
+                return "died", code
+            return str(outcome), payload
+        finally:
+            self._release(slot)
 
     async def run(
         self, name: str, request: JSON, *, timeout_s: float | None = None, **options: Any
     ) -> JSON:
         """The response of solve ``name``; a domain error raises :class:`DomainFailure`."""
-        path = SOLVES[name]
-        try:
-            if self.workers == 0:
-                call = run_in_threadpool(_call, path, request, options)
+        started = time.monotonic()
+        if self.workers == 0:
+            try:
+                call = run_in_threadpool(_call_here, self.solves[name], request, options)
                 outcome, payload = await asyncio.wait_for(call, timeout_s)
-            else:
-                future: Future[tuple[str, Any]] = self._pool().submit(_call, path, request, options)
-                outcome, payload = await asyncio.wait_for(asyncio.wrap_future(future), timeout_s)
-        except TimeoutError as exc:
+            except TimeoutError:
+                outcome, payload = "timeout", None
+        else:
+            if self._free is None:
+                raise TooManyJobs("the solver processes are not running")
+            try:
+                slot = await asyncio.wait_for(self._free.get(), timeout_s)
+            except TimeoutError as exc:
+                raise TooManyJobs(
+                    f"no solver process became free within {timeout_s:g} s; retry later"
+                ) from exc
+            remaining = None
+            if timeout_s is not None:
+                remaining = max(timeout_s - (time.monotonic() - started), 0.01)
+            outcome, payload = await run_in_threadpool(
+                self._exchange, slot, name, request, options, remaining
+            )
+        return self._result(name, outcome, payload, timeout_s)
+
+    @staticmethod
+    def _result(name: str, outcome: str, payload: Any, timeout_s: float | None) -> JSON:
+        if outcome == "ok":
+            result: JSON = payload
+            return result
+        if outcome == "domain":
+            raise DomainFailure(payload.get("field"), str(payload.get("reason")))
+        if outcome == "timeout":
             raise LimitExceeded(
                 f"the solve exceeded the time limit of {timeout_s:g} s; "
                 "ask for a smaller problem (segment_budget, samples, legs)"
-            ) from exc
-        except BrokenProcessPool as exc:
-            self.shutdown()  # a worker died (killed, out of memory): start afresh
-            raise Unavailable("a solver process died; the request can be retried") from exc
-        if outcome == "field":
-            field, reason = payload
-            raise DomainFailure(field, reason)
-        if outcome == "service":
-            field, detail, status = payload
-            raise ServiceError(detail, field, status)
-        if outcome == "failed":
-            message, trace = payload
-            logger.error("solve failed", extra={"solve": name, "traceback": trace})
-            raise SolveFailed(
-                f"the solver could not serve this request ({message}); "
-                "check the inputs for extreme values"
             )
-        result: JSON = payload
-        return result
+        if outcome == "died":
+            logger.error("solver process died", extra={"solve": name, "exit_code": payload})
+            raise SolveFailed(f"the solver process died on this request (exit code {payload})")
+        logger.error("solve failed", extra={"solve": name, "traceback": payload.get("traceback")})
+        raise SolveFailed(
+            f"the solver could not serve this request ({payload.get('detail')}); "
+            "check the inputs for extreme values"
+        )

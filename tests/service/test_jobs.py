@@ -173,3 +173,30 @@ def test_restart_marks_running_jobs_failed_when_told_not_to_rerun(tmp_path: Path
         assert failed is not None and failed.state == FAILED
     finally:
         manager.shutdown()
+
+
+def test_synchronous_solves_in_processes_with_a_time_limit_that_kills() -> None:
+    from service.errors import DomainFailure, LimitExceeded
+    from service.pool import SolveFailed, SolvePool
+
+    async def main() -> None:
+        pool = SolvePool(1, solves=TASKS)
+        pool.start()
+        try:
+            assert (await pool.run("echo", {"n": 1}, timeout_s=30))["echo"] == {"n": 1}
+            started = time.monotonic()
+            with pytest.raises(LimitExceeded):
+                await pool.run("sleep", {"seconds": 60}, timeout_s=0.5)
+            assert time.monotonic() - started < 5
+            # the stuck process was replaced: the next solve runs at once
+            assert (await pool.run("echo", {"n": 2}, timeout_s=30))["echo"] == {"n": 2}
+            with pytest.raises(DomainFailure) as failure:
+                await pool.run("domain_failure", {}, timeout_s=30)
+            assert failure.value.field == "horizon_s"
+            with pytest.raises(SolveFailed):
+                await pool.run("crash", {}, timeout_s=30)
+            assert pool.alive() == 1
+        finally:
+            pool.shutdown()
+
+    asyncio.run(main())
