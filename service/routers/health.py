@@ -9,6 +9,7 @@ from pydantic import BaseModel, Field
 from service.deps import MetricsDep
 from service.jobs import JobManager
 from service.metrics import CONTENT_TYPE
+from service.pool import SolvePool
 
 router = APIRouter(tags=["health"])
 
@@ -19,7 +20,8 @@ class Health(BaseModel):
 
 class Readiness(BaseModel):
     status: str = Field(examples=["ready"])
-    solver_processes: int
+    solver_processes: int = Field(description="refinement job processes alive")
+    plan_processes: int = Field(default=0, description="plan and survey processes alive")
     jobs: dict[str, int] = Field(description="jobs in the store by state")
 
 
@@ -41,10 +43,17 @@ def readyz(request: Request, response: Response) -> Readiness:
         return Readiness(status="starting", solver_processes=0, jobs={})
     alive = manager.alive_workers()
     counts = manager.store.counts()
-    if alive < manager.workers:
+    solves: SolvePool | None = request.app.state.solves
+    plans = solves.alive() if solves is not None else 0
+    ready = alive == manager.workers and (solves is None or plans == solves.workers)
+    if not ready:
         response.status_code = 503
-        return Readiness(status="degraded", solver_processes=alive, jobs=counts)
-    return Readiness(status="ready", solver_processes=alive, jobs=counts)
+    return Readiness(
+        status="ready" if ready else "degraded",
+        solver_processes=alive,
+        plan_processes=plans,
+        jobs=counts,
+    )
 
 
 @router.get(
