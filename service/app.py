@@ -135,6 +135,7 @@ def create_app(
             max_attempts=current.max_job_attempts,
             on_finished=observe_job,
             judge=judge_job,
+            retention_s=current.job_retention_days * 86400.0,
         )
         manager.start()
         solves = SolvePool(current.plan_workers)

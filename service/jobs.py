@@ -178,6 +178,15 @@ class JobStore:
             found = dict(cur.fetchall())
         return {s: int(found.get(s, 0)) for s in STATES}
 
+    def purge(self, older_than_s: float) -> int:
+        """Delete jobs that ended more than ``older_than_s`` ago; the number deleted."""
+        with self._cursor() as cur:
+            cur.execute(
+                "DELETE FROM jobs WHERE state IN (?, ?, ?) AND finished_at < ?",
+                (SUCCEEDED, FAILED, CANCELLED, time.time() - older_than_s),
+            )
+            return int(cur.rowcount)
+
     def mark_running(self, job_id: str) -> bool:
         """``queued`` -> ``running``, counting an attempt; False if it was not queued."""
         with self._cursor() as cur:
@@ -335,6 +344,8 @@ class JobManager:
     judge : callable, optional
         ``(kind, result) -> error or None``: a task that returned a result may still
         fail its job (an infeasible refinement); the result is kept for diagnosis.
+    retention_s : float, optional
+        Finished jobs older than this are deleted at start-up (None: kept for ever).
     """
 
     def __init__(
@@ -348,6 +359,7 @@ class JobManager:
         max_attempts: int = 2,
         on_finished: JobObserver | None = None,
         judge: OutcomeJudge | None = None,
+        retention_s: float | None = None,
     ) -> None:
         self.store = store
         self.tasks = dict(tasks)
@@ -357,6 +369,7 @@ class JobManager:
         self.max_attempts = max_attempts
         self.on_finished = on_finished
         self.judge = judge
+        self.retention_s = retention_s
         self._queue: queue.Queue[str | None] = queue.Queue()
         self._cancel_requested: set[str] = set()
         self._lock = threading.Lock()
@@ -369,7 +382,12 @@ class JobManager:
     # -- life cycle ----------------------------------------------------------
 
     def start(self) -> None:
-        """Recover the jobs of an earlier run, start the solver processes."""
+        """Forget old finished jobs, recover the unfinished ones of an earlier run, start
+        the solver processes."""
+        if self.retention_s is not None:
+            purged = self.store.purge(self.retention_s)
+            if purged:
+                logger.info("old jobs deleted", extra={"jobs": purged})
         self.recover()
         for k in range(self.workers):
             slot = _Slot(self.tasks)

@@ -44,6 +44,9 @@ class Settings(BaseSettings):
         default=True, description="re-run jobs found running at start-up (else mark them failed)"
     )
     max_job_attempts: int = Field(default=2, ge=1, description="runs of one job across restarts")
+    job_retention_days: float = Field(
+        default=30.0, gt=0, description="finished jobs are deleted at start-up after this"
+    )
     max_queued_jobs: int = Field(default=100, ge=1, description="jobs queued or running at once")
 
     # -- request limits ------------------------------------------------------

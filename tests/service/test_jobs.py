@@ -200,3 +200,22 @@ def test_synchronous_solves_in_processes_with_a_time_limit_that_kills() -> None:
             pool.shutdown()
 
     asyncio.run(main())
+
+
+def test_old_finished_jobs_are_deleted_at_start(store: JobStore) -> None:
+    old = store.create("echo", {})
+    store.finish(old.id, SUCCEEDED, result={})
+    recent = store.create("echo", {})
+    store.finish(recent.id, SUCCEEDED, result={})
+    waiting = store.create("echo", {"k": 1})
+    with store._cursor() as cur:  # ended 40 days ago
+        cur.execute(
+            "UPDATE jobs SET finished_at = ? WHERE id = ?", (time.time() - 40 * 86400, old.id)
+        )
+    manager = manager_for(store, retention_s=30 * 86400)
+    try:
+        assert store.get(old.id) is None
+        assert store.get(recent.id) is not None
+        assert wait_until(manager, waiting.id) == SUCCEEDED  # unfinished jobs are kept
+    finally:
+        manager.shutdown()
