@@ -172,6 +172,20 @@ class JobStore:
             rows = cur.fetchall()
         return [self._row(r) for r in rows]
 
+    def recent(self, kind: str, state: str | None = None, limit: int = 50) -> list[Job]:
+        """The latest jobs of ``kind`` (newest first), of one state if given."""
+        query = f"SELECT {self._COLUMNS} FROM jobs WHERE kind = ?"
+        args: list[Any] = [kind]
+        if state is not None:
+            query += " AND state = ?"
+            args.append(state)
+        query += " ORDER BY created_at DESC LIMIT ?"
+        args.append(limit)
+        with self._cursor() as cur:
+            cur.execute(query, args)
+            rows = cur.fetchall()
+        return [self._row(r) for r in rows]
+
     def counts(self) -> dict[str, int]:
         with self._cursor() as cur:
             cur.execute("SELECT state, COUNT(*) FROM jobs GROUP BY state")

@@ -12,6 +12,7 @@ a finished result.
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query
@@ -33,7 +34,7 @@ from service.exports import TrajectoryTable, controls_csv, figure_png, path_geoj
 from service.jobs import QUEUED, RUNNING, Job, JobManager
 from service.responses import SafeJSONResponse
 from service.routers.exports import CSV, GEOJSON, PNG, Altitude, Latitude, Longitude, content
-from service.schemas.jobs import JobOut, job_fields
+from service.schemas.jobs import JobError, JobOut, JobState, JobSummary, job_fields
 from service.schemas.refinements import RefineRequest, RefineResponse
 from service.settings import Settings
 
@@ -92,14 +93,19 @@ def job_url(job_id: str) -> str:
     return f"/v1/refinements/{job_id}"
 
 
-def job_response(job: Job, status_code: int = 200, **headers: str) -> Response:
+def job_json(job: Job) -> dict[str, Any]:
+    """The job resource as JSON (``result`` as stored)."""
     fields = job_fields(job, job_url(job.id))
     for key in ("created_at", "started_at", "finished_at"):
         value = fields[key]
-        fields[key] = None if value is None else value.isoformat()  # type: ignore[attr-defined]
+        fields[key] = value.isoformat() if isinstance(value, datetime) else None
     error = fields["error"]
-    fields["error"] = None if error is None else error.model_dump()  # type: ignore[attr-defined]
-    return SafeJSONResponse(fields, status_code=status_code, headers=headers or None)
+    fields["error"] = error.model_dump() if isinstance(error, JobError) else None
+    return fields
+
+
+def job_response(job: Job, status_code: int = 200, **headers: str) -> Response:
+    return SafeJSONResponse(job_json(job), status_code=status_code, headers=headers or None)
 
 
 def _job(jobs: JobManager, job_id: str) -> Job:
@@ -133,6 +139,24 @@ async def create_refinement(
     if wait > 0:
         job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
     return job_response(job, 202, location=job_url(job.id))
+
+
+@router.get(
+    "",
+    response_model=list[JobSummary],
+    summary="The latest refinement jobs, newest first (without their results)",
+)
+async def list_refinements(
+    jobs: JobsDep,
+    state: Annotated[JobState | None, Query(description="only jobs in this state")] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+) -> Response:
+    found = await run_in_threadpool(jobs.store.recent, KIND, state, limit)
+    out = []
+    for job in found:
+        full = job_json(job)
+        out.append({key: full[key] for key in JobSummary.model_fields})
+    return SafeJSONResponse(out)
 
 
 @router.get(

@@ -37,6 +37,19 @@ class JobOut(BaseModel, Generic[ResultT]):
     links: dict[str, str] = Field(default_factory=dict, examples=[{"self": "/v1/refinements/…"}])
 
 
+class JobSummary(BaseModel):
+    """A job without its request and result (``links.self`` reads the whole job)."""
+
+    id: str
+    kind: str
+    state: JobState
+    attempts: int
+    created_at: datetime
+    finished_at: datetime | None = None
+    error: JobError | None = None
+    links: dict[str, str] = Field(default_factory=dict)
+
+
 def _time(seconds: float | None) -> datetime | None:
     return None if seconds is None else datetime.fromtimestamp(seconds, tz=UTC)
 

@@ -136,3 +136,24 @@ def test_refinement_limits_and_domain_errors(client: TestClient) -> None:
     r = client.post("/v1/refinements", json=body)
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
     assert r.json()["field"].startswith("body.actuators")
+
+
+def test_list_of_jobs(finished: Any) -> None:
+    client, r = finished
+    wait_for(client, r.headers["location"])
+    listed = client.get("/v1/refinements").json()
+    ids = [j["id"] for j in listed]
+    assert r.json()["id"] in ids
+    assert set(listed[0]) == {
+        "id",
+        "kind",
+        "state",
+        "attempts",
+        "created_at",
+        "finished_at",
+        "error",
+        "links",
+    }
+    done = client.get("/v1/refinements", params={"state": "succeeded", "limit": 1}).json()
+    assert len(done) == 1 and done[0]["state"] == "succeeded"
+    assert client.get("/v1/refinements", params={"state": "lost"}).status_code == 422
