@@ -1,0 +1,156 @@
+"""Benchmark of the OCP refinement on the survey turn-around (issue 4, item 8).
+
+REMUS 100 with surge and rudder thrust (paper T1, T5; 20 N and 10 N), rest to rest
+from the end of one transect (heading north) to the start of the next 10 m east
+(heading south) in 40 s, energy objective, Radau degree 3, N = 50, 100, 200.
+
+Printed from one run, no timed asserts:
+
+* build time (transcription + solver construction), solve time and iterations,
+  IPOPT (MUMPS) and FATROP, cold start (straight line, slerped attitude);
+* warm against cold: the cold solution warm-starts a re-solve with the goal moved by
+  0.5 m (the service's re-plan), on the cached NLP;
+* cached re-solve against build-and-solve, end to end through ``ocp.refine``;
+* solve-time ratio N=200 / N=100 (linear growth would be 2).
+
+Targets of the issue on this machine: a warm solve at N = 100 under 0.25 s (median);
+FATROP at least 1.5x faster than IPOPT where both solve; a cached re-solve at least 5x
+faster end to end than building and solving; N=200 / N=100 at most 2.5.
+
+Run: ``.venv/bin/python bench/bench_ocp.py [--repeats R] [--intervals 50 100 200]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from models.actuators import torpedo_inputs
+from models.dynamics import rest_state
+from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
+from models.vehicle import remus100_paper
+from ocp.collocation import RefineOptions, clear_cache, refine
+from ocp.problem import Horizon, RefinementProblem
+from ocp.solution import RefinementResult
+
+
+def turnaround(lane_spacing_m: float = 10.0) -> RefinementProblem:
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
+    return RefinementProblem(
+        vehicle,
+        actuators,
+        rest_state([0.0, 0.0, 10.0], rotation_to_quaternion(np.eye(3))),
+        rest_state(
+            [0.0, lane_spacing_m, 10.0],
+            rotation_to_quaternion(euler_zyx_to_rotation(0.0, 0.0, np.pi)),
+        ),
+        Horizon.fixed(40.0),
+    )
+
+
+def moved_goal(problem: RefinementProblem, shift_m: float) -> RefinementProblem:
+    goal = problem.goal.copy()
+    goal[0] += shift_m
+    return replace(problem, goal=goal)
+
+
+def line(label: str, r: RefinementResult, wall_s: float | None = None) -> str:
+    extra = "" if wall_s is None else f"  end-to-end {wall_s:7.3f} s"
+    return (
+        f"  {label:<26} {r.status:<16} it {r.iterations:4d}  build {r.build_time_s:6.3f} s  "
+        f"solve {r.solve_time_s:6.3f} s  J {r.objective:9.5f}  "
+        f"resim {r.final_position_error_m:8.1e} m{extra}"
+    )
+
+
+def ratio(a: float, b: float) -> str:
+    return f"{a / b:6.2f}" if b > 0 and np.isfinite(a / b) else "   n/a"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--intervals", type=int, nargs="+", default=[50, 100, 200])
+    parser.add_argument("--fatrop-iterations", type=int, default=300)
+    args = parser.parse_args()
+    problem = turnaround()
+    moved = moved_goal(problem, 0.5)
+    summary: dict[int, dict[str, float]] = {}
+    print("OCP refinement benchmark: REMUS turn-around, lanes 10 m, T = 40 s, Radau d = 3")
+    for n in args.intervals:
+        print(f"\nN = {n}")
+        row: dict[str, float] = {}
+        for solver in ("ipopt", "fatrop"):
+            options = RefineOptions(
+                intervals=n,
+                solver=solver,  # type: ignore[arg-type]
+                max_iterations=args.fatrop_iterations if solver == "fatrop" else 500,
+                verify=solver == "ipopt",
+            )
+            clear_cache()
+            start = time.perf_counter()
+            cold = refine(problem, options)
+            build_and_solve = time.perf_counter() - start
+            print(line(f"{solver} cold (build+solve)", cold, build_and_solve))
+            cold_times, warm_times, cached_walls = [cold.solve_time_s], [], []
+            warm = cold
+            if solver == "fatrop" and cold.status != "solved":
+                # FATROP stalls on this transcription (see ocp.collocation); a re-solve
+                # from its unconverged point can take minutes, so it is not timed.
+                row.update(
+                    fatrop_build=cold.build_time_s,
+                    fatrop_cold=cold.solve_time_s,
+                    fatrop_warm=float("nan"),
+                    fatrop_build_and_solve=build_and_solve,
+                    fatrop_cached=float("nan"),
+                    fatrop_solved=0.0,
+                )
+                continue
+            for _ in range(args.repeats):
+                again = refine(problem, replace(options, verify=False))  # cached, cold start
+                cold_times.append(again.solve_time_s)
+                start = time.perf_counter()
+                warm = refine(moved, replace(options, verify=False), warm_start=cold.dense)
+                cached_walls.append(time.perf_counter() - start)
+                warm_times.append(warm.solve_time_s)
+            print(line(f"{solver} warm, goal +0.5 m", warm, statistics.median(cached_walls)))
+            row[f"{solver}_build"] = cold.build_time_s
+            row[f"{solver}_cold"] = statistics.median(cold_times)
+            row[f"{solver}_warm"] = statistics.median(warm_times)
+            row[f"{solver}_build_and_solve"] = build_and_solve
+            row[f"{solver}_cached"] = statistics.median(cached_walls)
+            row[f"{solver}_solved"] = float(cold.status == "solved" and warm.status == "solved")
+            row[f"{solver}_iterations_cold"] = cold.iterations
+            row[f"{solver}_iterations_warm"] = warm.iterations
+        summary[n] = row
+        print(
+            f"  medians: IPOPT cold {row['ipopt_cold']:.3f} s, warm {row['ipopt_warm']:.3f} s; "
+            f"FATROP cold {row['fatrop_cold']:.3f} s, warm {row['fatrop_warm']:.3f} s"
+        )
+        both = row["ipopt_solved"] and row["fatrop_solved"]
+        print(
+            f"  ratios: IPOPT/FATROP warm {ratio(row['ipopt_warm'], row['fatrop_warm'])}"
+            f"{'' if both else ' (FATROP did not solve: not comparable)'};  "
+            f"cold/warm IPOPT {ratio(row['ipopt_cold'], row['ipopt_warm'])};  "
+            f"build+solve / cached re-solve IPOPT "
+            f"{ratio(row['ipopt_build_and_solve'], row['ipopt_cached'])}"
+        )
+    if 100 in summary and 200 in summary:
+        a, b = summary[200], summary[100]
+        print(
+            f"\nN=200 / N=100: IPOPT cold solve {ratio(a['ipopt_cold'], b['ipopt_cold'])}, "
+            f"warm solve {ratio(a['ipopt_warm'], b['ipopt_warm'])}, "
+            f"build {ratio(a['ipopt_build'], b['ipopt_build'])}"
+        )
+    if 100 in summary:
+        warm = summary[100]["ipopt_warm"]
+        print(f"warm IPOPT solve at N = 100: {warm:.3f} s median (target 0.25 s)")
+
+
+if __name__ == "__main__":
+    main()
