@@ -90,12 +90,16 @@ def main() -> None:
                 intervals=n,
                 solver=solver,  # type: ignore[arg-type]
                 max_iterations=args.fatrop_iterations if solver == "fatrop" else 500,
-                verify=solver == "ipopt",
+                verify=False,  # timed separately: the re-simulation is not the solve
             )
             clear_cache()
             start = time.perf_counter()
             cold = refine(problem, options)
             build_and_solve = time.perf_counter() - start
+            if solver == "ipopt":
+                start = time.perf_counter()
+                checked = refine(problem, replace(options, verify=True))
+                print(line("ipopt cold, re-simulated", checked, time.perf_counter() - start))
             print(line(f"{solver} cold (build+solve)", cold, build_and_solve))
             cold_times, warm_times, cached_walls = [cold.solve_time_s], [], []
             warm = cold
@@ -112,10 +116,10 @@ def main() -> None:
                 )
                 continue
             for _ in range(args.repeats):
-                again = refine(problem, replace(options, verify=False))  # cached, cold start
+                again = refine(problem, options)  # cached, cold start
                 cold_times.append(again.solve_time_s)
                 start = time.perf_counter()
-                warm = refine(moved, replace(options, verify=False), warm_start=cold.dense)
+                warm = refine(moved, options, warm_start=cold.dense)
                 cached_walls.append(time.perf_counter() - start)
                 warm_times.append(warm.solve_time_s)
             print(line(f"{solver} warm, goal +0.5 m", warm, statistics.median(cached_walls)))
