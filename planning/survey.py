@@ -166,6 +166,10 @@ class Survey:
         return not self.needs_refinement
 
 
+
+# below this a transect of any length lasts so long that its time scaling overflows
+MIN_AVERAGE_SPEED_MPS = 1e-3
+
 def _key(relative: Array, rotation: Array | None) -> bytes:
     # left-invariance: a plan depends on the relative displacement only, and so does its
     # simulation unless restoring forces or a current single out the start attitude
@@ -236,9 +240,11 @@ def plan_survey(
     full dynamics once (see the module docstring); ``reuse_congruent=False`` plans and
     simulates every leg afresh (benchmarks use it to check the cost per leg)."""
     if average_speed_mps is not None and (
-        not math.isfinite(average_speed_mps) or average_speed_mps <= 0
+        not math.isfinite(average_speed_mps) or average_speed_mps < MIN_AVERAGE_SPEED_MPS
     ):
-        raise ModelError("average_speed_mps", "must be a positive finite number")
+        raise ModelError(
+            "average_speed_mps", f"must be a finite number of at least {MIN_AVERAGE_SPEED_MPS} m/s"
+        )
     lanes = area.lane_poses()
     attitude_matters = vehicle.has_restoring_forces or bool(np.any(np.asarray(current_ned) != 0))
     cache: dict[tuple[str, bytes], Plan] = {}

@@ -68,7 +68,7 @@ class SurveyRequest(DecouplingRequest):
     limits: LimitsSpec
     profile: Profile = "cubic"
     average_speed_mps: FiniteFloat | None = Field(
-        None, gt=0, description="transect duration = length / speed (never below the least)"
+        None, ge=1e-3, description="transect duration = length / speed (never below the least)"
     )
     turn_segment_budget: int = Field(6, ge=1, le=8)
     current_ned_mps: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])

@@ -160,3 +160,14 @@ def test_surge_only_survey_flags_the_turns() -> None:
     turn = survey.legs[1]
     assert turn.plan.status == "unreachable" and not turn.plan.segments
     assert all(leg.plan.status == "planned" for leg in survey.legs if leg.kind == "transect")
+
+
+@pytest.mark.parametrize("speed", [0.0, 1e-308, math.inf, math.nan])
+def test_average_speed_must_give_a_finite_duration(speed: float) -> None:
+    # found by schemathesis: 1e-308 m/s made the time scaling overflow to NaN
+    v = remus100_paper()
+    area = SurveyArea((0.0, 0.0, 5.0), 0.0, 100.0, 20.0, lane_spacing_m=20.0)
+    with pytest.raises(ModelError) as info:
+        plan_survey(v, coordinate_inputs(v, range(1, 7)), "viscous", area, Limits(1.0, 0.3),
+                    average_speed_mps=speed)
+    assert info.value.field == "average_speed_mps"
