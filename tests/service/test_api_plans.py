@@ -172,9 +172,9 @@ def test_plan_exports(client: TestClient) -> None:
     assert bad.status_code == 422 and bad.json()["field"] == "query.latitude_deg"
 
 
-def test_a_library_failure_is_a_problem_not_a_500(client: TestClient) -> None:
+def test_a_tiny_survey_speed_is_refused_not_a_500(client: TestClient) -> None:
     """Found by schemathesis: an absurdly small transect speed made the survey planner
-    divide into NaN.  The service answers 422 with the reason and logs the traceback."""
+    divide into NaN.  The schema now refuses speeds below 1 mm/s, naming the field."""
     body = {
         "actuators": {"preset": "torpedo-surge-rudder"},
         "area": {"origin_ned": [0, 0, 10], "length_m": 100, "width_m": 20, "lane_spacing_m": 20},
@@ -182,10 +182,9 @@ def test_a_library_failure_is_a_problem_not_a_500(client: TestClient) -> None:
         "average_speed_mps": 1e-308,
     }
     r = client.post("/v1/missions/survey", json=body)
-    assert r.status_code in (200, 422), r.text
-    if r.status_code == 422:
-        assert r.headers["content-type"] == PROBLEM
-        assert r.json()["type"] in ("/problems/solve-failed", "/problems/domain-error")
+    assert r.status_code == 422, r.text
+    assert r.headers["content-type"] == PROBLEM
+    assert "average_speed_mps" in r.text
 
 
 def test_repeated_plans_come_from_the_cache(client: TestClient) -> None:
