@@ -237,3 +237,24 @@ def test_result_pickles_and_dense_trajectory_is_consistent():
     # dense positions agree with the re-simulation (a symmetric motion: tiny errors)
     assert result.verification is not None
     assert result.verification.max_deviation_m < 1e-3
+
+
+def test_too_few_controls_for_the_goal_is_a_status_not_an_exception():
+    """12 goal conditions need at least 12 control values (here N m = 6)."""
+    result = refine(surge(bound=50.0), RefineOptions(intervals=6))
+    assert result.status in {"failed", "infeasible", "iteration_limit"}
+    assert result.solver_status == "Not_Enough_Degrees_Of_Freedom"
+
+
+def test_refine_runs_in_a_worker_process():
+    """What the web service does: problem and result cross a process boundary."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    problem = surge(bound=50.0)
+    options = RefineOptions(intervals=12)
+    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
+        remote = pool.submit(refine, problem, options).result(timeout=120)
+    local = refine(problem, options)
+    assert remote.status == "solved"
+    assert remote.objective == pytest.approx(local.objective, rel=1e-9)
