@@ -116,6 +116,32 @@ class DynamicsModel:
     ) -> Array:
         return np.asarray(self.function(x, sigma, current_ned)).reshape(-1)
 
+    def evaluator(self) -> Callable[[Array, Array, Array], Array]:
+        """A fast numerical ``xdot(x, sigma, current)`` of :attr:`function` for integrators.
+
+        It evaluates the same casadi Function through its zero-copy buffer interface
+        (about a microsecond a call instead of tens for a call with numpy arguments).
+        Each evaluator owns its buffers: make one per thread."""
+        buffer, trigger = self.function.buffer()
+        x_in = np.zeros(STATE_SIZE)
+        sigma_in = np.zeros(self.actuators.size)
+        current_in = np.zeros(3)
+        out = np.zeros(STATE_SIZE)
+        for k, array in enumerate((x_in, sigma_in, current_in)):
+            buffer.set_arg(k, array.data)  # a memoryview of the array, no copy
+        buffer.set_res(0, out.data)
+
+        def evaluate(x: Array, sigma: Array, current: Array) -> Array:
+            x_in[:] = x
+            sigma_in[:] = sigma
+            current_in[:] = current
+            trigger()
+            return out.copy()
+
+        # the closure keeps the buffer alive as long as it lives
+        evaluate.buffer = buffer  # type: ignore[attr-defined]
+        return evaluate
+
 
 def rest_state(position: ArrayLike, quaternion: ArrayLike) -> Array:
     """State at rest (relative to the water) at a pose."""
@@ -156,14 +182,14 @@ def simulate(
     where the control may lose smoothness (segment ends): the integration restarts
     there so that no step straddles a kink.  Tolerances are those of ``solve_ivp``.
     """
-    f = model.function
+    f = model.evaluator()
     c = np.asarray(current_ned, dtype=float)
     times = np.asarray(t_eval, dtype=float)
     t0, t1 = float(times[0]), float(times[-1])
     cuts = sorted({t0, t1, *(float(b) for b in breakpoints if t0 < b < t1)})
 
     def rhs(t: float, x: Array) -> Array:
-        return np.asarray(f(x, control(t), c)).reshape(-1)
+        return f(x, np.asarray(control(t), dtype=float), c)
 
     states = np.empty((times.size, STATE_SIZE))
     x = np.asarray(x0, dtype=float).copy()

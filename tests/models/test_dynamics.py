@@ -118,3 +118,14 @@ def test_energy_is_conserved_with_restoring_forces_and_no_drag() -> None:
 
     energies = [energy(s) for s in sim.states]
     assert np.allclose(energies, energies[0], atol=1e-7 * abs(energies[0]) + 1e-8)
+
+
+def test_fast_evaluator_is_the_dynamics_function() -> None:
+    rng = np.random.default_rng(2)
+    v = vehicle_preset("remus100-righting")
+    model = full_model(v)
+    evaluate = model.evaluator()
+    for _ in range(10):
+        x, sigma, current = rng.standard_normal(13), rng.standard_normal(6), rng.standard_normal(3)
+        expected = model.state_derivative(x, sigma, current)
+        assert np.array_equal(evaluate(x, sigma, current), expected)
