@@ -79,6 +79,41 @@ def test_turnaround_converges_and_resimulates_to_the_goal():
     assert np.max(result.dense.position[:, 0]) > 1.0  # loops ahead before coming back
 
 
+def test_turnaround_refined_from_the_kinematic_plan_costs_less_than_the_plan():
+    """The planner's turn-around (three kinematic motions of T1 and T5, rest to rest,
+    speed 1 m/s, turn rate 0.3 rad/s) is a feasible point of the same problem (its
+    controls are within the bounds and its simulation reaches the goal), so over its
+    duration the refinement, warm-started from it, must cost less.  Measured: plan
+    12.2, refined from the plan 3.6 (a local optimum), from the straight line 1.5."""
+    planner = pytest.importorskip("planning.planner")
+    from models.se3 import se3_from_parts
+
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
+    reversed_rotation = euler_zyx_to_rotation(0.0, 0.0, np.pi)
+    plan = planner.plan_motion(
+        vehicle,
+        actuators,
+        "viscous",
+        se3_from_parts(np.eye(3), [0.0, 0.0, 10.0]),
+        se3_from_parts(reversed_rotation, [0.0, 10.0, 10.0]),
+        planner.Limits(1.0, 0.3),
+    )
+    assert plan.planned
+    samples = plan.samples
+    bounds = np.array([20.0, 10.0])
+    assert np.all(np.abs(samples.controls) <= bounds + 1e-9)
+    plan_energy = np.trapezoid(np.sum((samples.controls / bounds) ** 2, axis=1), samples.t_s)
+    problem = turnaround_problem(10.0, plan.total_duration_s)
+    warm = refine(problem, RefineOptions(intervals=50), warm_start=samples)
+    assert warm.warm_started and warm.status == "solved"
+    assert warm.objective < 0.5 * plan_energy
+    cold = refine(problem, RefineOptions(intervals=50))
+    assert cold.status == "solved"
+    assert cold.objective < warm.objective  # local optima: the result says which start
+    assert cold.final_position_error_m < RESIM_POSITION_M
+
+
 @pytest.mark.slow
 def test_wide_turnaround_converges_but_open_loop_is_unstable():
     """Lanes 30 m apart: the refinement converges, but the straight run in the middle
