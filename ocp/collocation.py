@@ -152,6 +152,7 @@ class RefineOptions:
                     "sb": "yes",
                     "linear_solver": "mumps",
                     "mumps_pivot_order": 0,  # AMD: half the factorisation time of the default
+                    "mumps_scaling": 0,  # and a quarter less again without MUMPS scaling
                     "mu_strategy": "adaptive",
                 },
             }
