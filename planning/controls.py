@@ -110,19 +110,15 @@ class PiecewisePolynomial:
         return out[0] if ts.ndim == 0 else out
 
     def scalar(self, t: float) -> Array:
-        """The controls at one time (the callable the simulator takes): Horner's rule on
-        the segment's coefficients, several times faster than the vectorised call."""
+        """The controls at one time (the callable the simulator takes, hundreds of calls
+        per plan): one power vector and one small matrix product on the segment."""
         b = self.breakpoints
         t = float(t)
         if not self.coefficients or t < b[0] or t > b[-1]:
             return np.zeros(self.size)
         k = min(bisect.bisect_right(b, t) - 1, len(self.coefficients) - 1)
         c = self.coefficients[k]
-        local = t - float(b[k])
-        out = c[:, -1].copy()
-        for j in range(c.shape[1] - 2, -1, -1):
-            out = out * local + c[:, j]
-        return out
+        return np.asarray(c @ (t - float(b[k])) ** np.arange(c.shape[1]), dtype=float)
 
 
 @dataclass(frozen=True)
