@@ -24,6 +24,7 @@ calls it symbolically.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -100,6 +101,29 @@ def build_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Func
     )
 
 
+_FUNCTIONS: OrderedDict[bytes, ca.Function] = OrderedDict()
+_FUNCTIONS_CACHED = 64
+
+
+def _cached_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Function:
+    """:func:`build_dynamics_function`, cached on the numbers it bakes in (building it
+    takes milliseconds; every request of the service brings new but equal objects)."""
+    v = vehicle
+    key = b"".join(
+        np.asarray(a, dtype=float).tobytes()
+        for a in (v.metric, v.drag, [v.weight_n, v.buoyancy_n], v.cg_m, v.cb_m, actuators.fields)
+    )
+    function = _FUNCTIONS.get(key)
+    if function is None:
+        function = build_dynamics_function(vehicle, actuators)
+        _FUNCTIONS[key] = function
+        if len(_FUNCTIONS) > _FUNCTIONS_CACHED:
+            _FUNCTIONS.popitem(last=False)
+    else:
+        _FUNCTIONS.move_to_end(key)
+    return function
+
+
 @dataclass(frozen=True, eq=False)
 class DynamicsModel:
     """A vehicle with an actuator set and its dynamics function."""
@@ -109,7 +133,7 @@ class DynamicsModel:
 
     @cached_property
     def function(self) -> ca.Function:
-        return build_dynamics_function(self.vehicle, self.actuators)
+        return _cached_dynamics_function(self.vehicle, self.actuators)
 
     def state_derivative(
         self, x: ArrayLike, sigma: ArrayLike, current_ned: ArrayLike = (0.0, 0.0, 0.0)
