@@ -44,7 +44,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Hashable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import casadi as ca
@@ -152,7 +152,6 @@ class RefineOptions:
                     "sb": "yes",
                     "linear_solver": "mumps",
                     "mumps_pivot_order": 0,  # AMD: half the factorisation time of the default
-                    "mumps_scaling": 0,  # and a quarter less again without MUMPS scaling
                     "mu_strategy": "adaptive",
                 },
             }
@@ -851,9 +850,7 @@ def _quaternion_norm_error(point: InitialGuess) -> float:
 # =============================================================================
 
 
-@dataclass
-class _Notes:
-    items: list[str] = field(default_factory=list)
+RESIMULATION_NOTE_M = 0.1  # above this final miss, the result says why it may happen
 
 
 def refine(
@@ -867,7 +864,7 @@ def refine(
     The built NLP is taken from the per-process cache when its structure was seen
     before (``cache_hit``; ``build_time_s`` is then 0)."""
     options = options or RefineOptions()
-    notes = _Notes()
+    notes: list[str] = []
     nlp, hit = cached_nlp(problem, options)
     guess = initial_guess(problem, options, warm_start)
     with nlp.lock:
@@ -895,8 +892,15 @@ def refine(
     )
     if options.verify and finite and status != "infeasible":
         verification = _verify(problem, point, dense)
+        miss = verification.final_position_error_m
+        if not miss <= RESIMULATION_NOTE_M:
+            notes.append(
+                f"the open-loop re-simulation ends {miss:.3g} m from the goal: straight runs "
+                "of a torpedo are open-loop unstable (Munk moment), so the collocation error "
+                "grows along them; use more intervals or feedback (docs/ocp.md)"
+            )
     elif not finite:
-        notes.items.append("the solver returned non-finite values; no re-simulation")
+        notes.append("the solver returned non-finite values; no re-simulation")
     q_error = _quaternion_norm_error(point) if finite else float("nan")
     return RefinementResult(
         status=status,
@@ -918,7 +922,7 @@ def refine(
         intervals=options.intervals,
         degree=options.degree,
         scheme=options.scheme,
-        notes=tuple(notes.items),
+        notes=tuple(notes),
     )
 
 

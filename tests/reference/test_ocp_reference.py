@@ -121,6 +121,7 @@ def test_wide_turnaround_converges_but_open_loop_is_unstable():
     result = refine(turnaround_problem(30.0, 60.0), RefineOptions(intervals=50))
     assert result.status == "solved"
     assert result.final_position_error_m > 1.0
+    assert any("open-loop unstable" in note for note in result.notes)
 
 
 def test_straight_running_is_unstable_at_the_munk_rate():
