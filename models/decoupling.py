@@ -340,7 +340,7 @@ def _pencil_members(quadrics: list[Array]) -> list[NDArray[np.complex128]]:
     return members
 
 
-def _decompose(basis: Array, quadrics: tuple[Array, ...], depth: int = 0) -> list[_Piece]:
+def _decompose(basis: Array, quadrics: tuple[Array, ...]) -> list[_Piece]:
     """Real zero set of ``{y in span(basis) : y^T Q y = 0 for Q in quadrics}``."""
     r = basis.shape[1]
     if r == 0:
@@ -359,7 +359,7 @@ def _decompose(basis: Array, quadrics: tuple[Array, ...], depth: int = 0) -> lis
         out = []
         for rows in blocks:
             sub = _null_space_of_rows(rows, np.eye(r)) if rows.size else np.eye(r)
-            out += _decompose(basis @ sub, quadrics, depth + 1)
+            out += _decompose(basis @ sub, quadrics)
         return out
     return [_Piece(basis, tuple(independent))]
 
@@ -444,7 +444,6 @@ def _polyhedral_face(basis: Array, rows: list[tuple[int, Array]]) -> tuple[Array
     """The smallest face of ``{z : row . z >= 0}`` holding the cone's relative interior:
     returns the basis of its span and the components still constrained (or None if the
     cone is only the origin)."""
-    implicit: list[int] = []
     current = basis
     active = list(rows)
     while True:
@@ -456,22 +455,11 @@ def _polyhedral_face(basis: Array, rows: list[tuple[int, Array]]) -> tuple[Array
         A = np.array([row for _, row in active])  # in coordinates of `basis`
         coords = basis.T @ current  # r_basis x r
         A_cur = A @ coords
-        # maximise the slack t: A z >= t, -1 <= z <= 1, t <= 1
-        c = np.zeros(r + 1)
-        c[-1] = -1.0
-        A_ub = np.hstack([-A_cur, np.ones((len(active), 1))])
-        res = linprog(
-            c,
-            A_ub=A_ub,
-            b_ub=np.zeros(len(active)),
-            bounds=[(-1, 1)] * r + [(None, 1)],
-            method="highs",
-        )
-        if res.status == 0 and -res.fun > 1e-9:
+        if _sector_centre(A_cur, min_slack=1e-9) is not None:  # the cone has an interior
             return current, [i for i, _ in active]
         # some constraints are implicit equalities: find them one at a time
         found = False
-        for k, (i, row) in enumerate(active):
+        for k, (_, row) in enumerate(active):
             obj = np.concatenate([-(row @ coords), [0.0]])
             res_k = linprog(
                 obj,
@@ -482,7 +470,6 @@ def _polyhedral_face(basis: Array, rows: list[tuple[int, Array]]) -> tuple[Array
             )
             if res_k.status == 0 and -res_k.fun <= 1e-9:
                 current = _null_space_of_rows((row @ coords)[None, :], current)
-                implicit.append(i)
                 del active[k]
                 found = True
                 break
@@ -530,8 +517,10 @@ def _random_members(
     return found[: max(count, 1)]
 
 
-def _sector_centre(rows: Array) -> Array | None:
-    """A point deep inside ``{z : rows z >= 0}`` (largest slack within the unit box)."""
+def _sector_centre(rows: Array, min_slack: float = 1e-12) -> Array | None:
+    """A point deep inside ``{z : rows z >= 0}``: the largest slack ``t`` with
+    ``rows z >= t`` in the unit box, by linear programming; None when the best slack is
+    below ``min_slack`` (the cone has no interior)."""
     r = rows.shape[1]
     res = linprog(
         np.concatenate([np.zeros(r), [-1.0]]),
@@ -540,7 +529,7 @@ def _sector_centre(rows: Array) -> Array | None:
         bounds=[(-1, 1)] * r + [(None, 1)],
         method="highs",
     )
-    if res.status != 0 or -res.fun <= 1e-12:
+    if res.status != 0 or -res.fun <= min_slack:
         return None
     return np.asarray(res.x[:r])
 
