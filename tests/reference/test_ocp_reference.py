@@ -85,8 +85,8 @@ def test_turnaround_refined_from_the_kinematic_plan_costs_less_than_the_plan():
     controls are within the bounds and its simulation reaches the goal), so over its
     duration the refinement, warm-started from it, must cost less.  Measured: plan
     12.2, refined from the plan 3.6 (a local optimum), from the straight line 1.5."""
-    planner = pytest.importorskip("planning.planner")
     from models.se3 import se3_from_parts
+    from planning import planner
 
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])

@@ -11,9 +11,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-# The refinement resource ships with the OCP; without it this module says so.
-RefineRequest = pytest.importorskip("service.schemas.refinements").RefineRequest
-
+from service.schemas.refinements import RefineRequest
 
 PROBLEM = "application/problem+json"
 

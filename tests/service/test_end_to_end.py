@@ -10,13 +10,10 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-import pytest
 
 from service.schemas.plans import PlanRequest
+from service.schemas.refinements import RefineRequest
 from tests.service.live import LiveServer
-
-# The refinement resource ships with the OCP; without it this module says so.
-RefineRequest = pytest.importorskip("service.schemas.refinements").RefineRequest
 
 
 def example(model: Any) -> dict[str, Any]:

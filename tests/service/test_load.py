@@ -12,10 +12,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from service.schemas.refinements import RefineRequest
 from tests.service.live import LiveServer
-
-# The refinement resource ships with the OCP; without it this module says so.
-RefineRequest = pytest.importorskip("service.schemas.refinements").RefineRequest
 
 pytestmark = pytest.mark.slow
 
