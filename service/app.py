@@ -42,8 +42,7 @@ direct-collocation refinements (asynchronous jobs).  SI units; body velocities
 Errors are `application/problem+json` (RFC 9457).
 """
 
-# Routers, by module of service.routers; a resource whose schemas are not in this
-# build is left out (its module fails to import with ModuleNotFoundError on them).
+# Routers, by module of service.routers (one per resource).
 ROUTERS = (
     "health",
     "vehicles",
@@ -61,17 +60,7 @@ TASKS: dict[str, str] = {"refinement": "service.tasks:run_refinement_task"}
 
 
 def available_routers() -> list[Any]:
-    routers = []
-    for name in ROUTERS:
-        try:
-            module = importlib.import_module(f"service.routers.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name is not None and exc.name.startswith(("service.", "planning", "ocp")):
-                logger.warning("resource left out", extra={"router": name, "missing": exc.name})
-                continue
-            raise
-        routers.append(module.router)
-    return routers
+    return [importlib.import_module(f"service.routers.{name}").router for name in ROUTERS]
 
 
 def _install_offline_docs(app: FastAPI) -> None:

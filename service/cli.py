@@ -21,13 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"service.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"service.commands.{name}":
-                raise
-            continue  # a command not (yet) shipped in this build
-        module.register(subparsers)
+        importlib.import_module(f"service.commands.{name}").register(subparsers)
     return parser
 
 

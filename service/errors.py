@@ -247,16 +247,11 @@ async def _unexpected_handler(request: Request, exc: Exception) -> JSONResponse:
 
 
 def domain_error_types() -> tuple[type[Exception], ...]:
-    """``ModelError``, and the adapter's ``DomainError`` once the adapter exists."""
-    types: list[type[Exception]] = [ModelError, DomainFailure]
-    try:
-        from service.adapter import DomainError
-    except ImportError:
-        pass
-    else:
-        if not issubclass(DomainError, ModelError):
-            types.append(DomainError)
-    return tuple(types)
+    """``ModelError``, the solver processes' ``DomainFailure`` and the adapter's
+    ``DomainError``."""
+    from service.adapter import DomainError  # the adapter imports the models: keep it lazy
+
+    return (ModelError, DomainFailure, DomainError)
 
 
 def install_error_handlers(app: FastAPI) -> None:
