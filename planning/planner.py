@@ -433,15 +433,8 @@ def _segments(
     out: list[PlanSegment] = []
     t = 0.0
     for k, (xi, idx) in enumerate(zip(xis, indices, strict=True)):
-        alpha, beta, _ = segment_control_factors(vehicle, actuators.fields, fluid == "viscous", xi)
-        duration, binding = minimum_duration(
-            profile,
-            xi,
-            alpha,
-            beta,
-            max_speed_mps=limits.max_speed_mps,
-            max_angular_rate_radps=limits.max_angular_rate_radps,
-            max_controls=actuators.max_controls,
+        alpha, beta, duration, binding = _least_duration(
+            vehicle, actuators, fluid, xi, limits, profile
         )
         wanted = None if durations_s is None else durations_s[k]
         if wanted is not None and wanted > duration:
@@ -482,19 +475,30 @@ def _total_duration(
     limits: Limits,
     profile: Profile,
 ) -> float:
-    total = 0.0
-    for xi in xis:
-        alpha, beta, _ = segment_control_factors(vehicle, actuators.fields, fluid == "viscous", xi)
-        total += minimum_duration(
-            profile,
-            xi,
-            alpha,
-            beta,
-            max_speed_mps=limits.max_speed_mps,
-            max_angular_rate_radps=limits.max_angular_rate_radps,
-            max_controls=actuators.max_controls,
-        )[0]
-    return total
+    return sum(_least_duration(vehicle, actuators, fluid, xi, limits, profile)[2] for xi in xis)
+
+
+def _least_duration(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    xi: Array,
+    limits: Limits,
+    profile: Profile,
+) -> tuple[Array, Array, float, str]:
+    """The control factors of the motion ``exp(xi)`` and its least rest-to-rest duration
+    under ``limits`` and the control bounds, with the limit that binds."""
+    alpha, beta, _ = segment_control_factors(vehicle, actuators.fields, fluid == "viscous", xi)
+    duration, binding = minimum_duration(
+        profile,
+        xi,
+        alpha,
+        beta,
+        max_speed_mps=limits.max_speed_mps,
+        max_angular_rate_radps=limits.max_angular_rate_radps,
+        max_controls=actuators.max_controls,
+    )
+    return alpha, beta, duration, binding
 
 
 def _sample(

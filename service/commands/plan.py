@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
+from models.trajectory import Verification
 from models.vehicle import ModelError
 from planning.planner import Limits, Plan, PlanSegment, plan_motion
 from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
@@ -61,6 +62,18 @@ def segment_out(s: PlanSegment) -> SegmentOut:
     )
 
 
+def verification_out(v: Verification | None) -> VerificationOut | None:
+    """The simulation check of a plan (or a survey leg) as the schema gives it."""
+    if v is None:
+        return None
+    return VerificationOut(
+        final_position_error_m=v.final_position_error_m,
+        final_attitude_error_rad=v.final_attitude_error_rad,
+        max_deviation_m=v.max_deviation_m,
+        final_speed_mps=v.final_speed_mps,
+    )
+
+
 def plan_response(plan: Plan, elapsed_s: float, *, samples: bool = True) -> PlanResponse:
     """The JSON answer of a plan (``samples=False`` leaves the sample lists empty)."""
     v = plan.verification
@@ -79,14 +92,7 @@ def plan_response(plan: Plan, elapsed_s: float, *, samples: bool = True) -> Plan
             velocity=_rows(traj.velocity[keep]) if samples else [],
             controls=_rows(traj.controls[keep]) if samples else [],
         ),
-        verification=None
-        if v is None
-        else VerificationOut(
-            final_position_error_m=v.final_position_error_m,
-            final_attitude_error_rad=v.final_attitude_error_rad,
-            max_deviation_m=v.max_deviation_m,
-            final_speed_mps=v.final_speed_mps,
-        ),
+        verification=verification_out(v),
         total_duration_s=plan.total_duration_s,
         sample_dt_s=plan.sample_dt_s,
         composition_error_m=plan.composition_error[0],

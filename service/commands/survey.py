@@ -18,8 +18,7 @@ from planning.planner import Limits
 from planning.survey import SurveyArea, plan_survey
 from service.adapter import DomainError, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
-from service.commands.plan import pose_out, segment_out
-from service.schemas.plans import VerificationOut
+from service.commands.plan import pose_out, segment_out, verification_out
 from service.schemas.survey import SurveyLegOut, SurveyRequest, SurveyResponse
 
 
@@ -75,14 +74,7 @@ def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> Survey
                 start=pose_out(p.start_pose),
                 goal=pose_out(p.goal_pose),
                 segments=[segment_out(s) for s in p.segments],
-                verification=None
-                if v is None
-                else VerificationOut(
-                    final_position_error_m=v.final_position_error_m,
-                    final_attitude_error_rad=v.final_attitude_error_rad,
-                    max_deviation_m=v.max_deviation_m,
-                    final_speed_mps=v.final_speed_mps,
-                ),
+                verification=verification_out(v),
             )
         )
     return SurveyResponse(
