@@ -54,6 +54,26 @@ class TrajectoryTable:
     breaks_s: tuple[float, ...] = field(default_factory=tuple)
 
     @classmethod
+    def from_result(
+        cls, result: dict[str, Any], units: Sequence[str], title: str
+    ) -> TrajectoryTable:
+        """The table of a plan or refinement response (its ``samples``); segment starts,
+        where the response has segments, become the breaks of the figure."""
+        samples = result["samples"]
+        names = result["input_names"]
+        return cls.from_lists(
+            samples["t_s"],
+            samples["position"],
+            samples["quaternion"],
+            samples["velocity"],
+            samples["controls"],
+            names,
+            units if len(units) == len(names) else None,
+            title=title,
+            breaks_s=tuple(float(s["t_start_s"]) for s in result.get("segments", [])[1:]),
+        )
+
+    @classmethod
     def from_lists(
         cls,
         t_s: Sequence[float],

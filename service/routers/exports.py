@@ -45,22 +45,6 @@ Altitude = Annotated[
 ]
 
 
-def plan_table(result: dict[str, Any], units: tuple[str, ...], title: str) -> TrajectoryTable:
-    samples = result["samples"]
-    names = result["input_names"]
-    return TrajectoryTable.from_lists(
-        samples["t_s"],
-        samples["position"],
-        samples["quaternion"],
-        samples["velocity"],
-        samples["controls"],
-        names,
-        units if len(units) == len(names) else None,
-        title=title,
-        breaks_s=tuple(float(s["t_start_s"]) for s in result.get("segments", [])[1:]),
-    )
-
-
 async def _plan_table(
     body: PlanRequest,
     http_request: Request,
@@ -74,7 +58,7 @@ async def _plan_table(
         return unreachable(http_request, result)
     vehicle = to_vehicle(body.vehicle)
     units = to_actuators(body.actuators, vehicle).units
-    return plan_table(result, units, f"{vehicle.name}: kinematic plan")
+    return TrajectoryTable.from_result(result, units, f"{vehicle.name}: kinematic plan")
 
 
 def _filename(name: str) -> dict[str, str]:

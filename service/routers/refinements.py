@@ -198,18 +198,8 @@ def _result_table(job: Job) -> TrajectoryTable:
     request = RefineRequest.model_validate(job.request)
     vehicle = to_vehicle(request.vehicle)
     units = to_actuators(request.actuators, vehicle).units
-    samples = result["samples"]
-    names = result["input_names"]
-    return TrajectoryTable.from_lists(
-        samples["t_s"],
-        samples["position"],
-        samples["quaternion"],
-        samples["velocity"],
-        samples["controls"],
-        names,
-        units if len(units) == len(names) else None,
-        title=f"{vehicle.name}: refinement ({result.get('status')})",
-    )
+    title = f"{vehicle.name}: refinement ({result.get('status')})"
+    return TrajectoryTable.from_result(result, units, title)
 
 
 async def _finished_table(jobs: JobManager, job_id: str) -> TrajectoryTable:
