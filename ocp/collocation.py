@@ -28,6 +28,16 @@ couples stages but the dynamics), then ``u_k`` and the collocation states, then
 equality ``s_k+1 = F(s_k, u_k, X_k)``, then that stage's path constraints (start
 state, collocation equations, bounds).  IPOPT solves the same NLP.
 
+What kept FATROP from converging was not the ordering but a rank-deficient equality
+Jacobian: goal conditions the inputs cannot move (the out-of-plane states of a planar
+manoeuvre, the lateral states of a pure surge; symmetry keeps them at the goal) are
+linear combinations of the start and dynamics equations at every point.  IPOPT copes;
+FATROP answers "Constraint Jacobian is not full rank, adding dual inertia correction"
+every iteration, keeps a large regularisation and stalls.  So for FATROP the goal rows
+that vanish in the reduced Jacobian at the initial guess
+(:meth:`CollocationNLP.dependent_goal_rows`) are handed over as rows without bounds;
+they stay in ``g`` and our status checks them on the result.
+
 Structure cache
 ---------------
 An NLP is built once per structure (vehicle, actuators, N, degree, scheme, objective
@@ -68,6 +78,9 @@ NX = STATE_SIZE
 BIG = 1e20  # "no bound" in a parameter (Opti takes finite values only) ...
 INFINITE = 1e19  # ... and beyond this a bound becomes inf for the solver (FATROP needs it)
 RATE_NONE = 1e6  # a rate bound enters a constraint expression, so "none" must be finite
+GOAL_ROWS = 12  # position 3, vec(q_goal^* q_N) 3, body velocity 6
+GOAL_ROW_NAMES = ("x", "y", "z", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r")
+DEPENDENT_TOLERANCE = 1e-9  # a goal row's reduced Jacobian against its terms: zero below
 
 
 # =============================================================================
@@ -101,6 +114,13 @@ class RefineOptions:
         Re-simulate the refined controls through the simulator.
     expand : bool
         Expand the MX graph to SX before solving (faster evaluations, slower build).
+    fatrop_free_dependent_goals : bool
+        FATROP only: goal conditions whose linearisation at the initial guess depends
+        linearly on the other equations (states the inputs cannot move to first order,
+        e.g. the out-of-plane states of a planar manoeuvre) are handed to FATROP as
+        unbounded rows and checked on the result instead (see
+        :meth:`CollocationNLP.dependent_goal_rows`).  With them as equations the
+        constraint Jacobian is rank deficient and FATROP stalls.
     """
 
     intervals: int = 50
@@ -115,6 +135,7 @@ class RefineOptions:
     expand: bool = True
     print_level: int = 0
     objective_scale: float = 1.0
+    fatrop_free_dependent_goals: bool = True
 
     def __post_init__(self) -> None:
         if not 1 <= self.intervals <= 2000:
@@ -295,6 +316,8 @@ class RawSolution:
     max_violation: float
     solve_time_s: float
     guess: InitialGuess  # the returned point, in the same layout
+    free_goal_rows: tuple[int, ...] = ()  # goal rows the solver saw unbounded (FATROP)
+    construction_s: float = 0.0  # solver (and Jacobian) built during this call
 
 
 class CollocationNLP:
@@ -470,6 +493,12 @@ class CollocationNLP:
         self._bounds = ca.Function("nlp_bounds", [opti.p], [opti.lbg, opti.ubg])
         lbg0, ubg0 = (np.asarray(b, float).reshape(-1) for b in self._bounds(opti.value(opti.p)))
         self.equality = [bool(e) for e in lbg0 == ubg0]  # equal at neutral values: equations
+        # the goal conditions are the last constraint added: the last rows of g
+        ng = len(lbg0)
+        self.goal_rows = np.arange(ng - GOAL_ROWS, ng)
+        assert all(self.equality[i] for i in self.goal_rows)
+        self._jacobian: ca.Function | None = None  # of g, built on first use (FATROP)
+        self.construction_s = 0.0  # lazily built parts (that Jacobian), counted as build
         self._layout = self._variable_layout()
         self.transcription_time_s = time.perf_counter() - start_clock
         self.solvers: dict[str, tuple[ca.Function, float]] = {}
@@ -528,16 +557,83 @@ class CollocationNLP:
 
     # -- solvers ---------------------------------------------------------------
 
-    def solver(self, options: RefineOptions) -> tuple[ca.Function, float, bool]:
-        """The solver of these options (built on first use): function, build time, hit."""
-        key = repr(sorted(_flatten(options.solver_settings()).items()))
+    def dependent_goal_rows(self, x: Array, p: Array) -> tuple[int, ...]:
+        """Goal conditions (0..11, :data:`GOAL_ROW_NAMES`) that the inputs cannot move
+        to first order at the point ``x``: their rows of the equality Jacobian depend
+        linearly on the other equations.
+
+        With ``x_0`` fixed, the grid and collocation states (and the horizon copies
+        ``T_k+1``, the previous controls) are determined by the controls (and ``T_0``)
+        through the remaining equations ``E``; the goal rows' Jacobian reduced onto those
+        free variables is ``M = G_F - G_Z (E_Z)^-1 E_F``.  A row of ``M`` that vanishes
+        (to ``DEPENDENT_TOLERANCE`` against the terms it is the difference of) is a goal
+        condition no control reaches.  A planar manoeuvre of a vehicle symmetric about
+        its plane has six (depth, roll, pitch and their rates), a pure surge ten:
+        consistent there (symmetry keeps them at the goal), but as equations they make
+        the equality Jacobian rank deficient at every point (LICQ fails), which stalls
+        FATROP.  Only such zero rows are reported, not rows that are combinations of
+        others (a test of those would confuse the exponentially growing sensitivities
+        of an unstable motion with dependence)."""
+        import scipy.sparse
+        import scipy.sparse.linalg
+
+        if self._jacobian is None:
+            built = time.perf_counter()
+            jac = ca.jacobian(self.nlp["g"], self.nlp["x"])
+            self._jacobian = ca.Function("jac_g", [self.nlp["x"], self.nlp["p"]], [jac]).expand()
+            self.construction_s += time.perf_counter() - built
+        J = scipy.sparse.csr_matrix(self._jacobian(x, p).sparse())
+        lay = self._layout
+        free = [lay["controls"].reshape(-1)]
+        determined = [lay["states"].reshape(-1), lay["collocation"].reshape(-1)]
+        if self.free_horizon:
+            free.append(lay["horizon"].reshape(-1)[:1])
+            determined.append(lay["horizon"].reshape(-1)[1:])
+        if self.rate_limited:
+            determined.append(lay["previous_controls"].reshape(-1))
+        F, Z = np.concatenate(free), np.concatenate(determined)
+        goal = self.goal_rows
+        goal_set = set(goal.tolist())
+        others = np.array([i for i, e in enumerate(self.equality) if e and i not in goal_set])
+        if len(others) != len(Z) or len(F) + len(Z) != J.shape[1]:
+            return ()  # not the layout this reduction assumes: keep every goal row
+        E = J[others]
+        G = J[goal]
+        try:
+            lu = scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(E[:, Z]))
+            Y = lu.solve(np.asarray(G[:, Z].todense()).T, trans="T")  # E_Z^-T G_Z^T
+        except RuntimeError:  # E_Z singular: no reduction
+            return ()
+        direct = np.asarray(G[:, F].todense())
+        through = np.asarray((E[:, F].T @ Y).T)
+        M = direct - through
+        # what the difference is made of: a row is zero when it is so against this
+        # (rounding of the elimination), whatever the sensitivities' scale (an unstable
+        # motion makes some rows grow like exp(lambda T), 1e12 over a 30 s depth change)
+        magnitude = np.abs(direct) + np.abs(Y).T @ np.abs(E[:, F])
+        if not (np.all(np.isfinite(M)) and np.all(np.isfinite(magnitude))):
+            return ()
+        size = np.max(np.abs(M), axis=1)
+        scale = np.max(np.asarray(magnitude), axis=1)
+        return tuple(int(i) for i in np.flatnonzero(size <= DEPENDENT_TOLERANCE * scale))
+
+    def solver(
+        self, options: RefineOptions, free_goal_rows: tuple[int, ...] = ()
+    ) -> tuple[ca.Function, float, bool]:
+        """The solver of these options (built on first use): function, build time, hit.
+        ``free_goal_rows`` (FATROP): goal rows handed over as inequalities (their bounds
+        are then infinite), so the solver sees a full-rank equality Jacobian."""
+        key = repr(sorted(_flatten(options.solver_settings()).items())) + repr(free_goal_rows)
         if key in self.solvers:
             function, built = self.solvers[key]
             return function, built, True
         start = time.perf_counter()
         settings = options.solver_settings()
         if options.solver == "fatrop":
-            settings = {**settings, "equality": self.equality}
+            equality = list(self.equality)
+            for i in free_goal_rows:
+                equality[int(self.goal_rows[i])] = False
+            settings = {**settings, "equality": equality}
         function = ca.nlpsol(f"refine_{options.solver}", options.solver, self.nlp, settings)
         built = time.perf_counter() - start
         self.solvers[key] = (function, built)
@@ -588,17 +684,29 @@ class CollocationNLP:
     def solve(
         self, problem: RefinementProblem, guess: InitialGuess, options: RefineOptions
     ) -> RawSolution:
-        """Set the request's values and initial guess, solve, and read the point back."""
-        function, _, _ = self.solver(options)
+        """Set the request's values and initial guess, solve, and read the point back.
+
+        FATROP (unless ``fatrop_free_dependent_goals`` is off): the goal rows dependent
+        at the initial guess are solved as unbounded rows; the violation (and so our
+        status) is still measured against every goal condition."""
         start = time.perf_counter()
+        constructed = self.construction_s
         self._objective_scale = options.objective_scale
         p = self.set_problem(problem)
         lbg, ubg = (np.asarray(b, float).reshape(-1) for b in self._bounds(p))
         lbg[lbg <= -INFINITE] = -np.inf
         ubg[ubg >= INFINITE] = np.inf
         x0 = self.pack(guess)
+        freed: tuple[int, ...] = ()
+        if options.solver == "fatrop" and options.fatrop_free_dependent_goals:
+            freed = self.dependent_goal_rows(x0, p)
+        function, solver_build_s, solver_hit = self.solver(options, freed)
+        construction_s = self.construction_s - constructed + (0.0 if solver_hit else solver_build_s)
+        solver_lbg, solver_ubg = lbg.copy(), ubg.copy()
+        solver_lbg[self.goal_rows[list(freed)]] = -np.inf
+        solver_ubg[self.goal_rows[list(freed)]] = np.inf
         try:
-            out = function(x0=x0, p=p, lbg=lbg, ubg=ubg)
+            out = function(x0=x0, p=p, lbg=solver_lbg, ubg=solver_ubg)
             stats = function.stats()
             x = np.asarray(out["x"], float).reshape(-1)
             g = np.asarray(out["g"], float).reshape(-1)
@@ -606,14 +714,16 @@ class CollocationNLP:
         except RuntimeError as exc:  # an evaluation error that casadi raises
             stats = {"return_status": _short(str(exc)), "iter_count": -1}
             x, g, objective = x0, np.full(len(lbg), np.nan), float("nan")
-        elapsed = time.perf_counter() - start
+        elapsed = time.perf_counter() - start - construction_s  # construction is build time
         status = str(stats.get("return_status", "unknown"))
         iterations = int(stats.get("iter_count", -1))
         with np.errstate(invalid="ignore"):
             gaps = np.concatenate([[0.0], lbg - g, g - ubg])
         violation = float(np.max(gaps)) if np.all(np.isfinite(g)) else float("inf")
         point = self.unpack(x, problem.horizon.minimum_s)
-        return RawSolution(status, iterations, objective, violation, elapsed, point)
+        return RawSolution(
+            status, iterations, objective, violation, elapsed, point, freed, construction_s
+        )
 
 
 def _short(message: str) -> str:
@@ -868,11 +978,9 @@ def refine(
     nlp, hit = cached_nlp(problem, options)
     guess = initial_guess(problem, options, warm_start)
     with nlp.lock:
-        _, solver_build_s, solver_hit = nlp.solver(options)
         raw = nlp.solve(problem, guess, options)
-    build_time_s = (0.0 if hit else nlp.transcription_time_s) + (
-        0.0 if solver_hit else solver_build_s
-    )
+    solver_hit = raw.construction_s == 0.0
+    build_time_s = (0.0 if hit else nlp.transcription_time_s) + raw.construction_s
     status = classify_status(
         options.solver,
         raw.solver_status,
@@ -883,6 +991,13 @@ def refine(
         elapsed_s=raw.solve_time_s,
         max_cpu_s=options.max_cpu_s,
     )
+    if raw.free_goal_rows:
+        names = ", ".join(GOAL_ROW_NAMES[i] for i in raw.free_goal_rows)
+        notes.append(
+            f"FATROP: the goal conditions on {names} depend linearly on the other equations "
+            "at the initial guess (the inputs cannot move them to first order); they were "
+            "solved as unbounded rows and are checked in max_violation"
+        )
     point = raw.guess
     grid = _grid_trajectory(point)
     dense = dense_trajectory(point, nlp.collocation, options.sample_dt_s)
