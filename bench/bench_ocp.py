@@ -14,7 +14,9 @@ Printed from one run, no timed asserts:
 * solve-time ratio N=200 / N=100 (linear growth would be 2).
 
 Targets of the issue on this machine: a warm solve at N = 100 under 0.25 s (median);
-FATROP at least 1.5x faster than IPOPT where both solve; a cached re-solve at least 5x
+FATROP at least 1.5x faster than IPOPT where both solve (FATROP's build includes the
+goal-row Jacobian of ``CollocationNLP.dependent_goal_rows``, its solve the reduction
+itself, ~10 ms at N = 100); a cached re-solve at least 5x
 faster end to end than building and solving; N=200 / N=100 at most 2.5.
 
 Run: ``.venv/bin/python bench/bench_ocp.py [--repeats R] [--intervals 50 100 200]``.
@@ -104,8 +106,8 @@ def main() -> None:
             cold_times, warm_times, cached_walls = [cold.solve_time_s], [], []
             warm = cold
             if solver == "fatrop" and cold.status != "solved":
-                # FATROP stalls on this transcription (see ocp.collocation); a re-solve
-                # from its unconverged point can take minutes, so it is not timed.
+                # an unconverged FATROP point is no warm start worth timing (a re-solve
+                # from it took minutes before the dependent goal rows were freed)
                 row.update(
                     fatrop_build=cold.build_time_s,
                     fatrop_cold=cold.solve_time_s,
@@ -138,7 +140,8 @@ def main() -> None:
         )
         both = row["ipopt_solved"] and row["fatrop_solved"]
         print(
-            f"  ratios: IPOPT/FATROP warm {ratio(row['ipopt_warm'], row['fatrop_warm'])}"
+            f"  ratios: IPOPT/FATROP warm {ratio(row['ipopt_warm'], row['fatrop_warm'])}, "
+            f"cold {ratio(row['ipopt_cold'], row['fatrop_cold'])}"
             f"{'' if both else ' (FATROP did not solve: not comparable)'};  "
             f"cold/warm IPOPT {ratio(row['ipopt_cold'], row['ipopt_warm'])};  "
             f"build+solve / cached re-solve IPOPT "

@@ -490,6 +490,7 @@ class CollocationNLP:
         self._set_neutral_values()
         opti.advanced.bake()
         self.nlp = {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}
+        self.nx = int(opti.nx)  # (Opti's accessors cost ~10 ms each call at N = 100)
         self._bounds = ca.Function("nlp_bounds", [opti.p], [opti.lbg, opti.ubg])
         lbg0, ubg0 = (np.asarray(b, float).reshape(-1) for b in self._bounds(opti.value(opti.p)))
         self.equality = [bool(e) for e in lbg0 == ubg0]  # equal at neutral values: equations
@@ -498,6 +499,7 @@ class CollocationNLP:
         self.goal_rows = np.arange(ng - GOAL_ROWS, ng)
         assert all(self.equality[i] for i in self.goal_rows)
         self._jacobian: ca.Function | None = None  # of g, built on first use (FATROP)
+        self._reduction: tuple[NDArray[Any], ...] | None = None  # index sets for that Jacobian
         self.construction_s = 0.0  # lazily built parts (that Jacobian), counted as build
         self._layout = self._variable_layout()
         self.transcription_time_s = time.perf_counter() - start_clock
@@ -529,7 +531,7 @@ class CollocationNLP:
 
     def pack(self, guess: InitialGuess) -> Array:
         """The flat initial point of a guess."""
-        x0 = np.zeros(self.opti.nx)
+        x0 = np.zeros(self.nx)
         lay = self._layout
         x0[lay["states"].T.reshape(-1)] = guess.states.reshape(-1)
         # collocation: column k is vec(XC_k) of (13, d), column-major
@@ -579,28 +581,20 @@ class CollocationNLP:
 
         if self._jacobian is None:
             built = time.perf_counter()
-            jac = ca.jacobian(self.nlp["g"], self.nlp["x"])
-            self._jacobian = ca.Function("jac_g", [self.nlp["x"], self.nlp["p"]], [jac]).expand()
+            self._build_reduction()
             self.construction_s += time.perf_counter() - built
-        J = scipy.sparse.csr_matrix(self._jacobian(x, p).sparse())
-        lay = self._layout
-        free = [lay["controls"].reshape(-1)]
-        determined = [lay["states"].reshape(-1), lay["collocation"].reshape(-1)]
-        if self.free_horizon:
-            free.append(lay["horizon"].reshape(-1)[:1])
-            determined.append(lay["horizon"].reshape(-1)[1:])
-        if self.rate_limited:
-            determined.append(lay["previous_controls"].reshape(-1))
-        F, Z = np.concatenate(free), np.concatenate(determined)
-        goal = self.goal_rows
-        goal_set = set(goal.tolist())
-        others = np.array([i for i, e in enumerate(self.equality) if e and i not in goal_set])
-        if len(others) != len(Z) or len(F) + len(Z) != J.shape[1]:
+        if self._reduction is None:
             return ()  # not the layout this reduction assumes: keep every goal row
-        E = J[others]
-        G = J[goal]
+        F, Z, others, row, colind = self._reduction
+        assert self._jacobian is not None
+        data = np.array(self._jacobian(x, p).nonzeros(), dtype=np.float64)
+        J = scipy.sparse.csc_matrix((data, row, colind), shape=(len(self.equality), len(x)))
+        E = J[others].tocsc()
+        G = J[self.goal_rows].tocsc()
         try:
-            lu = scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(E[:, Z]))
+            # Z and the rows in stage order: E_Z is block banded, no fill-reducing
+            # ordering needed (half the time of COLAMD)
+            lu = scipy.sparse.linalg.splu(E[:, Z], permc_spec="NATURAL")
             Y = lu.solve(np.asarray(G[:, Z].todense()).T, trans="T")  # E_Z^-T G_Z^T
         except RuntimeError:  # E_Z singular: no reduction
             return ()
@@ -616,6 +610,29 @@ class CollocationNLP:
         size = np.max(np.abs(M), axis=1)
         scale = np.max(np.asarray(magnitude), axis=1)
         return tuple(int(i) for i in np.flatnonzero(size <= DEPENDENT_TOLERANCE * scale))
+
+    def _build_reduction(self) -> None:
+        """The Jacobian of ``g`` and the index sets of :meth:`dependent_goal_rows`."""
+        jac = ca.jacobian(self.nlp["g"], self.nlp["x"])
+        self._jacobian = ca.Function("jac_g", [self.nlp["x"], self.nlp["p"]], [jac]).expand()
+        lay = self._layout
+        free = [lay["controls"].reshape(-1)]
+        determined = [lay["states"].reshape(-1), lay["collocation"].reshape(-1)]
+        if self.free_horizon:
+            free.append(lay["horizon"].reshape(-1)[:1])
+            determined.append(lay["horizon"].reshape(-1)[1:])
+        if self.rate_limited:
+            determined.append(lay["previous_controls"].reshape(-1))
+        F, Z = np.sort(np.concatenate(free)), np.sort(np.concatenate(determined))
+        goal_set = set(self.goal_rows.tolist())
+        others = np.array([i for i, e in enumerate(self.equality) if e and i not in goal_set])
+        if len(others) != len(Z) or len(F) + len(Z) != self.nx:
+            self._reduction = None
+            return
+        sparsity = self._jacobian.sparsity_out(0)
+        row = np.asarray(sparsity.row(), dtype=np.int64)
+        colind = np.asarray(sparsity.colind(), dtype=np.int64)
+        self._reduction = (F, Z, others, row, colind)
 
     def solver(
         self, options: RefineOptions, free_goal_rows: tuple[int, ...] = ()
@@ -679,7 +696,7 @@ class CollocationNLP:
             self.p_weights, [problem.objective.time_weight, problem.objective.energy_weight]
         )
         o.set_value(self.p_objective_scale, self._objective_scale)
-        return np.asarray(o.value(o.p), float).reshape(-1)
+        return np.asarray(o.value(self.nlp["p"]), float).reshape(-1)
 
     def solve(
         self, problem: RefinementProblem, guess: InitialGuess, options: RefineOptions

@@ -33,7 +33,9 @@ _IPOPT_STATUS: dict[str, RefinementStatus] = {
     "Maximum_WallTime_Exceeded": "time_limit",
 }
 _FATROP_STATUS: dict[str, RefinementStatus] = {
-    # FATROP returns a number: 0 converged, 1 iteration limit; others are failures
+    # FATROP returns a number: 0 converged, 1 stopped (the iteration limit, or a
+    # restoration phase that found no feasible point: told apart by the iteration
+    # count, see classify_status); others are failures
     "0": "solved",
     "1": "iteration_limit",
 }
@@ -58,6 +60,11 @@ def classify_status(
     (FATROP's statuses are less specific than IPOPT's)."""
     table = _IPOPT_STATUS if solver == "ipopt" else _FATROP_STATUS
     status = table.get(solver_status)
+    if solver == "fatrop" and status == "iteration_limit" and iterations < max_iterations:
+        # FATROP's 1 before its iteration limit: the restoration phase gave up (its own
+        # iterations are not counted); e.g. 50 m in 10 s with 2 N, which IPOPT calls
+        # infeasible.  FATROP does not prove infeasibility, so this is a failure.
+        status = "failed"
     if status is None:
         lowered = solver_status.lower()
         if "infeasib" in lowered:

@@ -1,0 +1,164 @@
+"""FATROP on the collocation NLP: it converges to IPOPT's optimum once the goal
+conditions no input can move are not handed to it as equations (docs/ocp.md, FATROP).
+No timed assertions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from models.actuators import coordinate_inputs, torpedo_inputs
+from models.dynamics import rest_state
+from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
+from models.vehicle import remus100_paper, remus100_righting
+from ocp.collocation import GOAL_ROW_NAMES, RefineOptions, cached_nlp, initial_guess, refine
+from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
+from tests.ocp.test_collocation import LEVEL, M1, surge
+
+OBJECTIVE_RTOL = 1e-4  # FATROP's optimum against IPOPT's (measured 1e-11 to 1e-7)
+
+
+def turnaround(intervals_lane_m: float = 10.0) -> RefinementProblem:
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
+    return RefinementProblem(
+        vehicle,
+        actuators,
+        rest_state([0, 0, 10], LEVEL),
+        rest_state(
+            [0, intervals_lane_m, 10], rotation_to_quaternion(euler_zyx_to_rotation(0, 0, np.pi))
+        ),
+        Horizon.fixed(40.0),
+    )
+
+
+def depth_change() -> RefinementProblem:
+    vehicle = remus100_righting()
+    actuators = coordinate_inputs(vehicle, [1, 5, 6], max_controls=[20.0, 10.0, 10.0])
+    return RefinementProblem(
+        vehicle,
+        actuators,
+        rest_state([0, 0, 10], LEVEL),
+        rest_state([15, 0, 15], LEVEL),
+        Horizon.fixed(30.0),
+        limits=PathLimits(depth_band_m=(9.0, 15.0)),
+    )
+
+
+def _names(rows) -> set[str]:
+    return {GOAL_ROW_NAMES[i] for i in rows}
+
+
+def _dependent(problem: RefinementProblem, intervals: int) -> set[str]:
+    options = RefineOptions(intervals=intervals, solver="fatrop")
+    nlp, _ = cached_nlp(problem, options)
+    nlp._objective_scale = 1.0
+    p = nlp.set_problem(problem)
+    return _names(nlp.dependent_goal_rows(nlp.pack(initial_guess(problem, options)), p))
+
+
+def test_goal_conditions_no_input_moves_are_found():
+    """The rows that made FATROP's equality Jacobian rank deficient: a pure surge
+    moves only x and u; a planar turn (surge and rudder) leaves depth, roll, pitch and
+    their rates; a depth change with pitch and yaw torques leaves only roll."""
+    assert _dependent(surge(bound=50.0), 12) == set(GOAL_ROW_NAMES) - {"x", "u"}
+    assert _dependent(turnaround(), 12) == {"z", "qx", "qy", "w", "p", "q"}
+    assert _dependent(depth_change(), 12) == {"qx", "p"}
+    # fully actuated: every goal condition is reachable, nothing is dependent
+    full = turnaround()
+    six = coordinate_inputs(full.vehicle, [1, 2, 3, 4, 5, 6], max_controls=[20.0] * 6)
+    assert (
+        _dependent(RefinementProblem(full.vehicle, six, full.start, full.goal, full.horizon), 12)
+        == set()
+    )
+
+
+@pytest.mark.parametrize(
+    "name, problem, intervals",
+    [
+        ("surge with drag", surge(20.0), 20),
+        ("turn-around", turnaround(), 20),
+        ("depth change in a band", depth_change(), 20),
+        ("rate-bounded surge", surge(limits=PathLimits(max_control_rates=(2.0,))), 20),
+        (
+            "time-optimal surge (free horizon)",
+            surge(
+                20.0,
+                Horizon(5.0, 60.0, guess_s=30.0),
+                bound=10.0,
+                drag=0.0,
+                objective=Objective("time"),
+            ),
+            20,
+        ),
+    ],
+)
+def test_fatrop_solves_and_agrees_with_ipopt(name, problem, intervals):
+    ipopt = refine(problem, RefineOptions(intervals=intervals, verify=False))
+    fatrop = refine(
+        problem,
+        RefineOptions(intervals=intervals, solver="fatrop", max_iterations=300, verify=False),
+    )
+    assert ipopt.status == "solved", name
+    assert fatrop.status == "solved", (name, fatrop.solver_status, fatrop.iterations)
+    assert fatrop.solver_status == "0"
+    assert fatrop.objective == pytest.approx(ipopt.objective, rel=OBJECTIVE_RTOL)
+    assert fatrop.horizon_s == pytest.approx(ipopt.horizon_s, rel=OBJECTIVE_RTOL)
+    # every goal condition holds, the ones FATROP saw unbounded included
+    assert fatrop.max_violation < 1e-6
+    np.testing.assert_allclose(fatrop.grid.position[-1], problem.goal[0:3], atol=1e-6)
+    np.testing.assert_allclose(fatrop.grid.velocity[-1], problem.goal[7:13], atol=1e-6)
+    assert any(note.startswith("FATROP: the goal conditions") for note in fatrop.notes)
+
+
+def test_time_optimum_of_fatrop_is_the_closed_form():
+    L, F = 20.0, 10.0
+    problem = surge(
+        L, Horizon(5.0, 60.0, guess_s=30.0), bound=F, drag=0.0, objective=Objective("time")
+    )
+    result = refine(problem, RefineOptions(intervals=20, solver="fatrop", verify=False))
+    assert result.status == "solved"
+    assert result.horizon_s == pytest.approx(2 * np.sqrt(L * M1 / F), rel=1e-4)
+
+
+def test_fatrop_warm_start_and_cached_solver():
+    problem = turnaround()
+    options = RefineOptions(intervals=20, solver="fatrop", max_iterations=300)
+    cold = refine(problem, options)
+    warm = refine(problem, options, warm_start=cold.dense)
+    assert cold.status == warm.status == "solved"
+    assert warm.cache_hit and warm.build_time_s == 0.0
+    assert warm.iterations < cold.iterations
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-3)
+    assert cold.final_position_error_m < 0.1  # the re-simulation reaches the goal
+
+
+def test_without_freeing_the_dependent_goals_fatrop_sees_all_of_them():
+    """The switch: every goal condition an equation again (FATROP then stalls on the
+    turn-around; only that it runs and says nothing about freed rows is pinned)."""
+    options = RefineOptions(
+        intervals=12, solver="fatrop", max_iterations=5, fatrop_free_dependent_goals=False
+    )
+    result = refine(turnaround(), options)
+    assert result.status in {"solved", "iteration_limit", "failed"}
+    assert not any(note.startswith("FATROP") for note in result.notes)
+
+
+def test_fatrop_on_an_infeasible_problem_is_a_failure_not_an_iteration_limit():
+    """50 m in 10 s with 2 N (IPOPT: ``infeasible``): FATROP's restoration phase gives up
+    and it returns 1 well before its iteration limit; that is reported as ``failed``
+    (FATROP does not prove infeasibility), the goal violation as it is."""
+    vehicle = remus100_paper()
+    problem = RefinementProblem(
+        vehicle,
+        coordinate_inputs(vehicle, [1], max_controls=[2.0]),
+        rest_state([0, 0, 10], LEVEL),
+        rest_state([50, 0, 10], LEVEL),
+        Horizon.fixed(10.0),
+    )
+    options = RefineOptions(intervals=20, solver="fatrop", max_iterations=300, verify=False)
+    result = refine(problem, options)
+    assert result.solver_status == "1"
+    assert result.iterations < options.max_iterations
+    assert result.status == "failed"
+    assert result.max_violation > 1.0
