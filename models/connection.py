@@ -30,7 +30,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
-from models.se3 import ad_matrix, lie_bracket
+from models.se3 import ad_matrix, cross, lie_bracket
 
 Array = NDArray[np.float64]
 
@@ -41,7 +41,7 @@ def ad_transpose(xi: ArrayLike, mu: ArrayLike) -> Array:
     m = np.asarray(mu, dtype=float)
     nu, om = x[..., :3], x[..., 3:]
     mn, mo = m[..., :3], m[..., 3:]
-    return np.concatenate([-np.cross(om, mn), -np.cross(nu, mn) - np.cross(om, mo)], axis=-1)
+    return np.concatenate([-cross(om, mn), -cross(nu, mn) - cross(om, mo)], axis=-1)
 
 
 def symmetric_product(metric: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:

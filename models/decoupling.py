@@ -125,9 +125,7 @@ class DecouplingFamily:
         elif self.kind == "subspace":
             text = f"subspace of dimension {self.dimension}: span{{{vectors}}}"
         else:
-            text = (
-                f"cone in span{{{vectors}}} with {len(self.equations)} quadratic equation(s)"
-            )
+            text = f"cone in span{{{vectors}}} with {len(self.equations)} quadratic equation(s)"
         if self.sign_conditions:
             signs = ", ".join(
                 f"{_VELOCITY_NAMES[i]} {'>=' if s > 0 else '<='} 0" for i, s in self.sign_conditions

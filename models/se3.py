@@ -88,19 +88,40 @@ def ad_matrix(xi: ArrayLike) -> Array:
 # --- SO(3) -------------------------------------------------------------------
 
 
+def _rodrigues_coefficients(t: Array) -> tuple[Array, Array, Array]:
+    """``sin t / t``, ``(1 - cos t) / t^2`` and ``(t - sin t) / t^3`` of angles ``t``
+    (rad), with series below ``_SMALL_ANGLE``: the coefficients of exp on SO(3) and of
+    its left Jacobian, computed together (one sine and cosine for both)."""
+    small = t < _SMALL_ANGLE
+    ts = np.where(small, 1.0, t)
+    s, t2 = np.sin(ts), t * t
+    a = np.where(small, 1.0 - t2 / 6.0, s / ts)
+    # 1 - cos t = 2 sin^2(t/2): no cancellation for small t
+    b = np.where(small, 0.5 - t2 / 24.0, 2.0 * np.sin(0.5 * ts) ** 2 / (ts * ts))
+    c = np.where(small, 1.0 / 6.0 - t2 / 120.0, (ts - s) / ts**3)
+    return a, b, c
+
+
+def _angle(w: Array) -> Array:
+    """``|w|`` over the last axis (cheaper than ``np.linalg.norm`` on small stacks)."""
+    return np.sqrt(np.einsum("...i,...i->...", w, w))
+
+
+def _rotation(w: Array, t: Array, a: Array, b: Array) -> Array:
+    # R = I + a hat(w) + b hat(w)^2 with hat(w)^2 = w w^T - |w|^2 I: no batched matrix
+    # product (slow on stacks of 3x3)
+    outer = w[..., :, None] * w[..., None, :]
+    diagonal = (1.0 - b * t**2)[..., None, None] * np.eye(3)
+    return diagonal + a[..., None, None] * hat(w) + b[..., None, None] * outer
+
+
 def so3_exp(omega: ArrayLike) -> Array:
     """Rotation matrix ``exp(hat(omega))`` of a rotation vector (rad), or a stack of them
     (Rodrigues' formula, with series below ``1e-4`` rad)."""
     w = np.asarray(omega, dtype=float)
-    t = np.linalg.norm(w, axis=-1)
-    small = t < _SMALL_ANGLE
-    ts = np.where(small, 1.0, t)
-    a = np.where(small, 1.0 - t**2 / 6.0, np.sin(ts) / ts)
-    b = np.where(small, 0.5 - t**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
-    # hat(w)^2 = w w^T - |w|^2 I: no batched matrix product (slow on stacks of 3x3)
-    outer = w[..., :, None] * w[..., None, :]
-    diagonal = (1.0 - b * t**2)[..., None, None] * np.eye(3)
-    return diagonal + a[..., None, None] * hat(w) + b[..., None, None] * outer
+    t = _angle(w)
+    a, b, _ = _rodrigues_coefficients(t)
+    return _rotation(w, t, a, b)
 
 
 _NEAR_PI = 0.99  # below cos(theta) = -0.99 the axis comes from the symmetric part
@@ -141,12 +162,8 @@ def so3_log(rotation: ArrayLike) -> Array:
 
 def _left_jacobian_coefficients(theta: Array) -> tuple[Array, Array]:
     """``(1 - cos t) / t^2`` and ``(t - sin t) / t^3``, with series near 0."""
-    t = np.asarray(theta, dtype=float)
-    small = t < _SMALL_ANGLE
-    ts = np.where(small, 1.0, t)
-    a = np.where(small, 0.5 - t**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
-    b = np.where(small, 1.0 / 6.0 - t**2 / 120.0, (ts - np.sin(ts)) / ts**3)
-    return a, b
+    _, b, c = _rodrigues_coefficients(np.asarray(theta, dtype=float))
+    return b, c
 
 
 def so3_left_jacobian(omega: ArrayLike) -> Array:
@@ -185,7 +202,7 @@ def se3_from_parts(rotation: ArrayLike, position: ArrayLike) -> Array:
     return out
 
 
-def _cross(a: Array, b: Array) -> Array:
+def cross(a: Array, b: Array) -> Array:
     """``a x b`` over the last axis (cheaper than ``np.cross`` on small stacks)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
@@ -201,10 +218,14 @@ def se3_exp(xi: ArrayLike) -> Array:
     ``a = (1 - cos t) / t^2``, ``c = (t - sin t) / t^3`` (the left Jacobian of SO(3))."""
     x = np.asarray(xi, dtype=float)
     nu, om = x[..., :3], x[..., 3:]
-    a, c = _left_jacobian_coefficients(np.linalg.norm(om, axis=-1))
-    w_nu = _cross(om, nu)
-    b = nu + a[..., None] * w_nu + c[..., None] * _cross(om, w_nu)
-    return se3_from_parts(so3_exp(om), b)
+    t = _angle(om)
+    a, b, c = _rodrigues_coefficients(t)
+    w_nu = cross(om, nu)
+    out = np.zeros(x.shape[:-1] + (4, 4))
+    out[..., :3, :3] = _rotation(om, t, a, b)
+    out[..., :3, 3] = nu + b[..., None] * w_nu + c[..., None] * cross(om, w_nu)
+    out[..., 3, 3] = 1.0
+    return out
 
 
 def se3_log(g: ArrayLike) -> Array:

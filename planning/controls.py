@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.connection import connection_with_drag
+from models.connection import ad_transpose
 from models.se3 import se3_compose, se3_exp
 from models.vehicle import Vehicle
 from planning.timescaling import Profile, control_shape, scaling
@@ -55,13 +55,34 @@ def segment_control_factors(
 ) -> tuple[Array, Array, float]:
     """``alpha, beta`` with ``Y alpha = xi`` and ``Y beta = nabla~_xi xi``, and the relative
     part of ``nabla~_xi xi`` outside span Y (zero for a decoupling field)."""
-    x = np.asarray(xi, dtype=float)
-    acceleration = connection_with_drag(vehicle.metric, vehicle.drag if drag else None, x)
-    alpha, _ = input_coordinates(fields, x)
-    beta, residual = input_coordinates(fields, acceleration)
-    scale = max(float(np.abs(alpha).max()), float(np.abs(beta).max()), 1e-300)
-    alpha = np.where(np.abs(alpha) < _ROUNDOFF * scale, 0.0, alpha)
-    beta = np.where(np.abs(beta) < _ROUNDOFF * scale, 0.0, beta)
+    alpha, beta, residual = segment_control_factors_batch(
+        vehicle, fields, drag, np.asarray(xi, dtype=float)[None, :]
+    )
+    return alpha[0], beta[0], float(residual[0])
+
+
+def segment_control_factors_batch(
+    vehicle: Vehicle, fields: ArrayLike, drag: bool, xis: ArrayLike
+) -> tuple[Array, Array, Array]:
+    """:func:`segment_control_factors` of the rows of ``xis (N, 6)`` at once:
+    ``alpha, beta (N, m)`` and the relative residuals ``(N,)``."""
+    X = np.asarray(xis, dtype=float)
+    Y = np.asarray(fields, dtype=float)
+    G = vehicle.metric
+    # nabla_xi xi = -G^-1 ad_xi^T G xi, plus G^-1 D xi|xi| in the viscous fluid
+    # (models.connection, row by row)
+    rhs = -ad_transpose(X, X @ G.T)
+    if drag:
+        rhs = rhs + vehicle.drag * X * np.abs(X)
+    acceleration = np.linalg.solve(G, rhs.T).T
+    coefficients, *_ = np.linalg.lstsq(Y, np.vstack([X, acceleration]).T, rcond=None)
+    alpha, beta = coefficients[:, : len(X)].T, coefficients[:, len(X) :].T
+    size = np.linalg.norm(acceleration, axis=1)
+    miss = np.linalg.norm(beta @ Y.T - acceleration, axis=1)
+    residual = np.where(size > 0, miss / np.where(size > 0, size, 1.0), 0.0)
+    scale = np.maximum(np.maximum(np.abs(alpha).max(axis=1), np.abs(beta).max(axis=1)), 1e-300)
+    alpha = np.where(np.abs(alpha) < _ROUNDOFF * scale[:, None], 0.0, alpha)
+    beta = np.where(np.abs(beta) < _ROUNDOFF * scale[:, None], 0.0, beta)
     return alpha, beta, residual
 
 

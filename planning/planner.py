@@ -11,19 +11,18 @@ with the open-loop controls of :mod:`planning.controls`.
 
 Search.  A family of kind ``subspace`` contributes ``xi = B y`` with ``y`` free,
 a ``ray`` ``xi = y b`` with ``y >= 0``, a ``cone`` ``xi = B y`` with ``y^T Q y = 0``
-and the sign conditions ``s xi_i >= 0``.  For each sequence of families (up to
+and the sign conditions ``s xi_i >= 0``.  Each sequence of families (up to
 ``segment_budget`` segments, consecutive repeats of a one-dimensional family
-merged) a nonlinear least-squares problem (``scipy.optimize.least_squares``)
-drives the pose error ``(position error (m), rotation vector error (rad))`` of
-``(g_start^-1 g_goal)^-1 prod exp(xi_i)`` to zero, with the family constraints as
-extra residuals, from several seeded random starts.  A first pass with a small
-penalty on ``|y|`` prefers short motions among the many exact ones of an
-under-determined sequence; a second pass without it polishes the solution to
-roundoff.  Among the exact solutions (pose error below ``1e-9`` m and rad,
-every field re-checked as decoupling), the plan of least total duration under
-the limits wins.  A fully actuated set (a six-dimensional subspace family) and
-any goal whose screw ``log(g_start^-1 g_goal)`` is itself a member get the single
-screw motion in closed form.
+merged) is a nonlinear least-squares problem in the ``y``, solved from several
+seeded random starts; all sequences of one length and all their starts are
+solved together by the batched Levenberg-Marquardt of :mod:`planning.search`,
+shortest sequences first.  Among the exact solutions (pose error below ``1e-9``
+m and rad), the plan of least total duration under the limits wins, once its
+fields are re-checked as decoupling (lazily, least duration first).  Longer
+sequences are tried only while no length has a solution (``exhaustive`` tries
+all).  A fully actuated set (a six-dimensional subspace family) and any goal
+whose screw ``log(g_start^-1 g_goal)`` is itself a member get the single screw
+motion in closed form.
 
 A goal the fields cannot reach is answered, not raised: status
 ``unreachable``, the directions of se(3) that the decoupling fields and their
@@ -47,7 +46,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import least_squares
 
 from models.actuators import COORDINATE_NAMES, ActuatorSet
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
@@ -59,7 +57,6 @@ from models.se3 import (
     se3_exp,
     se3_inverse,
     se3_log,
-    so3_log,
 )
 from models.trajectory import Trajectory, Verification, verify_by_simulation
 from models.vehicle import ModelError, Vehicle
@@ -68,9 +65,10 @@ from planning.controls import (
     PiecewisePolynomial,
     sample_times,
     segment_control_coefficients,
-    segment_control_factors,
+    segment_control_factors_batch,
 )
-from planning.timescaling import PROFILES, Profile, minimum_duration
+from planning.search import Candidate, compose, family_sequences, solve_sequences
+from planning.timescaling import PROFILES, Profile, minimum_durations
 
 Array = NDArray[np.float64]
 Fluid = Literal["ideal", "viscous"]
@@ -78,7 +76,6 @@ Status = Literal["planned", "unreachable"]
 
 GOAL_TOLERANCE_M = 1e-6
 GOAL_TOLERANCE_RAD = 1e-6
-_SEARCH_TOLERANCE = 1e-9  # what the least squares must reach, well inside the goal tolerance
 _MAX_SAMPLES = 200_000
 
 
@@ -193,180 +190,7 @@ class Plan:
 # --- the search -------------------------------------------------------------------
 
 
-def _sequences(
-    families: Sequence[DecouplingFamily], budget: int, cap: int, needed: int
-) -> list[list[int]]:
-    """Sequences of family indices, shortest first and within a length the most
-    parameters first.  Left out: consecutive repeats of a one-dimensional family (they
-    merge into one segment) and sequences with fewer parameters than ``needed`` (the
-    dimension of the goal's directions), which generically cannot reach it."""
-    out: list[list[int]] = []
-    for k in range(1, budget + 1):
-        level = []
-        for seq in itertools.product(range(len(families)), repeat=k):
-            if any(a == b and families[a].dimension == 1 for a, b in itertools.pairwise(seq)):
-                continue
-            if sum(families[i].dimension for i in seq) < needed:
-                continue
-            level.append(list(seq))
-        level.sort(key=lambda s: -sum(families[i].dimension for i in s))
-        out.extend(level)
-        if len(out) >= cap:
-            break
-    if not out and needed > 0:
-        # the budget is too small for a generic goal: still try what it allows (the
-        # goal may lie in a smaller set, e.g. a product of few motions)
-        return _sequences(families, budget, cap, 0)
-    return out[:cap]
-
-
-@dataclass(frozen=True)
-class _Candidate:
-    xis: Array  # (k, 6)
-    indices: tuple[int, ...]
-    error: float  # norm of the pose and constraint residuals (m and rad together)
-    exact: bool
-
-
-def _compose(xis: Array) -> Array:
-    """``exp(xi_1) ... exp(xi_k)`` of the rows of ``xis`` (4x4)."""
-    g = np.eye(4)
-    for m in se3_exp(xis):
-        g = g @ m
-    return g
-
-
-@dataclass(frozen=True)
-class _SequenceProblem:
-    """The least-squares problem of one sequence of families, evaluated on a batch of
-    parameter vectors at once (the finite-difference Jacobian is one batched call).
-
-    ``z`` stacks the coordinates ``y_i`` of every segment in its family's basis; the
-    residual is the pose error ``(p, log R)`` of ``target^-1 exp(xi_1)...exp(xi_k)``
-    (m, rad), then the family constraints: ``y^T Q y / |y|`` for cone equations
-    (homogeneous of degree one, so it weighs like a displacement) and
-    ``min(0, s xi_i)`` for sign conditions."""
-
-    families: tuple[DecouplingFamily, ...]
-    target_inverse: Array
-    offsets: Array = field(init=False)
-    _to_xis: Array = field(init=False)  # (n, 6k) block-diagonal map z -> (xi_1, ..., xi_k)
-    _constrained: tuple[int, ...] = field(init=False)
-
-    def __post_init__(self) -> None:
-        dims = [f.dimension for f in self.families]
-        offsets = np.concatenate([[0], np.cumsum(dims)]).astype(int)
-        to_xis = np.zeros((int(offsets[-1]), 6 * len(self.families)))
-        for k, f in enumerate(self.families):
-            to_xis[offsets[k] : offsets[k + 1], 6 * k : 6 * k + 6] = f.basis.T
-        constrained = tuple(
-            k for k, f in enumerate(self.families) if f.equations or f.sign_conditions
-        )
-        object.__setattr__(self, "offsets", offsets)
-        object.__setattr__(self, "_to_xis", to_xis)
-        object.__setattr__(self, "_constrained", constrained)
-
-    def lower_bounds(self) -> Array:
-        o = self.offsets
-        lower = np.full(int(o[-1]), -np.inf)
-        for f, start in zip(self.families, o[:-1], strict=True):
-            if f.kind == "ray":
-                lower[start] = 0.0
-        return lower
-
-    def xis(self, z: Array) -> Array:
-        """``(B, k, 6)`` displacements of a batch ``z (B, n)``."""
-        return (z @ self._to_xis).reshape(z.shape[0], len(self.families), 6)
-
-    def residuals(self, z: Array) -> Array:
-        """``(B, 6 + c)`` residuals of a batch ``z (B, n)``."""
-        xis = self.xis(z)
-        exps = se3_exp(xis)  # (B, k, 4, 4)
-        g = self.target_inverse @ exps[:, 0]
-        for k in range(1, exps.shape[1]):
-            g = g @ exps[:, k]
-        parts = [g[:, :3, 3], so3_log(g[:, :3, :3]).reshape(-1, 3)]
-        o = self.offsets
-        for k in self._constrained:
-            f = self.families[k]
-            y = z[:, o[k] : o[k + 1]]
-            norm = np.sqrt(np.einsum("bi,bi->b", y, y) + 1e-24)
-            for Q in f.equations:
-                scale = max(1.0, float(np.abs(Q).max()))
-                parts.append((np.einsum("bi,ij,bj->b", y, Q, y) / norm / scale)[:, None])
-            for i, sign in f.sign_conditions:
-                parts.append(np.minimum(0.0, sign * xis[:, k, i])[:, None])
-        return np.hstack(parts)
-
-
-def _solve_sequence(
-    families: Sequence[DecouplingFamily],
-    indices: Sequence[int],
-    target: Array,
-    rng: np.random.Generator,
-    starts: int,
-    scale: float,
-    needed: int,
-) -> list[_Candidate]:
-    problem = _SequenceProblem(tuple(families[i] for i in indices), se3_inverse(target))
-    lower = problem.lower_bounds()
-    n = lower.size
-    # more unknowns than the goal has directions: first prefer short motions
-    penalty = 1e-3 if n > needed else 0.0
-
-    def fun(z: Array, weight: float) -> Array:
-        r = problem.residuals(z[None, :])[0]
-        return np.concatenate([r, weight * z]) if weight > 0 else r
-
-    def jac(z: Array, weight: float) -> Array:
-        # central differences (one-sided at a bound), all 2n evaluations in one batch
-        h = 1e-6 * np.maximum(1.0, np.abs(z))
-        plus = z + h
-        minus = np.where(np.isfinite(lower), np.maximum(z - h, lower), z - h)
-        eye = np.eye(n)
-        r = problem.residuals(np.vstack([z + eye * (plus - z), z + eye * (minus - z)]))
-        J = ((r[:n] - r[n:]) / (plus - minus)[:, None]).T
-        return np.vstack([J, weight * eye]) if weight > 0 else J
-
-    found: list[_Candidate] = []
-    for _ in range(starts):
-        z = rng.standard_normal(n) * scale / np.sqrt(len(indices))
-        z = np.where(np.isfinite(lower), np.abs(z), z)
-        try:
-            # scipy's trust-region step divides by zero on exactly singular Jacobians (a
-            # zero-length segment); it recovers, the warning is noise
-            with np.errstate(divide="ignore", invalid="ignore"):
-                if penalty > 0:
-                    z = least_squares(
-                        fun, z, jac=jac, bounds=(lower, np.inf), args=(penalty,), max_nfev=30
-                    ).x
-                sol = least_squares(
-                    fun,
-                    z,
-                    jac=jac,
-                    bounds=(lower, np.inf),
-                    args=(0.0,),
-                    xtol=1e-15,
-                    ftol=1e-15,
-                    gtol=1e-15,
-                    # Gauss-Newton converges in ~15 steps from a good start; a start
-                    # still far after 40 is in the basin of a non-zero minimum
-                    max_nfev=40,
-                )
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        r = fun(sol.x, 0.0)
-        error = float(np.linalg.norm(r[:6]))
-        constraints = float(np.linalg.norm(r[6:])) if r.size > 6 else 0.0
-        exact = error <= _SEARCH_TOLERANCE and constraints <= _SEARCH_TOLERANCE
-        xis = problem.xis(sol.x[None, :])[0]
-        found.append(_Candidate(xis, tuple(indices), error + constraints, exact))
-        if sum(c.exact for c in found) >= 2:
-            break
-    return found
-
-
-def _same(a: _Candidate, b: _Candidate) -> bool:
+def _same(a: Candidate, b: Candidate) -> bool:
     return a.xis.shape == b.xis.shape and bool(np.allclose(a.xis, b.xis, atol=1e-6))
 
 
@@ -375,7 +199,7 @@ def _members_verified(
     actuators: ActuatorSet,
     fluid: Fluid,
     families: Sequence[DecouplingFamily],
-    candidate: _Candidate,
+    candidate: Candidate,
 ) -> bool:
     for xi, idx in zip(candidate.xis, candidate.indices, strict=True):
         if np.linalg.norm(xi) == 0.0:
@@ -387,12 +211,12 @@ def _members_verified(
     return True
 
 
-def _drop_empty(candidate: _Candidate) -> _Candidate:
+def _drop_empty(candidate: Candidate) -> Candidate:
     """Leave out segments too short to matter: removing one of extent below 1e-8 moves
     the end by less than that (the goal tolerance is 1e-6), and a rest-to-rest motion
     over it would only cost time or, without control bounds, huge brief controls."""
     keep = [k for k, xi in enumerate(candidate.xis) if np.linalg.norm(xi) > 1e-8]
-    return _Candidate(
+    return Candidate(
         candidate.xis[keep].reshape(-1, 6),
         tuple(candidate.indices[k] for k in keep),
         candidate.error,
@@ -467,15 +291,47 @@ def segment_duration(segments: Sequence[PlanSegment]) -> float:
     return float(sum(s.duration_s for s in segments))
 
 
-def _total_duration(
+def _total_durations(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: Fluid,
+    candidates: Sequence[Candidate],
+    limits: Limits,
+    profile: Profile,
+) -> list[float]:
+    """Least total duration (s) of each candidate, all segments evaluated at once."""
+    if not candidates:
+        return []
+    xis = np.vstack([c.xis for c in candidates])
+    durations = _least_durations(vehicle, actuators, fluid, xis, limits, profile)[2]
+    ends = np.cumsum([len(c.xis) for c in candidates])
+    return [float(d.sum()) for d in np.split(durations, ends[:-1])]
+
+
+def _least_durations(
     vehicle: Vehicle,
     actuators: ActuatorSet,
     fluid: Fluid,
     xis: Array,
     limits: Limits,
     profile: Profile,
-) -> float:
-    return sum(_least_duration(vehicle, actuators, fluid, xi, limits, profile)[2] for xi in xis)
+) -> tuple[Array, Array, Array, list[str]]:
+    """The control factors ``alpha, beta (N, m)`` of the motions ``exp(xi)`` of the rows
+    of ``xis (N, 6)``, their least rest-to-rest durations (s) under ``limits`` and the
+    control bounds, and the limits that bind."""
+    alpha, beta, _ = segment_control_factors_batch(
+        vehicle, actuators.fields, fluid == "viscous", xis
+    )
+    durations, binding = minimum_durations(
+        profile,
+        xis,
+        alpha,
+        beta,
+        max_speed_mps=limits.max_speed_mps,
+        max_angular_rate_radps=limits.max_angular_rate_radps,
+        max_controls=actuators.max_controls,
+    )
+    return alpha, beta, durations, binding
 
 
 def _least_duration(
@@ -486,19 +342,11 @@ def _least_duration(
     limits: Limits,
     profile: Profile,
 ) -> tuple[Array, Array, float, str]:
-    """The control factors of the motion ``exp(xi)`` and its least rest-to-rest duration
-    under ``limits`` and the control bounds, with the limit that binds."""
-    alpha, beta, _ = segment_control_factors(vehicle, actuators.fields, fluid == "viscous", xi)
-    duration, binding = minimum_duration(
-        profile,
-        xi,
-        alpha,
-        beta,
-        max_speed_mps=limits.max_speed_mps,
-        max_angular_rate_radps=limits.max_angular_rate_radps,
-        max_controls=actuators.max_controls,
+    """:func:`_least_durations` of one motion."""
+    alpha, beta, durations, binding = _least_durations(
+        vehicle, actuators, fluid, np.asarray(xi, dtype=float)[None, :], limits, profile
     )
-    return alpha, beta, duration, binding
+    return alpha[0], beta[0], float(durations[0]), binding[0]
 
 
 def _sample(
@@ -598,7 +446,7 @@ def assemble_plan(
     else:
         dt = max(float(sample_dt_s), total / max(max_samples - 1, 1))
     samples = _sample(segments, start, controls, dt)
-    reached = se3_compose(start, _compose(X)) if len(X) else start
+    reached = se3_compose(start, compose(X)) if len(X) else start
     composition = se3_distance(reached, goal)
     timings["assembly"] = time.perf_counter() - t0
     missing = missing_directions if missing_directions is not None else np.zeros((6, 0))
@@ -809,19 +657,30 @@ def plan_motion(
             **common,  # type: ignore[arg-type]
         )
 
-    best: _Candidate | None = None
-    best_duration = np.inf
-    exact: list[tuple[float, _Candidate]] = []  # every verified-member solution found
-    closest: _Candidate | None = None
+    # exact solutions by duration; their fields are re-checked as decoupling lazily,
+    # least duration first, since only the few that get simulated need it
+    exact: list[tuple[float, Candidate]] = []
+    checked: dict[int, bool] = {}
+
+    def verified(cand: Candidate) -> bool:
+        if id(cand) not in checked:
+            checked[id(cand)] = _members_verified(vehicle, actuators, fluid, families, cand)
+        return checked[id(cand)]
+
+    def least(items: list[tuple[float, Candidate]]) -> Candidate | None:
+        items.sort(key=lambda item: item[0])
+        return next((c for _, c in items if verified(c)), None)
+
+    closest: Candidate | None = None
     tried = 0
     # the single screw motion, when it is a member of some family
     for idx, fam in enumerate(families):
-        cand = _Candidate(screw[None, :], (idx,), 0.0, True)
-        if fam.contains(screw) and _members_verified(vehicle, actuators, fluid, families, cand):
-            duration = _total_duration(vehicle, actuators, fluid, cand.xis, limits, profile)
-            exact.append((duration, cand))
-            if duration < best_duration:
-                best, best_duration = cand, duration
+        cand = Candidate(screw[None, :], (idx,), 0.0, True)
+        if fam.contains(screw):
+            exact.append(
+                (_least_duration(vehicle, actuators, fluid, screw, limits, profile)[2], cand)
+            )
+    best = least(exact)
     missing = analysis.missing_directions
     off_algebra = bool(missing.size) and float(np.linalg.norm(missing.T @ screw)) > 1e-9
     if off_algebra:
@@ -832,26 +691,22 @@ def plan_motion(
     if best is None or (exhaustive and not analysis.fully_actuated):
         rng = np.random.default_rng(seed)
         scale = max(float(np.linalg.norm(screw)), 1.0)
-        solved_length = 1 if best is not None else None
-        for seq in _sequences(families, segment_budget, max_sequences, needed):
-            if solved_length is not None and len(seq) > solved_length and not exhaustive:
-                break
-            tried += 1
-            # once the length is solved, the rest of it only gets one start each
-            tries = starts if best is None or exhaustive else 1
-            for cand in _solve_sequence(families, seq, target, rng, tries, scale, needed):
+        sequences = family_sequences(families, segment_budget, max_sequences, needed)
+        target_inverse = se3_inverse(target)
+        for _, group in itertools.groupby(sequences, key=len):
+            if best is not None and not exhaustive:
+                break  # more rest-to-rest segments rarely make a faster plan
+            level = list(group)
+            tried += len(level)
+            # every sequence of one length, from every start, in one batched search
+            found = solve_sequences(families, level, target_inverse, rng, starts, scale, needed)
+            for cand in found:
                 if closest is None or cand.error < closest.error:
                     closest = cand
-                if not cand.exact:
-                    continue
-                cand = _drop_empty(cand)
-                if not _members_verified(vehicle, actuators, fluid, families, cand):
-                    continue
-                duration = _total_duration(vehicle, actuators, fluid, cand.xis, limits, profile)
-                exact.append((duration, cand))
-                if duration < best_duration:
-                    best, best_duration = cand, duration
-                    solved_length = len(seq) if solved_length is None else solved_length
+            solved = [_drop_empty(c) for c in found if c.exact]
+            durations = _total_durations(vehicle, actuators, fluid, solved, limits, profile)
+            exact.extend(zip(durations, solved, strict=True))
+            best = least(exact)
     timings["search"] = time.perf_counter() - t1
 
     if best is not None:
@@ -860,7 +715,10 @@ def plan_motion(
         rejected: Plan | None = None
         exact.sort(key=lambda item: item[0])
         distinct = [c for k, (_, c) in enumerate(exact) if k == 0 or not _same(c, exact[k - 1][1])]
-        for cand in distinct[: max(1, max_verifications)]:
+        checked_ok = (c for c in distinct if verified(c))
+        simulated = 0
+        for cand in itertools.islice(checked_ok, max(1, max_verifications)):
+            simulated += 1
             plan = assemble_plan(
                 vehicle,
                 actuators,
@@ -881,11 +739,10 @@ def plan_motion(
                 return plan
             rejected = rejected or plan
         assert rejected is not None
-        if len(distinct) > 1:
-            tried_n = min(len(distinct), max(1, max_verifications))
+        if simulated > 1:
             rejected = dataclasses.replace(
                 rejected,
-                reason=rejected.reason + f" (and {tried_n - 1} other exact plan(s) also failed)",
+                reason=rejected.reason + f" (and {simulated - 1} other exact plan(s) also failed)",
             )
         return rejected
 
@@ -906,7 +763,7 @@ def plan_motion(
             f"(tried {tried} sequences); raise segment_budget or refine with the OCP"
         )
     closest_xis = closest.xis if closest is not None else np.zeros((0, 6))
-    closest_pose = se3_compose(start, _compose(closest_xis)) if len(closest_xis) else start
+    closest_pose = se3_compose(start, compose(closest_xis)) if len(closest_xis) else start
     empty = PiecewisePolynomial(np.zeros(1), (), actuators.size)
     samples = Trajectory(
         t_s=np.zeros(1),

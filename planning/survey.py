@@ -166,9 +166,9 @@ class Survey:
         return not self.needs_refinement
 
 
-
 # below this a transect of any length lasts so long that its time scaling overflows
 MIN_AVERAGE_SPEED_MPS = 1e-3
+
 
 def _key(relative: Array, rotation: Array | None) -> bytes:
     # left-invariance: a plan depends on the relative displacement only, and so does its

@@ -19,6 +19,8 @@ Durations are in s, ``s`` is dimensionless.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import cache
 from typing import Literal
 
 import numpy as np
@@ -81,6 +83,115 @@ def control_shape(profile: Profile, alpha: ArrayLike, beta: ArrayLike) -> list[P
     return [d2 * float(a[k]) + d1 * d1 * float(b[k]) for k in range(a.size)]
 
 
+@dataclass(frozen=True)
+class _ShapeTerms:
+    """``p_a = alpha_a f'' + beta_a f'^2`` and its slope ``alpha_a f''' + beta_a (f'^2)'``
+    are linear in four fixed polynomials: their ascending coefficients, padded to one
+    length, the degree ``d`` of ``(f'^2)'`` (the slope's degree when ``beta_a != 0``)
+    and the roots in ``(0, 1)`` of ``f'''`` (the critical points when ``beta_a = 0``)."""
+
+    f2: Array
+    f1_squared: Array
+    f3: Array
+    f1_squared_slope: Array
+    degree: int
+    f3_roots: Array
+
+
+@cache
+def _shape_terms(profile: Profile) -> _ShapeTerms:
+    f = profile_polynomial(profile)
+    d1, d2 = f.deriv(), f.deriv(2)
+    terms = [d2, d1 * d1, d2.deriv(), (d1 * d1).deriv()]
+    n = max(t.coef.size for t in terms)
+    padded = []
+    for t in terms:
+        c = np.zeros(n)
+        c[: t.coef.size] = t.coef
+        padded.append(c)
+    roots = d2.deriv().roots() if d2.deriv().degree() >= 1 else np.zeros(0)
+    real = roots[np.abs(roots.imag) < 1e-12].real
+    f2, f1_squared, f3, f1_squared_slope = padded
+    inside = real[(real > 0.0) & (real < 1.0)]
+    return _ShapeTerms(f2, f1_squared, f3, f1_squared_slope, terms[3].degree(), inside)
+
+
+def control_shape_abs_max(profile: Profile, alpha: ArrayLike, beta: ArrayLike) -> Array:
+    """``max |p_a(tau)|`` on ``[0, 1]`` of the control shapes of :func:`control_shape`,
+    for ``alpha, beta`` of shape ``(..., m)`` at once.
+
+    Exact: the maximum is at an end or at a real critical point, a root of the slope,
+    found as an eigenvalue of its companion matrix (what ``np.roots`` does, here
+    batched over every control of every segment: the planner calls this for each
+    candidate plan)."""
+    a = np.asarray(alpha, dtype=float)
+    b = np.asarray(beta, dtype=float)
+    terms = _shape_terms(profile)
+    flat_a, flat_b = a.reshape(-1), b.reshape(-1)
+    shapes = flat_a[:, None] * terms.f2 + flat_b[:, None] * terms.f1_squared  # (K, n)
+    d = terms.degree
+    taus = np.full((flat_a.size, d + 2), np.nan)
+    taus[:, 0], taus[:, 1] = 0.0, 1.0
+    general = flat_b != 0.0
+    if np.any(general):
+        ga, gb = flat_a[general, None], flat_b[general, None]
+        slope = ga * terms.f3[:d] + gb * terms.f1_squared_slope[:d]
+        monic = slope / (gb * terms.f1_squared_slope[d])  # ascending c_0 .. c_{d-1}
+        companion = np.zeros((monic.shape[0], d, d))
+        companion[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+        companion[:, :, -1] = -monic
+        roots = np.linalg.eigvals(companion)
+        real = np.where(np.abs(roots.imag) < 1e-9, roots.real, np.nan)
+        taus[general, 2:] = np.where((real > 0.0) & (real < 1.0), real, np.nan)
+    fixed = terms.f3_roots
+    if fixed.size and not np.all(general):
+        taus[~general, 2 : 2 + fixed.size] = fixed
+    powers = np.nan_to_num(taus)[:, :, None] ** np.arange(shapes.shape[1])
+    values = np.abs(np.einsum("kjn,kn->kj", powers, shapes))
+    values[np.isnan(taus)] = 0.0
+    return values.max(axis=1).reshape(a.shape)
+
+
+def minimum_durations(
+    profile: Profile,
+    xis: ArrayLike,
+    alpha: ArrayLike,
+    beta: ArrayLike,
+    *,
+    max_speed_mps: float,
+    max_angular_rate_radps: float,
+    max_controls: ArrayLike,
+) -> tuple[Array, list[str]]:
+    """Least durations (s) of rest-to-rest segments of displacements ``xis (N, 6)``
+    under the limits, with ``alpha, beta (N, m)`` their control factors.
+
+    Speed ``|nu| = s' |xi_nu|`` and angular rate ``|Omega| = s' |xi_Omega|`` peak at
+    ``peak_rate / T``; each control is ``p_a(tau) / T^2`` (:func:`control_shape`), so the
+    duration that brings every control within ``|sigma_a| <= max_controls[a]`` is
+    ``sqrt(max |p_a| / max_controls[a])``: the stretch is computed exactly, not searched.
+
+    Returns the durations and the names of the binding limits (``max_speed``,
+    ``max_angular_rate`` or ``max_controls[a]``).
+    """
+    x = np.atleast_2d(np.asarray(xis, dtype=float))
+    rate = peak_rate(profile)
+    bounds = np.asarray(max_controls, dtype=float)
+    finite = np.flatnonzero(np.isfinite(bounds))
+    peaks = control_shape_abs_max(profile, np.atleast_2d(alpha), np.atleast_2d(beta))
+    options = np.column_stack(
+        [
+            rate * np.linalg.norm(x[:, :3], axis=1) / max_speed_mps,
+            rate * np.linalg.norm(x[:, 3:], axis=1) / max_angular_rate_radps,
+            np.sqrt(peaks[:, finite] / bounds[finite]),
+        ]
+    )
+    names = ["max_speed", "max_angular_rate"] + [f"max_controls[{k}]" for k in finite]
+    binding = np.argmax(options, axis=1)  # the first of the largest, as max() picks
+    # the bounds hold with equality at the binding limit; keep roundoff on the safe side
+    durations = options[np.arange(x.shape[0]), binding] * (1.0 + 1e-12)
+    return durations, [names[k] for k in binding]
+
+
 def minimum_duration(
     profile: Profile,
     xi: ArrayLike,
@@ -91,27 +202,14 @@ def minimum_duration(
     max_angular_rate_radps: float,
     max_controls: ArrayLike,
 ) -> tuple[float, str]:
-    """Least duration (s) of a rest-to-rest segment of displacement ``xi`` under the limits.
-
-    Speed ``|nu| = s' |xi_nu|`` and angular rate ``|Omega| = s' |xi_Omega|`` peak at
-    ``peak_rate / T``; each control is ``p_a(tau) / T^2`` (:func:`control_shape`), so the
-    duration that brings every control within ``|sigma_a| <= max_controls[a]`` is
-    ``sqrt(max |p_a| / max_controls[a])``: the stretch is computed exactly, not searched.
-
-    Returns the duration and the name of the binding limit (``max_speed``,
-    ``max_angular_rate`` or ``max_controls[a]``).
-    """
-    x = np.asarray(xi, dtype=float)
-    rate = peak_rate(profile)
-    bounds = np.asarray(max_controls, dtype=float)
-    options = [
-        (rate * float(np.linalg.norm(x[:3])) / max_speed_mps, "max_speed"),
-        (rate * float(np.linalg.norm(x[3:])) / max_angular_rate_radps, "max_angular_rate"),
-    ]
-    for k, p in enumerate(control_shape(profile, alpha, beta)):
-        if np.isfinite(bounds[k]):
-            duration = float(np.sqrt(polynomial_abs_max(p) / bounds[k]))
-            options.append((duration, f"max_controls[{k}]"))
-    duration, binding = max(options, key=lambda item: item[0])
-    # the bounds hold with equality at the binding limit; keep roundoff on the safe side
-    return duration * (1.0 + 1e-12), binding
+    """:func:`minimum_durations` of one segment: its least duration (s) and binding limit."""
+    durations, binding = minimum_durations(
+        profile,
+        np.asarray(xi, dtype=float)[None, :],
+        np.asarray(alpha, dtype=float)[None, :],
+        np.asarray(beta, dtype=float)[None, :],
+        max_speed_mps=max_speed_mps,
+        max_angular_rate_radps=max_angular_rate_radps,
+        max_controls=max_controls,
+    )
+    return float(durations[0]), binding[0]

@@ -6,13 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models.actuators import torpedo_inputs
+from models.actuators import from_fields, torpedo_inputs
+from models.connection import connection_with_drag
 from models.vehicle import remus100_paper
 from planning.controls import (
     PiecewisePolynomial,
     sample_times,
     segment_control_coefficients,
     segment_control_factors,
+    segment_control_factors_batch,
 )
 from planning.timescaling import scaling
 
@@ -70,3 +72,30 @@ def test_paper_eq_43_first_leg_reproduced() -> None:
     assert np.all(c[1] == 0.0)  # no rudder on a straight transect (eq. 44)
     # the constant term is m1 * 6 L / T^2 (N): what accelerates the vehicle from rest
     assert c[0, 0] == pytest.approx(31.43 * 6 * 1e4 / 6250.0**2, rel=1e-12)
+
+
+@pytest.mark.parametrize("drag", [False, True])
+def test_batched_control_factors_solve_y_alpha_and_y_beta(drag: bool) -> None:
+    """Each row of the batch against the connection of models.connection: ``Y alpha = xi``
+    and ``Y beta = nabla~_xi xi`` (to 1e-12 relative) for fields in span Y, and the
+    residual is the part of ``nabla~_xi xi`` outside span Y."""
+    vehicle = remus100_paper()
+    rng = np.random.default_rng(2)
+    Y = rng.standard_normal((6, 6))
+    actuators = from_fields(Y, names=[f"u{k}" for k in range(6)])
+    xis = rng.standard_normal((7, 6))
+    alpha, beta, residual = segment_control_factors_batch(vehicle, actuators.fields, drag, xis)
+    for n, xi in enumerate(xis):
+        acc = connection_with_drag(vehicle.metric, vehicle.drag if drag else None, xi)
+        np.testing.assert_allclose(Y @ alpha[n], xi, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(Y @ beta[n], acc, rtol=1e-12, atol=1e-12 * np.abs(acc).max())
+        assert residual[n] < 1e-12  # six independent fields span everything
+    # two fields: the residual is the relative least-squares miss
+    two = Y[:, :2]
+    _, beta2, residual2 = segment_control_factors_batch(vehicle, two, drag, xis)
+    for n, xi in enumerate(xis):
+        acc = connection_with_drag(vehicle.metric, vehicle.drag if drag else None, xi)
+        best, *_ = np.linalg.lstsq(two, acc, rcond=None)
+        np.testing.assert_allclose(beta2[n], best, rtol=1e-10, atol=1e-12 * np.abs(acc).max())
+        miss = np.linalg.norm(two @ best - acc) / np.linalg.norm(acc)
+        assert residual2[n] == pytest.approx(miss, rel=1e-9)

@@ -8,7 +8,9 @@ from numpy.polynomial import Polynomial
 
 from planning.timescaling import (
     control_shape,
+    control_shape_abs_max,
     minimum_duration,
+    minimum_durations,
     peak_rate,
     polynomial_abs_max,
     profile_polynomial,
@@ -93,3 +95,37 @@ def test_minimum_duration_meets_every_limit_and_binds_one(profile: str) -> None:
         ]
         assert max(ratios) <= 1.0 + 1e-9
         assert max(ratios) == pytest.approx(1.0, rel=1e-6), binding
+
+
+@pytest.mark.parametrize("profile", ["cubic", "quintic"])
+def test_batched_control_peaks_match_dense_sampling(profile: str) -> None:
+    """The companion-matrix peaks of every control shape, batched, against the shapes
+    sampled at 20001 points (a peak between samples is at most ~1e-9 relative higher):
+    rows with beta = 0 (critical points fixed), alpha = 0 and both zero included."""
+    rng = np.random.default_rng(11)
+    alpha = rng.standard_normal((40, 3)) * rng.choice([1e-3, 1.0, 1e3], size=(40, 1))
+    beta = rng.standard_normal((40, 3))
+    beta[:5] = 0.0
+    alpha[5:10] = 0.0
+    alpha[10, 0] = beta[10, 0] = 0.0
+    peaks = control_shape_abs_max(profile, alpha, beta)  # type: ignore[arg-type]
+    assert peaks.shape == (40, 3)
+    for n in range(40):
+        shapes = control_shape(profile, alpha[n], beta[n])  # type: ignore[arg-type]
+        dense = np.array([np.abs(p(TAU)).max() for p in shapes])
+        np.testing.assert_allclose(peaks[n], dense, rtol=1e-7, atol=1e-300)
+        assert np.all(peaks[n] >= dense * (1 - 1e-12))
+    assert peaks[10, 0] == 0.0
+
+
+def test_batched_durations_equal_the_one_segment_durations() -> None:
+    rng = np.random.default_rng(5)
+    xis = rng.standard_normal((12, 6))
+    alpha, beta = rng.standard_normal((12, 2)), rng.standard_normal((12, 2))
+    limits = dict(max_speed_mps=1.5, max_angular_rate_radps=0.4, max_controls=[20.0, np.inf])
+    durations, bindings = minimum_durations("quintic", xis, alpha, beta, **limits)  # type: ignore[arg-type]
+    for n in range(12):
+        one = minimum_duration("quintic", xis[n], alpha[n], beta[n], **limits)  # type: ignore[arg-type]
+        assert durations[n] == pytest.approx(one[0], rel=1e-14)
+        assert bindings[n] == one[1]
+    assert set(bindings) <= {"max_speed", "max_angular_rate", "max_controls[0]"}
