@@ -690,7 +690,11 @@ def plan_motion(
     needed = 0 if off_algebra else analysis.lie_algebra_dimension
     if best is None or (exhaustive and not analysis.fully_actuated):
         rng = np.random.default_rng(seed)
-        scale = max(float(np.linalg.norm(screw)), 1.0)
+        # the size of the goal's displacement (m, rad) sets that of the random starts
+        scale = (
+            max(float(np.linalg.norm(target[:3, 3])), 1.0),
+            max(float(np.linalg.norm(screw[3:])), 0.5),
+        )
         sequences = family_sequences(families, segment_budget, max_sequences, needed)
         target_inverse = se3_inverse(target)
         for _, group in itertools.groupby(sequences, key=len):

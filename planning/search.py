@@ -273,20 +273,28 @@ def solve_sequences(
     target_inverse: Array,
     rng: np.random.Generator,
     starts: int,
-    scale: float,
+    scale: tuple[float, float],
     needed: int,
 ) -> list[Candidate]:
-    """Solve every sequence from ``starts`` random starts (parameters of size about
-    ``scale``, m and rad); returns the distinct exact solutions of each sequence, or
-    its closest one when none is exact."""
+    """Solve every sequence from ``starts`` random starts (twice as many for a sequence
+    with more parameters than ``needed``: its exact solutions form a continuum, and
+    more starts find shorter ones); returns the distinct exact solutions of each
+    sequence, or its closest one when none is exact.
+
+    ``scale`` is the size of the goal's displacement, translation (m) and rotation
+    (rad): a start draws each segment's displacement with about ``scale / sqrt(k)``
+    in each part and projects it on the segment's family, so that a rotation starts
+    at a sensible angle even when the goal is far away."""
     batch = SequenceBatch(families, sequences, target_inverse)
-    S, n = len(batch.sequences), batch.size
-    pid = np.repeat(np.arange(S), starts)
-    z = rng.standard_normal((pid.size, n)) * scale / np.sqrt(batch.lengths[pid])[:, None]
+    S, n, k = len(batch.sequences), batch.size, batch.segments
+    dof = batch.active.sum(axis=1)
+    pid = np.repeat(np.arange(S), np.where(dof > needed, 2 * starts, starts))
+    size = np.repeat(np.asarray(scale, dtype=float), 3)  # (6,)
+    xis = rng.standard_normal((pid.size, k, 6)) * size / np.sqrt(batch.lengths[pid])[:, None, None]
+    z = np.einsum("pnm,pm->pn", batch.to_xis[pid], xis.reshape(pid.size, 6 * k))
     z = np.where(np.isfinite(batch.lower[pid]), np.abs(z), z) * batch.active[pid]
-    dof = batch.active.sum(axis=1)[pid]
     # more unknowns than the goal has directions: first prefer short motions
-    weight = np.where(dof > needed, PENALTY, 0.0)
+    weight = np.where(dof[pid] > needed, PENALTY, 0.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if np.any(weight > 0):
             z = _levenberg_marquardt(batch, z, pid, weight, PENALTY_ITERATIONS)

@@ -19,6 +19,7 @@ from models.se3 import (
     se3_distance,
     se3_exp,
     se3_from_parts,
+    so3_log,
 )
 from models.vehicle import ModelError, Vehicle, remus100_paper, remus100_righting
 from planning.planner import Limits, Plan, plan_motion
@@ -218,6 +219,38 @@ def test_generic_goal_with_surge_pitch_yaw(remus: Vehicle) -> None:
     if plan.status != "planned":
         assert "open-loop unstable" in plan.reason
         assert plan.verification is not None and plan.verification.final_position_error_m > 1e-5
+
+
+@pytest.mark.parametrize(
+    ("inputs", "seed"), [("torpedo-surge-pitch-yaw", 1), ((1, 5, 6), 2), ((1, 4, 5, 6), 3)]
+)
+def test_plans_are_not_far_longer_than_the_physics_requires(
+    remus: Vehicle, inputs: object, seed: int
+) -> None:
+    """Search quality.  No rest-to-rest plan can beat ``1.5 |b| / v_max`` or
+    ``1.5 theta / omega_max`` (the cubic's average rate is 2/3 of its peak, and the path
+    is at least as long as the straight line or the rotation angle): check that bound
+    holds, and that the plan found is within 5 times it.  The earlier search (one
+    problem at a time, random starts as large as the goal's distance in rotation too)
+    returned 8 of these 9 plans at 6 to 8 times the bound."""
+    actuators = (
+        torpedo_inputs(remus, inputs)  # type: ignore[arg-type]
+        if isinstance(inputs, str)
+        else coordinate_inputs(remus, inputs)  # type: ignore[arg-type]
+    )
+    rng = np.random.default_rng(seed)
+    start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+    for _ in range(3):
+        goal = pose(*rng.uniform(-15, 15, 2), 10.0 + rng.uniform(-5, 5), *rng.uniform(-0.4, 0.4, 3))
+        plan = plan_motion(remus, actuators, "viscous", start, goal, LIMITS, verify=False)
+        assert plan.planned, plan.reason
+        angle = float(np.linalg.norm(so3_log(goal[:3, :3])))
+        bound = max(
+            1.5 * float(np.linalg.norm(goal[:3, 3] - start[:3, 3])) / LIMITS.max_speed_mps,
+            1.5 * angle / LIMITS.max_angular_rate_radps,
+        )
+        assert plan.total_duration_s >= bound * (1 - 1e-9)
+        assert plan.total_duration_s <= 5.0 * bound, [s.description for s in plan.segments]
 
 
 def test_torpedo_surge_rudder_plans_planar_goal_with_reverse_turns(remus: Vehicle) -> None:

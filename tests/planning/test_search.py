@@ -26,7 +26,7 @@ def test_surge_then_yaw_recovers_the_extents() -> None:
     surge, yaw = family("subspace", 0), family("subspace", 5)
     target = se3_exp(np.array([7.5, 0, 0, 0, 0, 0])) @ se3_exp(np.array([0, 0, 0, 0, 0, -1.2]))
     found = solve_sequences(
-        [surge, yaw], [[0, 1]], se3_inverse(target), np.random.default_rng(0), 4, 7.6, 2
+        [surge, yaw], [[0, 1]], se3_inverse(target), np.random.default_rng(0), 4, (7.5, 1.2), 2
     )
     exact = [c for c in found if c.exact]
     assert exact
@@ -47,7 +47,7 @@ def test_a_ray_that_would_need_reversing_is_not_exact() -> None:
     forward = family("ray", 0)
     target = se3_exp(np.array([-3.0, 0, 0, 0, 0, 0]))
     found = solve_sequences(
-        [forward], [[0]], se3_inverse(target), np.random.default_rng(1), 3, 3.0, 1
+        [forward], [[0]], se3_inverse(target), np.random.default_rng(1), 3, (3.0, 0.5), 1
     )
     assert not any(c.exact for c in found)
     assert found[0].xis[0, 0] == pytest.approx(0.0, abs=1e-12)
@@ -63,11 +63,11 @@ def test_cone_and_sign_conditions_hold_at_an_exact_solution() -> None:
     good = se3_exp(np.array([2.0, 2.0, 0, 0, 0, 0]))
     bad = se3_exp(np.array([2.0, -2.0, 0, 0, 0, 0]))
     rng = np.random.default_rng(2)
-    hit = solve_sequences([cone], [[0]], se3_inverse(good), rng, 4, 3.0, 2)
+    hit = solve_sequences([cone], [[0]], se3_inverse(good), rng, 4, (3.0, 0.5), 2)
     assert any(c.exact for c in hit)
     xi = next(c for c in hit if c.exact).xis[0]
     np.testing.assert_allclose(xi, [2.0, 2.0, 0, 0, 0, 0], atol=1e-9)
-    miss = solve_sequences([cone], [[0]], se3_inverse(bad), rng, 4, 3.0, 2)
+    miss = solve_sequences([cone], [[0]], se3_inverse(bad), rng, 4, (3.0, 0.5), 2)
     assert not any(c.exact for c in miss)
 
 
