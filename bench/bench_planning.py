@@ -66,9 +66,13 @@ def main() -> None:
 
     plan = plan_motion(vehicle, rudder, "viscous", start, goal, limits)
     print(f"plan, {len(plan.segments)} segments ({plan.status}):")
-    search = median_time(three(False), repeats)
+    search = median_time(three(False), 3 * repeats)
+    search_cpu = median_time(three(False), 3 * repeats, clock="cpu")
     verified = median_time(three(True), repeats)
-    print(f"  search + controls      median {search * 1e3:9.1f} ms   (target < 20 ms)")
+    print(
+        f"  search + controls      median {search * 1e3:9.1f} ms   (target < 20 ms; "
+        f"CPU time {search_cpu * 1e3:.1f} ms, which load on a shared machine inflates less)"
+    )
     print(f"  with simulation check  median {verified * 1e3:9.1f} ms")
     screw_goal = se3_from_parts(euler_zyx_to_rotation(0.2, 0.1, 1.0), [5.0, 3.0, 12.0])
     screw = median_time(

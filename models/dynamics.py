@@ -24,6 +24,7 @@ calls it symbolically.
 
 from __future__ import annotations
 
+import re
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -105,14 +106,19 @@ _FUNCTIONS: OrderedDict[bytes, ca.Function] = OrderedDict()
 _FUNCTIONS_CACHED = 64
 
 
-def _cached_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Function:
-    """:func:`build_dynamics_function`, cached on the numbers it bakes in (building it
-    takes milliseconds; every request of the service brings new but equal objects)."""
+def _content_key(vehicle: Vehicle, actuators: ActuatorSet) -> bytes:
+    """The numbers the dynamics function bakes in, as bytes (a cache key)."""
     v = vehicle
-    key = b"".join(
+    return b"".join(
         np.asarray(a, dtype=float).tobytes()
         for a in (v.metric, v.drag, [v.weight_n, v.buoyancy_n], v.cg_m, v.cb_m, actuators.fields)
     )
+
+
+def _cached_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Function:
+    """:func:`build_dynamics_function`, cached on the numbers it bakes in (building it
+    takes milliseconds; every request of the service brings new but equal objects)."""
+    key = _content_key(vehicle, actuators)
     function = _FUNCTIONS.get(key)
     if function is None:
         function = build_dynamics_function(vehicle, actuators)
@@ -230,3 +236,106 @@ def simulate(
     q = states[:, 3:7]
     states[:, 3:7] = q / np.linalg.norm(q, axis=1, keepdims=True)
     return SimulationResult(t_s=times, states=states, success=ok, message=message)
+
+
+# --- piecewise-polynomial controls, integrated by CVODES -----------------------------
+
+POINTS_PER_SEGMENT = 64  # output points per segment of simulate_piecewise_polynomial
+# CVODES steps allowed between two output points: a stable plan takes tens; more means
+# the state is blowing up, and the check should say so rather than grind on
+MAX_STEPS = 5_000
+_INTEGRATORS: OrderedDict[tuple[object, ...], ca.Function] = OrderedDict()
+
+
+def _segment_integrator(
+    model: DynamicsModel, degree: int, rtol: float, atol: float, points: int
+) -> ca.Function:
+    """CVODES over one segment in normalised time ``tau = t' / T`` (``t'`` the local
+    time, s), outputs at ``tau = 1/points, ..., 1``: ``dx/dtau = T f(x, C p(T tau), c)``
+    with ``p(t') = (1, t', ..., t'^degree)``, parameters ``(T, vec(C), c)``.
+
+    Adams with functional iteration (the dynamics are not stiff); the normalised time
+    makes one integrator serve every segment of every duration, so it is built once
+    per dynamics function, degree and tolerances (about 2 ms) and cached."""
+    key = (_content_key(model.vehicle, model.actuators), degree, rtol, atol, points)
+    integrator = _INTEGRATORS.get(key)
+    if integrator is not None:
+        _INTEGRATORS.move_to_end(key)
+        return integrator
+    m = model.actuators.size
+    x = ca.SX.sym("x", STATE_SIZE)
+    tau = ca.SX.sym("tau")
+    duration = ca.SX.sym("T")
+    coefficients = ca.SX.sym("C", m, degree + 1)
+    current = ca.SX.sym("current", 3)
+    local = duration * tau
+    powers = ca.vertcat(*[local**k for k in range(degree + 1)])
+    ode = duration * model.function(x, coefficients @ powers, current)
+    dae = {"x": x, "t": tau, "p": ca.vertcat(duration, ca.vec(coefficients), current), "ode": ode}
+    options = {
+        "abstol": atol,
+        "reltol": rtol,
+        "linear_multistep_method": "adams",
+        "nonlinear_solver_iteration": "functional",
+        "max_num_steps": MAX_STEPS,
+    }
+    grid = np.arange(1, points + 1) / points
+    integrator = ca.integrator("plan_segment", "cvodes", dae, 0.0, grid, options)
+    _INTEGRATORS[key] = integrator
+    if len(_INTEGRATORS) > _FUNCTIONS_CACHED:
+        _INTEGRATORS.popitem(last=False)
+    return integrator
+
+
+def simulate_piecewise_polynomial(
+    model: DynamicsModel,
+    x0: ArrayLike,
+    breakpoints: ArrayLike,
+    coefficients: Sequence[ArrayLike],
+    *,
+    current_ned: ArrayLike = (0.0, 0.0, 0.0),
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    points_per_segment: int = POINTS_PER_SEGMENT,
+) -> SimulationResult:
+    """Integrate the dynamics from ``x0`` under piecewise-polynomial controls: on
+    ``[breakpoints[k], breakpoints[k+1]]`` control ``a`` is ``sum_j coefficients[k][a, j]
+    (t - breakpoints[k])^j`` (the form of ``planning.controls.PiecewisePolynomial``).
+
+    CVODES (sundials, as casadi ships it) integrates each segment in compiled code, about
+    fifty times faster than :func:`simulate` with its Python right-hand side, and
+    restarts at every breakpoint (where the controls may kink).  The states come at
+    ``breakpoints[0]`` and at ``points_per_segment`` evenly spaced times in each segment
+    (its end included)."""
+    breaks = np.asarray(breakpoints, dtype=float)
+    c = np.asarray(current_ned, dtype=float).reshape(3)
+    x = np.asarray(x0, dtype=float).reshape(STATE_SIZE).copy()
+    times = [breaks[:1]]
+    states = [x[None, :]]
+    ok, message = True, "ok"
+    for k, block in enumerate(coefficients):
+        C = np.asarray(block, dtype=float).reshape(model.actuators.size, -1)
+        T = float(breaks[k + 1] - breaks[k])
+        if T <= 0.0:
+            continue
+        grid = breaks[k] + T * np.arange(1, points_per_segment + 1) / points_per_segment
+        integrator = _segment_integrator(model, C.shape[1] - 1, rtol, atol, points_per_segment)
+        try:
+            out = integrator(x0=x, p=np.concatenate([[T], C.T.reshape(-1), c]))["xf"]
+        except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)
+            # casadi's message is a stack of source locations; keep the sundials flag
+            flag = re.search(r'CVode returned "([^"]+)"', str(error))
+            why = flag.group(1) if flag else str(error).splitlines()[-1]
+            ok, message = False, f"CVODES failed in segment {k} ({why})"
+            times.append(grid)
+            states.append(np.full((grid.size, STATE_SIZE), np.nan))
+            break
+        block_states = np.asarray(out).T
+        times.append(grid)
+        states.append(block_states)
+        x = block_states[-1].copy()
+    t_all = np.concatenate(times)
+    x_all = np.vstack(states)
+    q = x_all[:, 3:7]
+    x_all[:, 3:7] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return SimulationResult(t_s=t_all, states=x_all, success=ok, message=message)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dynamics import DynamicsModel, simulate, state_pose
+from models.dynamics import DynamicsModel, SimulationResult, simulate, state_pose
 from models.se3 import quaternion_to_rotation, se3_distance, se3_from_parts
 
 Array = NDArray[np.float64]
@@ -86,10 +86,19 @@ def verify_by_simulation(
         rtol=rtol,
         atol=atol,
     )
+    return compare_with_plan(sim, planned.position, goal_pose)
+
+
+def compare_with_plan(
+    sim: SimulationResult, planned_position: ArrayLike, goal_pose: ArrayLike
+) -> Verification:
+    """The :class:`Verification` of a simulation against the planned positions at the
+    simulation's times ``(N, 3)`` (m, NED) and the goal (4x4)."""
     if not sim.success or not np.all(np.isfinite(sim.states)):
         nan = float("nan")
         return Verification(nan, nan, nan, nan, False, sim.message, sim.states)
+    planned = np.asarray(planned_position, dtype=float)
     dp, da = se3_distance(state_pose(sim.states[-1]), goal_pose)
-    deviation = float(np.max(np.linalg.norm(sim.states[:, 0:3] - planned.position, axis=1)))
+    deviation = float(np.max(np.linalg.norm(sim.states[:, 0:3] - planned, axis=1)))
     speed = float(np.linalg.norm(sim.states[-1, 7:10]))
     return Verification(dp, da, deviation, speed, True, sim.message, sim.states)

@@ -30,7 +30,7 @@ brackets leave out (body frame at the start), and the closest configuration
 that the search reached.
 
 Every plan is then checked by simulating the full forced dynamics
-(:func:`models.trajectory.verify_by_simulation`): a plan whose simulation misses
+(CVODES, :func:`models.dynamics.simulate_piecewise_polynomial`): a plan whose simulation misses
 the goal beyond the verification tolerance is not returned as planned.
 """
 
@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from models.actuators import COORDINATE_NAMES, ActuatorSet
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
-from models.dynamics import DynamicsModel
+from models.dynamics import DynamicsModel, simulate_piecewise_polynomial
 from models.se3 import (
     rotation_to_quaternion,
     se3_compose,
@@ -58,7 +58,7 @@ from models.se3 import (
     se3_inverse,
     se3_log,
 )
-from models.trajectory import Trajectory, Verification, verify_by_simulation
+from models.trajectory import Trajectory, Verification, compare_with_plan
 from models.vehicle import ModelError, Vehicle
 from planning.controls import (
     KinematicSegment,
@@ -77,6 +77,11 @@ Status = Literal["planned", "unreachable"]
 GOAL_TOLERANCE_M = 1e-6
 GOAL_TOLERANCE_RAD = 1e-6
 _MAX_SAMPLES = 200_000
+# CVODES tolerances of the simulation check (relative and absolute).  They bound the
+# local error of each step, which accumulates: at 1e-10 a 10 km transect ends 1.4e-5 m
+# off, at 1e-12 1e-9 m (DOP853 at 1e-10 gave 4e-11 m, fifty times slower).
+CHECK_RTOL = 1e-12
+SCREEN_RTOL = 1e-9
 
 
 # --- inputs ---------------------------------------------------------------------
@@ -102,7 +107,8 @@ class Limits:
 class VerificationTolerance:
     """How far the simulated final pose may be from the goal: ``position_m +
     position_per_m * path length`` (m) and ``attitude_rad`` (rad).  The integration
-    itself (DOP853, rtol 1e-10) contributes about 1e-10 of the distance travelled."""
+    itself (CVODES, rtol ``CHECK_RTOL``) contributes about 1e-13 of the distance
+    travelled on a stable plan (1e-9 m after a 10 km transect)."""
 
     position_m: float = 1e-5
     position_per_m: float = 1e-8
@@ -349,15 +355,8 @@ def _least_duration(
     return alpha[0], beta[0], float(durations[0]), binding[0]
 
 
-def _sample(
-    segments: Sequence[PlanSegment],
-    g_start: Array,
-    controls: PiecewisePolynomial,
-    dt_s: float,
-) -> Trajectory:
-    total = segment_duration(segments)
-    breaks = [s.t_start_s for s in segments] + [total]
-    t = sample_times(total, dt_s, breaks)
+def _poses_at(segments: Sequence[PlanSegment], g_start: Array, t: Array) -> tuple[Array, Array]:
+    """Planned poses ``(N, 4, 4)`` and body velocities ``(N, 6)`` at times ``t (N,)``."""
     poses = np.tile(g_start, (t.size, 1, 1))
     velocity = np.zeros((t.size, 6))
     g = g_start
@@ -368,6 +367,19 @@ def _sample(
         g = se3_compose(g, se3_exp(s.extent * s.field))
         poses[t > s.t_start_s + s.duration_s] = g
     # at a shared breakpoint the vehicle is at rest: both segments agree
+    return poses, velocity
+
+
+def _sample(
+    segments: Sequence[PlanSegment],
+    g_start: Array,
+    controls: PiecewisePolynomial,
+    dt_s: float,
+) -> Trajectory:
+    total = segment_duration(segments)
+    breaks = [s.t_start_s for s in segments] + [total]
+    t = sample_times(total, dt_s, breaks)
+    poses, velocity = _poses_at(segments, g_start, t)
     return Trajectory(
         t_s=t,
         position=poses[:, :3, 3].copy(),
@@ -375,6 +387,31 @@ def _sample(
         velocity=velocity,
         controls=np.atleast_2d(controls(t)).reshape(t.size, controls.size),
     )
+
+
+def _simulation_check(
+    model: DynamicsModel,
+    segments: Sequence[PlanSegment],
+    start: Array,
+    goal: Array,
+    x0: Array,
+    controls: PiecewisePolynomial,
+    current_ned: ArrayLike,
+    rtol: float,
+) -> Verification:
+    """Simulate the full dynamics under the plan's controls (CVODES, at
+    ``POINTS_PER_SEGMENT`` points a segment) and compare with the planned path there."""
+    sim = simulate_piecewise_polynomial(
+        model,
+        x0,
+        controls.breakpoints,
+        controls.coefficients,
+        current_ned=current_ned,
+        rtol=rtol,
+        atol=rtol,
+    )
+    planned, _ = _poses_at(segments, start, sim.t_s)
+    return compare_with_plan(sim, planned[:, :3, 3], goal)
 
 
 @lru_cache(maxsize=32)
@@ -466,31 +503,20 @@ def assemble_plan(
         path = float(np.sum(np.linalg.norm(np.diff(samples.position, axis=0), axis=1)))
         allowed_m = tol.position_m + tol.position_per_m * path
         model = _dynamics_model(vehicle, actuators, fluid)
-        breaks = [s.t_start_s for s in segments[1:]]
         # a cheap screening run first: a plan that misses by a thousand times the
-        # tolerance at rtol 1e-7 (an open-loop unstable one) is not worth the precise run
-        verification = verify_by_simulation(
-            model,
-            samples,
-            controls.scalar,
-            goal,
-            breakpoints=breaks,
-            current_ned=current_ned,
-            rtol=1e-7,
-            atol=1e-7,
+        # tolerance at the screening tolerance (an open-loop unstable one) is not worth
+        # the precise run
+        x0 = samples.states[0]
+        verification = _simulation_check(
+            model, segments, start, goal, x0, controls, current_ned, rtol=SCREEN_RTOL
         )
         screened_out = verification.success and (
             verification.final_position_error_m > 1e3 * allowed_m + 1e-3
             or verification.final_attitude_error_rad > 1e3 * tol.attitude_rad + 1e-3
         )
         if not screened_out:
-            verification = verify_by_simulation(
-                model,
-                samples,
-                controls.scalar,
-                goal,
-                breakpoints=breaks,
-                current_ned=current_ned,
+            verification = _simulation_check(
+                model, segments, start, goal, x0, controls, current_ned, rtol=CHECK_RTOL
             )
         timings["verification"] = time.perf_counter() - t1
         if not verification.success:
@@ -519,7 +545,7 @@ def assemble_plan(
                 )
             reason = (
                 "the open-loop controls, simulated on the full dynamics"
-                + (" (screening run, rtol 1e-7)" if screened_out else "")
+                + (f" (screening run, rtol {SCREEN_RTOL:g})" if screened_out else "")
                 + ", miss the goal by "
                 f"{verification.final_position_error_m:.3g} m and "
                 f"{verification.final_attitude_error_rad:.3g} rad (allowed {allowed_m:.3g} m, "

@@ -286,7 +286,7 @@ def solve_sequences(
     in each part and projects it on the segment's family, so that a rotation starts
     at a sensible angle even when the goal is far away."""
     batch = SequenceBatch(families, sequences, target_inverse)
-    S, n, k = len(batch.sequences), batch.size, batch.segments
+    S, k = len(batch.sequences), batch.segments
     dof = batch.active.sum(axis=1)
     pid = np.repeat(np.arange(S), np.where(dof > needed, 2 * starts, starts))
     size = np.repeat(np.asarray(scale, dtype=float), 3)  # (6,)

@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 
 from models.actuators import coordinate_inputs, from_fields
 from models.connection import connection_with_drag
-from models.dynamics import DynamicsModel, rest_state, simulate
+from models.dynamics import DynamicsModel, rest_state, simulate, simulate_piecewise_polynomial
 from models.se3 import quaternion_to_rotation, rotation_to_quaternion, so3_exp
 from models.vehicle import Vehicle, remus100_paper, vehicle_preset
 from tests.oracles import kirchhoff_velocity_rate, random_spd
@@ -129,3 +129,60 @@ def test_fast_evaluator_is_the_dynamics_function() -> None:
         x, sigma, current = rng.standard_normal(13), rng.standard_normal(6), rng.standard_normal(3)
         expected = model.state_derivative(x, sigma, current)
         assert np.array_equal(evaluate(x, sigma, current), expected)
+
+
+def test_cvodes_piecewise_polynomial_simulation_is_kirchhoff_with_drag_and_current() -> None:
+    """Three segments of random polynomial controls (local time), REMUS with drag and a
+    current, against Kirchhoff's equations integrated here with rotation matrices by
+    scipy (an independent model and integrator): states at every output time agree to
+    1e-7 (m, m/s, and rotation entries); the time grid is the breakpoint start and 64
+    points a segment, its end included."""
+    vehicle = remus100_paper()
+    model = full_model(vehicle)
+    G, D, Y = vehicle.metric, vehicle.drag, model.actuators.fields
+    rng = np.random.default_rng(8)
+    breaks = np.array([0.0, 4.0, 9.5, 12.0])
+    coefficients = [rng.standard_normal((6, 4)) * [5.0, 1.0, 0.2, 0.02] for _ in range(3)]
+    current = np.array([0.3, -0.2, 0.05])
+    q0 = rotation_to_quaternion(so3_exp([0.1, -0.2, 0.5]))
+    x0 = np.concatenate([[1.0, 2.0, 3.0], q0, np.zeros(6)])
+    sim = simulate_piecewise_polynomial(
+        model, x0, breaks, coefficients, current_ned=current, rtol=1e-12, atol=1e-12
+    )
+    assert sim.success
+    assert sim.t_s.size == 1 + 3 * 64 and sim.t_s[0] == 0.0
+    assert np.all(np.isin(breaks, sim.t_s))
+
+    def control(t: float) -> np.ndarray:
+        k = min(int(np.searchsorted(breaks, t, side="right")) - 1, 2)
+        return coefficients[k] @ (t - breaks[k]) ** np.arange(4)
+
+    def rhs(t: float, s: np.ndarray) -> np.ndarray:
+        R = s[3:12].reshape(3, 3)
+        xi = s[12:]
+        wrench = -D * xi * np.abs(xi) + G @ Y @ control(t)
+        return np.concatenate([R @ xi[:3] + current, (R @ _hat(xi[3:])).reshape(-1),
+                               kirchhoff_velocity_rate(G, xi, wrench)])
+
+    s = np.concatenate([x0[:3], quaternion_to_rotation(x0[3:7]).reshape(-1), np.zeros(6)])
+    for k in range(3):
+        inside = (sim.t_s >= breaks[k]) & (sim.t_s <= breaks[k + 1])
+        ref = solve_ivp(rhs, (breaks[k], breaks[k + 1]), s, t_eval=sim.t_s[inside],
+                        rtol=1e-12, atol=1e-12, method="DOP853")
+        got = sim.states[inside]
+        np.testing.assert_allclose(got[:, :3], ref.y[:3].T, atol=1e-7)
+        np.testing.assert_allclose(got[:, 7:], ref.y[12:].T, atol=1e-7)
+        for j in range(got.shape[0]):
+            R = quaternion_to_rotation(got[j, 3:7])
+            np.testing.assert_allclose(R, ref.y[3:12, j].reshape(3, 3), atol=1e-7)
+        s = ref.y[:, -1]
+    assert np.abs(sim.states[-1, 7:]).max() > 0.1  # the controls did move it
+
+
+def test_cvodes_blow_up_is_a_failed_result_not_an_exception() -> None:
+    model = full_model(remus100_paper())
+    huge = [np.full((6, 2), 1e12)]
+    sim = simulate_piecewise_polynomial(model, rest_state([0, 0, 0], [1, 0, 0, 0]), [0, 50.0], huge)
+    assert not sim.success
+    assert "CVODES" in sim.message and ".cpp" not in sim.message  # the flag, not casadi's stack
+    assert np.isnan(sim.states[-1]).all()
