@@ -18,8 +18,12 @@ velocity relative to the water obeys them, and the current only adds ``c`` to
 ``b'``.  The term ``k_q (1 - |q|^2) q`` vanishes on unit quaternions and pulls
 numerical drift back to the unit sphere.
 
-The same function serves the simulator (:func:`simulate`) and the OCP, which
-calls it symbolically.
+The same function serves the simulators and the OCP, which calls it symbolically:
+:func:`simulate` integrates any control ``sigma(t)`` (a Python callable) with scipy's
+DOP853; :func:`simulate_piecewise_polynomial` integrates the planner's piecewise
+polynomial controls with CVODES inside casadi, the function and the controls
+compiled together (about fifty times faster, which is what makes the planner's
+simulation check cheap).
 """
 
 from __future__ import annotations
