@@ -54,7 +54,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Hashable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import casadi as ca
@@ -63,8 +63,8 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from models.actuators import ActuatorSet
-from models.dynamics import STATE_SIZE, DynamicsModel, state_pose
-from models.trajectory import Trajectory, Verification, verify_by_simulation
+from models.dynamics import STATE_SIZE, DynamicsModel, simulate_piecewise_polynomial, state_pose
+from models.trajectory import Trajectory, Verification, compare_with_plan
 from models.vehicle import Vehicle
 from ocp.problem import ObjectiveKind, RefinementProblem
 from ocp.solution import RefinementResult, classify_status
@@ -936,35 +936,29 @@ def dense_trajectory(point: InitialGuess, scheme: CollocationScheme, dt_s: float
     return Trajectory(t, x[:, 0:3], q, x[:, 7:13], point.controls[k])
 
 
-def _verify(problem: RefinementProblem, point: InitialGuess, dense: Trajectory) -> Verification:
+def _verify(problem: RefinementProblem, point: InitialGuess) -> Verification:
+    """Re-simulate the refined controls (constant on each interval) on the full dynamics
+    from the problem's start, by CVODES at rtol 1e-12; the deviation is measured
+    against the refined states at the grid points."""
     model = DynamicsModel(problem.vehicle, problem.actuators)
     N = len(point.controls)
-    h = point.horizon_s / N
-    controls = point.controls
-
-    def control(t: float) -> Array:
-        return np.asarray(controls[min(max(int(t / h), 0), N - 1)])
-
-    goal_pose = state_pose(problem.goal)
+    breakpoints = point.horizon_s * np.arange(N + 1) / N
     # Start exactly at the problem's start: the collocated first state equals it only to
     # rounding, and a torpedo in surge is open-loop unstable (Munk moment), so even
     # 1e-15 off the symmetry plane would grow into a visible out-of-plane drift.
-    first = problem.start
-    position, quaternion, velocity = (
-        a.copy() for a in (dense.position, dense.quaternion, dense.velocity)
-    )
-    position[0], quaternion[0], velocity[0] = first[0:3], first[3:7], first[7:13]
-    planned = replace(dense, position=position, quaternion=quaternion, velocity=velocity)
-    return verify_by_simulation(
+    sim = simulate_piecewise_polynomial(
         model,
-        planned,
-        control,
-        goal_pose,
-        breakpoints=[k * h for k in range(1, N)],
+        problem.start,
+        breakpoints,
+        [np.asarray(u, dtype=float).reshape(-1, 1) for u in point.controls],
         current_ned=problem.current_ned,
-        rtol=1e-9,
-        atol=1e-9,
+        rtol=1e-12,
+        atol=1e-12,
+        points_per_segment=1,
     )
+    planned = np.asarray(point.states[:, 0:3], dtype=float).copy()
+    planned[0] = problem.start[0:3]
+    return compare_with_plan(sim, planned, state_pose(problem.goal))
 
 
 def _quaternion_norm_error(point: InitialGuess) -> float:
@@ -1023,7 +1017,7 @@ def refine(
         np.all(np.isfinite(a)) for a in (point.states, point.collocation_states, point.controls)
     )
     if options.verify and finite and status != "infeasible":
-        verification = _verify(problem, point, dense)
+        verification = _verify(problem, point)
         miss = verification.final_position_error_m
         if not miss <= RESIMULATION_NOTE_M:
             notes.append(
