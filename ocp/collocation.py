@@ -54,7 +54,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import casadi as ca
@@ -1052,6 +1052,43 @@ def refine(
     )
 
 
+def refine_from_both(
+    problem: RefinementProblem,
+    options: RefineOptions | None,
+    warm_start: Trajectory,
+) -> RefinementResult:
+    """Solve from the kinematic plan and from the straight line, and keep the better:
+    a solved result over an unsolved one, then the lower objective.
+
+    Why: the OCP is non-convex, and a kinematic plan can sit in the basin of a poor
+    local optimum.  The surge-and-rudder turn-around is the case in point: its exact
+    kinematic turns run in reverse (the only decoupling turns in the viscous fluid),
+    and warm-started from them IPOPT settles on a reversing manoeuvre of energy 3.6,
+    where the straight-line start finds a forward one of 1.5.  Both solves share the
+    cached NLP; the time is about twice one solve, reported in ``solve_time_s``."""
+    from_plan = refine(problem, options, warm_start=warm_start)
+    straight = refine(problem, options, warm_start=None)
+
+    def rank(r: RefinementResult) -> tuple[int, float]:
+        objective = r.objective if np.isfinite(r.objective) else math.inf
+        return (0 if r.status == "solved" else 1, objective)
+
+    best, other = (
+        (from_plan, straight) if rank(from_plan) <= rank(straight) else (straight, from_plan)
+    )
+    kept = "the kinematic plan" if best is from_plan else "the straight line"
+    note = (
+        f"solved from both initial guesses, kept the one from {kept}: objective "
+        f"{best.objective:.6g} ({best.status}) against {other.objective:.6g} ({other.status})"
+    )
+    return replace(
+        best,
+        solve_time_s=from_plan.solve_time_s + straight.solve_time_s,
+        build_time_s=from_plan.build_time_s + straight.build_time_s,
+        notes=(*best.notes, note),
+    )
+
+
 __all__ = [
     "CollocationNLP",
     "CollocationScheme",
@@ -1062,5 +1099,6 @@ __all__ = [
     "dense_trajectory",
     "initial_guess",
     "refine",
+    "refine_from_both",
     "structure_key",
 ]

@@ -21,7 +21,7 @@ from models.dynamics import rest_state
 from models.se3 import rotation_to_quaternion, se3_distance
 from models.trajectory import Trajectory
 from models.vehicle import ModelError
-from ocp.collocation import RefineOptions, refine
+from ocp.collocation import RefineOptions, refine, refine_from_both
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
 from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
@@ -91,7 +91,7 @@ def refinement_problem(
     g_start = to_pose(request.start, "start")
     g_goal = to_pose(request.goal, "goal")
     spec = request.refine
-    warm = _warm_plan(request, vehicle, actuators) if spec.warm_start == "plan" else None
+    warm = _warm_plan(request, vehicle, actuators) if spec.warm_start != "none" else None
 
     free = spec.objective != "energy"
     if spec.horizon_s is None:
@@ -203,7 +203,11 @@ def run_refine(request: RefineRequest) -> RefineResponse:
     """Serve a refine request; domain problems raise :class:`DomainError`."""
     t0 = time.perf_counter()
     problem, options, warm = refinement_problem(request)
-    result = refine(problem, options, warm_start=warm)
+    if request.refine.warm_start == "best" and warm is not None:
+        result = refine_from_both(problem, options, warm)
+    else:
+        # "best" without a kinematic plan has only the straight line to start from
+        result = refine(problem, options, warm_start=warm)
     return refine_response(result, problem.actuators.names, time.perf_counter() - t0)
 
 

@@ -58,10 +58,13 @@ class RefineOptionsSpec(StrictModel):
     max_control_rates: list[FiniteFloat] | None = Field(
         None, description="|d sigma_a / dt| bounds, one per input (units per s)"
     )
-    warm_start: Literal["plan", "none"] = Field(
-        "plan",
-        description="'plan': start from the kinematic plan when one exists; 'none': from the "
-        "straight line (slerped attitude)",
+    warm_start: Literal["best", "plan", "none"] = Field(
+        "best",
+        description="'best' (default): solve from the kinematic plan (when one exists) and "
+        "from the straight line, and keep the better (solved first, then the lower "
+        "objective; about twice the time of one solve). 'plan': from the kinematic plan "
+        "only; 'none': from the straight line (slerped attitude) only. The OCP is "
+        "non-convex: a plan that turns in reverse can lead to a worse local optimum",
     )
 
     @field_validator("horizon_s")

@@ -108,3 +108,26 @@ def test_ideal_fluid_drops_the_drag() -> None:
     body["fluid"] = "ideal"
     problem, _, _ = refinement_problem(RefineRequest.model_validate(body))
     assert np.all(problem.vehicle.drag == 0)
+
+
+def test_best_initial_guess_solves_from_both_and_says_which(capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """``warm_start: "best"``: the kinematic plan and the straight line both start a
+    solve; the response keeps the better and its notes name the start and both
+    objectives; its objective is that of the better single start."""
+    body = example()
+    body["refine"].update(warm_start="best", horizon_s=40.0, intervals=20)  # one problem
+    status, best = run(body, capsys, monkeypatch)
+    assert status == 0, best
+    notes = [n for n in best["notes"] if "from both initial guesses" in n]
+    assert len(notes) == 1
+    singles = {}
+    for start in ("plan", "none"):
+        body["refine"]["warm_start"] = start
+        status, single = run(body, capsys, monkeypatch)
+        assert status == 0, single
+        singles[start] = single
+    solved = [s for s in singles.values() if s["status"] == "solved"]
+    assert best["status"] == "solved" and solved
+    assert best["objective"] == pytest.approx(min(s["objective"] for s in solved), rel=1e-6)
+    kept = "kinematic plan" if best["warm_started"] else "straight line"
+    assert kept in notes[0]

@@ -32,7 +32,7 @@ from models.se3 import (
     rotation_to_quaternion,
 )
 from models.vehicle import diagonal_vehicle, remus100_paper, remus100_righting
-from ocp.collocation import RefineOptions, refine
+from ocp.collocation import RefineOptions, refine, refine_from_both
 from ocp.problem import Horizon, RefinementProblem
 
 LEVEL = rotation_to_quaternion(np.eye(3))
@@ -112,6 +112,12 @@ def test_turnaround_refined_from_the_kinematic_plan_costs_less_than_the_plan():
     assert cold.status == "solved"
     assert cold.objective < warm.objective  # local optima: the result says which start
     assert cold.final_position_error_m < RESIM_POSITION_M
+    # the "best" initial guess solves from both and keeps the straight line's optimum
+    best = refine_from_both(problem, RefineOptions(intervals=50), samples)
+    assert best.status == "solved" and not best.warm_started
+    assert best.objective == pytest.approx(cold.objective, rel=1e-6)
+    assert best.solve_time_s >= cold.solve_time_s * 0.5  # both solves are counted
+    assert any("kept the one from the straight line" in n for n in best.notes)
 
 
 @pytest.mark.slow
