@@ -4,45 +4,30 @@ No timed assertions."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from models.actuators import coordinate_inputs, torpedo_inputs
+from models.actuators import coordinate_inputs
 from models.dynamics import rest_state
-from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import remus100_paper, remus100_righting
 from ocp.collocation import GOAL_ROW_NAMES, RefineOptions, cached_nlp, initial_guess, refine
 from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
 from tests.ocp.test_collocation import LEVEL, M1, surge
+from tests.reference.test_ocp_reference import depth_problem, turnaround_problem
 
 OBJECTIVE_RTOL = 1e-4  # FATROP's optimum against IPOPT's (measured 1e-11 to 1e-7)
 
 
-def turnaround(intervals_lane_m: float = 10.0) -> RefinementProblem:
-    vehicle = remus100_paper()
-    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
-    return RefinementProblem(
-        vehicle,
-        actuators,
-        rest_state([0, 0, 10], LEVEL),
-        rest_state(
-            [0, intervals_lane_m, 10], rotation_to_quaternion(euler_zyx_to_rotation(0, 0, np.pi))
-        ),
-        Horizon.fixed(40.0),
-    )
+def turnaround() -> RefinementProblem:
+    """The reference turn-around: lanes 10 m apart, 40 s."""
+    return turnaround_problem(10.0, 40.0)
 
 
 def depth_change() -> RefinementProblem:
-    vehicle = remus100_righting()
-    actuators = coordinate_inputs(vehicle, [1, 5, 6], max_controls=[20.0, 10.0, 10.0])
-    return RefinementProblem(
-        vehicle,
-        actuators,
-        rest_state([0, 0, 10], LEVEL),
-        rest_state([15, 0, 15], LEVEL),
-        Horizon.fixed(30.0),
-        limits=PathLimits(depth_band_m=(9.0, 15.0)),
-    )
+    """The reference depth change (C_G below C_B) inside a depth band of 9 to 15 m."""
+    return replace(depth_problem(remus100_righting()), limits=PathLimits(depth_band_m=(9.0, 15.0)))
 
 
 def _names(rows) -> set[str]:
