@@ -268,6 +268,23 @@ def test_torpedo_surge_rudder_plans_planar_goal_with_reverse_turns(remus: Vehicl
     assert turns and all(s.field[0] < 0 and s.unusual for s in turns)  # exact turns reverse
 
 
+def test_exhaustive_search_is_never_slower_to_fly(remus: Vehicle) -> None:
+    """``exhaustive`` goes on to longer sequences after the first length with a
+    solution; the first length is searched with the same random draws, so its plan can
+    only be as fast or faster to fly, and it is exact and verified too."""
+    actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
+    start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+    goal = pose(12.0, -6.0, 10.0, 0.0, 0.0, 2.0)
+    limits = Limits(2.0, 0.5)
+    first = plan_motion(remus, actuators, "viscous", start, goal, limits, segment_budget=4)
+    every = plan_motion(
+        remus, actuators, "viscous", start, goal, limits, segment_budget=4, exhaustive=True
+    )
+    assert first.planned and every.planned, (first.reason, every.reason)
+    assert every.total_duration_s <= first.total_duration_s * (1 + 1e-12)
+    assert every.composition_error[0] < 1e-6 and every.composition_error[1] < 1e-6
+
+
 def test_torpedo_surge_rudder_straight_goal_is_one_surge(remus: Vehicle) -> None:
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.5)
