@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from models.connection import ad_transpose
 from models.se3 import se3_compose, se3_exp
 from models.vehicle import Vehicle
-from planning.timescaling import Profile, control_shape, scaling
+from planning.timescaling import Profile, control_shape_coefficients, scaling
 
 Array = NDArray[np.float64]
 
@@ -94,13 +94,8 @@ def segment_control_coefficients(
     ``sigma_a = p_a(t'/T) / T^2`` (:func:`planning.timescaling.control_shape`), so the
     coefficient of ``t'^k`` is that of ``tau^k`` divided by ``T^(k+2)``."""
     T = float(duration_s)
-    shapes = control_shape(profile, alpha, beta)
-    n = max(p.degree() for p in shapes) + 1
-    out = np.zeros((len(shapes), n))
-    for a, p in enumerate(shapes):
-        c = np.asarray(p.coef, dtype=float)
-        out[a, : c.size] = c / T ** (np.arange(c.size) + 2.0)
-    return out
+    shapes = control_shape_coefficients(profile, alpha, beta)
+    return np.asarray(shapes / T ** (np.arange(shapes.shape[-1]) + 2.0))
 
 
 @dataclass(frozen=True)

@@ -262,10 +262,12 @@ def _segments(
 ) -> list[PlanSegment]:
     out: list[PlanSegment] = []
     t = 0.0
+    alphas, betas, durations, bindings = _least_durations(
+        vehicle, actuators, fluid, np.asarray(xis, dtype=float).reshape(-1, 6), limits, profile
+    )
     for k, (xi, idx) in enumerate(zip(xis, indices, strict=True)):
-        alpha, beta, duration, binding = _least_duration(
-            vehicle, actuators, fluid, xi, limits, profile
-        )
+        alpha, beta = alphas[k], betas[k]
+        duration, binding = float(durations[k]), bindings[k]
         wanted = None if durations_s is None else durations_s[k]
         if wanted is not None and wanted > duration:
             # a longer duration asked for (a survey's average speed); never a shorter one

@@ -45,7 +45,8 @@ Index = NDArray[np.intp]  # problem numbers of a batch
 SEARCH_TOLERANCE = 1e-9  # pose and constraint residual of an exact solution (m and rad)
 PENALTY = 1e-3  # weight of |z| in the first pass of an under-determined sequence
 PENALTY_ITERATIONS = 30
-POLISH_ITERATIONS = 40  # Gauss-Newton converges in ~15 steps from a good start
+POLISH_ITERATIONS = 30  # Gauss-Newton converges in ~15 steps from a good start (40 found
+# the same plans on 32 sampled goals, and was 20 % slower)
 # a start whose cost has fallen by less than STALL_PROGRESS (relative) in each of its
 # last STALL_ITERATIONS iterations, with a residual above STALL_RESIDUAL, is dropped
 STALL_PROGRESS = 1e-2

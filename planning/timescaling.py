@@ -116,6 +116,15 @@ def _shape_terms(profile: Profile) -> _ShapeTerms:
     return _ShapeTerms(f2, f1_squared, f3, f1_squared_slope, terms[3].degree(), inside)
 
 
+def control_shape_coefficients(profile: Profile, alpha: ArrayLike, beta: ArrayLike) -> Array:
+    """Ascending coefficients in ``tau`` of the shapes of :func:`control_shape`, one row
+    per control: ``(..., m, n)`` for ``alpha, beta (..., m)``, as plain arrays."""
+    terms = _shape_terms(profile)
+    a = np.asarray(alpha, dtype=float)[..., None]
+    b = np.asarray(beta, dtype=float)[..., None]
+    return np.asarray(a * terms.f2 + b * terms.f1_squared)
+
+
 def control_shape_abs_max(profile: Profile, alpha: ArrayLike, beta: ArrayLike) -> Array:
     """``max |p_a(tau)|`` on ``[0, 1]`` of the control shapes of :func:`control_shape`,
     for ``alpha, beta`` of shape ``(..., m)`` at once.
@@ -128,7 +137,7 @@ def control_shape_abs_max(profile: Profile, alpha: ArrayLike, beta: ArrayLike) -
     b = np.asarray(beta, dtype=float)
     terms = _shape_terms(profile)
     flat_a, flat_b = a.reshape(-1), b.reshape(-1)
-    shapes = flat_a[:, None] * terms.f2 + flat_b[:, None] * terms.f1_squared  # (K, n)
+    shapes = control_shape_coefficients(profile, flat_a, flat_b)  # (K, n)
     d = terms.degree
     taus = np.full((flat_a.size, d + 2), np.nan)
     taus[:, 0], taus[:, 1] = 0.0, 1.0
