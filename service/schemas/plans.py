@@ -90,7 +90,10 @@ class VerificationOut(StrictModel):
 
     final_position_error_m: float
     final_attitude_error_rad: float
-    max_deviation_m: float = Field(description="largest simulated-planned distance at samples")
+    max_deviation_m: float = Field(
+        description="largest distance between simulated and planned positions (m), at 64 "
+        "points a segment for plans, at the grid points for refinements"
+    )
     final_speed_mps: float
 
 
