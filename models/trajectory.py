@@ -8,13 +8,12 @@ actuators' units, times in s.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dynamics import DynamicsModel, SimulationResult, simulate, state_pose
+from models.dynamics import SimulationResult, state_pose
 from models.se3 import quaternion_to_rotation, se3_distance, se3_from_parts
 
 Array = NDArray[np.float64]
@@ -61,32 +60,6 @@ class Verification:
     success: bool
     message: str
     simulated: Array
-
-
-def verify_by_simulation(
-    model: DynamicsModel,
-    planned: Trajectory,
-    control: Callable[[float], ArrayLike],
-    goal_pose: ArrayLike,
-    *,
-    breakpoints: Sequence[float] = (),
-    current_ned: ArrayLike = (0.0, 0.0, 0.0),
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
-) -> Verification:
-    """Integrate the full dynamics from the plan's first state under ``control`` and
-    compare with the plan at its sample times and with ``goal_pose`` at the end."""
-    sim = simulate(
-        model,
-        planned.states[0],
-        control,
-        planned.t_s,
-        breakpoints=breakpoints,
-        current_ned=current_ned,
-        rtol=rtol,
-        atol=atol,
-    )
-    return compare_with_plan(sim, planned.position, goal_pose)
 
 
 def compare_with_plan(

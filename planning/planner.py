@@ -29,9 +29,9 @@ A goal the fields cannot reach is answered, not raised: status
 brackets leave out (body frame at the start), and the closest configuration
 that the search reached.
 
-Every plan is then checked by simulating the full forced dynamics
-(CVODES, :func:`models.dynamics.simulate_piecewise_polynomial`): a plan whose simulation misses
-the goal beyond the verification tolerance is not returned as planned.
+Every plan is then checked by simulating the full forced dynamics (CVODES,
+:func:`models.dynamics.simulate_piecewise_polynomial`): a plan whose simulation
+misses the goal beyond the verification tolerance is not returned as planned.
 """
 
 from __future__ import annotations
