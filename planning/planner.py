@@ -607,7 +607,7 @@ def plan_motion(
     starts: int = 4,
     max_sequences: int = 48,
     exhaustive: bool = False,
-    max_verifications: int = 4,
+    max_verifications: int = 8,
     max_samples: int = _MAX_SAMPLES,
     seed: int = 0,
     verify: bool = True,
@@ -640,7 +640,9 @@ def plan_motion(
     verify : bool
         Simulate the full dynamics and reject the plan if it misses the goal.
     max_verifications : int
-        How many exact plans (least duration first) to simulate before giving up.
+        How many distinct exact plans (least duration first) to simulate before giving
+        up.  A torpedo's fastest plans are often open-loop unstable (a surge after a
+        turn); an unstable one fails its screening run in a few milliseconds.
     current_ned : (3,) array
         Constant current (m/s, NED) for the simulation check.
     """

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from models.decoupling import DecouplingFamily
-from models.se3 import se3_exp, so3_log
+from models.se3 import se3_exp, se3_log, so3_log
 
 Array = NDArray[np.float64]
 Index = NDArray[np.intp]  # problem numbers of a batch
@@ -49,6 +49,7 @@ POLISH_ITERATIONS = 30  # Gauss-Newton converges in ~15 steps from a good start 
 # the same plans on 32 sampled goals, and was 20 % slower)
 # a start whose cost has fallen by less than STALL_PROGRESS (relative) in each of its
 # last STALL_ITERATIONS iterations, with a residual above STALL_RESIDUAL, is dropped
+STEP_RADIUS = 1.0  # the most one step may move z, relative to |z_start| + 1
 STALL_PROGRESS = 1e-2
 STALL_ITERATIONS = 4
 STALL_RESIDUAL = 1e-6
@@ -221,6 +222,7 @@ def _levenberg_marquardt(
     lam = np.full(P, 1e-3)
     live = np.ones(P, dtype=bool)
     stalled = np.zeros(P, dtype=int)
+    radius_base = np.sqrt(np.einsum("pn,pn->p", z, z)) + 1.0
     eye = np.eye(n)
     for _ in range(iterations):
         idx = np.flatnonzero(live)
@@ -245,6 +247,11 @@ def _levenberg_marquardt(
             step = np.zeros_like(rhs)
             for j, (a, b) in enumerate(zip(damped, rhs, strict=True)):
                 step[j] = np.linalg.lstsq(a, b, rcond=None)[0]
+        # a trust region on top of the damping: a near-singular Gauss-Newton step can
+        # leap to a far zero (rotations of a hundred radians) that is exact but slow
+        length = np.sqrt(np.einsum("pn,pn->p", step, step))
+        radius = STEP_RADIUS * radius_base[idx]
+        step = step * np.minimum(1.0, radius / np.maximum(length, 1e-300))[:, None]
         trial = np.maximum(zi + step, lower[idx])
         r_t, J_t = _evaluate(batch, trial, pid[idx])
         cost_t = np.einsum("pm,pm->p", r_t, r_t) + (weight[idx] ** 2) * np.einsum(
@@ -294,6 +301,15 @@ def solve_sequences(
     xis = rng.standard_normal((pid.size, k, 6)) * size / np.sqrt(batch.lengths[pid])[:, None, None]
     z = np.einsum("pnm,pm->pn", batch.to_xis[pid], xis.reshape(pid.size, 6 * k))
     z = np.where(np.isfinite(batch.lower[pid]), np.abs(z), z) * batch.active[pid]
+    # one more start per sequence, the first-order one: exp(xi_1)...exp(xi_k) is
+    # exp(xi_1 + ... + xi_k) to first order, so the least-norm z whose displacements
+    # sum to the goal's screw starts near the short solutions of a nearby goal
+    screw = se3_log(np.linalg.inv(batch.target_inverse))
+    sums = batch.to_xis.reshape(S, -1, k, 6).sum(axis=2)  # (S, n, 6): z -> sum of xi
+    linear = np.stack([np.linalg.lstsq(m.T, screw, rcond=None)[0] for m in sums])
+    linear = np.where(np.isfinite(batch.lower), np.maximum(linear, 0.0), linear)
+    pid = np.concatenate([np.arange(S), pid])
+    z = np.vstack([linear * batch.active, z])
     # more unknowns than the goal has directions: first prefer short motions
     weight = np.where(dof[pid] > needed, PENALTY, 0.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
