@@ -19,8 +19,9 @@ solved together by the batched Levenberg-Marquardt of :mod:`planning.search`,
 shortest sequences first.  Among the exact solutions (pose error below ``1e-9``
 m and rad), the plan of least total duration under the limits wins, once its
 fields are re-checked as decoupling (lazily, least duration first).  Longer
-sequences are tried only while no length has a solution (``exhaustive`` tries
-all).  A fully actuated set (a six-dimensional subspace family) and any goal
+sequences are tried only while no length has a solution, or while the best plan
+takes more than ``SLOW_PLAN_FACTOR`` times :func:`duration_lower_bound`
+(``exhaustive`` tries all).  A fully actuated set (a six-dimensional subspace family) and any goal
 whose screw ``log(g_start^-1 g_goal)`` is itself a member get the single screw
 motion in closed form.
 
@@ -57,6 +58,7 @@ from models.se3 import (
     se3_exp,
     se3_inverse,
     se3_log,
+    so3_log,
 )
 from models.trajectory import Trajectory, Verification, compare_with_plan
 from models.vehicle import ModelError, Vehicle
@@ -68,7 +70,7 @@ from planning.controls import (
     segment_control_factors_batch,
 )
 from planning.search import Candidate, compose, family_sequences, solve_sequences
-from planning.timescaling import PROFILES, Profile, minimum_durations
+from planning.timescaling import PROFILES, Profile, minimum_durations, peak_rate
 
 Array = NDArray[np.float64]
 Fluid = Literal["ideal", "viscous"]
@@ -113,6 +115,24 @@ class VerificationTolerance:
     position_m: float = 1e-5
     position_per_m: float = 1e-8
     attitude_rad: float = 1e-5
+
+
+# A plan slower than this many times duration_lower_bound sends the search on to
+# longer sequences (measured: good plans come out at 1.3 to 3.2 times the bound)
+SLOW_PLAN_FACTOR = 4.0
+
+
+def duration_lower_bound(target: Array, limits: Limits, profile: Profile) -> float:
+    """No rest-to-rest plan to the displacement ``target`` (4x4, body frame at the
+    start) is faster than this (s): every segment's speed and turn rate average at
+    most ``1 / peak_rate`` of their peaks, and the path is at least as long as the
+    straight line and turns at least through the rotation angle."""
+    rate = peak_rate(profile)
+    distance = float(np.linalg.norm(target[:3, 3]))
+    angle = float(np.linalg.norm(so3_log(target[:3, :3])))
+    return max(
+        rate * distance / limits.max_speed_mps, rate * angle / limits.max_angular_rate_radps
+    )
 
 
 # --- results --------------------------------------------------------------------
@@ -697,9 +717,9 @@ def plan_motion(
             checked[id(cand)] = _members_verified(vehicle, actuators, fluid, families, cand)
         return checked[id(cand)]
 
-    def least(items: list[tuple[float, Candidate]]) -> Candidate | None:
+    def least(items: list[tuple[float, Candidate]]) -> tuple[float, Candidate | None]:
         items.sort(key=lambda item: item[0])
-        return next((c for _, c in items if verified(c)), None)
+        return next(((d, c) for d, c in items if verified(c)), (np.inf, None))
 
     closest: Candidate | None = None
     tried = 0
@@ -710,7 +730,7 @@ def plan_motion(
             exact.append(
                 (_least_duration(vehicle, actuators, fluid, screw, limits, profile)[2], cand)
             )
-    best = least(exact)
+    best_duration, best = least(exact)
     missing = analysis.missing_directions
     off_algebra = bool(missing.size) and float(np.linalg.norm(missing.T @ screw)) > 1e-9
     if off_algebra:
@@ -726,10 +746,15 @@ def plan_motion(
             max(float(np.linalg.norm(screw[3:])), 0.5),
         )
         sequences = family_sequences(families, segment_budget, max_sequences, needed)
+        bound = duration_lower_bound(target, limits, profile)
+        slow = SLOW_PLAN_FACTOR
         target_inverse = se3_inverse(target)
         for _, group in itertools.groupby(sequences, key=len):
-            if best is not None and not exhaustive:
-                break  # more rest-to-rest segments rarely make a faster plan
+            # more rest-to-rest segments rarely make a faster plan: stop at the first
+            # length with a solution, unless that solution is far slower than the
+            # physics requires (a goal only reached by long detours at that length)
+            if best is not None and not exhaustive and best_duration <= slow * bound:
+                break
             level = list(group)
             tried += len(level)
             # every sequence of one length, from every start, in one batched search
@@ -740,7 +765,7 @@ def plan_motion(
             solved = [_drop_empty(c) for c in found if c.exact]
             durations = _total_durations(vehicle, actuators, fluid, solved, limits, profile)
             exact.extend(zip(durations, solved, strict=True))
-            best = least(exact)
+            best_duration, best = least(exact)
     timings["search"] = time.perf_counter() - t1
 
     if best is not None:

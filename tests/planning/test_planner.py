@@ -268,6 +268,25 @@ def test_torpedo_surge_rudder_plans_planar_goal_with_reverse_turns(remus: Vehicl
     assert turns and all(s.field[0] < 0 and s.unusual for s in turns)  # exact turns reverse
 
 
+def test_duration_lower_bound_is_met_by_a_straight_speed_limited_motion(remus: Vehicle) -> None:
+    """A fully actuated pure translation limited by speed alone (controls unbounded)
+    takes exactly ``1.5 d / v_max`` with the cubic (peak rate 3/2): the bound is
+    tight there, and a pure rotation limited by the turn rate meets it likewise."""
+    from planning.planner import duration_lower_bound
+
+    actuators = coordinate_inputs(remus, range(1, 7))
+    limits = Limits(1.5, 0.5)
+    # 10 m at 1.5 m/s: 1.5 * 10 / 1.5 = 10 s; 1.2 rad at 0.5 rad/s: 1.5 * 1.2 / 0.5 = 3.6 s
+    for goal, expected in (
+        (pose(6.0, -8.0, 0.0, 0.0, 0.0, 0.0), 10.0),
+        (pose(0, 0, 0, 0, 0, 1.2), 3.6),
+    ):
+        plan = plan_motion(remus, actuators, "viscous", np.eye(4), goal, limits, verify=False)
+        assert len(plan.segments) == 1
+        assert duration_lower_bound(goal, limits, "cubic") == pytest.approx(expected, rel=1e-12)
+        assert plan.total_duration_s == pytest.approx(expected, rel=1e-9)
+
+
 def test_exhaustive_search_is_never_slower_to_fly(remus: Vehicle) -> None:
     """``exhaustive`` goes on to longer sequences after the first length with a
     solution; the first length is searched with the same random draws, so its plan can
