@@ -8,23 +8,28 @@ A sequence of decoupling families ``F_1 ... F_k`` reaches the displacement ``tar
 and each ``xi_i`` meets its family's constraints: ``y >= 0`` for a ray, the cone
 equations ``y^T Q y = 0`` and the sign conditions ``s xi_j >= 0``.  This is a
 nonlinear least-squares problem in ``z = (y_1, ..., y_k)``: the residual is the
-pose error ``(p, log R)`` of ``target^-1 exp(xi_1)...exp(xi_k)`` (m, rad), then
-``y^T Q y / |y|`` per cone equation (homogeneous of degree one, so it weighs like a
-displacement) and ``min(0, s xi_j)`` per sign condition.
+pose error of ``target^-1 exp(xi_1)...exp(xi_k)``, position (m) and the chordal
+rotation error ``(R - I) / sqrt(2)`` (rad to first order; the same zeros as
+``log R``, smooth everywhere, and cheaper), then ``y^T Q y / |y|`` per cone
+equation (homogeneous of degree one, so it weighs like a displacement) and
+``min(0, s xi_j)`` per sign condition.  Exactness is judged on ``(p, log R)``.
 
-Every sequence of one length, from every random start, is solved at once: the
-problems are padded to a common size (a padded parameter has no effect, a padded
-constraint is zero) and one Levenberg-Marquardt iteration is a handful of numpy
-operations on the whole batch, with a central-difference Jacobian that is one
-batched residual evaluation.  The per-call overhead of a general solver, paid per
-problem and per iteration, was what made the search slow (about 850 calls of
-``scipy.optimize.least_squares``' residual for a three-segment plan).
+Every sequence of one length, from every start, is solved at once: the problems are
+padded to a common size (a padded parameter has no effect, a padded constraint is
+zero) and one Levenberg-Marquardt iteration is a handful of numpy operations on the
+whole batch, with a forward-difference Jacobian that is one batched residual
+evaluation.  The per-call overhead of a general solver, paid per problem and per
+iteration, was what made the search slow (about 850 calls of
+``scipy.optimize.least_squares``' residual for a three-segment plan, 340 ms).
 
-The method is Marquardt's (damping ``lambda diag(J^T J)``, halved on success and
-quadrupled on failure), with the bounds of rays kept by projection and a parameter
-held at its bound while the gradient pushes it out.  A first pass with a small
-penalty on ``|z|`` prefers short motions among the many exact ones of an
-under-determined sequence; a second pass without it polishes to roundoff.
+The method is Marquardt's (damping ``lambda diag(J^T J)``, divided by 3 on success
+and multiplied by 4 on failure) inside a trust region (a step moves ``z`` by at most
+``STEP_RADIUS (|z_start| + 1)``: without it a near-singular step could leap to a far
+zero, exact but slow to fly).  The bounds of rays are kept by projection, with a
+parameter held at its bound while the gradient pushes it out.  A start that stalls
+far from a zero is dropped.  A first pass with a small penalty on ``|z|`` prefers
+short motions among the many exact ones of an under-determined sequence; a second
+pass without it polishes to roundoff.
 """
 
 from __future__ import annotations
@@ -47,9 +52,9 @@ PENALTY = 1e-3  # weight of |z| in the first pass of an under-determined sequenc
 PENALTY_ITERATIONS = 30
 POLISH_ITERATIONS = 30  # Gauss-Newton converges in ~15 steps from a good start (40 found
 # the same plans on 32 sampled goals, and was 20 % slower)
+STEP_RADIUS = 1.0  # the most one step may move z, relative to |z_start| + 1
 # a start whose cost has fallen by less than STALL_PROGRESS (relative) in each of its
 # last STALL_ITERATIONS iterations, with a residual above STALL_RESIDUAL, is dropped
-STEP_RADIUS = 1.0  # the most one step may move z, relative to |z_start| + 1
 STALL_PROGRESS = 1e-2
 STALL_ITERATIONS = 4
 STALL_RESIDUAL = 1e-6
@@ -286,8 +291,8 @@ def solve_sequences(
 ) -> list[Candidate]:
     """Solve every sequence from ``starts`` random starts (twice as many for a sequence
     with more parameters than ``needed``: its exact solutions form a continuum, and
-    more starts find shorter ones); returns the distinct exact solutions of each
-    sequence, or its closest one when none is exact.
+    more starts find shorter ones) and one first-order start; returns the distinct
+    exact solutions of each sequence, or its closest one when none is exact.
 
     ``scale`` is the size of the goal's displacement, translation (m) and rotation
     (rad): a start draws each segment's displacement with about ``scale / sqrt(k)``
