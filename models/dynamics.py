@@ -29,6 +29,7 @@ simulation check cheap).
 from __future__ import annotations
 
 import re
+import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -249,6 +250,7 @@ POINTS_PER_SEGMENT = 64  # output points per segment of simulate_piecewise_polyn
 # the state is blowing up, and the check should say so rather than grind on
 MAX_STEPS = 5_000
 _INTEGRATORS: OrderedDict[tuple[object, ...], ca.Function] = OrderedDict()
+_INTEGRATORS_LOCK = threading.Lock()  # the cache is shared by the threads of a process
 
 
 def _segment_integrator(
@@ -262,10 +264,11 @@ def _segment_integrator(
     makes one integrator serve every segment of every duration, so it is built once
     per dynamics function, degree and tolerances (about 2 ms) and cached."""
     key = (_content_key(model.vehicle, model.actuators), degree, rtol, atol, points)
-    integrator = _INTEGRATORS.get(key)
-    if integrator is not None:
-        _INTEGRATORS.move_to_end(key)
-        return integrator
+    with _INTEGRATORS_LOCK:
+        integrator = _INTEGRATORS.get(key)
+        if integrator is not None:
+            _INTEGRATORS.move_to_end(key)
+            return integrator
     m = model.actuators.size
     x = ca.SX.sym("x", STATE_SIZE)
     tau = ca.SX.sym("tau")
@@ -285,9 +288,10 @@ def _segment_integrator(
     }
     grid = np.arange(1, points + 1) / points
     integrator = ca.integrator("plan_segment", "cvodes", dae, 0.0, grid, options)
-    _INTEGRATORS[key] = integrator
-    if len(_INTEGRATORS) > _FUNCTIONS_CACHED:
-        _INTEGRATORS.popitem(last=False)
+    with _INTEGRATORS_LOCK:
+        _INTEGRATORS[key] = integrator
+        if len(_INTEGRATORS) > _FUNCTIONS_CACHED:
+            _INTEGRATORS.popitem(last=False)
     return integrator
 
 
@@ -303,8 +307,10 @@ def simulate_piecewise_polynomial(
     points_per_segment: int = POINTS_PER_SEGMENT,
 ) -> SimulationResult:
     """Integrate the dynamics from ``x0`` under piecewise-polynomial controls: on
-    ``[breakpoints[k], breakpoints[k+1]]`` control ``a`` is ``sum_j coefficients[k][a, j]
-    (t - breakpoints[k])^j`` (the form of ``planning.controls.PiecewisePolynomial``).
+    ``[breakpoints[k], breakpoints[k+1]]`` (s) control ``a`` (in its actuator's units) is
+    ``sum_j coefficients[k][a, j] (t - breakpoints[k])^j`` (the form of
+    ``planning.controls.PiecewisePolynomial``), with a constant current ``current_ned``
+    (m/s, NED).
 
     CVODES (sundials, as casadi ships it) integrates each segment in compiled code, about
     fifty times faster than :func:`simulate` with its Python right-hand side, and
