@@ -58,22 +58,31 @@ def levi_civita(metric: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
     return 0.5 * lie_bracket(a, b) + 0.5 * symmetric_product(metric, a, b)
 
 
+def _solve_rows(G: Array, v: Array) -> Array:
+    """``G^{-1} v`` for a vector or for each row of a stack ``(N, 6)``."""
+    out = np.linalg.solve(G, v.T).T if v.ndim > 1 else np.linalg.solve(G, v)
+    return np.asarray(out, dtype=float)
+
+
 def geodesic_acceleration(metric: ArrayLike, xi: ArrayLike) -> Array:
     """``nabla_xi xi = -G^{-1} ad_xi^T G xi``; for a diagonal metric this is
-    ``(M^{-1}(Omega x M nu), J^{-1}(Omega x J Omega + nu x M nu))`` (paper eq. 9)."""
+    ``(M^{-1}(Omega x M nu), J^{-1}(Omega x J Omega + nu x M nu))`` (paper eq. 9).
+    ``xi`` is a 6-vector or a stack ``(N, 6)`` (one acceleration per row)."""
     G = np.asarray(metric, dtype=float)
     x = np.asarray(xi, dtype=float)
-    return -np.linalg.solve(G, ad_transpose(x, G @ x))
+    return -_solve_rows(G, ad_transpose(x, x @ G.T))
 
 
 def drag_acceleration(metric: ArrayLike, drag: ArrayLike, xi: ArrayLike) -> Array:
-    """``G^{-1} D (xi * |xi|)``: the acceleration the controls supply against drag."""
+    """``G^{-1} D (xi * |xi|)``: the acceleration the controls supply against drag
+    (a 6-vector or a stack ``(N, 6)``)."""
     x = np.asarray(xi, dtype=float)
-    return np.linalg.solve(np.asarray(metric, dtype=float), np.asarray(drag) * x * np.abs(x))
+    return _solve_rows(np.asarray(metric, dtype=float), np.asarray(drag) * x * np.abs(x))
 
 
 def connection_with_drag(metric: ArrayLike, drag: ArrayLike | None, v: ArrayLike) -> Array:
-    """``nabla~_V V = nabla_V V + G^{-1} D V|V|`` (``drag=None``: ideal fluid)."""
+    """``nabla~_V V = nabla_V V + G^{-1} D V|V|`` (``drag=None``: ideal fluid), of a
+    6-vector or of each row of a stack ``(N, 6)``."""
     out = geodesic_acceleration(metric, v)
     if drag is not None:
         out = out + drag_acceleration(metric, drag, v)

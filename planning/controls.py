@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.connection import ad_transpose
+from models.connection import connection_with_drag
 from models.se3 import se3_compose, se3_exp
 from models.vehicle import Vehicle
 from planning.timescaling import Profile, control_shape_coefficients, scaling
@@ -68,13 +68,7 @@ def segment_control_factors_batch(
     ``alpha, beta (N, m)`` and the relative residuals ``(N,)``."""
     X = np.asarray(xis, dtype=float)
     Y = np.asarray(fields, dtype=float)
-    G = vehicle.metric
-    # nabla_xi xi = -G^-1 ad_xi^T G xi, plus G^-1 D xi|xi| in the viscous fluid
-    # (models.connection, row by row)
-    rhs = -ad_transpose(X, X @ G.T)
-    if drag:
-        rhs = rhs + vehicle.drag * X * np.abs(X)
-    acceleration = np.linalg.solve(G, rhs.T).T
+    acceleration = connection_with_drag(vehicle.metric, vehicle.drag if drag else None, X)
     coefficients, *_ = np.linalg.lstsq(Y, np.vstack([X, acceleration]).T, rcond=None)
     alpha, beta = coefficients[:, : len(X)].T, coefficients[:, len(X) :].T
     size = np.linalg.norm(acceleration, axis=1)
