@@ -1065,7 +1065,10 @@ def refine_from_both(
     kinematic turns run in reverse (the only decoupling turns in the viscous fluid),
     and warm-started from them IPOPT settles on a reversing manoeuvre of energy 3.6,
     where the straight-line start finds a forward one of 1.5.  Both solves share the
-    cached NLP; the time is about twice one solve, reported in ``solve_time_s``."""
+    cached NLP and solver; the time is about twice one solve, reported in
+    ``solve_time_s``, and ``options.max_cpu_s`` bounds each solve (a limit that
+    changed between the two would build a second solver: IPOPT takes its options at
+    construction)."""
     from_plan = refine(problem, options, warm_start=warm_start)
     straight = refine(problem, options, warm_start=None)
 

@@ -46,7 +46,13 @@ class RefineOptionsSpec(StrictModel):
         "kinematic plan's duration (fixed for 'energy', free within [0.2, 2] times it "
         "otherwise), or an estimate from distance and speed limit",
     )
-    max_cpu_s: FiniteFloat = Field(30.0, gt=0, le=600, description="solver CPU-time limit (s)")
+    max_cpu_s: FiniteFloat = Field(
+        30.0,
+        gt=0,
+        le=600,
+        description="solver CPU-time limit (s), of each solve ('best' runs two); the job's "
+        "own wall-clock limit still applies",
+    )
     max_iterations: int = Field(500, ge=1, le=10000)
     tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)
     current_mps: Vector3 | None = Field(
