@@ -44,24 +44,24 @@ def ad_transpose(xi: ArrayLike, mu: ArrayLike) -> Array:
     return np.concatenate([-cross(om, mn), -cross(nu, mn) - cross(om, mo)], axis=-1)
 
 
+def _solve_rows(G: Array, v: Array) -> Array:
+    """``G^{-1} v`` for a vector or for each row of a stack ``(N, 6)``."""
+    out = np.linalg.solve(G, v.T).T if v.ndim > 1 else np.linalg.solve(G, v)
+    return np.asarray(out, dtype=float)
+
+
 def symmetric_product(metric: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
     """``<a : b> = -G^{-1}(ad_a^T G b + ad_b^T G a)``."""
     G = np.asarray(metric, dtype=float)
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     rhs = ad_transpose(a, b @ G.T) + ad_transpose(b, a @ G.T)
-    return -np.linalg.solve(G, rhs.T).T if rhs.ndim > 1 else -np.linalg.solve(G, rhs)
+    return -_solve_rows(G, rhs)
 
 
 def levi_civita(metric: ArrayLike, a: ArrayLike, b: ArrayLike) -> Array:
     """``nabla_a b`` for left-invariant fields ``a``, ``b`` (body-velocity 6-vectors)."""
     return 0.5 * lie_bracket(a, b) + 0.5 * symmetric_product(metric, a, b)
-
-
-def _solve_rows(G: Array, v: Array) -> Array:
-    """``G^{-1} v`` for a vector or for each row of a stack ``(N, 6)``."""
-    out = np.linalg.solve(G, v.T).T if v.ndim > 1 else np.linalg.solve(G, v)
-    return np.asarray(out, dtype=float)
 
 
 def geodesic_acceleration(metric: ArrayLike, xi: ArrayLike) -> Array:

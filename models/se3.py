@@ -160,16 +160,10 @@ def so3_log(rotation: ArrayLike) -> Array:
     return np.asarray(out)
 
 
-def _left_jacobian_coefficients(theta: Array) -> tuple[Array, Array]:
-    """``(1 - cos t) / t^2`` and ``(t - sin t) / t^3``, with series near 0."""
-    _, b, c = _rodrigues_coefficients(np.asarray(theta, dtype=float))
-    return b, c
-
-
 def so3_left_jacobian(omega: ArrayLike) -> Array:
     """``V(omega) = I + a hat(omega) + b hat(omega)^2``: maps ``nu`` to the translation of exp."""
     w = np.asarray(omega, dtype=float)
-    a, b = _left_jacobian_coefficients(np.linalg.norm(w, axis=-1))
+    _, a, b = _rodrigues_coefficients(_angle(w))
     W = hat(w)
     eye = np.broadcast_to(np.eye(3), W.shape)
     return eye + a[..., None, None] * W + b[..., None, None] * (W @ W)

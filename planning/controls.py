@@ -40,16 +40,6 @@ Array = NDArray[np.float64]
 _ROUNDOFF = 1e-12
 
 
-def input_coordinates(fields: ArrayLike, vector: ArrayLike) -> tuple[Array, float]:
-    """``c`` with ``Y c`` closest to ``vector`` and the relative residual ``|Y c - v| / |v|``."""
-    Y = np.asarray(fields, dtype=float)
-    v = np.asarray(vector, dtype=float)
-    c, *_ = np.linalg.lstsq(Y, v, rcond=None)
-    scale = float(np.linalg.norm(v))
-    residual = float(np.linalg.norm(Y @ c - v)) / scale if scale > 0 else 0.0
-    return c, residual
-
-
 def segment_control_factors(
     vehicle: Vehicle, fields: ArrayLike, drag: bool, xi: ArrayLike
 ) -> tuple[Array, Array, float]:

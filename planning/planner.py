@@ -130,9 +130,7 @@ def duration_lower_bound(target: Array, limits: Limits, profile: Profile) -> flo
     rate = peak_rate(profile)
     distance = float(np.linalg.norm(target[:3, 3]))
     angle = float(np.linalg.norm(so3_log(target[:3, :3])))
-    return max(
-        rate * distance / limits.max_speed_mps, rate * angle / limits.max_angular_rate_radps
-    )
+    return max(rate * distance / limits.max_speed_mps, rate * angle / limits.max_angular_rate_radps)
 
 
 # --- results --------------------------------------------------------------------
@@ -214,10 +212,6 @@ class Plan:
 
 
 # --- the search -------------------------------------------------------------------
-
-
-def _same(a: Candidate, b: Candidate) -> bool:
-    return a.xis.shape == b.xis.shape and bool(np.allclose(a.xis, b.xis, atol=1e-6))
 
 
 def _members_verified(
@@ -360,21 +354,6 @@ def _least_durations(
         max_controls=actuators.max_controls,
     )
     return alpha, beta, durations, binding
-
-
-def _least_duration(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
-    xi: Array,
-    limits: Limits,
-    profile: Profile,
-) -> tuple[Array, Array, float, str]:
-    """:func:`_least_durations` of one motion."""
-    alpha, beta, durations, binding = _least_durations(
-        vehicle, actuators, fluid, np.asarray(xi, dtype=float)[None, :], limits, profile
-    )
-    return alpha[0], beta[0], float(durations[0]), binding[0]
 
 
 def _poses_at(segments: Sequence[PlanSegment], g_start: Array, t: Array) -> tuple[Array, Array]:
@@ -727,9 +706,8 @@ def plan_motion(
     for idx, fam in enumerate(families):
         cand = Candidate(screw[None, :], (idx,), 0.0, True)
         if fam.contains(screw):
-            exact.append(
-                (_least_duration(vehicle, actuators, fluid, screw, limits, profile)[2], cand)
-            )
+            duration = _total_durations(vehicle, actuators, fluid, [cand], limits, profile)[0]
+            exact.append((duration, cand))
     best_duration, best = least(exact)
     missing = analysis.missing_directions
     off_algebra = bool(missing.size) and float(np.linalg.norm(missing.T @ screw)) > 1e-9
@@ -773,7 +751,9 @@ def plan_motion(
         # unstable ordering, say a surge right after a turn) gives way to the next
         rejected: Plan | None = None
         exact.sort(key=lambda item: item[0])
-        distinct = [c for k, (_, c) in enumerate(exact) if k == 0 or not _same(c, exact[k - 1][1])]
+        distinct = [
+            c for k, (_, c) in enumerate(exact) if k == 0 or not c.same_motions(exact[k - 1][1])
+        ]
         checked_ok = (c for c in distinct if verified(c))
         simulated = 0
         for cand in itertools.islice(checked_ok, max(1, max_verifications)):

@@ -70,6 +70,12 @@ class Candidate:
     error: float
     exact: bool
 
+    def same_motions(self, other: Candidate) -> bool:
+        """Whether ``other`` has the same displacements (to 1e-6 m and rad)."""
+        return self.xis.shape == other.xis.shape and bool(
+            np.allclose(self.xis, other.xis, atol=1e-6)
+        )
+
 
 def family_sequences(
     families: Sequence[DecouplingFamily], budget: int, cap: int, needed: int
@@ -337,7 +343,7 @@ def solve_sequences(
             cand = Candidate(xis[p, :k].copy(), seq, float(pose[p] + constraint[p]), exact)
             if kept and not exact:
                 break  # the closest inexact one is kept only when there is no exact one
-            if any(np.allclose(c.xis, cand.xis, atol=1e-6) for c in kept):
+            if any(c.same_motions(cand) for c in kept):
                 continue
             kept.append(cand)
         out.extend(kept)

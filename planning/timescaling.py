@@ -59,16 +59,6 @@ def scaling(profile: Profile, duration_s: float, t: ArrayLike) -> tuple[Array, A
     return f(tau), f.deriv()(tau) / T, f.deriv(2)(tau) / T**2
 
 
-def polynomial_abs_max(p: Polynomial) -> float:
-    """``max |p(tau)|`` on ``[0, 1]``, exactly: at the ends or at a real critical point."""
-    candidates = [0.0, 1.0]
-    if p.degree() >= 2:
-        roots = p.deriv().roots()
-        real = roots[np.abs(roots.imag) < 1e-9].real
-        candidates.extend(float(r) for r in real if 0.0 < r < 1.0)
-    return float(np.max(np.abs(p(np.array(candidates)))))
-
-
 def control_shape(profile: Profile, alpha: ArrayLike, beta: ArrayLike) -> list[Polynomial]:
     """The controls of a unit-duration segment, one polynomial in ``tau`` per input.
 

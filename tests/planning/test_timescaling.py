@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from numpy.polynomial import Polynomial
 
 from planning.timescaling import (
     control_shape,
@@ -12,7 +11,6 @@ from planning.timescaling import (
     minimum_duration,
     minimum_durations,
     peak_rate,
-    polynomial_abs_max,
     profile_polynomial,
     scaling,
 )
@@ -56,15 +54,6 @@ def test_scaling_derivatives_match_finite_differences() -> None:
     sp, _, _ = scaling("quintic", T, t + h)
     sm, _, _ = scaling("quintic", T, t - h)
     np.testing.assert_allclose(dds, (sp - 2 * s + sm) / h**2, rtol=1e-5, atol=1e-7)
-
-
-def test_polynomial_abs_max_is_exact() -> None:
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        p = Polynomial(rng.standard_normal(7))
-        dense = float(np.abs(p(TAU)).max())
-        assert polynomial_abs_max(p) == pytest.approx(dense, rel=1e-7)
-        assert polynomial_abs_max(p) >= dense * (1 - 1e-12)
 
 
 @pytest.mark.parametrize("profile", ["cubic", "quintic"])
