@@ -80,6 +80,7 @@ INFINITE = 1e19  # ... and beyond this a bound becomes inf for the solver (FATRO
 RATE_NONE = 1e6  # a rate bound enters a constraint expression, so "none" must be finite
 GOAL_ROWS = 12  # position 3, vec(q_goal^* q_N) 3, body velocity 6
 GOAL_ROW_NAMES = ("x", "y", "z", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r")
+MUMPS_SCALINGS = (-2, -1, 0, 1, 3, 4, 7, 8, 77)  # IPOPT's accepted values of ICNTL(8)
 DEPENDENT_TOLERANCE = 1e-9  # a goal row's reduced Jacobian against its terms: zero below
 
 
@@ -114,6 +115,13 @@ class RefineOptions:
         Re-simulate the refined controls through the simulator.
     expand : bool
         Expand the MX graph to SX before solving (faster evaluations, slower build).
+    ipopt_mumps_scaling : int
+        IPOPT only: MUMPS's scaling of the KKT matrix (``mumps_scaling``, ICNTL(8)).
+        0 (none) by default, not IPOPT's 77 (automatic): on depth-banded problems the
+        automatic choice made each iteration cost 0.7 s instead of 30 ms (most of it
+        system time) and IPOPT stop at its iteration or time limit; on 36 random
+        problems (``bench/bench_ocp_robustness.py``) 0 solved 35, 77 solved 32
+        (docs/ocp.md, IPOPT's linear algebra).
     fatrop_free_dependent_goals : bool
         FATROP only: goal conditions whose linearisation at the initial guess depends
         linearly on the other equations (states the inputs cannot move to first order,
@@ -135,6 +143,7 @@ class RefineOptions:
     expand: bool = True
     print_level: int = 0
     objective_scale: float = 1.0
+    ipopt_mumps_scaling: int = 0
     fatrop_free_dependent_goals: bool = True
 
     def __post_init__(self) -> None:
@@ -154,6 +163,8 @@ class RefineOptions:
             raise ValueError("max_cpu_s: must be > 0")
         if not self.sample_dt_s > 0:
             raise ValueError("sample_dt_s: must be > 0")
+        if self.ipopt_mumps_scaling not in MUMPS_SCALINGS:
+            raise ValueError(f"ipopt_mumps_scaling: must be one of {MUMPS_SCALINGS}")
 
     @property
     def violation_tolerance(self) -> float:
@@ -173,6 +184,7 @@ class RefineOptions:
                     "sb": "yes",
                     "linear_solver": "mumps",
                     "mumps_pivot_order": 0,  # AMD: half the factorisation time of the default
+                    "mumps_scaling": self.ipopt_mumps_scaling,
                     "mu_strategy": "adaptive",
                 },
             }

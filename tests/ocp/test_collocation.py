@@ -203,6 +203,21 @@ def test_depth_band_holds():
 # --- solvers and statuses ----------------------------------------------------------------------
 
 
+@pytest.mark.parametrize(
+    "field, value",
+    [("intervals", 0), ("degree", 10), ("tolerance", 0.0), ("ipopt_mumps_scaling", 5)],
+)
+def test_options_out_of_range_name_the_field(field, value):
+    with pytest.raises(ValueError, match=f"^{field}:"):
+        RefineOptions(**{field: value})
+
+
+def test_ipopt_gets_the_mumps_scaling_of_the_options():
+    assert RefineOptions().solver_settings()["ipopt"]["mumps_scaling"] == 0
+    chosen = RefineOptions(ipopt_mumps_scaling=77).solver_settings()
+    assert chosen["ipopt"]["mumps_scaling"] == 77
+
+
 def test_iteration_and_time_limits_are_statuses():
     problem = surge(bound=50.0)
     few = refine(problem, RefineOptions(intervals=12, max_iterations=1))

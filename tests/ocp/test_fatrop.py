@@ -96,6 +96,26 @@ def test_fatrop_solves_and_agrees_with_ipopt(name, problem, intervals):
     assert any(note.startswith("FATROP: the goal conditions") for note in fatrop.notes)
 
 
+def test_depth_band_at_the_default_intervals_ipopt_and_fatrop_agree():
+    """The depth change in its band (the goal on the band's edge) at N = 50, the
+    library's default.  With MUMPS's automatic scaling (IPOPT's default, 77) IPOPT ran
+    into its iteration limit here (500 iterations, 12 s; at N = 100 each iteration took
+    0.7 s); with none (``ipopt_mumps_scaling = 0``, ours) it solves.  FATROP, with its
+    own linear algebra, reaches the same optimum (measured 2e-7 apart)."""
+    problem = depth_change()
+    ipopt = refine(problem, RefineOptions(intervals=50, verify=False))
+    fatrop = refine(
+        problem,
+        RefineOptions(intervals=50, solver="fatrop", max_iterations=300, verify=False),
+    )
+    assert ipopt.status == "solved", (ipopt.solver_status, ipopt.iterations)
+    assert fatrop.status == "solved", (fatrop.solver_status, fatrop.iterations)
+    assert ipopt.objective == pytest.approx(fatrop.objective, rel=OBJECTIVE_RTOL)
+    for result in (ipopt, fatrop):  # the band holds to the violation tolerance
+        assert result.grid.position[:, 2].min() >= 9.0 - 1e-6
+        assert result.grid.position[:, 2].max() <= 15.0 + 1e-6
+
+
 def test_time_optimum_of_fatrop_is_the_closed_form():
     L, F = 20.0, 10.0
     problem = surge(

@@ -1,0 +1,123 @@
+"""How often IPOPT solves random refinement problems, and how long it takes, with two
+MUMPS scalings of its KKT matrix (``RefineOptions.ipopt_mumps_scaling``).
+
+Each seed draws problems from the REMUS 100 in the paper's fluid or with C_G 2 cm below
+C_B, cycling through three actuator sets (surge and rudder, 20 N and 10 N; surge,
+pitch and yaw torques, 20 N and 10 N m; all six coordinate inputs, 20 each), rest to
+rest from 10 m depth, level and heading north, to a goal up to 20 m away north and east,
+up to 5 m deeper or shallower (not for surge and rudder, which cannot change depth),
+at a uniformly drawn heading, in a fixed horizon of 30 to 60 s; 40 % of them inside a
+depth band 2 m beyond both ends, 30 % in a horizontal current of up to 0.2 m/s per axis.
+Energy objective, Radau d = 3, N = 50 (the library's default), a cold start, a CPU limit
+of 20 s per solve.  Both scalings solve the same problems in the same process.
+
+Printed per problem: status, iterations, solve time and objective for each scaling
+(they can end in different local optima of this non-convex problem); then the solved
+counts and total times.  No thresholds: the figures are the result.
+
+Run: ``.venv/bin/python bench/bench_ocp_robustness.py [--seeds 1 2] [--count 18]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from models.actuators import coordinate_inputs, torpedo_inputs
+from models.dynamics import rest_state
+from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
+from models.vehicle import remus100_paper, remus100_righting
+from ocp.collocation import RefineOptions, refine
+from ocp.problem import Horizon, PathLimits, RefinementProblem
+
+SCALINGS = {"none (0, default)": 0, "automatic (77, IPOPT's)": 77}
+
+
+def random_problems(seed: int, count: int) -> list[RefinementProblem]:
+    rng = np.random.default_rng(seed)
+    level = rotation_to_quaternion(np.eye(3))
+    problems = []
+    for i in range(count):
+        vehicle = remus100_righting() if rng.random() < 0.5 else remus100_paper()
+        kind = i % 3
+        if kind == 0:
+            actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
+            dz = 0.0
+        elif kind == 1:
+            actuators = coordinate_inputs(vehicle, [1, 5, 6], max_controls=[20.0, 10.0, 10.0])
+            dz = float(rng.uniform(-5.0, 5.0))
+        else:
+            actuators = coordinate_inputs(vehicle, [1, 2, 3, 4, 5, 6], max_controls=[20.0] * 6)
+            dz = float(rng.uniform(-5.0, 5.0))
+        heading = float(rng.uniform(-np.pi, np.pi))
+        goal = rest_state(
+            [rng.uniform(-20.0, 20.0), rng.uniform(-20.0, 20.0), 10.0 + dz],
+            rotation_to_quaternion(euler_zyx_to_rotation(0.0, 0.0, heading)),
+        )
+        banded = rng.random() < 0.4
+        limits = (
+            PathLimits(depth_band_m=(min(10.0, 10.0 + dz) - 2.0, max(10.0, 10.0 + dz) + 2.0))
+            if banded
+            else PathLimits()
+        )
+        current = (
+            np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), 0.0])
+            if rng.random() < 0.3
+            else np.zeros(3)
+        )
+        problems.append(
+            RefinementProblem(
+                vehicle,
+                actuators,
+                rest_state([0.0, 0.0, 10.0], level),
+                goal,
+                Horizon.fixed(float(rng.uniform(30.0, 60.0))),
+                limits=limits,
+                current_ned=current,
+            )
+        )
+    return problems
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--count", type=int, default=18)
+    args = parser.parse_args()
+    solved = dict.fromkeys(SCALINGS, 0)
+    seconds = dict.fromkeys(SCALINGS, 0.0)
+    total = 0
+    print("IPOPT on random refinement problems, N = 50, cold start; per scaling:")
+    print("  status, iterations, solve time, objective")
+    for seed in args.seeds:
+        for k, problem in enumerate(random_problems(seed, args.count)):
+            total += 1
+            cells = []
+            for label, scaling in SCALINGS.items():
+                options = RefineOptions(
+                    intervals=50, verify=False, max_cpu_s=20.0, ipopt_mumps_scaling=scaling
+                )
+                r = refine(problem, options)
+                solved[label] += r.status == "solved"
+                seconds[label] += r.solve_time_s
+                cells.append(
+                    f"{r.status:<15} {r.iterations:4d} it {r.solve_time_s:6.2f} s "
+                    f"J {r.objective:9.5g}"
+                )
+            banded = problem.limits.depth_band_m is not None
+            print(
+                f"seed {seed} #{k:2d} m={problem.actuators.size} band={banded!s:<5} "
+                f"current={bool(np.any(problem.current_ned))!s:<5} | " + " | ".join(cells),
+                flush=True,
+            )
+    print()
+    for label in SCALINGS:
+        print(
+            f"{label:<26} solved {solved[label]:3d} of {total}, "
+            f"total solve time {seconds[label]:7.1f} s"
+        )
+
+
+if __name__ == "__main__":
+    main()
