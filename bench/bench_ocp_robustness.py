@@ -1,5 +1,5 @@
-"""How often IPOPT solves random refinement problems, and how long it takes, with two
-MUMPS scalings of its KKT matrix (``RefineOptions.ipopt_mumps_scaling``).
+"""How often the refinement solves random problems, and how long it takes: IPOPT with
+two MUMPS scalings of its KKT matrix (``RefineOptions.ipopt_mumps_scaling``), and FATROP.
 
 Each seed draws problems from the REMUS 100 in the paper's fluid or with C_G 2 cm below
 C_B, cycling through three actuator sets (surge and rudder, 20 N and 10 N; surge,
@@ -9,11 +9,13 @@ up to 5 m deeper or shallower (not for surge and rudder, which cannot change dep
 at a uniformly drawn heading, in a fixed horizon of 30 to 60 s; 40 % of them inside a
 depth band 2 m beyond both ends, 30 % in a horizontal current of up to 0.2 m/s per axis.
 Energy objective, Radau d = 3, N = 50 (the library's default), a cold start, a CPU limit
-of 20 s per solve.  Both scalings solve the same problems in the same process.
+of 20 s per solve (IPOPT; FATROP has no time limit, 500 iterations bound it).  All
+configurations solve the same problems in the same process.
 
-Printed per problem: status, iterations, solve time and objective for each scaling
-(they can end in different local optima of this non-convex problem); then the solved
-counts and total times.  No thresholds: the figures are the result.
+Printed per problem: status, iterations, solve time and objective for each
+configuration (they can end in different local optima of this non-convex problem);
+then the solved counts, the total times, and the time of the default IPOPT against
+FATROP summed over the problems both solve.  No thresholds: the figures are the result.
 
 Run: ``.venv/bin/python bench/bench_ocp_robustness.py [--seeds 1 2] [--count 18]``.
 """
@@ -28,10 +30,26 @@ from models.actuators import coordinate_inputs, torpedo_inputs
 from models.dynamics import rest_state
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import remus100_paper, remus100_righting
-from ocp.collocation import RefineOptions, refine
+from ocp.collocation import RefineOptions, SolverName, refine
 from ocp.problem import Horizon, PathLimits, RefinementProblem
 
-SCALINGS = {"none (0, default)": 0, "automatic (77, IPOPT's)": 77}
+
+def _options(solver: SolverName = "ipopt", scaling: int = 0) -> RefineOptions:
+    return RefineOptions(
+        intervals=50,
+        solver=solver,
+        verify=False,
+        max_cpu_s=20.0,
+        max_iterations=500,
+        ipopt_mumps_scaling=scaling,
+    )
+
+
+CONFIGURATIONS = {
+    "IPOPT, MUMPS scaling none (0, default)": _options("ipopt", 0),
+    "IPOPT, MUMPS scaling automatic (77)": _options("ipopt", 77),
+    "FATROP": _options("fatrop"),
+}
 
 
 def random_problems(seed: int, count: int) -> list[RefinementProblem]:
@@ -85,20 +103,21 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--count", type=int, default=18)
     args = parser.parse_args()
-    solved = dict.fromkeys(SCALINGS, 0)
-    seconds = dict.fromkeys(SCALINGS, 0.0)
+    solved = dict.fromkeys(CONFIGURATIONS, 0)
+    seconds = dict.fromkeys(CONFIGURATIONS, 0.0)
+    labels = list(CONFIGURATIONS)
+    both = [0.0, 0.0]  # default IPOPT, FATROP: time on the problems both solve
     total = 0
-    print("IPOPT on random refinement problems, N = 50, cold start; per scaling:")
-    print("  status, iterations, solve time, objective")
+    print("Random refinement problems, N = 50, cold start; per configuration:")
+    for label in labels:
+        print(f"  {label}: status, iterations, solve time, objective")
     for seed in args.seeds:
         for k, problem in enumerate(random_problems(seed, args.count)):
             total += 1
             cells = []
-            for label, scaling in SCALINGS.items():
-                options = RefineOptions(
-                    intervals=50, verify=False, max_cpu_s=20.0, ipopt_mumps_scaling=scaling
-                )
-                r = refine(problem, options)
+            results = {}
+            for label, configuration in CONFIGURATIONS.items():
+                r = results[label] = refine(problem, configuration)
                 solved[label] += r.status == "solved"
                 seconds[label] += r.solve_time_s
                 cells.append(
@@ -111,12 +130,22 @@ def main() -> None:
                 f"current={bool(np.any(problem.current_ned))!s:<5} | " + " | ".join(cells),
                 flush=True,
             )
+            ipopt, fatrop = results[labels[0]], results["FATROP"]
+            if ipopt.status == fatrop.status == "solved":
+                both[0] += ipopt.solve_time_s
+                both[1] += fatrop.solve_time_s
     print()
-    for label in SCALINGS:
+    for label in labels:
         print(
-            f"{label:<26} solved {solved[label]:3d} of {total}, "
+            f"{label:<40} solved {solved[label]:3d} of {total}, "
             f"total solve time {seconds[label]:7.1f} s"
         )
+    print(
+        f"where the default IPOPT and FATROP both solve: {both[0]:.1f} s against "
+        f"{both[1]:.1f} s, ratio {both[0] / both[1]:.2f}"
+        if both[1] > 0
+        else "no problem solved by both"
+    )
 
 
 if __name__ == "__main__":
