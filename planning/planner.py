@@ -40,7 +40,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Literal
@@ -392,8 +392,7 @@ def _sample(
 
 def _simulation_check(
     model: DynamicsModel,
-    segments: Sequence[PlanSegment],
-    start: Array,
+    planned_positions: Callable[[Array], Array],
     goal: Array,
     x0: Array,
     controls: PiecewisePolynomial,
@@ -401,7 +400,8 @@ def _simulation_check(
     rtol: float,
 ) -> Verification:
     """Simulate the full dynamics under the plan's controls (CVODES, at
-    ``POINTS_PER_SEGMENT`` points a segment) and compare with the planned path there."""
+    ``POINTS_PER_SEGMENT`` points a segment) and compare with the planned positions
+    there (``planned_positions(t)``, NED, m)."""
     sim = simulate_piecewise_polynomial(
         model,
         x0,
@@ -411,8 +411,7 @@ def _simulation_check(
         rtol=rtol,
         atol=rtol,
     )
-    planned, _ = _poses_at(segments, start, sim.t_s)
-    return compare_with_plan(sim, planned[:, :3, 3], goal)
+    return compare_with_plan(sim, planned_positions(sim.t_s), goal)
 
 
 @lru_cache(maxsize=32)
@@ -508,8 +507,16 @@ def assemble_plan(
         # tolerance at the screening tolerance (an open-loop unstable one) is not worth
         # the precise run
         x0 = samples.states[0]
+        planned: dict[bytes, Array] = {}  # the screening and the precise run share a grid
+
+        def planned_positions(t: Array) -> Array:
+            key = t.tobytes()
+            if key not in planned:
+                planned[key] = _poses_at(segments, start, t)[0][:, :3, 3]
+            return planned[key]
+
         verification = _simulation_check(
-            model, segments, start, goal, x0, controls, current_ned, rtol=SCREEN_RTOL
+            model, planned_positions, goal, x0, controls, current_ned, rtol=SCREEN_RTOL
         )
         screened_out = verification.success and (
             verification.final_position_error_m > 1e3 * allowed_m + 1e-3
@@ -517,7 +524,7 @@ def assemble_plan(
         )
         if not screened_out:
             verification = _simulation_check(
-                model, segments, start, goal, x0, controls, current_ned, rtol=CHECK_RTOL
+                model, planned_positions, goal, x0, controls, current_ned, rtol=CHECK_RTOL
             )
         timings["verification"] = time.perf_counter() - t1
         if not verification.success:
