@@ -1014,6 +1014,12 @@ def refine(
         elapsed_s=raw.solve_time_s,
         max_cpu_s=options.max_cpu_s,
     )
+    if options.solver == "fatrop":
+        notes.append(
+            f"max_cpu_s ({options.max_cpu_s:g} s) does not bound a FATROP solve: FATROP has no "
+            f"time limit and casadi's plugin calls no iteration callback; max_iterations "
+            f"({options.max_iterations}) does"
+        )
     if raw.free_goal_rows:
         names = ", ".join(GOAL_ROW_NAMES[i] for i in raw.free_goal_rows)
         notes.append(

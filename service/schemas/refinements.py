@@ -39,7 +39,12 @@ class RefineOptionsSpec(StrictModel):
         "time_weight * T + energy",
     )
     time_weight: FiniteFloat = Field(1.0, ge=0, description="weight of T in 'weighted' (1/s)")
-    solver: Literal["ipopt", "fatrop"] = "ipopt"
+    solver: Literal["ipopt", "fatrop"] = Field(
+        "ipopt",
+        description="'ipopt' (MUMPS; proves infeasibility, honours max_cpu_s) or 'fatrop' "
+        "(stage-wise; faster on most problems, but it reports an infeasible problem as "
+        "'failed' and only max_iterations bounds it)",
+    )
     horizon_s: FiniteFloat | list[FiniteFloat] | None = Field(
         None,
         description="fixed duration T (s), or [min, max] for a free horizon; default: the "
@@ -50,8 +55,8 @@ class RefineOptionsSpec(StrictModel):
         30.0,
         gt=0,
         le=600,
-        description="solver CPU-time limit (s), of each solve ('best' runs two); the job's "
-        "own wall-clock limit still applies",
+        description="IPOPT's CPU-time limit (s), of each solve ('best' runs two); FATROP has "
+        "none; the job's own wall-clock limit applies to both",
     )
     max_iterations: int = Field(500, ge=1, le=10000)
     tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)

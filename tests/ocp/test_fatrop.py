@@ -94,6 +94,8 @@ def test_fatrop_solves_and_agrees_with_ipopt(name, problem, intervals):
     np.testing.assert_allclose(fatrop.grid.position[-1], problem.goal[0:3], atol=1e-6)
     np.testing.assert_allclose(fatrop.grid.velocity[-1], problem.goal[7:13], atol=1e-6)
     assert any(note.startswith("FATROP: the goal conditions") for note in fatrop.notes)
+    assert any(note.startswith("max_cpu_s (30 s) does not bound") for note in fatrop.notes)
+    assert not any(note.startswith("max_cpu_s") for note in ipopt.notes)
 
 
 def test_depth_band_at_the_default_intervals_ipopt_and_fatrop_agree():
