@@ -17,12 +17,14 @@ configuration (they can end in different local optima of this non-convex problem
 then the solved counts, the total times, and the time of the default IPOPT against
 FATROP summed over the problems both solve.  No thresholds: the figures are the result.
 
-Run: ``.venv/bin/python bench/bench_ocp_robustness.py [--seeds 1 2] [--count 18]``.
+Run: ``.venv/bin/python bench/bench_ocp_robustness.py [--seeds 1 2] [--count 18]
+[--intervals 50] [--solvers ipopt ipopt-77 fatrop]``.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 import numpy as np
 
@@ -33,10 +35,12 @@ from models.vehicle import remus100_paper, remus100_righting
 from ocp.collocation import RefineOptions, SolverName, refine
 from ocp.problem import Horizon, PathLimits, RefinementProblem
 
+INTERVALS = 50  # the library's default; --intervals changes it
+
 
 def _options(solver: SolverName = "ipopt", scaling: int = 0) -> RefineOptions:
     return RefineOptions(
-        intervals=50,
+        intervals=INTERVALS,
         solver=solver,
         verify=False,
         max_cpu_s=20.0,
@@ -46,9 +50,14 @@ def _options(solver: SolverName = "ipopt", scaling: int = 0) -> RefineOptions:
 
 
 CONFIGURATIONS = {
-    "IPOPT, MUMPS scaling none (0, default)": _options("ipopt", 0),
-    "IPOPT, MUMPS scaling automatic (77)": _options("ipopt", 77),
-    "FATROP": _options("fatrop"),
+    "ipopt": _options("ipopt", 0),
+    "ipopt-77": _options("ipopt", 77),
+    "fatrop": _options("fatrop"),
+}
+LABELS = {
+    "ipopt": "IPOPT, MUMPS scaling none (0, default)",
+    "ipopt-77": "IPOPT, MUMPS scaling automatic (77)",
+    "fatrop": "FATROP",
 }
 
 
@@ -102,21 +111,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--count", type=int, default=18)
+    parser.add_argument("--intervals", type=int, default=INTERVALS)
+    parser.add_argument(
+        "--solvers", nargs="+", choices=list(CONFIGURATIONS), default=list(CONFIGURATIONS)
+    )
     args = parser.parse_args()
-    solved = dict.fromkeys(CONFIGURATIONS, 0)
-    seconds = dict.fromkeys(CONFIGURATIONS, 0.0)
-    labels = list(CONFIGURATIONS)
+    configurations = {
+        label: replace(CONFIGURATIONS[label], intervals=args.intervals) for label in args.solvers
+    }
+    solved = dict.fromkeys(configurations, 0)
+    seconds = dict.fromkeys(configurations, 0.0)
+    labels = list(configurations)
     both = [0.0, 0.0]  # default IPOPT, FATROP: time on the problems both solve
     total = 0
-    print("Random refinement problems, N = 50, cold start; per configuration:")
+    print(f"Random refinement problems, N = {args.intervals}, cold start; per configuration:")
     for label in labels:
-        print(f"  {label}: status, iterations, solve time, objective")
+        print(f"  {LABELS[label]}: status, iterations, solve time, objective")
     for seed in args.seeds:
         for k, problem in enumerate(random_problems(seed, args.count)):
             total += 1
             cells = []
             results = {}
-            for label, configuration in CONFIGURATIONS.items():
+            for label, configuration in configurations.items():
                 r = results[label] = refine(problem, configuration)
                 solved[label] += r.status == "solved"
                 seconds[label] += r.solve_time_s
@@ -130,14 +146,14 @@ def main() -> None:
                 f"current={bool(np.any(problem.current_ned))!s:<5} | " + " | ".join(cells),
                 flush=True,
             )
-            ipopt, fatrop = results[labels[0]], results["FATROP"]
-            if ipopt.status == fatrop.status == "solved":
+            ipopt, fatrop = results.get("ipopt"), results.get("fatrop")
+            if ipopt and fatrop and ipopt.status == fatrop.status == "solved":
                 both[0] += ipopt.solve_time_s
                 both[1] += fatrop.solve_time_s
     print()
     for label in labels:
         print(
-            f"{label:<40} solved {solved[label]:3d} of {total}, "
+            f"{LABELS[label]:<40} solved {solved[label]:3d} of {total}, "
             f"total solve time {seconds[label]:7.1f} s"
         )
     print(
