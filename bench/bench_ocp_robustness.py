@@ -1,5 +1,7 @@
 """How often the refinement solves random problems, and how long it takes: IPOPT with
-two MUMPS scalings of its KKT matrix (``RefineOptions.ipopt_mumps_scaling``), and FATROP.
+two MUMPS scalings of its KKT matrix (``RefineOptions.ipopt_mumps_scaling``), each alone
+and as the default has them (scaling 0, then 77 when that solve stalls or fails:
+``ipopt_fallback_scaling``), and FATROP.
 
 Each seed draws problems from the REMUS 100 in the paper's fluid or with C_G 2 cm below
 C_B, cycling through three actuator sets (surge and rudder, 20 N and 10 N; surge,
@@ -18,7 +20,7 @@ then the solved counts, the total times, and the time of the default IPOPT again
 FATROP summed over the problems both solve.  No thresholds: the figures are the result.
 
 Run: ``.venv/bin/python bench/bench_ocp_robustness.py [--seeds 1 2] [--count 18]
-[--intervals 50] [--solvers ipopt ipopt-77 fatrop]``.
+[--intervals 50] [--solvers ipopt ipopt-0 ipopt-77 fatrop]``.
 """
 
 from __future__ import annotations
@@ -38,7 +40,9 @@ from ocp.problem import Horizon, PathLimits, RefinementProblem
 INTERVALS = 50  # the library's default; --intervals changes it
 
 
-def _options(solver: SolverName = "ipopt", scaling: int = 0) -> RefineOptions:
+def _options(
+    solver: SolverName = "ipopt", scaling: int = 0, fallback: int | None = None
+) -> RefineOptions:
     return RefineOptions(
         intervals=INTERVALS,
         solver=solver,
@@ -46,17 +50,20 @@ def _options(solver: SolverName = "ipopt", scaling: int = 0) -> RefineOptions:
         max_cpu_s=20.0,
         max_iterations=500,
         ipopt_mumps_scaling=scaling,
+        ipopt_fallback_scaling=fallback,
     )
 
 
 CONFIGURATIONS = {
-    "ipopt": _options("ipopt", 0),
+    "ipopt": _options("ipopt", 0, fallback=77),
+    "ipopt-0": _options("ipopt", 0),
     "ipopt-77": _options("ipopt", 77),
     "fatrop": _options("fatrop"),
 }
 LABELS = {
-    "ipopt": "IPOPT, MUMPS scaling none (0, default)",
-    "ipopt-77": "IPOPT, MUMPS scaling automatic (77)",
+    "ipopt": "IPOPT, scaling 0, fallback 77 (default)",
+    "ipopt-0": "IPOPT, MUMPS scaling none (0) only",
+    "ipopt-77": "IPOPT, MUMPS scaling automatic (77) only",
     "fatrop": "FATROP",
 }
 
@@ -156,12 +163,13 @@ def main() -> None:
             f"{LABELS[label]:<40} solved {solved[label]:3d} of {total}, "
             f"total solve time {seconds[label]:7.1f} s"
         )
-    print(
-        f"where the default IPOPT and FATROP both solve: {both[0]:.1f} s against "
-        f"{both[1]:.1f} s, ratio {both[0] / both[1]:.2f}"
-        if both[1] > 0
-        else "no problem solved by both"
-    )
+    if {"ipopt", "fatrop"} <= set(labels):
+        print(
+            f"where the default IPOPT and FATROP both solve: {both[0]:.1f} s against "
+            f"{both[1]:.1f} s, ratio {both[0] / both[1]:.2f}"
+            if both[1] > 0
+            else "no problem solved by both the default IPOPT and FATROP"
+        )
 
 
 if __name__ == "__main__":

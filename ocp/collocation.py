@@ -67,7 +67,7 @@ from models.dynamics import STATE_SIZE, DynamicsModel, simulate_piecewise_polyno
 from models.trajectory import Trajectory, Verification, compare_with_plan
 from models.vehicle import Vehicle
 from ocp.problem import ObjectiveKind, RefinementProblem
-from ocp.solution import RefinementResult, classify_status
+from ocp.solution import RefinementResult, RefinementStatus, classify_status
 
 Array = NDArray[np.float64]
 
@@ -122,6 +122,13 @@ class RefineOptions:
         system time) and IPOPT stop at its iteration or time limit; on 36 random
         problems (``bench/bench_ocp_robustness.py``) 0 solved 35, 77 solved 32
         (docs/ocp.md, IPOPT's linear algebra).
+    ipopt_fallback_scaling : int or None
+        IPOPT only: when a solve ends at the iteration limit or fails (not when it proves
+        infeasibility or runs out of ``max_cpu_s``), solve once more from the same guess
+        with this MUMPS scaling (77 by default) and keep the better result; ``None``
+        for no second solve.  Neither scaling dominates: at N = 50 scaling 0 solved 35
+        and 77 solved 32 of 36 random problems, at N = 100 0 solved 35 and 77 all 36,
+        and each solved some the other did not.
     fatrop_free_dependent_goals : bool
         FATROP only: goal conditions whose linearisation at the initial guess depends
         linearly on the other equations (states the inputs cannot move to first order,
@@ -144,6 +151,7 @@ class RefineOptions:
     print_level: int = 0
     objective_scale: float = 1.0
     ipopt_mumps_scaling: int = 0
+    ipopt_fallback_scaling: int | None = 77
     fatrop_free_dependent_goals: bool = True
 
     def __post_init__(self) -> None:
@@ -165,6 +173,10 @@ class RefineOptions:
             raise ValueError("sample_dt_s: must be > 0")
         if self.ipopt_mumps_scaling not in MUMPS_SCALINGS:
             raise ValueError(f"ipopt_mumps_scaling: must be one of {MUMPS_SCALINGS}")
+        if self.ipopt_fallback_scaling is not None and (
+            self.ipopt_fallback_scaling not in MUMPS_SCALINGS
+        ):
+            raise ValueError(f"ipopt_fallback_scaling: must be None or one of {MUMPS_SCALINGS}")
 
     @property
     def violation_tolerance(self) -> float:
@@ -995,25 +1007,58 @@ def refine(
     infeasible or failed solve (the status says what happened).
 
     The built NLP is taken from the per-process cache when its structure was seen
-    before (``cache_hit``; ``build_time_s`` is then 0)."""
+    before (``cache_hit``; ``build_time_s`` is then 0).  An IPOPT solve that ends at
+    its iteration limit or fails is repeated once with the other MUMPS scaling
+    (:attr:`RefineOptions.ipopt_fallback_scaling`), and the better result kept, with a
+    note."""
     options = options or RefineOptions()
     notes: list[str] = []
     nlp, hit = cached_nlp(problem, options)
     guess = initial_guess(problem, options, warm_start)
-    with nlp.lock:
-        raw = nlp.solve(problem, guess, options)
-    solver_hit = raw.construction_s == 0.0
-    build_time_s = (0.0 if hit else nlp.transcription_time_s) + raw.construction_s
-    status = classify_status(
-        options.solver,
-        raw.solver_status,
-        raw.max_violation,
-        options.violation_tolerance,
-        iterations=raw.iterations,
-        max_iterations=options.max_iterations,
-        elapsed_s=raw.solve_time_s,
-        max_cpu_s=options.max_cpu_s,
-    )
+
+    def solve(opts: RefineOptions) -> tuple[RawSolution, RefinementStatus]:
+        with nlp.lock:
+            raw = nlp.solve(problem, guess, opts)
+        status = classify_status(
+            opts.solver,
+            raw.solver_status,
+            raw.max_violation,
+            opts.violation_tolerance,
+            iterations=raw.iterations,
+            max_iterations=opts.max_iterations,
+            elapsed_s=raw.solve_time_s,
+            max_cpu_s=opts.max_cpu_s,
+        )
+        return raw, status
+
+    raw, status = solve(options)
+    construction_s, solve_time_s = raw.construction_s, raw.solve_time_s
+    fallback = options.ipopt_fallback_scaling
+    if (
+        options.solver == "ipopt"
+        and status in ("iteration_limit", "failed")
+        and fallback is not None
+        and fallback != options.ipopt_mumps_scaling
+    ):
+        used = options
+        options = replace(options, ipopt_mumps_scaling=fallback)
+        again, again_status = solve(options)
+        construction_s += again.construction_s
+        solve_time_s += again.solve_time_s
+        first = f"{status} ({raw.solver_status}) after {raw.iterations} iterations"
+        if _rank(again_status, again.objective) < _rank(status, raw.objective):
+            kept = f"kept the second: {again_status} after {again.iterations} iterations"
+            raw, status = again, again_status
+        else:
+            kept = f"kept the first (the second: {again_status} after {again.iterations})"
+            options = used
+        notes.append(
+            f"IPOPT with MUMPS scaling {used.ipopt_mumps_scaling} ended {first}; solved "
+            f"again from the same guess with scaling {fallback} and {kept} "
+            "(solve_time_s counts both)"
+        )
+    solver_hit = construction_s == 0.0
+    build_time_s = (0.0 if hit else nlp.transcription_time_s) + construction_s
     if options.solver == "fatrop":
         notes.append(
             f"max_cpu_s ({options.max_cpu_s:g} s) does not bound a FATROP solve: FATROP has no "
@@ -1054,7 +1099,7 @@ def refine(
         objective=raw.objective,
         iterations=raw.iterations,
         build_time_s=build_time_s,
-        solve_time_s=raw.solve_time_s,
+        solve_time_s=solve_time_s,
         cache_hit=hit and solver_hit,
         max_violation=raw.max_violation,
         horizon_s=point.horizon_s,
@@ -1068,6 +1113,11 @@ def refine(
         scheme=options.scheme,
         notes=tuple(notes),
     )
+
+
+def _rank(status: str, objective: float) -> tuple[int, float]:
+    """Order of results: solved first, then the lower objective (NaN last)."""
+    return (0 if status == "solved" else 1, objective if np.isfinite(objective) else math.inf)
 
 
 def refine_from_both(
@@ -1090,13 +1140,10 @@ def refine_from_both(
     from_plan = refine(problem, options, warm_start=warm_start)
     straight = refine(problem, options, warm_start=None)
 
-    def rank(r: RefinementResult) -> tuple[int, float]:
-        objective = r.objective if np.isfinite(r.objective) else math.inf
-        return (0 if r.status == "solved" else 1, objective)
-
-    best, other = (
-        (from_plan, straight) if rank(from_plan) <= rank(straight) else (straight, from_plan)
+    plan_first = _rank(from_plan.status, from_plan.objective) <= _rank(
+        straight.status, straight.objective
     )
+    best, other = (from_plan, straight) if plan_first else (straight, from_plan)
     kept = "the kinematic plan" if best is from_plan else "the straight line"
     note = (
         f"solved from both initial guesses, kept the one from {kept}: objective "

@@ -118,6 +118,30 @@ def test_depth_band_at_the_default_intervals_ipopt_and_fatrop_agree():
         assert result.grid.position[:, 2].max() <= 15.0 + 1e-6
 
 
+def test_an_ipopt_solve_that_stalls_is_repeated_with_the_other_scaling():
+    """The depth change in its band with MUMPS's automatic scaling first, which crawls
+    there (24 ms an iteration at N = 50, against 13 ms without scaling): at 60
+    iterations it stops at its limit, the fallback without scaling solves, and the
+    result is that solve's, with a note saying both."""
+    problem = depth_change()
+    options = RefineOptions(
+        intervals=50,
+        verify=False,
+        max_iterations=60,
+        ipopt_mumps_scaling=77,
+        ipopt_fallback_scaling=0,
+    )
+    result = refine(problem, options)
+    assert result.status == "solved", result.notes
+    assert result.solver_options["ipopt"]["mumps_scaling"] == 0  # the kept solve's
+    (note,) = [n for n in result.notes if n.startswith("IPOPT with MUMPS scaling 77 ended")]
+    assert "iteration_limit" in note and "kept the second: solved" in note
+    alone = refine(problem, RefineOptions(intervals=50, verify=False, ipopt_fallback_scaling=None))
+    assert alone.status == "solved"
+    assert result.objective == pytest.approx(alone.objective, rel=OBJECTIVE_RTOL)
+    assert not any(n.startswith("IPOPT with MUMPS") for n in alone.notes)
+
+
 def test_time_optimum_of_fatrop_is_the_closed_form():
     L, F = 20.0, 10.0
     problem = surge(

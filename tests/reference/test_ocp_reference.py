@@ -358,3 +358,5 @@ def test_bounds_too_tight_for_the_horizon_is_reported_infeasible():
     assert result.solver_status == "Infeasible_Problem_Detected"
     assert result.max_violation > 1.0
     assert result.verification is None
+    # a proof of infeasibility is an answer: no second solve with the other scaling
+    assert not any(note.startswith("IPOPT with MUMPS") for note in result.notes)
