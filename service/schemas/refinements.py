@@ -55,8 +55,9 @@ class RefineOptionsSpec(StrictModel):
         30.0,
         gt=0,
         le=600,
-        description="IPOPT's CPU-time limit (s), of each solve ('best' runs two); FATROP has "
-        "none; the job's own wall-clock limit applies to both",
+        description="IPOPT's CPU-time limit (s), of each solve ('best' runs two, and an IPOPT "
+        "solve that stalls or fails is repeated once with another MUMPS scaling); FATROP "
+        "has none; the job's own wall-clock limit applies to all",
     )
     max_iterations: int = Field(500, ge=1, le=10000)
     tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)
