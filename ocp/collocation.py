@@ -1085,8 +1085,10 @@ def refine(
         if not miss <= RESIMULATION_NOTE_M:
             notes.append(
                 f"the open-loop re-simulation ends {miss:.3g} m from the goal: straight runs "
-                "of a torpedo are open-loop unstable (Munk moment), so the collocation error "
-                "grows along them; use more intervals or feedback (docs/ocp.md)"
+                "of a torpedo are open-loop unstable (Munk moment), so any error of the "
+                "open-loop controls, of the collocation or of rounding, grows exponentially "
+                "with the distance run; more intervals help on short runs only, long ones "
+                "need feedback (docs/ocp.md)"
             )
     elif not finite:
         notes.append("the solver returned non-finite values; no re-simulation")
