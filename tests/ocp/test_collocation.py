@@ -205,7 +205,13 @@ def test_depth_band_holds():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("intervals", 0), ("degree", 10), ("tolerance", 0.0), ("ipopt_mumps_scaling", 5)],
+    [
+        ("intervals", 0),
+        ("degree", 10),
+        ("tolerance", 0.0),
+        ("ipopt_mumps_scaling", 5),
+        ("ipopt_fallback_scaling", 5),
+    ],
 )
 def test_options_out_of_range_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"^{field}:"):

@@ -111,6 +111,7 @@ def test_depth_band_at_the_default_intervals_ipopt_and_fatrop_agree():
         RefineOptions(intervals=50, solver="fatrop", max_iterations=300, verify=False),
     )
     assert ipopt.status == "solved", (ipopt.solver_status, ipopt.iterations)
+    assert not any(n.startswith("IPOPT with MUMPS") for n in ipopt.notes)  # scaling 0 alone
     assert fatrop.status == "solved", (fatrop.solver_status, fatrop.iterations)
     assert ipopt.objective == pytest.approx(fatrop.objective, rel=OBJECTIVE_RTOL)
     for result in (ipopt, fatrop):  # the band holds to the violation tolerance
