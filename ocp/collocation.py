@@ -433,14 +433,15 @@ class CollocationNLP:
         )
         horizon = ca.hcat(self.T[:N]) if free_horizon else self.p_horizon[0]
         steps = horizon / N
-        mapped = stage.map(N)
-        residual_all, x_end_all = mapped(
+        self._stage = stage
+        self._stage_inputs = (
             ca.hcat(self.X[:N]),
             ca.hcat(self.XC),
             ca.repmat(self.p_control_scale, 1, N) * ca.hcat(self.U),
             steps if free_horizon else ca.repmat(steps, 1, N),
             ca.repmat(self.p_current, 1, N),
         )
+        residual_all, x_end_all = stage.map(N)(*self._stage_inputs)
 
         # ---------------------------------------------------------------------
         # Constraints, stage by stage: gap closing first, then path constraints
@@ -485,12 +486,10 @@ class CollocationNLP:
                 q = x[3:7]
                 qg = self.p_goal_quaternion
                 vector_error = qg[0] * q[1:4] - q[0] * qg[1:4] - ca.cross(qg[1:4], q[1:4])
-                opti.subject_to(
-                    ca.vertcat(
-                        x[0:3] - self.p_goal_position, vector_error, x[7:13] - self.p_goal_velocity
-                    )
-                    == 0
+                self._goal_residual = ca.vertcat(
+                    x[0:3] - self.p_goal_position, vector_error, x[7:13] - self.p_goal_velocity
                 )
+                opti.subject_to(self._goal_residual == 0)
 
         # ---------------------------------------------------------------------
         # Objective
@@ -522,9 +521,12 @@ class CollocationNLP:
         ng = len(lbg0)
         self.goal_rows = np.arange(ng - GOAL_ROWS, ng)
         assert all(self.equality[i] for i in self.goal_rows)
-        self._jacobian: ca.Function | None = None  # of g, built on first use (FATROP)
-        self._reduction: tuple[NDArray[Any], ...] | None = None  # index sets for that Jacobian
-        self.construction_s = 0.0  # lazily built parts (that Jacobian), counted as build
+        # the stage Jacobians of the goal-row reduction, built on first use (FATROP)
+        self._stage_jacobian: ca.Function | None = None
+        self._end_map: tuple[Array, Array] | None = None  # d x_k+1 / d (x_k, X_k), constant
+        self._reduction_call: Any = None  # (buffer, evaluate) of that function
+        self._reduction_out: list[Array] = []  # its outputs, written in place
+        self.construction_s = 0.0  # lazily built parts (those Jacobians), counted as build
         self._layout = self._variable_layout()
         self.transcription_time_s = time.perf_counter() - start_clock
         self.solvers: dict[str, tuple[ca.Function, float]] = {}
@@ -590,73 +592,112 @@ class CollocationNLP:
 
         With ``x_0`` fixed, the grid and collocation states (and the horizon copies
         ``T_k+1``, the previous controls) are determined by the controls (and ``T_0``)
-        through the remaining equations ``E``; the goal rows' Jacobian reduced onto those
-        free variables is ``M = G_F - G_Z (E_Z)^-1 E_F``.  A row of ``M`` that vanishes
-        (to ``DEPENDENT_TOLERANCE`` against the terms it is the difference of) is a goal
-        condition no control reaches.  A planar manoeuvre of a vehicle symmetric about
-        its plane has six (depth, roll, pitch and their rates), a pure surge ten:
-        consistent there (symmetry keeps them at the goal), but as equations they make
-        the equality Jacobian rank deficient at every point (LICQ fails), which stalls
-        FATROP.  Only such zero rows are reported, not rows that are combinations of
-        others (a test of those would confuse the exponentially growing sensitivities
-        of an unstable motion with dependence)."""
-        import scipy.sparse
-        import scipy.sparse.linalg
+        through the remaining equations; the goal rows' Jacobian reduced onto those free
+        variables is :meth:`reduced_goal_jacobian`.  A row of it that vanishes (to
+        ``DEPENDENT_TOLERANCE`` against the terms it is the sum of) is a goal condition no
+        control reaches.  A planar manoeuvre of a vehicle symmetric about its plane has
+        six (depth, roll, pitch and their rates), a pure surge ten: consistent there
+        (symmetry keeps them at the goal), but as equations they make the equality
+        Jacobian rank deficient at every point (LICQ fails), which stalls FATROP.  Only
+        such zero rows are reported, not rows that are combinations of others (a test of
+        those would confuse the exponentially growing sensitivities of an unstable motion
+        with dependence)."""
+        reduced = self.reduced_goal_jacobian(x, p)
+        if reduced is None:
+            return ()
+        M, magnitude = reduced
+        size = np.max(np.abs(M), axis=1)
+        scale = np.max(magnitude, axis=1)
+        return tuple(int(i) for i in np.flatnonzero(size <= DEPENDENT_TOLERANCE * scale))
 
-        if self._jacobian is None:
+    def reduced_goal_jacobian(self, x: Array, p: Array) -> tuple[Array, Array] | None:
+        """The goal rows' Jacobian with respect to the free variables, the other
+        equations eliminated, at the point ``x``, and the sum of the absolute values of
+        the terms each entry is the sum of (the scale a zero is judged against: an
+        unstable motion makes some entries grow like ``exp(lambda T)``, 1e12 over a 30 s
+        depth change).  Columns: the scaled controls ``w_k`` stage by stage (``N m``),
+        then ``T_0`` for a free horizon.  ``None`` where a stage's collocation equations
+        are singular in its collocation states.
+
+        Computed stage-wise by the adjoint of the collocation recursion (3.4 and 7.5 ms
+        at N = 100 and 200), not by a sparse LU of the whole equality Jacobian (14 and
+        36 ms, a tenth of a warm FATROP solve; ``tests/ocp/test_goal_reduction.py`` keeps
+        it as the reference): per stage ``R(x_k, X_k, sigma_k, h) = 0`` (the
+        collocation equations) and ``x_k+1 = E_x x_k + E_c X_k``; with
+        ``W_k = E_c R_X^-1`` the adjoint of the goal rows runs back as
+        ``lambda_N = dG/dx_N``, ``mu_k = -lambda_k+1 W_k``,
+        ``lambda_k = lambda_k+1 E_x + mu_k R_x``, and the reduced row is
+        ``mu_k R_sigma diag(scale)`` for ``w_k`` and ``sum_k mu_k R_h / N`` for ``T_0``.
+        The previous controls of rate bounds enter no equality but their copies, so they
+        do not appear.  Evaluates into this NLP's buffers: call it under :attr:`lock`."""
+        if self._stage_jacobian is None:
             built = time.perf_counter()
             self._build_reduction()
             self.construction_s += time.perf_counter() - built
-        if self._reduction is None:
-            return ()  # not the layout this reduction assumes: keep every goal row
-        F, Z, others, row, colind = self._reduction
-        assert self._jacobian is not None
-        data = np.array(self._jacobian(x, p).nonzeros(), dtype=np.float64)
-        J = scipy.sparse.csc_matrix((data, row, colind), shape=(len(self.equality), len(x)))
-        E = J[others].tocsc()
-        G = J[self.goal_rows].tocsc()
+        assert self._stage_jacobian is not None and self._end_map is not None
+        N, m = self.intervals, self.m
+        nc = NX * self.collocation.degree
+        # evaluated into numpy arrays (a dense DM's conversion costs 14 ms at N = 100)
+        buffer, evaluate = self._reduction_call
+        args = [np.ascontiguousarray(a, dtype=np.float64) for a in (x, p)]
+        for i, a in enumerate(args):
+            buffer.set_arg(i, a.data)
+        evaluate()
+        blocks, goal_x, scale = self._reduction_out
+        # (N, 13 d, 13 + 13 d + m + 1): per stage d R / d (x_k, vec X_k, sigma_k, h); the
+        # output is column-major (13 d, N (13 + 13 d + m + 1))
+        R = blocks.reshape((nc, -1, N), order="F").transpose(2, 0, 1)
+        R_x, R_X = R[:, :, :NX], R[:, :, NX : NX + nc]
+        R_u, R_h = R[:, :, NX + nc : NX + nc + m], R[:, :, -1]
+        E_x, E_c = self._end_map
         try:
-            # Z and the rows in stage order: E_Z is block banded, no fill-reducing
-            # ordering needed (half the time of COLAMD)
-            lu = scipy.sparse.linalg.splu(E[:, Z], permc_spec="NATURAL")
-            Y = lu.solve(np.asarray(G[:, Z].todense()).T, trans="T")  # E_Z^-T G_Z^T
-        except RuntimeError:  # E_Z singular: no reduction
-            return ()
-        direct = np.asarray(G[:, F].todense())
-        through = np.asarray((E[:, F].T @ Y).T)
-        M = direct - through
-        # what the difference is made of: a row is zero when it is so against this
-        # (rounding of the elimination), whatever the sensitivities' scale (an unstable
-        # motion makes some rows grow like exp(lambda T), 1e12 over a 30 s depth change)
-        magnitude = np.abs(direct) + np.abs(Y).T @ np.abs(E[:, F])
+            W = np.linalg.solve(np.swapaxes(R_X, 1, 2), np.broadcast_to(E_c.T, (N, nc, NX)))
+        except np.linalg.LinAlgError:  # a singular collocation block: no reduction
+            return None
+        W = np.swapaxes(W, 1, 2)  # (N, 13, 13 d): E_c R_X^-1
+        A = E_x[None] - W @ R_x  # d x_k+1 / d x_k
+        lam = np.empty((N, GOAL_ROWS, NX))  # lambda_k+1
+        lam[N - 1] = goal_x.reshape((GOAL_ROWS, NX), order="F")
+        for k in range(N - 1, 0, -1):
+            lam[k - 1] = lam[k] @ A[k]
+        mu = -lam @ W  # (N, 12, 13 d)
+        M_u = (mu @ R_u) * scale  # (N, 12, m): d sigma = scale d w
+        mag_u = (np.abs(mu) @ np.abs(R_u)) * scale
+        columns = [M_u.transpose(1, 0, 2).reshape(GOAL_ROWS, N * m)]
+        magnitudes = [mag_u.transpose(1, 0, 2).reshape(GOAL_ROWS, N * m)]
+        if self.free_horizon:
+            columns.append(np.einsum("kgc,kc->g", mu, R_h)[:, None] / N)
+            magnitudes.append(np.einsum("kgc,kc->g", np.abs(mu), np.abs(R_h))[:, None] / N)
+        M, magnitude = np.hstack(columns), np.hstack(magnitudes)
         if not (np.all(np.isfinite(M)) and np.all(np.isfinite(magnitude))):
-            return ()
-        size = np.max(np.abs(M), axis=1)
-        scale = np.max(np.asarray(magnitude), axis=1)
-        return tuple(int(i) for i in np.flatnonzero(size <= DEPENDENT_TOLERANCE * scale))
+            return None
+        return M, magnitude
 
     def _build_reduction(self) -> None:
-        """The Jacobian of ``g`` and the index sets of :meth:`dependent_goal_rows`."""
-        jac = ca.jacobian(self.nlp["g"], self.nlp["x"])
-        self._jacobian = ca.Function("jac_g", [self.nlp["x"], self.nlp["p"]], [jac]).expand()
-        lay = self._layout
-        free = [lay["controls"].reshape(-1)]
-        determined = [lay["states"].reshape(-1), lay["collocation"].reshape(-1)]
-        if self.free_horizon:
-            free.append(lay["horizon"].reshape(-1)[:1])
-            determined.append(lay["horizon"].reshape(-1)[1:])
-        if self.rate_limited:
-            determined.append(lay["previous_controls"].reshape(-1))
-        F, Z = np.sort(np.concatenate(free)), np.sort(np.concatenate(determined))
-        goal_set = set(self.goal_rows.tolist())
-        others = np.array([i for i, e in enumerate(self.equality) if e and i not in goal_set])
-        if len(others) != len(Z) or len(F) + len(Z) != self.nx:
-            self._reduction = None
-            return
-        sparsity = self._jacobian.sparsity_out(0)
-        row = np.asarray(sparsity.row(), dtype=np.int64)
-        colind = np.asarray(sparsity.colind(), dtype=np.int64)
-        self._reduction = (F, Z, others, row, colind)
+        """The function of :meth:`reduced_goal_jacobian`: the collocation equations'
+        Jacobians of every stage (the stage function mapped over N), the goal rows'
+        Jacobian in ``x_N``, and the control scale; and the (constant) end map."""
+        stage, (x, xc, sigma, h, current) = self._stage, self._stage_inputs
+        xs, xcs, us, hs, cs = (stage.sx_in(i) for i in range(5))
+        residual, x_end = stage(xs, xcs, us, hs, cs)
+        wrt = ca.vertcat(xs, ca.vec(xcs), us, hs)
+        jac = ca.Function("stage_jacobian", [xs, xcs, us, hs, cs], [ca.jacobian(residual, wrt)])
+        end = ca.Function("end_map", [xs, xcs], [ca.jacobian(x_end, ca.vertcat(xs, ca.vec(xcs)))])
+        E = np.asarray(end(np.zeros(NX), np.zeros(xcs.shape)), float)
+        self._end_map = (E[:, :NX], E[:, NX:])
+        N = self.intervals
+        blocks = jac.map(N)(x, xc, sigma, h, current)
+        goal_x = ca.jacobian(self._goal_residual, self.X[N])
+        function = ca.Function(
+            "reduction_blocks",
+            [self.opti.x, self.opti.p],
+            [ca.densify(blocks), ca.densify(goal_x), ca.densify(self.p_control_scale)],
+        )
+        self._stage_jacobian = function
+        self._reduction_call = function.buffer()
+        self._reduction_out = [np.zeros(function.nnz_out(i)) for i in range(3)]
+        for i, out in enumerate(self._reduction_out):
+            self._reduction_call[0].set_res(i, out.data)
 
     def solver(
         self, options: RefineOptions, free_goal_rows: tuple[int, ...] = ()
