@@ -9,14 +9,15 @@ Printed from one run, no timed asserts:
 * build time (transcription + solver construction), solve time and iterations,
   IPOPT (MUMPS) and FATROP, cold start (straight line, slerped attitude);
 * warm against cold: the cold solution warm-starts a re-solve with the goal moved by
-  0.5 m (the service's re-plan), on the cached NLP;
+  0.5 m (a re-plan), on the cached NLP, with each solver's default barrier start and
+  with ``RefineOptions.mu_init`` 1e-3 (both solvers, interleaved);
 * cached re-solve against build-and-solve, end to end through ``ocp.refine``;
 * solve-time ratio N=200 / N=100 (linear growth would be 2).
 
 Targets of the issue on this machine: a warm solve at N = 100 under 0.25 s (median);
-FATROP at least 1.5x faster than IPOPT where both solve (FATROP's build includes the
-goal-row Jacobian of ``CollocationNLP.dependent_goal_rows``, its solve the reduction
-itself, ~10 ms at N = 100); a cached re-solve at least 5x
+FATROP at least 1.5x faster than IPOPT where both solve (FATROP's solve includes the
+goal-row reduction of ``CollocationNLP.dependent_goal_rows``, ~3 ms at N = 100; warm,
+each solver is taken at its faster barrier start); a cached re-solve at least 5x
 faster end to end than building and solving; N=200 / N=100 at most 2.5.
 
 Run: ``.venv/bin/python bench/bench_ocp.py [--repeats R] [--intervals 50 100 200]``.
@@ -38,6 +39,9 @@ from models.vehicle import remus100_paper
 from ocp.collocation import RefineOptions, clear_cache, refine
 from ocp.problem import Horizon, RefinementProblem
 from ocp.solution import RefinementResult
+
+SOLVERS = ("ipopt", "fatrop")
+REPLAN_MU_INIT = 1e-3  # RefineOptions.mu_init of the warm re-solve's second variant
 
 
 def turnaround(lane_spacing_m: float = 10.0) -> RefinementProblem:
@@ -64,7 +68,7 @@ def moved_goal(problem: RefinementProblem, shift_m: float) -> RefinementProblem:
 def line(label: str, r: RefinementResult, wall_s: float | None = None) -> str:
     extra = "" if wall_s is None else f"  end-to-end {wall_s:7.3f} s"
     return (
-        f"  {label:<26} {r.status:<16} it {r.iterations:4d}  build {r.build_time_s:6.3f} s  "
+        f"  {label:<40} {r.status:<16} it {r.iterations:4d}  build {r.build_time_s:6.3f} s  "
         f"solve {r.solve_time_s:6.3f} s  J {r.objective:9.5f}  "
         f"resim {r.final_position_error_m:8.1e} m{extra}"
     )
@@ -87,8 +91,10 @@ def main() -> None:
     for n in args.intervals:
         print(f"\nN = {n}")
         row: dict[str, float] = {}
-        for solver in ("ipopt", "fatrop"):
-            options = RefineOptions(
+        colds: dict[str, RefinementResult] = {}
+        options: dict[str, RefineOptions] = {}
+        for solver in SOLVERS:
+            options[solver] = RefineOptions(
                 intervals=n,
                 solver=solver,  # type: ignore[arg-type]
                 max_iterations=args.fatrop_iterations if solver == "fatrop" else 500,
@@ -96,56 +102,77 @@ def main() -> None:
             )
             clear_cache()
             start = time.perf_counter()
-            cold = refine(problem, options)
+            cold = refine(problem, options[solver])
             build_and_solve = time.perf_counter() - start
             if solver == "ipopt":
                 start = time.perf_counter()
-                checked = refine(problem, replace(options, verify=True))
+                checked = refine(problem, replace(options[solver], verify=True))
                 print(line("ipopt cold, re-simulated", checked, time.perf_counter() - start))
             print(line(f"{solver} cold (build+solve)", cold, build_and_solve))
-            cold_times, warm_times, cached_walls = [cold.solve_time_s], [], []
-            warm = cold
-            if solver == "fatrop" and cold.status != "solved":
-                # an unconverged FATROP point is no warm start worth timing (a re-solve
-                # from it took minutes before the dependent goal rows were freed)
-                row.update(
-                    fatrop_build=cold.build_time_s,
-                    fatrop_cold=cold.solve_time_s,
-                    fatrop_warm=float("nan"),
-                    fatrop_build_and_solve=build_and_solve,
-                    fatrop_cached=float("nan"),
-                    fatrop_solved=0.0,
-                )
-                continue
+            cold_times = [cold.solve_time_s]
             for _ in range(args.repeats):
-                again = refine(problem, options)  # cached, cold start
-                cold_times.append(again.solve_time_s)
-                start = time.perf_counter()
-                warm = refine(moved, options, warm_start=cold.dense)
-                cached_walls.append(time.perf_counter() - start)
-                warm_times.append(warm.solve_time_s)
-            print(line(f"{solver} warm, goal +0.5 m", warm, statistics.median(cached_walls)))
+                cold_times.append(refine(problem, options[solver]).solve_time_s)  # cached
             row[f"{solver}_build"] = cold.build_time_s
             row[f"{solver}_cold"] = statistics.median(cold_times)
-            row[f"{solver}_warm"] = statistics.median(warm_times)
             row[f"{solver}_build_and_solve"] = build_and_solve
-            row[f"{solver}_cached"] = statistics.median(cached_walls)
-            row[f"{solver}_solved"] = float(cold.status == "solved" and warm.status == "solved")
             row[f"{solver}_iterations_cold"] = cold.iterations
-            row[f"{solver}_iterations_warm"] = warm.iterations
+            row[f"{solver}_solved"] = float(cold.status == "solved")
+            colds[solver] = cold
+        # Warm re-solves, both solvers interleaved so that a change of the machine's load
+        # falls on both; with the default barrier start and with mu_init 1e-3 (the
+        # re-plan setting).  An unconverged point is no warm start worth timing.
+        solvers = [s for s in SOLVERS if colds[s].status == "solved"]
+        variants = {"": {}, "_mu": {"mu_init": REPLAN_MU_INIT}}
+        warm_runs: dict[str, list[tuple[float, RefinementResult]]] = {}
+        for solver in solvers:
+            for suffix, extra in variants.items():
+                warm_options = replace(options[solver], **extra)
+                refine(moved, warm_options, warm_start=colds[solver].dense)  # builds, untimed
+                warm_runs[solver + suffix] = []
+        for _ in range(args.repeats):
+            for solver in solvers:
+                for suffix, extra in variants.items():
+                    warm_options = replace(options[solver], **extra)
+                    start = time.perf_counter()
+                    warm = refine(moved, warm_options, warm_start=colds[solver].dense)
+                    warm_runs[solver + suffix].append((time.perf_counter() - start, warm))
+        for key, runs in warm_runs.items():
+            last = runs[-1][1]
+            label = f"{key.replace('_mu', '')} warm, goal +0.5 m" + (
+                f", mu_init {REPLAN_MU_INIT:g}" if key.endswith("_mu") else ""
+            )
+            print(line(label, last, statistics.median(w for w, _ in runs)))
+            row[f"{key}_warm"] = statistics.median(r.solve_time_s for _, r in runs)
+            row[f"{key}_cached"] = statistics.median(w for w, _ in runs)
+            row[f"{key}_iterations_warm"] = last.iterations
+            row[f"{key}_solved"] = float(all(r.status == "solved" for _, r in runs))
+        nan = float("nan")
+        warm_ipopt = min(row.get("ipopt_warm", nan), row.get("ipopt_mu_warm", nan))
+        warm_fatrop = min(row.get("fatrop_warm", nan), row.get("fatrop_mu_warm", nan))
+        row["ipopt_best_warm"], row["fatrop_best_warm"] = warm_ipopt, warm_fatrop
         summary[n] = row
         print(
-            f"  medians: IPOPT cold {row['ipopt_cold']:.3f} s, warm {row['ipopt_warm']:.3f} s; "
-            f"FATROP cold {row['fatrop_cold']:.3f} s, warm {row['fatrop_warm']:.3f} s"
+            f"  medians: IPOPT cold {row['ipopt_cold']:.3f} s, warm "
+            f"{row.get('ipopt_warm', nan):.3f} s "
+            f"({row.get('ipopt_mu_warm', nan):.3f} s at mu_init {REPLAN_MU_INIT:g}); FATROP "
+            f"cold {row['fatrop_cold']:.3f} s, warm {row.get('fatrop_warm', nan):.3f} s "
+            f"({row.get('fatrop_mu_warm', nan):.3f} s)"
         )
         both = row["ipopt_solved"] and row["fatrop_solved"]
         print(
-            f"  ratios: IPOPT/FATROP warm {ratio(row['ipopt_warm'], row['fatrop_warm'])}, "
-            f"cold {ratio(row['ipopt_cold'], row['fatrop_cold'])}"
-            f"{'' if both else ' (FATROP did not solve: not comparable)'};  "
-            f"cold/warm IPOPT {ratio(row['ipopt_cold'], row['ipopt_warm'])};  "
+            f"  ratios IPOPT/FATROP: cold {ratio(row['ipopt_cold'], row['fatrop_cold'])}, "
+            f"warm {ratio(row.get('ipopt_warm', nan), row.get('fatrop_warm', nan))} "
+            f"(default barrier start), "
+            f"{ratio(row.get('ipopt_mu_warm', nan), row.get('fatrop_mu_warm', nan))} "
+            f"(both at mu_init {REPLAN_MU_INIT:g}), {ratio(warm_ipopt, warm_fatrop)} "
+            f"(each at its faster start)"
+            f"{'' if both else ' (FATROP did not solve: not comparable)'}"
+        )
+        print(
+            f"  cold/warm IPOPT {ratio(row['ipopt_cold'], row.get('ipopt_warm', nan))};  "
             f"build+solve / cached re-solve IPOPT "
-            f"{ratio(row['ipopt_build_and_solve'], row['ipopt_cached'])}"
+            f"{ratio(row['ipopt_build_and_solve'], row.get('ipopt_cached', nan))}, FATROP "
+            f"{ratio(row['fatrop_build_and_solve'], row.get('fatrop_cached', nan))}"
         )
     if 100 in summary and 200 in summary:
         a, b = summary[200], summary[100]
@@ -155,8 +182,8 @@ def main() -> None:
             f"build {ratio(a['ipopt_build'], b['ipopt_build'])}"
         )
     if 100 in summary:
-        warm = summary[100]["ipopt_warm"]
-        print(f"warm IPOPT solve at N = 100: {warm:.3f} s median (target 0.25 s)")
+        warm_s = summary[100]["ipopt_warm"]
+        print(f"warm IPOPT solve at N = 100: {warm_s:.3f} s median (target 0.25 s)")
 
 
 if __name__ == "__main__":

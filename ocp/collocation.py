@@ -129,6 +129,14 @@ class RefineOptions:
         for no second solve.  Neither scaling dominates: at N = 50 scaling 0 solved 35
         and 77 solved 32 of 36 random problems, at N = 100 0 solved 35 and 77 all 36,
         and each solved some the other did not.
+    mu_init : float or None
+        The barrier parameter either interior-point solver starts from (``mu_init`` of
+        IPOPT and of FATROP); ``None`` keeps each solver's default (0.1).  A re-solve
+        warm-started from the optimum of a nearby problem (a re-plan) needs less: on the
+        benchmark's re-plan 1e-3 saves FATROP one of its 5 iterations and leaves IPOPT's
+        4 unchanged (``bench/bench_ocp.py``).  From the straight line or a kinematic plan
+        the default is the safer start (an interior point too close to its bounds early
+        can cost iterations).
     fatrop_free_dependent_goals : bool
         FATROP only: goal conditions whose linearisation at the initial guess depends
         linearly on the other equations (states the inputs cannot move to first order,
@@ -152,6 +160,7 @@ class RefineOptions:
     objective_scale: float = 1.0
     ipopt_mumps_scaling: int = 0
     ipopt_fallback_scaling: int | None = 77
+    mu_init: float | None = None
     fatrop_free_dependent_goals: bool = True
 
     def __post_init__(self) -> None:
@@ -177,13 +186,16 @@ class RefineOptions:
             self.ipopt_fallback_scaling not in MUMPS_SCALINGS
         ):
             raise ValueError(f"ipopt_fallback_scaling: must be None or one of {MUMPS_SCALINGS}")
+        if self.mu_init is not None and not (0 < self.mu_init < math.inf):
+            raise ValueError("mu_init: must be None or a finite number > 0")
 
     @property
     def violation_tolerance(self) -> float:
         return max(10.0 * self.tolerance, 1e-6)
 
     def solver_settings(self) -> dict[str, Any]:
-        """The options handed to ``Opti.solver`` (reported with the result)."""
+        """The options handed to ``nlpsol`` (reported with the result)."""
+        barrier = {} if self.mu_init is None else {"mu_init": self.mu_init}
         if self.solver == "ipopt":
             return {
                 "expand": self.expand,
@@ -198,6 +210,7 @@ class RefineOptions:
                     "mumps_pivot_order": 0,  # AMD: half the factorisation time of the default
                     "mumps_scaling": self.ipopt_mumps_scaling,
                     "mu_strategy": "adaptive",
+                    **barrier,
                 },
             }
         return {
@@ -208,6 +221,7 @@ class RefineOptions:
                 "tol": self.tolerance,
                 "max_iter": self.max_iterations,
                 "print_level": self.print_level,
+                **barrier,
             },
         }
 

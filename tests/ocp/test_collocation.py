@@ -211,6 +211,8 @@ def test_depth_band_holds():
         ("tolerance", 0.0),
         ("ipopt_mumps_scaling", 5),
         ("ipopt_fallback_scaling", 5),
+        ("mu_init", 0.0),
+        ("mu_init", float("inf")),
     ],
 )
 def test_options_out_of_range_name_the_field(field, value):
@@ -222,6 +224,14 @@ def test_ipopt_gets_the_mumps_scaling_of_the_options():
     assert RefineOptions().solver_settings()["ipopt"]["mumps_scaling"] == 0
     chosen = RefineOptions(ipopt_mumps_scaling=77).solver_settings()
     assert chosen["ipopt"]["mumps_scaling"] == 77
+
+
+def test_mu_init_reaches_both_solvers_and_only_when_set():
+    assert "mu_init" not in RefineOptions().solver_settings()["ipopt"]
+    assert "mu_init" not in RefineOptions(solver="fatrop").solver_settings()["fatrop"]
+    assert RefineOptions(mu_init=1e-3).solver_settings()["ipopt"]["mu_init"] == 1e-3
+    fatrop = RefineOptions(solver="fatrop", mu_init=1e-3).solver_settings()
+    assert fatrop["fatrop"]["mu_init"] == 1e-3
 
 
 def test_iteration_and_time_limits_are_statuses():

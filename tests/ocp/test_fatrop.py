@@ -194,3 +194,20 @@ def test_fatrop_on_an_infeasible_problem_is_a_failure_not_an_iteration_limit():
     assert result.iterations < options.max_iterations
     assert result.status == "failed"
     assert result.max_violation > 1.0
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
+def test_replan_from_a_nearby_optimum_with_a_small_barrier_start(solver):
+    """The re-plan of ``bench/bench_ocp.py``: the turn-around's optimum warm-starts the
+    same turn with the goal 0.5 m further; started at ``mu_init`` 1e-3 instead of the
+    default 0.1 the solver reaches the same optimum."""
+    problem = turnaround()
+    moved = replace(problem, goal=problem.goal + np.r_[0.5, np.zeros(12)])
+    options = RefineOptions(intervals=20, solver=solver, max_iterations=300, verify=False)
+    cold = refine(problem, options)
+    assert cold.status == "solved"
+    default = refine(moved, options, warm_start=cold.dense)
+    small = refine(moved, replace(options, mu_init=1e-3), warm_start=cold.dense)
+    assert default.status == small.status == "solved"
+    assert small.objective == pytest.approx(default.objective, rel=1e-6)
+    assert small.solver_options[solver]["mu_init"] == 1e-3
