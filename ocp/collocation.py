@@ -53,7 +53,8 @@ import math
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
@@ -81,6 +82,21 @@ RATE_NONE = 1e6  # a rate bound enters a constraint expression, so "none" must b
 GOAL_ROWS = 12  # position 3, vec(q_goal^* q_N) 3, body velocity 6
 GOAL_ROW_NAMES = ("x", "y", "z", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r")
 MUMPS_SCALINGS = (-2, -1, 0, 1, 3, 4, 7, 8, 77)  # IPOPT's accepted values of ICNTL(8)
+
+FatropGuard = Callable[[float], AbstractContextManager[None]]
+_fatrop_guard: FatropGuard | None = None
+
+
+def set_fatrop_guard(guard: FatropGuard | None) -> None:
+    """Run every FATROP solver call of this process inside ``guard(max_cpu_s)``
+    (``None``: unbounded, the default).  FATROP has no time limit, casadi's plugin calls
+    no iteration callback and ignores a failed evaluation, so nothing in the process
+    can stop it; a process that may be ended can be bounded from outside
+    (``service.cpu_budget.process_cpu_budget``, the service's solver processes)."""
+    global _fatrop_guard
+    _fatrop_guard = guard
+
+
 DEPENDENT_TOLERANCE = 1e-9  # a goal row's reduced Jacobian against its terms: zero below
 
 
@@ -108,7 +124,9 @@ class RefineOptions:
     max_iterations : int
     max_cpu_s : float
         CPU-time limit of the solver (IPOPT ``max_cpu_time``).  FATROP has no such
-        option: there only ``max_iterations`` bounds the work.
+        option: there only ``max_iterations`` bounds the work, unless the process
+        bounds FATROP from outside (:func:`set_fatrop_guard`; the service's solver
+        processes do).
     sample_dt_s : float
         Spacing of the dense trajectory (s).
     verify : bool
@@ -802,7 +820,9 @@ class CollocationNLP:
         solver_lbg[self.goal_rows[list(freed)]] = -np.inf
         solver_ubg[self.goal_rows[list(freed)]] = np.inf
         try:
-            out = function(x0=x0, p=p, lbg=solver_lbg, ubg=solver_ubg)
+            guard = _fatrop_guard if options.solver == "fatrop" else None
+            with guard(options.max_cpu_s) if guard is not None else nullcontext():
+                out = function(x0=x0, p=p, lbg=solver_lbg, ubg=solver_ubg)
             stats = function.stats()
             x = np.asarray(out["x"], float).reshape(-1)
             g = np.asarray(out["g"], float).reshape(-1)
@@ -1114,11 +1134,17 @@ def refine(
         )
     solver_hit = construction_s == 0.0
     build_time_s = (0.0 if hit else nlp.transcription_time_s) + construction_s
-    if options.solver == "fatrop":
+    if options.solver == "fatrop" and _fatrop_guard is None:
         notes.append(
             f"max_cpu_s ({options.max_cpu_s:g} s) does not bound a FATROP solve: FATROP has no "
             f"time limit and casadi's plugin calls no iteration callback; max_iterations "
             f"({options.max_iterations}) does"
+        )
+    elif options.solver == "fatrop":
+        notes.append(
+            f"max_cpu_s ({options.max_cpu_s:g} s) bounded this FATROP solve from outside: "
+            "FATROP has no time limit of its own, so its process would have been stopped "
+            "past that CPU time, with no iterate returned"
         )
     if raw.free_goal_rows:
         names = ", ".join(GOAL_ROW_NAMES[i] for i in raw.free_goal_rows)

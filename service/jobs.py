@@ -35,6 +35,8 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
+from service.cpu_budget import CPU_LIMIT_EXIT_CODE
+
 logger = logging.getLogger("service.jobs")
 
 QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELLED = (
@@ -287,6 +289,15 @@ def _worker_main(conn: Connection, tasks: Mapping[str, str]) -> None:
             conn.send(("ok", result))
 
 
+SOLVER_PROCESS_NAME = "auvplan-solver"  # a process of this name may be killed and replaced
+CPU_LIMIT_DETAIL = (
+    "the solve ran past its CPU-time limit (max_cpu_s) and the kernel stopped its process: "
+    "FATROP has no time limit of its own, so the service bounds its process "
+    "(service.cpu_budget); no iterate is returned (IPOPT stops at max_cpu_s with its last "
+    "iterate)"
+)
+
+
 class _Slot:
     """One solver process and the pipe to it; restarted after a kill."""
 
@@ -300,7 +311,7 @@ class _Slot:
     def start(self) -> None:
         parent, child = self._ctx.Pipe()
         self.process = self._ctx.Process(
-            target=_worker_main, args=(child, self._tasks), daemon=True, name="auvplan-solver"
+            target=_worker_main, args=(child, self._tasks), daemon=True, name=SOLVER_PROCESS_NAME
         )
         self.process.start()
         child.close()
@@ -592,13 +603,17 @@ class JobManager:
             except (EOFError, OSError):
                 if self._stopping.is_set():
                     return
+                if slot.process is not None:
+                    slot.process.join(timeout=2)  # reaped, so that its exit code is known
                 code = slot.process.exitcode if slot.process is not None else None
                 slot.restart()
-                detail = f"the solver process died (exit code {code})"
+                died: JSON = {"detail": f"the solver process died (exit code {code})"}
+                if code == CPU_LIMIT_EXIT_CODE:  # service.cpu_budget: a FATROP solve
+                    died = {"type": "/problems/time-limit", "detail": CPU_LIMIT_DETAIL}
                 self._finish(
                     job.id,
                     FAILED,
-                    error={"detail": detail, "field": None},
+                    error={**died, "field": None},
                     solve_s=time.monotonic() - started,
                 )
                 return

@@ -40,9 +40,18 @@ def run_decoupling_task(request: JSON) -> JSON:
 
 
 def run_refinement_task(request: JSON) -> JSON:
+    import multiprocessing
+
+    from ocp.collocation import set_fatrop_guard
     from service.commands.refine import run_refine
+    from service.cpu_budget import process_cpu_budget
+    from service.jobs import SOLVER_PROCESS_NAME
     from service.schemas.refinements import RefineRequest
 
+    if multiprocessing.current_process().name == SOLVER_PROCESS_NAME:
+        # a disposable solver process: FATROP, which has no time limit, is bounded by
+        # the kernel (past max_cpu_s the process ends and the dispatcher replaces it)
+        set_fatrop_guard(process_cpu_budget)
     return run_refine(RefineRequest.model_validate(request)).model_dump(mode="json")
 
 

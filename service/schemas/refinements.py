@@ -41,9 +41,10 @@ class RefineOptionsSpec(StrictModel):
     time_weight: FiniteFloat = Field(1.0, ge=0, description="weight of T in 'weighted' (1/s)")
     solver: Literal["ipopt", "fatrop"] = Field(
         "ipopt",
-        description="'ipopt' (MUMPS; proves infeasibility, honours max_cpu_s) or 'fatrop' "
-        "(stage-wise; faster on most problems, but it reports an infeasible problem as "
-        "'failed' and only max_iterations bounds it)",
+        description="'ipopt' (MUMPS; proves infeasibility; stops at max_cpu_s with its last "
+        "iterate) or 'fatrop' (stage-wise; faster on most problems, but it reports an "
+        "infeasible problem as 'failed', and having no time limit of its own it is stopped "
+        "from outside past max_cpu_s: the job fails with a time-limit problem, no iterate)",
     )
     horizon_s: FiniteFloat | list[FiniteFloat] | None = Field(
         None,
@@ -55,9 +56,11 @@ class RefineOptionsSpec(StrictModel):
         30.0,
         gt=0,
         le=600,
-        description="IPOPT's CPU-time limit (s), of each solve ('best' runs two, and an IPOPT "
-        "solve that stalls or fails is repeated once with another MUMPS scaling); FATROP "
-        "has none; the job's own wall-clock limit applies to all",
+        description="CPU-time limit (s) of each solve ('best' runs two, and an IPOPT solve "
+        "that stalls or fails is repeated once with another MUMPS scaling): IPOPT's own "
+        "max_cpu_time; for FATROP, which has none, the kernel stops the solver process once "
+        "the solve has used it (rounded up to whole seconds); the job's own wall-clock limit "
+        "applies to all",
     )
     max_iterations: int = Field(500, ge=1, le=10000)
     tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)

@@ -35,7 +35,16 @@ def spin(request: dict[str, Any]) -> dict[str, Any]:
     return {"iterations": x}
 
 
+def over_cpu_budget(request: dict[str, Any]) -> dict[str, Any]:
+    """Spin past a CPU budget of ``budget_s`` (a stand-in for a FATROP solve that runs
+    past max_cpu_s): the kernel ends the process."""
+    from service.cpu_budget import process_cpu_budget
+
+    with process_cpu_budget(float(request.get("budget_s", 1.0))):
+        return spin({"seconds": request.get("seconds", 30.0)})
+
+
 TASKS = {
     name: f"tests.service.job_tasks:{name}"
-    for name in ("echo", "sleep", "domain_failure", "crash", "spin")
+    for name in ("echo", "sleep", "domain_failure", "crash", "spin", "over_cpu_budget")
 }
