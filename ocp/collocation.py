@@ -82,6 +82,7 @@ RATE_NONE = 1e6  # a rate bound enters a constraint expression, so "none" must b
 GOAL_ROWS = 12  # position 3, vec(q_goal^* q_N) 3, body velocity 6
 GOAL_ROW_NAMES = ("x", "y", "z", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r")
 MUMPS_SCALINGS = (-2, -1, 0, 1, 3, 4, 7, 8, 77)  # IPOPT's accepted values of ICNTL(8)
+DEPENDENT_TOLERANCE = 1e-9  # a goal row's reduced Jacobian against its terms: zero below
 
 FatropGuard = Callable[[float], AbstractContextManager[None]]
 _fatrop_guard: FatropGuard | None = None
@@ -95,9 +96,6 @@ def set_fatrop_guard(guard: FatropGuard | None) -> None:
     (``service.cpu_budget.process_cpu_budget``, the service's solver processes)."""
     global _fatrop_guard
     _fatrop_guard = guard
-
-
-DEPENDENT_TOLERANCE = 1e-9  # a goal row's reduced Jacobian against its terms: zero below
 
 
 # =============================================================================
