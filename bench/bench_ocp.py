@@ -115,41 +115,40 @@ def main() -> None:
             row[f"{solver}_build"] = cold.build_time_s
             row[f"{solver}_cold"] = statistics.median(cold_times)
             row[f"{solver}_build_and_solve"] = build_and_solve
-            row[f"{solver}_iterations_cold"] = cold.iterations
             row[f"{solver}_solved"] = float(cold.status == "solved")
             colds[solver] = cold
         # Warm re-solves, both solvers interleaved so that a change of the machine's load
         # falls on both; with the default barrier start and with mu_init 1e-3 (the
         # re-plan setting).  An unconverged point is no warm start worth timing.
-        solvers = [s for s in SOLVERS if colds[s].status == "solved"]
-        variants = {"": {}, "_mu": {"mu_init": REPLAN_MU_INIT}}
+        # (solver, key of its figures) -> options: "ipopt" and "ipopt_mu" for IPOPT, ...
+        warm_options = {
+            (solver, solver + suffix): replace(options[solver], **extra)
+            for solver in SOLVERS
+            if colds[solver].status == "solved"
+            for suffix, extra in (("", {}), ("_mu", {"mu_init": REPLAN_MU_INIT}))
+        }
         warm_runs: dict[str, list[tuple[float, RefinementResult]]] = {}
-        for solver in solvers:
-            for suffix, extra in variants.items():
-                warm_options = replace(options[solver], **extra)
-                refine(moved, warm_options, warm_start=colds[solver].dense)  # builds, untimed
-                warm_runs[solver + suffix] = []
+        for (solver, key), opts in warm_options.items():
+            refine(moved, opts, warm_start=colds[solver].dense)  # builds its solver, untimed
+            warm_runs[key] = []
         for _ in range(args.repeats):
-            for solver in solvers:
-                for suffix, extra in variants.items():
-                    warm_options = replace(options[solver], **extra)
-                    start = time.perf_counter()
-                    warm = refine(moved, warm_options, warm_start=colds[solver].dense)
-                    warm_runs[solver + suffix].append((time.perf_counter() - start, warm))
-        for key, runs in warm_runs.items():
-            last = runs[-1][1]
-            label = f"{key.replace('_mu', '')} warm, goal +0.5 m" + (
+            for (solver, key), opts in warm_options.items():
+                start = time.perf_counter()
+                warm = refine(moved, opts, warm_start=colds[solver].dense)
+                warm_runs[key].append((time.perf_counter() - start, warm))
+        for (solver, key), _opts in warm_options.items():
+            runs = warm_runs[key]
+            label = f"{solver} warm, goal +0.5 m" + (
                 f", mu_init {REPLAN_MU_INIT:g}" if key.endswith("_mu") else ""
             )
-            print(line(label, last, statistics.median(w for w, _ in runs)))
+            print(line(label, runs[-1][1], statistics.median(w for w, _ in runs)))
             row[f"{key}_warm"] = statistics.median(r.solve_time_s for _, r in runs)
             row[f"{key}_cached"] = statistics.median(w for w, _ in runs)
-            row[f"{key}_iterations_warm"] = last.iterations
-            row[f"{key}_solved"] = float(all(r.status == "solved" for _, r in runs))
+            if any(r.status != "solved" for _, r in runs):
+                row[f"{solver}_solved"] = 0.0
         nan = float("nan")
         warm_ipopt = min(row.get("ipopt_warm", nan), row.get("ipopt_mu_warm", nan))
         warm_fatrop = min(row.get("fatrop_warm", nan), row.get("fatrop_mu_warm", nan))
-        row["ipopt_best_warm"], row["fatrop_best_warm"] = warm_ipopt, warm_fatrop
         summary[n] = row
         print(
             f"  medians: IPOPT cold {row['ipopt_cold']:.3f} s, warm "

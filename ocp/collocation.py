@@ -551,10 +551,10 @@ class CollocationNLP:
         ng = len(lbg0)
         self.goal_rows = np.arange(ng - GOAL_ROWS, ng)
         assert all(self.equality[i] for i in self.goal_rows)
-        # the stage Jacobians of the goal-row reduction, built on first use (FATROP)
-        self._stage_jacobian: ca.Function | None = None
-        self._end_map: tuple[Array, Array] | None = None  # d x_k+1 / d (x_k, X_k), constant
-        self._reduction_call: Any = None  # (buffer, evaluate) of that function
+        # the stage Jacobians of the goal-row reduction, built on first use (FATROP):
+        # (buffer, evaluate) of their function, and d x_k+1 / d (x_k, X_k), constant
+        self._reduction_call: Any = None
+        self._end_map: tuple[Array, Array] | None = None
         self._reduction_out: list[Array] = []  # its outputs, written in place
         self.construction_s = 0.0  # lazily built parts (those Jacobians), counted as build
         self._layout = self._variable_layout()
@@ -660,11 +660,11 @@ class CollocationNLP:
         ``mu_k R_sigma diag(scale)`` for ``w_k`` and ``sum_k mu_k R_h / N`` for ``T_0``.
         The previous controls of rate bounds enter no equality but their copies, so they
         do not appear.  Evaluates into this NLP's buffers: call it under :attr:`lock`."""
-        if self._stage_jacobian is None:
+        if self._reduction_call is None:
             built = time.perf_counter()
             self._build_reduction()
             self.construction_s += time.perf_counter() - built
-        assert self._stage_jacobian is not None and self._end_map is not None
+        assert self._end_map is not None
         N, m = self.intervals, self.m
         nc = NX * self.collocation.degree
         # evaluated into numpy arrays (a dense DM's conversion costs 14 ms at N = 100)
@@ -723,7 +723,6 @@ class CollocationNLP:
             [self.opti.x, self.opti.p],
             [ca.densify(blocks), ca.densify(goal_x), ca.densify(self.p_control_scale)],
         )
-        self._stage_jacobian = function
         self._reduction_call = function.buffer()
         self._reduction_out = [np.zeros(function.nnz_out(i)) for i in range(3)]
         for i, out in enumerate(self._reduction_out):

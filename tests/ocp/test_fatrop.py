@@ -34,12 +34,30 @@ def _names(rows) -> set[str]:
     return {GOAL_ROW_NAMES[i] for i in rows}
 
 
-def _dependent(problem: RefinementProblem, intervals: int) -> set[str]:
-    options = RefineOptions(intervals=intervals, solver="fatrop")
+def fully_actuated(problem: RefinementProblem) -> RefinementProblem:
+    """The same problem with all six coordinate inputs (20 N or N m each)."""
+    six = coordinate_inputs(problem.vehicle, [1, 2, 3, 4, 5, 6], max_controls=[20.0] * 6)
+    return replace(problem, actuators=six)
+
+
+def time_optimal_surge() -> RefinementProblem:
+    """20 m rest to rest, bounded 10 N, no drag, horizon free in [5, 60] s."""
+    return surge(
+        20.0, Horizon(5.0, 60.0, guess_s=30.0), bound=10.0, drag=0.0, objective=Objective("time")
+    )
+
+
+def nlp_at_guess(problem: RefinementProblem, options: RefineOptions):
+    """The cached NLP with the problem's values set: (nlp, initial point, parameters)."""
     nlp, _ = cached_nlp(problem, options)
     nlp._objective_scale = 1.0
     p = nlp.set_problem(problem)
-    return _names(nlp.dependent_goal_rows(nlp.pack(initial_guess(problem, options)), p))
+    return nlp, nlp.pack(initial_guess(problem, options)), p
+
+
+def _dependent(problem: RefinementProblem, intervals: int) -> set[str]:
+    nlp, x0, p = nlp_at_guess(problem, RefineOptions(intervals=intervals, solver="fatrop"))
+    return _names(nlp.dependent_goal_rows(x0, p))
 
 
 def test_goal_conditions_no_input_moves_are_found():
@@ -50,12 +68,7 @@ def test_goal_conditions_no_input_moves_are_found():
     assert _dependent(turnaround(), 12) == {"z", "qx", "qy", "w", "p", "q"}
     assert _dependent(depth_change(), 12) == {"qx", "p"}
     # fully actuated: every goal condition is reachable, nothing is dependent
-    full = turnaround()
-    six = coordinate_inputs(full.vehicle, [1, 2, 3, 4, 5, 6], max_controls=[20.0] * 6)
-    assert (
-        _dependent(RefinementProblem(full.vehicle, six, full.start, full.goal, full.horizon), 12)
-        == set()
-    )
+    assert _dependent(fully_actuated(turnaround()), 12) == set()
 
 
 @pytest.mark.parametrize(
@@ -65,17 +78,7 @@ def test_goal_conditions_no_input_moves_are_found():
         ("turn-around", turnaround(), 20),
         ("depth change in a band", depth_change(), 20),
         ("rate-bounded surge", surge(limits=PathLimits(max_control_rates=(2.0,))), 20),
-        (
-            "time-optimal surge (free horizon)",
-            surge(
-                20.0,
-                Horizon(5.0, 60.0, guess_s=30.0),
-                bound=10.0,
-                drag=0.0,
-                objective=Objective("time"),
-            ),
-            20,
-        ),
+        ("time-optimal surge (free horizon)", time_optimal_surge(), 20),
     ],
 )
 def test_fatrop_solves_and_agrees_with_ipopt(name, problem, intervals):

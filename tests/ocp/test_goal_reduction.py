@@ -14,11 +14,17 @@ import pytest
 import scipy.sparse
 import scipy.sparse.linalg
 
-from models.actuators import coordinate_inputs
-from ocp.collocation import RefineOptions, cached_nlp, initial_guess
-from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
+from ocp.collocation import RefineOptions
+from ocp.problem import PathLimits
 from tests.ocp.test_collocation import surge
-from tests.ocp.test_fatrop import _names, depth_change, turnaround
+from tests.ocp.test_fatrop import (
+    _names,
+    depth_change,
+    fully_actuated,
+    nlp_at_guess,
+    time_optimal_surge,
+    turnaround,
+)
 
 # Agreement, relative to the largest term of each goal row (or, for a row whose terms
 # all vanish exactly, to 1e-12 of the largest term of any row: the LU leaves rounding
@@ -56,11 +62,6 @@ def sparse_reduction(nlp, x: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.asarray(G[:, F].todense()) - np.asarray((E[:, F].T @ Y).T)
 
 
-def _with_six_inputs(problem: RefinementProblem) -> RefinementProblem:
-    six = coordinate_inputs(problem.vehicle, [1, 2, 3, 4, 5, 6], max_controls=[20.0] * 6)
-    return replace(problem, actuators=six)
-
-
 PROBLEMS = [
     ("surge", surge(bound=50.0), RefineOptions(intervals=12, solver="fatrop")),
     ("turn-around", turnaround(), RefineOptions(intervals=12, solver="fatrop")),
@@ -74,7 +75,7 @@ PROBLEMS = [
         depth_change(),
         RefineOptions(intervals=12, solver="fatrop"),
     ),
-    ("fully actuated", _with_six_inputs(turnaround()), RefineOptions(intervals=8, solver="fatrop")),
+    ("fully actuated", fully_actuated(turnaround()), RefineOptions(intervals=8, solver="fatrop")),
     (
         "rate-bounded surge",
         surge(limits=PathLimits(max_control_rates=(2.0,))),
@@ -82,13 +83,7 @@ PROBLEMS = [
     ),
     (
         "time-optimal surge (free horizon)",
-        surge(
-            20.0,
-            Horizon(5.0, 60.0, guess_s=30.0),
-            bound=10.0,
-            drag=0.0,
-            objective=Objective("time"),
-        ),
+        time_optimal_surge(),
         RefineOptions(intervals=12, degree=2, solver="fatrop"),
     ),
 ]
@@ -96,10 +91,7 @@ PROBLEMS = [
 
 @pytest.mark.parametrize("name, problem, options", PROBLEMS, ids=[p[0] for p in PROBLEMS])
 def test_stagewise_reduction_matches_the_sparse_lu(name, problem, options):
-    nlp, _ = cached_nlp(problem, options)
-    nlp._objective_scale = 1.0
-    p = nlp.set_problem(problem)
-    x0 = nlp.pack(initial_guess(problem, options))
+    nlp, x0, p = nlp_at_guess(problem, options)
     rng = np.random.default_rng(7)
     perturbed = x0 + 1e-2 * rng.standard_normal(x0.shape)
     well_conditioned = AGREEMENT_RTOL if not name.startswith("depth") else UNSTABLE_AGREEMENT_RTOL
@@ -125,11 +117,7 @@ def test_away_from_the_plane_only_the_decoupled_roll_rate_stays_dependent():
     G = problem.vehicle.metric
     assert problem.vehicle.is_diagonal and G[1, 1] == G[2, 2] and G[4, 4] == G[5, 5]
     assert not problem.vehicle.has_restoring_forces
-    options = RefineOptions(intervals=12, solver="fatrop")
-    nlp, _ = cached_nlp(problem, options)
-    nlp._objective_scale = 1.0
-    p = nlp.set_problem(problem)
-    x0 = nlp.pack(initial_guess(problem, options))
+    nlp, x0, p = nlp_at_guess(problem, RefineOptions(intervals=12, solver="fatrop"))
     assert _names(nlp.dependent_goal_rows(x0, p)) == {"z", "qx", "qy", "w", "p", "q"}
     x = x0 + 1e-2 * np.random.default_rng(3).standard_normal(x0.shape)
     assert _names(nlp.dependent_goal_rows(x, p)) == {"p"}
