@@ -23,6 +23,7 @@ COPY pyproject.toml README.md ./
 COPY models ./models
 COPY planning ./planning
 COPY ocp ./ocp
+COPY missions ./missions
 COPY service ./service
 RUN pip install --no-cache-dir .
 

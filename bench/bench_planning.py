@@ -26,11 +26,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
+from missions.survey import SurveyArea, paper_mission, plan_survey  # noqa: E402
 from models.actuators import coordinate_inputs, torpedo_inputs  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
 from planning.planner import Limits, plan_motion  # noqa: E402
-from planning.survey import SurveyArea, paper_mission, plan_survey  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeats: int, clock: str = "wall") -> float:

@@ -1,9 +1,8 @@
-"""Kinematic motion planning from decoupling vector fields.
+"""Kinematic motion planning from decoupling vector fields (surveys: :mod:`missions.survey`).
 
 - :mod:`planning.timescaling`: rest-to-rest cubic and quintic profiles, least durations.
 - :mod:`planning.controls`: open-loop controls (Bullo and Lewis Thm 13.5) as piecewise
   polynomials.
 - :mod:`planning.planner`: :func:`~planning.planner.plan_motion`, the search over
   concatenations of kinematic motions and the simulation check.
-- :mod:`planning.survey`: lawnmower surveys and the paper's Section 6 mission.
 """

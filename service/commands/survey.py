@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from missions.survey import SurveyArea, plan_survey
 from models.vehicle import ModelError
 from planning.planner import Limits
-from planning.survey import SurveyArea, plan_survey
 from service.adapter import DomainError, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.commands.plan import pose_out, segment_out, verification_out

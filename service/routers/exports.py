@@ -14,10 +14,13 @@ from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
+from missions.exports.csv_tables import controls_csv, samples_csv
+from missions.exports.figure import figure_png
+from missions.exports.geojson_path import path_geojson
+from missions.exports.table import TrajectoryTable
 from service.adapter import to_actuators, to_vehicle
 from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
 from service.errors import PROBLEM_RESPONSES
-from service.exports import TrajectoryTable, controls_csv, figure_png, path_geojson, samples_csv
 from service.responses import SafeJSONResponse
 from service.routers.plans import compute_plan, unreachable
 from service.schemas.plans import PlanRequest

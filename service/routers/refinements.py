@@ -19,6 +19,10 @@ from fastapi import APIRouter, Path, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
+from missions.exports.csv_tables import controls_csv, samples_csv
+from missions.exports.figure import figure_png
+from missions.exports.geojson_path import path_geojson
+from missions.exports.table import TrajectoryTable
 from service.adapter import to_actuators, to_vehicle
 from service.deps import JobsDep, SettingsDep
 from service.errors import (
@@ -30,7 +34,6 @@ from service.errors import (
     Problem,
     TooManyJobs,
 )
-from service.exports import TrajectoryTable, controls_csv, figure_png, path_geojson, samples_csv
 from service.jobs import QUEUED, RUNNING, Job, JobManager
 from service.responses import SafeJSONResponse
 from service.routers.exports import CSV, GEOJSON, PNG, Altitude, Latitude, Longitude, content

@@ -8,14 +8,11 @@ import io
 import numpy as np
 import pytest
 
-from service.exports import (
-    TrajectoryTable,
-    controls_csv,
-    figure_png,
-    ned_to_geodetic,
-    path_geojson,
-    samples_csv,
-)
+from missions.exports.csv_tables import controls_csv, samples_csv
+from missions.exports.figure import figure_png
+from missions.exports.geojson_path import path_geojson
+from missions.exports.table import TrajectoryTable
+from missions.geodesy import ned_to_geodetic
 
 
 @pytest.fixture

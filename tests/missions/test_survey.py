@@ -7,12 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from models.actuators import coordinate_inputs, torpedo_inputs
-from models.decoupling import check_candidate
-from models.se3 import se3_distance, se3_exp
-from models.vehicle import ModelError, remus100_paper
-from planning.planner import Limits
-from planning.survey import (
+from missions.survey import (
     PAPER_AVERAGE_SPEED_MPS,
     PAPER_TRANSECT_LENGTH_M,
     PAPER_TURN_FIELD,
@@ -21,6 +16,11 @@ from planning.survey import (
     paper_mission,
     plan_survey,
 )
+from models.actuators import coordinate_inputs, torpedo_inputs
+from models.decoupling import check_candidate
+from models.se3 import se3_distance, se3_exp
+from models.vehicle import ModelError, remus100_paper
+from planning.planner import Limits
 from tests.planning.test_planner import oracle_segment_errors
 
 
