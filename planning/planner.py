@@ -30,9 +30,12 @@ A goal the fields cannot reach is answered, not raised: status
 brackets leave out (body frame at the start), and the closest configuration
 that the search reached.
 
-Every plan is then checked by simulating the full forced dynamics (CVODES,
-:func:`models.dynamics.simulate_piecewise_polynomial`): a plan whose simulation
-misses the goal beyond the verification tolerance is not returned as planned.
+Every exact plan then gets its tracking feedback (:mod:`tracking`: a time-varying
+LQR along the sampled plan) and is flown in closed loop on the full forced dynamics
+(CVODES), nominally and under disturbances.  A plan whose nominal closed loop ends
+beyond the tracking tolerance is ``unflyable`` (exact, but not flown), never
+``unreachable``: the open-loop replay of the controls is kept as information only,
+since straight running is open-loop unstable and no vehicle flies open loop.
 """
 
 from __future__ import annotations
@@ -42,7 +45,6 @@ import itertools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -50,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from models.actuators import COORDINATE_NAMES, ActuatorSet
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
-from models.dynamics import DynamicsModel, simulate_piecewise_polynomial
+from models.dynamics import rest_state, simulate_piecewise_polynomial
 from models.se3 import (
     rotation_to_quaternion,
     se3_compose,
@@ -60,6 +62,7 @@ from models.se3 import (
     se3_log,
     so3_log,
 )
+from models.plant import Plant
 from models.trajectory import Trajectory, Verification, compare_with_plan
 from models.vehicle import ModelError, Vehicle
 from planning.controls import (
@@ -71,18 +74,24 @@ from planning.controls import (
 )
 from planning.search import Candidate, compose, family_sequences, solve_sequences
 from planning.timescaling import PROFILES, Profile, minimum_durations, peak_rate
+from tracking import (
+    TrackingController,
+    TrackingVerification,
+    TrackingWeights,
+    VerificationOptions,
+    design_tracking,
+    verify_tracking,
+)
 
 Array = NDArray[np.float64]
 Fluid = Literal["ideal", "viscous"]
-Status = Literal["planned", "unreachable"]
+Status = Literal["planned", "unreachable", "unflyable"]
 
 GOAL_TOLERANCE_M = 1e-6
 GOAL_TOLERANCE_RAD = 1e-6
 _MAX_SAMPLES = 200_000
-# CVODES tolerances of the simulation check (relative and absolute).  They bound the
-# local error of each step, which accumulates: at 1e-10 a 10 km transect ends 1.4e-5 m
-# off, at 1e-12 1e-9 m (DOP853 at 1e-10 gave 4e-11 m, fifty times slower).
-CHECK_RTOL = 1e-12
+# CVODES tolerance of the open-loop replay (relative and absolute): information only,
+# so a cheap one (at 1e-10 a 10 km transect ends 1.4e-5 m off, at 1e-12 1e-9 m)
 SCREEN_RTOL = 1e-9
 
 
@@ -106,15 +115,13 @@ class Limits:
 
 
 @dataclass(frozen=True)
-class VerificationTolerance:
-    """How far the simulated final pose may be from the goal: ``position_m +
-    position_per_m * path length`` (m) and ``attitude_rad`` (rad).  The integration
-    itself (CVODES, rtol ``CHECK_RTOL``) contributes about 1e-13 of the distance
-    travelled on a stable plan (1e-9 m after a 10 km transect)."""
+class TrackingOptions:
+    """The feedback designed along every plan and how it is verified: the LQR's
+    ``weights`` and the closed-loop cases and tolerance of ``verification``
+    (:mod:`tracking`)."""
 
-    position_m: float = 1e-5
-    position_per_m: float = 1e-8
-    attitude_rad: float = 1e-5
+    weights: TrackingWeights = field(default_factory=TrackingWeights)
+    verification: VerificationOptions = field(default_factory=VerificationOptions)
 
 
 # A plan slower than this many times duration_lower_bound sends the search on to
@@ -179,14 +186,20 @@ class Plan:
     """The answer of :func:`plan_motion`.
 
     ``status`` is ``planned`` (the composition reaches the goal within 1e-6 m and
-    1e-6 rad and the simulation confirms it) or ``unreachable`` (with ``reason``).
-    ``samples`` is the planned trajectory sampled at ``sample_dt_s``;
-    ``verification`` the simulation check; ``composition_error`` the position (m)
-    and attitude (rad) error of the kinematic composition itself.
+    1e-6 rad and the nominal closed loop ends within the tracking tolerance),
+    ``unflyable`` (the composition is exact, but the closed loop does not arrive:
+    saturation, too little authority, or a failed simulation; ``reason`` says which)
+    or ``unreachable`` (no sequence of motions reaches the goal, with ``reason``).
+    ``samples`` is the planned trajectory sampled at ``sample_dt_s`` (the reference
+    that ``tracking`` holds the vehicle on); ``tracking_verification`` the closed-loop
+    cases; ``verification`` the open-loop replay of the controls (information);
+    ``composition_error`` the position (m) and attitude (rad) error of the kinematic
+    composition itself.
     ``missing_directions`` (6 x d, body frame at the start) and
     ``unreachable_directions`` (their names) say what the decoupling fields cannot
     change; ``closest_pose`` is the closest configuration the search reached.
-    ``timings_s`` holds ``analysis``, ``search``, ``assembly`` and ``verification``."""
+    ``timings_s`` holds ``analysis``, ``search``, ``assembly``, ``tracking`` (gain
+    design and closed-loop cases) and ``verification`` (the open-loop replay)."""
 
     status: Status
     reason: str
@@ -205,6 +218,8 @@ class Plan:
     total_duration_s: float
     sample_dt_s: float
     timings_s: dict[str, float] = field(default_factory=dict)
+    tracking: TrackingController | None = None
+    tracking_verification: TrackingVerification | None = None
 
     @property
     def planned(self) -> bool:
@@ -390,37 +405,27 @@ def _sample(
     )
 
 
-def _simulation_check(
-    model: DynamicsModel,
-    planned_positions: Callable[[Array], Array],
+def _open_loop_replay(
+    plant: Plant,
+    segments: Sequence[PlanSegment],
+    start: Array,
     goal: Array,
-    x0: Array,
     controls: PiecewisePolynomial,
-    current_ned: ArrayLike,
-    rtol: float,
 ) -> Verification:
-    """Simulate the full dynamics under the plan's controls (CVODES, at
-    ``POINTS_PER_SEGMENT`` points a segment) and compare with the planned positions
-    there (``planned_positions(t)``, NED, m)."""
+    """The open-loop controls simulated on the full dynamics (CVODES at the screening
+    tolerance, ``POINTS_PER_SEGMENT`` points a segment), compared with the planned
+    positions there: information only (an exact plan that is open-loop unstable drifts
+    off without feedback, which says nothing about the plan)."""
     sim = simulate_piecewise_polynomial(
-        model,
-        x0,
+        plant.dynamics,
+        rest_state(start[:3, 3], rotation_to_quaternion(start[:3, :3])),
         controls.breakpoints,
         controls.coefficients,
-        current_ned=current_ned,
-        rtol=rtol,
-        atol=rtol,
+        current_ned=plant.current_ned,
+        rtol=SCREEN_RTOL,
+        atol=SCREEN_RTOL,
     )
-    return compare_with_plan(sim, planned_positions(sim.t_s), goal)
-
-
-@lru_cache(maxsize=32)
-def _dynamics_model(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> DynamicsModel:
-    """The full dynamics of the plan's model: in the ideal fluid the same vehicle
-    without drag (the fluid is part of the model the plan is exact for)."""
-    if fluid == "ideal":
-        vehicle = dataclasses.replace(vehicle, drag=np.zeros(6))
-    return DynamicsModel(vehicle, actuators)
+    return compare_with_plan(sim, _poses_at(segments, start, sim.t_s)[0][:, :3, 3], goal)
 
 
 def direction_names(missing: Array) -> tuple[str, ...]:
@@ -453,7 +458,7 @@ def assemble_plan(
     sample_dt_s: float | None = None,
     verify: bool = True,
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
-    tolerance: VerificationTolerance | None = None,
+    tracking: TrackingOptions | None = None,
     missing_directions: Array | None = None,
     timings_s: dict[str, float] | None = None,
     max_samples: int = _MAX_SAMPLES,
@@ -497,68 +502,40 @@ def assemble_plan(
             f"{composition[1]:.3g} rad"
         )
     verification = None
+    controller: TrackingController | None = None
+    tracked: TrackingVerification | None = None
     if verify and segments:
         t1 = time.perf_counter()
-        tol = tolerance or VerificationTolerance()
-        path = float(np.sum(np.linalg.norm(np.diff(samples.position, axis=0), axis=1)))
-        allowed_m = tol.position_m + tol.position_per_m * path
-        model = _dynamics_model(vehicle, actuators, fluid)
-        # a cheap screening run first: a plan that misses by a thousand times the
-        # tolerance at the screening tolerance (an open-loop unstable one) is not worth
-        # the precise run
-        x0 = samples.states[0]
-        planned: dict[bytes, Array] = {}  # the screening and the precise run share a grid
-
-        def planned_positions(t: Array) -> Array:
-            key = t.tobytes()
-            if key not in planned:
-                planned[key] = _poses_at(segments, start, t)[0][:, :3, 3]
-            return planned[key]
-
-        verification = _simulation_check(
-            model, planned_positions, goal, x0, controls, current_ned, rtol=SCREEN_RTOL
+        plant = Plant(vehicle, actuators, fluid, current_ned)
+        options = tracking or TrackingOptions()
+        # the kinematic motions are exact in still water: that is the nominal plant the
+        # gains are designed on and the closed loop must fly; the request's current is
+        # one of the disturbance cases
+        still = plant.with_current(np.zeros(3))
+        controller = design_tracking(still, samples, options.weights)
+        t2 = time.perf_counter()
+        tracked = verify_tracking(
+            still,
+            controller,
+            goal,
+            options.verification,
+            unexpected_current_ned=plant.current_ned,
         )
-        screened_out = verification.success and (
-            verification.final_position_error_m > 1e3 * allowed_m + 1e-3
-            or verification.final_attitude_error_rad > 1e3 * tol.attitude_rad + 1e-3
-        )
-        if not screened_out:
-            verification = _simulation_check(
-                model, planned_positions, goal, x0, controls, current_ned, rtol=CHECK_RTOL
-            )
-        timings["verification"] = time.perf_counter() - t1
-        if not verification.success:
-            status = "unreachable"
-            reason = f"simulation of the full dynamics failed: {verification.message}"
-        elif status == "planned" and (
-            verification.final_position_error_m > allowed_m
-            or verification.final_attitude_error_rad > tol.attitude_rad
-        ):
-            status = "unreachable"
-            drift = float(np.linalg.norm(current_ned)) * total
-            if drift > 0 or vehicle.has_restoring_forces:
-                causes = []
-                if drift > 0:
-                    causes.append(f"the current (it drifts the vehicle {drift:.3g} m)")
-                if vehicle.has_restoring_forces:
-                    causes.append("restoring forces")
-                why = (
-                    " and ".join(causes)
-                    + ", which kinematic motions do not compensate, push it off the plan"
-                )
-            else:
-                why = (
-                    "the motion is exact but open-loop unstable, so integration errors "
-                    "grow along it"
-                )
+        tracked.timings_s["design"] = t2 - t1
+        timings["tracking"] = time.perf_counter() - t1
+        # the open-loop replay stays as information (screening accuracy): it tells how
+        # far the feedforward alone gets, not whether the plan can be flown
+        t3 = time.perf_counter()
+        verification = _open_loop_replay(plant, segments, start, goal, controls)
+        timings["verification"] = time.perf_counter() - t3
+        if status == "planned" and not tracked.flown:
+            status = "unflyable"
             reason = (
-                "the open-loop controls, simulated on the full dynamics"
-                + (f" (screening run, rtol {SCREEN_RTOL:g})" if screened_out else "")
-                + ", miss the goal by "
-                f"{verification.final_position_error_m:.3g} m and "
-                f"{verification.final_attitude_error_rad:.3g} rad (allowed {allowed_m:.3g} m, "
-                f"{tol.attitude_rad:.3g} rad): {why}; refine with the OCP or close the loop"
+                "the kinematic motions reach the goal exactly, but the tracking feedback "
+                f"cannot hold the vehicle on them: {tracked.reason}"
             )
+        elif status == "planned":
+            reason += f"; {tracked.reason}"
     elif verify:
         verification = Verification(
             composition[0], composition[1], 0.0, 0.0, True, "empty plan", samples.states
@@ -581,6 +558,8 @@ def assemble_plan(
         total_duration_s=total,
         sample_dt_s=dt,
         timings_s=timings,
+        tracking=controller,
+        tracking_verification=tracked,
     )
 
 
@@ -618,7 +597,7 @@ def plan_motion(
     seed: int = 0,
     verify: bool = True,
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
-    tolerance: VerificationTolerance | None = None,
+    tracking: TrackingOptions | None = None,
 ) -> Plan:
     """Plan rest-to-rest kinematic motions from ``g_start`` to ``g_goal`` (4x4, NED).
 
@@ -644,13 +623,16 @@ def plan_motion(
         search stops after the shortest length that has a solution (more rest-to-rest
         segments rarely make a faster plan, and each length costs more than the last).
     verify : bool
-        Simulate the full dynamics and reject the plan if it misses the goal.
+        Design the tracking feedback and fly the plan in closed loop (the plan is
+        ``unflyable`` if the nominal closed loop misses the goal).
     max_verifications : int
-        How many distinct exact plans (least duration first) to simulate before giving
-        up.  A torpedo's fastest plans are often open-loop unstable (a surge after a
-        turn); an unstable one fails its screening run in a few milliseconds.
+        How many distinct exact plans (least duration first) to fly in closed loop
+        before answering ``unflyable``.
     current_ned : (3,) array
-        Constant current (m/s, NED) for the simulation check.
+        Constant current (m/s, NED): a disturbance case of the closed-loop check (the
+        kinematic motions are exact in still water) and part of the open-loop replay.
+    tracking : TrackingOptions, optional
+        LQR weights and the closed-loop verification's cases and tolerance.
     """
     if profile not in PROFILES:
         raise ModelError("profile", f"must be one of {', '.join(PROFILES)}")
@@ -676,7 +658,7 @@ def plan_motion(
         sample_dt_s=sample_dt_s,
         verify=verify,
         current_ned=current_ned,
-        tolerance=tolerance,
+        tracking=tracking,
         missing_directions=analysis.missing_directions,
         max_samples=max_samples,
     )
@@ -754,8 +736,8 @@ def plan_motion(
     timings["search"] = time.perf_counter() - t1
 
     if best is not None:
-        # least duration first; a plan whose simulation misses the goal (an open-loop
-        # unstable ordering, say a surge right after a turn) gives way to the next
+        # least duration first; a plan that the closed loop does not fly (saturated
+        # controls, say) gives way to the next
         rejected: Plan | None = None
         exact.sort(key=lambda item: item[0])
         distinct = [

@@ -1,0 +1,189 @@
+"""Finite-horizon, time-varying LQR along a reference trajectory.
+
+The error dynamics of :mod:`tracking.linearisation` are discretised exactly (zero-order
+hold) on the gain grid ``t_0 < ... < t_N`` (the reference's sample times) and the
+discrete Riccati recursion is swept backwards from ``P_N = terminal_factor * Q h``:
+
+    S_k = R h_k + Gamma_k^T P_k+1 Gamma_k
+    K_k = S_k^-1 Gamma_k^T P_k+1 Phi_k
+    P_k = Q h_k + Phi_k^T P_k+1 (Phi_k - Gamma_k K_k)
+
+(``Q h_k`` and ``R h_k``: the running cost ``int e^T Q e + du^T R du dt`` over a step
+of ``h_k`` seconds, so the gains do not depend on how finely the reference is sampled).
+The weights follow Bryson's rule: ``Q = diag(1 / tolerance^2)`` from a position,
+attitude, speed and rate tolerance, ``R = diag(1 / scale_a^2)`` with ``scale_a`` the
+actuator's bound (or, for an unbounded input, the largest feedforward along the
+reference).
+
+Directions no input reaches (the roll of the paper's REMUS, whose centre of gravity
+is on the centre of buoyancy) are uncontrollable: their part of ``P`` only accumulates
+the running cost (it grows like the horizon, linearly for a neutrally stable mode) and
+they get no feedback, since ``Gamma^T P`` has no component along them.  The recursion
+is kept symmetric at every step; ``S`` is positive definite since ``R > 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.plant import Plant
+from models.trajectory import Trajectory
+from models.vehicle import ModelError
+from tracking.errors import ERROR_SIZE, error_state
+from tracking.linearisation import error_jacobians, zero_order_hold
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrackingWeights:
+    """Bryson's-rule tolerances of the LQR (what deviation one unit of cost stands for).
+
+    ``position_m`` (m), ``attitude_rad`` (rad), ``speed_mps`` (m/s of ``nu``),
+    ``rate_radps`` (rad/s of ``Omega``); ``control_fraction`` scales the control
+    tolerance ``control_fraction * scale_a`` (smaller: gentler gains);
+    ``terminal_factor`` multiplies the running weight ``Q`` for the final error."""
+
+    position_m: float = 0.2
+    attitude_rad: float = float(np.deg2rad(3.0))
+    speed_mps: float = 0.2
+    rate_radps: float = float(np.deg2rad(10.0))
+    control_fraction: float = 1.0
+    terminal_factor: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "position_m",
+            "attitude_rad",
+            "speed_mps",
+            "rate_radps",
+            "control_fraction",
+            "terminal_factor",
+        ):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ModelError(f"tracking.weights.{name}", "must be a positive finite number")
+
+    @property
+    def state_weight(self) -> Array:
+        """``diag(Q)`` in the order of the error state."""
+        tol = np.repeat([self.position_m, self.attitude_rad, self.speed_mps, self.rate_radps], 3)
+        return np.asarray(1.0 / tol**2)
+
+
+def control_scale(max_controls: ArrayLike, feedforward: ArrayLike) -> Array:
+    """Per-input scale of ``R``: the bound where finite, else the largest feedforward
+    along the reference (1 where that is zero too)."""
+    bounds = np.asarray(max_controls, dtype=float)
+    peak = np.abs(np.atleast_2d(np.asarray(feedforward, dtype=float))).max(axis=0)
+    fallback = np.where(peak > 0, peak, 1.0)
+    return np.asarray(np.where(np.isfinite(bounds), bounds, fallback))
+
+
+@dataclass(frozen=True)
+class TrackingController:
+    """The feedback law along a reference, as data.
+
+    Attributes
+    ----------
+    reference : Trajectory
+        The samples ``(t_s, position, quaternion, velocity, controls)`` to track; between
+        samples the reference is interpolated linearly (quaternions normalised).
+    t_s : (N,) array
+        Gain times (s): ``K_k = gains[k]`` holds on ``[t_s[k], t_s[k+1])``, the last after.
+    gains : (N, m, 12) array
+        In the actuators' units per unit of error (m, rad, m/s, rad/s).
+    max_controls : (m,) array
+        Saturation bounds of the command (``inf``: none).
+    weights : TrackingWeights
+    control_scale : (m,) array
+        The control tolerances used in ``R``.
+    """
+
+    reference: Trajectory
+    t_s: Array
+    gains: Array
+    max_controls: Array
+    weights: TrackingWeights
+    control_scale: Array
+
+    def gain_at(self, t: float) -> Array:
+        k = int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, len(self.t_s) - 1))
+        return np.asarray(self.gains[k])
+
+    def reference_at(self, t: float) -> tuple[Array, Array]:
+        """Reference state (13) and feedforward (m) at ``t``, linearly interpolated,
+        quaternion normalised; held at the ends."""
+        ref = self.reference
+        ts = ref.t_s
+        if t <= ts[0] or len(ts) == 1:
+            k, a = 0, 0.0
+        elif t >= ts[-1]:
+            k, a = len(ts) - 2, 1.0
+        else:
+            k = int(np.searchsorted(ts, t, side="right") - 1)
+            a = (t - ts[k]) / (ts[k + 1] - ts[k])
+        states, controls = ref.states, ref.controls
+        j = min(k + 1, len(ts) - 1)
+        x = (1 - a) * states[k] + a * states[j]
+        x[3:7] /= np.linalg.norm(x[3:7])
+        return x, (1 - a) * controls[k] + a * controls[j]
+
+    def command(self, t: float, x: ArrayLike) -> Array:
+        """``u = clip(u_r - K e, -max_controls, max_controls)`` at time ``t`` and state
+        ``x`` (13): the law a client runs, evaluated in plain numpy."""
+        x_ref, u_ref = self.reference_at(t)
+        e = error_state(np.asarray(x, dtype=float), x_ref)
+        return np.clip(u_ref - self.gain_at(t) @ e, -self.max_controls, self.max_controls)
+
+
+def riccati_sweep(
+    Phi: Array, Gamma: Array, h: Array, Q: Array, R: Array, terminal_factor: float
+) -> tuple[Array, Array]:
+    """Gains ``K (N, m, n)`` of the discrete finite-horizon LQR over the steps
+    ``(Phi_k, Gamma_k, h_k)`` and the cost-to-go ``P_0``, swept backwards."""
+    n_steps, n, m = Gamma.shape
+    gains = np.empty((n_steps, m, n))
+    P = terminal_factor * np.diag(Q) * float(h[-1] if n_steps else 1.0)
+    Qd = Q[None, :] * h[:, None]
+    Rd = R[None, :] * h[:, None]
+    for k in range(n_steps - 1, -1, -1):
+        F, G = Phi[k], Gamma[k]
+        PF = P @ F
+        PG = P @ G
+        S = G.T @ PG
+        S[np.diag_indices(m)] += Rd[k]
+        K = np.linalg.solve(S, PG.T @ F)
+        P = F.T @ (PF - PG @ K)
+        P[np.diag_indices(n)] += Qd[k]
+        P = 0.5 * (P + P.T)
+        gains[k] = K
+    return gains, P
+
+
+def design_tracking(
+    plant: Plant, reference: Trajectory, weights: TrackingWeights | None = None
+) -> TrackingController:
+    """The time-varying LQR along ``reference`` for ``plant`` (its dynamics; the current
+    does not enter the linearisation), gains at the reference's sample times."""
+    w = weights or TrackingWeights()
+    t = np.asarray(reference.t_s, dtype=float)
+    m = plant.actuators.size
+    max_controls = np.asarray(plant.actuators.max_controls, dtype=float)
+    scale = control_scale(max_controls, reference.controls) * w.control_fraction
+    Q = w.state_weight
+    R = 1.0 / scale**2
+    if len(t) < 2:
+        gains = np.zeros((len(t), m, ERROR_SIZE))
+        return TrackingController(reference, t, gains, max_controls, w, scale)
+    h = np.diff(t)
+    # the error dynamics linearised at the start of each step (ZOH over the step)
+    A, B = error_jacobians(plant.dynamics, reference.states[:-1], reference.controls[:-1])
+    Phi, Gamma = zero_order_hold(A, B, h)
+    step_gains, _ = riccati_sweep(Phi, Gamma, h, Q, R, w.terminal_factor)
+    # the last sample's gain holds after the end: that of the last step
+    gains = np.concatenate([step_gains, step_gains[-1:]], axis=0)
+    return TrackingController(reference, t, gains, max_controls, w, scale)

@@ -1,0 +1,237 @@
+"""Closed-loop verification of a reference with its feedback, nominally and under
+disturbances.
+
+Cases (each a CVODES run of :func:`tracking.closed_loop.simulate_closed_loop`):
+
+* ``nominal``: the plant the reference was designed on, from the reference's start.
+* ``model_error``: drag ``+20 %`` and added mass ``-10 %`` (``VerificationOptions``
+  sets both), the same controller.
+* ``initial_offset``: the nominal plant from a start displaced sideways by
+  ``initial_offset_m`` (body ``y``) and yawed by ``initial_offset_rad`` (directions
+  every torpedo actuator set here can correct; depth is not, for a planar set).
+* ``current``: the nominal plant in a current the reference did not assume (the
+  request's current, for a kinematic plan planned in still water).
+
+Each case reports the end position and attitude error against the goal, the largest
+deviation from the reference (at the samples), the peak command as a fraction of its
+bound and the fraction of time spent saturated.  Only the nominal case decides whether
+a plan is flown (``TrackingTolerance``); the others are information for the user.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.dynamics import DynamicsModel, state_pose
+from models.plant import Plant
+from models.se3 import se3_distance
+from models.vehicle import ModelError, Vehicle
+from tracking.closed_loop import ClosedLoopRun, simulate_closed_loop
+from tracking.errors import error_state, state_from_error
+from tracking.lqr import TrackingController
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrackingTolerance:
+    """How far the nominal closed loop may end from the goal: ``position_m`` (m) and
+    ``attitude_rad`` (rad).  The defaults are what a vehicle needs to arrive, a
+    centimetre and a tenth of a degree."""
+
+    position_m: float = 0.01
+    attitude_rad: float = float(np.deg2rad(0.1))
+
+    def __post_init__(self) -> None:
+        for name in ("position_m", "attitude_rad"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ModelError(f"tracking.tolerance.{name}", "must be a positive finite number")
+
+
+@dataclass(frozen=True)
+class VerificationOptions:
+    """Which disturbance cases to run and how large they are."""
+
+    tolerance: TrackingTolerance = field(default_factory=TrackingTolerance)
+    disturbances: bool = True
+    drag_factor: float = 1.2
+    added_mass_factor: float = 0.9
+    initial_offset_m: float = 0.5
+    initial_offset_rad: float = float(np.deg2rad(5.0))
+    rtol: float = 1e-8  # CVODES; the end error changes by 1e-7 m from 1e-11 to 1e-8
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """One closed-loop run against the reference.
+
+    ``final_position_error_m`` / ``final_attitude_error_rad``: the simulated end pose
+    against the goal; ``max_deviation_m``: the largest distance from the reference
+    position at the samples; ``peak_control_fraction``: the largest ``|u_a| /
+    max_controls_a`` (``nan`` when no input is bounded); ``saturated_fraction``: the
+    fraction of the duration in which some command was clipped (by sample intervals);
+    ``states``: the simulated states at the samples."""
+
+    name: str
+    success: bool
+    message: str
+    final_position_error_m: float
+    final_attitude_error_rad: float
+    max_deviation_m: float
+    peak_control_fraction: float
+    saturated_fraction: float
+    states: Array
+
+
+@dataclass(frozen=True)
+class TrackingVerification:
+    """All cases (``nominal`` first), whether the nominal one met ``tolerance``, and why
+    not; ``timings_s`` has ``design`` (set by the caller) and ``simulation``."""
+
+    cases: tuple[CaseResult, ...]
+    tolerance: TrackingTolerance
+    flown: bool
+    reason: str
+    timings_s: dict[str, float]
+
+    @property
+    def nominal(self) -> CaseResult:
+        return self.cases[0]
+
+    def case(self, name: str) -> CaseResult | None:
+        return next((c for c in self.cases if c.name == name), None)
+
+
+def added_mass_part(vehicle: Vehicle) -> Array:
+    """The added-mass part of the metric (6x6): ``G`` less the rigid body's ``m I`` in
+    the translational block, where the vehicle carries no split of its own (the paper's
+    metric has the mass in its translational entries and only added inertias in the
+    rotational ones, eq. 42)."""
+    own = getattr(vehicle, "added_mass", None)
+    if own is not None:
+        return np.asarray(own, dtype=float)
+    added = np.array(vehicle.metric, dtype=float)
+    added[:3, :3] -= vehicle.mass_kg * np.eye(3)
+    return added
+
+
+def perturbed_vehicle(vehicle: Vehicle, drag_factor: float, added_mass_factor: float) -> Vehicle:
+    """The vehicle with its drag scaled and its added mass scaled (a model error)."""
+    added = added_mass_part(vehicle)
+    metric = vehicle.metric + (added_mass_factor - 1.0) * added
+    return dataclasses.replace(
+        vehicle, metric=metric, drag=np.asarray(vehicle.drag) * drag_factor
+    )
+
+
+def _case(
+    name: str,
+    run: ClosedLoopRun,
+    controller: TrackingController,
+    goal_pose: Array,
+) -> CaseResult:
+    ref = controller.reference
+    if not run.success:
+        nan = float("nan")
+        return CaseResult(name, False, run.message, nan, nan, nan, nan, nan, run.states)
+    dp, da = se3_distance(state_pose(run.states[-1]), goal_pose)
+    deviation = float(np.max(np.linalg.norm(run.states[:, 0:3] - ref.position, axis=1)))
+    e = error_state(run.states, ref.states)
+    raw = ref.controls - np.einsum("kmn,kn->km", controller.gains, e)
+    bounds = controller.max_controls
+    bounded = np.isfinite(bounds)
+    if bounded.any():
+        u = np.clip(raw, -bounds, bounds)
+        peak = float(np.max(np.abs(u[:, bounded]) / bounds[bounded]))
+        clipped = np.any(np.abs(raw[:, bounded]) > bounds[bounded], axis=1)
+        h = np.diff(ref.t_s)
+        total = float(h.sum())
+        saturated = float(h[clipped[:-1]].sum() / total) if total > 0 else float(clipped[0])
+    else:
+        peak, saturated = float("nan"), 0.0
+    return CaseResult(name, True, run.message, dp, da, deviation, peak, saturated, run.states)
+
+
+def verify_tracking(
+    plant: Plant,
+    controller: TrackingController,
+    goal_pose: ArrayLike,
+    options: VerificationOptions | None = None,
+    *,
+    unexpected_current_ned: ArrayLike | None = None,
+) -> TrackingVerification:
+    """Simulate ``controller`` on ``plant`` (the nominal model, its current included) and
+    on the disturbed cases; ``unexpected_current_ned`` adds the ``current`` case."""
+    opts = options or VerificationOptions()
+    goal = np.asarray(goal_pose, dtype=float)
+    ref = controller.reference
+    x0 = ref.states[0].copy()
+    t0 = time.perf_counter()
+    nominal_model = plant.dynamics
+    runs = [
+        ("nominal", simulate_closed_loop(
+            nominal_model, controller, x0, current_ned=plant.current_ned, rtol=opts.rtol,
+            atol=opts.rtol,
+        ))
+    ]
+    if opts.disturbances and len(ref.t_s) > 1:
+        wrong = perturbed_vehicle(plant.model_vehicle, opts.drag_factor, opts.added_mass_factor)
+        runs.append((
+            "model_error",
+            simulate_closed_loop(
+                DynamicsModel(wrong, plant.actuators), controller, x0,
+                current_ned=plant.current_ned, rtol=opts.rtol, atol=opts.rtol,
+            ),
+        ))
+        offset = np.zeros(12)
+        offset[1] = opts.initial_offset_m
+        offset[5] = opts.initial_offset_rad
+        runs.append((
+            "initial_offset",
+            simulate_closed_loop(
+                nominal_model, controller, state_from_error(x0, offset),
+                current_ned=plant.current_ned, rtol=opts.rtol, atol=opts.rtol,
+            ),
+        ))
+        if unexpected_current_ned is not None and np.any(np.asarray(unexpected_current_ned)):
+            c = np.asarray(plant.current_ned) + np.asarray(unexpected_current_ned, dtype=float)
+            runs.append((
+                "current",
+                simulate_closed_loop(
+                    nominal_model, controller, x0, current_ned=c, rtol=opts.rtol, atol=opts.rtol
+                ),
+            ))
+    cases = tuple(_case(name, run, controller, goal) for name, run in runs)
+    elapsed = time.perf_counter() - t0
+    nominal = cases[0]
+    tol = opts.tolerance
+    if not nominal.success:
+        flown, reason = False, f"the closed-loop simulation failed: {nominal.message}"
+    elif (
+        nominal.final_position_error_m > tol.position_m
+        or nominal.final_attitude_error_rad > tol.attitude_rad
+    ):
+        flown = False
+        saturation = (
+            f", saturated {100 * nominal.saturated_fraction:.0f} % of the time"
+            if nominal.saturated_fraction > 0
+            else ""
+        )
+        reason = (
+            f"the nominal closed loop ends {nominal.final_position_error_m:.3g} m and "
+            f"{np.rad2deg(nominal.final_attitude_error_rad):.3g} deg from the goal (allowed "
+            f"{tol.position_m:.3g} m, {np.rad2deg(tol.attitude_rad):.3g} deg){saturation}"
+        )
+    else:
+        flown = True
+        reason = (
+            f"the nominal closed loop ends {nominal.final_position_error_m:.2g} m and "
+            f"{np.rad2deg(nominal.final_attitude_error_rad):.2g} deg from the goal"
+        )
+    return TrackingVerification(cases, tol, flown, reason, {"simulation": elapsed})
