@@ -12,10 +12,12 @@ Legs alternate: a *transect* (a pure surge along the lane, when surge is a
 decoupling field) and a *turn-around* from the end of one lane to the start of
 the next, at rest at both ends, planned by :func:`planning.planner.plan_motion`
 from whatever decoupling motions the actuator set has.  A turn may be exact but
-odd (surge in reverse, or sway and yaw with no surge): its segments say so.  A
-leg that no concatenation of kinematic motions reaches is flagged
-``needs_refinement`` (for the OCP) and the survey goes on from the intended start
-of the next lane.
+odd (surge in reverse, or sway and yaw with no surge): its segments say so.  Every
+leg comes with its tracking feedback and is flown in closed loop
+(:func:`planning.planner.assemble_plan`); a leg that no concatenation of kinematic
+motions reaches (``unreachable``), or whose exact plan even the closed loop cannot fly
+(``unflyable``), is flagged ``needs_refinement`` (for the OCP) and the survey goes on
+from the intended start of the next lane.
 
 All turn-arounds of a survey are congruent (two mirror images, left-invariance
 of the plans) and so are the transects: each distinct relative displacement is
@@ -41,7 +43,7 @@ from planning.planner import (
     Fluid,
     Limits,
     Plan,
-    VerificationTolerance,
+    TrackingOptions,
     assemble_plan,
     plan_motion,
 )
@@ -187,7 +189,7 @@ def _transect_plan(
     profile: Profile,
     average_speed_mps: float | None,
     current_ned: ArrayLike,
-    tolerance: VerificationTolerance | None,
+    tracking: TrackingOptions | None,
 ) -> Plan:
     relative = se3_compose(se3_inverse(start), end)
     xi = np.zeros(6)
@@ -209,11 +211,19 @@ def _transect_plan(
                 families=analysis.families,
                 durations_s=[wanted],
                 current_ned=current_ned,
-                tolerance=tolerance,
+                tracking=tracking,
                 missing_directions=analysis.missing_directions,
             )
     return plan_motion(
-        vehicle, actuators, fluid, start, end, limits, profile=profile, current_ned=current_ned
+        vehicle,
+        actuators,
+        fluid,
+        start,
+        end,
+        limits,
+        profile=profile,
+        current_ned=current_ned,
+        tracking=tracking,
     )
 
 
@@ -228,7 +238,7 @@ def plan_survey(
     average_speed_mps: float | None = None,
     turn_segment_budget: int = 5,
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
-    tolerance: VerificationTolerance | None = None,
+    tracking: TrackingOptions | None = None,
     seed: int = 0,
     reuse_congruent: bool = True,
 ) -> Survey:
@@ -267,7 +277,7 @@ def plan_survey(
                     profile,
                     average_speed_mps,
                     current_ned,
-                    tolerance,
+                    tracking,
                 )
             else:
                 plan = plan_motion(
@@ -280,7 +290,7 @@ def plan_survey(
                     profile=profile,
                     segment_budget=turn_segment_budget,
                     current_ned=current_ned,
-                    tolerance=tolerance,
+                    tracking=tracking,
                     seed=seed,
                 )
             cache[key] = plan
@@ -333,7 +343,9 @@ def _moved(
     profile: Profile,
 ) -> Plan:
     """The plan of a congruent leg: the same displacements from another start, with the
-    verification of the original (the dynamics are invariant under the move)."""
+    verification and the tracking gains of the original (the dynamics are invariant
+    under the move, and the error state is in the reference's body frame, so the gains
+    are too)."""
     if not plan.segments:
         return dataclasses.replace(plan, start_pose=start, goal_pose=goal, closest_pose=None)
     moved = assemble_plan(
@@ -352,8 +364,16 @@ def _moved(
         missing_directions=plan.missing_directions,
         sample_dt_s=plan.sample_dt_s,
     )
+    tracking = plan.tracking
+    if tracking is not None:
+        tracking = dataclasses.replace(tracking, reference=moved.samples)
     return dataclasses.replace(
-        moved, status=plan.status, reason=plan.reason, verification=plan.verification
+        moved,
+        status=plan.status,
+        reason=plan.reason,
+        verification=plan.verification,
+        tracking=tracking,
+        tracking_verification=plan.tracking_verification,
     )
 
 

@@ -43,7 +43,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -53,6 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 from models.actuators import COORDINATE_NAMES, ActuatorSet
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
 from models.dynamics import rest_state, simulate_piecewise_polynomial
+from models.plant import Plant
 from models.se3 import (
     rotation_to_quaternion,
     se3_compose,
@@ -62,7 +63,6 @@ from models.se3 import (
     se3_log,
     so3_log,
 )
-from models.plant import Plant
 from models.trajectory import Trajectory, Verification, compare_with_plan
 from models.vehicle import ModelError, Vehicle
 from planning.controls import (
@@ -506,7 +506,7 @@ def assemble_plan(
     tracked: TrackingVerification | None = None
     if verify and segments:
         t1 = time.perf_counter()
-        plant = Plant(vehicle, actuators, fluid, current_ned)
+        plant = Plant(vehicle, actuators, fluid, np.asarray(current_ned, dtype=float))
         options = tracking or TrackingOptions()
         # the kinematic motions are exact in still water: that is the nominal plant the
         # gains are designed on and the closed loop must fly; the request's current is

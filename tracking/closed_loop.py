@@ -117,33 +117,40 @@ def simulate_closed_loop(
     x_start = np.asarray(x0, dtype=float).reshape(STATE_SIZE)
     if len(t) < 2:
         return ClosedLoopRun(t, x_start[None, :], True, "ok")
-    n = len(t) - 1
+    # intervals: between consecutive sample or gain times; on each, the containing
+    # sample interval's end points and the gain that holds
+    times = np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
+    starts = times[:-1]
+    k = np.clip(np.searchsorted(t, starts, side="right") - 1, 0, len(t) - 2)
+    g = controller.gain_index(starts)
     m = model.actuators.size
+    n = len(starts)
     states, controls = ref.states, ref.controls
-    K = np.asarray(controller.gains[:n], dtype=float)  # (n, m, 12), column-major vec below
+    K = np.asarray(controller.gains[g], dtype=float)  # (n, m, 12), column-major vec below
     bounds = np.where(
         np.isfinite(controller.max_controls), controller.max_controls, np.finfo(float).max
     )
     U = np.concatenate(
         [
-            t[None, :-1],
-            np.diff(t)[None, :],
-            states[:-1].T,
-            states[1:].T,
-            controls[:-1].T.reshape(m, n),
-            controls[1:].T.reshape(m, n),
+            t[None, k],
+            (t[k + 1] - t[k])[None, :],
+            states[k].T,
+            states[k + 1].T,
+            controls[k].T.reshape(m, n),
+            controls[k + 1].T.reshape(m, n),
             K.transpose(0, 2, 1).reshape(n, ERROR_SIZE * m).T,
         ]
     )
     p = np.concatenate([bounds, np.asarray(current_ned, dtype=float).reshape(3)])
-    run = _run_function(model, tuple(float(v) for v in t), rtol, atol)
+    run = _run_function(model, tuple(float(v) for v in times), rtol, atol)
     try:
         out = np.asarray(run(x0=x_start, p=p, u=U)["xf"]).T
     except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)
         flag = re.search(r'CVode returned "([^"]+)"', str(error))
         why = flag.group(1) if flag else str(error).splitlines()[-1]
         return ClosedLoopRun(t, np.full((len(t), STATE_SIZE), np.nan), False, f"CVODES: {why}")
-    x_all = np.vstack([x_start[None, :], out])
+    # the states at the sample times
+    x_all = np.vstack([x_start[None, :], out])[np.searchsorted(times, t)]
     if not np.all(np.isfinite(x_all)):
         return ClosedLoopRun(t, x_all, False, "the closed-loop state became non-finite")
     x_all[:, 3:7] /= np.linalg.norm(x_all[:, 3:7], axis=1, keepdims=True)

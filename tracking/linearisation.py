@@ -84,7 +84,9 @@ def _jacobian_function(model: DynamicsModel) -> ca.Function:
     return function
 
 
-def error_jacobians(model: DynamicsModel, x_ref: ArrayLike, u_ref: ArrayLike) -> tuple[Array, Array]:
+def error_jacobians(
+    model: DynamicsModel, x_ref: ArrayLike, u_ref: ArrayLike
+) -> tuple[Array, Array]:
     """Continuous-time ``A (N, 12, 12)`` and ``B (N, 12, m)`` of the error dynamics at the
     reference states ``x_ref (N, 13)`` and feedforward ``u_ref (N, m)``, all samples in
     one mapped call of the casadi Jacobian."""

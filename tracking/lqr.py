@@ -1,8 +1,12 @@
 """Finite-horizon, time-varying LQR along a reference trajectory.
 
-The error dynamics of :mod:`tracking.linearisation` are discretised exactly (zero-order
-hold) on the gain grid ``t_0 < ... < t_N`` (the reference's sample times) and the
-discrete Riccati recursion is swept backwards from ``P_N = terminal_factor * Q h``:
+The reference a client flies is the linear interpolation of the samples.  It is
+linearised (:mod:`tracking.linearisation`) on a design grid: the sample times and
+enough points between them that no step exceeds ``max_step_s`` (0.05 s; a gain held
+for longer than the vehicle's fastest open-loop growth allows would not be a
+continuous-time feedback any more).  The error dynamics are discretised exactly
+(zero-order hold) on that grid and the discrete Riccati recursion is swept backwards
+from ``P_N = terminal_factor * Q h``:
 
     S_k = R h_k + Gamma_k^T P_k+1 Gamma_k
     K_k = S_k^-1 Gamma_k^T P_k+1 Phi_k
@@ -10,6 +14,10 @@ discrete Riccati recursion is swept backwards from ``P_N = terminal_factor * Q h
 
 (``Q h_k`` and ``R h_k``: the running cost ``int e^T Q e + du^T R du dt`` over a step
 of ``h_k`` seconds, so the gains do not depend on how finely the reference is sampled).
+The gains returned are those of the design grid where they change: a design point
+becomes a gain time when its gain differs from the last one kept by more than
+``gain_change`` (2 %, Frobenius norm, relative), so a long steady run needs few gain
+times.  The closed-loop verification flies exactly the gains returned.
 The weights follow Bryson's rule: ``Q = diag(1 / tolerance^2)`` from a position,
 attitude, speed and rate tolerance, ``R = diag(1 / scale_a^2)`` with ``scale_a`` the
 actuator's bound (or, for an unbounded input, the largest feedforward along the
@@ -101,6 +109,10 @@ class TrackingController:
     weights : TrackingWeights
     control_scale : (m,) array
         The control tolerances used in ``R``.
+    open_loop_growth_per_s : float
+        The largest real part of the eigenvalues of the open-loop error dynamics ``A``
+        along the reference (1/s, at up to 64 design points): above zero the reference
+        is open-loop unstable and needs the feedback.
     """
 
     reference: Trajectory
@@ -109,28 +121,21 @@ class TrackingController:
     max_controls: Array
     weights: TrackingWeights
     control_scale: Array
+    open_loop_growth_per_s: float = 0.0
+
+    def gain_index(self, t: ArrayLike) -> NDArray[np.intp]:
+        """Index of the gain that holds at each time of ``t``."""
+        k = np.searchsorted(self.t_s, np.asarray(t, dtype=float), side="right") - 1
+        return np.asarray(np.clip(k, 0, len(self.t_s) - 1))
 
     def gain_at(self, t: float) -> Array:
-        k = int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, len(self.t_s) - 1))
-        return np.asarray(self.gains[k])
+        return np.asarray(self.gains[int(self.gain_index(t))])
 
     def reference_at(self, t: float) -> tuple[Array, Array]:
         """Reference state (13) and feedforward (m) at ``t``, linearly interpolated,
         quaternion normalised; held at the ends."""
-        ref = self.reference
-        ts = ref.t_s
-        if t <= ts[0] or len(ts) == 1:
-            k, a = 0, 0.0
-        elif t >= ts[-1]:
-            k, a = len(ts) - 2, 1.0
-        else:
-            k = int(np.searchsorted(ts, t, side="right") - 1)
-            a = (t - ts[k]) / (ts[k + 1] - ts[k])
-        states, controls = ref.states, ref.controls
-        j = min(k + 1, len(ts) - 1)
-        x = (1 - a) * states[k] + a * states[j]
-        x[3:7] /= np.linalg.norm(x[3:7])
-        return x, (1 - a) * controls[k] + a * controls[j]
+        x, u = interpolate_reference(self.reference, np.array([float(t)]))
+        return x[0], u[0]
 
     def command(self, t: float, x: ArrayLike) -> Array:
         """``u = clip(u_r - K e, -max_controls, max_controls)`` at time ``t`` and state
@@ -138,6 +143,46 @@ class TrackingController:
         x_ref, u_ref = self.reference_at(t)
         e = error_state(np.asarray(x, dtype=float), x_ref)
         return np.clip(u_ref - self.gain_at(t) @ e, -self.max_controls, self.max_controls)
+
+
+def interpolate_reference(reference: Trajectory, t: ArrayLike) -> tuple[Array, Array]:
+    """Reference states ``(N, 13)`` and feedforward ``(N, m)`` at times ``t``: the linear
+    interpolation of the samples (quaternions normalised), held at the ends."""
+    ts = np.asarray(reference.t_s, dtype=float)
+    times = np.asarray(t, dtype=float)
+    states, controls = reference.states, reference.controls
+    if len(ts) == 1:
+        return np.repeat(states, len(times), axis=0), np.repeat(controls, len(times), axis=0)
+    k = np.clip(np.searchsorted(ts, times, side="right") - 1, 0, len(ts) - 2)
+    a = np.clip((times - ts[k]) / (ts[k + 1] - ts[k]), 0.0, 1.0)[:, None]
+    x = (1 - a) * states[k] + a * states[k + 1]
+    x[:, 3:7] /= np.linalg.norm(x[:, 3:7], axis=1, keepdims=True)
+    return x, (1 - a) * controls[k] + a * controls[k + 1]
+
+
+def design_grid(sample_times: ArrayLike, max_step_s: float) -> Array:
+    """The sample times and evenly spaced points between them, no step above
+    ``max_step_s``."""
+    ts = np.asarray(sample_times, dtype=float)
+    pieces = [ts[:1]]
+    for a, b in zip(ts[:-1], ts[1:], strict=True):
+        n = max(1, int(np.ceil((b - a) / max_step_s - 1e-9)))
+        pieces.append(a + (b - a) * np.arange(1, n + 1) / n)
+    return np.concatenate(pieces)
+
+
+def compress_gains(gains: Array, change: float) -> NDArray[np.intp]:
+    """Indices of the design points kept as gain times: the first, and each whose gain
+    differs from the last kept one by more than ``change`` (relative, Frobenius)."""
+    keep = [0]
+    last = gains[0]
+    last_norm = float(np.linalg.norm(last))
+    for j in range(1, len(gains)):
+        if float(np.linalg.norm(gains[j] - last)) > change * max(last_norm, 1e-12):
+            keep.append(j)
+            last = gains[j]
+            last_norm = float(np.linalg.norm(last))
+    return np.asarray(keep, dtype=np.intp)
 
 
 def riccati_sweep(
@@ -165,10 +210,16 @@ def riccati_sweep(
 
 
 def design_tracking(
-    plant: Plant, reference: Trajectory, weights: TrackingWeights | None = None
+    plant: Plant,
+    reference: Trajectory,
+    weights: TrackingWeights | None = None,
+    *,
+    max_step_s: float = 0.05,
+    gain_change: float = 0.02,
 ) -> TrackingController:
     """The time-varying LQR along ``reference`` for ``plant`` (its dynamics; the current
-    does not enter the linearisation), gains at the reference's sample times."""
+    does not enter the linearisation): designed on the grid of :func:`design_grid`,
+    returned at the gain times of :func:`compress_gains`."""
     w = weights or TrackingWeights()
     t = np.asarray(reference.t_s, dtype=float)
     m = plant.actuators.size
@@ -179,11 +230,16 @@ def design_tracking(
     if len(t) < 2:
         gains = np.zeros((len(t), m, ERROR_SIZE))
         return TrackingController(reference, t, gains, max_controls, w, scale)
-    h = np.diff(t)
+    grid = design_grid(t, max_step_s)
+    h = np.diff(grid)
+    x_grid, u_grid = interpolate_reference(reference, grid[:-1])
     # the error dynamics linearised at the start of each step (ZOH over the step)
-    A, B = error_jacobians(plant.dynamics, reference.states[:-1], reference.controls[:-1])
+    A, B = error_jacobians(plant.dynamics, x_grid, u_grid)
     Phi, Gamma = zero_order_hold(A, B, h)
     step_gains, _ = riccati_sweep(Phi, Gamma, h, Q, R, w.terminal_factor)
-    # the last sample's gain holds after the end: that of the last step
-    gains = np.concatenate([step_gains, step_gains[-1:]], axis=0)
-    return TrackingController(reference, t, gains, max_controls, w, scale)
+    keep = compress_gains(step_gains, gain_change)
+    probe = A[:: max(1, len(A) // 64)]
+    growth = float(np.linalg.eigvals(probe).real.max())
+    return TrackingController(
+        reference, grid[keep], step_gains[keep], max_controls, w, scale, growth
+    )

@@ -125,9 +125,7 @@ def perturbed_vehicle(vehicle: Vehicle, drag_factor: float, added_mass_factor: f
     """The vehicle with its drag scaled and its added mass scaled (a model error)."""
     added = added_mass_part(vehicle)
     metric = vehicle.metric + (added_mass_factor - 1.0) * added
-    return dataclasses.replace(
-        vehicle, metric=metric, drag=np.asarray(vehicle.drag) * drag_factor
-    )
+    return dataclasses.replace(vehicle, metric=metric, drag=np.asarray(vehicle.drag) * drag_factor)
 
 
 def _case(
@@ -143,7 +141,8 @@ def _case(
     dp, da = se3_distance(state_pose(run.states[-1]), goal_pose)
     deviation = float(np.max(np.linalg.norm(run.states[:, 0:3] - ref.position, axis=1)))
     e = error_state(run.states, ref.states)
-    raw = ref.controls - np.einsum("kmn,kn->km", controller.gains, e)
+    gains = controller.gains[controller.gain_index(ref.t_s)]
+    raw = ref.controls - np.einsum("kmn,kn->km", gains, e)
     bounds = controller.max_controls
     bounded = np.isfinite(bounds)
     if bounded.any():
@@ -175,38 +174,59 @@ def verify_tracking(
     t0 = time.perf_counter()
     nominal_model = plant.dynamics
     runs = [
-        ("nominal", simulate_closed_loop(
-            nominal_model, controller, x0, current_ned=plant.current_ned, rtol=opts.rtol,
-            atol=opts.rtol,
-        ))
+        (
+            "nominal",
+            simulate_closed_loop(
+                nominal_model,
+                controller,
+                x0,
+                current_ned=plant.current_ned,
+                rtol=opts.rtol,
+                atol=opts.rtol,
+            ),
+        )
     ]
     if opts.disturbances and len(ref.t_s) > 1:
         wrong = perturbed_vehicle(plant.model_vehicle, opts.drag_factor, opts.added_mass_factor)
-        runs.append((
-            "model_error",
-            simulate_closed_loop(
-                DynamicsModel(wrong, plant.actuators), controller, x0,
-                current_ned=plant.current_ned, rtol=opts.rtol, atol=opts.rtol,
-            ),
-        ))
+        runs.append(
+            (
+                "model_error",
+                simulate_closed_loop(
+                    DynamicsModel(wrong, plant.actuators),
+                    controller,
+                    x0,
+                    current_ned=plant.current_ned,
+                    rtol=opts.rtol,
+                    atol=opts.rtol,
+                ),
+            )
+        )
         offset = np.zeros(12)
         offset[1] = opts.initial_offset_m
         offset[5] = opts.initial_offset_rad
-        runs.append((
-            "initial_offset",
-            simulate_closed_loop(
-                nominal_model, controller, state_from_error(x0, offset),
-                current_ned=plant.current_ned, rtol=opts.rtol, atol=opts.rtol,
-            ),
-        ))
+        runs.append(
+            (
+                "initial_offset",
+                simulate_closed_loop(
+                    nominal_model,
+                    controller,
+                    state_from_error(x0, offset),
+                    current_ned=plant.current_ned,
+                    rtol=opts.rtol,
+                    atol=opts.rtol,
+                ),
+            )
+        )
         if unexpected_current_ned is not None and np.any(np.asarray(unexpected_current_ned)):
             c = np.asarray(plant.current_ned) + np.asarray(unexpected_current_ned, dtype=float)
-            runs.append((
-                "current",
-                simulate_closed_loop(
-                    nominal_model, controller, x0, current_ned=c, rtol=opts.rtol, atol=opts.rtol
-                ),
-            ))
+            runs.append(
+                (
+                    "current",
+                    simulate_closed_loop(
+                        nominal_model, controller, x0, current_ned=c, rtol=opts.rtol, atol=opts.rtol
+                    ),
+                )
+            )
     cases = tuple(_case(name, run, controller, goal) for name, run in runs)
     elapsed = time.perf_counter() - t0
     nominal = cases[0]

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
-from models.trajectory import Verification
+from models.trajectory import Trajectory, Verification
 from models.vehicle import ModelError
 from planning.planner import Limits, Plan, PlanSegment, plan_motion
 from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
@@ -28,6 +28,9 @@ from service.schemas.plans import (
     SegmentOut,
     VerificationOut,
 )
+from service.schemas.tracking import finite_or_none
+from service.tracking_io import closed_loop_out, tracking_options, tracking_out
+from tracking import TrackingController, TrackingVerification
 
 DEFAULT_MAX_SAMPLES = 5000
 
@@ -62,20 +65,40 @@ def segment_out(s: PlanSegment) -> SegmentOut:
     )
 
 
-def verification_out(v: Verification | None) -> VerificationOut | None:
-    """The simulation check of a plan (or a survey leg) as the schema gives it."""
-    if v is None:
+def verification_out(
+    v: Verification | None,
+    tracked: TrackingVerification | None = None,
+    controller: TrackingController | None = None,
+) -> VerificationOut | None:
+    """The open-loop replay and the closed-loop cases of a plan, a survey leg or a
+    refinement, as the schema gives them."""
+    if v is None and tracked is None:
         return None
     return VerificationOut(
-        final_position_error_m=v.final_position_error_m,
-        final_attitude_error_rad=v.final_attitude_error_rad,
-        max_deviation_m=v.max_deviation_m,
-        final_speed_mps=v.final_speed_mps,
+        final_position_error_m=None if v is None else finite_or_none(v.final_position_error_m),
+        final_attitude_error_rad=None if v is None else finite_or_none(v.final_attitude_error_rad),
+        max_deviation_m=None if v is None else finite_or_none(v.max_deviation_m),
+        final_speed_mps=None if v is None else finite_or_none(v.final_speed_mps),
+        closed_loop=closed_loop_out(tracked, controller),
     )
 
 
-def plan_response(plan: Plan, elapsed_s: float, *, samples: bool = True) -> PlanResponse:
-    """The JSON answer of a plan (``samples=False`` leaves the sample lists empty)."""
+def samples_out(traj: Trajectory, keep: slice = slice(None)) -> SamplesOut:
+    """A sampled trajectory (``keep``: which rows) as the schema gives it."""
+    return SamplesOut(
+        t_s=[float(t) for t in traj.t_s[keep]],
+        position=_rows(traj.position[keep]) if len(traj.t_s[keep]) else [],
+        quaternion=_rows(traj.quaternion[keep]) if len(traj.t_s[keep]) else [],
+        velocity=_rows(traj.velocity[keep]) if len(traj.t_s[keep]) else [],
+        controls=_rows(traj.controls[keep]) if len(traj.t_s[keep]) else [],
+    )
+
+
+def plan_response(
+    plan: Plan, elapsed_s: float, *, samples: bool = True, include_gains: bool = True
+) -> PlanResponse:
+    """The JSON answer of a plan (``samples=False`` leaves the sample lists empty,
+    ``include_gains=False`` the gains)."""
     v = plan.verification
     traj = plan.samples
     keep = slice(None) if samples else slice(0, 0)
@@ -85,14 +108,9 @@ def plan_response(plan: Plan, elapsed_s: float, *, samples: bool = True) -> Plan
         input_names=list(plan.input_names),
         input_fields=_rows(plan.input_fields.T),
         segments=[segment_out(s) for s in plan.segments],
-        samples=SamplesOut(
-            t_s=[float(t) for t in traj.t_s[keep]],
-            position=_rows(traj.position[keep]) if samples else [],
-            quaternion=_rows(traj.quaternion[keep]) if samples else [],
-            velocity=_rows(traj.velocity[keep]) if samples else [],
-            controls=_rows(traj.controls[keep]) if samples else [],
-        ),
-        verification=verification_out(v),
+        samples=samples_out(traj, keep),
+        tracking=tracking_out(plan.tracking, include_gains and samples),
+        verification=verification_out(v, plan.tracking_verification, plan.tracking),
         total_duration_s=plan.total_duration_s,
         sample_dt_s=plan.sample_dt_s,
         composition_error_m=plan.composition_error[0],
@@ -126,10 +144,13 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
             current_ned=np.asarray(request.current_ned_mps, dtype=float),
             seed=request.seed,
             max_samples=max_samples,
+            tracking=tracking_options(request.tracking),
         )
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc
-    return plan_response(plan, time.perf_counter() - t0)
+    return plan_response(
+        plan, time.perf_counter() - t0, include_gains=request.tracking.include_gains
+    )
 
 
 def _handle(args: argparse.Namespace) -> int:

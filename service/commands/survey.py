@@ -18,8 +18,9 @@ from models.vehicle import ModelError
 from planning.planner import Limits
 from service.adapter import DomainError, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
-from service.commands.plan import pose_out, segment_out, verification_out
+from service.commands.plan import pose_out, samples_out, segment_out, verification_out
 from service.schemas.survey import SurveyLegOut, SurveyRequest, SurveyResponse
+from service.tracking_io import tracking_options, tracking_out
 
 
 def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> SurveyResponse:
@@ -54,10 +55,12 @@ def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> Survey
             average_speed_mps=request.average_speed_mps,
             turn_segment_budget=request.turn_segment_budget,
             current_ned=np.asarray(request.current_ned_mps, dtype=float),
+            tracking=tracking_options(request.tracking),
         )
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc
     out = []
+    gains = request.tracking.include_gains
     for leg in survey.legs:
         p = leg.plan
         v = p.verification
@@ -74,7 +77,9 @@ def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> Survey
                 start=pose_out(p.start_pose),
                 goal=pose_out(p.goal_pose),
                 segments=[segment_out(s) for s in p.segments],
-                verification=verification_out(v),
+                verification=verification_out(v, p.tracking_verification, p.tracking),
+                samples=samples_out(p.samples) if gains else None,
+                tracking=tracking_out(p.tracking, True) if gains else None,
             )
         )
     return SurveyResponse(

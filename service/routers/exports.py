@@ -57,7 +57,7 @@ async def _plan_table(
     cache: PlanCacheDep,
 ) -> TrajectoryTable | Response:
     result = await compute_plan(body, solves, settings, metrics, cache)
-    if result.get("status") == "unreachable":
+    if result.get("status") in ("unreachable", "unflyable"):
         return unreachable(http_request, result)
     vehicle = to_vehicle(body.vehicle)
     units = to_actuators(body.actuators, vehicle).units

@@ -3,7 +3,10 @@
 The plan is computed in a solver process (:mod:`service.pool`).  A goal that the
 decoupling fields cannot reach is a domain error (422, ``/problems/unreachable-goal``)
 whose problem document carries the planner's whole answer under ``plan``: the
-directions that cannot change and the closest configuration reached.
+directions that cannot change and the closest configuration reached.  An exact plan
+that the tracking feedback cannot fly (its nominal closed loop misses the goal
+tolerance) is 422 ``/problems/unflyable-plan``, with the plan and its closed-loop
+figures under ``plan``.
 """
 
 from __future__ import annotations
@@ -51,6 +54,18 @@ async def compute_plan(
 
 
 def unreachable(http_request: Request, result: dict[str, Any]) -> Response:
+    """The 422 problem of a plan that is not ``planned``: an unreachable goal, or an
+    exact plan that even the closed loop cannot fly (``unflyable``)."""
+    if result.get("status") == "unflyable":
+        return problem_response(
+            http_request,
+            422,
+            "Plan cannot be flown",
+            str(result.get("reason") or "the closed loop does not reach the goal"),
+            type_="/problems/unflyable-plan",
+            field="body.tracking",
+            extensions={"plan": result},
+        )
     return problem_response(
         http_request,
         422,
@@ -65,10 +80,12 @@ def unreachable(http_request: Request, result: dict[str, Any]) -> Response:
 @router.post(
     "",
     response_model=PlanResponse,
-    summary="A kinematic plan from start to goal, with its open-loop controls",
+    summary="A kinematic plan from start to goal, with its controls and tracking feedback",
     description="Concatenated kinematic motions of verified decoupling fields, each a "
-    "rest-to-rest motion, with the actuator controls that fly it, checked by simulating "
-    "the full forced dynamics.  An unreachable goal is answered 422 with the diagnosis.",
+    "rest-to-rest motion, with the feedforward controls, the time-varying LQR gains that "
+    "hold the vehicle on it, and its closed-loop flight on the full forced dynamics "
+    "(nominal, model error, initial offset, current).  An unreachable goal, or an exact "
+    "plan the closed loop cannot fly, is answered 422 with the diagnosis.",
 )
 async def create_plan(
     body: PlanRequest,
@@ -79,6 +96,6 @@ async def create_plan(
     cache: PlanCacheDep,
 ) -> Response:
     result = await compute_plan(body, solves, settings, metrics, cache)
-    if result.get("status") == "unreachable":
+    if result.get("status") in ("unreachable", "unflyable"):
         return unreachable(http_request, result)
     return SafeJSONResponse(result)

@@ -14,6 +14,7 @@ from pydantic import ConfigDict, Field
 
 from service.schemas.common import FiniteFloat, PoseSpec, StrictModel, Vector3, Vector6
 from service.schemas.decoupling import DecouplingRequest
+from service.schemas.tracking import ClosedLoopOut, TrackingOut, TrackingSpec
 
 Profile = Literal["cubic", "quintic"]
 
@@ -49,9 +50,15 @@ class PlanRequest(DecouplingRequest):
     segment_budget: int = Field(6, ge=1, le=8, description="most kinematic motions in a plan")
     current_ned_mps: Vector3 = Field(
         default_factory=lambda: [0.0, 0.0, 0.0],
-        description="constant current (m/s, NED) in the simulation check",
+        description="constant current (m/s, NED): kinematic motions are exact in still water, "
+        "so the closed loop is also flown in this current (the 'current' case)",
     )
     seed: int = Field(0, ge=0, description="seed of the multi-start search (deterministic)")
+    tracking: TrackingSpec = Field(
+        default_factory=lambda: TrackingSpec(),
+        description="the feedback's weights, the goal tolerance of the closed loop, which "
+        "cases to fly, and whether the response carries the gains",
+    )
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 
@@ -86,15 +93,19 @@ class SamplesOut(StrictModel):
 
 
 class VerificationOut(StrictModel):
-    """The simulation of the full forced dynamics under the open-loop controls."""
+    """The plan flown on the full forced dynamics: in closed loop with its feedback
+    (``closed_loop``, which decides the status) and, for information, the open-loop
+    replay of the feedforward controls (the other fields: an open-loop unstable motion
+    drifts off without feedback however exact it is)."""
 
-    final_position_error_m: float
-    final_attitude_error_rad: float
-    max_deviation_m: float = Field(
-        description="largest distance between simulated and planned positions (m), at 64 "
-        "points a segment for plans, at the grid points for refinements"
+    final_position_error_m: float | None = Field(description="open-loop replay: end error (m)")
+    final_attitude_error_rad: float | None
+    max_deviation_m: float | None = Field(
+        description="open-loop replay: largest distance between simulated and planned "
+        "positions (m), at 64 points a segment for plans, at the grid points for refinements"
     )
-    final_speed_mps: float
+    final_speed_mps: float | None
+    closed_loop: ClosedLoopOut | None = None
 
 
 class PoseOut(StrictModel):
@@ -104,12 +115,17 @@ class PoseOut(StrictModel):
 
 
 class PlanResponse(StrictModel):
-    status: Literal["planned", "unreachable"]
+    status: Literal["planned", "unreachable", "unflyable"] = Field(
+        description="planned: exact and flown in nominal closed loop to the goal tolerance; "
+        "unreachable: no sequence of kinematic motions reaches the goal; unflyable: exact, "
+        "but even the closed loop cannot fly it (reason says why)"
+    )
     reason: str
     input_names: list[str]
     input_fields: list[Vector6] = Field(description="one body-velocity 6-vector per input")
     segments: list[SegmentOut]
-    samples: SamplesOut
+    samples: SamplesOut = Field(description="the reference the tracking feedback holds")
+    tracking: TrackingOut | None = Field(None, description="the feedback law along samples")
     verification: VerificationOut | None
     total_duration_s: float
     sample_dt_s: float

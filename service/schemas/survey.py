@@ -15,9 +15,11 @@ from service.schemas.plans import (
     LimitsSpec,
     PoseOut,
     Profile,
+    SamplesOut,
     SegmentOut,
     VerificationOut,
 )
+from service.schemas.tracking import TrackingOut, TrackingSpec
 
 _EXAMPLE: dict[str, Any] = {
     "vehicle": "remus100-paper",
@@ -72,6 +74,12 @@ class SurveyRequest(DecouplingRequest):
     )
     turn_segment_budget: int = Field(6, ge=1, le=8)
     current_ned_mps: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    tracking: TrackingSpec = Field(
+        default_factory=lambda: TrackingSpec(include_gains=False),
+        description="every leg is flown in closed loop with its feedback; include_gains "
+        "(false by default here: a survey has thousands of legs) adds each leg's samples "
+        "and gains to the response",
+    )
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 
@@ -79,9 +87,12 @@ class SurveyRequest(DecouplingRequest):
 class SurveyLegOut(StrictModel):
     index: int
     kind: Literal["transect", "turn"]
-    status: Literal["planned", "unreachable"]
+    status: Literal["planned", "unreachable", "unflyable"]
     reason: str
-    needs_refinement: bool = Field(description="no exact kinematic plan: refine with the OCP")
+    needs_refinement: bool = Field(
+        description="no exact kinematic plan, or one the closed loop cannot fly: refine with "
+        "the OCP"
+    )
     note: str
     t_start_s: float = Field(description="start of the leg in the mission (s)")
     duration_s: float
@@ -89,6 +100,10 @@ class SurveyLegOut(StrictModel):
     goal: PoseOut
     segments: list[SegmentOut] = Field(description="segment times are from the leg's start")
     verification: VerificationOut | None
+    samples: SamplesOut | None = Field(
+        None, description="the leg's reference (times from its start), with include_gains"
+    )
+    tracking: TrackingOut | None = Field(None, description="the leg's feedback, with include_gains")
 
 
 class SurveyResponse(StrictModel):

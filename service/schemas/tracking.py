@@ -1,0 +1,113 @@
+"""Schemas of the tracking feedback that comes with every plan, survey leg and
+refinement, and of its closed-loop verification.
+
+The law (part of the API): with the reference pose ``(p_r, R_r)``, body velocity
+``(nu_r, Omega_r)`` and feedforward ``u_r`` (the ``samples``, interpolated linearly in
+time, quaternions normalised), the error state is
+``e = [R_r^T (p - p_r), log(R_r^T R), nu - nu_r, Omega - Omega_r]`` (12 numbers, in
+this order: m, rad, m/s, rad/s, all in the reference's body frame) and the command is
+``u = clip(u_r - K(t) e, -max_controls, +max_controls)`` with ``K(t) = gains[k]`` on
+``[t_s[k], t_s[k+1])`` (the last gain after the end), evaluated continuously.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import Field
+
+from service.schemas.common import FiniteFloat, StrictModel
+from tracking.errors import ERROR_NAMES, ERROR_STATE_TEXT, ERROR_UNITS, LAW_TEXT
+
+
+class TrackingWeightsSpec(StrictModel):
+    """Bryson's-rule tolerances of the LQR: the deviation one unit of cost stands for."""
+
+    position_m: FiniteFloat = Field(default=0.2, gt=0, description="position tolerance (m)")
+    attitude_deg: FiniteFloat = Field(
+        default=3.0, gt=0, le=180, description="attitude tolerance (deg)"
+    )
+    speed_mps: FiniteFloat = Field(default=0.2, gt=0, description="body-speed tolerance (m/s)")
+    rate_degps: FiniteFloat = Field(
+        default=10.0, gt=0, description="angular-rate tolerance (deg/s)"
+    )
+    control_fraction: FiniteFloat = Field(
+        default=1.0,
+        gt=0,
+        description="control tolerance as a fraction of each bound (smaller: gentler)",
+    )
+    terminal_factor: FiniteFloat = Field(
+        default=10.0, gt=0, description="weight of the final error relative to the running one"
+    )
+
+
+class TrackingSpec(StrictModel):
+    """How the feedback is designed and verified, and what the response carries."""
+
+    weights: TrackingWeightsSpec = Field(default_factory=lambda: TrackingWeightsSpec())
+    goal_tolerance_m: FiniteFloat = Field(
+        default=0.01,
+        gt=0,
+        description="the nominal closed loop must end this close to the goal (m)",
+    )
+    goal_tolerance_deg: FiniteFloat = Field(
+        default=0.1, gt=0, le=180, description="... and within this attitude error (deg)"
+    )
+    disturbances: bool = Field(
+        default=True,
+        description="also fly the model-error (drag +20 %, added mass -10 %), initial-offset "
+        "(0.5 m sideways, 5 deg of yaw) and current cases",
+    )
+    include_gains: bool = Field(default=True, description="false leaves tracking.gains empty")
+
+
+class TrackingOut(StrictModel):
+    """The feedback law along the reference ``samples``."""
+
+    error_state: str = Field(default=ERROR_STATE_TEXT, description="the error convention")
+    law: str = Field(default=LAW_TEXT, description="the command")
+    error_names: list[str] = Field(default_factory=lambda: list(ERROR_NAMES))
+    error_units: list[str] = Field(default_factory=lambda: list(ERROR_UNITS))
+    t_s: list[float] = Field(description="gain times (s): gains[k] holds on [t_s[k], t_s[k+1])")
+    gains: list[list[list[float]]] = Field(
+        description="shape (len(t_s), m, 12): actuator units per unit of error "
+        "(m, rad, m/s, rad/s); empty when include_gains is false"
+    )
+    max_controls: list[float | None] = Field(description="saturation bounds (null: none)")
+    weights: TrackingWeightsSpec
+    control_scale: list[float] = Field(description="the control tolerances of R")
+
+
+class ClosedLoopCaseOut(StrictModel):
+    """One closed-loop flight of the reference with its feedback (CVODES, full dynamics)."""
+
+    name: str = Field(description="nominal, model_error, initial_offset or current")
+    success: bool = Field(description="false: the simulation failed (message says why)")
+    message: str
+    final_position_error_m: float | None
+    final_attitude_error_rad: float | None
+    max_deviation_m: float | None = Field(description="largest distance from the reference (m)")
+    peak_control_fraction: float | None = Field(
+        description="largest |u_a| / max_controls_a (null when no input is bounded)"
+    )
+    saturated_fraction: float | None = Field(description="fraction of the time clipped")
+
+
+class ClosedLoopOut(StrictModel):
+    """The closed-loop verification: the nominal case decides ``flown``."""
+
+    flown: bool
+    reason: str
+    goal_tolerance_m: float
+    goal_tolerance_rad: float
+    open_loop_growth_per_s: float = Field(
+        description="largest real eigenvalue of the open-loop error dynamics along the "
+        "reference (1/s); above zero it is open-loop unstable and needs the feedback"
+    )
+    cases: list[ClosedLoopCaseOut]
+    design_s: float
+    simulation_s: float
+
+
+def finite_or_none(value: float) -> float | None:
+    return None if not math.isfinite(value) else float(value)

@@ -1,0 +1,88 @@
+"""Between the tracking schemas and :mod:`tracking`: request options in, the feedback
+law and its closed-loop verification out."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planning.planner import TrackingOptions
+from service.schemas.tracking import (
+    ClosedLoopCaseOut,
+    ClosedLoopOut,
+    TrackingOut,
+    TrackingSpec,
+    TrackingWeightsSpec,
+    finite_or_none,
+)
+from tracking import (
+    TrackingController,
+    TrackingTolerance,
+    TrackingVerification,
+    TrackingWeights,
+    VerificationOptions,
+)
+
+
+def tracking_options(spec: TrackingSpec | None) -> TrackingOptions:
+    """The library's options from the request's ``tracking`` (defaults when absent)."""
+    s = spec or TrackingSpec()
+    w = s.weights
+    weights = TrackingWeights(
+        position_m=w.position_m,
+        attitude_rad=float(np.deg2rad(w.attitude_deg)),
+        speed_mps=w.speed_mps,
+        rate_radps=float(np.deg2rad(w.rate_degps)),
+        control_fraction=w.control_fraction,
+        terminal_factor=w.terminal_factor,
+    )
+    tolerance = TrackingTolerance(s.goal_tolerance_m, float(np.deg2rad(s.goal_tolerance_deg)))
+    return TrackingOptions(weights, VerificationOptions(tolerance, disturbances=s.disturbances))
+
+
+def tracking_out(controller: TrackingController | None, include_gains: bool) -> TrackingOut | None:
+    if controller is None:
+        return None
+    w = controller.weights
+    return TrackingOut(
+        t_s=[float(t) for t in controller.t_s],
+        gains=controller.gains.tolist() if include_gains else [],
+        max_controls=[finite_or_none(float(b)) for b in controller.max_controls],
+        weights=TrackingWeightsSpec(
+            position_m=w.position_m,
+            attitude_deg=float(np.rad2deg(w.attitude_rad)),
+            speed_mps=w.speed_mps,
+            rate_degps=float(np.rad2deg(w.rate_radps)),
+            control_fraction=w.control_fraction,
+            terminal_factor=w.terminal_factor,
+        ),
+        control_scale=[float(c) for c in controller.control_scale],
+    )
+
+
+def closed_loop_out(
+    verification: TrackingVerification | None, controller: TrackingController | None
+) -> ClosedLoopOut | None:
+    if verification is None or controller is None:
+        return None
+    return ClosedLoopOut(
+        flown=verification.flown,
+        reason=verification.reason,
+        goal_tolerance_m=verification.tolerance.position_m,
+        goal_tolerance_rad=verification.tolerance.attitude_rad,
+        open_loop_growth_per_s=controller.open_loop_growth_per_s,
+        cases=[
+            ClosedLoopCaseOut(
+                name=c.name,
+                success=c.success,
+                message=c.message,
+                final_position_error_m=finite_or_none(c.final_position_error_m),
+                final_attitude_error_rad=finite_or_none(c.final_attitude_error_rad),
+                max_deviation_m=finite_or_none(c.max_deviation_m),
+                peak_control_fraction=finite_or_none(c.peak_control_fraction),
+                saturated_fraction=finite_or_none(c.saturated_fraction),
+            )
+            for c in verification.cases
+        ],
+        design_s=verification.timings_s.get("design", 0.0),
+        simulation_s=verification.timings_s.get("simulation", 0.0),
+    )
