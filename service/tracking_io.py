@@ -33,7 +33,6 @@ def tracking_options(spec: TrackingSpec | None) -> TrackingOptions:
         speed_mps=w.speed_mps,
         rate_radps=float(np.deg2rad(w.rate_degps)),
         control_fraction=w.control_fraction,
-        terminal_factor=w.terminal_factor,
     )
     tolerance = TrackingTolerance(s.goal_tolerance_m, float(np.deg2rad(s.goal_tolerance_deg)))
     return TrackingOptions(weights, VerificationOptions(tolerance, disturbances=s.disturbances))
@@ -53,9 +52,9 @@ def tracking_out(controller: TrackingController | None, include_gains: bool) -> 
             speed_mps=w.speed_mps,
             rate_degps=float(np.rad2deg(w.rate_radps)),
             control_fraction=w.control_fraction,
-            terminal_factor=w.terminal_factor,
         ),
         control_scale=[float(c) for c in controller.control_scale],
+        hold_controls=[float(c) for c in controller.hold_controls],
     )
 
 
@@ -77,6 +76,7 @@ def closed_loop_out(
                 message=c.message,
                 final_position_error_m=finite_or_none(c.final_position_error_m),
                 final_attitude_error_rad=finite_or_none(c.final_attitude_error_rad),
+                end_position_error_m=finite_or_none(c.end_position_error_m),
                 max_deviation_m=finite_or_none(c.max_deviation_m),
                 peak_control_fraction=finite_or_none(c.peak_control_fraction),
                 saturated_fraction=finite_or_none(c.saturated_fraction),

@@ -10,6 +10,8 @@ for any symmetric positive-definite G (a full metric couples P and Pi).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -69,3 +71,55 @@ def random_spd(rng: np.random.Generator, size: int = 6, condition: float = 50.0)
     """A random symmetric positive-definite matrix with eigenvalues in [1, condition]."""
     q, _ = np.linalg.qr(rng.standard_normal((size, size)))
     return (q * rng.uniform(1.0, condition, size)) @ q.T
+
+
+def fly_closed_loop(
+    metric: Array,
+    drag: Array,
+    fields: Array,
+    controller: Any,
+    start_pose: Array,
+    *,
+    current_ned: Array | None = None,
+    settle_s: float = 2.0,
+    rtol: float = 1e-10,
+) -> tuple[Array, Array]:
+    """Fly a :class:`tracking.lqr.TrackingController` on Kirchhoff's equations with drag
+    (pose as ``(R, b)``, ``R' = R hat(Omega)``, ``b' = R nu + c``), independent of
+    ``models.dynamics`` and of the casadi closed loop: the command is the controller's
+    numpy law ``clip(u_r - K e)``, DOP853 restarted at every sample and gain time (the
+    law kinks or jumps there).  Returns the final pose (4x4) and body velocity."""
+    from scipy.integrate import solve_ivp
+    from scipy.spatial.transform import Rotation
+
+    from models.se3 import hat, se3_from_parts
+
+    c = np.zeros(3) if current_ned is None else np.asarray(current_ned, dtype=float)
+
+    from tracking.errors import error_state
+
+    def rhs(t: float, x: Array, K: Array) -> Array:
+        R = x[3:12].reshape(3, 3)
+        xi = x[12:]
+        q = Rotation.from_matrix(R).as_quat(scalar_first=True)
+        if t <= t_end:
+            x_ref, u_ref = controller.reference_at(t)
+        else:
+            x_ref, u_ref = rest_end, controller.hold_controls
+        e = error_state(np.concatenate([x[:3], q, xi]), x_ref)
+        u = np.clip(u_ref - K @ e, -controller.max_controls, controller.max_controls)
+        wrench = -drag * xi * np.abs(xi) + metric @ fields @ u
+        return np.concatenate(
+            [R @ xi[:3] + c, (R @ hat(xi[3:])).ravel(), kirchhoff_velocity_rate(metric, xi, wrench)]
+        )
+
+    ref = controller.reference
+    t_end = float(ref.t_s[-1])
+    rest_end = np.concatenate([ref.states[-1, :7], np.zeros(6)])
+    cuts = np.union1d(np.append(ref.t_s, ref.t_s[-1] + settle_s), controller.t_s)
+    x = np.concatenate([start_pose[:3, 3], start_pose[:3, :3].ravel(), np.zeros(6)])
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        K = controller.gains[int(controller.gain_index(a))]  # the gain that holds on [a, b)
+        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=rtol, atol=rtol, args=(K,))
+        x = sol.y[:, -1]
+    return se3_from_parts(x[3:12].reshape(3, 3), x[:3]), x[12:]

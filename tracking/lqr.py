@@ -6,7 +6,8 @@ enough points between them that no step exceeds ``max_step_s`` (0.05 s; a gain h
 for longer than the vehicle's fastest open-loop growth allows would not be a
 continuous-time feedback any more).  The error dynamics are discretised exactly
 (zero-order hold) on that grid and the discrete Riccati recursion is swept backwards
-from ``P_N = terminal_factor * Q h``:
+from the terminal cost of holding the goal afterwards (:func:`hold_cost`: after the
+end the reference is the last pose at rest and the last gain holds):
 
     S_k = R h_k + Gamma_k^T P_k+1 Gamma_k
     K_k = S_k^-1 Gamma_k^T P_k+1 Phi_k
@@ -20,8 +21,8 @@ becomes a gain time when its gain differs from the last one kept by more than
 times.  The closed-loop verification flies exactly the gains returned.
 The weights follow Bryson's rule: ``Q = diag(1 / tolerance^2)`` from a position,
 attitude, speed and rate tolerance, ``R = diag(1 / scale_a^2)`` with ``scale_a`` the
-actuator's bound (or, for an unbounded input, the largest feedforward along the
-reference).
+actuator's bound (or, for an unbounded input, the root mean square of its feedforward
+along the reference).
 
 Directions no input reaches (the roll of the paper's REMUS, whose centre of gravity
 is on the centre of buoyancy) are uncontrollable: their part of ``P`` only accumulates
@@ -37,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from models.dynamics import DynamicsModel
 from models.plant import Plant
 from models.trajectory import Trajectory
 from models.vehicle import ModelError
@@ -52,15 +54,13 @@ class TrackingWeights:
 
     ``position_m`` (m), ``attitude_rad`` (rad), ``speed_mps`` (m/s of ``nu``),
     ``rate_radps`` (rad/s of ``Omega``); ``control_fraction`` scales the control
-    tolerance ``control_fraction * scale_a`` (smaller: gentler gains);
-    ``terminal_factor`` multiplies the running weight ``Q`` for the final error."""
+    tolerance ``control_fraction * scale_a`` (smaller: gentler gains);"""
 
     position_m: float = 0.2
     attitude_rad: float = float(np.deg2rad(3.0))
     speed_mps: float = 0.2
     rate_radps: float = float(np.deg2rad(10.0))
     control_fraction: float = 1.0
-    terminal_factor: float = 10.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -69,7 +69,6 @@ class TrackingWeights:
             "speed_mps",
             "rate_radps",
             "control_fraction",
-            "terminal_factor",
         ):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
@@ -82,12 +81,20 @@ class TrackingWeights:
         return np.asarray(1.0 / tol**2)
 
 
-def control_scale(max_controls: ArrayLike, feedforward: ArrayLike) -> Array:
-    """Per-input scale of ``R``: the bound where finite, else the largest feedforward
-    along the reference (1 where that is zero too)."""
+def control_scale(max_controls: ArrayLike, feedforward: ArrayLike, t_s: ArrayLike) -> Array:
+    """Per-input scale of ``R``: the bound where finite, else the root mean square of the
+    feedforward over time (1 where that is zero).  Not its peak: a brief segment's huge
+    feedforward (an unbounded input accelerating over milliseconds) would make the
+    input look cheap for the whole plan."""
     bounds = np.asarray(max_controls, dtype=float)
-    peak = np.abs(np.atleast_2d(np.asarray(feedforward, dtype=float))).max(axis=0)
-    fallback = np.where(peak > 0, peak, 1.0)
+    u = np.atleast_2d(np.asarray(feedforward, dtype=float))
+    t = np.asarray(t_s, dtype=float)
+    if len(t) > 1 and t[-1] > t[0]:
+        squares = 0.5 * (u[1:] ** 2 + u[:-1] ** 2)  # trapezoids over the samples
+        rms = np.sqrt((squares * np.diff(t)[:, None]).sum(axis=0) / (t[-1] - t[0]))
+    else:
+        rms = np.abs(u).max(axis=0)
+    fallback = np.where(rms > 0, rms, 1.0)
     return np.asarray(np.where(np.isfinite(bounds), bounds, fallback))
 
 
@@ -109,6 +116,10 @@ class TrackingController:
     weights : TrackingWeights
     control_scale : (m,) array
         The control tolerances used in ``R``.
+    hold_controls : (m,) array
+        After the reference's end the reference is its last pose at rest, with this
+        feedforward: the controls (least squares) that hold the vehicle at rest there,
+        zero for a neutrally buoyant vehicle with C_G = C_B.
     open_loop_growth_per_s : float
         The largest real part of the eigenvalues of the open-loop error dynamics ``A``
         along the reference (1/s, at up to 64 design points): above zero the reference
@@ -121,6 +132,7 @@ class TrackingController:
     max_controls: Array
     weights: TrackingWeights
     control_scale: Array
+    hold_controls: Array
     open_loop_growth_per_s: float = 0.0
 
     def gain_index(self, t: ArrayLike) -> NDArray[np.intp]:
@@ -133,7 +145,10 @@ class TrackingController:
 
     def reference_at(self, t: float) -> tuple[Array, Array]:
         """Reference state (13) and feedforward (m) at ``t``, linearly interpolated,
-        quaternion normalised; held at the ends."""
+        quaternion normalised; after the end the last pose at rest with
+        :attr:`hold_controls`."""
+        if t > self.reference.t_s[-1]:  # after the end: at rest at the last pose
+            return np.concatenate([self.reference.states[-1, :7], np.zeros(6)]), self.hold_controls
         x, u = interpolate_reference(self.reference, np.array([float(t)]))
         return x[0], u[0]
 
@@ -143,6 +158,16 @@ class TrackingController:
         x_ref, u_ref = self.reference_at(t)
         e = error_state(np.asarray(x, dtype=float), x_ref)
         return np.clip(u_ref - self.gain_at(t) @ e, -self.max_controls, self.max_controls)
+
+
+def hold_controls(model: DynamicsModel, state: Array) -> Array:
+    """The controls (least squares) that hold the vehicle at rest at the pose of
+    ``state``: zero for a neutrally buoyant vehicle with C_G = C_B, else they balance
+    the restoring forces as far as the inputs reach."""
+    rest = np.concatenate([state[0:7], np.zeros(6)])
+    drift = model.state_derivative(rest, np.zeros(model.actuators.size))[7:13]
+    sigma, *_ = np.linalg.lstsq(model.actuators.fields, -drift, rcond=None)
+    return np.asarray(sigma)
 
 
 def interpolate_reference(reference: Trajectory, t: ArrayLike) -> tuple[Array, Array]:
@@ -185,14 +210,40 @@ def compress_gains(gains: Array, change: float) -> NDArray[np.intp]:
     return np.asarray(keep, dtype=np.intp)
 
 
+def hold_cost(Phi: Array, Gamma: Array, Qd: Array, Rd: Array, doublings: int = 10) -> Array:
+    """Cost-to-go of holding a time-invariant step ``(Phi, Gamma)`` with running weights
+    ``diag(Qd)``, ``diag(Rd)`` (per step) for ``2^doublings`` steps, by the doubling
+    algorithm (each doubling squares the horizon's transition: ten of them, 1024 steps,
+    cost a few 12 x 12 solves where the recursion would take a thousand steps).
+
+    ``A_0 = Phi, G_0 = Gamma Rd^-1 Gamma^T, H_0 = Qd``;
+    ``W = I + G_k H_k``, ``A_k+1 = A_k W^-1 A_k``, ``G_k+1 = G_k + A_k W^-1 G_k A_k^T``,
+    ``H_k+1 = H_k + A_k^T H_k W^-1 A_k``: ``H_k`` is the ``2^k``-step cost-to-go, which
+    converges to the DARE's solution where one exists; an uncontrollable neutral mode
+    (the roll of the paper's REMUS) only makes its own part grow with the horizon."""
+    n = Phi.shape[0]
+    A = Phi.copy()
+    G = Gamma @ np.diag(1.0 / Rd) @ Gamma.T
+    H = np.diag(Qd).astype(float)
+    eye = np.eye(n)
+    for _ in range(doublings):
+        W = eye + G @ H
+        WA = np.linalg.solve(W, A)
+        WG = np.linalg.solve(W, G)
+        A, G, H = A @ WA, G + A @ WG @ A.T, H + A.T @ H @ WA
+        G, H = 0.5 * (G + G.T), 0.5 * (H + H.T)
+    return H
+
+
 def riccati_sweep(
-    Phi: Array, Gamma: Array, h: Array, Q: Array, R: Array, terminal_factor: float
+    Phi: Array, Gamma: Array, h: Array, Q: Array, R: Array, terminal: Array
 ) -> tuple[Array, Array]:
     """Gains ``K (N, m, n)`` of the discrete finite-horizon LQR over the steps
-    ``(Phi_k, Gamma_k, h_k)`` and the cost-to-go ``P_0``, swept backwards."""
+    ``(Phi_k, Gamma_k, h_k)`` from the terminal cost-to-go ``terminal`` (n x n), and the
+    cost-to-go ``P_0``, swept backwards."""
     n_steps, n, m = Gamma.shape
     gains = np.empty((n_steps, m, n))
-    P = terminal_factor * np.diag(Q) * float(h[-1] if n_steps else 1.0)
+    P = np.array(terminal, dtype=float)
     Qd = Q[None, :] * h[:, None]
     Rd = R[None, :] * h[:, None]
     for k in range(n_steps - 1, -1, -1):
@@ -224,22 +275,36 @@ def design_tracking(
     t = np.asarray(reference.t_s, dtype=float)
     m = plant.actuators.size
     max_controls = np.asarray(plant.actuators.max_controls, dtype=float)
-    scale = control_scale(max_controls, reference.controls) * w.control_fraction
+    scale = control_scale(max_controls, reference.controls, t) * w.control_fraction
     Q = w.state_weight
     R = 1.0 / scale**2
+    hold = hold_controls(plant.dynamics, reference.states[-1])
     if len(t) < 2:
         gains = np.zeros((len(t), m, ERROR_SIZE))
-        return TrackingController(reference, t, gains, max_controls, w, scale)
+        return TrackingController(reference, t, gains, max_controls, w, scale, hold)
     grid = design_grid(t, max_step_s)
     h = np.diff(grid)
     x_grid, u_grid = interpolate_reference(reference, grid[:-1])
-    # the error dynamics linearised at the start of each step (ZOH over the step)
-    A, B = error_jacobians(plant.dynamics, x_grid, u_grid)
-    Phi, Gamma = zero_order_hold(A, B, h)
-    step_gains, _ = riccati_sweep(Phi, Gamma, h, Q, R, w.terminal_factor)
+    # the error dynamics linearised at the start of each step (ZOH over the step), and
+    # at rest at the last pose with the holding controls (what follows the reference)
+    rest = np.concatenate([reference.states[-1, :7], np.zeros(6)])
+    A, B = error_jacobians(
+        plant.dynamics, np.vstack([x_grid, rest]), np.vstack([u_grid, hold[None, :]])
+    )
+    h_hold = np.array([max_step_s])
+    Phi, Gamma = zero_order_hold(A, B, np.concatenate([h, h_hold]))
+    # the terminal cost: holding the goal after the end (the client holds the last gain)
+    terminal = hold_cost(Phi[-1], Gamma[-1], Q * max_step_s, R * max_step_s)
+    step_gains, _ = riccati_sweep(Phi[:-1], Gamma[:-1], h, Q, R, terminal)
+    hold_gain = riccati_sweep(Phi[-1:], Gamma[-1:], h_hold, Q, R, terminal)[0]
+    step_gains = np.concatenate([step_gains, hold_gain])
+    grid_gains = grid  # one gain per step start, and the hold gain from the end on
+    A = A[:-1]
     keep = compress_gains(step_gains, gain_change)
+    if keep[-1] != len(step_gains) - 1:
+        keep = np.append(keep, len(step_gains) - 1)  # the hold gain from the end on
     probe = A[:: max(1, len(A) // 64)]
     growth = float(np.linalg.eigvals(probe).real.max())
     return TrackingController(
-        reference, grid[keep], step_gains[keep], max_controls, w, scale, growth
+        reference, grid_gains[keep], step_gains[keep], max_controls, w, scale, hold, growth
     )

@@ -12,9 +12,14 @@ Cases (each a CVODES run of :func:`tracking.closed_loop.simulate_closed_loop`):
 * ``current``: the nominal plant in a current the reference did not assume (the
   request's current, for a kinematic plan planned in still water).
 
-Each case reports the end position and attitude error against the goal, the largest
-deviation from the reference (at the samples), the peak command as a fraction of its
-bound and the fraction of time spent saturated.  Only the nominal case decides whether
+Each run goes on for ``settle_s`` (2 s) after the reference ends, at rest at its last
+pose with the controls that hold it there (``TrackingController.hold_controls``) and
+the last gain, as a client does (the law holds the last gain after the end): a
+vehicle arrives when it is at the goal, not at the instant the reference does.
+Each case reports the position and attitude error against the goal after the settling
+time and, apart, at the end of the reference, the largest deviation from the
+reference (at the samples), the peak command as a fraction of its bound and the
+fraction of time spent saturated.  Only the nominal case decides whether
 a plan is flown (``TrackingTolerance``); the others are information for the user.
 """
 
@@ -30,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from models.dynamics import DynamicsModel, state_pose
 from models.plant import Plant
 from models.se3 import se3_distance
+from models.trajectory import Trajectory
 from models.vehicle import ModelError, Vehicle
 from tracking.closed_loop import ClosedLoopRun, simulate_closed_loop
 from tracking.errors import error_state, state_from_error
@@ -64,6 +70,7 @@ class VerificationOptions:
     added_mass_factor: float = 0.9
     initial_offset_m: float = 0.5
     initial_offset_rad: float = float(np.deg2rad(5.0))
+    settle_s: float = 2.0
     rtol: float = 1e-8  # CVODES; the end error changes by 1e-7 m from 1e-11 to 1e-8
 
 
@@ -71,8 +78,9 @@ class VerificationOptions:
 class CaseResult:
     """One closed-loop run against the reference.
 
-    ``final_position_error_m`` / ``final_attitude_error_rad``: the simulated end pose
-    against the goal; ``max_deviation_m``: the largest distance from the reference
+    ``final_position_error_m`` / ``final_attitude_error_rad``: the simulated pose against
+    the goal after the settling time; ``end_position_error_m``: at the end of the
+    reference; ``max_deviation_m``: the largest distance from the reference
     position at the samples; ``peak_control_fraction``: the largest ``|u_a| /
     max_controls_a`` (``nan`` when no input is bounded); ``saturated_fraction``: the
     fraction of the duration in which some command was clipped (by sample intervals);
@@ -83,6 +91,7 @@ class CaseResult:
     message: str
     final_position_error_m: float
     final_attitude_error_rad: float
+    end_position_error_m: float
     max_deviation_m: float
     peak_control_fraction: float
     saturated_fraction: float
@@ -133,12 +142,15 @@ def _case(
     run: ClosedLoopRun,
     controller: TrackingController,
     goal_pose: Array,
+    end_time_s: float | None = None,
 ) -> CaseResult:
     ref = controller.reference
     if not run.success:
         nan = float("nan")
-        return CaseResult(name, False, run.message, nan, nan, nan, nan, nan, run.states)
+        return CaseResult(name, False, run.message, nan, nan, nan, nan, nan, nan, run.states)
     dp, da = se3_distance(state_pose(run.states[-1]), goal_pose)
+    k_end = int(np.searchsorted(ref.t_s, end_time_s)) if end_time_s is not None else -1
+    end = float(np.linalg.norm(run.states[k_end, 0:3] - goal_pose[:3, 3]))
     deviation = float(np.max(np.linalg.norm(run.states[:, 0:3] - ref.position, axis=1)))
     e = error_state(run.states, ref.states)
     gains = controller.gains[controller.gain_index(ref.t_s)]
@@ -154,7 +166,26 @@ def _case(
         saturated = float(h[clipped[:-1]].sum() / total) if total > 0 else float(clipped[0])
     else:
         peak, saturated = float("nan"), 0.0
-    return CaseResult(name, True, run.message, dp, da, deviation, peak, saturated, run.states)
+    return CaseResult(name, True, run.message, dp, da, end, deviation, peak, saturated, run.states)
+
+
+def _with_settling(controller: TrackingController, settle_s: float) -> TrackingController:
+    """The controller whose reference goes on for ``settle_s`` after its end at rest at
+    the last pose, with the controls that hold it there (a client does the same)."""
+    ref = controller.reference
+    if settle_s <= 0 or len(ref.t_s) < 2:
+        return controller
+    hold = controller.hold_controls
+    extended = Trajectory(
+        t_s=np.append(
+            ref.t_s, [ref.t_s[-1] + 1e-9 * max(1.0, ref.t_s[-1]), ref.t_s[-1] + settle_s]
+        ),
+        position=np.vstack([ref.position, ref.position[-1:], ref.position[-1:]]),
+        quaternion=np.vstack([ref.quaternion, ref.quaternion[-1:], ref.quaternion[-1:]]),
+        velocity=np.vstack([ref.velocity, np.zeros((2, 6))]),
+        controls=np.vstack([ref.controls, hold, hold]),
+    )
+    return dataclasses.replace(controller, reference=extended)
 
 
 def verify_tracking(
@@ -169,6 +200,8 @@ def verify_tracking(
     on the disturbed cases; ``unexpected_current_ned`` adds the ``current`` case."""
     opts = options or VerificationOptions()
     goal = np.asarray(goal_pose, dtype=float)
+    t_end = float(controller.reference.t_s[-1])
+    controller = _with_settling(controller, opts.settle_s)
     ref = controller.reference
     x0 = ref.states[0].copy()
     t0 = time.perf_counter()
@@ -227,7 +260,7 @@ def verify_tracking(
                     ),
                 )
             )
-    cases = tuple(_case(name, run, controller, goal) for name, run in runs)
+    cases = tuple(_case(name, run, controller, goal, t_end) for name, run in runs)
     elapsed = time.perf_counter() - t0
     nominal = cases[0]
     tol = opts.tolerance
@@ -245,13 +278,16 @@ def verify_tracking(
         )
         reason = (
             f"the nominal closed loop ends {nominal.final_position_error_m:.3g} m and "
-            f"{np.rad2deg(nominal.final_attitude_error_rad):.3g} deg from the goal (allowed "
+            f"{np.rad2deg(nominal.final_attitude_error_rad):.3g} deg from the goal "
+            f"{opts.settle_s:g} s after the reference (allowed "
             f"{tol.position_m:.3g} m, {np.rad2deg(tol.attitude_rad):.3g} deg){saturation}"
         )
     else:
         flown = True
         reason = (
             f"the nominal closed loop ends {nominal.final_position_error_m:.2g} m and "
-            f"{np.rad2deg(nominal.final_attitude_error_rad):.2g} deg from the goal"
+            f"{np.rad2deg(nominal.final_attitude_error_rad):.2g} deg from the goal "
+            f"{opts.settle_s:g} s after the reference "
+            f"({nominal.end_position_error_m:.2g} m at its end)"
         )
     return TrackingVerification(cases, tol, flown, reason, {"simulation": elapsed})

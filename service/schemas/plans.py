@@ -26,7 +26,6 @@ _EXAMPLE: dict[str, Any] = {
     "goal": {"position": [20.0, 10.0, 10.0], "euler_deg": [0, 0, 180]},
     "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
     "profile": "cubic",
-    "sample_dt_s": 0.5,
 }
 
 

@@ -36,9 +36,6 @@ class TrackingWeightsSpec(StrictModel):
         gt=0,
         description="control tolerance as a fraction of each bound (smaller: gentler)",
     )
-    terminal_factor: FiniteFloat = Field(
-        default=10.0, gt=0, description="weight of the final error relative to the running one"
-    )
 
 
 class TrackingSpec(StrictModel):
@@ -74,6 +71,10 @@ class TrackingOut(StrictModel):
         "(m, rad, m/s, rad/s); empty when include_gains is false"
     )
     max_controls: list[float | None] = Field(description="saturation bounds (null: none)")
+    hold_controls: list[float] = Field(
+        description="feedforward after the last sample (the reference is then its pose at "
+        "rest): the controls that hold the vehicle there"
+    )
     weights: TrackingWeightsSpec
     control_scale: list[float] = Field(description="the control tolerances of R")
 
@@ -84,8 +85,14 @@ class ClosedLoopCaseOut(StrictModel):
     name: str = Field(description="nominal, model_error, initial_offset or current")
     success: bool = Field(description="false: the simulation failed (message says why)")
     message: str
-    final_position_error_m: float | None
+    final_position_error_m: float | None = Field(
+        description="distance from the goal (m) after the settling time (2 s past the "
+        "reference's end, holding its last sample and gain)"
+    )
     final_attitude_error_rad: float | None
+    end_position_error_m: float | None = Field(
+        description="distance from the goal (m) at the reference's end"
+    )
     max_deviation_m: float | None = Field(description="largest distance from the reference (m)")
     peak_control_fraction: float | None = Field(
         description="largest |u_a| / max_controls_a (null when no input is bounded)"

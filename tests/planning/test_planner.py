@@ -23,7 +23,7 @@ from models.se3 import (
 )
 from models.vehicle import ModelError, Vehicle, remus100_paper, remus100_righting
 from planning.planner import Limits, Plan, plan_motion
-from tests.oracles import kirchhoff_velocity_rate
+from tests.oracles import fly_closed_loop, kirchhoff_velocity_rate
 
 LIMITS = Limits(max_speed_mps=1.5, max_angular_rate_radps=0.5)
 START = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, 0.3), [5.0, -2.0, 10.0])
@@ -107,7 +107,9 @@ def decoupling_residual_oracle(vehicle: Vehicle, actuators: ActuatorSet, fluid: 
     return float(np.linalg.norm(actuators.fields @ c - need)) / scale
 
 
-def check_plan(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, plan: Plan, goal) -> None:  # type: ignore[no-untyped-def]
+def check_plan(  # type: ignore[no-untyped-def]
+    vehicle: Vehicle, actuators: ActuatorSet, fluid: str, plan: Plan, goal, limits: Limits = LIMITS
+) -> None:
     assert plan.status == "planned", plan.reason
     # the composition reaches the goal
     g = plan.start_pose.copy()
@@ -123,16 +125,22 @@ def check_plan(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, plan: Plan,
         assert s.t_start_s == pytest.approx(t, abs=1e-12)
         t += s.duration_s
     assert plan.total_duration_s == pytest.approx(t)
-    # the full dynamics (independent integration) reach the goal at rest
-    final, xi = oracle_final_pose(vehicle, actuators, fluid, plan)
+    # the full dynamics in closed loop, integrated independently (Kirchhoff, DOP853, the
+    # numpy law), reach the goal within the tracking tolerance, where CVODES says
+    assert plan.tracking is not None and plan.tracking_verification is not None
+    nominal = plan.tracking_verification.nominal
+    tol = plan.tracking_verification.tolerance
+    D = vehicle.drag if fluid == "viscous" else np.zeros(6)
+    final, xi = fly_closed_loop(vehicle.metric, D, actuators.fields, plan.tracking, plan.start_pose)
     dp, da = se3_distance(final, goal)
-    assert dp < 1e-5 and da < 1e-5
-    assert np.linalg.norm(xi) < 1e-6
-    assert plan.verification is not None and plan.verification.final_position_error_m < 1e-5
+    assert dp < tol.position_m and da < tol.attitude_rad
+    # the two integrations agree (measured 1e-8 to 1e-6 m: CVODES runs at rtol 1e-8)
+    assert abs(dp - nominal.final_position_error_m) < 1e-4
+    assert np.linalg.norm(xi) < 1e-2
     # speed and rate limits hold at every sample
     v = plan.samples.velocity
-    assert np.linalg.norm(v[:, :3], axis=1).max() <= LIMITS.max_speed_mps * (1 + 1e-9)
-    assert np.linalg.norm(v[:, 3:], axis=1).max() <= LIMITS.max_angular_rate_radps * (1 + 1e-9)
+    assert np.linalg.norm(v[:, :3], axis=1).max() <= limits.max_speed_mps * (1 + 1e-9)
+    assert np.linalg.norm(v[:, 3:], axis=1).max() <= limits.max_angular_rate_radps * (1 + 1e-9)
 
 
 def reachable_goal(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, rng, k: int = 3):  # type: ignore[no-untyped-def]
@@ -201,9 +209,9 @@ def test_generic_goal_with_surge_pitch_yaw(remus: Vehicle) -> None:
     # A goal that is not a short product needs brackets (four motions).  The plan is
     # exact, but a surge after a pitch/yaw rotation is open-loop unstable (the Munk
     # moment; quadratic drag has no linear damping): over a distance d a yaw error grows
-    # like exp(1.84 d / m) for REMUS, so the simulation of the whole plan amplifies
-    # integration errors of 1e-11 to metres and the planner rejects it.  Each segment
-    # on its own is exact: check that against Kirchhoff.
+    # like exp(1.84 d / m) for REMUS, so the open-loop replay of the whole plan amplifies
+    # integration errors of 1e-11 to metres.  Each segment on its own is exact (checked
+    # against Kirchhoff), and the closed loop flies the whole plan.
     actuators = coordinate_inputs(remus, (1, 5, 6))
     goal = pose(8.0, 3.0, 12.0, 0.2, 0.1, 1.0)
     plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS)
@@ -216,9 +224,8 @@ def test_generic_goal_with_surge_pitch_yaw(remus: Vehicle) -> None:
     assert dp < 1e-6 and da < 1e-6
     for dp, da in oracle_segment_errors(remus, actuators, "viscous", plan):
         assert dp < 1e-6 and da < 1e-6
-    if plan.status != "planned":
-        assert "open-loop unstable" in plan.reason
-        assert plan.verification is not None and plan.verification.final_position_error_m > 1e-5
+    check_plan(remus, actuators, "viscous", plan, goal)
+    assert plan.tracking is not None and plan.tracking.open_loop_growth_per_s > 0.5
 
 
 @pytest.mark.parametrize(
@@ -258,12 +265,7 @@ def test_torpedo_surge_rudder_plans_planar_goal_with_reverse_turns(remus: Vehicl
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
     plan = plan_motion(remus, actuators, "viscous", start, goal, Limits(2.0, 0.5))
-    global LIMITS
-    saved, LIMITS = LIMITS, Limits(2.0, 0.5)
-    try:
-        check_plan(remus, actuators, "viscous", plan, goal)
-    finally:
-        LIMITS = saved
+    check_plan(remus, actuators, "viscous", plan, goal, Limits(2.0, 0.5))
     turns = [s for s in plan.segments if abs(s.field[5]) > 1e-9]
     assert turns and all(s.field[0] < 0 and s.unusual for s in turns)  # exact turns reverse
 
@@ -386,7 +388,9 @@ def test_samples_follow_the_plan(remus: Vehicle) -> None:
     actuators = coordinate_inputs(remus, (3, 4, 6))
     families = analyse_decoupling(remus, actuators, "viscous").families
     goal = START @ se3_exp(1.5 * families[0].members[0]) @ se3_exp(1.0 * families[1].members[0])
-    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS, sample_dt_s=0.25)
+    # pitch has no input: an error the interpolated reference leaves in it at the end
+    # cannot be undone at rest, so the samples must be fine (0.25 s ended 0.2 deg off)
+    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS, sample_dt_s=0.05)
     assert plan.status == "planned", plan.reason
     assert len(plan.segments) >= 2
     samples = plan.samples
@@ -399,8 +403,9 @@ def test_samples_follow_the_plan(remus: Vehicle) -> None:
     for s in plan.segments:
         k = int(np.argmin(np.abs(samples.t_s - s.t_start_s)))
         assert np.abs(samples.velocity[k]).max() < 1e-12
-    # the simulation follows the samples closely
-    assert plan.verification is not None and plan.verification.max_deviation_m < 1e-5
+    # the closed loop follows the samples closely
+    assert plan.tracking_verification is not None
+    assert plan.tracking_verification.nominal.max_deviation_m < 0.03
 
 
 def test_restoring_forces_vanish_on_planar_motions_of_a_righting_vehicle() -> None:
@@ -412,22 +417,29 @@ def test_restoring_forces_vanish_on_planar_motions_of_a_righting_vehicle() -> No
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
     plan = plan_motion(vehicle, actuators, "viscous", start, goal, Limits(2.0, 0.5))
-    assert plan.status == "planned", plan.reason
-    assert plan.verification is not None and plan.verification.final_position_error_m < 1e-6
+    check_plan(vehicle, actuators, "viscous", plan, goal, Limits(2.0, 0.5))
 
 
-def test_a_current_drifts_the_plan_by_c_times_t_and_is_rejected(remus: Vehicle) -> None:
-    # a constant current is a Galilean change of frame: the vehicle ends c T away
+def test_a_current_drifts_the_open_loop_by_c_times_t_and_the_feedback_holds_it(
+    remus: Vehicle,
+) -> None:
+    # a constant current is a Galilean change of frame: open loop the vehicle ends c T
+    # away; the kinematic motions are exact in still water, so the plan stands and the
+    # closed loop in the current is a disturbance case the feedback mostly rejects
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
     goal = START @ se3_exp([30.0, 0, 0, 0, 0, 0])
     current = np.array([0.1, 0.05, 0.0])
     plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS, current_ned=current)
-    assert plan.status == "unreachable" and "current" in plan.reason
-    assert plan.segments  # the kinematic plan is still given (an initial guess for the OCP)
-    assert plan.verification is not None
+    assert plan.status == "planned", plan.reason
+    assert plan.verification is not None and plan.tracking_verification is not None
     drift = float(np.linalg.norm(current)) * plan.total_duration_s
-    # (reported from the screening run at rtol 1e-7, the miss being far beyond tolerance)
-    assert plan.verification.final_position_error_m == pytest.approx(drift, rel=1e-7)
+    # (the open-loop replay at rtol 1e-9; a pure surge is invariant, so the miss is the drift)
+    assert plan.verification.final_position_error_m == pytest.approx(drift, rel=1e-6)
+    case = plan.tracking_verification.case("current")
+    assert case is not None and case.success
+    # proportional feedback leaves an offset against a steady current, far below the drift
+    # (measured 0.41 m against 3.35 m)
+    assert case.final_position_error_m < 0.25 * drift
 
 
 def test_quintic_controls_are_continuous_and_cubic_ones_jump(remus: Vehicle) -> None:

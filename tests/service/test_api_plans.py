@@ -38,8 +38,16 @@ def test_plan_example_reaches_the_goal(client: TestClient) -> None:
     samples = plan["samples"]
     assert np.allclose(samples["position"][0], [0, 0, 10])
     assert np.allclose(samples["position"][-1], body["goal"]["position"], atol=1e-4)
-    assert plan["verification"]["final_position_error_m"] < 1e-3
+    closed = plan["verification"]["closed_loop"]
+    assert closed["flown"] and closed["cases"][0]["name"] == "nominal"
+    assert closed["cases"][0]["final_position_error_m"] < closed["goal_tolerance_m"]
+    assert {c["name"] for c in closed["cases"]} == {"nominal", "model_error", "initial_offset"}
+    # the turn-around is open-loop unstable: the growth rate says so
+    assert closed["open_loop_growth_per_s"] > 1.0
     assert len(samples["controls"][0]) == 2
+    tracking = plan["tracking"]
+    assert np.shape(tracking["gains"]) == (len(tracking["t_s"]), 2, 12)
+    assert tracking["error_state"].startswith("e = [R_r^T (p - p_r)")
     metrics = client.get("/metrics").text
     assert 'auvplan_solves_total{kind="plan",status="planned"} 1.0' in metrics
 
@@ -83,11 +91,16 @@ def test_samples_are_bounded(settings: Settings) -> None:
         body = straight_plan()
         body["sample_dt_s"] = 0.001
         r = test_client.post("/v1/plans", json=body)
-        if r.status_code == 200:  # the grid, plus the segments' end points
-            plan = r.json()
-            assert len(plan["samples"]["t_s"]) <= 20 + len(plan["segments"]) + 1
-        else:
-            assert r.status_code == 422 and "sample" in r.json()["detail"]
+        # the grid is coarsened to the bound (plus the segments' end points), and the
+        # client flies that coarse reference: 20 samples over 15 s end 3 cm off
+        # (measured 0.032 m), beyond the 1 cm tolerance, so the plan is unflyable
+        assert r.status_code == 422, r.text
+        problem = r.json()
+        assert problem["type"] == "/problems/unflyable-plan"
+        plan = problem["plan"]
+        assert plan["status"] == "unflyable" and plan["segments"]
+        assert len(plan["samples"]["t_s"]) <= 20 + len(plan["segments"]) + 1
+        assert plan["sample_dt_s"] > 0.5
 
 
 def test_plans_in_solver_processes(settings: Settings) -> None:
