@@ -24,11 +24,15 @@ attitude, speed and rate tolerance, ``R = diag(1 / scale_a^2)`` with ``scale_a``
 actuator's bound (or, for an unbounded input, the root mean square of its feedforward
 along the reference).
 
-Directions no input reaches (the roll of the paper's REMUS, whose centre of gravity
-is on the centre of buoyancy) are uncontrollable: their part of ``P`` only accumulates
-the running cost (it grows like the horizon, linearly for a neutrally stable mode) and
-they get no feedback, since ``Gamma^T P`` has no component along them.  The recursion
-is kept symmetric at every step; ``S`` is positive definite since ``R > 0``.
+Directions no input reaches are uncontrollable: the roll of the paper's REMUS, whose
+centre of gravity is on the centre of buoyancy, and, for a planar set (surge and
+rudder), depth, roll and pitch, whose Munk moment makes pitch unstable at speed.
+Left in, such a direction would make ``P`` grow like ``exp(2 lambda t)`` and overflow
+on a long run.  The sweep therefore runs on the reachable subspace
+(:func:`reachable_subspace`: the smallest subspace holding every ``B_k`` and invariant
+under every ``A_k`` along the reference) and the rest gets no feedback: the gains are
+``K = K_V T^T`` with ``T`` an orthonormal basis of that subspace.  The recursion is
+kept symmetric at every step; ``S`` is positive definite since ``R > 0``.
 """
 
 from __future__ import annotations
@@ -210,9 +214,44 @@ def compress_gains(gains: Array, change: float) -> NDArray[np.intp]:
     return np.asarray(keep, dtype=np.intp)
 
 
+def reachable_subspace(A: Array, B: Array, points: int = 200, rtol: float = 1e-6) -> Array:
+    """An orthonormal basis ``T (n, r)`` of the smallest subspace that holds the columns of
+    every ``B_k`` and is invariant under every ``A_k`` (at up to ``points`` of the
+    linearisations ``A (N, n, n)``, ``B (N, n, m)``, evenly spread, ends included).
+
+    Directions outside it are unreachable from the inputs along the whole reference at
+    first order.  Computed by the Krylov closure ``V <- V + A_k V`` until the rank
+    stops growing (at most ``n`` rounds); ranks by singular values above ``rtol`` of the
+    largest (the Gram matrix's eigenvalues: 1e-12 of the largest, above its rounding), the
+    matrices first scaled to unit norm."""
+    n = A.shape[1]
+    idx = np.unique(np.linspace(0, len(A) - 1, min(points, len(A))).round().astype(int))
+    As = A[idx] / np.maximum(np.abs(A[idx]).max(axis=(1, 2), keepdims=True), 1e-300)
+    Bs = B[idx] / np.maximum(np.abs(B[idx]).max(axis=(1, 2), keepdims=True), 1e-300)
+
+    def basis(M: Array) -> Array:
+        # the column space of a wide M from the eigenvectors of its n x n Gram matrix
+        # (singular values are the square roots of its eigenvalues)
+        eigenvalues, U = np.linalg.eigh(M @ M.T)
+        sv = np.sqrt(np.clip(eigenvalues[::-1], 0.0, None))
+        rank = int(np.sum(sv > rtol * sv[0])) if sv.size and sv[0] > 0 else 0
+        return U[:, ::-1][:, :rank]
+
+    V = basis(np.concatenate(list(Bs), axis=1))
+    for _ in range(n):
+        if V.shape[1] in (0, n):
+            break
+        grown = basis(np.concatenate([V, *(Ak @ V for Ak in As)], axis=1))
+        if grown.shape[1] == V.shape[1]:
+            break
+        V = grown
+    return V
+
+
 def hold_cost(Phi: Array, Gamma: Array, Qd: Array, Rd: Array, doublings: int = 10) -> Array:
     """Cost-to-go of holding a time-invariant step ``(Phi, Gamma)`` with running weights
-    ``diag(Qd)``, ``diag(Rd)`` (per step) for ``2^doublings`` steps, by the doubling
+    ``Qd`` (a vector: its diagonal, or a matrix) and ``diag(Rd)`` (per step) for
+    ``2^doublings`` steps, by the doubling
     algorithm (each doubling squares the horizon's transition: ten of them, 1024 steps,
     cost a few 12 x 12 solves where the recursion would take a thousand steps).
 
@@ -224,7 +263,7 @@ def hold_cost(Phi: Array, Gamma: Array, Qd: Array, Rd: Array, doublings: int = 1
     n = Phi.shape[0]
     A = Phi.copy()
     G = Gamma @ np.diag(1.0 / Rd) @ Gamma.T
-    H = np.diag(Qd).astype(float)
+    H = (np.diag(Qd) if np.ndim(Qd) == 1 else np.array(Qd)).astype(float)
     eye = np.eye(n)
     for _ in range(doublings):
         W = eye + G @ H
@@ -240,11 +279,12 @@ def riccati_sweep(
 ) -> tuple[Array, Array]:
     """Gains ``K (N, m, n)`` of the discrete finite-horizon LQR over the steps
     ``(Phi_k, Gamma_k, h_k)`` from the terminal cost-to-go ``terminal`` (n x n), and the
-    cost-to-go ``P_0``, swept backwards."""
+    cost-to-go ``P_0``, swept backwards; ``Q`` is the state weight's diagonal or the
+    matrix, ``R`` the control weight's diagonal (both per second)."""
     n_steps, n, m = Gamma.shape
     gains = np.empty((n_steps, m, n))
     P = np.array(terminal, dtype=float)
-    Qd = Q[None, :] * h[:, None]
+    Qm = np.diag(Q) if np.ndim(Q) == 1 else np.asarray(Q)
     Rd = R[None, :] * h[:, None]
     for k in range(n_steps - 1, -1, -1):
         F, G = Phi[k], Gamma[k]
@@ -254,7 +294,7 @@ def riccati_sweep(
         S[np.diag_indices(m)] += Rd[k]
         K = np.linalg.solve(S, PG.T @ F)
         P = F.T @ (PF - PG @ K)
-        P[np.diag_indices(n)] += Qd[k]
+        P += Qm * h[k]
         P = 0.5 * (P + P.T)
         gains[k] = K
     return gains, P
@@ -293,11 +333,16 @@ def design_tracking(
     )
     h_hold = np.array([max_step_s])
     Phi, Gamma = zero_order_hold(A, B, np.concatenate([h, h_hold]))
-    # the terminal cost: holding the goal after the end (the client holds the last gain)
-    terminal = hold_cost(Phi[-1], Gamma[-1], Q * max_step_s, R * max_step_s)
-    step_gains, _ = riccati_sweep(Phi[:-1], Gamma[:-1], h, Q, R, terminal)
-    hold_gain = riccati_sweep(Phi[-1:], Gamma[-1:], h_hold, Q, R, terminal)[0]
-    step_gains = np.concatenate([step_gains, hold_gain])
+    # the sweep on the reachable subspace only (coordinates z = T^T e, see the module
+    # docstring); T is orthonormal, so the weights become T^T diag(Q) T
+    T = reachable_subspace(A, B)
+    Phi_z = T.T @ Phi @ T
+    Gamma_z = T.T @ Gamma
+    Q_z, R_z = T.T @ np.diag(Q) @ T, R
+    terminal = hold_cost(Phi_z[-1], Gamma_z[-1], Q_z * max_step_s, R_z * max_step_s)
+    gains_z, _ = riccati_sweep(Phi_z[:-1], Gamma_z[:-1], h, Q_z, R_z, terminal)
+    hold_z = riccati_sweep(Phi_z[-1:], Gamma_z[-1:], h_hold, Q_z, R_z, terminal)[0]
+    step_gains = np.concatenate([gains_z, hold_z]) @ T.T
     grid_gains = grid  # one gain per step start, and the hold gain from the end on
     A = A[:-1]
     keep = compress_gains(step_gains, gain_change)

@@ -79,8 +79,7 @@ def test_paper_transects_are_exact_6250_s_surges(paper_viscous: Survey) -> None:
         assert segment.extent == pytest.approx(10_000.0)
         assert segment.duration_s == pytest.approx(6250.0)
         assert np.all(segment.coefficients[1] == 0.0)  # the rudder stays still (eq. 44)
-        assert plan.verification is not None
-        assert plan.verification.final_position_error_m < 1e-5
+        assert plan.tracking_verification is not None and plan.tracking_verification.flown
         # peak speed of the cubic 1.5 L / T = 2.4 m/s, within the 2.5 m/s limit
         assert np.abs(plan.samples.velocity[:, 0]).max() <= 2.4 + 1e-9
 
@@ -100,9 +99,9 @@ def test_paper_turn_is_not_decoupling_in_either_fluid() -> None:
 
 def test_paper_turn_the_physics_allows(paper_viscous: Survey) -> None:
     # The exact turn-arounds of surge and rudder in the viscous fluid turn in reverse
-    # (the rays surge < 0 with sway and yaw).  The kinematic turn is exact, but its
-    # forward surge after a reverse turn is open-loop unstable, so the simulation of the
-    # full dynamics misses: the survey says the turn needs the OCP refinement.
+    # (the rays surge < 0 with sway and yaw).  The kinematic turn is exact; its forward
+    # surge after a reverse turn is open-loop unstable, so the open-loop replay misses,
+    # but the closed loop flies it: no refinement needed.
     turn = paper_viscous.legs[1]
     assert turn.kind == "turn"
     plan = turn.plan
@@ -114,8 +113,10 @@ def test_paper_turn_the_physics_allows(paper_viscous: Survey) -> None:
     assert dp < 1e-6 and da < 1e-6
     turning = [s for s in plan.segments if abs(s.field[5]) > 1e-12]
     assert turning and all(s.field[0] < 0 and s.unusual for s in turning)
-    assert turn.needs_refinement and paper_viscous.needs_refinement == (1,)
-    assert "open-loop unstable" in plan.reason
+    assert not turn.needs_refinement and paper_viscous.needs_refinement == ()
+    assert plan.tracking is not None and plan.tracking.open_loop_growth_per_s > 1.0
+    assert plan.verification is not None and plan.verification.final_position_error_m > 0.1
+    assert plan.tracking_verification is not None and plan.tracking_verification.flown
     # each segment on its own, from rest, is followed exactly by Kirchhoff's equations:
     # the miss comes from amplification across segments, not from wrong controls
     vehicle = remus100_paper()
@@ -168,6 +169,12 @@ def test_average_speed_must_give_a_finite_duration(speed: float) -> None:
     v = remus100_paper()
     area = SurveyArea((0.0, 0.0, 5.0), 0.0, 100.0, 20.0, lane_spacing_m=20.0)
     with pytest.raises(ModelError) as info:
-        plan_survey(v, coordinate_inputs(v, range(1, 7)), "viscous", area, Limits(1.0, 0.3),
-                    average_speed_mps=speed)
+        plan_survey(
+            v,
+            coordinate_inputs(v, range(1, 7)),
+            "viscous",
+            area,
+            Limits(1.0, 0.3),
+            average_speed_mps=speed,
+        )
     assert info.value.field == "average_speed_mps"

@@ -38,8 +38,9 @@ def test_paper_eq9_for_a_diagonal_metric(rng: np.random.Generator) -> None:
     for _ in range(50):
         xi, xi_dot = rng.standard_normal(6), rng.standard_normal(6)
         expected = paper_eq9_acceleration(diagonal, xi, xi_dot)
-        assert np.allclose(xi_dot + con.geodesic_acceleration(np.diag(diagonal), xi), expected,
-                           atol=1e-11)
+        assert np.allclose(
+            xi_dot + con.geodesic_acceleration(np.diag(diagonal), xi), expected, atol=1e-11
+        )
 
 
 def test_torsion_free_and_metric_compatible(rng: np.random.Generator) -> None:
@@ -69,8 +70,9 @@ def test_drag_tensor_agrees_with_v_abs_v_on_its_orthant(rng: np.random.Generator
     for _ in range(20):
         V = rng.standard_normal(6)
         T = con.drag_tensor(v.metric, v.drag, np.sign(V))
-        assert np.allclose(np.einsum("ijk,j,k->i", T, V, V),
-                           con.drag_acceleration(v.metric, v.drag, V), atol=1e-13)
+        assert np.allclose(
+            np.einsum("ijk,j,k->i", T, V, V), con.drag_acceleration(v.metric, v.drag, V), atol=1e-13
+        )
 
 
 def test_numeric_table_is_the_symbolic_table_evaluated() -> None:

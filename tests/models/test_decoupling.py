@@ -24,31 +24,43 @@ UNIQUE = diagonal_vehicle("unique", 30.0, [50, 40, 70, 3, 5, 2], [10, 20, 30, 1,
 SEARCH_STARTS = 20
 
 
-def decoupling_zeros(vehicle: Vehicle, Y: np.ndarray, fluid: str, rng: np.random.Generator,
-                     starts: int = SEARCH_STARTS) -> list[np.ndarray]:
+def decoupling_zeros(
+    vehicle: Vehicle,
+    Y: np.ndarray,
+    fluid: str,
+    rng: np.random.Generator,
+    starts: int = SEARCH_STARTS,
+) -> list[np.ndarray]:
     """Unit decoupling fields found by an independent search from random starts."""
     q, _ = np.linalg.qr(Y, mode="complete")
-    span, comp = q[:, : Y.shape[1]], q[:, Y.shape[1]:]
+    span, comp = q[:, : Y.shape[1]], q[:, Y.shape[1] :]
     drag = None if fluid == "ideal" else vehicle.drag
     scale = np.linalg.norm(vehicle.metric, 2) * np.linalg.norm(vehicle.metric_inverse, 2)
 
     def residual(y: np.ndarray) -> np.ndarray:
         V = span @ y
-        return np.concatenate([comp.T @ connection_with_drag(vehicle.metric, drag, V) / scale,
-                               [y @ y - 1.0]])
+        return np.concatenate(
+            [comp.T @ connection_with_drag(vehicle.metric, drag, V) / scale, [y @ y - 1.0]]
+        )
 
     zeros = []
     for _ in range(starts):
         y0 = rng.standard_normal(span.shape[1])
-        sol = least_squares(residual, y0 / np.linalg.norm(y0), xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                            max_nfev=400)
+        sol = least_squares(
+            residual, y0 / np.linalg.norm(y0), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400
+        )
         if np.linalg.norm(sol.fun) < 1e-12:
             zeros.append(span @ sol.x / np.linalg.norm(sol.x))
     return zeros
 
 
-def assert_exact(vehicle: Vehicle, actuators: act.ActuatorSet, fluid: str,
-                 result: DecouplingResult, rng: np.random.Generator) -> None:
+def assert_exact(
+    vehicle: Vehicle,
+    actuators: act.ActuatorSet,
+    fluid: str,
+    result: DecouplingResult,
+    rng: np.random.Generator,
+) -> None:
     for family in result.families:
         assert family.members.shape[0] >= 1, family.description
         for V in family.members:
@@ -63,12 +75,19 @@ def assert_exact(vehicle: Vehicle, actuators: act.ActuatorSet, fluid: str,
             assert not check_candidate(vehicle, actuators, fluid, -family.basis[:, 0]).decoupling  # type: ignore[arg-type]
 
 
-def assert_complete(vehicle: Vehicle, actuators: act.ActuatorSet, fluid: str,
-                    result: DecouplingResult, rng: np.random.Generator) -> int:
+def assert_complete(
+    vehicle: Vehicle,
+    actuators: act.ActuatorSet,
+    fluid: str,
+    result: DecouplingResult,
+    rng: np.random.Generator,
+) -> int:
     zeros = decoupling_zeros(vehicle, actuators.fields, fluid, rng)
     for V in zeros:
         assert any(f.contains(V, tol=1e-6) for f in result.families), (
-            V, [f.description for f in result.families])
+            V,
+            [f.description for f in result.families],
+        )
     return len(zeros)
 
 

@@ -36,11 +36,19 @@ def test_free_motion_is_kirchhoff_for_a_full_metric() -> None:
     def rhs(_t: float, s: np.ndarray) -> np.ndarray:
         R = s[3:12].reshape(3, 3)
         xi = s[12:]
-        return np.concatenate([R @ xi[:3], (R @ _hat(xi[3:])).reshape(-1),
-                               kirchhoff_velocity_rate(G, xi)])
+        return np.concatenate(
+            [R @ xi[:3], (R @ _hat(xi[3:])).reshape(-1), kirchhoff_velocity_rate(G, xi)]
+        )
 
-    ref = solve_ivp(rhs, (0, 3), np.concatenate([[0, 0, 0], np.eye(3).reshape(-1), xi0]),
-                    t_eval=t, rtol=1e-11, atol=1e-12, method="RK45")
+    ref = solve_ivp(
+        rhs,
+        (0, 3),
+        np.concatenate([[0, 0, 0], np.eye(3).reshape(-1), xi0]),
+        t_eval=t,
+        rtol=1e-11,
+        atol=1e-12,
+        method="RK45",
+    )
     assert np.allclose(sim.states[:, 7:], ref.y[12:].T, atol=1e-7)
     assert np.allclose(sim.states[:, :3], ref.y[:3].T, atol=1e-7)
     for k in range(len(t)):
@@ -76,16 +84,26 @@ def test_controls_from_the_connection_reproduce_the_motion() -> None:
         w = xi(_t)
         return np.concatenate([R @ w[:3], (R @ _hat(w[3:])).reshape(-1)])
 
-    ref = solve_ivp(kinematics, (0, 5), np.concatenate([[0, 0, 0], np.eye(3).reshape(-1)]),
-                    t_eval=t, rtol=1e-11, atol=1e-12)
+    ref = solve_ivp(
+        kinematics,
+        (0, 5),
+        np.concatenate([[0, 0, 0], np.eye(3).reshape(-1)]),
+        t_eval=t,
+        rtol=1e-11,
+        atol=1e-12,
+    )
     assert np.allclose(sim.states[:, :3], ref.y[:3].T, atol=1e-7)
 
 
 def test_terminal_surge_speed() -> None:
     v = remus100_paper()
     model = full_model(v)
-    sim = simulate(model, rest_state([0, 0, 0], [1, 0, 0, 0]),
-                   lambda _t: np.array([10.0, 0, 0, 0, 0, 0]), np.linspace(0, 200, 3))
+    sim = simulate(
+        model,
+        rest_state([0, 0, 0], [1, 0, 0, 0]),
+        lambda _t: np.array([10.0, 0, 0, 0, 0, 0]),
+        np.linspace(0, 200, 3),
+    )
     assert np.isclose(sim.states[-1, 7], np.sqrt(10 / 3.9), rtol=1e-6)
 
 
@@ -93,8 +111,13 @@ def test_current_drifts_the_body_with_the_water() -> None:
     v = vehicle_preset("remus100-righting")
     model = full_model(v)
     q = rotation_to_quaternion(so3_exp([0, 0, 0.7]))
-    sim = simulate(model, rest_state([1, 2, 3], q), lambda _t: np.zeros(6),
-                   np.linspace(0, 10, 5), current_ned=[0.3, -0.2, 0.0])
+    sim = simulate(
+        model,
+        rest_state([1, 2, 3], q),
+        lambda _t: np.zeros(6),
+        np.linspace(0, 10, 5),
+        current_ned=[0.3, -0.2, 0.0],
+    )
     assert np.allclose(sim.states[-1, :3], [1 + 3.0, 2 - 2.0, 3], atol=1e-9)
     assert np.allclose(sim.states[:, 7:], 0, atol=1e-12)  # level and at rest in the water
 
@@ -104,11 +127,13 @@ def test_energy_is_conserved_with_restoring_forces_and_no_drag() -> None:
     # (force +W e3) has the potential -W z
     rng = np.random.default_rng(9)
     G = random_spd(rng, condition=10.0)
-    vehicle = Vehicle("heavy", 10.0, G, np.zeros(6), 100.0, 98.0, np.array([0.01, 0, 0.03]),
-                      np.zeros(3))
+    vehicle = Vehicle(
+        "heavy", 10.0, G, np.zeros(6), 100.0, 98.0, np.array([0.01, 0, 0.03]), np.zeros(3)
+    )
     model = full_model(vehicle)
-    x0 = np.concatenate([[0, 0, 0], rotation_to_quaternion(so3_exp([0.4, -0.3, 0.2])),
-                         rng.standard_normal(6) * 0.3])
+    x0 = np.concatenate(
+        [[0, 0, 0], rotation_to_quaternion(so3_exp([0.4, -0.3, 0.2])), rng.standard_normal(6) * 0.3]
+    )
     sim = simulate(model, x0, lambda _t: np.zeros(6), np.linspace(0, 5, 6))
 
     def energy(s: np.ndarray) -> float:
@@ -161,14 +186,26 @@ def test_cvodes_piecewise_polynomial_simulation_is_kirchhoff_with_drag_and_curre
         R = s[3:12].reshape(3, 3)
         xi = s[12:]
         wrench = -D * xi * np.abs(xi) + G @ Y @ control(t)
-        return np.concatenate([R @ xi[:3] + current, (R @ _hat(xi[3:])).reshape(-1),
-                               kirchhoff_velocity_rate(G, xi, wrench)])
+        return np.concatenate(
+            [
+                R @ xi[:3] + current,
+                (R @ _hat(xi[3:])).reshape(-1),
+                kirchhoff_velocity_rate(G, xi, wrench),
+            ]
+        )
 
     s = np.concatenate([x0[:3], quaternion_to_rotation(x0[3:7]).reshape(-1), np.zeros(6)])
     for k in range(3):
         inside = (sim.t_s >= breaks[k]) & (sim.t_s <= breaks[k + 1])
-        ref = solve_ivp(rhs, (breaks[k], breaks[k + 1]), s, t_eval=sim.t_s[inside],
-                        rtol=1e-12, atol=1e-12, method="DOP853")
+        ref = solve_ivp(
+            rhs,
+            (breaks[k], breaks[k + 1]),
+            s,
+            t_eval=sim.t_s[inside],
+            rtol=1e-12,
+            atol=1e-12,
+            method="DOP853",
+        )
         got = sim.states[inside]
         np.testing.assert_allclose(got[:, :3], ref.y[:3].T, atol=1e-7)
         np.testing.assert_allclose(got[:, 7:], ref.y[12:].T, atol=1e-7)

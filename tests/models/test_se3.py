@@ -126,8 +126,9 @@ def test_so3_exp_and_log_agree_with_scipy_including_near_pi(rng: np.random.Gener
 
     axes = rng.standard_normal((200, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    angles = np.concatenate([[0.0, 1e-9, 1e-5], rng.uniform(0, np.pi, 187),
-                             np.pi - np.logspace(-12, -1, 10)])
+    angles = np.concatenate(
+        [[0.0, 1e-9, 1e-5], rng.uniform(0, np.pi, 187), np.pi - np.logspace(-12, -1, 10)]
+    )
     vectors = axes * angles[:, None]
     ours = se3.so3_exp(vectors)
     assert np.allclose(ours, Rotation.from_rotvec(vectors).as_matrix(), atol=1e-14)

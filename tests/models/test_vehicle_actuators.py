@@ -58,8 +58,9 @@ def test_restoring_wrench_matches_fossen() -> None:
     for _ in range(20):
         r_g, r_b = rng.normal(0, 0.05, 3), rng.normal(0, 0.05, 3)
         W, B = 300.0, rng.uniform(280, 320)
-        v = diagonal_vehicle("v", 30.0, np.ones(6), np.zeros(6), weight_n=W, buoyancy_n=B,
-                             cg_m=r_g, cb_m=r_b)
+        v = diagonal_vehicle(
+            "v", 30.0, np.ones(6), np.zeros(6), weight_n=W, buoyancy_n=B, cg_m=r_g, cb_m=r_b
+        )
         phi, theta, psi = rng.uniform(-1.2, 1.2, 3)
         ours = v.restoring_wrench(euler_zyx_to_rotation(phi, theta, psi))
         assert np.allclose(ours, fossen_restoring(W, B, r_g, r_b, phi, theta), atol=1e-12)
@@ -102,8 +103,9 @@ def test_torpedo_fields_match_the_papers_formulas() -> None:
     assert np.allclose(Y[:, 1], [1 / m1, 0, 0, 0, phi / j2, 0], atol=1e-15)
     assert np.allclose(Y[:, 2], [1 / m1, 0, 0, 0, 0, psi / j3], atol=1e-15)
     assert np.allclose(Y[:, 3], [1 / m1, 0, 0, -theta / j1, 0, 0], atol=1e-15)
-    T5 = act.torpedo_inputs(v, "torpedo-surge-rudder", rudder_angle_rad=alpha,
-                            rudder_arm_m=d).fields[:, 1]
+    T5 = act.torpedo_inputs(
+        v, "torpedo-surge-rudder", rudder_angle_rad=alpha, rudder_arm_m=d
+    ).fields[:, 1]
     paper = [np.cos(alpha) / m1, np.sin(alpha) / m2, 0, 0, 0, -d * np.sin(alpha) / j3]
     assert np.allclose(T5, paper, atol=1e-15)
 

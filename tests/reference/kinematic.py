@@ -13,8 +13,14 @@ from models.se3 import se3_distance, se3_exp
 from models.vehicle import Vehicle
 
 
-def follow(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, V: np.ndarray,
-           duration_s: float, samples: int = 21) -> tuple[float, float, float]:
+def follow(
+    vehicle: Vehicle,
+    actuators: ActuatorSet,
+    fluid: str,
+    V: np.ndarray,
+    duration_s: float,
+    samples: int = 21,
+) -> tuple[float, float, float]:
     """Simulate the motion ``exp(s(t) V)``, ``s`` cubic from 0 to 1 over ``duration_s``.
 
     Returns the final position error (m), attitude error (rad) against ``exp(V)``, and
@@ -43,7 +49,8 @@ def follow(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, V: np.ndarray,
         np.linalg.norm(Y @ control(x) - wanted(x)) / max(np.linalg.norm(wanted(x)), 1e-300)
         for x in t[1:-1]
     )
-    sim = simulate(DynamicsModel(vehicle, actuators), rest_state([0, 0, 0], [1, 0, 0, 0]),
-                   control, t)
+    sim = simulate(
+        DynamicsModel(vehicle, actuators), rest_state([0, 0, 0], [1, 0, 0, 0]), control, t
+    )
     dp, da = se3_distance(state_pose(sim.states[-1]), se3_exp(V))
     return dp, da, float(residual)

@@ -36,15 +36,22 @@ FALSE_CLAIMS = {
     (1, 2, 3, 5, 6): [{1, 2, 3}],
 }
 OMISSIONS = {
-    (1, 2, 4, 5), (1, 3, 4, 6), (2, 3, 5, 6),  # two mixed planes each
+    (1, 2, 4, 5),
+    (1, 3, 4, 6),
+    (2, 3, 5, 6),  # two mixed planes each
     # five inputs: a quadric cone, larger than the union of the listed subspaces
-    (1, 2, 3, 4, 5), (1, 2, 3, 4, 6), (1, 2, 3, 5, 6),
-    (1, 2, 4, 5, 6), (1, 3, 4, 5, 6), (2, 3, 4, 5, 6),
+    (1, 2, 3, 4, 5),
+    (1, 2, 3, 4, 6),
+    (1, 2, 3, 5, 6),
+    (1, 2, 4, 5, 6),
+    (1, 3, 4, 5, 6),
+    (2, 3, 4, 5, 6),
 }
 
 
-def disagreements(vehicle: Vehicle, subset: tuple[int, ...],
-                  claims: list[frozenset[int]]) -> tuple[list[set[int]], bool]:
+def disagreements(
+    vehicle: Vehicle, subset: tuple[int, ...], claims: list[frozenset[int]]
+) -> tuple[list[set[int]], bool]:
     rng = np.random.default_rng(len(subset))
     actuators = act.coordinate_inputs(vehicle, subset)
     Ginv = np.linalg.inv(vehicle.metric)
@@ -94,8 +101,9 @@ def test_omitted_planes_of_two_translations_two_rotations() -> None:
         ([40, 40, 40, 3, 5, 2], (1, 2, 3, 6), [{1, 2, 3, 6}]),
     ],
 )
-def test_symmetric_metrics_named_by_the_paper(metric: list[float], subset: tuple[int, ...],
-                                              claimed: list[set[int]]) -> None:
+def test_symmetric_metrics_named_by_the_paper(
+    metric: list[float], subset: tuple[int, ...], claimed: list[set[int]]
+) -> None:
     vehicle = diagonal_vehicle("sym", 30.0, metric, [1] * 6)
     false, omitted = disagreements(vehicle, subset, [frozenset(c) for c in claimed])
     assert false == [] and not omitted

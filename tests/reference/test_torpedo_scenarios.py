@@ -24,7 +24,8 @@ def spans(result, *axes: int) -> bool:  # type: ignore[no-untyped-def]
     """Some subspace family is exactly the span of these coordinate axes (0-based)."""
     target = np.eye(6)[:, list(axes)]
     return any(
-        f.kind == "subspace" and f.dimension == len(axes)
+        f.kind == "subspace"
+        and f.dimension == len(axes)
         and np.allclose(f.basis @ f.basis.T, target @ target.T, atol=1e-9)
         for f in result.families
     )

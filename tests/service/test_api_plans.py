@@ -91,16 +91,16 @@ def test_samples_are_bounded(settings: Settings) -> None:
         body = straight_plan()
         body["sample_dt_s"] = 0.001
         r = test_client.post("/v1/plans", json=body)
+        assert r.status_code == 200, r.text
         # the grid is coarsened to the bound (plus the segments' end points), and the
-        # client flies that coarse reference: 20 samples over 15 s end 3 cm off
-        # (measured 0.032 m), beyond the 1 cm tolerance, so the plan is unflyable
-        assert r.status_code == 422, r.text
-        problem = r.json()
-        assert problem["type"] == "/problems/unflyable-plan"
-        plan = problem["plan"]
-        assert plan["status"] == "unflyable" and plan["segments"]
+        # client flies that coarse reference: 20 samples over 15 s are 2.7 cm off at the
+        # reference's end (measured 0.027 m) and settle to 6 mm within 2 s at rest
+        plan = r.json()
         assert len(plan["samples"]["t_s"]) <= 20 + len(plan["segments"]) + 1
         assert plan["sample_dt_s"] > 0.5
+        nominal = plan["verification"]["closed_loop"]["cases"][0]
+        assert 0.01 < nominal["end_position_error_m"] < 0.1
+        assert nominal["final_position_error_m"] < 0.01
 
 
 def test_plans_in_solver_processes(settings: Settings) -> None:

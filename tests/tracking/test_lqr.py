@@ -1,0 +1,110 @@
+"""The finite-horizon LQR: a long horizon on a time-invariant system gives the DARE's
+gain, the doubling algorithm is the recursion's 1024-step cost, and a neutral
+uncontrollable mode does not make the sweep blow up."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+from models.actuators import coordinate_inputs, torpedo_inputs
+from models.plant import Plant
+from models.vehicle import remus100_paper
+from tracking.linearisation import error_jacobians, zero_order_hold
+from tracking.lqr import TrackingWeights, hold_cost, reachable_subspace, riccati_sweep
+
+H = 0.05  # s
+
+
+def _straight_run(plant: Plant, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ZOH step of the error dynamics along a steady surge (time-invariant: the
+    linearisation depends on the velocity only, not on the position)."""
+    x = np.array([0, 0, 0, 1, 0, 0, 0, speed, 0, 0, 0, 0, 0.0])
+    drag = plant.vehicle.drag[0] * speed**2
+    u = np.zeros(plant.actuators.size)
+    u[0] = drag / plant.vehicle.metric[0, 0] / plant.actuators.fields[0, 0]
+    A, B = error_jacobians(plant.dynamics, x[None, :], u[None, :])
+    Phi, Gamma = zero_order_hold(A, B, np.array([H]))
+    return Phi[0], Gamma[0]
+
+
+def test_long_horizon_gain_converges_to_the_dare_gain() -> None:
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, coordinate_inputs(vehicle, (1, 2, 3, 4, 5, 6)))
+    Phi, Gamma = _straight_run(plant, 1.5)
+    w = TrackingWeights()
+    Q, R = w.state_weight, np.full(6, 1 / 20.0**2)
+    steps = 2000  # 100 s: the slowest closed-loop mode is far faster than that
+    gains, P0 = riccati_sweep(
+        np.repeat(Phi[None], steps, axis=0),
+        np.repeat(Gamma[None], steps, axis=0),
+        np.full(steps, H),
+        Q,
+        R,
+        np.zeros((12, 12)),
+    )
+    P = solve_discrete_are(Phi, Gamma, np.diag(Q * H), np.diag(R * H))
+    K = np.linalg.solve(np.diag(R * H) + Gamma.T @ P @ Gamma, Gamma.T @ P @ Phi)
+    # the recursion converges geometrically: measured 1e-13 relative after 2000 steps
+    np.testing.assert_allclose(gains[0], K, rtol=1e-8, atol=1e-8 * np.abs(K).max())
+    np.testing.assert_allclose(P0, P, rtol=1e-8, atol=1e-8 * np.abs(P).max())
+    # and the doubling algorithm (1024 steps) gives the same cost-to-go
+    np.testing.assert_allclose(
+        hold_cost(Phi, Gamma, Q * H, R * H), P, rtol=1e-7, atol=1e-7 * np.abs(P).max()
+    )
+
+
+def test_doubling_is_the_recursion_with_an_uncontrollable_neutral_mode() -> None:
+    # surge and rudder at rest: roll, pitch and depth are uncontrollable and neutral; the
+    # DARE has no stabilising solution, the 1024-step cost-to-go still exists
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"))
+    Phi, Gamma = _straight_run(plant, 0.0)
+    Q, R = TrackingWeights().state_weight, np.full(2, 1 / 10.0**2)
+    steps = 1024
+    _, P_sweep = riccati_sweep(
+        np.repeat(Phi[None], steps, axis=0),
+        np.repeat(Gamma[None], steps, axis=0),
+        np.full(steps, H),
+        Q,
+        R,
+        np.zeros((12, 12)),
+    )
+    P = hold_cost(Phi, Gamma, Q * H, R * H)
+    assert np.all(np.isfinite(P))
+    np.testing.assert_allclose(P, P_sweep, rtol=1e-8, atol=1e-8 * np.abs(P_sweep).max())
+    # the uncontrollable depth only accumulates its running cost, exactly 1024 steps of it
+    # (no input moves it and at rest nothing couples it): the horizon, not a blow-up
+    assert P[2, 2] == pytest.approx(steps * Q[2] * H, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("inputs", "dimension"),
+    [
+        # planar: x, y, yaw and u, v, r; depth, roll and pitch (Munk-unstable) are not
+        ("torpedo-surge-rudder", 6),
+        # roll has no input (C_G = C_B): roll and roll rate are not; and with torques
+        # but no side force, v' = -(m1 u / m2) r conserves (m1 u / m2) yaw + v (and the
+        # same for pitch and heave) at first order: 8, not 10
+        ("torpedo-surge-pitch-yaw", 8),
+        ((1, 2, 3, 4, 5, 6), 12),
+    ],
+)
+def test_reachable_subspace_of_a_straight_run(inputs: object, dimension: int) -> None:
+    vehicle = remus100_paper()
+    actuators = (
+        torpedo_inputs(vehicle, inputs)  # type: ignore[arg-type]
+        if isinstance(inputs, str)
+        else coordinate_inputs(vehicle, inputs)  # type: ignore[arg-type]
+    )
+    plant = Plant(vehicle, actuators)
+    x = np.array([0, 0, 0, 1, 0, 0, 0, 1.5, 0, 0, 0, 0, 0.0])
+    A, B = error_jacobians(plant.dynamics, x[None, :], np.zeros((1, actuators.size)))
+    T = reachable_subspace(A, B)
+    assert T.shape == (12, dimension)
+    np.testing.assert_allclose(T.T @ T, np.eye(dimension), atol=1e-12)
+    # invariant under A and holding B: the projections leave nothing outside
+    outside = np.eye(12) - T @ T.T
+    assert np.abs(outside @ B[0]).max() < 1e-12
+    assert np.abs(outside @ A[0] @ T).max() < 1e-9 * np.abs(A[0]).max()
