@@ -36,7 +36,9 @@ from models.actuators import torpedo_inputs
 from models.dynamics import rest_state
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import remus100_paper
-from ocp.collocation import RefineOptions, clear_cache, refine
+from ocp.cache import clear_cache
+from ocp.driver import refine
+from ocp.options import RefineOptions
 from ocp.problem import Horizon, RefinementProblem
 from ocp.solution import RefinementResult
 

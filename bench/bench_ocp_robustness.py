@@ -34,7 +34,8 @@ from models.actuators import coordinate_inputs, torpedo_inputs
 from models.dynamics import rest_state
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import remus100_paper, remus100_righting
-from ocp.collocation import RefineOptions, SolverName, refine
+from ocp.driver import refine
+from ocp.options import RefineOptions, SolverName
 from ocp.problem import Horizon, PathLimits, RefinementProblem
 
 INTERVALS = 50  # the library's default; --intervals changes it

@@ -1,12 +1,15 @@
 """Direct-collocation refinement of motions on the full forced dynamics.
 
-``ocp.problem`` is the spec, ``ocp.collocation`` the transcription (``casadi.Opti``)
-with its structure cache and the entry point :func:`refine`, ``ocp.solution`` the
-result.  ``refine(problem, options, warm_start=None)`` takes and returns picklable
-objects, so it can run in a worker process.
+``ocp.problem`` is the spec, ``ocp.nlp`` the transcription (``casadi.Opti``) with
+its structure cache (``ocp.cache``), ``ocp.driver`` the entry point :func:`refine`,
+``ocp.solution`` the result (``ocp.collocation`` lists the modules).
+``refine(problem, options, warm_start=None)`` takes and returns picklable objects, so
+it can run in a worker process.
 """
 
-from ocp.collocation import RefineOptions, clear_cache, refine
+from ocp.cache import clear_cache
+from ocp.driver import refine
+from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
 

@@ -42,7 +42,7 @@ def run_decoupling_task(request: JSON) -> JSON:
 def run_refinement_task(request: JSON) -> JSON:
     import multiprocessing
 
-    from ocp.collocation import set_fatrop_guard
+    from ocp.fatrop_guard import set_fatrop_guard
     from service.commands.refine import run_refine
     from service.cpu_budget import process_cpu_budget
     from service.jobs import SOLVER_PROCESS_NAME

@@ -4,7 +4,7 @@
 into an :class:`ocp.problem.RefinementProblem` (and the kinematic plan used as warm
 start, if any); :func:`run_refine` serves the request; :func:`refine_response` turns a
 :class:`ocp.solution.RefinementResult` into its JSON schema.  The HTTP service runs
-:func:`ocp.collocation.refine` in a process pool on the same problem.
+:func:`ocp.driver.refine` in a process pool on the same problem.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ from models.dynamics import rest_state
 from models.se3 import rotation_to_quaternion, se3_distance
 from models.trajectory import Trajectory
 from models.vehicle import ModelError
-from ocp.collocation import RefineOptions, refine, refine_from_both
+from ocp.driver import refine, refine_from_both
+from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
 from service.adapter import DomainError, to_actuators, to_pose, to_vehicle

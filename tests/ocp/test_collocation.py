@@ -12,16 +12,13 @@ from models.actuators import coordinate_inputs, torpedo_inputs
 from models.dynamics import rest_state
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import diagonal_vehicle, remus100_paper, remus100_righting
-from ocp.collocation import (
-    CollocationScheme,
-    RefineOptions,
-    cached_nlp,
-    clear_cache,
-    initial_guess,
-    refine,
-    structure_key,
-)
+from ocp.cache import cached_nlp, clear_cache
+from ocp.driver import refine
+from ocp.guess import initial_guess
+from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
+from ocp.scheme import CollocationScheme
+from ocp.structure import structure_key
 
 LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
 M1 = 31.43

@@ -12,7 +12,11 @@ import pytest
 from models.actuators import coordinate_inputs
 from models.dynamics import rest_state
 from models.vehicle import remus100_paper, remus100_righting
-from ocp.collocation import GOAL_ROW_NAMES, RefineOptions, cached_nlp, initial_guess, refine
+from ocp.cache import cached_nlp
+from ocp.driver import refine
+from ocp.guess import initial_guess
+from ocp.nlp import GOAL_ROW_NAMES
+from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
 from tests.ocp.test_collocation import LEVEL, M1, surge
 from tests.reference.test_ocp_reference import depth_problem, turnaround_problem

@@ -14,7 +14,7 @@ import pytest
 import scipy.sparse
 import scipy.sparse.linalg
 
-from ocp.collocation import RefineOptions
+from ocp.options import RefineOptions
 from ocp.problem import PathLimits
 from tests.ocp.test_collocation import surge
 from tests.ocp.test_fatrop import (

@@ -32,7 +32,8 @@ from models.se3 import (
     rotation_to_quaternion,
 )
 from models.vehicle import diagonal_vehicle, remus100_paper, remus100_righting
-from ocp.collocation import RefineOptions, refine, refine_from_both
+from ocp.driver import refine, refine_from_both
+from ocp.options import RefineOptions
 from ocp.problem import Horizon, RefinementProblem
 
 LEVEL = rotation_to_quaternion(np.eye(3))

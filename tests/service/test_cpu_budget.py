@@ -13,7 +13,9 @@ from typing import Any
 
 import pytest
 
-from ocp.collocation import RefineOptions, refine, set_fatrop_guard
+from ocp.driver import refine
+from ocp.fatrop_guard import set_fatrop_guard
+from ocp.options import RefineOptions
 from service.cpu_budget import CPU_LIMIT_EXIT_CODE, process_cpu_budget, process_cpu_seconds
 from service.jobs import FAILED, SUCCEEDED, JobStore
 from tests.ocp.test_collocation import surge

@@ -1,0 +1,193 @@
+"""The entry points of a refinement: :func:`refine` (one solve, with IPOPT's fallback
+scaling) and :func:`refine_from_both` (from the kinematic plan and the straight line,
+the better kept).  Picklable in, picklable out, so either can run in a worker process."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from models.trajectory import Trajectory
+from ocp.cache import cached_nlp
+from ocp.fatrop_guard import fatrop_guard
+from ocp.guess import initial_guess
+from ocp.nlp import GOAL_ROW_NAMES, RawSolution
+from ocp.options import RefineOptions
+from ocp.problem import RefinementProblem
+from ocp.sampling import dense_trajectory, grid_trajectory
+from ocp.solution import RefinementResult, RefinementStatus, classify_status
+from ocp.verification import quaternion_norm_error, resimulate
+
+RESIMULATION_NOTE_M = 0.1  # above this final miss, the result says why it may happen
+
+
+def refine(
+    problem: RefinementProblem,
+    options: RefineOptions | None = None,
+    warm_start: Trajectory | None = None,
+) -> RefinementResult:
+    """Solve the refinement OCP; picklable in, picklable out, never raises on an
+    infeasible or failed solve (the status says what happened).
+
+    The built NLP is taken from the per-process cache when its structure was seen
+    before (``cache_hit``; ``build_time_s`` is then 0).  An IPOPT solve that ends at
+    its iteration limit or fails is repeated once with the other MUMPS scaling
+    (:attr:`RefineOptions.ipopt_fallback_scaling`), and the better result kept, with a
+    note."""
+    options = options or RefineOptions()
+    notes: list[str] = []
+    nlp, hit = cached_nlp(problem, options)
+    guess = initial_guess(problem, options, warm_start)
+
+    def solve(opts: RefineOptions) -> tuple[RawSolution, RefinementStatus]:
+        with nlp.lock:
+            raw = nlp.solve(problem, guess, opts)
+        status = classify_status(
+            opts.solver,
+            raw.solver_status,
+            raw.max_violation,
+            opts.violation_tolerance,
+            iterations=raw.iterations,
+            max_iterations=opts.max_iterations,
+            elapsed_s=raw.solve_time_s,
+            max_cpu_s=opts.max_cpu_s,
+        )
+        return raw, status
+
+    raw, status = solve(options)
+    construction_s, solve_time_s = raw.construction_s, raw.solve_time_s
+    fallback = options.ipopt_fallback_scaling
+    if (
+        options.solver == "ipopt"
+        and status in ("iteration_limit", "failed")
+        and fallback is not None
+        and fallback != options.ipopt_mumps_scaling
+    ):
+        used = options
+        options = replace(options, ipopt_mumps_scaling=fallback)
+        again, again_status = solve(options)
+        construction_s += again.construction_s
+        solve_time_s += again.solve_time_s
+        first = f"{status} ({raw.solver_status}) after {raw.iterations} iterations"
+        if _rank(again_status, again.objective) < _rank(status, raw.objective):
+            kept = f"kept the second: {again_status} after {again.iterations} iterations"
+            raw, status = again, again_status
+        else:
+            kept = f"kept the first (the second: {again_status} after {again.iterations})"
+            options = used
+        notes.append(
+            f"IPOPT with MUMPS scaling {used.ipopt_mumps_scaling} ended {first}; solved "
+            f"again from the same guess with scaling {fallback} and {kept} "
+            "(solve_time_s counts both)"
+        )
+    solver_hit = construction_s == 0.0
+    build_time_s = (0.0 if hit else nlp.transcription_time_s) + construction_s
+    if options.solver == "fatrop" and fatrop_guard() is None:
+        notes.append(
+            f"max_cpu_s ({options.max_cpu_s:g} s) does not bound a FATROP solve: FATROP has no "
+            f"time limit and casadi's plugin calls no iteration callback; max_iterations "
+            f"({options.max_iterations}) does"
+        )
+    elif options.solver == "fatrop":
+        notes.append(
+            f"max_cpu_s ({options.max_cpu_s:g} s) bounded this FATROP solve from outside: "
+            "FATROP has no time limit of its own, so its process would have been stopped "
+            "past that CPU time, with no iterate returned"
+        )
+    if raw.free_goal_rows:
+        names = ", ".join(GOAL_ROW_NAMES[i] for i in raw.free_goal_rows)
+        notes.append(
+            f"FATROP: the goal conditions on {names} depend linearly on the other equations "
+            "at the initial guess (the inputs cannot move them to first order); they were "
+            "solved as unbounded rows and are checked in max_violation"
+        )
+    point = raw.guess
+    grid = grid_trajectory(point)
+    dense = dense_trajectory(point, nlp.collocation, options.sample_dt_s)
+    verification = None
+    finite = all(
+        np.all(np.isfinite(a)) for a in (point.states, point.collocation_states, point.controls)
+    )
+    if options.verify and finite and status != "infeasible":
+        verification = resimulate(problem, point)
+        miss = verification.final_position_error_m
+        if not miss <= RESIMULATION_NOTE_M:
+            notes.append(
+                f"the open-loop re-simulation ends {miss:.3g} m from the goal: straight runs "
+                "of a torpedo are open-loop unstable (Munk moment), so any error of the "
+                "open-loop controls, of the collocation or of rounding, grows exponentially "
+                "with the distance run; more intervals help on short runs only, long ones "
+                "need feedback (docs/ocp.md)"
+            )
+    elif not finite:
+        notes.append("the solver returned non-finite values; no re-simulation")
+    q_error = quaternion_norm_error(point) if finite else float("nan")
+    return RefinementResult(
+        status=status,
+        solver_status=raw.solver_status,
+        solver=options.solver,
+        solver_options=options.solver_settings(),
+        objective=raw.objective,
+        iterations=raw.iterations,
+        build_time_s=build_time_s,
+        solve_time_s=solve_time_s,
+        cache_hit=hit and solver_hit,
+        max_violation=raw.max_violation,
+        horizon_s=point.horizon_s,
+        grid=grid,
+        dense=dense,
+        verification=verification,
+        max_quaternion_norm_error=q_error,
+        warm_started=warm_start is not None,
+        intervals=options.intervals,
+        degree=options.degree,
+        scheme=options.scheme,
+        notes=tuple(notes),
+    )
+
+
+def _rank(status: str, objective: float) -> tuple[int, float]:
+    """Order of results: solved first, then the lower objective (NaN last)."""
+    return (0 if status == "solved" else 1, objective if np.isfinite(objective) else math.inf)
+
+
+def refine_from_both(
+    problem: RefinementProblem,
+    options: RefineOptions | None,
+    warm_start: Trajectory,
+) -> RefinementResult:
+    """Solve from the kinematic plan and from the straight line, and keep the better:
+    a solved result over an unsolved one, then the lower objective.
+
+    Why: the OCP is non-convex, and a kinematic plan can sit in the basin of a poor
+    local optimum.  The surge-and-rudder turn-around is the case in point: its exact
+    kinematic turns run in reverse (the only decoupling turns in the viscous fluid),
+    and warm-started from them IPOPT settles on a reversing manoeuvre of energy 3.6,
+    where the straight-line start finds a forward one of 1.5.  Both solves share the
+    cached NLP and solver; the time is about twice one solve, reported in
+    ``solve_time_s``, and ``options.max_cpu_s`` bounds each solve (a limit that
+    changed between the two would build a second solver: IPOPT takes its options at
+    construction)."""
+    from_plan = refine(problem, options, warm_start=warm_start)
+    straight = refine(problem, options, warm_start=None)
+
+    plan_first = _rank(from_plan.status, from_plan.objective) <= _rank(
+        straight.status, straight.objective
+    )
+    best, other = (from_plan, straight) if plan_first else (straight, from_plan)
+    kept = "the kinematic plan" if best is from_plan else "the straight line"
+    note = (
+        f"solved from both initial guesses, kept the one from {kept}: objective "
+        f"{best.objective:.6g} ({best.status}) against {other.objective:.6g} ({other.status})"
+    )
+    return replace(
+        best,
+        solve_time_s=from_plan.solve_time_s + straight.solve_time_s,
+        build_time_s=from_plan.build_time_s + straight.build_time_s,
+        notes=(*best.notes, note),
+    )
+
+
+__all__ = ["refine", "refine_from_both"]
