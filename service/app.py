@@ -20,15 +20,16 @@ from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
+from service.backends import create_backend
 from service.cache import ResultCache
 from service.errors import install_error_handlers
-from service.jobs import Job, JobManager, JobStore
+from service.jobs import Job, JobStore
 from service.metrics import Metrics
 from service.observability import BodyLimitMiddleware, RequestContextMiddleware
 from service.pool import SolvePool
 from service.responses import SafeJSONResponse
 from service.settings import Settings, get_settings
-from service.tasks import refinement_error
+from service.tasks import job_tasks, refinement_error
 
 logger = logging.getLogger("service.app")
 
@@ -55,8 +56,8 @@ ROUTERS = (
     "exports",
 )
 
-# Job kinds and the task each runs in a solver process.
-TASKS: dict[str, str] = {"refinement": "service.tasks:run_refinement_task"}
+# Job kinds and the task each runs (service.tasks.JOB_TASKS, the registry).
+TASKS: dict[str, str] = job_tasks()
 
 
 def available_routers() -> list[Any]:
@@ -97,10 +98,10 @@ def create_app(
     settings: Settings | None = None, *, tasks: Mapping[str, str] | None = None
 ) -> FastAPI:
     """A new app.  ``settings`` default to :func:`get_settings`; ``tasks`` (job kind to
-    ``"module:function"``) to :data:`TASKS`."""
+    ``"module:function"``) to the registry plus ``settings.extra_job_tasks``."""
     settings = settings if settings is not None else get_settings()
     metrics = Metrics()
-    job_tasks = dict(TASKS if tasks is None else tasks)
+    kinds = dict(job_tasks(settings.extra_job_tasks) if tasks is None else tasks)
 
     def observe_job(job: Job, seconds: float) -> None:
         status = job.state
@@ -115,17 +116,7 @@ def create_app(
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         current = app.dependency_overrides.get(get_settings, get_settings)()
         store = JobStore(current.db_path)
-        manager = JobManager(
-            store,
-            job_tasks,
-            workers=current.workers,
-            time_limit_s=current.job_time_limit_s,
-            rerun_interrupted=current.rerun_interrupted_jobs,
-            max_attempts=current.max_job_attempts,
-            on_finished=observe_job,
-            judge=judge_job,
-            retention_s=current.job_retention_days * 86400.0,
-        )
+        manager = create_backend(current, store, kinds, on_finished=observe_job, judge=judge_job)
         manager.start()
         solves = SolvePool(current.plan_workers)
         solves.start()
@@ -133,7 +124,11 @@ def create_app(
         app.state.solves = solves
         logger.info(
             "service started",
-            extra={"db_path": str(current.db_path), "workers": current.workers},
+            extra={
+                "db_path": str(current.db_path),
+                "jobs_backend": manager.name,
+                "workers": current.workers,
+            },
         )
         try:
             yield

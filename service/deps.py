@@ -1,4 +1,4 @@
-"""Request dependencies (``Annotated`` aliases): settings and the job manager."""
+"""Request dependencies (``Annotated`` aliases): settings and the job backend."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from fastapi import Depends, Request
 
 from service.cache import ResultCache
 from service.errors import Unavailable
-from service.jobs import JobManager
+from service.jobs import JobBackend
 from service.metrics import Metrics
 from service.pool import SolvePool
 from service.settings import Settings, get_settings
@@ -16,8 +16,8 @@ from service.settings import Settings, get_settings
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
-def get_jobs(request: Request) -> JobManager:
-    manager: JobManager | None = getattr(request.app.state, "jobs", None)
+def get_jobs(request: Request) -> JobBackend:
+    manager: JobBackend | None = getattr(request.app.state, "jobs", None)
     if manager is None or not manager.started:
         raise Unavailable("the job store is not running")
     return manager
@@ -36,7 +36,7 @@ def get_solves(request: Request) -> SolvePool:
 
 
 SolvesDep = Annotated[SolvePool, Depends(get_solves)]
-JobsDep = Annotated[JobManager, Depends(get_jobs)]
+JobsDep = Annotated[JobBackend, Depends(get_jobs)]
 MetricsDep = Annotated[Metrics, Depends(get_metrics)]
 
 

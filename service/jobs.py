@@ -1,41 +1,32 @@
-"""Asynchronous jobs: a SQLite store and a pool of solver processes.
+"""Asynchronous jobs: the service's own record of them, and the interface to the engines.
 
-A job is acknowledged (``202``) only once its row is committed, so it survives a
-restart of the server: at start-up, jobs still ``queued`` are queued again, and
-jobs found ``running`` (the server died under them) are run again while they have
-attempts left, or marked ``failed`` with the reason.
+The record is a SQLite table (:class:`JobStore`) owned by the API process.  A job is
+acknowledged (``202``) only once its row is committed, so it survives a restart of
+the server.  Its states (queued, running, succeeded, failed, cancelled) and its
+errors (the members of an RFC 9457 problem) are the same whichever engine runs it.
 
-Solves run in worker processes (``spawn``ed, one per slot), never on the event
-loop nor in the server's threads: one dispatcher thread per slot hands a job to
-its process and watches it.  A job that exceeds its time limit, or is cancelled
-while running, has its process killed and replaced, which is the only way to stop
-a solver stuck in compiled code.  Tasks are named by ``"module:function"``; a task
-takes the stored request (JSON) and returns the result (JSON), and raises an
-exception with ``field`` and ``reason`` (``DomainError``, ``ModelError``) for a
-request it cannot serve.
+:class:`JobBackend` is the one interface the API and the CLI use: submit, get,
+list, counts, cancel, wait, shut down.  Two engines implement it
+(:mod:`service.backends`): ``embedded``, a pool of solver processes on this
+machine (the default), and ``celery``, workers anywhere that reach a Redis broker.
+A job kind names a task, ``"module:function"``, which takes the stored request
+(JSON) and returns the result (JSON); nothing in an engine is specific to a kind.
 """
 
 from __future__ import annotations
 
 import asyncio
-import importlib
 import json
 import logging
-import multiprocessing
-import queue
 import sqlite3
 import threading
 import time
-import traceback
 import uuid
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
-from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
-
-from service.cpu_budget import CPU_LIMIT_EXIT_CODE
 
 logger = logging.getLogger("service.jobs")
 
@@ -54,7 +45,9 @@ JSON = dict[str, Any]
 
 @dataclass(frozen=True)
 class Job:
-    """One row of the store.  ``error`` is ``{"detail": str, "field": str | None}``."""
+    """One row of the store.  ``error`` is ``{"type": str, "detail": str, "field": str |
+    None}``; ``worker`` names where the latest run ran (engine-specific, for operators);
+    ``dispatched_at`` is when the job was handed to its engine's queue."""
 
     id: str
     kind: str
@@ -66,6 +59,8 @@ class Job:
     created_at: float
     started_at: float | None
     finished_at: float | None
+    worker: str | None = None
+    dispatched_at: float | None = None
 
     @property
     def finished(self) -> bool:
@@ -87,10 +82,14 @@ CREATE TABLE IF NOT EXISTS jobs (
     attempts INTEGER NOT NULL DEFAULT 0,
     created_at REAL NOT NULL,
     started_at REAL,
-    finished_at REAL
+    finished_at REAL,
+    worker TEXT,
+    dispatched_at REAL
 );
 CREATE INDEX IF NOT EXISTS jobs_state ON jobs (state, created_at);
 """
+# Columns added since the first release, for stores created before them.
+_ADDED_COLUMNS = {"worker": "TEXT", "dispatched_at": "REAL"}
 
 
 def _loads(text: str | None) -> JSON | None:
@@ -115,6 +114,10 @@ class JobStore:
             ) from exc
         self._db.execute("PRAGMA synchronous=FULL")  # a 202 survives a power cut too
         self._db.executescript(_SCHEMA)
+        present = {row[1] for row in self._db.execute("PRAGMA table_info(jobs)")}
+        for column, sql_type in _ADDED_COLUMNS.items():
+            if column not in present:
+                self._db.execute(f"ALTER TABLE jobs ADD COLUMN {column} {sql_type}")
 
     @contextmanager
     def _cursor(self) -> Iterator[sqlite3.Cursor]:
@@ -142,10 +145,13 @@ class JobStore:
             created_at=row[7],
             started_at=row[8],
             finished_at=row[9],
+            worker=row[10],
+            dispatched_at=row[11],
         )
 
     _COLUMNS = (
-        "id, kind, state, request, result, error, attempts, created_at, started_at, finished_at"
+        "id, kind, state, request, result, error, attempts, created_at, started_at, finished_at, "
+        "worker, dispatched_at"
     )
 
     def create(self, kind: str, request: JSON) -> Job:
@@ -203,15 +209,32 @@ class JobStore:
             )
             return int(cur.rowcount)
 
-    def mark_running(self, job_id: str) -> bool:
-        """``queued`` -> ``running``, counting an attempt; False if it was not queued."""
+    def mark_running(self, job_id: str, worker: str | None = None) -> bool:
+        """``queued`` -> ``running`` on ``worker``, counting an attempt; False if it was
+        not queued."""
         with self._cursor() as cur:
             cur.execute(
-                "UPDATE jobs SET state = ?, attempts = attempts + 1, started_at = ? "
+                "UPDATE jobs SET state = ?, attempts = attempts + 1, started_at = ?, worker = ? "
                 "WHERE id = ? AND state = ?",
-                (RUNNING, time.time(), job_id, QUEUED),
+                (RUNNING, time.time(), worker, job_id, QUEUED),
             )
             return cur.rowcount == 1
+
+    def record_start(self, job_id: str, attempt: int, worker: str | None) -> bool:
+        """An engine reports run ``attempt`` (1, 2, ...) of an unfinished job started on
+        ``worker``: ``running``, with ``attempts`` at least ``attempt``."""
+        with self._cursor() as cur:
+            cur.execute(
+                "UPDATE jobs SET state = ?, attempts = MAX(attempts, ?), started_at = ?, "
+                "worker = ? WHERE id = ? AND state IN (?, ?)",
+                (RUNNING, attempt, time.time(), worker, job_id, QUEUED, RUNNING),
+            )
+            return cur.rowcount == 1
+
+    def mark_dispatched(self, job_id: str) -> None:
+        """The job's message is in its engine's queue (a restart need not send it again)."""
+        with self._cursor() as cur:
+            cur.execute("UPDATE jobs SET dispatched_at = ? WHERE id = ?", (time.time(), job_id))
 
     def requeue(self, job_id: str) -> None:
         with self._cursor() as cur:
@@ -244,126 +267,36 @@ class JobStore:
 
 
 # =============================================================================
-# Worker process
-# =============================================================================
-
-
-def resolve_task(path: str) -> Callable[[JSON], JSON]:
-    """``"package.module:function"`` to the function."""
-    module_name, _, name = path.partition(":")
-    function: Callable[[JSON], JSON] = getattr(importlib.import_module(module_name), name)
-    return function
-
-
-def _worker_main(conn: Connection, tasks: Mapping[str, str]) -> None:
-    """Loop of a solver process: receive ``(kind, request[, options])``, send
-    ``(outcome, payload)``: ``("ok", result)``, ``("domain", {detail, field, reason})``
-    or ``("error", {detail, field, traceback})``."""
-    for path in tasks.values():  # import the solvers before the first job arrives
-        try:
-            resolve_task(path)
-        except Exception:  # noqa: BLE001 - reported when a job of that kind runs
-            pass
-    while True:
-        try:
-            message = conn.recv()
-        except (EOFError, KeyboardInterrupt):
-            return
-        if message is None:
-            return
-        kind, request, *rest = message
-        options: JSON = rest[0] if rest else {}
-        try:
-            result = resolve_task(tasks[kind])(request, **options)
-        except Exception as exc:  # noqa: BLE001 - every failure is reported to the job
-            field = getattr(exc, "field", None)
-            reason = getattr(exc, "reason", None)
-            if reason is not None:
-                detail = f"{field}: {reason}" if field else str(reason)
-                conn.send(("domain", {"detail": detail, "field": field, "reason": str(reason)}))
-            else:
-                detail = f"{type(exc).__name__}: {exc}"[:2000]
-                trace = traceback.format_exc()
-                conn.send(("error", {"detail": detail, "field": None, "traceback": trace}))
-        else:
-            conn.send(("ok", result))
-
-
-SOLVER_PROCESS_NAME = "auvplan-solver"  # a process of this name may be killed and replaced
-CPU_LIMIT_DETAIL = (
-    "the solve ran past its CPU-time limit (max_cpu_s) and the kernel stopped its process: "
-    "FATROP has no time limit of its own, so the service bounds its process "
-    "(service.cpu_budget); no iterate is returned (IPOPT stops at max_cpu_s with its last "
-    "iterate)"
-)
-
-
-class _Slot:
-    """One solver process and the pipe to it; restarted after a kill."""
-
-    def __init__(self, tasks: Mapping[str, str]) -> None:
-        self._tasks = dict(tasks)
-        self._ctx = multiprocessing.get_context("spawn")
-        self.process: multiprocessing.process.BaseProcess | None = None
-        self.conn: Connection | None = None
-        self.start()
-
-    def start(self) -> None:
-        parent, child = self._ctx.Pipe()
-        self.process = self._ctx.Process(
-            target=_worker_main, args=(child, self._tasks), daemon=True, name=SOLVER_PROCESS_NAME
-        )
-        self.process.start()
-        child.close()
-        self.conn = parent
-
-    def kill(self) -> None:
-        if self.process is not None and self.process.is_alive():
-            self.process.kill()
-        if self.process is not None:
-            self.process.join(timeout=5)
-        if self.conn is not None:
-            self.conn.close()
-        self.process, self.conn = None, None
-
-    def restart(self) -> None:
-        self.kill()
-        self.start()
-
-    def stop(self) -> None:
-        if self.conn is not None and self.process is not None and self.process.is_alive():
-            try:
-                self.conn.send(None)
-            except OSError:
-                pass
-            self.process.join(timeout=2)
-        self.kill()
-
-
-# =============================================================================
-# Manager
+# The interface the API talks to
 # =============================================================================
 
 JobObserver = Callable[[Job, float], None]
 # (kind, result) -> error of a job whose task returned but did not succeed, or None
 OutcomeJudge = Callable[[str, JSON], JSON | None]
 
+CANCELLED_ERROR: JSON = {"type": "/problems/cancelled", "detail": "cancelled by a client"}
 
-class JobManager:
-    """Submits, runs, cancels and waits for jobs.
+
+def time_limit_error(limit_s: float) -> JSON:
+    detail = f"time limit of {limit_s:g} s exceeded; the solve was stopped"
+    return {"type": "/problems/time-limit", "detail": detail, "field": None}
+
+
+class JobBackend:
+    """Submits, cancels and waits for jobs recorded in a :class:`JobStore`; an engine
+    (a subclass) runs them.
 
     Parameters
     ----------
     store : JobStore
     tasks : mapping of job kind to ``"module:function"``
-    workers : int
-        Solver processes (and dispatcher threads).
     time_limit_s : float
-        Wall-clock limit of one run of a job, from when its process receives it.
+        Wall-clock limit of one run of a job, from when a solver process receives it.
     rerun_interrupted : bool
-        At start-up, run again the jobs found running; else mark them failed.
+        Run again the jobs whose run was interrupted (a restart of the server, a lost
+        solver process or worker); else mark them failed.
     max_attempts : int
-        Runs of one job across restarts before it is marked failed.
+        Runs of one job before it is marked failed.
     on_finished : callable, optional
         ``(job, solve_seconds)`` after each job ends (metrics).
     judge : callable, optional
@@ -373,12 +306,14 @@ class JobManager:
         Finished jobs older than this are deleted at start-up (None: kept for ever).
     """
 
+    #: the engine's name, as ``--jobs-backend`` spells it
+    name = "abstract"
+
     def __init__(
         self,
         store: JobStore,
         tasks: Mapping[str, str],
         *,
-        workers: int = 2,
         time_limit_s: float = 300.0,
         rerun_interrupted: bool = True,
         max_attempts: int = 2,
@@ -388,99 +323,91 @@ class JobManager:
     ) -> None:
         self.store = store
         self.tasks = dict(tasks)
-        self.workers = workers
         self.time_limit_s = time_limit_s
         self.rerun_interrupted = rerun_interrupted
         self.max_attempts = max_attempts
         self.on_finished = on_finished
         self.judge = judge
         self.retention_s = retention_s
-        self._queue: queue.Queue[str | None] = queue.Queue()
-        self._cancel_requested: set[str] = set()
         self._lock = threading.Lock()
         self._waiters: dict[str, list[tuple[asyncio.AbstractEventLoop, asyncio.Event]]] = {}
-        self._threads: list[threading.Thread] = []
-        self._slots: list[_Slot] = []
-        self._stopping = threading.Event()
         self.started = False
+
+    # -- what an engine provides ---------------------------------------------
+
+    def _start_engine(self) -> None:
+        raise NotImplementedError
+
+    def _stop_engine(self) -> None:
+        raise NotImplementedError
+
+    def _recover(self) -> None:
+        """At start-up: hand the unfinished jobs of an earlier run to the engine."""
+        raise NotImplementedError
+
+    def _dispatch(self, job: Job) -> None:
+        """Hand a new, committed job to the engine."""
+        raise NotImplementedError
+
+    def _stop_run(self, job: Job) -> None:
+        """Stop the run of a job being cancelled (whatever it is doing)."""
+        raise NotImplementedError
+
+    def alive_workers(self) -> int:
+        """Solver processes (embedded) or workers (celery) alive now."""
+        raise NotImplementedError
+
+    def ready(self) -> bool:
+        """Whether submitted jobs will run: the engine is up and reachable."""
+        raise NotImplementedError
 
     # -- life cycle ----------------------------------------------------------
 
     def start(self) -> None:
         """Forget old finished jobs, recover the unfinished ones of an earlier run, start
-        the solver processes."""
+        the engine."""
         if self.retention_s is not None:
             purged = self.store.purge(self.retention_s)
             if purged:
                 logger.info("old jobs deleted", extra={"jobs": purged})
-        self.recover()
-        for k in range(self.workers):
-            slot = _Slot(self.tasks)
-            self._slots.append(slot)
-            thread = threading.Thread(
-                target=self._dispatch, args=(slot,), daemon=True, name=f"auvplan-jobs-{k}"
-            )
-            thread.start()
-            self._threads.append(thread)
+        self._start_engine()
+        self._recover()
         self.started = True
 
-    def recover(self) -> None:
-        for job in self.store.unfinished():
-            if job.state == RUNNING:
-                if self.rerun_interrupted and job.attempts < self.max_attempts:
-                    logger.warning("re-running job interrupted by a restart", extra={"job": job.id})
-                    self.store.requeue(job.id)
-                else:
-                    reason = (
-                        f"interrupted by a restart of the server while running "
-                        f"(attempt {job.attempts} of {self.max_attempts})"
-                    )
-                    error = {"type": "/problems/interrupted", "detail": reason, "field": None}
-                    self._finish(job.id, FAILED, error=error)
-                    continue
-            self._queue.put(job.id)
-
     def shutdown(self) -> None:
-        """Stop the dispatchers and the solver processes.  Running jobs stay ``running``
-        in the store and are recovered by the next start."""
-        self._stopping.set()
-        for _ in self._threads:
-            self._queue.put(None)
-        for slot in self._slots:
-            slot.kill()
-        for thread in self._threads:
-            thread.join(timeout=5)
-        self._threads.clear()
-        self._slots.clear()
+        """Stop this process's part of the engine.  Unfinished jobs stay in the store
+        and are recovered by the next start."""
+        self._stop_engine()
         self.started = False
-
-    def alive_workers(self) -> int:
-        return sum(1 for s in self._slots if s.process is not None and s.process.is_alive())
 
     # -- requests ------------------------------------------------------------
 
     def submit(self, kind: str, request: JSON) -> Job:
+        """Record a job (committed before this returns) and hand it to the engine."""
         if kind not in self.tasks:
             raise KeyError(kind)
         job = self.store.create(kind, request)
-        self._queue.put(job.id)
-        return job
+        self._dispatch(job)
+        return self.store.get(job.id) or job
 
     def get(self, job_id: str) -> Job | None:
         return self.store.get(job_id)
+
+    def list(self, kind: str, state: str | None = None, limit: int = 50) -> list[Job]:
+        """The latest jobs of ``kind``, newest first."""
+        return self.store.recent(kind, state, limit)
+
+    def counts(self) -> dict[str, int]:
+        """Jobs in the record by state."""
+        return self.store.counts()
 
     def cancel(self, job_id: str) -> Job | None:
         """Cancel a queued or running job (a running one has its process killed)."""
         job = self.store.get(job_id)
         if job is None or job.finished:
             return job
-        with self._lock:
-            self._cancel_requested.add(job_id)
-        self._finish(
-            job_id,
-            CANCELLED,
-            error={"type": "/problems/cancelled", "detail": "cancelled by a client", "field": None},
-        )
+        self._stop_run(job)
+        self._finish(job_id, CANCELLED, error={**CANCELLED_ERROR, "field": None})
         return self.store.get(job_id)
 
     async def wait(self, job_id: str, timeout_s: float) -> Job | None:
@@ -508,7 +435,7 @@ class JobManager:
                     self._waiters.pop(job_id, None)
         return self.store.get(job_id)
 
-    # -- internals -----------------------------------------------------------
+    # -- for the engines -----------------------------------------------------
 
     def _finish(
         self,
@@ -518,8 +445,11 @@ class JobManager:
         result: JSON | None = None,
         error: JSON | None = None,
         solve_s: float = 0.0,
-    ) -> None:
-        if self.store.finish(job_id, state, result=result, error=error):
+    ) -> bool:
+        """Record the end of a job (the first end wins), tell the observer and wake the
+        waiters; True if this call recorded it."""
+        recorded = self.store.finish(job_id, state, result=result, error=error)
+        if recorded:
             job = self.store.get(job_id)
             if job is not None and self.on_finished is not None:
                 try:
@@ -533,6 +463,22 @@ class JobManager:
                 loop.call_soon_threadsafe(event.set)
             except RuntimeError:  # the waiting loop has closed
                 pass
+        return recorded
+
+    def _finish_outcome(self, job: Job, outcome: str, payload: Any, solve_s: float) -> None:
+        """Record what a task did (:func:`service.solver_processes.execute`'s outcome)."""
+        if outcome == "ok":
+            error = self._judge(job.kind, payload)
+            state = SUCCEEDED if error is None else FAILED
+            self._finish(job.id, state, result=payload, error=error, solve_s=solve_s)
+            return
+        payload = dict(payload or {})
+        trace = payload.pop("traceback", None)
+        payload.pop("reason", None)
+        if trace:
+            logger.error("job failed", extra={"job": job.id, "traceback": trace})
+        payload.setdefault("field", None)
+        self._finish(job.id, FAILED, error=payload, solve_s=solve_s)
 
     def _judge(self, kind: str, result: JSON) -> JSON | None:
         if self.judge is None:
@@ -543,89 +489,18 @@ class JobManager:
             logger.exception("job judge failed")
             return None
 
-    def _cancelled(self, job_id: str) -> bool:
-        with self._lock:
-            return job_id in self._cancel_requested
+    def _interrupted(self, job: Job, why: str) -> bool:
+        """A run of ``job`` ended without an outcome (``why``): True if it should run
+        again, else the job is failed with the reason."""
+        if self.rerun_interrupted and job.attempts < self.max_attempts:
+            logger.warning("re-running an interrupted job", extra={"job": job.id, "why": why})
+            return True
+        reason = f"{why} (attempt {job.attempts} of {self.max_attempts})"
+        self._finish(
+            job.id, FAILED, error={"type": "/problems/interrupted", "detail": reason, "field": None}
+        )
+        return False
 
-    def _dispatch(self, slot: _Slot) -> None:
-        while not self._stopping.is_set():
-            job_id = self._queue.get()
-            if job_id is None:
-                return
-            job = self.store.get(job_id)
-            if job is None or not self.store.mark_running(job_id):
-                with self._lock:  # cancelled while queued
-                    self._cancel_requested.discard(job_id)
-                continue
-            try:
-                self._run(slot, job)
-            except Exception as exc:  # noqa: BLE001 - a job is never left running
-                if self._stopping.is_set():
-                    return
-                logger.exception("dispatcher failed", extra={"job": job_id})
-                self._finish(job_id, FAILED, error={"detail": f"internal error: {exc}"})
-                slot.restart()
-            finally:
-                with self._lock:
-                    self._cancel_requested.discard(job_id)
 
-    def _run(self, slot: _Slot, job: Job) -> None:
-        if slot.process is None or not slot.process.is_alive():
-            slot.restart()
-        assert slot.conn is not None and slot.process is not None
-        started = time.monotonic()
-        deadline = started + self.time_limit_s
-        slot.conn.send((job.kind, job.request))
-        while True:
-            if self._stopping.is_set():
-                return  # left running: the next start recovers it
-            if self._cancelled(job.id):
-                slot.restart()
-                return  # cancel() has recorded the state
-            if time.monotonic() > deadline:
-                slot.restart()
-                detail = f"time limit of {self.time_limit_s:g} s exceeded; the solve was stopped"
-                self._finish(
-                    job.id,
-                    FAILED,
-                    error={"type": "/problems/time-limit", "detail": detail, "field": None},
-                    solve_s=time.monotonic() - started,
-                )
-                return
-            try:
-                ready = slot.conn.poll(0.05)
-            except (EOFError, OSError):
-                ready = True
-            if not ready:
-                continue
-            try:
-                outcome, payload = slot.conn.recv()
-            except (EOFError, OSError):
-                if self._stopping.is_set():
-                    return
-                if slot.process is not None:
-                    slot.process.join(timeout=2)  # reaped, so that its exit code is known
-                code = slot.process.exitcode if slot.process is not None else None
-                slot.restart()
-                died: JSON = {"detail": f"the solver process died (exit code {code})"}
-                if code == CPU_LIMIT_EXIT_CODE:  # service.cpu_budget: a FATROP solve
-                    died = {"type": "/problems/time-limit", "detail": CPU_LIMIT_DETAIL}
-                self._finish(
-                    job.id,
-                    FAILED,
-                    error={**died, "field": None},
-                    solve_s=time.monotonic() - started,
-                )
-                return
-            elapsed = time.monotonic() - started
-            if outcome == "ok":
-                error = self._judge(job.kind, payload)
-                state = SUCCEEDED if error is None else FAILED
-                self._finish(job.id, state, result=payload, error=error, solve_s=elapsed)
-            else:
-                trace = payload.pop("traceback", None)
-                payload.pop("reason", None)
-                if trace:
-                    logger.error("job failed", extra={"job": job.id, "traceback": trace})
-                self._finish(job.id, FAILED, error=payload, solve_s=elapsed)
-            return
+# The interface's earlier name (code written before the Celery backend).
+JobManager = JobBackend

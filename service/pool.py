@@ -1,7 +1,7 @@
 """Synchronous solves (plans, surveys, decoupling analyses) off the event loop.
 
 With ``plan_workers > 0`` they run in solver processes of their own (``spawn``ed,
-the same loop as the job pool's, :func:`service.jobs._worker_main`), so that both
+the same loop as the job pool's, :mod:`service.solver_processes`), so that both
 cores plan at once and the server's own process (the event loop, ``/healthz``)
 never competes with them for the GIL.  A solve past its time limit has its process
 killed and replaced: the limit frees the machine, not only the caller.  With
@@ -19,13 +19,12 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
-import traceback
 from typing import Any
 
 from starlette.concurrency import run_in_threadpool
 
 from service.errors import DomainFailure, LimitExceeded, ServiceError, TooManyJobs
-from service.jobs import _Slot, resolve_task
+from service.solver_processes import Slot, execute
 
 logger = logging.getLogger("service.pool")
 
@@ -46,27 +45,14 @@ class SolveFailed(ServiceError):
     type = "/problems/solve-failed"
 
 
-def _call_here(path: str, request: JSON, options: JSON) -> tuple[str, Any]:
-    """The worker's protocol, run in a thread of this process."""
-    try:
-        return "ok", resolve_task(path)(request, **options)
-    except Exception as exc:  # noqa: BLE001 - classified for the caller
-        reason = getattr(exc, "reason", None)
-        if reason is not None:
-            field = getattr(exc, "field", None)
-            return "domain", {"field": field, "reason": str(reason)}
-        detail = f"{type(exc).__name__}: {exc}"[:2000]
-        return "error", {"detail": detail, "traceback": traceback.format_exc()}
-
-
 class SolvePool:
     """Runs solve functions in ``workers`` processes, or in threads (``workers = 0``)."""
 
     def __init__(self, workers: int, solves: dict[str, str] | None = None) -> None:
         self.workers = workers
         self.solves = dict(SOLVES if solves is None else solves)
-        self._slots: list[_Slot] = []
-        self._free: asyncio.Queue[_Slot] | None = None
+        self._slots: list[Slot] = []
+        self._free: asyncio.Queue[Slot] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
 
     def start(self) -> None:
@@ -77,7 +63,7 @@ class SolvePool:
         self._loop = asyncio.get_running_loop()
         self._free = asyncio.Queue()
         for _ in range(self.workers):
-            slot = _Slot(self.solves)
+            slot = Slot(self.solves)
             self._slots.append(slot)
             self._free.put_nowait(slot)
 
@@ -90,19 +76,22 @@ class SolvePool:
     def alive(self) -> int:
         return sum(1 for s in self._slots if s.process is not None and s.process.is_alive())
 
-    def _release(self, slot: _Slot) -> None:
+    def _release(self, slot: Slot) -> None:
         free = self._free
         if free is not None and self._loop is not None:
             self._loop.call_soon_threadsafe(free.put_nowait, slot)
 
     def _exchange(
-        self, slot: _Slot, name: str, request: JSON, options: JSON, timeout_s: float | None
+        self, slot: Slot, name: str, request: JSON, options: JSON, timeout_s: float | None
     ) -> tuple[str, Any]:
         """In a thread: one solve on ``slot``, which is released here, whatever happens
         to the request that asked for it."""
         try:
             if slot.process is None or not slot.process.is_alive():
                 slot.restart()
+            if not slot.wait_ready(timeout_s if timeout_s is not None else 120.0):
+                slot.restart()
+                return "died", None
             assert slot.conn is not None
             slot.conn.send((name, request, options))
             if not slot.conn.poll(timeout_s):
@@ -125,7 +114,7 @@ class SolvePool:
         started = time.monotonic()
         if self.workers == 0:
             try:
-                call = run_in_threadpool(_call_here, self.solves[name], request, options)
+                call = run_in_threadpool(execute, self.solves[name], request, options)
                 outcome, payload = await asyncio.wait_for(call, timeout_s)
             except TimeoutError:
                 outcome, payload = "timeout", None

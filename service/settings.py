@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -23,7 +24,12 @@ class Settings(BaseSettings):
     host: str = Field(default="127.0.0.1", description="address uvicorn binds")
     port: int = Field(default=8000, ge=0, le=65535)
     db_path: Path = Field(default=Path("auvplan-jobs.sqlite3"), description="SQLite job store")
-    workers: int = Field(default=2, ge=1, le=64, description="solver processes for refinement jobs")
+    workers: int = Field(
+        default=2,
+        ge=1,
+        le=64,
+        description="solver processes for jobs (embedded), or of one Celery worker",
+    )
     log_level: str = Field(default="info")
     log_json: bool = Field(default=True, description="one JSON object per log line")
 
@@ -38,6 +44,34 @@ class Settings(BaseSettings):
     )
 
     # -- jobs --------------------------------------------------------------
+    jobs_backend: Literal["embedded", "celery"] = Field(
+        default="embedded",
+        description="engine of the jobs: solver processes here, or Celery workers on Redis",
+    )
+    broker_url: str | None = Field(
+        default=None, description="Redis URL of the Celery broker (redis://host:6379/0)"
+    )
+    result_url: str | None = Field(
+        default=None, description="Redis URL of the Celery result backend (default: the broker)"
+    )
+    worker_lease_s: float = Field(
+        default=10.0,
+        gt=0,
+        description="a Celery worker whose heartbeat is this old is lost: its jobs run again",
+    )
+    hard_time_limit_margin_s: float = Field(
+        default=10.0,
+        gt=0,
+        description="the hard time limit (SIGKILL of the pool process) above job_time_limit_s",
+    )
+    job_poll_s: float = Field(
+        default=0.1, gt=0, le=10, description="period of the API's look at Celery jobs"
+    )
+    extra_job_tasks: str | None = Field(
+        default=None,
+        description='"module:MAPPING" of more job kinds (kind -> "module:function"), '
+        "for the API and the workers alike",
+    )
     job_time_limit_s: float = Field(default=300.0, gt=0, description="wall-clock limit of one job")
     max_wait_s: float = Field(default=60.0, ge=0, description="largest ?wait= a caller may ask for")
     rerun_interrupted_jobs: bool = Field(

@@ -3,7 +3,11 @@
 Each validates its request with the same schema as the HTTP layer (the request was
 valid there: this is cheap), calls the library through the CLI's functions, and
 returns ``model_dump(mode="json")``.  Domain errors propagate with their ``field``
-and ``reason``; :mod:`service.pool` and :mod:`service.jobs` carry them back.
+and ``reason``; :mod:`service.pool` and the job engines carry them back.
+
+:data:`JOB_TASKS` is the registry of job kinds: every engine (the embedded pool, a
+Celery worker) runs a job by looking its kind up there, so a new kind of job is one
+function and one entry.
 """
 
 from __future__ import annotations
@@ -11,6 +15,21 @@ from __future__ import annotations
 from typing import Any
 
 JSON = dict[str, Any]
+
+# Job kinds and the task each runs ("module:function", request JSON -> result JSON).
+JOB_TASKS: dict[str, str] = {"refinement": "service.tasks:run_refinement_task"}
+
+
+def job_tasks(extra: str | None = None) -> dict[str, str]:
+    """The registry, plus the kinds of ``extra`` (``"module:MAPPING"``, a mapping of
+    kind to ``"module:function"``; ``AUVPLAN_EXTRA_JOB_TASKS``)."""
+    from service.solver_processes import resolve_task
+
+    registry = dict(JOB_TASKS)
+    if extra:
+        more: Any = resolve_task(extra)
+        registry.update({str(k): str(v) for k, v in dict(more).items()})
+    return registry
 
 
 def run_plan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
@@ -45,8 +64,8 @@ def run_refinement_task(request: JSON) -> JSON:
     from ocp.fatrop_guard import set_fatrop_guard
     from service.commands.refine import run_refine
     from service.cpu_budget import process_cpu_budget
-    from service.jobs import SOLVER_PROCESS_NAME
     from service.schemas.refinements import RefineRequest
+    from service.solver_processes import SOLVER_PROCESS_NAME
 
     if multiprocessing.current_process().name == SOLVER_PROCESS_NAME:
         # a disposable solver process: FATROP, which has no time limit, is bounded by

@@ -1,14 +1,18 @@
 """``auvplan serve``: run the HTTP service with uvicorn.
 
 Each option defaults to the settings (environment ``AUVPLAN_HOST``, ``AUVPLAN_PORT``,
-``AUVPLAN_DB_PATH``, ``AUVPLAN_WORKERS``, or a ``.env`` file).  One uvicorn process
-serves the API; ``--workers`` sets the solver processes of the job pool, which is
-what a refinement needs (the job store must have a single owner).
+``AUVPLAN_DB_PATH``, ``AUVPLAN_WORKERS``, ``AUVPLAN_JOBS_BACKEND``,
+``AUVPLAN_BROKER_URL``, or a ``.env`` file).  One uvicorn process serves the API (the
+job table must have a single owner).  Jobs run in ``--workers`` solver processes of
+this machine (``--jobs-backend embedded``, the default), or on Celery workers that
+reach the Redis at ``--broker-url`` (``--jobs-backend celery``; start them with
+``auvplan worker``).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +24,15 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--host", help="address to bind (default from settings: 127.0.0.1)")
     parser.add_argument("--port", type=int, help="port (default from settings: 8000)")
     parser.add_argument("--db", type=Path, help="SQLite job store (default from settings)")
-    parser.add_argument("--workers", type=int, help="solver processes (default from settings: 2)")
+    parser.add_argument(
+        "--workers", type=int, help="solver processes, embedded backend (default from settings: 2)"
+    )
+    parser.add_argument(
+        "--jobs-backend",
+        choices=("embedded", "celery"),
+        help="engine of the jobs (default from settings: embedded)",
+    )
+    parser.add_argument("--broker-url", help="Redis URL of the Celery broker (celery backend)")
     parser.add_argument("--log-level", help="debug, info, warning, error")
     parser.set_defaults(handler=run)
 
@@ -38,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
         ("port", "port"),
         ("db", "db_path"),
         ("workers", "workers"),
+        ("jobs_backend", "jobs_backend"),
+        ("broker_url", "broker_url"),
         ("log_level", "log_level"),
     ):
         value = getattr(args, option, None)
@@ -46,6 +60,12 @@ def run(args: argparse.Namespace) -> int:
     base = get_settings()
     settings = type(base).model_validate({**base.model_dump(), **overrides}) if overrides else base
     configure_logging(settings.log_level, settings.log_json)
+    if settings.jobs_backend == "celery" and not settings.broker_url:
+        print(
+            "auvplan serve: --jobs-backend celery needs --broker-url (or AUVPLAN_BROKER_URL)",
+            file=sys.stderr,
+        )
+        return 2
     app = create_app(settings)
     uvicorn.run(
         app,

@@ -34,7 +34,7 @@ from service.errors import (
     Problem,
     TooManyJobs,
 )
-from service.jobs import QUEUED, RUNNING, Job, JobManager
+from service.jobs import QUEUED, RUNNING, Job, JobBackend
 from service.responses import SafeJSONResponse
 from service.routers.exports import CSV, GEOJSON, PNG, Altitude, Latitude, Longitude, content
 from service.schemas.jobs import JobError, JobOut, JobState, JobSummary, job_fields
@@ -111,7 +111,7 @@ def job_response(job: Job, status_code: int = 200, **headers: str) -> Response:
     return SafeJSONResponse(job_json(job), status_code=status_code, headers=headers or None)
 
 
-def _job(jobs: JobManager, job_id: str) -> Job:
+def _job(jobs: JobBackend, job_id: str) -> Job:
     job = jobs.get(job_id)
     if job is None or job.kind != KIND:
         raise NotFound(f"no refinement job {job_id!r}", field="path.job_id")
@@ -132,7 +132,7 @@ async def create_refinement(
     # The request is checked now, not in the job: a bad vehicle is a 422 here.
     vehicle = to_vehicle(body.vehicle)
     to_actuators(body.actuators, vehicle)
-    counts = await run_in_threadpool(jobs.store.counts)
+    counts = await run_in_threadpool(jobs.counts)
     if counts[QUEUED] + counts[RUNNING] >= settings.max_queued_jobs:
         raise TooManyJobs(
             f"{counts[QUEUED] + counts[RUNNING]} jobs are queued or running "
@@ -154,7 +154,7 @@ async def list_refinements(
     state: Annotated[JobState | None, Query(description="only jobs in this state")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> Response:
-    found = await run_in_threadpool(jobs.store.recent, KIND, state, limit)
+    found = await run_in_threadpool(jobs.list, KIND, state, limit)
     out = []
     for job in found:
         full = job_json(job)
@@ -205,7 +205,7 @@ def _result_table(job: Job) -> TrajectoryTable:
     return TrajectoryTable.from_result(result, units, title)
 
 
-async def _finished_table(jobs: JobManager, job_id: str) -> TrajectoryTable:
+async def _finished_table(jobs: JobBackend, job_id: str) -> TrajectoryTable:
     job = await run_in_threadpool(_job, jobs, job_id)
     return await run_in_threadpool(_result_table, job)
 

@@ -44,7 +44,25 @@ def over_cpu_budget(request: dict[str, Any]) -> dict[str, Any]:
         return spin({"seconds": request.get("seconds", 30.0)})
 
 
+def stubborn(request: dict[str, Any]) -> dict[str, Any]:
+    """Spin for ``seconds`` deaf to the signals a soft time limit or a polite stop send
+    (a stand-in for a solver stuck in compiled code): only SIGKILL ends it."""
+    import signal
+
+    for sig in (signal.SIGUSR1, signal.SIGTERM, signal.SIGINT, signal.SIGALRM):
+        signal.signal(sig, signal.SIG_IGN)
+    return spin(request)
+
+
 TASKS = {
     name: f"tests.service.job_tasks:{name}"
-    for name in ("echo", "sleep", "domain_failure", "crash", "spin", "over_cpu_budget")
+    for name in (
+        "echo",
+        "sleep",
+        "domain_failure",
+        "crash",
+        "spin",
+        "over_cpu_budget",
+        "stubborn",
+    )
 }

@@ -8,11 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from service.jobs import CANCELLED, FAILED, QUEUED, RUNNING, SUCCEEDED, JobManager, JobStore
+from service.backends.embedded import EmbeddedBackend
+from service.jobs import CANCELLED, FAILED, QUEUED, RUNNING, SUCCEEDED, JobBackend, JobStore
 from tests.service.job_tasks import TASKS
 
 
-def wait_until(manager: JobManager, job_id: str, timeout_s: float = 30.0) -> str:
+def wait_until(manager: JobBackend, job_id: str, timeout_s: float = 30.0) -> str:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         job = manager.get(job_id)
@@ -28,8 +29,8 @@ def store(tmp_path: Path) -> JobStore:
     return JobStore(tmp_path / "jobs.sqlite3")
 
 
-def manager_for(store: JobStore, **kwargs: object) -> JobManager:
-    manager = JobManager(store, TASKS, workers=1, **kwargs)  # type: ignore[arg-type]
+def manager_for(store: JobStore, **kwargs: object) -> EmbeddedBackend:
+    manager = EmbeddedBackend(store, TASKS, workers=1, **kwargs)  # type: ignore[arg-type]
     manager.start()
     return manager
 

@@ -1,0 +1,116 @@
+"""What a Celery worker of auvplan does beside running tasks: its heartbeat and claims.
+
+The worker's main process (never a pool process, which may sit in a solver that
+holds the GIL) writes its heartbeat key every ``lease_s / 4`` with an expiry of
+``lease_s``: the key exists while the worker lives, and lapses ``lease_s`` after the
+worker (or its machine, or its network) is gone.  When the main process receives a
+job's message it notes itself as the job's owner, so that a job held by a vanished
+worker is noticed even before it started.  The API reads both
+(:mod:`service.backends.celery`) and sends a lost job again.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import socket
+import threading
+import time
+from typing import Any
+
+from celery.signals import task_received, worker_process_init, worker_ready, worker_shutdown
+
+from service.backends.celery_app import (
+    JOB_KEYS_TTL_S,
+    TASK_NAME,
+    AuvplanCelery,
+    owner_key,
+    redis_client,
+    worker_key,
+)
+from service.solver_processes import preload
+
+logger = logging.getLogger("service.worker")
+
+
+def default_nodename() -> str:
+    """Unique per worker, also for several workers on one host."""
+    return f"auvplan-{os.getpid()}@{socket.gethostname()}"
+
+
+class Heartbeat:
+    """A thread of the worker's main process that keeps ``worker_key(nodename)`` alive."""
+
+    def __init__(self, url: str, nodename: str, lease_s: float, concurrency: int) -> None:
+        self.url = url
+        self.nodename = nodename
+        self.lease_s = lease_s
+        self.concurrency = concurrency
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def beat(self) -> None:
+        value = json.dumps(
+            {
+                "host": socket.gethostname(),
+                "pid": os.getpid(),
+                "concurrency": self.concurrency,
+                "at": time.time(),
+            }
+        )
+        redis_client(self.url).set(worker_key(self.nodename), value, px=int(self.lease_s * 1000))
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.lease_s / 4):
+            try:
+                self.beat()
+            except Exception:  # noqa: BLE001 - a missed beat is retried; the lease covers it
+                logger.warning("heartbeat not written", exc_info=True)
+
+    def start(self) -> None:
+        self.beat()
+        self._thread = threading.Thread(target=self._loop, daemon=True, name="auvplan-heartbeat")
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        try:
+            redis_client(self.url).delete(worker_key(self.nodename))
+        except Exception:  # noqa: BLE001 - the key expires anyway
+            pass
+
+
+def install_worker_hooks(app: AuvplanCelery, *, lease_s: float, concurrency: int) -> None:
+    """Connect the heartbeat, the owner claims and the solver preload to the worker's
+    signals (call once, in the worker command, before the worker starts)."""
+    heartbeats: list[Heartbeat] = []
+
+    @worker_ready.connect(weak=False)
+    def _ready(sender: Any = None, **_: Any) -> None:
+        beat = Heartbeat(app.result_url, str(sender.hostname), lease_s, concurrency)
+        beat.start()
+        heartbeats.append(beat)
+        logger.info("worker ready", extra={"worker": beat.nodename, "lease_s": lease_s})
+
+    @worker_shutdown.connect(weak=False)
+    def _shutdown(**_: Any) -> None:
+        for beat in heartbeats:
+            beat.stop()
+
+    @task_received.connect(weak=False)
+    def _received(request: Any = None, **_: Any) -> None:
+        if request is None or request.name != TASK_NAME:
+            return
+        try:
+            redis_client(app.result_url).set(
+                owner_key(request.id), str(request.hostname), ex=JOB_KEYS_TTL_S
+            )
+        except Exception:  # noqa: BLE001 - the task notes its owner again when it starts
+            logger.warning("owner not noted", exc_info=True)
+
+    @worker_process_init.connect(weak=False)
+    def _preload(**_: Any) -> None:
+        preload(app.job_tasks)

@@ -1,0 +1,66 @@
+"""``auvplan worker``: a Celery worker that runs the service's jobs.
+
+It takes jobs from the Redis broker that ``auvplan serve --jobs-backend celery``
+sends them to, runs each kind's task (:data:`service.tasks.JOB_TASKS`) in one of
+``--concurrency`` pool processes, and keeps a heartbeat in Redis so that the API
+notices when it is gone.  Start as many as you like, on any machine that reaches
+the Redis and has the same version installed.  Options default to the settings
+(``AUVPLAN_BROKER_URL``, ``AUVPLAN_WORKERS``, ``AUVPLAN_JOB_TIME_LIMIT_S``, ...): give a
+worker the same job time limit as the API.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "worker", help="run a Celery worker for the jobs", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--broker-url", help="Redis URL of the broker (default from settings)")
+    parser.add_argument(
+        "--concurrency", type=int, help="pool processes (default from settings: workers, 2)"
+    )
+    parser.add_argument("--name", help="node name, unique per worker (default auvplan-PID@HOST)")
+    parser.add_argument("--log-level", help="debug, info, warning, error")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from service.backends.celery_app import make_celery
+    from service.backends.celery_worker import default_nodename, install_worker_hooks
+    from service.settings import get_settings
+    from service.tasks import job_tasks
+
+    settings = get_settings()
+    broker_url = args.broker_url or settings.broker_url
+    if not broker_url:
+        print("auvplan worker: --broker-url (or AUVPLAN_BROKER_URL) is needed", file=sys.stderr)
+        return 2
+    concurrency = args.concurrency or settings.workers
+    if concurrency < 1:
+        print("auvplan worker: --concurrency must be at least 1", file=sys.stderr)
+        return 2
+    app = make_celery(
+        broker_url,
+        result_url=settings.result_url,
+        job_tasks=job_tasks(settings.extra_job_tasks),
+        time_limit_s=settings.job_time_limit_s,
+        hard_margin_s=settings.hard_time_limit_margin_s,
+    )
+    install_worker_hooks(app, lease_s=settings.worker_lease_s, concurrency=concurrency)
+    level = (args.log_level or settings.log_level).upper()
+    app.worker_main(
+        argv=[
+            "worker",
+            f"--concurrency={concurrency}",
+            f"--hostname={args.name or default_nodename()}",
+            f"--loglevel={level}",
+            "--pool=prefork",
+            "--without-gossip",  # no worker events are used; heartbeats are in Redis
+        ]
+    )
+    return 0
