@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -104,6 +105,20 @@ class ActuatorSet:
 
     def with_bounds(self, max_controls: ArrayLike) -> ActuatorSet:
         return ActuatorSet(self.fields, self.names, self.units, np.asarray(max_controls))
+
+    @property
+    def is_physical(self) -> bool:
+        """True when the force depends on the state (``models.physical_actuators``)."""
+        return False
+
+    def state_wrench(self, xi: Any, sigma: Any) -> Any:
+        """The generalised force as a function of the state, or ``None`` for constant
+        input fields (the force is then ``G Y sigma``)."""
+        return None
+
+    def content_key(self) -> bytes:
+        """The numbers the dynamics bake in (a cache key)."""
+        return np.asarray(self.fields, dtype=float).tobytes()
 
 
 def _bounds(max_controls: ArrayLike | None, m: int) -> Array:

@@ -12,6 +12,11 @@ Equations (paper eqs. 18-21 in the form of eq. 17):
     q'  = 1/2 q (x) (0, Omega) + k_q (1 - |q|^2) q
     G xi' = ad_xi^T G xi - D xi|xi| + f_restoring(R) + G Y sigma
 
+and for a physical vehicle and physical actuators (``models.remus100``,
+``models.physical_actuators``) the cross drag ``-C (xi|xi|)``, the bilinear forces
+``lift[i, j, k] xi_j xi_k`` and an actuator force ``F(xi, sigma)`` in place of
+``G Y sigma``.  The contract stays ``auv_dynamics(x[13], sigma[m], current_ned[3])``.
+
 A constant, uniform current is a Galilean change of frame: in the frame that
 drifts with the water the body obeys the still-water equations exactly, so the
 velocity relative to the water obeys them, and the current only adds ``c`` to
@@ -95,9 +100,19 @@ def build_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Func
     lever = ca.DM(vehicle.weight_n * vehicle.cg_m - vehicle.buoyancy_n * vehicle.cb_m)
     restoring = ca.vertcat((vehicle.weight_n - vehicle.buoyancy_n) * k, ca.cross(lever, k))
 
+    forces = ad_t + drag + restoring
+    if vehicle.has_lift:  # a physical model: cross drag and forces bilinear in xi
+        forces = forces - ca.DM(vehicle.drag_coupling) @ (xi * ca.fabs(xi))
+        lift = vehicle.lift
+        forces = forces + ca.vertcat(*[ca.bilin(ca.DM(lift[i]), xi, xi) for i in range(6)])
+
     b_dot = R @ nu + current
     q_dot = _quaternion_rate(q, omega) + QUATERNION_STABILISATION_PER_S * (1 - ca.dot(q, q)) * q
-    xi_dot = Ginv @ (ad_t + drag + restoring) + Y @ sigma
+    wrench = actuators.state_wrench(xi, sigma)
+    if wrench is None:  # constant input fields: the paper's G Y sigma
+        xi_dot = Ginv @ forces + Y @ sigma
+    else:  # physical actuators: a force that depends on the state
+        xi_dot = Ginv @ (forces + wrench)
     return ca.Function(
         "auv_dynamics",
         [x, sigma, current],
@@ -114,10 +129,11 @@ _FUNCTIONS_CACHED = 64
 def _content_key(vehicle: Vehicle, actuators: ActuatorSet) -> bytes:
     """The numbers the dynamics function bakes in, as bytes (a cache key)."""
     v = vehicle
-    return b"".join(
-        np.asarray(a, dtype=float).tobytes()
-        for a in (v.metric, v.drag, [v.weight_n, v.buoyancy_n], v.cg_m, v.cb_m, actuators.fields)
-    )
+    arrays = [v.metric, v.drag, [v.weight_n, v.buoyancy_n], v.cg_m, v.cb_m, actuators.fields]
+    if v.has_lift:
+        arrays += [v.drag_coupling, v.lift]
+    key = b"".join(np.asarray(a, dtype=float).tobytes() for a in arrays)
+    return key + (actuators.content_key() if actuators.is_physical else b"")
 
 
 def _cached_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Function:

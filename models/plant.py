@@ -69,8 +69,10 @@ class Plant:
 
     @cached_property
     def model_vehicle(self) -> Vehicle:
-        """The vehicle whose dynamics act: without drag in the ideal fluid."""
+        """The vehicle whose dynamics act: without drag (and lift) in the ideal fluid."""
         if self.fluid == "ideal":
+            if self.vehicle.has_lift:
+                return self.vehicle.without_viscous_forces()
             return dataclasses.replace(self.vehicle, drag=np.zeros(6))
         return self.vehicle
 

@@ -8,11 +8,22 @@ velocities ``xi = (nu, Omega)`` (m/s, rad/s): kinetic energy ``xi^T G xi / 2``
 force/moment ``-D_i xi_i |xi_i|`` with ``D_i >= 0`` (kg/m for translation,
 kg m^2 for rotation; paper eq. 14).  Weight ``W`` and buoyancy ``B`` (N) act
 at ``r_G`` and ``r_B`` (m, body frame) along +z and -z of NED.
+
+A physical vehicle (``models.remus100``) has two more velocity-dependent forces, both
+zero for the paper's vehicles:
+
+- ``drag_coupling`` (6 x 6, zero diagonal): quadratic drag of one velocity on another
+  axis, the force ``-C (xi |xi|)`` (Prestero's ``Yrr``, ``Zqq``, ``Mww``, ``Nvv``);
+- ``lift`` (6 x 6 x 6): forces bilinear in the velocity, a (1,2)-tensor, the force
+  ``F_i = lift[i, j, k] xi_j xi_k`` (N, N m): body lift and fin lift, ``Yuv u v`` and
+  the like.  It holds only what the metric does not: the Kirchhoff terms (the Munk
+  moment among them) come from ``ad*_xi G xi`` in the dynamics.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,6 +54,15 @@ def _finite_array(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
     return arr
 
 
+class Coefficient(NamedTuple):
+    """A published model coefficient: its symbol, value, unit and where it is printed."""
+
+    symbol: str
+    value: float
+    unit: str
+    source: str
+
+
 @dataclass(frozen=True, eq=False)
 class Vehicle:
     """A submerged rigid body.  Arrays are copied and made read-only.
@@ -61,6 +81,15 @@ class Vehicle:
         ``W`` and ``B`` (N).
     cg_m, cb_m : (3,) arrays
         Centres of gravity and buoyancy in the body frame (m).
+    drag_coupling : (6, 6) array
+        Cross quadratic drag: the force ``-drag_coupling @ (xi |xi|)``; zero diagonal
+        (the diagonal is ``drag``).  Zero by default.
+    lift : (6, 6, 6) array
+        Forces bilinear in the velocity, ``F_i = lift[i, j, k] xi_j xi_k``.  Zero by
+        default.
+    coefficients : tuple of Coefficient
+        The published numbers the model was built from, with their sources (reported,
+        not used by the dynamics).
     """
 
     name: str
@@ -71,6 +100,9 @@ class Vehicle:
     buoyancy_n: float
     cg_m: Array = field(default_factory=lambda: np.zeros(3))
     cb_m: Array = field(default_factory=lambda: np.zeros(3))
+    drag_coupling: Array = field(default_factory=lambda: np.zeros((6, 6)))
+    lift: Array = field(default_factory=lambda: np.zeros((6, 6, 6)))
+    coefficients: tuple[Coefficient, ...] = ()
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.mass_kg) or self.mass_kg <= 0:
@@ -93,12 +125,25 @@ class Vehicle:
                 raise ModelError(name, "must be a finite number >= 0")
         cg = _finite_array(self.cg_m, "cg_m", (3,))
         cb = _finite_array(self.cb_m, "cb_m", (3,))
-        for name, arr in (("metric", G), ("drag", D), ("cg_m", cg), ("cb_m", cb)):
+        C = _finite_array(self.drag_coupling, "drag_coupling", (6, 6))
+        if np.any(np.diag(C) != 0.0):
+            raise ModelError("drag_coupling", "the diagonal must be zero (it is `drag`)")
+        L = _finite_array(self.lift, "lift", (6, 6, 6))
+        arrays = (
+            ("metric", G),
+            ("drag", D),
+            ("cg_m", cg),
+            ("cb_m", cb),
+            ("drag_coupling", C),
+            ("lift", L),
+        )
+        for name, arr in arrays:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "mass_kg", float(self.mass_kg))
         object.__setattr__(self, "weight_n", float(self.weight_n))
         object.__setattr__(self, "buoyancy_n", float(self.buoyancy_n))
+        object.__setattr__(self, "coefficients", tuple(self.coefficients))
 
     # -- derived quantities ------------------------------------------------
 
@@ -133,11 +178,28 @@ class Vehicle:
         moment = np.cross(self.weight_n * self.cg_m - self.buoyancy_n * self.cb_m, k)
         return np.concatenate([force, moment])
 
+    @property
+    def has_lift(self) -> bool:
+        """True when forces bilinear in the velocity or cross drag act (a physical model)."""
+        return bool(np.any(self.lift != 0.0) or np.any(self.drag_coupling != 0.0))
+
     def drag_wrench(self, xi: ArrayLike) -> Array:
-        """Drag force and moment ``-D xi |xi|`` (N, N m; body frame) at body velocity ``xi``
-        relative to the water."""
+        """Drag force and moment ``-D xi |xi| - C (xi |xi|)`` (N, N m; body frame) at body
+        velocity ``xi`` relative to the water."""
         v = np.asarray(xi, dtype=float)
-        return -self.drag * v * np.abs(v)
+        return -self.drag * v * np.abs(v) - self.drag_coupling @ (v * np.abs(v))
+
+    def lift_wrench(self, xi: ArrayLike) -> Array:
+        """The bilinear forces ``lift[i, j, k] xi_j xi_k`` (N, N m; body frame)."""
+        v = np.asarray(xi, dtype=float)
+        return np.asarray(np.einsum("ijk,j,k->i", self.lift, v, v))
+
+    def without_viscous_forces(self) -> Vehicle:
+        """The same vehicle in an ideal fluid: no drag, no cross drag, no lift (lift is
+        circulation, a viscous effect)."""
+        return replace(
+            self, drag=np.zeros(6), drag_coupling=np.zeros((6, 6)), lift=np.zeros((6, 6, 6))
+        )
 
 
 def diagonal_vehicle(
@@ -193,6 +255,8 @@ def rigid_body_metric(
 
 
 REMUS100_METRIC = (31.43, 66.0, 66.0, 0.0704, 4.88, 4.88)
+# Prestero's rigid-body inertias about C_B (kg m^2), missing from the paper's eq. 42
+REMUS100_INERTIA_KGM2 = (0.177, 3.45, 3.45)
 REMUS100_DRAG = (3.9, 131.0, 131.0, 0.13, 188.0, 94.0)
 REMUS100_MASS_KG = 30.5
 
@@ -214,9 +278,31 @@ def remus100_righting() -> Vehicle:
     )
 
 
+def remus100_paper_inertia() -> Vehicle:
+    """The paper's reduced REMUS 100 with the rigid-body inertias added to the rotational
+    entries of its metric (eq. 42 gives the added inertias only): ``j = (0.0704 + 0.177,
+    4.88 + 3.45, 4.88 + 3.45)`` kg m^2 (Prestero 2001's Ixx, Iyy = Izz); otherwise as
+    printed (diagonal, neutrally buoyant, C_G = C_B)."""
+    metric = np.array(REMUS100_METRIC, dtype=float)
+    metric[3:] += REMUS100_INERTIA_KGM2
+    return diagonal_vehicle("remus100-paper-inertia", REMUS100_MASS_KG, metric, REMUS100_DRAG)
+
+
+def remus100() -> Vehicle:
+    """The physical REMUS 100 of Prestero 2001: rigid-body inertia, C_G 1.96 cm below
+    C_B, 7 N positive buoyancy, full added mass, quadratic and cross drag, body and fin
+    lift (``models.remus100`` gives every coefficient with its source)."""
+    # imported here: models.remus100 builds on this module
+    from models.remus100 import remus100_vehicle
+
+    return remus100_vehicle()
+
+
 VEHICLE_PRESETS = {
     "remus100-paper": remus100_paper,
     "remus100-righting": remus100_righting,
+    "remus100-paper-inertia": remus100_paper_inertia,
+    "remus100": remus100,
 }
 
 

@@ -25,17 +25,23 @@ def _fingerprint(*arrays: Any) -> str:
 
 def vehicle_fingerprint(vehicle: Vehicle) -> str:
     """Everything of a vehicle that enters the dynamics function."""
-    return _fingerprint(
+    arrays = [
         vehicle.metric,
         vehicle.drag,
         [vehicle.weight_n, vehicle.buoyancy_n],
         vehicle.cg_m,
         vehicle.cb_m,
-    )
+    ]
+    if vehicle.has_lift:
+        arrays += [vehicle.drag_coupling, vehicle.lift]
+    return _fingerprint(*arrays)
 
 
 def actuators_fingerprint(actuators: ActuatorSet) -> str:
-    """The input fields (the bounds are parameters, not structure)."""
+    """The input fields, and a physical set's actuators (the bounds are parameters,
+    not structure)."""
+    if actuators.is_physical:
+        return _fingerprint(actuators.fields) + hashlib.sha1(actuators.content_key()).hexdigest()
     return _fingerprint(actuators.fields)
 
 

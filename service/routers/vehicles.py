@@ -2,16 +2,27 @@
 
 from __future__ import annotations
 
+import numpy as np
 from fastapi import APIRouter
 
 from models.vehicle import VEHICLE_PRESETS, Vehicle
 from service.errors import NOT_FOUND_RESPONSES, NotFound
-from service.schemas.presets import VehicleOut
+from service.schemas.presets import CoefficientOut, LiftEntryOut, VehicleOut
 
 router = APIRouter(prefix="/v1/vehicles", tags=["presets"])
 
 
+FORCES, VELOCITIES = "XYZKMN", "uvwpqr"
+
+
 def vehicle_out(vehicle: Vehicle, description: str = "") -> VehicleOut:
+    lift = [
+        LiftEntryOut(
+            component=FORCES[i], first=VELOCITIES[j], second=VELOCITIES[k], value=float(value)
+        )
+        for (i, j, k), value in np.ndenumerate(vehicle.lift)
+        if value != 0.0
+    ]
     return VehicleOut(
         name=vehicle.name,
         description=description,
@@ -23,6 +34,11 @@ def vehicle_out(vehicle: Vehicle, description: str = "") -> VehicleOut:
         cg_m=[float(v) for v in vehicle.cg_m],
         cb_m=[float(v) for v in vehicle.cb_m],
         has_restoring_forces=vehicle.has_restoring_forces,
+        drag_coupling=[[float(v) for v in row] for row in vehicle.drag_coupling]
+        if vehicle.has_lift
+        else None,
+        lift=lift,
+        coefficients=[CoefficientOut(**c._asdict()) for c in vehicle.coefficients],
     )
 
 

@@ -8,6 +8,24 @@ from pydantic import Field
 from service.schemas.common import ActuatorSpec, StrictModel, Vector3, Vector6, VehicleSpec
 
 
+class CoefficientOut(StrictModel):
+    """A published model coefficient and where it is printed."""
+
+    symbol: str
+    value: float
+    unit: str
+    source: str
+
+
+class LiftEntryOut(StrictModel):
+    """One entry of the bilinear force tensor: ``F_i += value * xi_j * xi_k``."""
+
+    component: str = Field(description="X, Y, Z, K, M or N")
+    first: str = Field(description="u, v, w, p, q or r")
+    second: str
+    value: float
+
+
 class VehicleOut(StrictModel):
     """A vehicle's parameters, SI units, body frame."""
 
@@ -21,6 +39,16 @@ class VehicleOut(StrictModel):
     cg_m: Vector3
     cb_m: Vector3
     has_restoring_forces: bool
+    drag_coupling: list[Vector6] | None = Field(
+        None, description="cross quadratic drag C: force -C (xi|xi|) (physical models only)"
+    )
+    lift: list[LiftEntryOut] = Field(
+        default_factory=list,
+        description="forces bilinear in the velocity beyond the metric's (body and fin lift)",
+    )
+    coefficients: list[CoefficientOut] = Field(
+        default_factory=list, description="the published coefficients, each with its source"
+    )
 
     model_config = {
         "extra": "forbid",

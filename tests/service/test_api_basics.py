@@ -202,3 +202,24 @@ def test_offline_docs_pages_use_local_assets(client: TestClient) -> None:
     spec = client.get("/openapi.json").json()
     assert "/v1/decoupling" in spec["paths"]
     assert "Problem" in spec["components"]["schemas"]
+
+
+def test_physical_remus100_gives_every_coefficient_with_its_source(client: TestClient) -> None:
+    remus = client.get("/v1/vehicles/remus100")
+    assert remus.status_code == 200
+    body = remus.json()
+    coefficients = {c["symbol"]: c for c in body["coefficients"]}
+    for symbol in ("Y_uv", "Y_ur", "N_uv", "N_ur", "Z_uw", "Z_uq", "M_uw", "M_uq", "X_ud",
+                   "Y_rd", "Y_uudr", "M_uuds", "X_prop", "K_prop", "I_yy", "z_g", "B"):  # fmt: skip
+        assert symbol in coefficients and coefficients[symbol]["source"], symbol
+    assert coefficients["M_uw"]["value"] == 24.0 and "34.57" in coefficients["M_uw"]["source"]
+    # the lift tensor holds the combined value less the Munk moment
+    lift = {(e["component"], e["first"], e["second"]): e["value"] for e in body["lift"]}
+    assert np.isclose(lift[("M", "u", "w")], 24.0 - 34.57)
+    # the metric is the rigid body plus the full added mass, off-diagonal terms included
+    G = np.array(body["metric"])
+    assert np.isclose(G[4, 4], 3.45 + 4.88) and np.isclose(G[1, 5], -1.93)
+    assert np.isclose(G[0, 4], body["mass_kg"] * 0.0196)
+    assert body["buoyancy_n"] > body["weight_n"]
+    paper = client.get("/v1/vehicles/remus100-paper-inertia").json()
+    assert np.allclose(np.diag(paper["metric"])[3:], [0.0704 + 0.177, 4.88 + 3.45, 4.88 + 3.45])
