@@ -1,6 +1,8 @@
 """Lawnmower survey missions from kinematic motions.
 
-The survey area is a rectangle at constant depth: ``origin_ned`` (m, NED) is the
+The lanes come from a :class:`~missions.lanes.LanePattern` (a polygon in latitude and
+longitude, an IMC rectangle; see :mod:`missions.lanes`) or from the local rectangle
+below.  The local rectangle lies at constant depth: ``origin_ned`` (m, NED) is the
 start of the first lane, the lanes run along ``heading_rad`` (yaw, rad, from
 north towards east) for ``length_m`` and are stacked across ``width_m`` to
 starboard (or port) at the lane spacing, given directly or from a sensor's swath
@@ -33,6 +35,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from missions.lanes import LanePattern
 from models.actuators import ActuatorSet, torpedo_inputs
 from models.decoupling import analyse_decoupling, check_candidate
 from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
@@ -119,6 +122,11 @@ class SurveyArea:
         lanes, at most :attr:`spacing_m`."""
         return self.width_m / (self.lane_count - 1)
 
+    @property
+    def summary(self) -> str:
+        """The lanes in a few words, for the survey's notes."""
+        return f"{self.lane_count} lanes of {self.length_m:g} m, {self.lane_offset_m:g} m apart"
+
     def lane_poses(self) -> list[tuple[Array, Array]]:
         """``(start, end)`` 4x4 configurations of each lane, heading along the lane."""
         north = np.array([math.cos(self.heading_rad), math.sin(self.heading_rad), 0.0])
@@ -154,7 +162,7 @@ class Survey:
     """A lawnmower mission: the legs, the mission duration (s; see ``notes`` for legs
     needing refinement), the indices of legs needing refinement, and notes for people."""
 
-    area: SurveyArea
+    area: SurveyArea | LanePattern
     fluid: Fluid
     legs: tuple[SurveyLeg, ...]
     total_duration_s: float
@@ -221,7 +229,7 @@ def plan_survey(
     vehicle: Vehicle,
     actuators: ActuatorSet,
     fluid: Fluid,
-    area: SurveyArea,
+    area: SurveyArea | LanePattern,
     limits: Limits,
     *,
     profile: Profile = "cubic",
@@ -309,10 +317,7 @@ def plan_survey(
             leg("turn", b, lanes[k + 1][0])
 
     refinement = tuple(g.index for g in legs if g.needs_refinement)
-    notes = [
-        f"{area.lane_count} lanes of {area.length_m:g} m, {area.lane_offset_m:g} m apart, "
-        f"{len(legs)} legs in the {fluid} fluid"
-    ]
+    notes = [f"{area.summary}, {len(legs)} legs in the {fluid} fluid"]
     if refinement:
         notes.append(
             f"legs {list(refinement)} have no verified kinematic plan and need the OCP "

@@ -12,7 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES = ("decoupling", "plan", "survey", "refine", "serve", "worker")
+COMMAND_MODULES = ("decoupling", "plan", "survey", "refine", "export", "serve", "worker")
 
 
 def build_parser() -> argparse.ArgumentParser:

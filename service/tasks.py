@@ -42,10 +42,18 @@ def run_plan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
     return run_plan(parsed, max_samples=max_samples).model_dump(mode="json")
 
 
-def run_survey_task(request: JSON, *, max_legs: int | None = None) -> JSON:
+def run_survey_task(
+    request: JSON, *, max_legs: int | None = None, export: JSON | None = None
+) -> JSON:
+    """The survey response, or with ``export`` (file name, origin, waypoint spacing) the
+    survey as that mission file: ``{"text", "media_type"}``."""
     from service.commands.survey import run_survey
     from service.schemas.survey import SurveyRequest
 
+    if export is not None:
+        from service.commands.export import render_survey_task
+
+        return render_survey_task(request, export=export, max_legs=max_legs)
     return run_survey(SurveyRequest.model_validate(request), max_legs=max_legs).model_dump(
         mode="json"
     )

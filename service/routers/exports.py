@@ -1,13 +1,20 @@
-"""Exports of a plan (and of a finished refinement): CSV, PNG figure, GeoJSON.
+"""Exports of plans, surveys (and finished refinements): CSV, PNG, mission files.
 
-``POST /v1/exports/plans/{controls.csv, samples.csv, figure.png, path.geojson}`` take
-the same body as ``POST /v1/plans`` and answer the plan in that format;
-``GET /v1/refinements/{id}/{...}`` (in :mod:`service.routers.refinements`) do the
-same for a finished refinement.  GeoJSON needs the geodetic origin of the NED frame.
+``POST /v1/exports/plans/{controls.csv, samples.csv, figure.png}`` take the same body
+as ``POST /v1/plans`` and answer the plan in that format.  The mission files of
+:data:`missions.exports.formats.FORMATS` (``mission.plan``, ``moos-waypoints.bhv``,
+``imc-plan.json``, ``path.kml``, ``path.geojson``, ``ros-path.yaml``) are served under
+``/v1/exports/plans/`` (body: a plan request; ``?latitude_deg=&longitude_deg=`` give
+the geodetic origin of its NED frame) and ``/v1/exports/surveys/`` (body: a survey
+request; the origin is the area's, or the query's for a local rectangle), with
+``?waypoint_spacing_m=``.  ``GET /v1/refinements/{id}/{...}`` (in
+:mod:`service.routers.refinements`) serve a finished refinement.  The writers are in
+:mod:`missions.exports`; this module only routes.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
@@ -16,14 +23,16 @@ from fastapi.responses import Response
 
 from missions.exports.csv_tables import controls_csv, samples_csv
 from missions.exports.figure import figure_png
-from missions.exports.geojson_path import path_geojson
+from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
+from missions.route import DEFAULT_SPACING_M
 from service.adapter import to_actuators, to_vehicle
+from service.commands.export import geo_origin, route_of_result
 from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
 from service.errors import PROBLEM_RESPONSES
-from service.responses import SafeJSONResponse
 from service.routers.plans import compute_plan, unreachable
 from service.schemas.plans import PlanRequest
+from service.schemas.survey import SurveyRequest
 
 router = APIRouter(prefix="/v1/exports", tags=["exports"], responses=PROBLEM_RESPONSES)
 
@@ -129,25 +138,113 @@ async def plan_figure_png(
     return Response(png, media_type=PNG, headers=_filename("plan.png"))
 
 
-@router.post(
-    "/plans/path.geojson",
-    response_class=Response,
-    summary="A plan's path as GeoJSON (WGS 84), given the geodetic origin of the NED frame",
-    responses=content(GEOJSON, "FeatureCollection: the path, its start and its goal"),
-)
-async def plan_path_geojson(
-    body: PlanRequest,
-    http_request: Request,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    latitude_deg: Latitude,
-    longitude_deg: Longitude,
-    cache: PlanCacheDep,
-    altitude_m: Altitude = 0.0,
-) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
-    if isinstance(table, Response):
-        return table
-    doc = path_geojson(table, latitude_deg, longitude_deg, altitude_m)
-    return SafeJSONResponse(doc, media_type=GEOJSON)
+Spacing = Annotated[
+    float,
+    Query(gt=0, le=10_000, description="largest distance between waypoints along the path (m)"),
+]
+SurfaceAltitude = Annotated[
+    float,
+    Query(
+        ge=-1000,
+        le=1000,
+        description="ellipsoidal height of the sea surface at the origin (m; default 0)",
+    ),
+]
+OptionalLatitude = Annotated[
+    float | None, Query(ge=-90, le=90, description="origin of a local rectangle's NED frame")
+]
+OptionalLongitude = Annotated[
+    float | None, Query(ge=-180, le=180, description="origin of a local rectangle's NED frame")
+]
+
+
+def waypoint_content(fmt: WaypointFormat) -> dict[int | str, dict[str, Any]]:
+    structured = "json" in fmt.media_type or "yaml" in fmt.media_type
+    schema: dict[str, Any] = {"type": "object"} if structured else {"type": "string"}
+    return {
+        200: {
+            "description": f"{fmt.file_name} for {fmt.tool} (docs/missions.md)",
+            "content": {fmt.media_type: {"schema": schema}},
+        }
+    }
+
+
+def waypoint_response(fmt: WaypointFormat, text: str) -> Response:
+    return Response(text, media_type=fmt.media_type, headers=_filename(fmt.file_name))
+
+
+def _plan_export(fmt: WaypointFormat) -> None:
+    async def export(
+        body: PlanRequest,
+        http_request: Request,
+        solves: SolvesDep,
+        settings: SettingsDep,
+        metrics: MetricsDep,
+        cache: PlanCacheDep,
+        latitude_deg: Latitude,
+        longitude_deg: Longitude,
+        altitude_m: SurfaceAltitude = 0.0,
+        waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
+    ) -> Response:
+        result = await compute_plan(body, solves, settings, metrics, cache)
+        if result.get("status") == "unreachable":
+            return unreachable(http_request, result)
+        vehicle = to_vehicle(body.vehicle)
+        units = to_actuators(body.actuators, vehicle).units
+        origin = geo_origin(latitude_deg, longitude_deg, altitude_m)
+        route = route_of_result(result, units, origin, waypoint_spacing_m, "plan")
+        return waypoint_response(fmt, fmt.render(route))
+
+    router.post(
+        f"/plans/{fmt.file_name}",
+        response_class=Response,
+        summary=f"A plan's waypoints as {fmt.file_name} ({fmt.tool})",
+        responses=waypoint_content(fmt),
+        name=f"plan_{fmt.file_name}",
+    )(export)
+
+
+def _survey_export(fmt: WaypointFormat) -> None:
+    async def export(
+        body: SurveyRequest,
+        solves: SolvesDep,
+        settings: SettingsDep,
+        metrics: MetricsDep,
+        latitude_deg: OptionalLatitude = None,
+        longitude_deg: OptionalLongitude = None,
+        altitude_m: SurfaceAltitude = 0.0,
+        waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
+    ) -> Response:
+        started = time.perf_counter()
+        status = "failed"
+        try:
+            out = await solves.run(
+                "survey",
+                body.model_dump(mode="json"),
+                timeout_s=settings.sync_time_limit_s,
+                max_legs=settings.max_survey_legs,
+                export={
+                    "file_name": fmt.file_name,
+                    "latitude_deg": latitude_deg,
+                    "longitude_deg": longitude_deg,
+                    "surface_altitude_m": altitude_m,
+                    "spacing_m": waypoint_spacing_m,
+                },
+            )
+            status = "exported"
+        finally:
+            metrics.observe_solve("survey", status, time.perf_counter() - started)
+        return waypoint_response(fmt, str(out["text"]))
+
+    router.post(
+        f"/surveys/{fmt.file_name}",
+        response_class=Response,
+        summary=f"A survey's waypoints as {fmt.file_name} ({fmt.tool}); body: a survey request",
+        responses=waypoint_content(fmt),
+        name=f"survey_{fmt.file_name}",
+    )(export)
+
+
+for _fmt in FORMATS.values():
+    _plan_export(_fmt)
+    _survey_export(_fmt)

@@ -6,8 +6,10 @@
 blocks until the job ends or the time passes (at most ``max_wait_s``).  A refinement
 that ran but did not solve (infeasible, iteration or time limit) fails its job with
 the reason in ``error`` and keeps the solver's last iterate in ``result``.
-``GET /{id}/controls.csv``, ``samples.csv``, ``figure.png``, ``path.geojson`` export
-a finished result.
+``GET /{id}/controls.csv``, ``samples.csv``, ``figure.png`` and the mission files
+(``mission.plan``, ``moos-waypoints.bhv``, ``imc-plan.json``, ``path.kml``,
+``path.geojson``, ``ros-path.yaml``, with ``?latitude_deg=&longitude_deg=``) export a
+finished result.
 """
 
 from __future__ import annotations
@@ -21,9 +23,12 @@ from fastapi.responses import Response
 
 from missions.exports.csv_tables import controls_csv, samples_csv
 from missions.exports.figure import figure_png
-from missions.exports.geojson_path import path_geojson
+from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
-from service.adapter import to_actuators, to_vehicle
+from missions.route import DEFAULT_SPACING_M, route_from_table
+from models.vehicle import ModelError
+from service.adapter import DomainError, to_actuators, to_vehicle
+from service.commands.export import geo_origin
 from service.deps import JobsDep, SettingsDep
 from service.errors import (
     NOT_FOUND_RESPONSES,
@@ -36,7 +41,17 @@ from service.errors import (
 )
 from service.jobs import QUEUED, RUNNING, Job, JobBackend
 from service.responses import SafeJSONResponse
-from service.routers.exports import CSV, GEOJSON, PNG, Altitude, Latitude, Longitude, content
+from service.routers.exports import (
+    CSV,
+    PNG,
+    Latitude,
+    Longitude,
+    Spacing,
+    SurfaceAltitude,
+    content,
+    waypoint_content,
+    waypoint_response,
+)
 from service.schemas.jobs import JobError, JobOut, JobState, JobSummary, job_fields
 from service.schemas.refinements import RefineRequest, RefineResponse
 from service.settings import Settings
@@ -246,19 +261,31 @@ async def refinement_figure_png(job_id: JobId, jobs: JobsDep) -> Response:
     return Response(await run_in_threadpool(figure_png, table), media_type=PNG)
 
 
-@router.get(
-    "/{job_id}/path.geojson",
-    response_class=Response,
-    summary="The refined path as GeoJSON, given the geodetic origin of the NED frame",
-    responses={**_EXPORT, **content(GEOJSON, "FeatureCollection")},
-)
-async def refinement_path_geojson(
-    job_id: JobId,
-    jobs: JobsDep,
-    latitude_deg: Latitude,
-    longitude_deg: Longitude,
-    altitude_m: Altitude = 0.0,
-) -> Response:
-    table = await _finished_table(jobs, job_id)
-    doc = path_geojson(table, latitude_deg, longitude_deg, altitude_m)
-    return SafeJSONResponse(doc, media_type=GEOJSON)
+def _refinement_export(fmt: WaypointFormat) -> None:
+    async def export(
+        job_id: JobId,
+        jobs: JobsDep,
+        latitude_deg: Latitude,
+        longitude_deg: Longitude,
+        altitude_m: SurfaceAltitude = 0.0,
+        waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
+    ) -> Response:
+        table = await _finished_table(jobs, job_id)
+        origin = geo_origin(latitude_deg, longitude_deg, altitude_m)
+        try:
+            route = route_from_table(table, origin, spacing_m=waypoint_spacing_m, name="refinement")
+        except ModelError as exc:
+            raise DomainError(f"query.{exc.field}", exc.reason) from exc
+        return waypoint_response(fmt, fmt.render(route))
+
+    router.get(
+        f"/{{job_id}}/{fmt.file_name}",
+        response_class=Response,
+        summary=f"The refined path's waypoints as {fmt.file_name} ({fmt.tool})",
+        responses={**_EXPORT, **waypoint_content(fmt)},
+        name=f"refinement_{fmt.file_name}",
+    )(export)
+
+
+for _fmt in FORMATS.values():
+    _refinement_export(_fmt)

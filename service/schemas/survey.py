@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, JsonValue, model_validator
 
 from service.schemas.common import FiniteFloat, StrictModel, Vector3
 from service.schemas.decoupling import DecouplingRequest
@@ -35,20 +35,93 @@ _EXAMPLE: dict[str, Any] = {
 }
 
 
-class SurveyAreaSpec(StrictModel):
-    """The rectangle: lanes along ``heading_deg`` from ``origin_ned`` (the first lane's
-    start, whose depth is the survey depth), stacked across ``width_m`` to ``side``.
-    Give ``lane_spacing_m``, or ``swath_width_m`` and ``overlap`` (spacing = swath
-    (1 - overlap))."""
+class GeoPoint(StrictModel):
+    """A point on WGS 84 (deg)."""
 
-    origin_ned: Vector3 = Field(description="start of the first lane (m, NED); z is the depth")
+    latitude_deg: FiniteFloat = Field(gt=-90, lt=90)
+    longitude_deg: FiniteFloat = Field(ge=-180, le=180)
+
+
+EntryCorner = Literal["north-west", "north-east", "south-west", "south-east"]
+
+_GEO_ONLY = (
+    "geojson",
+    "corner",
+    "bearing_deg",
+    "origin",
+    "lane_angle_deg",
+    "entry_corner",
+    "depth_m",
+    "altitude_m",
+    "seafloor_depth_m",
+)
+
+
+class SurveyAreaSpec(StrictModel):
+    """The area, in one of three forms, and its lanes.
+
+    - **Local rectangle**: lanes along ``heading_deg`` from ``origin_ned`` (the first
+      lane's start, whose depth is the survey depth), stacked across ``width_m`` to
+      ``side``; the first and last lanes on the edges.
+    - **GeoJSON** (``geojson``): a ``Polygon`` or a ``Feature`` holding one, longitude
+      and latitude (deg), holes allowed: the contents of an ``area.geojson`` file.
+    - **IMC Rows rectangle** (``corner``, ``bearing_deg``, ``length_m``, ``width_m``,
+      ``side``): from a latitude/longitude corner along a bearing.
+
+    Give ``lane_spacing_m``, or ``swath_width_m`` and ``overlap`` (spacing = swath
+    (1 - overlap)).  The geographic forms also take ``lane_angle_deg`` (default: the
+    angle that needs the fewest lanes; the bearing for a corner),
+    ``turn_around_distance_m``, ``entry_corner``, and ``depth_m`` or ``altitude_m`` with
+    ``seafloor_depth_m`` (a sea floor of constant depth, the only one accepted); their
+    lanes lie half an offset inside the edges and concave areas and holes are split
+    into boustrophedon cells (docs/missions.md)."""
+
+    origin_ned: Vector3 | None = Field(
+        None, description="local rectangle: start of the first lane (m, NED); z is the depth"
+    )
     heading_deg: FiniteFloat = Field(0.0, description="direction of the lanes, from north to east")
-    length_m: FiniteFloat = Field(gt=0)
-    width_m: FiniteFloat = Field(gt=0)
+    length_m: FiniteFloat | None = Field(None, gt=0)
+    width_m: FiniteFloat | None = Field(None, gt=0)
     lane_spacing_m: FiniteFloat | None = Field(None, gt=0)
     swath_width_m: FiniteFloat | None = Field(None, gt=0)
     overlap: FiniteFloat | None = Field(None, ge=0, lt=1, description="fraction of the swath")
     side: Literal["starboard", "port"] = "starboard"
+    geojson: dict[str, JsonValue] | None = Field(
+        None, description="GeoJSON Polygon or Feature (lon, lat in deg; holes allowed)"
+    )
+    corner: GeoPoint | None = Field(None, description="IMC Rows: the start corner")
+    bearing_deg: FiniteFloat | None = Field(
+        None, description="IMC Rows: direction of the rows (deg from north to east)"
+    )
+    origin: GeoPoint | None = Field(
+        None,
+        description="geodetic origin of the local NED frame (default: the GeoJSON outer "
+        "ring's first vertex, or the corner)",
+    )
+    lane_angle_deg: FiniteFloat | None = Field(
+        None, description="bearing of the lanes (deg); default: fewest lanes (or the bearing)"
+    )
+    turn_around_distance_m: FiniteFloat = Field(
+        0.0, ge=0, description="run-out of each lane past the edge (m)"
+    )
+    entry_corner: EntryCorner | None = Field(
+        None, description="start at the lane end nearest this corner of the bounding box"
+    )
+    depth_m: FiniteFloat | None = Field(None, ge=0, description="depth of the lanes (m)")
+    altitude_m: FiniteFloat | None = Field(
+        None, gt=0, description="altitude mode: lanes at this height above the sea floor (m)"
+    )
+    seafloor_depth_m: FiniteFloat | None = Field(
+        None, gt=0, description="altitude mode: depth of the sea floor, constant (m)"
+    )
+
+    @property
+    def kind(self) -> Literal["local", "geojson", "corner"]:
+        if self.geojson is not None:
+            return "geojson"
+        if self.corner is not None:
+            return "corner"
+        return "local"
 
     @model_validator(mode="after")
     def _one_spacing(self) -> SurveyAreaSpec:
@@ -58,6 +131,30 @@ class SurveyAreaSpec(StrictModel):
             self.swath_width_m is not None or self.overlap is not None
         ):
             raise ValueError("give lane_spacing_m or swath_width_m and overlap, not both")
+        forms = [self.origin_ned is not None, self.geojson is not None, self.corner is not None]
+        if sum(forms) != 1:
+            raise ValueError("give one of origin_ned (local rectangle), geojson or corner")
+        if self.kind == "local":
+            given = [name for name in _GEO_ONLY if getattr(self, name) is not None]
+            if self.turn_around_distance_m:
+                given.append("turn_around_distance_m")
+            if given:
+                raise ValueError(f"{', '.join(given)}: only for a geojson or corner area")
+            if self.length_m is None or self.width_m is None:
+                raise ValueError("a local rectangle needs length_m and width_m")
+        else:
+            if self.kind == "geojson" and (
+                self.length_m is not None
+                or self.width_m is not None
+                or self.bearing_deg is not None
+            ):
+                raise ValueError("length_m, width_m, bearing_deg: only for a corner area")
+            if self.kind == "corner" and (
+                self.bearing_deg is None or self.length_m is None or self.width_m is None
+            ):
+                raise ValueError("a corner area needs bearing_deg, length_m and width_m")
+            if (self.depth_m is None) == (self.altitude_m is None):
+                raise ValueError("give depth_m, or altitude_m and seafloor_depth_m")
         return self
 
 
@@ -93,6 +190,11 @@ class SurveyLegOut(StrictModel):
 
 class SurveyResponse(StrictModel):
     fluid: Literal["ideal", "viscous"]
+    origin: GeoPoint | None = Field(
+        None, description="geodetic origin of the legs' NED positions (geographic areas)"
+    )
+    lane_angle_deg: float | None = Field(None, description="bearing of the lanes (deg)")
+    cells: int | None = Field(None, description="boustrophedon cells of the area")
     input_names: list[str]
     lane_count: int
     lane_spacing_m: float = Field(description="distance between neighbouring lanes (m)")

@@ -168,6 +168,12 @@ def test_average_speed_must_give_a_finite_duration(speed: float) -> None:
     v = remus100_paper()
     area = SurveyArea((0.0, 0.0, 5.0), 0.0, 100.0, 20.0, lane_spacing_m=20.0)
     with pytest.raises(ModelError) as info:
-        plan_survey(v, coordinate_inputs(v, range(1, 7)), "viscous", area, Limits(1.0, 0.3),
-                    average_speed_mps=speed)
+        plan_survey(
+            v,
+            coordinate_inputs(v, range(1, 7)),
+            "viscous",
+            area,
+            Limits(1.0, 0.3),
+            average_speed_mps=speed,
+        )
     assert info.value.field == "average_speed_mps"

@@ -163,8 +163,10 @@ def test_plan_exports(client: TestClient) -> None:
         params={"latitude_deg": 41.5, "longitude_deg": -70.7, "altitude_m": 0},
     )
     assert geo.status_code == 200 and geo.headers["content-type"] == "application/geo+json"
-    line = geo.json()["features"][0]["geometry"]["coordinates"]
-    assert line[0][2] == pytest.approx(-10.0)  # 10 m deep
+    path = geo.json()["features"][0]
+    line = path["geometry"]["coordinates"]
+    assert len(line[0]) == 2  # no ellipsoidal height: the depth is a property
+    assert path["properties"]["depths_m"][0] == pytest.approx(10.0)  # 10 m deep
     assert line[-1][1] > line[0][1]  # north
     bad = client.post(
         "/v1/exports/plans/path.geojson", json=body, params={"latitude_deg": 91, "longitude_deg": 0}

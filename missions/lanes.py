@@ -1,0 +1,312 @@
+"""Survey lanes over an area: angle, spacing, cells, entry corner, run-out, depth.
+
+The lanes of an :class:`~missions.areas.Area` run along a bearing ``angle_deg`` (from
+north towards east), or, if none is given, along the direction that needs the fewest
+lanes: the area's width across the lanes is least along an edge of its convex hull
+(the rotating-calipers argument), so the hull's edge directions are the candidates.
+
+Across the lanes the area spans ``[v_min, v_max]``; ``n = ceil((v_max - v_min) /
+spacing)`` lane lines are spread evenly at ``offset = (v_max - v_min) / n <= spacing``,
+the first and last half an offset inside the edges, so no strip wider than the spacing
+is left between two lanes or between a lane and the edge.  Each line is clipped to the
+area with shapely; a line that crosses a concave area or a hole more than once gives
+several intervals.
+
+**Cells (boustrophedon decomposition).**  Concave areas and areas with holes are split
+into cells that every lane line meets in at most one interval (Choset's boustrophedon
+decomposition, computed on the lane lines): sweeping across the lanes, a cell goes on
+while its last interval overlaps exactly one interval of the next line and that
+interval overlaps no other cell; where intervals split (a hole or a bay begins) or
+merge (one ends), the cells end and new ones begin.  A cell is swept back and forth
+without leaving it; cells are monotone across the lanes, not always convex (cutting
+them further into convex pieces would add transits and no coverage).  Cells are
+flown one after the other, each entered at the end of its lanes nearest to where the
+last one ended; the first at the lane end nearest the requested entry corner of the
+area's bounding box.
+
+Each lane is extended by ``turn_around_distance_m`` at both ends, a run-out past the
+edge in which the vehicle steadies before the turn (QGroundControl's turn-around
+distance).  All lanes lie at one depth: ``depth_m``, or in altitude mode
+``seafloor_depth_m - altitude_m`` over a sea floor of constant depth (the only sea
+floor accepted: a bathymetric grid is not).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.affinity import affine_transform
+from shapely.geometry import LineString, Polygon
+
+from missions.areas import Area
+from models.se3 import euler_zyx_to_rotation, se3_from_parts
+from models.vehicle import ModelError
+
+Array = NDArray[np.float64]
+EntryCorner = Literal["north-west", "north-east", "south-west", "south-east"]
+# lanes shorter than this (m) are left out: a line grazing a vertex
+MIN_LANE_M = 1e-3
+
+
+@dataclass(frozen=True)
+class Lane:
+    """One lane, as flown: ``start`` and ``end`` ``(north, east)`` (m) of the part over the
+    area (run-outs excluded), and the cell it belongs to."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    cell: int
+
+    @property
+    def length_m(self) -> float:
+        return math.dist(self.start, self.end)
+
+
+@dataclass(frozen=True)
+class LanePattern:
+    """The lanes of an area in the order flown (see the module docstring)."""
+
+    area: Area
+    angle_deg: float
+    spacing_m: float
+    lane_offset_m: float
+    turn_around_distance_m: float
+    depth_m: float
+    altitude_m: float | None
+    lanes: tuple[Lane, ...]
+    cells: int
+
+    @property
+    def lane_count(self) -> int:
+        return len(self.lanes)
+
+    @property
+    def summary(self) -> str:
+        lengths = [lane.length_m for lane in self.lanes]
+        return (
+            f"{self.lane_count} lanes of {min(lengths):.1f} to {max(lengths):.1f} m at "
+            f"{self.angle_deg:.2f} deg, {self.lane_offset_m:g} m apart, in {self.cells} "
+            f"cell{'s' if self.cells != 1 else ''}, run-out {self.turn_around_distance_m:g} m"
+        )
+
+    def lane_poses(self) -> list[tuple[Array, Array]]:
+        """``(start, end)`` 4x4 configurations of each lane with its run-outs, heading
+        along the lane, at the lane depth."""
+        out = []
+        for lane in self.lanes:
+            a = np.array([*lane.start, self.depth_m])
+            b = np.array([*lane.end, self.depth_m])
+            d = (b - a) / max(np.linalg.norm(b - a), 1e-12)
+            a = a - self.turn_around_distance_m * d
+            b = b + self.turn_around_distance_m * d
+            R = euler_zyx_to_rotation(0.0, 0.0, math.atan2(d[1], d[0]))
+            out.append((se3_from_parts(R, a), se3_from_parts(R, b)))
+        return out
+
+
+def _to_lane_frame(polygon: Polygon, angle_rad: float) -> Polygon:
+    # u along the lanes, v across (to starboard of the lane direction)
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return affine_transform(polygon, [c, s, -s, c, 0.0, 0.0])
+
+
+def _from_lane_frame(u: float, v: float, angle_rad: float) -> tuple[float, float]:
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return (c * u - s * v, s * u + c * v)
+
+
+def fewest_lanes_angle_deg(polygon: Polygon) -> float:
+    """The bearing (deg, in [0, 180)) along a hull edge across which the area is
+    narrowest."""
+    hull = np.asarray(polygon.convex_hull.exterior.coords)
+    best = (math.inf, 0.0)
+    for p, q in zip(hull[:-1], hull[1:], strict=True):
+        if np.allclose(p, q):
+            continue
+        angle = math.atan2(q[1] - p[1], q[0] - p[0]) % math.pi
+        _, vmin, _, vmax = _to_lane_frame(polygon, angle).bounds
+        width = vmax - vmin
+        if width < best[0] - 1e-9:
+            best = (width, angle)
+    return math.degrees(best[1]) % 180.0
+
+
+def _intervals(frame: Polygon, v: float, umin: float, umax: float) -> list[tuple[float, float]]:
+    cut = frame.intersection(LineString([(umin - 1.0, v), (umax + 1.0, v)]))
+    parts = [g for g in getattr(cut, "geoms", [cut]) if isinstance(g, LineString)]
+    out = []
+    for g in parts:
+        xs = [x for x, _ in g.coords]
+        a, b = min(xs), max(xs)
+        if b - a > MIN_LANE_M:
+            out.append((a, b))
+    return sorted(out)
+
+
+def _overlap(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    return min(a[1], b[1]) > max(a[0], b[0])
+
+
+def _cells(
+    lines: list[tuple[float, list[tuple[float, float]]]],
+) -> list[list[tuple[float, tuple[float, float]]]]:
+    """Boustrophedon cells: lists of ``(v, interval)``, one interval per lane line."""
+    closed: list[list[tuple[float, tuple[float, float]]]] = []
+    open_: list[list[tuple[float, tuple[float, float]]]] = []
+    for v, intervals in lines:
+        links = {
+            (c, i)
+            for c, cell in enumerate(open_)
+            for i, interval in enumerate(intervals)
+            if _overlap(cell[-1][1], interval)
+        }
+        per_cell = {c: [i for cc, i in links if cc == c] for c in range(len(open_))}
+        per_interval = {i: [c for c, ii in links if ii == i] for i in range(len(intervals))}
+        still_open = []
+        continued = set()
+        for c, cell in enumerate(open_):
+            mine = per_cell[c]
+            if len(mine) == 1 and len(per_interval[mine[0]]) == 1:
+                cell.append((v, intervals[mine[0]]))
+                still_open.append(cell)
+                continued.add(mine[0])
+            else:
+                closed.append(cell)
+        for i, interval in enumerate(intervals):
+            if i not in continued:
+                still_open.append([(v, interval)])
+        open_ = still_open
+    return closed + open_
+
+
+def _sweep(
+    cell: list[tuple[float, tuple[float, float]]], reverse_order: bool, first_forward: bool
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The lanes of a cell as ``((u, v) start, (u, v) end)``, back and forth."""
+    rows = cell[::-1] if reverse_order else cell
+    out = []
+    for k, (v, (a, b)) in enumerate(rows):
+        forward = (k % 2 == 0) == first_forward
+        out.append(((a, v), (b, v)) if forward else ((b, v), (a, v)))
+    return out
+
+
+def plan_lanes(
+    area: Area,
+    *,
+    spacing_m: float,
+    angle_deg: float | None = None,
+    turn_around_distance_m: float = 0.0,
+    entry_corner: EntryCorner | None = None,
+    depth_m: float | None = None,
+    altitude_m: float | None = None,
+    seafloor_depth_m: float | None = None,
+    max_lanes: int | None = None,
+) -> LanePattern:
+    """The lanes of ``area`` (see the module docstring); lengths in m, angles in deg.
+
+    Give ``depth_m``, or ``altitude_m`` and ``seafloor_depth_m``.  ``max_lanes`` bounds
+    the number of lanes before any is clipped (the caller's bound on the work)."""
+    f = area.field
+    if not math.isfinite(spacing_m) or spacing_m <= 0:
+        raise ModelError(f"{f}.lane_spacing_m", "must be a positive finite number")
+    if not math.isfinite(turn_around_distance_m) or turn_around_distance_m < 0:
+        raise ModelError(f"{f}.turn_around_distance_m", "must be a finite number, at least 0")
+    if altitude_m is None:
+        if depth_m is None or not math.isfinite(depth_m) or depth_m < 0:
+            raise ModelError(f"{f}.depth_m", "give the lane depth (m, at least 0) or altitude_m")
+        if seafloor_depth_m is not None:
+            raise ModelError(f"{f}.seafloor_depth_m", "only with altitude_m (altitude mode)")
+        depth = float(depth_m)
+    else:
+        if depth_m is not None:
+            raise ModelError(f"{f}.depth_m", "give depth_m or altitude_m, not both")
+        if not math.isfinite(altitude_m) or altitude_m <= 0:
+            raise ModelError(f"{f}.altitude_m", "must be a positive finite number")
+        if seafloor_depth_m is None or not math.isfinite(seafloor_depth_m):
+            raise ModelError(
+                f"{f}.seafloor_depth_m",
+                "altitude mode needs the sea floor: a constant depth (m) is accepted",
+            )
+        depth = float(seafloor_depth_m) - float(altitude_m)
+        if depth < 0:
+            raise ModelError(f"{f}.altitude_m", "puts the lanes above the sea surface")
+    if angle_deg is not None and not math.isfinite(angle_deg):
+        raise ModelError(f"{f}.lane_angle_deg", "must be finite")
+    polygon = area.polygon
+    angle = fewest_lanes_angle_deg(polygon) if angle_deg is None else float(angle_deg) % 360.0
+    rad = math.radians(angle)
+    frame = _to_lane_frame(polygon, rad)
+    umin, vmin, umax, vmax = frame.bounds
+    n = max(1, math.ceil((vmax - vmin) / spacing_m - 1e-9))
+    if max_lanes is not None and n > max_lanes:
+        raise ModelError(
+            f"{f}.lane_spacing_m",
+            f"{n} lanes exceed the limit of {max_lanes}: widen the spacing or split the area",
+        )
+    offset = (vmax - vmin) / n
+    lines = [
+        (v, _intervals(frame, v, umin, umax)) for v in (vmin + (k + 0.5) * offset for k in range(n))
+    ]
+    cells = [c for c in _cells(lines) if c]
+    if not cells:
+        raise ModelError(f"{f}.lane_spacing_m", "no lane crosses the area")
+
+    # the entry point in the lane frame
+    minx, miny, maxx, maxy = polygon.bounds
+    corner_ne = {
+        "north-west": (maxx, miny),
+        "north-east": (maxx, maxy),
+        "south-west": (minx, miny),
+        "south-east": (minx, maxy),
+    }[entry_corner or "south-west"]
+    here = np.array(_to_lane_frame_point(corner_ne, rad))
+    if entry_corner is None:
+        # without a corner, start the first cell's first lane at its low-u end
+        here = np.array([cells[0][0][1][0], cells[0][0][0]])
+    lanes: list[Lane] = []
+    todo = list(range(len(cells)))
+    while todo:
+        best = None
+        for c in todo:
+            for reverse_order in (False, True):
+                for first_forward in (True, False):
+                    sweep = _sweep(cells[c], reverse_order, first_forward)
+                    d = float(np.linalg.norm(np.array(sweep[0][0]) - here))
+                    if best is None or d < best[0] - 1e-9:
+                        best = (d, c, sweep)
+        assert best is not None
+        _, c, sweep = best
+        todo.remove(c)
+        cell_index = len({lane.cell for lane in lanes})
+        for (ua, va), (ub, vb) in sweep:
+            lanes.append(
+                Lane(_from_lane_frame(ua, va, rad), _from_lane_frame(ub, vb, rad), cell_index)
+            )
+        here = np.array(sweep[-1][1])
+    return LanePattern(
+        area=area,
+        angle_deg=angle,
+        spacing_m=float(spacing_m),
+        lane_offset_m=offset,
+        turn_around_distance_m=float(turn_around_distance_m),
+        depth_m=depth,
+        altitude_m=None if altitude_m is None else float(altitude_m),
+        lanes=tuple(lanes),
+        cells=len(cells),
+    )
+
+
+def _to_lane_frame_point(p: tuple[float, float], angle_rad: float) -> tuple[float, float]:
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return (c * p[0] + s * p[1], -s * p[0] + c * p[1])
+
+
+def lanes_geometry(pattern: LanePattern) -> shapely.MultiLineString:
+    """The lanes over the area (run-outs excluded) as one shapely geometry."""
+    return shapely.MultiLineString([[lane.start, lane.end] for lane in pattern.lanes])

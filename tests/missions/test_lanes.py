@@ -1,0 +1,241 @@
+"""Survey areas and their lanes: coverage at the spacing, cells, angles, corners, depth.
+
+Truths: shapely's own geometry operations for coverage (independent of how the lanes
+were made), Karney's geodesics (geographiclib) for the IMC rectangle's corners, and a
+brute-force search over lane angles for the fewest lanes."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from geographiclib.geodesic import Geodesic
+from shapely.geometry import LineString, Polygon
+
+from missions.areas import Area, area_from_corner, area_from_geojson
+from missions.geodesy import GeoOrigin, ned_to_geodetic
+from missions.lanes import fewest_lanes_angle_deg, lanes_geometry, plan_lanes
+from models.vehicle import ModelError
+
+ORIGIN = GeoOrigin(41.52, -70.67)
+
+
+def lonlat_ring(ned_ring: list[tuple[float, float]]) -> list[list[float]]:
+    geo = ned_to_geodetic([[n, e, 0.0] for n, e in ned_ring], ORIGIN)
+    return [[float(lon), float(lat)] for lat, lon, _ in geo]
+
+
+# a bay (concave) and an island (a hole), drawn in metres and sent as GeoJSON lon/lat
+OUTER = [(0, 0), (0, 600), (400, 600), (400, 380), (160, 380), (160, 220), (400, 220), (400, 0), (0, 0)]
+ISLAND = [(40, 60), (40, 140), (110, 140), (110, 60), (40, 60)]
+
+
+def bay_and_island() -> dict[str, Any]:
+    return {
+        "type": "Feature",
+        "properties": {"name": "bay"},
+        "geometry": {"type": "Polygon", "coordinates": [lonlat_ring(OUTER), lonlat_ring(ISLAND)]},
+    }
+
+
+def gaps_across(area: Polygon, lanes: list[LineString], angle_deg: float, spacing: float) -> float:
+    """The widest stretch of a cross-line inside the area with no lane (m), over
+    cross-lines perpendicular to the lanes every metre along them."""
+    a = math.radians(angle_deg)
+    along = np.array([math.cos(a), math.sin(a)])
+    across = np.array([-along[1], along[0]])
+    reach = 2 * max(abs(c) for c in area.bounds) + 1000
+    widest = 0.0
+    for s in np.arange(-reach, reach, 1.0):
+        base = s * along
+        line = LineString([tuple(base - reach * across), tuple(base + reach * across)])
+        inside = area.intersection(line)
+        if inside.is_empty:
+            continue
+        for piece in getattr(inside, "geoms", [inside]):
+            if piece.length < 1e-9:
+                continue
+            p0 = np.array(piece.coords[0])
+            cuts = sorted(
+                float((np.array(x.coords[0]) - p0) @ across)
+                for lane in lanes
+                for x in [lane.intersection(piece)]
+                if not x.is_empty and x.geom_type == "Point"
+            )
+            length = piece.length
+            if np.array(piece.coords[-1]) @ across < p0 @ across:
+                cuts = sorted(-c for c in cuts)
+            stops = [0.0, *[min(max(c, 0.0), length) for c in cuts], length]
+            widest = max(widest, max(b - a for a, b in zip(stops, stops[1:], strict=False)))
+    return widest
+
+
+def test_polygon_lanes_lie_inside_and_leave_no_gap_wider_than_the_spacing() -> None:
+    area = area_from_geojson(bay_and_island(), ORIGIN)
+    spacing = 20.0
+    pattern = plan_lanes(area, spacing_m=spacing, angle_deg=0.0, depth_m=15.0)
+    lanes = [LineString([lane.start, lane.end]) for lane in pattern.lanes]
+    union = lanes_geometry(pattern)
+    assert area.polygon.buffer(1e-6).contains(union)  # inside the area, off the island
+    assert not union.intersects(Polygon(ISLAND).buffer(-1e-6))
+    # between neighbouring lanes, or a lane and the edge, at most the spacing
+    # (measured: 20.0 m between lanes, 10.0 m at the edges)
+    assert gaps_across(area.polygon, lanes, pattern.angle_deg, spacing) <= spacing + 1e-6
+    # every point of the area within the spacing of a lane (measured: all of it)
+    assert area.polygon.difference(union.buffer(spacing)).area == 0.0
+    # and within half of it, but for slivers at corners (measured 0.0 of the area)
+    assert area.polygon.difference(union.buffer(spacing / 2 + 1e-6)).area < 1e-3 * area.polygon.area
+    assert pattern.lane_offset_m <= spacing + 1e-9
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 33.0, 90.0, 147.5])
+def test_lanes_cover_at_any_angle(angle_deg: float) -> None:
+    area = area_from_geojson(bay_and_island(), ORIGIN)
+    pattern = plan_lanes(area, spacing_m=25.0, angle_deg=angle_deg, depth_m=5.0)
+    lanes = [LineString([lane.start, lane.end]) for lane in pattern.lanes]
+    for lane in pattern.lanes:  # every lane runs along the angle
+        d = np.subtract(lane.end, lane.start)
+        assert abs(math.sin(math.atan2(d[1], d[0]) - math.radians(angle_deg))) < 1e-9
+    assert gaps_across(area.polygon, lanes, angle_deg, 25.0) <= 25.0 + 1e-6
+    assert area.polygon.difference(lanes_geometry(pattern).buffer(25.0)).area == 0.0
+
+
+def test_concave_area_and_hole_split_into_boustrophedon_cells() -> None:
+    area = area_from_geojson(bay_and_island(), ORIGIN)
+    pattern = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=15.0)
+    # lanes north-south: west of the island, the island's column, east of it to the
+    # bay, then the two arms of the U and the part beyond the bay
+    assert pattern.cells >= 4
+    cells: dict[int, list[Any]] = {}
+    for lane in pattern.lanes:
+        cells.setdefault(lane.cell, []).append(lane)
+    assert sorted(cells) == list(range(pattern.cells))  # flown cell after cell
+    for members in cells.values():
+        # within a cell, each lane line meets the cell once, and neighbours overlap
+        # along the lanes, so the back-and-forth sweep stays in the cell
+        e = [lane.start[1] for lane in members]
+        assert np.all(np.abs(np.diff(e)) == pytest.approx(pattern.lane_offset_m))
+        for a, b in zip(members, members[1:], strict=False):
+            lo = max(min(a.start[0], a.end[0]), min(b.start[0], b.end[0]))
+            hi = min(max(a.start[0], a.end[0]), max(b.start[0], b.end[0]))
+            assert hi > lo
+            assert a.end[0] == pytest.approx(b.start[0], abs=400)  # back and forth
+            assert (a.end[0] - a.start[0]) * (b.end[0] - b.start[0]) < 0
+
+
+def test_fewest_lanes_angle_beats_every_other_angle() -> None:
+    # a long thin strip at 30 deg: its lanes should run along it
+    strip = area_from_corner(41.5, -70.7, 30.0, 3000.0, 200.0)
+    angle = fewest_lanes_angle_deg(strip.polygon)
+    assert angle == pytest.approx(30.0, abs=1e-6)
+    best = plan_lanes(strip, spacing_m=20.0, depth_m=10.0)
+    assert best.lane_count == 10  # 200 m / 20 m
+    for trial in np.arange(0.0, 180.0, 7.5):
+        other = plan_lanes(strip, spacing_m=20.0, angle_deg=float(trial), depth_m=10.0)
+        assert other.lane_count >= best.lane_count
+    # the bay's narrowest direction is east-west (400 m against 600 m)
+    bay = area_from_geojson(bay_and_island(), ORIGIN)
+    assert fewest_lanes_angle_deg(bay.polygon) == pytest.approx(90.0, abs=1e-6)
+
+
+def test_imc_rows_rectangle_matches_geodesics() -> None:
+    area = area_from_corner(41.5, -70.7, 30.0, 2000.0, 500.0, "port")
+    corners = np.array(area.polygon.exterior.coords)[:-1]
+    geo = ned_to_geodetic(np.column_stack([corners, np.zeros(len(corners))]), area.origin)
+    wgs = Geodesic.WGS84
+    far = wgs.Direct(41.5, -70.7, 30.0, 2000.0)
+    side = wgs.Direct(41.5, -70.7, 30.0 - 90.0, 500.0)  # port of a 30 deg bearing
+    found = [(lat, lon) for lat, lon, _ in geo]
+    for lat, lon in ((far["lat2"], far["lon2"]), (side["lat2"], side["lon2"])):
+        # the tangent plane is 0.1 mm short of the geodesic at 2 km (s^3 / 6 R^2)
+        d = min(wgs.Inverse(lat, lon, a, b)["s12"] for a, b in found)
+        assert d < 1e-3  # measured 3e-5 m
+    pattern = plan_lanes(area, spacing_m=50.0, angle_deg=30.0, depth_m=10.0)
+    assert pattern.lane_count == 10 and pattern.cells == 1
+    assert all(lane.length_m == pytest.approx(2000.0) for lane in pattern.lanes)
+
+
+def test_a_2_km_square_at_20_m_has_100_lanes_199_legs() -> None:
+    area = area_from_corner(41.5, -70.7, 0.0, 2000.0, 2000.0)
+    pattern = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=10.0)
+    assert pattern.lane_count == 100 and 2 * pattern.lane_count - 1 == 199
+
+
+@pytest.mark.parametrize("corner", ["north-west", "north-east", "south-west", "south-east"])
+def test_entry_corner(corner: str) -> None:
+    area = area_from_corner(41.5, -70.7, 0.0, 1000.0, 600.0)  # north 0..1000, east 0..600
+    pattern = plan_lanes(area, spacing_m=50.0, angle_deg=0.0, depth_m=10.0, entry_corner=corner)  # type: ignore[arg-type]
+    target = {
+        "north-west": (1000, 0),
+        "north-east": (1000, 600),
+        "south-west": (0, 0),
+        "south-east": (0, 600),
+    }[corner]
+    ends = [p for lane in pattern.lanes for p in (lane.start, lane.end)]
+    first = pattern.lanes[0].start
+    assert math.dist(first, target) == pytest.approx(min(math.dist(p, target) for p in ends))
+
+
+def test_turn_around_run_out_and_altitude_mode() -> None:
+    area = area_from_corner(41.5, -70.7, 0.0, 500.0, 100.0)
+    pattern = plan_lanes(
+        area,
+        spacing_m=50.0,
+        angle_deg=0.0,
+        turn_around_distance_m=15.0,
+        altitude_m=5.0,
+        seafloor_depth_m=40.0,
+    )
+    assert pattern.depth_m == 35.0
+    for lane, (a, b) in zip(pattern.lanes, pattern.lane_poses(), strict=True):
+        assert math.dist(a[:2, 3], b[:2, 3]) == pytest.approx(lane.length_m + 30.0)
+        assert a[2, 3] == b[2, 3] == 35.0
+        heading = math.atan2(a[1, 0], a[0, 0])
+        direction = math.atan2(b[1, 3] - a[1, 3], b[0, 3] - a[0, 3])
+        assert math.cos(heading - direction) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"spacing_m": 0.0, "depth_m": 1.0}, "area.lane_spacing_m"),
+        ({"spacing_m": 10.0}, "area.depth_m"),
+        ({"spacing_m": 10.0, "altitude_m": 5.0}, "area.seafloor_depth_m"),
+        ({"spacing_m": 10.0, "altitude_m": 50.0, "seafloor_depth_m": 20.0}, "area.altitude_m"),
+        ({"spacing_m": 10.0, "depth_m": 1.0, "turn_around_distance_m": -1.0}, "area.turn_around_distance_m"),
+        ({"spacing_m": 0.1, "depth_m": 1.0, "max_lanes": 100}, "area.lane_spacing_m"),
+    ],
+)
+def test_bad_lane_options_name_the_field(kwargs: dict[str, Any], field: str) -> None:
+    area = Area(Polygon([(0, 0), (0, 100), (100, 100), (100, 0)]), ORIGIN)
+    with pytest.raises(ModelError) as err:
+        plan_lanes(area, **kwargs)
+    assert err.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("geojson", "field"),
+    [
+        ({"type": "Point", "coordinates": [0, 0]}, "area.geojson"),
+        ({"type": "Feature", "geometry": {"type": "LineString"}}, "area.geojson.geometry"),
+        ({"type": "Polygon", "coordinates": []}, "area.geojson.coordinates"),
+        (
+            {"type": "Polygon", "coordinates": [[[0, 0], [0, 0.01], [0.01, 0.01], [0.01, 0]]]},
+            "area.geojson.coordinates[0]",
+        ),
+        (
+            {"type": "Polygon", "coordinates": [[[0, 0], [0, 0.01], [0.01, 0.01], [200, 0], [0, 0]]]},
+            "area.geojson.coordinates[0][3]",
+        ),
+        (  # a bow tie crosses itself
+            {"type": "Polygon", "coordinates": [[[0, 0], [0.01, 0.01], [0.01, 0], [0, 0.01], [0, 0]]]},
+            "area.geojson",
+        ),
+    ],
+)
+def test_bad_geojson_names_the_field(geojson: dict[str, Any], field: str) -> None:
+    with pytest.raises(ModelError) as err:
+        area_from_geojson(geojson)
+    assert err.value.field == field
