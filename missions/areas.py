@@ -100,7 +100,8 @@ def area_from_geojson(
         return [(float(n), float(e)) for n, e, _ in ned]
 
     polygon = Polygon(local(lonlat[0]), [local(r) for r in lonlat[1:]])
-    return Area(_check(polygon, where), origin, field)
+    # the lane options sit beside the GeoJSON in the request: "area.geojson" -> "area"
+    return Area(_check(polygon, where), origin, field.removesuffix(".geojson") or "area")
 
 
 def area_from_corner(

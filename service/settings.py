@@ -91,7 +91,13 @@ class Settings(BaseSettings):
     max_horizon_s: float = Field(
         default=3600.0, gt=0, description="duration of a plan or refinement"
     )
-    max_survey_legs: int = Field(default=50, ge=1)
+    max_survey_legs: int = Field(
+        default=4001,
+        ge=1,
+        description="transects plus connections of a survey: 2000 lanes; congruent legs are "
+        "planned once (1999 legs took 13 s), and a leg's answer is about 1.7 kB, so this "
+        "bounds a survey response near 7 MB",
+    )
     max_samples: int = Field(default=5000, ge=2, description="samples of a returned trajectory")
 
 

@@ -28,7 +28,17 @@ def lonlat_ring(ned_ring: list[tuple[float, float]]) -> list[list[float]]:
 
 
 # a bay (concave) and an island (a hole), drawn in metres and sent as GeoJSON lon/lat
-OUTER = [(0, 0), (0, 600), (400, 600), (400, 380), (160, 380), (160, 220), (400, 220), (400, 0), (0, 0)]
+OUTER = [
+    (0, 0),
+    (0, 600),
+    (400, 600),
+    (400, 380),
+    (160, 380),
+    (160, 220),
+    (400, 220),
+    (400, 0),
+    (0, 0),
+]
 ISLAND = [(40, 60), (40, 140), (110, 140), (110, 60), (40, 60)]
 
 
@@ -204,7 +214,10 @@ def test_turn_around_run_out_and_altitude_mode() -> None:
         ({"spacing_m": 10.0}, "area.depth_m"),
         ({"spacing_m": 10.0, "altitude_m": 5.0}, "area.seafloor_depth_m"),
         ({"spacing_m": 10.0, "altitude_m": 50.0, "seafloor_depth_m": 20.0}, "area.altitude_m"),
-        ({"spacing_m": 10.0, "depth_m": 1.0, "turn_around_distance_m": -1.0}, "area.turn_around_distance_m"),
+        (
+            {"spacing_m": 10.0, "depth_m": 1.0, "turn_around_distance_m": -1.0},
+            "area.turn_around_distance_m",
+        ),
         ({"spacing_m": 0.1, "depth_m": 1.0, "max_lanes": 100}, "area.lane_spacing_m"),
     ],
 )
@@ -226,11 +239,17 @@ def test_bad_lane_options_name_the_field(kwargs: dict[str, Any], field: str) -> 
             "area.geojson.coordinates[0]",
         ),
         (
-            {"type": "Polygon", "coordinates": [[[0, 0], [0, 0.01], [0.01, 0.01], [200, 0], [0, 0]]]},
+            {
+                "type": "Polygon",
+                "coordinates": [[[0, 0], [0, 0.01], [0.01, 0.01], [200, 0], [0, 0]]],
+            },
             "area.geojson.coordinates[0][3]",
         ),
         (  # a bow tie crosses itself
-            {"type": "Polygon", "coordinates": [[[0, 0], [0.01, 0.01], [0.01, 0], [0, 0.01], [0, 0]]]},
+            {
+                "type": "Polygon",
+                "coordinates": [[[0, 0], [0.01, 0.01], [0.01, 0], [0, 0.01], [0, 0]]],
+            },
             "area.geojson",
         ),
     ],
