@@ -1,4 +1,5 @@
-"""Exports on a synthetic trajectory: CSV, PNG figure, GeoJSON."""
+"""Exports on a synthetic trajectory: CSV and the PNG figure (the mission files and
+geodesy: test_mission_exports.py, test_geodesy.py)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,7 @@ import pytest
 
 from missions.exports.csv_tables import controls_csv, samples_csv
 from missions.exports.figure import figure_png
-from missions.exports.geojson_path import path_geojson
 from missions.exports.table import TrajectoryTable
-from missions.geodesy import ned_to_geodetic
 
 
 @pytest.fixture
@@ -65,29 +64,3 @@ def test_figure_is_a_png(table: TrajectoryTable) -> None:
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
     assert width == 1000 and height == 800  # 10 x (4 + 2 m) inches at 100 dpi
-
-
-def test_geodetic_offsets_match_known_arc_lengths() -> None:
-    # one degree of latitude at 45 deg is 111 132 m; of longitude on the equator 111 319 m
-    lon, lat, alt = ned_to_geodetic(np.array([[111_132.0, 0.0, 0.0]]), 45.0, 10.0)[0]
-    assert lat == pytest.approx(46.0, abs=2e-3) and lon == pytest.approx(10.0)
-    lon, lat, alt = ned_to_geodetic(np.array([[0.0, 111_319.5, 25.0]]), 0.0, 179.5)[0]
-    assert lon == pytest.approx(-179.5, abs=1e-4)  # wrapped across the antimeridian
-    assert alt == pytest.approx(-25.0)
-
-
-def test_geojson_feature_collection(table: TrajectoryTable) -> None:
-    doc = path_geojson(table, 41.52, -70.67)
-    assert doc["type"] == "FeatureCollection"
-    line, start, goal = doc["features"]
-    coords = line["geometry"]["coordinates"]
-    assert line["geometry"]["type"] == "LineString" and len(coords) == 51
-    assert coords[0] == [-70.67, 41.52, 0.0]
-    assert start["geometry"]["coordinates"] == coords[0]
-    assert goal["geometry"]["coordinates"] == coords[-1]
-    assert goal["geometry"]["coordinates"][2] == pytest.approx(-1.0)  # 1 m deep
-    assert coords[-1][1] > 41.52  # moved north
-    assert (
-        len(path_geojson(table, 0, 0, max_points=10)["features"][0]["geometry"]["coordinates"])
-        == 10
-    )
