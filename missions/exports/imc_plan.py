@@ -59,7 +59,7 @@ def imc_plan(route: Route, *, plan_id: str = "auvplan") -> dict[str, Any]:
     return {
         "abbrev": "PlanSpecification",
         "plan_id": plan_id,
-        "description": " ".join(route.notes),
+        "description": "; ".join(route.notes),
         "vnamespace": "",
         "variables": [],
         "start_man_id": "1",
