@@ -3,7 +3,11 @@
 Each validates its request with the same schema as the HTTP layer (the request was
 valid there: this is cheap), calls the library through the CLI's functions, and
 returns ``model_dump(mode="json")``.  Domain errors propagate with their ``field``
-and ``reason``; :mod:`service.pool` and :mod:`service.jobs` carry them back.
+and ``reason``; :mod:`service.pool` and the job engines carry them back.
+
+:data:`JOB_TASKS` is the registry of job kinds: every engine (the embedded pool, a
+Celery worker) runs a job by looking its kind up there, so a new kind of job is one
+function and one entry.
 """
 
 from __future__ import annotations
@@ -11,6 +15,21 @@ from __future__ import annotations
 from typing import Any
 
 JSON = dict[str, Any]
+
+# Job kinds and the task each runs ("module:function", request JSON -> result JSON).
+JOB_TASKS: dict[str, str] = {"refinement": "service.tasks:run_refinement_task"}
+
+
+def job_tasks(extra: str | None = None) -> dict[str, str]:
+    """The registry, plus the kinds of ``extra`` (``"module:MAPPING"``, a mapping of
+    kind to ``"module:function"``; ``AUVPLAN_EXTRA_JOB_TASKS``)."""
+    from service.solver_processes import resolve_task
+
+    registry = dict(JOB_TASKS)
+    if extra:
+        more: Any = resolve_task(extra)
+        registry.update({str(k): str(v) for k, v in dict(more).items()})
+    return registry
 
 
 def run_plan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
@@ -23,10 +42,18 @@ def run_plan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
     return run_plan(parsed, max_samples=max_samples).model_dump(mode="json")
 
 
-def run_survey_task(request: JSON, *, max_legs: int | None = None) -> JSON:
+def run_survey_task(
+    request: JSON, *, max_legs: int | None = None, export: JSON | None = None
+) -> JSON:
+    """The survey response, or with ``export`` (file name, origin, waypoint spacing) the
+    survey as that mission file: ``{"text", "media_type"}``."""
     from service.commands.survey import run_survey
     from service.schemas.survey import SurveyRequest
 
+    if export is not None:
+        from service.commands.export import render_survey_task
+
+        return render_survey_task(request, export=export, max_legs=max_legs)
     return run_survey(SurveyRequest.model_validate(request), max_legs=max_legs).model_dump(
         mode="json"
     )
@@ -42,11 +69,11 @@ def run_decoupling_task(request: JSON) -> JSON:
 def run_refinement_task(request: JSON) -> JSON:
     import multiprocessing
 
-    from ocp.collocation import set_fatrop_guard
+    from ocp.fatrop_guard import set_fatrop_guard
     from service.commands.refine import run_refine
     from service.cpu_budget import process_cpu_budget
-    from service.jobs import SOLVER_PROCESS_NAME
     from service.schemas.refinements import RefineRequest
+    from service.solver_processes import SOLVER_PROCESS_NAME
 
     if multiprocessing.current_process().name == SOLVER_PROCESS_NAME:
         # a disposable solver process: FATROP, which has no time limit, is bounded by
