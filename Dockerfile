@@ -21,6 +21,7 @@ RUN groupadd --system --gid 10001 auvplan \
 WORKDIR /app
 COPY pyproject.toml README.md ./
 COPY models ./models
+COPY tracking ./tracking
 COPY planning ./planning
 COPY ocp ./ocp
 COPY missions ./missions

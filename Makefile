@@ -17,7 +17,7 @@ serve: $(STAMP)
 	$(BIN)/auvplan serve
 
 lint: $(STAMP)
-	$(BIN)/ruff check models planning ocp missions service tests bench
+	$(BIN)/ruff check models tracking planning ocp missions service tests bench
 	$(BIN)/mypy
 
 test: lint
