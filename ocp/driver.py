@@ -5,10 +5,13 @@ the better kept).  Picklable in, picklable out, so either can run in a worker pr
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 
 import numpy as np
 
+from models.dynamics import state_pose
+from models.plant import Plant
 from models.trajectory import Trajectory
 from ocp.cache import cached_nlp
 from ocp.fatrop_guard import fatrop_guard
@@ -19,6 +22,7 @@ from ocp.problem import RefinementProblem
 from ocp.sampling import dense_trajectory, grid_trajectory
 from ocp.solution import RefinementResult, RefinementStatus, classify_status
 from ocp.verification import quaternion_norm_error, resimulate
+from tracking import TrackingController, TrackingVerification, design_tracking, verify_tracking
 
 RESIMULATION_NOTE_M = 0.1  # above this final miss, the result says why it may happen
 
@@ -123,6 +127,11 @@ def refine(
             )
     elif not finite:
         notes.append("the solver returned non-finite values; no re-simulation")
+    controller, tracked = None, None
+    if options.verify and options.track and finite and status != "infeasible":
+        controller, tracked = track_refinement(problem, dense, options)
+        if not tracked.flown:
+            notes.append(f"tracking: {tracked.reason}")
     q_error = quaternion_norm_error(point) if finite else float("nan")
     return RefinementResult(
         status=status,
@@ -145,7 +154,25 @@ def refine(
         degree=options.degree,
         scheme=options.scheme,
         notes=tuple(notes),
+        tracking=controller,
+        tracking_verification=tracked,
     )
+
+
+def track_refinement(
+    problem: RefinementProblem, dense: Trajectory, options: RefineOptions
+) -> tuple[TrackingController, TrackingVerification]:
+    """The tracking feedback along the refined trajectory and its closed-loop flights
+    (the problem's own current is part of the nominal plant: the OCP planned for it)."""
+    plant = Plant(problem.vehicle, problem.actuators, "viscous", problem.current_ned)
+    t0 = time.perf_counter()
+    controller = design_tracking(plant, dense, options.tracking.weights)
+    design_s = time.perf_counter() - t0
+    tracked = verify_tracking(
+        plant, controller, state_pose(problem.goal), options.tracking.verification
+    )
+    tracked.timings_s["design"] = design_s
+    return controller, tracked
 
 
 def _rank(status: str, objective: float) -> tuple[int, float]:

@@ -4,8 +4,10 @@ settings it hands to casadi's ``nlpsol`` (IPOPT with MUMPS, or FATROP)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
+
+from tracking import TrackingOptions
 
 SolverName = Literal["ipopt", "fatrop"]
 Scheme = Literal["radau", "legendre"]
@@ -36,9 +38,14 @@ class RefineOptions:
         bounds FATROP from outside (:func:`ocp.fatrop_guard.set_fatrop_guard`; the
         service's solver processes do).
     sample_dt_s : float
-        Spacing of the dense trajectory (s).
+        Spacing of the dense trajectory (s): the reference the tracking feedback holds.
     verify : bool
-        Re-simulate the refined controls through the simulator.
+        Re-simulate the refined controls through the simulator (open loop) and, with
+        ``track``, design the tracking feedback along the dense trajectory and fly it in
+        closed loop (:mod:`tracking`).
+    track : bool
+    tracking : TrackingOptions
+        The LQR's weights and the closed-loop cases and tolerance.
     expand : bool
         Expand the MX graph to SX before solving (faster evaluations, slower build).
     ipopt_mumps_scaling : int
@@ -81,6 +88,8 @@ class RefineOptions:
     max_cpu_s: float = 30.0
     sample_dt_s: float = 0.5
     verify: bool = True
+    track: bool = True
+    tracking: TrackingOptions = field(default_factory=TrackingOptions)
     expand: bool = True
     print_level: int = 0
     objective_scale: float = 1.0

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from models.trajectory import Trajectory, Verification
+from tracking import TrackingController, TrackingVerification
 
 Array = NDArray[np.float64]
 
@@ -118,6 +119,10 @@ class RefinementResult:
     max_quaternion_norm_error : float
         ``max | |q| - 1 |`` over grid and collocation points.
     warm_started : bool
+    tracking : TrackingController or None
+        The feedback along ``dense`` (the reference), when the options ask for it.
+    tracking_verification : TrackingVerification or None
+        The closed-loop flights of ``dense`` with ``tracking``.
     """
 
     status: RefinementStatus
@@ -140,6 +145,8 @@ class RefinementResult:
     degree: int
     scheme: str
     notes: tuple[str, ...] = field(default_factory=tuple)
+    tracking: TrackingController | None = None
+    tracking_verification: TrackingVerification | None = None
 
     @property
     def success(self) -> bool:

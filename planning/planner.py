@@ -76,9 +76,8 @@ from planning.search import Candidate, compose, family_sequences, solve_sequence
 from planning.timescaling import PROFILES, Profile, minimum_durations, peak_rate
 from tracking import (
     TrackingController,
+    TrackingOptions,
     TrackingVerification,
-    TrackingWeights,
-    VerificationOptions,
     design_tracking,
     verify_tracking,
 )
@@ -112,16 +111,6 @@ class Limits:
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
                 raise ModelError(f"limits.{name}", "must be a positive finite number")
-
-
-@dataclass(frozen=True)
-class TrackingOptions:
-    """The feedback designed along every plan and how it is verified: the LQR's
-    ``weights`` and the closed-loop cases and tolerance of ``verification``
-    (:mod:`tracking`)."""
-
-    weights: TrackingWeights = field(default_factory=TrackingWeights)
-    verification: VerificationOptions = field(default_factory=VerificationOptions)
 
 
 # A plan slower than this many times duration_lower_bound sends the search on to

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from planning.planner import TrackingOptions
 from service.schemas.tracking import (
     ClosedLoopCaseOut,
     ClosedLoopOut,
@@ -16,6 +15,7 @@ from service.schemas.tracking import (
 )
 from tracking import (
     TrackingController,
+    TrackingOptions,
     TrackingTolerance,
     TrackingVerification,
     TrackingWeights,
@@ -69,6 +69,8 @@ def closed_loop_out(
         goal_tolerance_m=verification.tolerance.position_m,
         goal_tolerance_rad=verification.tolerance.attitude_rad,
         open_loop_growth_per_s=controller.open_loop_growth_per_s,
+        uncontrolled_dimension=controller.uncontrolled_dimension,
+        uncontrolled_growth_per_s=controller.uncontrolled_growth_per_s,
         cases=[
             ClosedLoopCaseOut(
                 name=c.name,

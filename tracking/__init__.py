@@ -10,6 +10,7 @@ Nothing here knows HTTP.  Planning and the OCP hand a :class:`models.trajectory.
 
 from tracking.errors import ERROR_STATE_TEXT, LAW_TEXT, error_state
 from tracking.lqr import TrackingController, TrackingWeights, design_tracking
+from tracking.options import TrackingOptions
 from tracking.verification import (
     CaseResult,
     TrackingTolerance,
@@ -23,6 +24,7 @@ __all__ = [
     "LAW_TEXT",
     "CaseResult",
     "TrackingController",
+    "TrackingOptions",
     "TrackingTolerance",
     "TrackingVerification",
     "TrackingWeights",

@@ -128,6 +128,13 @@ class TrackingController:
         The largest real part of the eigenvalues of the open-loop error dynamics ``A``
         along the reference (1/s, at up to 64 design points): above zero the reference
         is open-loop unstable and needs the feedback.
+    uncontrolled_dimension : int
+        How many directions of the error state no input reaches (they get no feedback).
+    uncontrolled_growth_per_s : float
+        The largest growth rate (1/s) of those directions on their own (``A`` projected
+        on them, at up to 64 design points): above zero only the model's symmetry keeps
+        the vehicle on the reference there (the out-of-plane pitching of a planar
+        torpedo at speed), and any disturbance out of it grows that fast.
     """
 
     reference: Trajectory
@@ -138,6 +145,8 @@ class TrackingController:
     control_scale: Array
     hold_controls: Array
     open_loop_growth_per_s: float = 0.0
+    uncontrolled_dimension: int = 0
+    uncontrolled_growth_per_s: float = 0.0
 
     def gain_index(self, t: ArrayLike) -> NDArray[np.intp]:
         """Index of the gain that holds at each time of ``t``."""
@@ -350,6 +359,22 @@ def design_tracking(
         keep = np.append(keep, len(step_gains) - 1)  # the hold gain from the end on
     probe = A[:: max(1, len(A) // 64)]
     growth = float(np.linalg.eigvals(probe).real.max())
+    U, _, _ = np.linalg.svd(T, full_matrices=True)
+    complement = U[:, T.shape[1] :]
+    uncontrolled = (
+        float(np.linalg.eigvals(complement.T @ probe @ complement).real.max())
+        if complement.shape[1]
+        else 0.0
+    )
     return TrackingController(
-        reference, grid_gains[keep], step_gains[keep], max_controls, w, scale, hold, growth
+        reference,
+        grid_gains[keep],
+        step_gains[keep],
+        max_controls,
+        w,
+        scale,
+        hold,
+        growth,
+        complement.shape[1],
+        uncontrolled,
     )

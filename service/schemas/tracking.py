@@ -111,6 +111,13 @@ class ClosedLoopOut(StrictModel):
         description="largest real eigenvalue of the open-loop error dynamics along the "
         "reference (1/s); above zero it is open-loop unstable and needs the feedback"
     )
+    uncontrolled_dimension: int = Field(
+        description="directions of the error state no input reaches (no feedback there)"
+    )
+    uncontrolled_growth_per_s: float = Field(
+        description="their largest growth rate (1/s): above zero only the model's symmetry "
+        "keeps the vehicle on the reference there (a planar torpedo pitching at speed)"
+    )
     cases: list[ClosedLoopCaseOut]
     design_s: float
     simulation_s: float

@@ -108,3 +108,30 @@ def test_reachable_subspace_of_a_straight_run(inputs: object, dimension: int) ->
     outside = np.eye(12) - T @ T.T
     assert np.abs(outside @ B[0]).max() < 1e-12
     assert np.abs(outside @ A[0] @ T).max() < 1e-9 * np.abs(A[0]).max()
+
+
+def test_uncontrolled_pitching_of_a_planar_torpedo_grows_at_the_munk_rate() -> None:
+    """Surge and rudder cannot pitch: along a steady surge at U the pitch-heave pair
+    grows at ``U sqrt(m1 (m3 - m1) / (m3 j2))`` (the Munk moment against the pitch
+    inertia; quadratic drag has no linear part at rest in w, q).  The design reports
+    it, from the projection of A on the unreachable directions."""
+    from models.trajectory import Trajectory
+    from tracking.lqr import design_tracking
+
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"))
+    U, n = 1.5, 101
+    t = np.linspace(0.0, 5.0, n)
+    thrust = vehicle.drag[0] * U**2 / vehicle.metric[0, 0] / plant.actuators.fields[0, 0]
+    reference = Trajectory(
+        t_s=t,
+        position=np.column_stack([U * t, np.zeros(n), np.full(n, 10.0)]),
+        quaternion=np.tile([1.0, 0, 0, 0], (n, 1)),
+        velocity=np.tile([U, 0, 0, 0, 0, 0], (n, 1)),
+        controls=np.tile([thrust, 0.0], (n, 1)),
+    )
+    controller = design_tracking(plant, reference)
+    m1, m3, j2 = vehicle.metric[0, 0], vehicle.metric[2, 2], vehicle.metric[4, 4]
+    assert controller.uncontrolled_dimension == 6  # depth, roll, pitch and their rates
+    expected = U * np.sqrt(m1 * (m3 - m1) / (m3 * j2))
+    assert controller.uncontrolled_growth_per_s == pytest.approx(expected, rel=1e-9)

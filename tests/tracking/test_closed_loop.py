@@ -1,0 +1,94 @@
+"""The closed loop: it returns to the reference after an initial offset, the CVODES
+flight agrees with an independent Kirchhoff/DOP853 flight of the numpy law, and the
+verification's figures are what the states say."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from models.actuators import coordinate_inputs, torpedo_inputs
+from models.plant import Plant
+from models.se3 import euler_zyx_to_rotation, se3_distance, se3_from_parts
+from models.vehicle import remus100_paper
+from planning.planner import Limits, plan_motion
+from tests.oracles import fly_closed_loop
+from tracking import VerificationOptions, design_tracking, error_state, verify_tracking
+from tracking.closed_loop import simulate_closed_loop
+from tracking.errors import state_from_error
+
+START = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
+
+
+def _pose(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
+    return se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, np.deg2rad(yaw_deg)), [x, y, z])
+
+
+@pytest.fixture(scope="module")
+def torpedo_plan():  # type: ignore[no-untyped-def]
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
+    plan = plan_motion(vehicle, actuators, "viscous", START, _pose(20, 10, 10, 180), Limits(2, 0.5))
+    assert plan.planned, plan.reason
+    return Plant(vehicle, actuators), plan
+
+
+def test_the_closed_loop_returns_to_the_reference_after_an_offset(torpedo_plan) -> None:  # type: ignore[no-untyped-def]
+    plant, plan = torpedo_plan
+    controller = plan.tracking
+    ref = controller.reference
+    offset = np.zeros(12)
+    offset[1], offset[5] = 1.0, np.deg2rad(10.0)  # 1 m sideways, 10 deg of yaw
+    run = simulate_closed_loop(plant.dynamics, controller, state_from_error(ref.states[0], offset))
+    assert run.success
+    e = error_state(run.states, ref.states)
+    distance = np.linalg.norm(e[:, 0:3], axis=1)
+    assert distance[0] == pytest.approx(1.0, rel=1e-9)
+    # the error dies out: measured 0.05 m at the middle and 6e-4 m at the end of 38 s
+    assert distance[len(distance) // 2] < 0.2
+    assert distance[-1] < 5e-3
+    assert np.abs(e[-1, 5]) < np.deg2rad(0.5)
+
+
+def test_cvodes_flight_agrees_with_an_independent_flight(torpedo_plan) -> None:  # type: ignore[no-untyped-def]
+    plant, plan = torpedo_plan
+    vehicle, actuators = plant.vehicle, plant.actuators
+    nominal = plan.tracking_verification.nominal
+    final, _ = fly_closed_loop(
+        vehicle.metric, vehicle.drag, actuators.fields, plan.tracking, plan.start_pose
+    )
+    dp, da = se3_distance(final, plan.goal_pose)
+    # both integrate the same law to rtol 1e-8 and 1e-10: measured 1e-7 m apart
+    assert dp == pytest.approx(nominal.final_position_error_m, abs=1e-5)
+    assert da == pytest.approx(nominal.final_attitude_error_rad, abs=1e-5)
+
+
+def test_saturation_is_reported_and_gentle_weights_saturate_less() -> None:
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
+    plan = plan_motion(vehicle, actuators, "viscous", START, _pose(20, 0, 10, 0), Limits(2, 0.5))
+    plant = Plant(vehicle, actuators)
+    verification = plan.tracking_verification
+    offset = verification.case("initial_offset")
+    assert offset is not None and offset.success
+    # the 0.5 m, 5 deg offset at the start asks for more rudder than 10 N gives at first
+    assert 0.0 < offset.saturated_fraction < 0.5
+    assert offset.peak_control_fraction == pytest.approx(1.0)
+    # recomputed from the states: the fraction of sample intervals clipped
+    ctrl = design_tracking(plant, plan.samples)
+    again = verify_tracking(plant, ctrl, plan.goal_pose, VerificationOptions())
+    assert again.case("initial_offset").saturated_fraction == pytest.approx(  # type: ignore[union-attr]
+        offset.saturated_fraction
+    )
+
+
+def test_a_fully_actuated_plan_in_the_ideal_fluid_is_flown() -> None:
+    vehicle = remus100_paper()
+    actuators = coordinate_inputs(vehicle, (1, 2, 3, 4, 5, 6))
+    goal = se3_from_parts(euler_zyx_to_rotation(0.1, -0.1, 0.6), [8.0, 3.0, 12.0])
+    plan = plan_motion(vehicle, actuators, "ideal", START, goal, Limits(1.0, 0.5))
+    assert plan.planned, plan.reason
+    nominal = plan.tracking_verification.nominal
+    # measured 7e-5 m and 1e-5 rad after settling
+    assert nominal.final_position_error_m < 1e-3
+    assert nominal.final_attitude_error_rad < 1e-3
