@@ -27,8 +27,10 @@ from ocp.problem import Horizon, Objective, PathLimits, ProblemError, Refinement
 from ocp.solution import RefinementResult
 from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
-from service.schemas.plans import SamplesOut, VerificationOut
+from service.commands.plan import verification_out
+from service.schemas.plans import SamplesOut
 from service.schemas.refinements import RefineRequest, RefineResponse
+from service.tracking_io import tracking_options, tracking_out
 
 Array = NDArray[np.float64]
 
@@ -137,7 +139,13 @@ def refinement_problem(
             tolerance=spec.tolerance,
             max_iterations=spec.max_iterations,
             max_cpu_s=spec.max_cpu_s,
-            sample_dt_s=request.sample_dt_s or max(horizon.maximum_s / 200.0, 0.05),
+            # the dense trajectory is the reference the client flies with the gains: at
+            # most MAX_SAMPLES samples, so that the response carries all of it
+            sample_dt_s=max(
+                request.sample_dt_s or max(horizon.maximum_s / 200.0, 0.05),
+                horizon.maximum_s / (MAX_SAMPLES - 1),
+            ),
+            tracking=tracking_options(request.tracking),
         )
     except ProblemError as exc:
         field = exc.field if exc.field.startswith(("start", "goal")) else f"refine.{exc.field}"
@@ -149,19 +157,13 @@ def refinement_problem(
 
 
 def refine_response(
-    result: RefinementResult, input_names: tuple[str, ...], elapsed_s: float
+    result: RefinementResult,
+    input_names: tuple[str, ...],
+    elapsed_s: float,
+    *,
+    include_gains: bool = True,
 ) -> RefineResponse:
-    v = result.verification
-    dense = result.dense
-    if len(dense.t_s) > MAX_SAMPLES:
-        keep = np.unique(np.linspace(0, len(dense.t_s) - 1, MAX_SAMPLES).astype(int))
-        dense = Trajectory(
-            dense.t_s[keep],
-            dense.position[keep],
-            dense.quaternion[keep],
-            dense.velocity[keep],
-            dense.controls[keep],
-        )
+    v = result.verification if result.verification and result.verification.success else None
     return RefineResponse(
         status=result.status,
         solver_status=result.solver_status,
@@ -179,16 +181,10 @@ def refine_response(
         scheme=result.scheme,
         warm_started=result.warm_started,
         input_names=list(input_names),
-        samples=samples_out(dense),
+        samples=samples_out(result.dense),
         grid=samples_out(result.grid),
-        verification=None
-        if v is None or not v.success
-        else VerificationOut(
-            final_position_error_m=v.final_position_error_m,
-            final_attitude_error_rad=v.final_attitude_error_rad,
-            max_deviation_m=v.max_deviation_m,
-            final_speed_mps=v.final_speed_mps,
-        ),
+        tracking=tracking_out(result.tracking, include_gains),
+        verification=verification_out(v, result.tracking_verification, result.tracking),
         max_quaternion_norm_error=_finite(result.max_quaternion_norm_error),
         notes=list(result.notes),
         elapsed_s=elapsed_s,
@@ -209,7 +205,12 @@ def run_refine(request: RefineRequest) -> RefineResponse:
     else:
         # "best" without a kinematic plan has only the straight line to start from
         result = refine(problem, options, warm_start=warm)
-    return refine_response(result, problem.actuators.names, time.perf_counter() - t0)
+    return refine_response(
+        result,
+        problem.actuators.names,
+        time.perf_counter() - t0,
+        include_gains=request.tracking.include_gains,
+    )
 
 
 def _handle(args: argparse.Namespace) -> int:

@@ -14,6 +14,7 @@ from pydantic import ConfigDict, Field, field_validator
 
 from service.schemas.common import FiniteFloat, StrictModel, Vector3
 from service.schemas.plans import PlanRequest, SamplesOut, VerificationOut
+from service.schemas.tracking import TrackingOut
 
 _EXAMPLE: dict[str, Any] = {
     "vehicle": "remus100-paper",
@@ -138,10 +139,17 @@ class RefineResponse(StrictModel):
     scheme: str
     warm_started: bool
     input_names: list[str]
-    samples: SamplesOut = Field(description="dense trajectory; controls piecewise constant")
+    samples: SamplesOut = Field(
+        description="dense trajectory, the reference the tracking feedback holds (controls "
+        "piecewise constant, sampled)"
+    )
     grid: SamplesOut = Field(description="the N + 1 grid points")
+    tracking: TrackingOut | None = Field(
+        None, description="the feedback law along samples (null when the solve has no point)"
+    )
     verification: VerificationOut | None = Field(
-        description="simulation of the piecewise-constant controls against the goal"
+        description="the closed-loop flights of samples with tracking, and the open-loop "
+        "simulation of the piecewise-constant controls against the goal"
     )
     max_quaternion_norm_error: float
     notes: list[str] = Field(default_factory=list)
