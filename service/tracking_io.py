@@ -85,6 +85,11 @@ def closed_loop_out(
             )
             for c in verification.cases
         ],
+        nominal_position=(
+            verification.nominal.states[: len(controller.reference.t_s), 0:3].tolist()
+            if verification.nominal.success
+            else []
+        ),
         design_s=verification.timings_s.get("design", 0.0),
         simulation_s=verification.timings_s.get("simulation", 0.0),
     )

@@ -17,15 +17,19 @@ from missions.exports.table import TrajectoryTable
 
 
 def figure_png(table: TrajectoryTable, *, dpi: int = 100) -> bytes:
-    """The path from above and from the side, and each control against time."""
+    """The path from above and from the side (the reference, and the nominal closed
+    loop dashed where the table has it), and each control against time."""
     m = len(table.control_names)
     fig = Figure(figsize=(10, 4 + 2 * max(m, 1)), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(1 + max(m, 1), 2, height_ratios=[2.2] + [1] * max(m, 1))
     north, east, down = table.position.T
 
+    flown = table.closed_loop_position
     above = fig.add_subplot(grid[0, 0])
-    above.plot(east, north, color="tab:blue")
+    above.plot(east, north, color="tab:blue", label="reference")
+    if flown is not None:
+        above.plot(flown[:, 1], flown[:, 0], "--", color="tab:orange", label="closed loop")
     above.plot(east[:1], north[:1], "o", color="tab:green", label="start")
     above.plot(east[-1:], north[-1:], "s", color="tab:red", label="goal")
     above.set_xlabel("east (m)")
@@ -37,6 +41,8 @@ def figure_png(table: TrajectoryTable, *, dpi: int = 100) -> bytes:
 
     side = fig.add_subplot(grid[0, 1])
     side.plot(north, down, color="tab:blue")
+    if flown is not None:
+        side.plot(flown[:, 0], flown[:, 2], "--", color="tab:orange")
     side.plot(north[:1], down[:1], "o", color="tab:green")
     side.plot(north[-1:], down[-1:], "s", color="tab:red")
     side.set_xlabel("north (m)")

@@ -25,7 +25,10 @@ VELOCITY_COLUMNS = ("u_mps", "v_mps", "w_mps", "p_radps", "q_radps", "r_radps")
 class TrajectoryTable:
     """Rows are samples: ``t_s (N,)``, NED ``position (N, 3)`` (m), quaternions
     ``(N, 4)`` ``(w, x, y, z)`` body to NED, body ``velocity (N, 6)``, ``controls (N, m)``
-    in ``control_units``.  ``breaks_s`` marks segment boundaries on the figure."""
+    in ``control_units``.  ``breaks_s`` marks segment boundaries on the figure.
+    ``closed_loop_position (N, 3)`` is the nominal closed-loop flight at the samples and
+    ``gain_t_s (G,)``, ``gains (G, m, 12)`` the tracking gains, where the response has
+    them."""
 
     t_s: Array
     position: Array
@@ -36,6 +39,9 @@ class TrajectoryTable:
     control_units: tuple[str, ...]
     title: str = ""
     breaks_s: tuple[float, ...] = field(default_factory=tuple)
+    closed_loop_position: Array | None = None
+    gain_t_s: Array | None = None
+    gains: Array | None = None
 
     @classmethod
     def from_result(
@@ -45,6 +51,10 @@ class TrajectoryTable:
         where the response has segments, become the breaks of the figure."""
         samples = result["samples"]
         names = result["input_names"]
+        closed = (result.get("verification") or {}).get("closed_loop") or {}
+        flown = closed.get("nominal_position") or None
+        tracking = result.get("tracking") or {}
+        gains = tracking.get("gains") or None
         return cls.from_lists(
             samples["t_s"],
             samples["position"],
@@ -55,6 +65,9 @@ class TrajectoryTable:
             units if len(units) == len(names) else None,
             title=title,
             breaks_s=tuple(float(s["t_start_s"]) for s in result.get("segments", [])[1:]),
+            closed_loop_position=None if flown is None else np.asarray(flown, dtype=float),
+            gain_t_s=None if gains is None else np.asarray(tracking["t_s"], dtype=float),
+            gains=None if gains is None else np.asarray(gains, dtype=float),
         )
 
     @classmethod

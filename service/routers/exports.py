@@ -1,7 +1,7 @@
 """Exports of plans, surveys (and finished refinements): CSV, PNG, mission files.
 
-``POST /v1/exports/plans/{controls.csv, samples.csv, figure.png}`` take the same body
-as ``POST /v1/plans`` and answer the plan in that format.  The mission files of
+``POST /v1/exports/plans/{controls.csv, gains.csv, samples.csv, figure.png}`` take the
+same body as ``POST /v1/plans`` and answer the plan in that format.  The mission files of
 :data:`missions.exports.formats.FORMATS` (``mission.plan``, ``moos-waypoints.bhv``,
 ``imc-plan.json``, ``path.kml``, ``path.geojson``, ``ros-path.yaml``) are served under
 ``/v1/exports/plans/`` (body: a plan request; ``?latitude_deg=&longitude_deg=`` give
@@ -21,7 +21,7 @@ from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
-from missions.exports.csv_tables import controls_csv, samples_csv
+from missions.exports.csv_tables import controls_csv, gains_csv, samples_csv
 from missions.exports.figure import figure_png
 from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
@@ -95,6 +95,30 @@ async def plan_controls_csv(
     if isinstance(table, Response):
         return table
     return Response(controls_csv(table), media_type=CSV, headers=_filename("controls.csv"))
+
+
+@router.post(
+    "/plans/gains.csv",
+    response_class=Response,
+    summary="A plan's tracking gains, as CSV",
+    responses=content(
+        CSV,
+        "t_s, input, unit and the 12 gains on the error state (input units per error unit); "
+        "a row's gain holds until the next row's t_s",
+    ),
+)
+async def plan_gains_csv(
+    body: PlanRequest,
+    http_request: Request,
+    solves: SolvesDep,
+    settings: SettingsDep,
+    metrics: MetricsDep,
+    cache: PlanCacheDep,
+) -> Response:
+    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
+    if isinstance(table, Response):
+        return table
+    return Response(gains_csv(table), media_type=CSV, headers=_filename("gains.csv"))
 
 
 @router.post(

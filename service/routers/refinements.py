@@ -6,7 +6,7 @@
 blocks until the job ends or the time passes (at most ``max_wait_s``).  A refinement
 that ran but did not solve (infeasible, iteration or time limit) fails its job with
 the reason in ``error`` and keeps the solver's last iterate in ``result``.
-``GET /{id}/controls.csv``, ``samples.csv``, ``figure.png`` and the mission files
+``GET /{id}/controls.csv``, ``gains.csv``, ``samples.csv``, ``figure.png`` and the mission files
 (``mission.plan``, ``moos-waypoints.bhv``, ``imc-plan.json``, ``path.kml``,
 ``path.geojson``, ``ros-path.yaml``, with ``?latitude_deg=&longitude_deg=``) export a
 finished result.
@@ -21,7 +21,7 @@ from fastapi import APIRouter, Path, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
-from missions.exports.csv_tables import controls_csv, samples_csv
+from missions.exports.csv_tables import controls_csv, gains_csv, samples_csv
 from missions.exports.figure import figure_png
 from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
@@ -237,6 +237,20 @@ _EXPORT: dict[int | str, dict[str, Any]] = {**NOT_FOUND_RESPONSES, **_CONFLICT}
 async def refinement_controls_csv(job_id: JobId, jobs: JobsDep) -> Response:
     table = await _finished_table(jobs, job_id)
     return Response(controls_csv(table), media_type=CSV)
+
+
+@router.get(
+    "/{job_id}/gains.csv",
+    response_class=Response,
+    summary="The refinement's tracking gains, as CSV",
+    responses={
+        **_EXPORT,
+        **content(CSV, "t_s, input, unit and the 12 gains on the error state"),
+    },
+)
+async def refinement_gains_csv(job_id: JobId, jobs: JobsDep) -> Response:
+    table = await _finished_table(jobs, job_id)
+    return Response(gains_csv(table), media_type=CSV)
 
 
 @router.get(

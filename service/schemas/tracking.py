@@ -119,6 +119,10 @@ class ClosedLoopOut(StrictModel):
         "keeps the vehicle on the reference there (a planar torpedo pitching at speed)"
     )
     cases: list[ClosedLoopCaseOut]
+    nominal_position: list[list[float]] = Field(
+        default_factory=list,
+        description="the nominal flight's NED positions (m) at the sample times",
+    )
     design_s: float
     simulation_s: float
 
