@@ -45,8 +45,13 @@ def main() -> None:
     for vehicle in (remus, unique):
         for k in range(1, 7):
             for subset in itertools.combinations(range(1, 7), k):
-                cases.append((f"{vehicle.name} I{''.join(map(str, subset))}", vehicle,
-                              act.coordinate_inputs(vehicle, subset)))
+                cases.append(
+                    (
+                        f"{vehicle.name} I{''.join(map(str, subset))}",
+                        vehicle,
+                        act.coordinate_inputs(vehicle, subset),
+                    )
+                )
     for preset in sorted(act.TORPEDO_PRESETS):
         cases.append((f"remus {preset}", remus, act.torpedo_inputs(remus, preset)))
 
@@ -55,18 +60,24 @@ def main() -> None:
     ratios = []
     for name, vehicle, actuators in cases:
         for fluid in ("ideal", "viscous"):
+
             def call(v=vehicle, a=actuators, f=fluid):  # type: ignore[no-untyped-def]
                 return analyse_decoupling(v, a, f)
+
             cold = median_time(call, args.repeats, cold=True)
             cached = median_time(call, args.repeats, cold=False)
             worst = max(worst, cold)
             ratios.append(cached / cold)
             if name.startswith("remus torpedo") or actuators.size in (1, 5, 6) or cold > 0.05:
-                print(f"{name:44s} {fluid:8s} {1e3 * cold:8.2f} {1e3 * cached:10.4f} "
-                      f"{cached / cold:12.2e}")
-    print(f"\n{len(cases) * 2} analyses; worst cold median {1e3 * worst:.1f} ms "
-          f"(target {1e3 * TARGET_S:.0f} ms: {'met' if worst < TARGET_S else 'MISSED'}); "
-          f"median cached/cold ratio {statistics.median(ratios):.2e}")
+                print(
+                    f"{name:44s} {fluid:8s} {1e3 * cold:8.2f} {1e3 * cached:10.4f} "
+                    f"{cached / cold:12.2e}"
+                )
+    print(
+        f"\n{len(cases) * 2} analyses; worst cold median {1e3 * worst:.1f} ms "
+        f"(target {1e3 * TARGET_S:.0f} ms: {'met' if worst < TARGET_S else 'MISSED'}); "
+        f"median cached/cold ratio {statistics.median(ratios):.2e}"
+    )
 
 
 if __name__ == "__main__":

@@ -46,9 +46,10 @@ def quantile(values: list[float], q: float) -> float:
 
 
 def main() -> None:
-    with tempfile.TemporaryDirectory() as tmp, LiveServer(
-        Path(tmp) / "jobs.sqlite3", workers=2
-    ) as server:
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        LiveServer(Path(tmp) / "jobs.sqlite3", workers=2) as server,
+    ):
         idle = latencies(server.url, 400)
         locations = []
         for k in range(4):
@@ -64,12 +65,16 @@ def main() -> None:
         for url in locations:
             httpx.delete(url, timeout=10)
     for name, values in (("idle", idle), ("both cores solving", busy)):
-        print(f"/healthz {name:20s} p50 {1e3 * quantile(values, 0.5):7.2f} ms   "
-              f"p99 {1e3 * quantile(values, 0.99):7.2f} ms")
+        print(
+            f"/healthz {name:20s} p50 {1e3 * quantile(values, 0.5):7.2f} ms   "
+            f"p99 {1e3 * quantile(values, 0.99):7.2f} ms"
+        )
     p99 = quantile(busy, 0.99)
-    print(f"p99 busy / idle {p99 / quantile(idle, 0.99):.2f}; solves running at the end: "
-          f"{running}; target p99 < {1e3 * TARGET_P99_S:.0f} ms: "
-          f"{'met' if p99 < TARGET_P99_S else 'MISSED'}")
+    print(
+        f"p99 busy / idle {p99 / quantile(idle, 0.99):.2f}; solves running at the end: "
+        f"{running}; target p99 < {1e3 * TARGET_P99_S:.0f} ms: "
+        f"{'met' if p99 < TARGET_P99_S else 'MISSED'}"
+    )
 
 
 if __name__ == "__main__":
