@@ -1,0 +1,79 @@
+"""The issue's acceptance figures, as slow tests: seeded random goals per actuator set
+and fluid are planned (flown in nominal closed loop) for at least 95 % of them, and
+refined turn-arounds between lanes 10, 30, 60 and 100 m apart end within 0.1 m of the
+goal in nominal closed loop (their open-loop replays miss by up to 90 m)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from models.actuators import coordinate_inputs, torpedo_inputs
+from models.se3 import euler_zyx_to_rotation, se3_from_parts
+from models.vehicle import remus100_paper
+from ocp import RefineOptions, refine
+from planning.planner import Limits, plan_motion
+from tests.reference.test_ocp_reference import turnaround_problem
+
+GOALS = 20
+
+
+def random_goal(rng: np.random.Generator, inputs: object) -> np.ndarray:
+    """A goal within 40 m that the set's decoupling motions can reach: in the start's
+    horizontal plane, turned in yaw only, for surge and rudder; any position, pitch and
+    yaw (no roll: nothing rolls the paper's REMUS) for surge, pitch and yaw; any pose
+    for the fully actuated set."""
+    distance = rng.uniform(5.0, 40.0)
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    roll, pitch, yaw = 0.0, rng.uniform(-0.3, 0.3), rng.uniform(-np.pi, np.pi)
+    if inputs == "torpedo-surge-rudder":
+        direction[2] = 0.0
+        direction /= np.linalg.norm(direction)
+        pitch = 0.0
+    elif not isinstance(inputs, str):
+        roll = rng.uniform(-0.3, 0.3)
+    position = np.array([0.0, 0.0, 20.0]) + distance * direction
+    return se3_from_parts(euler_zyx_to_rotation(roll, pitch, yaw), position)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fluid", ["viscous", "ideal"])
+@pytest.mark.parametrize(
+    "inputs", ["torpedo-surge-rudder", "torpedo-surge-pitch-yaw", (1, 2, 3, 4, 5, 6)]
+)
+def test_random_goals_are_flown(inputs: object, fluid: str) -> None:
+    vehicle = remus100_paper()
+    actuators = (
+        torpedo_inputs(vehicle, inputs)  # type: ignore[arg-type]
+        if isinstance(inputs, str)
+        else coordinate_inputs(vehicle, inputs)  # type: ignore[arg-type]
+    )
+    start = se3_from_parts(np.eye(3), [0.0, 0.0, 20.0])
+    rng = np.random.default_rng(2026)
+    statuses = []
+    for _ in range(GOALS):
+        goal = random_goal(rng, inputs)
+        plan = plan_motion(vehicle, actuators, fluid, start, goal, Limits(2.0, 0.5))  # type: ignore[arg-type]
+        statuses.append(plan.status)
+        if plan.planned:
+            nominal = plan.tracking_verification.nominal  # type: ignore[union-attr]
+            assert nominal.final_position_error_m < 0.01
+    planned = statuses.count("planned")
+    assert planned >= 0.95 * GOALS, statuses
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("spacing_m", "horizon_s", "intervals"),
+    [(10.0, 40.0, 40), (30.0, 60.0, 60), (60.0, 80.0, 60), (100.0, 110.0, 60)],
+)
+def test_refined_turnarounds_are_flown(spacing_m: float, horizon_s: float, intervals: int) -> None:
+    problem = turnaround_problem(spacing_m, horizon_s)
+    result = refine(problem, RefineOptions(intervals=intervals, sample_dt_s=0.1))
+    assert result.status == "solved", result.solver_status
+    verification = result.tracking_verification
+    assert verification is not None and verification.flown, verification
+    # measured 1e-4 to 7e-4 m (open loop: 4e-4, 22, 54 and 90 m)
+    assert verification.nominal.final_position_error_m < 0.1
+    assert verification.nominal.saturated_fraction == 0.0
