@@ -97,33 +97,42 @@ def _segment_distances(points: Array, a: Array, b: Array) -> Array:
     return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
 
 
+def _keep_in_stretch(position: Array, arc: Array, a: int, b: int, spacing: float) -> list[int]:
+    """Waypoints of the samples ``a..b`` (both kept): at most ``spacing`` apart along the
+    path, without those on a straight line between their neighbours."""
+    if float(np.max(_segment_distances(position[a : b + 1], position[a], position[b]))) <= (
+        STRAIGHT_TOLERANCE_M
+    ):
+        return [a, b]  # a straight stretch (a transect): its two ends
+    keep = [a]
+    for k in range(a + 1, b):
+        if arc[k] - arc[keep[-1]] >= spacing - 1e-9 and arc[k] > arc[keep[-1]]:
+            keep.append(k)
+    keep.append(b)
+    pruned = [keep[0]]
+    for j in range(1, len(keep) - 1):
+        p, q = pruned[-1], keep[j + 1]
+        if float(np.max(_segment_distances(position[p : q + 1], position[p], position[q]))) > (
+            STRAIGHT_TOLERANCE_M
+        ):
+            pruned.append(keep[j])
+    pruned.append(b)
+    return pruned
+
+
 def _keep_indices(
     position: Array, t_s: Array, breaks_s: tuple[float, ...], spacing: float
 ) -> list[int]:
+    """Indices of the samples kept as waypoints: the ends, every break (segment or leg
+    start), and within each stretch between them :func:`_keep_in_stretch`."""
     n = len(position)
     step = np.linalg.norm(np.diff(position, axis=0), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(step)])
-    must = {0, n - 1}
-    for t in breaks_s:
-        must.add(int(np.clip(np.searchsorted(t_s, t), 0, n - 1)))
-    keep = [0]
-    for k in range(1, n):
-        if k in must or arc[k] - arc[keep[-1]] >= spacing - 1e-9:
-            if arc[k] > arc[keep[-1]] or k == n - 1:
-                keep.append(k)
-    if keep[-1] != n - 1:
-        keep.append(n - 1)
-    # drop waypoints on the straight line between their neighbours (a straight
-    # transect keeps its two ends), unless a leg starts there
-    pruned = [keep[0]]
-    for j in range(1, len(keep) - 1):
-        k = keep[j]
-        a, b = position[pruned[-1]], position[keep[j + 1]]
-        between = position[pruned[-1] : keep[j + 1] + 1]
-        if k in must or float(np.max(_segment_distances(between, a, b))) > STRAIGHT_TOLERANCE_M:
-            pruned.append(k)
-    pruned.append(keep[-1])
-    return sorted(set(pruned))
+    must = sorted({0, n - 1, *(int(np.clip(np.searchsorted(t_s, t), 0, n - 1)) for t in breaks_s)})
+    keep: list[int] = [0]
+    for a, b in zip(must[:-1], must[1:], strict=True):
+        keep.extend(_keep_in_stretch(position, arc, a, b, spacing)[1:])
+    return keep
 
 
 def _off_axis_time(table: TrajectoryTable) -> float:

@@ -13,26 +13,22 @@ publishing).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
-import yaml
+from scipy.spatial.transform import Rotation
 
 from missions.route import Route
-from models.se3 import quaternion_to_rotation
 
 FRAME_ID = "map"
 NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
 
 
-def _quaternion_xyzw(rotation: np.ndarray) -> dict[str, float]:
-    """ROS ``(x, y, z, w)`` of a rotation matrix (Shepperd's method, w >= 0)."""
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
-    if w < 0:
-        x, y, z, w = -x, -y, -z, -w
-    return {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}
+def _quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
+    """ROS ``(x, y, z, w)`` of ``(N, 3, 3)`` rotation matrices, ``w >= 0``."""
+    q = Rotation.from_matrix(rotations).as_quat()
+    return np.where(q[:, 3:4] < 0, -q, q)
 
 
 def _stamp(t: float) -> dict[str, int]:
@@ -40,29 +36,43 @@ def _stamp(t: float) -> dict[str, int]:
     return {"sec": int(sec), "nanosec": int(round((t - sec) * 1e9)) % 1_000_000_000}
 
 
+def _flow(mapping: Mapping[str, object]) -> str:
+    return "{" + ", ".join(f"{k}: {v}" for k, v in mapping.items()) + "}"
+
+
 def ros_path(route: Route) -> str:
-    """The YAML document (text)."""
-    poses = []
+    """The YAML document (text; written line by line, one pose in four lines of flow
+    mappings: PyYAML's representer took 3 s for 4500 poses)."""
     t0 = float(route.t_s[0])
-    for p, q, t in zip(route.position_ned, route.quaternion, route.t_s, strict=True):
-        north, east, depth = (float(v) for v in p)
-        r_enu_flu = NED_TO_ENU @ quaternion_to_rotation(q / np.linalg.norm(q)) @ FLU_TO_FRD
-        poses.append(
-            {
-                "header": {"stamp": _stamp(float(t) - t0), "frame_id": FRAME_ID},
-                "pose": {
-                    "position": {"x": round(east, 3), "y": round(north, 3), "z": round(-depth, 3)},
-                    "orientation": _quaternion_xyzw(r_enu_flu),
-                },
-            }
-        )
-    doc = {"header": {"stamp": _stamp(0.0), "frame_id": FRAME_ID}, "poses": poses}
+    q = route.quaternion / np.linalg.norm(route.quaternion, axis=1, keepdims=True)
+    r_ned_frd = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()  # (w, x, y, z) -> scipy
+    enu = _quaternions_xyzw(NED_TO_ENU @ r_ned_frd @ FLU_TO_FRD)
     o = route.origin
-    head = [
+    lines = [
         f"# nav_msgs/Path of {route.name} (auvplan)",
         f"# frame_id '{FRAME_ID}': ENU (REP 103) at latitude {o.latitude_deg:.9f} deg, "
         f"longitude {o.longitude_deg:.9f} deg, z up from the sea surface (z = -depth)",
         "# body frame FLU; stamps are seconds from the start of the route",
         *(f"# {note}" for note in route.notes),
+        "header:",
+        f"  stamp: {_flow(_stamp(0.0))}",
+        f"  frame_id: {FRAME_ID}",
+        "poses:",
     ]
-    return "\n".join(head) + "\n" + yaml.safe_dump(doc, sort_keys=False)
+    for (north, east, depth), (qx, qy, qz, qw), t in zip(
+        route.position_ned, enu, route.t_s, strict=True
+    ):
+        stamp = _flow(_stamp(float(t) - t0))
+        position = {
+            "x": round(float(east), 3),
+            "y": round(float(north), 3),
+            "z": round(-float(depth), 3),
+        }
+        orientation = {"x": float(qx), "y": float(qy), "z": float(qz), "w": float(qw)}
+        lines += [
+            f"- header: {{stamp: {stamp}, frame_id: {FRAME_ID}}}",
+            "  pose:",
+            f"    position: {_flow(position)}",
+            f"    orientation: {_flow(orientation)}",
+        ]
+    return "\n".join(lines) + "\n"

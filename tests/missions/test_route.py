@@ -121,3 +121,33 @@ def test_2_km_survey_of_199_legs_plans_a_handful() -> None:
     # congruent legs planned once: one transect, one turn each way
     distinct = {round(leg.plan.total_duration_s, 9) for leg in survey.legs}
     assert len(distinct) <= 3
+
+
+@pytest.mark.slow
+def test_thousands_of_legs_within_the_response_bound() -> None:
+    from service.commands.survey import run_survey
+    from service.schemas.survey import SurveyRequest
+    from service.settings import Settings
+
+    body = {
+        "vehicle": "remus100-paper",
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "fluid": "viscous",
+        "area": {
+            "corner": {"latitude_deg": 41.5, "longitude_deg": -70.7},
+            "bearing_deg": 0.0,
+            "length_m": 2000.0,
+            "width_m": 2000.0,
+            "lane_spacing_m": 2.0,
+            "depth_m": 10.0,
+        },
+        "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 0.5},
+        "average_speed_mps": 1.6,
+    }
+    limit = Settings().max_survey_legs
+    answer = run_survey(SurveyRequest.model_validate(body), max_legs=limit)
+    assert len(answer.legs) == 1999 <= limit and answer.exact
+    # congruent legs are planned once: one transect and two mirror-image turns
+    assert len({round(leg.duration_s, 9) for leg in answer.legs}) <= 3
+    per_leg = len(answer.model_dump_json()) / len(answer.legs)
+    assert per_leg < 2500  # measured 1648 bytes: the limit bounds a response near 10 MB

@@ -79,6 +79,15 @@ def test_exports_of_a_finished_refinement(finished: Any) -> None:
     assert geo.headers["content-type"] == "application/geo+json"
     assert geo.json()["features"][0]["geometry"]["type"] == "LineString"
     assert client.get(f"{url}/path.geojson").status_code == 422  # origin required
+    from missions.exports.formats import FORMATS
+
+    for name, fmt in FORMATS.items():  # every mission file of the refined path
+        r = client.get(
+            f"{url}/{name}",
+            params={"latitude_deg": 41.5, "longitude_deg": -70.7, "waypoint_spacing_m": 1.0},
+        )
+        assert r.status_code == 200, r.text
+        assert r.headers["content-type"].startswith(fmt.media_type)
 
 
 def test_finished_jobs_cannot_be_cancelled(finished: Any) -> None:
