@@ -68,7 +68,8 @@ def main() -> None:
     answer = run_survey(large)
     per_leg = len(answer.model_dump_json()) / len(answer.legs)
     print(
-        f"survey 199 legs: {t_small:.2f} s; 1999 legs: {t_large:.2f} s; ratio {t_large / t_small:.1f} (legs 10.0)"
+        f"survey 199 legs: {t_small:.2f} s; 1999 legs: {t_large:.2f} s; "
+        f"ratio {t_large / t_small:.1f} (legs 10.0)"
     )
     print(f"response: {per_leg:.0f} bytes per leg ({len(answer.legs)} legs)")
     survey, _, origin = build_survey(large)
