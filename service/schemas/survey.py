@@ -34,6 +34,38 @@ _EXAMPLE: dict[str, Any] = {
     "average_speed_mps": 1.6,
 }
 
+# A small area drawn in longitude and latitude (a GeoJSON Feature, as area.geojson holds
+# it): 300 m by 220 m off Woods Hole, lanes at 25 m, 10 m run-outs, 10 m deep.
+_GEOJSON_EXAMPLE: dict[str, Any] = {
+    "vehicle": "remus100-paper",
+    "actuators": {"preset": "torpedo-surge-rudder"},
+    "fluid": "viscous",
+    "area": {
+        "geojson": {
+            "type": "Feature",
+            "properties": {"name": "example"},
+            "geometry": {
+                "type": "Polygon",
+                "coordinates": [
+                    [
+                        [-70.672, 41.52],
+                        [-70.6694, 41.52],
+                        [-70.6694, 41.5227],
+                        [-70.672, 41.5227],
+                        [-70.672, 41.52],
+                    ]
+                ],
+            },
+        },
+        "lane_spacing_m": 25.0,
+        "turn_around_distance_m": 10.0,
+        "entry_corner": "south-west",
+        "depth_m": 10.0,
+    },
+    "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 0.5},
+    "average_speed_mps": 1.6,
+}
+
 
 class GeoPoint(StrictModel):
     """A point on WGS 84 (deg)."""
@@ -170,7 +202,9 @@ class SurveyRequest(DecouplingRequest):
     turn_segment_budget: int = Field(6, ge=1, le=8)
     current_ned_mps: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
 
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
+    model_config = ConfigDict(
+        extra="forbid", json_schema_extra={"examples": [_EXAMPLE, _GEOJSON_EXAMPLE]}
+    )
 
 
 class SurveyLegOut(StrictModel):
