@@ -1,5 +1,7 @@
 # auvplan HTTP service: one uvicorn process, a pool of solver processes, SQLite job
 # store on a volume.  Build: docker build -t auvplan .  Run: see README.md.
+# The same image runs the Celery workers (`auvplan worker`): compose.yaml starts the
+# API, Redis and N workers; docs/jobs.md says how to spread workers over machines.
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \

@@ -38,3 +38,18 @@ hadolint: $(STAMP)
 	$(BIN)/hadolint Dockerfile
 
 test: hadolint
+
+# Lint the compose file: dclint (from the npm registry, with the machine's npm) and the
+# Compose specification's JSON schema (vendored by check-jsonschema, a dev dependency).
+NPM_PREFIX := $(VENV)/npm
+DCLINT := $(NPM_PREFIX)/node_modules/.bin/dclint
+.PHONY: lint-compose
+$(DCLINT):
+	npm install --silent --no-audit --no-fund --prefix $(NPM_PREFIX) dclint@3.1.0
+lint-compose: $(STAMP)
+	$(BIN)/check-jsonschema --builtin-schema vendor.compose-spec compose.yaml
+	@if command -v npm >/dev/null 2>&1; then \
+		$(MAKE) --no-print-directory $(DCLINT) && $(DCLINT) compose.yaml; \
+	else echo "lint-compose: npm not found, dclint skipped (the schema check ran)"; fi
+
+test: lint-compose

@@ -120,12 +120,19 @@ class JobStore:
                 self._db.execute(f"ALTER TABLE jobs ADD COLUMN {column} {sql_type}")
 
     @contextmanager
-    def _cursor(self) -> Iterator[sqlite3.Cursor]:
+    def _cursor(self, *, durable: bool = True) -> Iterator[sqlite3.Cursor]:
+        """The connection, alone.  ``durable=False`` commits without waiting for the disk
+        (``synchronous=NORMAL``): for bookkeeping that a power cut may lose harmlessly
+        (when a job was sent, where it runs), never for a job's creation or its end."""
         with self._lock:
             cur = self._db.cursor()
+            if not durable:
+                cur.execute("PRAGMA synchronous=NORMAL")
             try:
                 yield cur
             finally:
+                if not durable:
+                    cur.execute("PRAGMA synchronous=FULL")
                 cur.close()
 
     def close(self) -> None:
@@ -180,6 +187,18 @@ class JobStore:
             rows = cur.fetchall()
         return [self._row(r) for r in rows]
 
+    def unfinished_brief(self) -> list[Job]:
+        """The unfinished jobs without their requests (``request`` is ``{}``): what a
+        monitor that looks often needs, without parsing every request each time."""
+        columns = self._COLUMNS.replace("request,", "NULL,")
+        with self._cursor() as cur:
+            cur.execute(
+                f"SELECT {columns} FROM jobs WHERE state IN (?, ?) ORDER BY created_at",
+                (QUEUED, RUNNING),
+            )
+            rows = cur.fetchall()
+        return [self._row(r) for r in rows]
+
     def recent(self, kind: str, state: str | None = None, limit: int = 50) -> list[Job]:
         """The latest jobs of ``kind`` (newest first), of one state if given."""
         query = f"SELECT {self._COLUMNS} FROM jobs WHERE kind = ?"
@@ -223,7 +242,7 @@ class JobStore:
     def record_start(self, job_id: str, attempt: int, worker: str | None) -> bool:
         """An engine reports run ``attempt`` (1, 2, ...) of an unfinished job started on
         ``worker``: ``running``, with ``attempts`` at least ``attempt``."""
-        with self._cursor() as cur:
+        with self._cursor(durable=False) as cur:  # the engine tells again after a power cut
             cur.execute(
                 "UPDATE jobs SET state = ?, attempts = MAX(attempts, ?), started_at = ?, "
                 "worker = ? WHERE id = ? AND state IN (?, ?)",
@@ -232,8 +251,9 @@ class JobStore:
             return cur.rowcount == 1
 
     def mark_dispatched(self, job_id: str) -> None:
-        """The job's message is in its engine's queue (a restart need not send it again)."""
-        with self._cursor() as cur:
+        """The job's message is in its engine's queue (a restart need not send it again;
+        if a power cut loses this, the job is sent twice, which is harmless)."""
+        with self._cursor(durable=False) as cur:
             cur.execute("UPDATE jobs SET dispatched_at = ? WHERE id = ?", (time.time(), job_id))
 
     def requeue(self, job_id: str) -> None:
@@ -388,7 +408,7 @@ class JobBackend:
             raise KeyError(kind)
         job = self.store.create(kind, request)
         self._dispatch(job)
-        return self.store.get(job.id) or job
+        return job
 
     def get(self, job_id: str) -> Job | None:
         return self.store.get(job_id)

@@ -65,7 +65,10 @@ class Settings(BaseSettings):
         description="the hard time limit (SIGKILL of the pool process) above job_time_limit_s",
     )
     job_poll_s: float = Field(
-        default=0.1, gt=0, le=10, description="period of the API's look at Celery jobs"
+        default=0.25,
+        gt=0,
+        le=10,
+        description="period of the API's look at Celery jobs (also at once on each change)",
     )
     extra_job_tasks: str | None = Field(
         default=None,

@@ -140,14 +140,17 @@ def run_job(
     app: AuvplanCelery = self.app
     if self.backend.get_task_meta(job_id, cache=False)["status"] in READY_STATES:
         raise Ignore()  # delivered again after it ended: its one result stands
-    client = redis_client(app.result_url)
-    if client.exists(cancelled_key(job_id)):
-        raise Ignore()
     nodename = str(self.request.hostname)
     where = f"{nodename} pid {os.getpid()}"
-    client.set(owner_key(job_id), nodename, ex=JOB_KEYS_TTL_S)
-    run = int(client.incr(runs_key(job_id)))
-    client.expire(runs_key(job_id), JOB_KEYS_TTL_S)
+    pipe = redis_client(app.result_url).pipeline(transaction=False)  # one round trip
+    pipe.exists(cancelled_key(job_id))
+    pipe.set(owner_key(job_id), nodename, ex=JOB_KEYS_TTL_S)
+    pipe.incr(runs_key(job_id))
+    pipe.expire(runs_key(job_id), JOB_KEYS_TTL_S)
+    cancelled, _, runs, _ = pipe.execute()
+    if cancelled:
+        raise Ignore()  # (its run count and owner do not matter any more)
+    run = int(runs)
     if run > max_runs:  # each earlier run killed its pool process: do not try again
         detail = f"the job's worker process was lost on each of its {max_runs} runs"
         lost = {"run": max_runs, "worker": where, "outcome": "lost"}

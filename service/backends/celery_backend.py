@@ -3,7 +3,8 @@
 The job table stays the service's record.  Submitting commits the row, then sends
 the job's message (:data:`service.backends.celery_app.TASK_NAME`, task id = job id)
 with its soft and hard time limits.  A monitor thread follows every unfinished job
-in Redis (one round trip per sweep, every ``poll_s``) and records in the table what
+in Redis (one round trip per sweep: as soon as a worker writes a state, which the
+result backend publishes, and every ``poll_s`` in any case) and records in the table what
 the workers did: a run started (``running``, its attempt and worker), an envelope
 returned (the same outcomes, errors and judge as the embedded engine), a hard time
 limit, a revoke.
@@ -23,6 +24,8 @@ import threading
 import time
 from collections.abc import Mapping
 from typing import Any
+
+import redis
 
 from service.backends.celery_app import (
     JOB_KEYS_TTL_S,
@@ -65,7 +68,8 @@ class CeleryBackend(JobBackend):
         The hard time limit (SIGKILL of the pool process) is this far above the
         job's own limit, where a soft limit raises in the task.
     poll_s : float
-        Period of the monitor's sweep of the unfinished jobs.
+        Period of the monitor's sweep of the unfinished jobs (it also sweeps as soon as
+        a worker writes a job's state).
     """
 
     name = "celery"
@@ -79,7 +83,7 @@ class CeleryBackend(JobBackend):
         result_url: str | None = None,
         lease_s: float = 10.0,
         hard_margin_s: float = 10.0,
-        poll_s: float = 0.1,
+        poll_s: float = 0.25,
         **options: Any,
     ) -> None:
         super().__init__(store, tasks, **options)
@@ -90,7 +94,9 @@ class CeleryBackend(JobBackend):
         self.poll_s = poll_s
         self.app: AuvplanCelery | None = None
         self._stopping = threading.Event()
+        self._wake = threading.Event()
         self._thread: threading.Thread | None = None
+        self._listener: threading.Thread | None = None
         self._started_at = 0.0
         self._reachable = False
         self._workers_alive = 0
@@ -115,12 +121,18 @@ class CeleryBackend(JobBackend):
             logger.warning("Redis not reachable at start", extra={"error": str(exc)})
         self._thread = threading.Thread(target=self._monitor, daemon=True, name="auvplan-celery")
         self._thread.start()
+        self._listener = threading.Thread(
+            target=self._listen, daemon=True, name="auvplan-celery-events"
+        )
+        self._listener.start()
 
     def _stop_engine(self) -> None:
         self._stopping.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10)
-        self._thread = None
+        self._wake.set()
+        for thread in (self._thread, self._listener):
+            if thread is not None:
+                thread.join(timeout=10)
+        self._thread = self._listener = None
         if self.app is not None:
             self.app.close()
 
@@ -174,8 +186,37 @@ class CeleryBackend(JobBackend):
         self._reachable = True
         self._last_census = time.monotonic()
 
+    def _listen(self) -> None:
+        """Wake the monitor as soon as a worker writes a job's state: the result backend
+        publishes every write on the key's channel, so a finished job is recorded within
+        milliseconds, not at the next periodic sweep."""
+        assert self.app is not None
+        pattern = self.app.backend.get_key_for_task("*")
+        while not self._stopping.is_set():
+            pubsub = None
+            try:
+                pubsub = redis.Redis.from_url(self.result_url, socket_timeout=10).pubsub(
+                    ignore_subscribe_messages=True
+                )
+                pubsub.psubscribe(pattern)
+                while not self._stopping.is_set():
+                    if pubsub.get_message(timeout=1.0) is not None:
+                        self._wake.set()
+            except Exception:  # noqa: BLE001 - Redis down: the periodic sweep goes on
+                self._stopping.wait(1.0)
+            finally:
+                if pubsub is not None:
+                    try:
+                        pubsub.close()
+                    except Exception:  # noqa: BLE001
+                        pass
+
     def _monitor(self) -> None:
-        while not self._stopping.wait(self.poll_s):
+        while not self._stopping.is_set():
+            self._wake.wait(self.poll_s)
+            self._wake.clear()
+            if self._stopping.is_set():
+                return
             try:
                 if time.monotonic() - self._last_census > 1.0:
                     self._census()
@@ -189,14 +230,16 @@ class CeleryBackend(JobBackend):
     def sweep(self) -> None:
         """One look at every unfinished job (also called by tests and the bench)."""
         assert self.app is not None
-        jobs = self.store.unfinished()
+        jobs = self.store.unfinished_brief()
         if not jobs:
             return
         now = time.time()
         sent = [j for j in jobs if j.dispatched_at is not None]
         for job in jobs:
             if job.dispatched_at is None and now - job.created_at > UNSENT_GRACE_S:
-                self._send(job)
+                full = self.store.get(job.id)  # with its request
+                if full is not None and not full.finished:
+                    self._send(full)
         if not sent:
             return
         backend = self.app.backend
@@ -234,7 +277,9 @@ class CeleryBackend(JobBackend):
 
     def _lost(self, job: Job, nodename: str) -> None:
         """``job``'s owner ``nodename`` has no heartbeat: send the job again."""
-        current = self.store.get(job.id) or job
+        current = self.store.get(job.id)  # with its request, to send it again
+        if current is None or current.finished:
+            return
         self._redis.delete(owner_key(job.id))
         why = f"its worker {nodename} stopped answering (no heartbeat for {self.lease_s:g} s)"
         if current.attempts > 0 and not self._interrupted(current, why):
@@ -273,11 +318,16 @@ class CeleryBackend(JobBackend):
             self._finish(job.id, FAILED, error={"detail": detail, "field": None})
 
     def _record_failure(self, job: Job, exc: Any) -> None:
-        """The task raised past its envelope: the hard time limit, or a worker's fault."""
-        exc_type = str(exc.get("exc_type", "")) if isinstance(exc, dict) else ""
+        """The task raised past its envelope: the hard time limit, or a worker's fault.
+        ``exc`` is the exception the backend rebuilt (or its JSON form)."""
+        if isinstance(exc, BaseException):
+            exc_type, message = type(exc).__name__, str(exc)
+        elif isinstance(exc, dict):
+            exc_type, message = str(exc.get("exc_type", "")), str(exc.get("exc_message"))
+        else:
+            exc_type, message = "", str(exc)
         if exc_type == "TimeLimitExceeded":
             self._finish(job.id, FAILED, error=time_limit_error(self.time_limit_s))
             return
-        message = exc.get("exc_message") if isinstance(exc, dict) else exc
         detail = f"the worker failed on this job ({exc_type or 'error'}: {message})"[:2000]
         self._finish(job.id, FAILED, error={"detail": detail, "field": None})

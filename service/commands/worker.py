@@ -26,7 +26,36 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--name", help="node name, unique per worker (default auvplan-PID@HOST)")
     parser.add_argument("--log-level", help="debug, info, warning, error")
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="health check: exit 0 if a worker of this host has a live heartbeat in Redis",
+    )
     parser.set_defaults(handler=run)
+
+
+def check(broker_url: str, result_url: str | None) -> int:
+    """0 if a worker on this host (``...@HOSTNAME``) has a live heartbeat, else 1."""
+    import socket
+
+    from service.backends.celery_app import redis_client, worker_key
+
+    try:
+        found = next(
+            iter(
+                redis_client(result_url or broker_url).scan_iter(
+                    match=worker_key(f"*@{socket.gethostname()}"), count=1000
+                )
+            ),
+            None,
+        )
+    except Exception as exc:  # noqa: BLE001 - any failure is an unhealthy worker
+        print(f"auvplan worker --check: {exc}", file=sys.stderr)
+        return 1
+    if found is None:
+        print("auvplan worker --check: no live worker on this host", file=sys.stderr)
+        return 1
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
     if not broker_url:
         print("auvplan worker: --broker-url (or AUVPLAN_BROKER_URL) is needed", file=sys.stderr)
         return 2
+    if args.check:
+        return check(broker_url, settings.result_url)
     concurrency = args.concurrency or settings.workers
     if concurrency < 1:
         print("auvplan worker: --concurrency must be at least 1", file=sys.stderr)

@@ -212,10 +212,12 @@ def pid_alive(pid: int) -> bool:
 class Cluster:
     """One Redis and ``size`` workers of one pool process each."""
 
-    def __init__(self, workdir: Path, size: int = 2) -> None:
+    def __init__(self, workdir: Path, size: int = 2, env: dict[str, str] | None = None) -> None:
         self.workdir = workdir
         self.redis = RedisServer(workdir / "redis")
-        self.workers = [CeleryWorker("", f"w{k + 1}@auvplan-test", workdir) for k in range(size)]
+        self.workers = [
+            CeleryWorker("", f"w{k + 1}@auvplan-test", workdir, env=env) for k in range(size)
+        ]
 
     @property
     def url(self) -> str:
