@@ -63,6 +63,72 @@ def straight_line_states(problem: RefinementProblem, times: Array, horizon_s: fl
     return np.hstack([position, quat, nu, omega])
 
 
+def forward_flight_states(problem: RefinementProblem, times: Array, horizon_s: float) -> Array:
+    """A cold-start guess for a vehicle that flies forward (physical fins give no force at
+    rest): the position along the cubic Hermite curve from start to goal whose end
+    tangents are the start's and the goal's forward axes, run at a uniform pace; the
+    heading and pitch along its tangent, the roll interpolated; the body velocity that
+    of the curve, the body rates those of its tangent's turning (finite differences)."""
+    t = np.clip(np.asarray(times, float).reshape(-1), 0.0, horizon_s)
+    s = t / horizon_s
+    b0, b1 = problem.start[0:3], problem.goal[0:3]
+    R0 = Rotation.from_quat(np.r_[problem.start[4:7], problem.start[3]])
+    R1 = Rotation.from_quat(np.r_[problem.goal[4:7], problem.goal[3]])
+    e0, e1 = R0.apply([1.0, 0.0, 0.0]), R1.apply([1.0, 0.0, 0.0])
+    # tangent length: the path a mean of the end speeds would run, at least the chord
+    speed = 0.5 * (abs(problem.start[7]) + abs(problem.goal[7]))
+    scale = max(float(np.linalg.norm(b1 - b0)), speed * horizon_s)
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    position = (
+        h00[:, None] * b0
+        + h10[:, None] * scale * e0
+        + h01[:, None] * b1
+        + h11[:, None] * scale * e1
+    )
+    d00, d10 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1
+    d01, d11 = -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+    velocity = (
+        d00[:, None] * b0
+        + d10[:, None] * scale * e0
+        + d01[:, None] * b1
+        + d11[:, None] * scale * e1
+    ) / horizon_s
+    heading = np.unwrap(np.arctan2(velocity[:, 1], velocity[:, 0]))
+    pitch = -np.arctan2(velocity[:, 2], np.hypot(velocity[:, 0], velocity[:, 1]))
+    roll0 = R0.as_euler("ZYX")[2]
+    roll1 = R1.as_euler("ZYX")[2]
+    roll = roll0 + s * (roll1 - roll0)
+    R = Rotation.from_euler("ZYX", np.column_stack([heading, pitch, roll]))
+    nu = R.inv().apply(velocity)
+    if len(t) > 1:
+        angles = np.gradient(np.column_stack([roll, pitch, heading]), t, axis=0)
+    else:
+        angles = np.zeros((1, 3))
+    # body rates of ZYX angle rates
+    sphi, cphi = np.sin(roll), np.cos(roll)
+    sth, cth = np.sin(pitch), np.cos(pitch)
+    omega = np.column_stack(
+        [
+            angles[:, 0] - sth * angles[:, 2],
+            cphi * angles[:, 1] + sphi * cth * angles[:, 2],
+            -sphi * angles[:, 1] + cphi * cth * angles[:, 2],
+        ]
+    )
+    quat = R.as_quat()
+    quat = _continuous_sign(np.column_stack([quat[:, 3], quat[:, :3]]), problem.start[3:7])
+    return np.hstack([position, quat, nu, omega])
+
+
+def _cold_states(problem: RefinementProblem, times: Array, horizon_s: float) -> Array:
+    """The straight line, or for physical actuators with the vehicle moving forward at
+    an end, the forward-flight curve."""
+    forward = problem.start[7] > 0 or problem.goal[7] > 0
+    if problem.actuators.is_physical and forward:
+        return forward_flight_states(problem, times, horizon_s)
+    return straight_line_states(problem, times, horizon_s)
+
+
 def _continuous_sign(quat: Array, reference: Array) -> Array:
     out = quat.copy()
     previous = np.asarray(reference, float)
@@ -109,6 +175,16 @@ def _controls_from_trajectory(
     return scale**2 * np.column_stack([np.interp(tt, t, controls[:, a]) for a in range(m)])
 
 
+def resting_controls(problem: RefinementProblem) -> Array:
+    """The controls of a cold start: zero, or for physical actuators the propellers at
+    their nominal speed (fins, which do nothing at rest, at zero)."""
+    m = problem.actuators.size
+    commanded = getattr(problem.actuators, "commanded", None)
+    if not problem.actuators.is_physical or commanded is None:
+        return np.zeros(m)
+    return np.array([float(getattr(a, "nominal_rad_s", 0.0)) for a in commanded])
+
+
 def initial_guess(
     problem: RefinementProblem,
     options: RefineOptions,
@@ -127,13 +203,15 @@ def initial_guess(
     N, d, m = options.intervals, options.degree, problem.actuators.size
     mids = nodes[:-1] + 0.5 * horizon / N
     if warm_start is None:
-        states = straight_line_states(problem, nodes, horizon)
-        cstates = straight_line_states(problem, colloc.reshape(-1), horizon)
-        controls = np.zeros((N, m))
+        states = _cold_states(problem, nodes, horizon)
+        cstates = _cold_states(problem, colloc.reshape(-1), horizon)
+        controls = np.tile(resting_controls(problem), (N, 1))
     else:
         states = _states_from_trajectory(warm_start, nodes, horizon)
         cstates = _states_from_trajectory(warm_start, colloc.reshape(-1), horizon)
         controls = _controls_from_trajectory(warm_start, mids, horizon, m)
+        if problem.actuators.is_physical and warm_start.controls.shape[-1] != m:
+            controls = np.tile(resting_controls(problem), (N, 1))  # another model's plan
         bounds = np.asarray(problem.actuators.max_controls, float)
         controls = np.clip(controls, -bounds, bounds)
     states[0] = problem.start

@@ -75,6 +75,11 @@ NX = STATE_SIZE
 BIG = 1e20  # "no bound" in a parameter (Opti takes finite values only) ...
 INFINITE = 1e19  # ... and beyond this a bound becomes inf for the solver (FATROP needs it)
 RATE_NONE = 1e6  # a rate bound enters a constraint expression, so "none" must be finite
+# weight of the fins' effort (deflection over its limit, squared) beside the shaft power
+# (in nominal units): without it the optimum is flat in the fin commands wherever they
+# do not change the path (bench/bench_remus100.py: a warm re-plan took 12 IPOPT
+# iterations without it, 9 with it; the cold solve 32 and 15)
+FIN_EFFORT = 0.01
 GOAL_ROWS = 12  # position 3, vec(q_goal^* q_N) 3, body velocity 6
 GOAL_ROW_NAMES = ("x", "y", "z", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r")
 
@@ -252,9 +257,16 @@ class CollocationNLP:
         # Objective
         # ---------------------------------------------------------------------
         energy = 0
+        power = _power_function(actuators)
+        fin_mask = [float(unit == "rad") for unit in actuators.units]
         for k in range(N):
             h_k = self.T[k] / N if free_horizon else steps
-            energy = energy + h_k * ca.sumsqr(self.U[k])
+            if power is None:
+                energy = energy + h_k * ca.sumsqr(self.U[k])
+            else:  # shaft power at the interval's start state, in nominal units
+                sigma_k = self.p_control_scale * self.U[k]
+                effort = ca.sumsqr(ca.DM(fin_mask) * self.U[k])
+                energy = energy + h_k * (power(self.X[k][7:13], sigma_k) + FIN_EFFORT * effort)
         total_time = self.T[0] if free_horizon else self.p_horizon[0]
         if objective_kind == "energy":
             self.objective = energy
@@ -429,7 +441,8 @@ class CollocationNLP:
         scale = self._scale = problem.control_scale
         o.set_value(self.p_control_scale, scale)
         o.set_value(self.p_max_controls, np.minimum(problem.actuators.max_controls / scale, BIG))
-        rates = lim.max_control_rates if lim.max_control_rates is not None else [RATE_NONE] * self.m
+        given = problem.control_rates
+        rates = [RATE_NONE] * self.m if given is None else given
         o.set_value(self.p_rates, np.minimum(np.asarray(rates, float) / scale, RATE_NONE))
         depth = lim.depth_band_m if lim.depth_band_m is not None else (-BIG, BIG)
         o.set_value(self.p_depth, np.clip(np.asarray(depth, float), -BIG, BIG))
@@ -486,6 +499,26 @@ class CollocationNLP:
         return RawSolution(
             status, iterations, objective, violation, elapsed, point, freed, construction_s
         )
+
+
+def nominal_shaft_power_w(actuators: ActuatorSet) -> float:
+    """The propellers' shaft power at their nominal operating points (W); 0 for none."""
+    propellers = getattr(actuators, "propellers", ())
+    return float(
+        sum(float(p.shaft_power(p.nominal_rad_s, p.nominal_speed_mps)) for p in propellers)
+    )
+
+
+def _power_function(actuators: ActuatorSet) -> ca.Function | None:
+    """Physical actuators with a propeller: their shaft power over its nominal value, as
+    a function of ``(xi, sigma)``; ``None`` otherwise (the energy is then ``|w|^2``)."""
+    nominal = nominal_shaft_power_w(actuators)
+    if not actuators.is_physical or nominal <= 0.0:
+        return None
+    xi = ca.SX.sym("xi", 6)
+    sigma = ca.SX.sym("sigma", actuators.size)
+    power = actuators.shaft_power(xi, sigma) / nominal  # type: ignore[attr-defined]
+    return ca.Function("shaft_power", [xi, sigma], [power])
 
 
 def _short(message: str) -> str:

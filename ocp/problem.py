@@ -55,7 +55,10 @@ def _state(value: ArrayLike, name: str) -> Array:
 @dataclass(frozen=True)
 class Objective:
     """``energy``: ``J = int sigma^T W sigma dt`` with ``W = diag(1/scale_a^2)`` (the
-    control in units of its scale; the scale is the bound where there is one, else 1).
+    control in units of its scale; the scale is the bound where there is one, else 1);
+    for physical actuators (``models.physical_actuators``) the propellers' shaft energy
+    ``int 2 pi n Q dt`` in units of the nominal shaft power (s at nominal power), plus
+    ``0.01 int sum (delta / delta_max)^2 dt`` for the fins' effort (``ocp.nlp``).
     ``time``: ``J = T`` (s).  ``weighted``: ``J = time_weight * T + energy_weight *
     energy``.  For ``energy`` alone the horizon should be fixed (a free horizon
     drifts to its upper bound, since slower motions cost less)."""
@@ -180,5 +183,16 @@ class RefinementProblem:
         return np.where(np.isfinite(bounds), bounds, 1.0)
 
     @property
+    def control_rates(self) -> tuple[float, ...] | None:
+        """Bounds on ``|d sigma_a / dt|`` (units per s): the limits' own, else a physical
+        actuator set's rate limits where it has any (``inf`` where none)."""
+        if self.limits.max_control_rates is not None:
+            return self.limits.max_control_rates
+        rates = getattr(self.actuators, "max_rates", None)
+        if self.actuators.is_physical and rates is not None and np.any(np.isfinite(rates)):
+            return tuple(float(r) for r in rates)
+        return None
+
+    @property
     def has_rate_limits(self) -> bool:
-        return self.limits.max_control_rates is not None
+        return self.control_rates is not None
