@@ -33,9 +33,10 @@ class Trim:
     residual: float
 
 
-def straight_run_trim(model: DynamicsModel, propeller_rad_s: float) -> Trim:
+def straight_run_trim(model: DynamicsModel, propeller_rad_s: float, *, level: bool = True) -> Trim:
     """The trim of ``model`` (physical actuators, the propeller first) at
-    ``propeller_rad_s``, heading north, at the origin."""
+    ``propeller_rad_s``, heading north, at the origin; ``level``: at constant depth (a
+    positively buoyant vehicle also trims climbing, nose up, its buoyancy pushing it)."""
     f = model.evaluator()
     m = model.actuators.size
     speed = float(getattr(model.actuators, "reference_speed_mps", 1.0))
@@ -50,13 +51,52 @@ def straight_run_trim(model: DynamicsModel, propeller_rad_s: float) -> Trim:
 
     def residual(z: Array) -> Array:
         x, sigma = unpack(z)
-        return np.asarray(f(x, sigma, np.zeros(3))[7:13])
+        rates = np.asarray(f(x, sigma, np.zeros(3))[7:13])
+        if not level:
+            return rates
+        climb = (quaternion_to_rotation(x[3:7]) @ x[7:10])[2]
+        return np.concatenate([rates, [climb]])
 
     start = np.zeros(5 + m - 1)
     start[0] = speed
     sol = least_squares(residual, start, xtol=1e-14, ftol=1e-14, gtol=1e-14)
     x, sigma = unpack(sol.x)
     return Trim(x, sigma, float(np.max(np.abs(residual(sol.x)))))
+
+
+def steady_turn(
+    model: DynamicsModel, propeller_rad_s: float, rudder_rad: float, start: Trim | None = None
+) -> tuple[Trim, float]:
+    """The steady level turn of ``model`` (``remus100-fins``: propeller, rudder, stern
+    planes) at a rudder angle: unknowns surge, sway and heave speed, roll, pitch, turn
+    rate and stern planes; equations the six velocity rates and a level flight path.
+    Returns the trim (its state heading north) and the turn rate (rad/s, about down).
+    ``start``: a nearby solution to continue from (the straight run by default)."""
+    f = model.evaluator()
+    base = start if start is not None else straight_run_trim(model, propeller_rad_s)
+
+    def unpack(z: Array) -> tuple[Array, Array]:
+        u, v, w, roll, pitch, rate, stern = z
+        R = euler_zyx_to_rotation(roll, pitch, 0.0)
+        x = np.zeros(STATE_SIZE)
+        x[3:7] = rotation_to_quaternion(R)
+        x[7:10] = (u, v, w)
+        x[10:13] = R.T @ np.array([0.0, 0.0, rate])  # a turn about the vertical
+        return x, np.array([propeller_rad_s, rudder_rad, stern])
+
+    def residual(z: Array) -> Array:
+        x, sigma = unpack(z)
+        climb = (quaternion_to_rotation(x[3:7]) @ x[7:10])[2]
+        return np.concatenate([np.asarray(f(x, sigma, np.zeros(3))[7:13]), [climb]])
+
+    R0 = quaternion_to_rotation(base.state[3:7])
+    roll0 = float(np.arctan2(R0[2, 1], R0[2, 2]))
+    pitch0 = float(-np.arcsin(R0[2, 0]))
+    rate0 = float((R0 @ base.state[10:13])[2])
+    z0 = np.r_[base.state[7:10], roll0, pitch0, rate0, base.controls[-1]]
+    sol = least_squares(residual, z0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    x, sigma = unpack(sol.x)
+    return Trim(x, sigma, float(np.max(np.abs(residual(sol.x))))), float(sol.x[5])
 
 
 def turned(trim: Trim, position_m: Array, heading_rad: float) -> Array:

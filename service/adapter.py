@@ -6,11 +6,15 @@ the reason; the CLI prints it and the HTTP API answers it as problem+json.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from numpy.typing import NDArray
 
 from models import actuators as act
+from models import remus100 as remus
 from models.decoupling import analyse_decoupling, check_candidate
+from models.physical_actuators import PhysicalActuator, physical_actuator_set
 from models.se3 import (
     euler_zyx_to_rotation,
     normalize_quaternion,
@@ -18,7 +22,13 @@ from models.se3 import (
     se3_from_parts,
 )
 from models.vehicle import ModelError, Vehicle, diagonal_vehicle, vehicle_preset
-from service.schemas.common import ActuatorSpec, PoseSpec, VehicleParameters, VehicleSpec
+from service.schemas.common import (
+    ActuatorSpec,
+    PhysicalActuatorSpec,
+    PoseSpec,
+    VehicleParameters,
+    VehicleSpec,
+)
 from service.schemas.decoupling import (
     CandidateOut,
     DecouplingRequest,
@@ -79,9 +89,63 @@ def _vehicle_from_parameters(p: VehicleParameters) -> Vehicle:
     )
 
 
+def _physical_part(p: PhysicalActuatorSpec, index: int) -> PhysicalActuator:
+    """One :class:`PhysicalActuatorSpec` to its model (REMUS 100 coefficients)."""
+    field = f"actuators.physical[{index}]"
+    name = p.name or p.kind
+    fin_only = ("max_deflection_deg", "max_rate_deg_s", "jammed_deg")
+    thruster_only = ("position_m", "direction", "max_force_n")
+    propeller_only = ("max_rpm", "max_rate_rpm_per_s")
+    allowed = {"propeller": propeller_only, "rudder": fin_only, "stern_planes": fin_only,
+               "thruster": thruster_only}[p.kind]  # fmt: skip
+    for key in (*fin_only, *thruster_only, *propeller_only):
+        if getattr(p, key) is not None and key not in allowed:
+            raise DomainError(f"{field}.{key}", f"does not apply to a {p.kind}")
+    if p.kind == "propeller":
+        limits = {"max_rpm": p.max_rpm, "max_rate_rpm_per_s": p.max_rate_rpm_per_s}
+        return remus.propeller(name=name, **{k: v for k, v in limits.items() if v is not None})  # type: ignore[arg-type]
+    if p.kind in ("rudder", "stern_planes"):
+        make = remus.rudder if p.kind == "rudder" else remus.stern_planes
+        limits = {
+            "max_deflection_deg": p.max_deflection_deg,
+            "max_rate_deg_s": p.max_rate_deg_s,
+            "jammed_deg": p.jammed_deg,
+        }
+        fin = make(**{k: v for k, v in limits.items() if v is not None})
+        return dataclasses.replace(fin, name=name)
+    if p.position_m is None or p.direction is None:
+        raise DomainError(f"{field}.position_m", "a thruster needs position_m and direction")
+    return act.Thruster(
+        name,
+        (p.position_m[0], p.position_m[1], p.position_m[2]),
+        (p.direction[0], p.direction[1], p.direction[2]),
+        np.inf if p.max_force_n is None else p.max_force_n,
+    )
+
+
+def _physical_set(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
+    if spec.names is not None or spec.max_controls is not None:
+        field = "names" if spec.names is not None else "max_controls"
+        raise DomainError(
+            f"actuators.{field}", "physical actuators take names and limits in their entries"
+        )
+    if spec.preset is not None:
+        unknown = set(spec.parameters) - {"rudder_jammed_deg"}
+        if unknown:
+            raise DomainError("actuators.parameters", f"unknown parameter(s) {sorted(unknown)}")
+        return remus.remus100_actuators(spec.preset, vehicle, **spec.parameters)
+    if spec.parameters:
+        raise DomainError("actuators.parameters", "only presets take parameters")
+    assert spec.physical is not None
+    parts = [_physical_part(p, i) for i, p in enumerate(spec.physical)]
+    return physical_actuator_set(vehicle, parts, reference_speed_mps=remus.nominal_speed_mps())
+
+
 def to_actuators(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
     """An :class:`ActuatorSpec` to an :class:`ActuatorSet` for ``vehicle``."""
     try:
+        if spec.physical is not None or spec.preset in remus.PHYSICAL_PRESETS:
+            return _physical_set(spec, vehicle)
         if spec.preset is not None:
             if spec.preset == "coordinates":
                 raise ModelError("actuators.preset", "use the field 'coordinates' for I_i inputs")
@@ -115,6 +179,19 @@ def to_actuators(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
         raise _prefixed(exc, "actuators") from exc
 
 
+def constant_fields(actuators: act.ActuatorSet) -> act.ActuatorSet:
+    """The set, if its input fields are constant; physical actuators (their force
+    depends on the state) are refused with the reason (docs/paper-notes.md, section 12)."""
+    if actuators.is_physical:
+        raise DomainError(
+            "actuators",
+            "physical actuators (fins, propeller) have no kinematic plan or decoupling "
+            "analysis: their fields vanish at rest, so no rest-to-rest turn exists; refine "
+            "instead (POST /v1/refinements with refine.trim_rpm: trim to trim, flown forward)",
+        )
+    return actuators
+
+
 def to_pose(spec: PoseSpec, field: str) -> Array:
     """A :class:`PoseSpec` to a 4x4 configuration (identity attitude if none given)."""
     try:
@@ -137,7 +214,7 @@ def _rows(matrix: Array) -> list[list[float]]:
 def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
     """Serve a decoupling request."""
     vehicle = to_vehicle(request.vehicle)
-    actuators = to_actuators(request.actuators, vehicle)
+    actuators = constant_fields(to_actuators(request.actuators, vehicle))
     result = analyse_decoupling(vehicle, actuators, request.fluid)
     families = [
         FamilyOut(

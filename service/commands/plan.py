@@ -18,7 +18,7 @@ from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Verification
 from models.vehicle import ModelError
 from planning.planner import Limits, Plan, PlanSegment, plan_motion
-from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
+from service.adapter import DomainError, constant_fields, to_actuators, to_pose, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.schemas.plans import (
     PlanRequest,
@@ -108,7 +108,7 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
     """Serve a plan request; domain problems raise :class:`DomainError` naming the field."""
     t0 = time.perf_counter()
     vehicle = to_vehicle(request.vehicle)
-    actuators = to_actuators(request.actuators, vehicle)
+    actuators = constant_fields(to_actuators(request.actuators, vehicle))
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
     try:

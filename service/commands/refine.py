@@ -17,9 +17,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from models.dynamics import rest_state
+from models.dynamics import DynamicsModel, rest_state
+from models.physical_actuators import RPM_PER_RAD_S, PhysicalActuatorSet
 from models.se3 import rotation_to_quaternion, se3_distance
 from models.trajectory import Trajectory
+from models.trim import straight_run_trim, turned
 from models.vehicle import ModelError
 from ocp.driver import refine, refine_from_both
 from ocp.options import RefineOptions
@@ -28,7 +30,7 @@ from ocp.solution import RefinementResult
 from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.schemas.plans import SamplesOut, VerificationOut
-from service.schemas.refinements import RefineRequest, RefineResponse
+from service.schemas.refinements import CommandsOut, RefineRequest, RefineResponse
 
 Array = NDArray[np.float64]
 
@@ -87,17 +89,31 @@ def refinement_problem(
     naming the field for what the schema cannot check."""
     vehicle = to_vehicle(request.vehicle)
     if request.fluid == "ideal":
-        vehicle = dataclasses.replace(vehicle, drag=np.zeros(6))
+        vehicle = (
+            vehicle.without_viscous_forces()
+            if vehicle.has_lift
+            else dataclasses.replace(vehicle, drag=np.zeros(6))
+        )
     actuators = to_actuators(request.actuators, vehicle)
     g_start = to_pose(request.start, "start")
     g_goal = to_pose(request.goal, "goal")
     spec = request.refine
-    warm = _warm_plan(request, vehicle, actuators) if spec.warm_start != "none" else None
+    warm = None
+    if spec.warm_start != "none" and not actuators.is_physical:
+        # physical actuators have no kinematic plan (their fins act only at speed)
+        warm = _warm_plan(request, vehicle, actuators)
+    start_state = rest_state(g_start[:3, 3], rotation_to_quaternion(g_start[:3, :3]))
+    goal_state = rest_state(g_goal[:3, 3], rotation_to_quaternion(g_goal[:3, :3]))
+    if spec.trim_rpm is not None:
+        start_state, goal_state = _trim_ends(request, vehicle, actuators, g_start, g_goal)
 
     free = spec.objective != "energy"
     if spec.horizon_s is None:
         if warm is not None:
             nominal = float(warm.t_s[-1] - warm.t_s[0])
+        elif spec.trim_rpm is not None:  # flown forward: about 1.5 times the chord at speed
+            chord = float(np.linalg.norm(g_goal[:3, 3] - g_start[:3, 3]))
+            nominal = max(1.5 * chord / max(float(start_state[7]), 0.1), 10.0)
         else:
             nominal = _estimated_duration(
                 g_start, g_goal, request.limits.max_speed_mps, request.limits.max_angular_rate_radps
@@ -113,13 +129,15 @@ def refinement_problem(
     rates = spec.max_control_rates
     if rates is not None and len(rates) != actuators.size:
         raise DomainError("refine.max_control_rates", f"need one rate per input ({actuators.size})")
+    if rates is not None and isinstance(actuators, PhysicalActuatorSet):
+        rates = list(actuators.from_api(rates))  # rpm/s, deg/s to rad/s^2, rad/s
     band = None if spec.depth_band_m is None else (spec.depth_band_m[0], spec.depth_band_m[1])
     try:
         problem = RefinementProblem(
             vehicle=vehicle,
             actuators=actuators,
-            start=rest_state(g_start[:3, 3], rotation_to_quaternion(g_start[:3, :3])),
-            goal=rest_state(g_goal[:3, 3], rotation_to_quaternion(g_goal[:3, :3])),
+            start=start_state,
+            goal=goal_state,
             horizon=horizon,
             objective=Objective(spec.objective, time_weight=spec.time_weight),
             limits=PathLimits(
@@ -148,8 +166,55 @@ def refinement_problem(
     return problem, options, warm
 
 
+def _trim_ends(
+    request: RefineRequest, vehicle: Any, actuators: Any, g_start: Array, g_goal: Array
+) -> tuple[Array, Array]:
+    """Start and goal on the level straight-run trim at ``refine.trim_rpm``."""
+    spec = request.refine
+    if not isinstance(actuators, PhysicalActuatorSet) or not actuators.propellers:
+        raise DomainError(
+            "refine.trim_rpm", "needs physical actuators with a propeller (e.g. remus100-fins)"
+        )
+    if actuators.commanded[0] is not actuators.propellers[0]:
+        raise DomainError("refine.trim_rpm", "the propeller must be the first actuator")
+    assert spec.trim_rpm is not None
+    trim = straight_run_trim(DynamicsModel(vehicle, actuators), spec.trim_rpm / RPM_PER_RAD_S)
+    if not trim.residual < 1e-8:
+        raise DomainError(
+            "refine.trim_rpm",
+            f"no level straight run at {spec.trim_rpm:g} rpm (trim residual "
+            f"{trim.residual:.2g}: the fins cannot hold the buoyancy at that speed)",
+        )
+    if float(np.linalg.norm(trim.state[7:10])) > request.limits.max_speed_mps:
+        raise DomainError(
+            "limits.max_speed_mps",
+            f"below the trim speed {np.linalg.norm(trim.state[7:10]):.3g} m/s at "
+            f"{spec.trim_rpm:g} rpm",
+        )
+    ends = []
+    for g in (g_start, g_goal):
+        heading = float(np.arctan2(g[1, 0], g[0, 0]))
+        ends.append(turned(trim, g[:3, 3], heading))
+    return ends[0], ends[1]
+
+
+def commands_out(result: RefinementResult, actuators: Any) -> CommandsOut | None:
+    if not isinstance(actuators, PhysicalActuatorSet):
+        return None
+    api = actuators.to_api(result.grid.controls)
+    return CommandsOut(
+        units=list(actuators.api_units),
+        t_s=[float(t) for t in result.grid.t_s],
+        commanded=_rows(api),
+        effective=_rows(api),
+    )
+
+
 def refine_response(
-    result: RefinementResult, input_names: tuple[str, ...], elapsed_s: float
+    result: RefinementResult,
+    input_names: tuple[str, ...],
+    elapsed_s: float,
+    actuators: Any = None,
 ) -> RefineResponse:
     v = result.verification
     dense = result.dense
@@ -190,6 +255,7 @@ def refine_response(
             final_speed_mps=v.final_speed_mps,
         ),
         max_quaternion_norm_error=_finite(result.max_quaternion_norm_error),
+        commands=commands_out(result, actuators),
         notes=list(result.notes),
         elapsed_s=elapsed_s,
     )
@@ -209,7 +275,9 @@ def run_refine(request: RefineRequest) -> RefineResponse:
     else:
         # "best" without a kinematic plan has only the straight line to start from
         result = refine(problem, options, warm_start=warm)
-    return refine_response(result, problem.actuators.names, time.perf_counter() - t0)
+    return refine_response(
+        result, problem.actuators.names, time.perf_counter() - t0, problem.actuators
+    )
 
 
 def _handle(args: argparse.Namespace) -> int:

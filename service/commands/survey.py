@@ -20,7 +20,7 @@ from missions.survey import Survey, SurveyArea, plan_survey
 from models.actuators import ActuatorSet
 from models.vehicle import ModelError
 from planning.planner import Limits
-from service.adapter import DomainError, to_actuators, to_vehicle
+from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.commands.plan import pose_out, segment_out, verification_out
 from service.schemas.survey import GeoPoint, SurveyLegOut, SurveyRequest, SurveyResponse
@@ -104,7 +104,7 @@ def build_survey(
 ) -> tuple[Survey, ActuatorSet, GeoOrigin | None]:
     """The planned survey of a request, its actuators and its geodetic origin."""
     vehicle = to_vehicle(request.vehicle)
-    actuators = to_actuators(request.actuators, vehicle)
+    actuators = constant_fields(to_actuators(request.actuators, vehicle))
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     try:
         survey = plan_survey(

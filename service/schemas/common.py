@@ -81,13 +81,35 @@ class ThrusterSpec(StrictModel):
     max_force_n: FiniteFloat | None = Field(None, gt=0)
 
 
+class PhysicalActuatorSpec(StrictModel):
+    """One physical actuator: a ``propeller`` (commanded in rpm), a ``rudder`` or
+    ``stern_planes`` pair (commanded in degrees; REMUS 100 coefficients), or a
+    ``thruster`` (newtons).  A fin pair with ``jammed_deg`` is no command but a fixed
+    deflection (a failure); leave an actuator out to remove it."""
+
+    kind: Literal["propeller", "rudder", "stern_planes", "thruster"]
+    name: str | None = Field(None, max_length=50, description="default: the kind")
+    max_rpm: FiniteFloat | None = Field(None, gt=0, le=5000, description="propeller limit")
+    max_rate_rpm_per_s: FiniteFloat | None = Field(None, gt=0)
+    max_deflection_deg: FiniteFloat | None = Field(None, gt=0, le=90, description="fin limit")
+    max_rate_deg_s: FiniteFloat | None = Field(None, gt=0, description="fin rate limit")
+    jammed_deg: FiniteFloat | None = Field(None, ge=-90, le=90, description="a jammed fin")
+    position_m: Vector3 | None = Field(None, description="thruster: point, body frame (m)")
+    direction: Vector3 | None = Field(None, description="thruster: direction, body frame")
+    max_force_n: FiniteFloat | None = Field(None, gt=0, description="thruster limit (N)")
+
+
 class ActuatorSpec(StrictModel):
-    """Exactly one of ``preset``, ``coordinates``, ``fields``, ``thrusters``.
+    """Exactly one of ``preset``, ``coordinates``, ``fields``, ``thrusters``, ``physical``.
 
     ``preset``: one of ``torpedo-surge-rudder`` (paper T1, T5),
     ``torpedo-surge-pitch-yaw`` (T1, T2, T3), ``torpedo-surge-roll-pitch-yaw``
     (T1..T4), with ``parameters`` among ``pitch_gain``, ``yaw_gain``, ``roll_gain``,
-    ``rudder_angle_rad``, ``rudder_arm_m``.  ``coordinates``: the paper's I_i^-1,
+    ``rudder_angle_rad``, ``rudder_arm_m``; or a physical REMUS 100 set
+    ``remus100-fins`` (propeller, rudder, stern planes), ``remus100-no-rudder``,
+    ``remus100-rudder-jammed`` (``parameters``: ``rudder_jammed_deg``, default 5).
+    ``physical``: a list of physical actuators (commands in rpm and degrees at the
+    API, their force depending on the state).  ``coordinates``: the paper's I_i^-1,
     1-based (1-3 forces along, 4-6 torques about the body axes).  ``fields``: input
     vector fields, each a body-velocity 6-vector per unit control.
     """
@@ -97,6 +119,7 @@ class ActuatorSpec(StrictModel):
     coordinates: list[int] | None = Field(None, min_length=1, max_length=6, examples=[[1, 5, 6]])
     fields: list[Vector6] | None = Field(None, min_length=1, max_length=6)
     thrusters: list[ThrusterSpec] | None = Field(None, min_length=1, max_length=12)
+    physical: list[PhysicalActuatorSpec] | None = Field(None, min_length=1, max_length=12)
     names: list[str] | None = Field(None, description="one name per input")
     max_controls: list[FiniteFloat] | None = Field(
         None, description="one bound per input, |sigma_a| <= max_controls[a] (N or N m)"
@@ -104,11 +127,11 @@ class ActuatorSpec(StrictModel):
 
     @model_validator(mode="after")
     def _exactly_one_source(self) -> ActuatorSpec:
-        sources = ("preset", "coordinates", "fields", "thrusters")
+        sources = ("preset", "coordinates", "fields", "thrusters", "physical")
         given = [k for k in sources if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError(
-                "give exactly one of preset, coordinates, fields, thrusters (got "
+                "give exactly one of preset, coordinates, fields, thrusters, physical (got "
                 + (", ".join(given) or "none")
                 + ")"
             )

@@ -35,8 +35,9 @@ class RefineOptionsSpec(StrictModel):
     scheme: Literal["radau", "legendre"] = "radau"
     objective: Literal["energy", "time", "weighted"] = Field(
         "energy",
-        description="energy: integral of sum (sigma_a / bound_a)^2 dt; time: T; weighted: "
-        "time_weight * T + energy",
+        description="energy: integral of sum (sigma_a / bound_a)^2 dt (physical actuators: "
+        "the propellers' shaft energy 2 pi n Q over the nominal shaft power, plus 0.01 "
+        "sum (delta / delta_max)^2 for the fins); time: T; weighted: time_weight * T + energy",
     )
     time_weight: FiniteFloat = Field(1.0, ge=0, description="weight of T in 'weighted' (1/s)")
     solver: Literal["ipopt", "fatrop"] = Field(
@@ -71,7 +72,17 @@ class RefineOptionsSpec(StrictModel):
         None, min_length=2, max_length=2, description="[z_min, z_max] NED depth bounds (m)"
     )
     max_control_rates: list[FiniteFloat] | None = Field(
-        None, description="|d sigma_a / dt| bounds, one per input (units per s)"
+        None,
+        description="|d sigma_a / dt| bounds, one per input (units per s; rpm/s and deg/s "
+        "for physical actuators, whose own rate limits apply otherwise)",
+    )
+    trim_rpm: FiniteFloat | None = Field(
+        None,
+        gt=0,
+        le=5000,
+        description="physical actuators: start and goal on the level straight-run trim at "
+        "this propeller speed, flying forward (positions and headings from the poses; roll, "
+        "pitch, speeds from the trim). A fin-steered vehicle has no rest-to-rest turn",
     )
     warm_start: Literal["best", "plan", "none"] = Field(
         "best",
@@ -119,6 +130,16 @@ class RefineRequest(PlanRequest):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 
 
+class CommandsOut(StrictModel):
+    """Physical actuators' commands on the grid, in API units (rpm, deg, N): the
+    commanded values and the effective ones (equal: no actuator lag is published)."""
+
+    units: list[str]
+    t_s: list[float]
+    commanded: list[list[float]]
+    effective: list[list[float]]
+
+
 class RefineResponse(StrictModel):
     """What the refinement produced (see ``ocp.solution.RefinementResult``)."""
 
@@ -144,5 +165,8 @@ class RefineResponse(StrictModel):
         description="simulation of the piecewise-constant controls against the goal"
     )
     max_quaternion_norm_error: float
+    commands: CommandsOut | None = Field(
+        None, description="physical actuators: the grid's commands in rpm and degrees"
+    )
     notes: list[str] = Field(default_factory=list)
     elapsed_s: float

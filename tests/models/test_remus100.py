@@ -204,3 +204,40 @@ def test_fins_do_nothing_at_rest_and_a_jammed_rudder_is_a_held_one() -> None:
     assert np.allclose(jammed.state_derivative(moving, [150.0, 0.1]), held, atol=1e-12)
     no_rudder = remus100_actuators("remus100-no-rudder", v)
     assert no_rudder.names == ("propeller", "stern_planes")
+
+
+def test_at_a_rest_end_only_the_propeller_acts_so_no_rest_to_rest_turn() -> None:
+    """docs/paper-notes.md, section 11: at rest the fin fields vanish; s'' V must lie in
+    the span of the inputs that act at rest, here the propeller's (thrust with its roll
+    torque), so no turn (a V with yaw) is rest to rest.  Residuals: the second singular
+    value of the input Jacobian at rest is 0 (exactly: measured 0.0), the yaw turn's
+    distance from the propeller's field is 99.8 % of its length (asserted > 50 %)."""
+    v, _ = symmetric_set()
+    fins = physical_actuator_set(v, [propeller(), rudder(), stern_planes()],
+                                 reference_speed_mps=nominal_speed_mps())  # fmt: skip
+    model = DynamicsModel(v, fins)
+    import casadi as ca
+
+    sigma = ca.SX.sym("sigma", 3)
+    rest = rest_state([0, 0, 10], [1, 0, 0, 0])
+    jac = ca.Function("B", [sigma], [ca.jacobian(model.function(rest, sigma, [0, 0, 0]), sigma)])
+    B = np.asarray(jac([1500 / RPM_PER_RAD_S, 0.0, 0.0]))[7:13]
+    singular = np.linalg.svd(B, compute_uv=False)
+    assert singular[0] > 1e-3 and singular[1] <= 1e-14 * singular[0]
+    column = B[:, 0] / np.linalg.norm(B[:, 0])
+    prop = propeller()
+    omega = 1500 / RPM_PER_RAD_S
+    ratio = float(prop.torque(omega, 0.0)) / float(prop.thrust(omega, 0.0))
+    expected = np.linalg.solve(v.metric, [1.0, 0, 0, -ratio, 0, 0])
+    assert np.allclose(column, expected / np.linalg.norm(expected), atol=1e-12)
+    turn = np.array([1.0, 0, 0, 0, 0, 0.2])
+    residual = turn - column * (column @ turn)
+    assert np.linalg.norm(residual) > 0.5 * np.linalg.norm(turn)
+    # from rest at full rpm the full rudder changes nothing: the start of any motion
+    # is the propeller's (its yaw acceleration comes with the roll torque, via G)
+    xdot = model.state_derivative(rest, [omega, np.radians(20), 0.0])
+    assert np.array_equal(xdot, model.state_derivative(rest, [omega, 0.0, 0.0]))
+    assert xdot[7] > 0.0
+    # and the positively buoyant remus100 has no rest equilibrium at all
+    real = DynamicsModel(remus100_vehicle(), remus100_actuators("remus100-fins"))
+    assert real.state_derivative(rest, [0.0, 0.0, 0.0])[9] < -0.05

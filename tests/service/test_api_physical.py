@@ -1,0 +1,85 @@
+"""Physical actuators at the API: presets and lists of actuators, the refusal of
+constant-field endpoints with the reason, and a refinement flown forward from trim to
+trim with its commands in rpm and degrees (through the service's command layer, the
+function a refinement job runs)."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+from fastapi.testclient import TestClient
+
+from service.commands.refine import run_refine
+from service.schemas.plans import PlanRequest
+from service.schemas.refinements import RefineRequest
+
+PROBLEM = "application/problem+json"
+
+
+def plan_body(actuators: dict[str, Any]) -> dict[str, Any]:
+    body = copy.deepcopy(PlanRequest.model_config["json_schema_extra"]["examples"][0])
+    body["vehicle"] = "remus100"
+    body["actuators"] = actuators
+    return body
+
+
+def test_plans_and_decoupling_refuse_physical_actuators_with_the_reason(
+    client: TestClient,
+) -> None:
+    for actuators in (
+        {"preset": "remus100-fins"},
+        {"physical": [{"kind": "propeller"}, {"kind": "rudder", "jammed_deg": 5}]},
+    ):
+        r = client.post("/v1/plans", json=plan_body(actuators))
+        assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, r.text
+        assert "rest-to-rest" in r.text and "trim_rpm" in r.text
+        r = client.post("/v1/decoupling", json={"vehicle": "remus100", "actuators": actuators})
+        assert r.status_code == 422, r.text
+
+
+def test_bad_physical_actuators_name_the_field(client: TestClient) -> None:
+    cases = [
+        ({"physical": [{"kind": "rudder", "max_rpm": 100}]}, "max_rpm"),
+        ({"physical": [{"kind": "thruster"}]}, "position_m"),
+        ({"physical": [{"kind": "rudder", "jammed_deg": 30}]}, "jammed_deg"),
+        ({"preset": "remus100-rudder-jammed", "parameters": {"rudder_jammed_deg": 45}},
+         "rudder_jammed_deg"),
+        ({"preset": "remus100-fins", "max_controls": [1, 2, 3]}, "max_controls"),
+        ({"preset": "remus100-fins", "physical": [{"kind": "propeller"}]}, "exactly one"),
+    ]  # fmt: skip
+    for actuators, word in cases:
+        r = client.post("/v1/plans", json=plan_body(actuators))
+        assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, (actuators, r.text)
+        assert word in r.text, (word, r.text)
+
+
+def test_refinement_from_trim_to_trim_reports_rpm_and_degrees() -> None:
+    body = {
+        "vehicle": "remus100",
+        "actuators": {"preset": "remus100-fins"},
+        "fluid": "viscous",
+        "start": {"position": [0.0, 0.0, 10.0], "euler_deg": [0, 0, 0]},
+        "goal": {"position": [0.0, 30.0, 10.0], "euler_deg": [0, 0, 180]},
+        "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 1.0},
+        "refine": {"intervals": 40, "horizon_s": 40.0, "trim_rpm": 1500, "warm_start": "none"},
+    }
+    out = run_refine(RefineRequest.model_validate(body))
+    assert out.status == "solved", out.notes
+    assert out.commands is not None
+    assert out.commands.units == ["rpm", "deg", "deg"]
+    commanded = np.array(out.commands.commanded)
+    assert np.all(commanded[:, 0] <= 1500 * (1 + 1e-6)) and np.all(commanded[:, 0] > 0)
+    assert np.all(np.abs(commanded[:, 1:]) <= 20 * (1 + 1e-6))
+    assert np.max(np.abs(commanded[:, 1])) > 10  # the rudder turns it (degrees, not rad)
+    assert out.commands.effective == out.commands.commanded  # no lag is published
+    assert np.min(np.array(out.grid.velocity)[:, 0]) > 0.5  # flown forward
+    # a trim the fins cannot hold is an answer with the reason, not a 500
+    body["refine"]["trim_rpm"] = 600
+    try:
+        run_refine(RefineRequest.model_validate(body))
+    except ValueError as exc:
+        assert "trim_rpm" in str(exc) and "buoyancy" in str(exc)
+    else:
+        raise AssertionError("a 600 rpm trim should be refused")
