@@ -44,9 +44,16 @@ def imc_plan(route: Route, *, plan_id: str = "auvplan") -> dict[str, Any]:
         }
         for x, y, zk in zip(north, east, z, strict=True)
     ]
+    timeout = math.ceil(2 * route.duration_s) + 60
+    notes = list(route.notes)
+    if timeout > UINT16_MAX:
+        notes.append(
+            f"FollowPath's timeout is a uint16: {UINT16_MAX} s, less than twice the planned "
+            f"{route.duration_s:.0f} s; split the plan or raise the vehicle's own timeout"
+        )
     follow = {
         "abbrev": "FollowPath",
-        "timeout": min(UINT16_MAX, math.ceil(2 * route.duration_s) + 60),
+        "timeout": min(UINT16_MAX, timeout),
         "lat": math.radians(route.origin.latitude_deg),
         "lon": math.radians(route.origin.longitude_deg),
         "z": round(z[0], 3),
@@ -59,7 +66,7 @@ def imc_plan(route: Route, *, plan_id: str = "auvplan") -> dict[str, Any]:
     return {
         "abbrev": "PlanSpecification",
         "plan_id": plan_id,
-        "description": "; ".join(route.notes),
+        "description": "; ".join(notes),
         "vnamespace": "",
         "variables": [],
         "start_man_id": "1",

@@ -325,3 +325,15 @@ def test_ros_path_is_enu_with_flu_orientations(which: str, request: pytest.Fixtu
         fwd_enu = ros.apply([1.0, 0.0, 0.0])
         fwd_ned = ned.apply([1.0, 0.0, 0.0])
         assert np.allclose(fwd_enu, [fwd_ned[1], fwd_ned[0], -fwd_ned[2]], atol=1e-9)
+
+
+def test_imc_timeout_is_capped_with_a_note() -> None:
+    t = np.linspace(0.0, 40_000.0, 401)  # an 11 h straight run
+    position = np.column_stack([0.5 * t, 0 * t, np.full_like(t, 20.0)])
+    table = TrajectoryTable.from_lists(t, position, None, None, None, [])
+    route = route_from_table(table, GeoOrigin(41.5, -70.7))
+    doc = json.loads(render(route, "imc-plan.json"))
+    follow = doc["maneuvers"][0]["data"]
+    assert follow["timeout"] == 65_535  # IMC's uint16; imcpy refuses more
+    assert "uint16" in doc["description"]
+    assert build_imc(doc).maneuvers[0].data.timeout == 65_535
