@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -216,7 +217,8 @@ class Cluster:
         self.workdir = workdir
         self.redis = RedisServer(workdir / "redis")
         self.workers = [
-            CeleryWorker("", f"w{k + 1}@auvplan-test", workdir, env=env) for k in range(size)
+            CeleryWorker("", f"w{k + 1}@{socket.gethostname()}", workdir, env=env)
+            for k in range(size)
         ]
 
     @property

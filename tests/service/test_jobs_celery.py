@@ -201,3 +201,59 @@ def test_a_restart_of_the_api_process_loses_nothing(cluster: Cluster, tmp_path: 
             assert job["result"]["status"] == "solved"
         listed = httpx.get(f"{again.url}/v1/refinements", timeout=10).json()
         assert {j["id"] for j in listed} >= {loc.rsplit("/", 1)[1] for loc in locations}
+
+
+def test_the_worker_command_and_its_health_check(cluster: Cluster) -> None:
+    import subprocess
+    import sys
+
+    from tests.service.live import REPO
+
+    def cli(*args: str) -> subprocess.CompletedProcess[str]:
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        env.pop("AUVPLAN_BROKER_URL", None)
+        return subprocess.run(
+            [sys.executable, "-m", "service.cli", *args],
+            cwd=REPO,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+
+    cluster.ensure()
+    assert cli("worker", "--check", "--broker-url", cluster.url).returncode == 0
+    empty = cluster.url.rsplit("/", 1)[0] + "/1"  # a Redis database no worker uses
+    missing = cli("worker", "--check", "--broker-url", empty)
+    assert missing.returncode == 1 and "no live worker" in missing.stderr
+    for args in (("worker",), ("serve", "--jobs-backend", "celery")):
+        refused = cli(*args)
+        assert refused.returncode == 2 and "broker-url" in refused.stderr, refused.stderr
+
+
+def test_a_job_delivered_twice_returns_one_result(backend: CeleryBackend, cluster: Cluster) -> None:
+    from service.backends.celery_app import runs_key
+
+    job = backend.submit("echo", {"once": True})
+    done = wait_job(backend, job.id, lambda j: j.state in DONE)
+    assert done.state == SUCCEEDED and done.result is not None
+    client = cluster.redis.client()
+    assert int(client.get(runs_key(job.id)) or 0) == 1
+    backend._send(done)  # the same job's message again (a re-send, a redelivery)
+    deadline = time.monotonic() + 30
+
+    def in_flight() -> bool:  # queued, or held unacknowledged by a worker
+        held = [*client.lrange("auvplan-jobs", 0, -1), *client.hvals("unacked")]
+        return any(job.id.encode() in message for message in held)
+
+    while in_flight():  # until a worker has consumed and acknowledged it
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(0.5)  # (the moment between a worker's pop and its note of the message)
+    assert not in_flight()
+    assert int(client.get(runs_key(job.id)) or 0) == 1  # it did not run again
+    meta = backend.app.backend.get_task_meta(job.id, cache=False)  # type: ignore[union-attr]
+    assert meta["status"] == "SUCCESS" and meta["result"]["payload"] == done.result
+    again = backend.get(job.id)
+    assert again is not None and again.result == done.result and again.attempts == 1

@@ -194,3 +194,15 @@ def test_a_restart_of_the_api_loses_nothing(engine: Engine, tmp_path: Path) -> N
         assert done.state == SUCCEEDED, done
     echoes = [again.get(j.id).result["echo"] for j in queued]  # type: ignore[union-attr]
     assert echoes == [{"k": k} for k in range(3)]
+
+
+def test_a_job_recorded_but_never_handed_to_the_engine_runs_at_the_next_start(
+    engine: Engine, store: JobStore
+) -> None:
+    # the API died between committing the row (the 202) and handing the job over
+    orphan = store.create("echo", {"orphan": True})
+    assert orphan.dispatched_at is None
+    backend = engine.backend(store)
+    done = wait_state(backend, orphan.id, DONE)
+    assert done.state == SUCCEEDED and done.result is not None
+    assert done.result["echo"] == {"orphan": True} and done.attempts == 1
