@@ -174,12 +174,16 @@ class TrackingController:
 
 
 def hold_controls(model: DynamicsModel, state: Array) -> Array:
-    """The controls (least squares) that hold the vehicle at rest at the pose of
-    ``state``: zero for a neutrally buoyant vehicle with C_G = C_B, else they balance
-    the restoring forces as far as the inputs reach."""
+    """The controls (least squares, least norm) that hold the vehicle at rest at the
+    pose of ``state``: zero for a neutrally buoyant vehicle with C_G = C_B, else they
+    balance the restoring forces as far as the inputs reach at rest (fins and a
+    propeller give nothing without flow: their effect at rest is zero, and so is their
+    share)."""
     rest = np.concatenate([state[0:7], np.zeros(6)])
-    drift = model.state_derivative(rest, np.zeros(model.actuators.size))[7:13]
-    sigma, *_ = np.linalg.lstsq(model.actuators.fields, -drift, rcond=None)
+    m = model.actuators.size
+    drift = model.state_derivative(rest, np.zeros(m))[7:13]
+    _, B = error_jacobians(model, rest[None, :], np.zeros((1, m)))
+    sigma, *_ = np.linalg.lstsq(B[0, 6:12], -drift, rcond=None)
     return np.asarray(sigma)
 
 
