@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 
 from models import actuators as act
+from models import remus100 as remus
 from models.vehicle import VEHICLE_PRESETS
 from service.adapter import to_actuators, to_vehicle
 from service.errors import NOT_FOUND_RESPONSES, NotFound
@@ -25,7 +26,23 @@ _DESCRIPTIONS = {
     "with roll, pitch and yaw fins",
     "torpedo-surge-rudder": "paper T1, T5 (the survey mission): propeller and a rudder force "
     "at the tail",
+    "remus100-fins": "physical REMUS 100 (Prestero 2001): propeller (rad/s inside, rpm at the "
+    "API), rudder and stern-plane pairs (rad inside, degrees at the API); their force depends "
+    "on the state, the fields shown are linearised on the straight run at 1500 rpm",
+    "remus100-no-rudder": "remus100-fins with the rudder removed (a failure)",
+    "remus100-rudder-jammed": "remus100-fins with the rudder jammed at rudder_jammed_deg: a "
+    "constant deflection, a disturbance growing with u|u|",
 }
+PRESETS = (*act.ACTUATOR_PRESETS, *remus.PHYSICAL_PRESETS)
+
+
+def _parameters(name: str) -> dict[str, float]:
+    if name == "coordinates" or name in ("remus100-fins", "remus100-no-rudder"):
+        return {}
+    if name == "remus100-rudder-jammed":
+        signature = inspect.signature(remus.remus100_actuators)
+        return {"rudder_jammed_deg": float(signature.parameters["rudder_jammed_deg"].default)}
+    return _defaults()
 
 
 def _defaults() -> dict[str, float]:
@@ -62,7 +79,7 @@ def actuator_set_out(name: str, vehicle_name: str) -> ActuatorSetOut:
         description=_DESCRIPTIONS.get(name, ""),
         vehicle=vehicle_name,
         spec=spec,
-        parameters={} if name == "coordinates" else _defaults(),
+        parameters=_parameters(name),
         inputs=inputs,
     )
 
@@ -87,7 +104,7 @@ def _check_vehicle(vehicle: str) -> None:
 )
 def list_actuator_sets(vehicle: VehicleName = "remus100-paper") -> list[ActuatorSetOut]:
     _check_vehicle(vehicle)
-    return [actuator_set_out(name, vehicle) for name in act.ACTUATOR_PRESETS]
+    return [actuator_set_out(name, vehicle) for name in PRESETS]
 
 
 @router.get(
@@ -98,7 +115,7 @@ def list_actuator_sets(vehicle: VehicleName = "remus100-paper") -> list[Actuator
 )
 def get_actuator_set(name: str, vehicle: VehicleName = "remus100-paper") -> ActuatorSetOut:
     _check_vehicle(vehicle)
-    if name not in act.ACTUATOR_PRESETS:
-        known = ", ".join(act.ACTUATOR_PRESETS)
+    if name not in PRESETS:
+        known = ", ".join(PRESETS)
         raise NotFound(f"no actuator preset {name!r} (known: {known})", field="path.name")
     return actuator_set_out(name, vehicle)

@@ -83,3 +83,14 @@ def test_refinement_from_trim_to_trim_reports_rpm_and_degrees() -> None:
         assert "trim_rpm" in str(exc) and "buoyancy" in str(exc)
     else:
         raise AssertionError("a 600 rpm trim should be refused")
+
+
+def test_physical_presets_are_listed(client: TestClient) -> None:
+    sets = {s["name"]: s for s in client.get("/v1/actuator-sets?vehicle=remus100").json()}
+    fins = sets["remus100-fins"]
+    assert [i["name"] for i in fins["inputs"]] == ["propeller", "rudder", "stern_planes"]
+    assert [i["unit"] for i in fins["inputs"]] == ["rad/s", "rad", "rad"]
+    assert np.isclose(fins["inputs"][1]["max_control"], np.radians(20))
+    jammed = client.get("/v1/actuator-sets/remus100-rudder-jammed?vehicle=remus100").json()
+    assert jammed["parameters"] == {"rudder_jammed_deg": 5.0}
+    assert [i["name"] for i in jammed["inputs"]] == ["propeller", "stern_planes"]
