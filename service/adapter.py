@@ -24,8 +24,12 @@ from models.se3 import (
 from models.vehicle import ModelError, Vehicle, diagonal_vehicle, vehicle_preset
 from service.schemas.common import (
     ActuatorSpec,
+    CoordinateActuators,
+    FieldActuators,
+    PhysicalActuators,
     PhysicalActuatorSpec,
     PoseSpec,
+    PresetActuators,
     VehicleParameters,
     VehicleSpec,
 )
@@ -35,6 +39,7 @@ from service.schemas.decoupling import (
     DecouplingResponse,
     FamilyOut,
 )
+from service.schemas.refinements import RefineOptionsSpec
 
 Array = NDArray[np.float64]
 
@@ -123,20 +128,20 @@ def _physical_part(p: PhysicalActuatorSpec, index: int) -> PhysicalActuator:
     )
 
 
-def _physical_set(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
+def _physical_set(
+    spec: PresetActuators | PhysicalActuators, vehicle: Vehicle
+) -> act.ActuatorSet:
     if spec.names is not None or spec.max_controls is not None:
         field = "names" if spec.names is not None else "max_controls"
         raise DomainError(
             f"actuators.{field}", "physical actuators take names and limits in their entries"
         )
-    if spec.preset is not None:
-        unknown = set(spec.parameters) - {"rudder_jammed_deg"}
+    if isinstance(spec, PresetActuators):
+        parameters = spec.parameters.given()
+        unknown = set(parameters) - {"rudder_jammed_deg"}
         if unknown:
             raise DomainError("actuators.parameters", f"unknown parameter(s) {sorted(unknown)}")
-        return remus.remus100_actuators(spec.preset, vehicle, **spec.parameters)
-    if spec.parameters:
-        raise DomainError("actuators.parameters", "only presets take parameters")
-    assert spec.physical is not None
+        return remus.remus100_actuators(spec.preset, vehicle, **parameters)
     parts = [_physical_part(p, i) for i, p in enumerate(spec.physical)]
     return physical_actuator_set(vehicle, parts, reference_speed_mps=remus.nominal_speed_mps())
 
@@ -144,20 +149,17 @@ def _physical_set(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
 def to_actuators(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
     """An :class:`ActuatorSpec` to an :class:`ActuatorSet` for ``vehicle``."""
     try:
-        if spec.physical is not None or spec.preset in remus.PHYSICAL_PRESETS:
+        if isinstance(spec, PhysicalActuators) or (
+            isinstance(spec, PresetActuators) and spec.preset in remus.PHYSICAL_PRESETS
+        ):
             return _physical_set(spec, vehicle)
-        if spec.preset is not None:
-            if spec.preset == "coordinates":
-                raise ModelError("actuators.preset", "use the field 'coordinates' for I_i inputs")
-            result = act.torpedo_inputs(vehicle, spec.preset, **spec.parameters)
-        elif spec.parameters:
-            raise ModelError("actuators.parameters", "only presets take parameters")
-        elif spec.coordinates is not None:
+        if isinstance(spec, PresetActuators):
+            result = act.torpedo_inputs(vehicle, spec.preset, **spec.parameters.given())
+        elif isinstance(spec, CoordinateActuators):
             result = act.coordinate_inputs(vehicle, spec.coordinates)
-        elif spec.fields is not None:
+        elif isinstance(spec, FieldActuators):
             result = act.from_fields(np.asarray(spec.fields, dtype=float).T)
         else:
-            assert spec.thrusters is not None  # the schema requires exactly one source
             result = act.from_thrusters(
                 vehicle,
                 [
@@ -190,6 +192,13 @@ def constant_fields(actuators: act.ActuatorSet) -> act.ActuatorSet:
             "instead (POST /v1/refinements with refine.trim_rpm: trim to trim, flown forward)",
         )
     return actuators
+
+
+def check_refine_options(spec: RefineOptionsSpec) -> None:
+    """:class:`DomainError` for a relation between options the schema cannot state."""
+    problem = spec.relation_problem()
+    if problem is not None:
+        raise DomainError(*problem)
 
 
 def to_pose(spec: PoseSpec, field: str) -> Array:

@@ -20,6 +20,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from models.vehicle import ModelError
 from service.responses import SafeJSONResponse
@@ -159,10 +160,37 @@ def problem_response(
     )
 
 
+# Labels pydantic puts in an error's location for the member of a union it tried: the
+# tags of the request schemas' tagged unions (``service.schemas.common``), and its own
+# names of untagged members (``list[float]``, ``function-after[...]``).
+UNION_TAGS = frozenset(
+    {
+        "VehiclePreset",
+        "VehicleParameters",
+        "MetricDiagonal",
+        "MetricMatrix",
+        "PresetActuators",
+        "CoordinateActuators",
+        "FieldActuators",
+        "ThrusterActuators",
+        "PhysicalActuators",
+        "HorizonFixed",
+        "HorizonRange",
+    }
+)
+
+
+def _union_member(part: object) -> bool:
+    return isinstance(part, str) and (part in UNION_TAGS or "[" in part)
+
+
 def dotted_path(loc: Sequence[Any]) -> str:
-    """``("body", "goal", "quaternion", 0)`` -> ``body.goal.quaternion[0]``."""
+    """``("body", "goal", "quaternion", 0)`` -> ``body.goal.quaternion[0]``; the labels
+    of union members (``body.vehicle.VehicleParameters.metric``) are left out."""
     out = ""
     for part in loc:
+        if _union_member(part):
+            continue
         if isinstance(part, int):
             out += f"[{part}]"
         else:
@@ -224,15 +252,38 @@ async def _domain_error_handler(request: Request, exc: Exception) -> JSONRespons
     )
 
 
+_METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS")
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route serves at the request's path.
+
+    Starlette's own ``Allow`` names the methods of the first route whose path matches;
+    ``GET`` and ``POST /v1/refinements`` are two routes, and a 405 must list both
+    (RFC 9110, 15.5.6)."""
+    routes = request.app.router.routes
+    return [
+        method
+        for method in _METHODS
+        if any(
+            route.matches({**request.scope, "method": method})[0] == Match.FULL
+            for route in routes
+        )
+    ]
+
+
 async def _http_exception_handler(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
     detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
     title = {400: "Bad request", 404: "Not found", 405: "Method not allowed"}.get(
         exc.status_code, "HTTP error"
     )
-    return problem_response(
-        request, exc.status_code, title, detail, headers=dict(exc.headers or {}) or None
-    )
+    headers = dict(exc.headers or {})
+    if exc.status_code == 405:
+        methods = allowed_methods(request)
+        if methods:
+            headers["Allow"] = ", ".join(methods)
+    return problem_response(request, exc.status_code, title, detail, headers=headers or None)
 
 
 async def _unexpected_handler(request: Request, exc: Exception) -> JSONResponse:

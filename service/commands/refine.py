@@ -27,7 +27,7 @@ from ocp.driver import refine, refine_from_both
 from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
-from service.adapter import DomainError, to_actuators, to_pose, to_vehicle
+from service.adapter import DomainError, check_refine_options, to_actuators, to_pose, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.schemas.plans import SamplesOut, VerificationOut
 from service.schemas.refinements import CommandsOut, RefineRequest, RefineResponse
@@ -98,6 +98,7 @@ def refinement_problem(
     g_start = to_pose(request.start, "start")
     g_goal = to_pose(request.goal, "goal")
     spec = request.refine
+    check_refine_options(spec)
     warm = None
     if spec.warm_start != "none" and not actuators.is_physical:
         # physical actuators have no kinematic plan (their fins act only at speed)

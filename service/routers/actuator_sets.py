@@ -12,7 +12,7 @@ from models import remus100 as remus
 from models.vehicle import VEHICLE_PRESETS
 from service.adapter import to_actuators, to_vehicle
 from service.errors import NOT_FOUND_RESPONSES, NotFound
-from service.schemas.common import ActuatorSpec
+from service.schemas.common import ActuatorSpec, CoordinateActuators, PresetActuators
 from service.schemas.presets import ActuatorSetOut, InputOut
 
 router = APIRouter(prefix="/v1/actuator-sets", tags=["presets"])
@@ -52,8 +52,8 @@ def _defaults() -> dict[str, float]:
 
 def _spec(name: str) -> ActuatorSpec:
     if name == "coordinates":
-        return ActuatorSpec.model_validate({"coordinates": [1, 2, 3, 4, 5, 6]})
-    return ActuatorSpec.model_validate({"preset": name})
+        return CoordinateActuators.model_validate({"coordinates": [1, 2, 3, 4, 5, 6]})
+    return PresetActuators.model_validate({"preset": name})
 
 
 def actuator_set_out(name: str, vehicle_name: str) -> ActuatorSetOut:

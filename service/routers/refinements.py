@@ -27,7 +27,7 @@ from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
 from missions.route import DEFAULT_SPACING_M, route_from_table
 from models.vehicle import ModelError
-from service.adapter import DomainError, to_actuators, to_vehicle
+from service.adapter import DomainError, check_refine_options, to_actuators, to_vehicle
 from service.commands.export import geo_origin
 from service.deps import JobsDep, SettingsDep
 from service.errors import (
@@ -83,8 +83,35 @@ _BUSY: dict[int | str, dict[str, Any]] = {
 }
 
 
+def _link(path: str, method: str, description: str) -> dict[str, Any]:
+    pointer = "/v1/refinements/{job_id}" + path
+    return {
+        "operationRef": "#/paths/" + pointer.replace("~", "~0").replace("/", "~1") + "/" + method,
+        "parameters": {"job_id": "$response.body#/id"},
+        "description": description,
+    }
+
+
+# OpenAPI links: the id in a 202 answer is the job_id of the job's own operations (client
+# generators and stateful testers follow them).
+_CREATED: dict[int | str, dict[str, Any]] = {
+    202: {
+        "description": "the job, stored; ``Location`` and ``links.self`` name it",
+        "links": {
+            "GetRefinement": _link("", "get", "read the job's state, result and error"),
+            "CancelRefinement": _link("", "delete", "cancel the job"),
+            "RefinementControlsCsv": _link("/controls.csv", "get", "the controls as CSV"),
+            "RefinementSamplesCsv": _link("/samples.csv", "get", "the samples as CSV"),
+            "RefinementFigurePng": _link("/figure.png", "get", "a figure of the motion"),
+            "RefinementPathGeojson": _link("/path.geojson", "get", "the path as GeoJSON"),
+        },
+    }
+}
+
+
 def check_limits(request: RefineRequest, settings: Settings) -> None:
     options = request.refine
+    check_refine_options(options)
     if options.intervals > settings.max_intervals:
         raise LimitExceeded(
             f"{options.intervals} intervals exceed the limit of {settings.max_intervals}",
@@ -138,7 +165,7 @@ def _job(jobs: JobBackend, job_id: str) -> Job:
     status_code=202,
     response_model=RefinementJob,
     summary="Start a refinement job (202, Location); ?wait= blocks for a short solve",
-    responses=_BUSY,
+    responses={**_CREATED, **_BUSY},
 )
 async def create_refinement(
     body: RefineRequest, jobs: JobsDep, settings: SettingsDep, wait: Wait = 0.0

@@ -6,16 +6,24 @@ from typing import Literal
 
 from pydantic import Field
 
-from service.schemas.common import ActuatorSpec, Fluid, StrictModel, Vector6, VehicleSpec
+from service.schemas.common import (
+    ActuatorSpec,
+    Field6,
+    Fluid,
+    RequestModel,
+    StrictModel,
+    Vector6,
+    VehicleSpec,
+)
 
 
-class DecouplingRequest(StrictModel):
+class DecouplingRequest(RequestModel):
     """A vehicle, its working actuators, the fluid, and optional candidate fields to check."""
 
     vehicle: VehicleSpec = "remus100-paper"
     actuators: ActuatorSpec
     fluid: Fluid = Field("viscous", description="'ideal' (no drag) or 'viscous' (-D v|v|)")
-    candidates: list[Vector6] = Field(
+    candidates: list[Field6] = Field(
         default_factory=list, max_length=100, description="body-velocity 6-vectors to check"
     )
 

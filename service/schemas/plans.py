@@ -12,7 +12,18 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field
 
-from service.schemas.common import FiniteFloat, PoseSpec, StrictModel, Vector3, Vector6
+from service.schemas.common import (
+    Current3,
+    JsonInt,
+    PoseSpec,
+    RateLimit,
+    RequestModel,
+    SampleStep,
+    SpeedLimit,
+    StrictModel,
+    Vector3,
+    Vector6,
+)
 from service.schemas.decoupling import DecouplingRequest
 
 Profile = Literal["cubic", "quintic"]
@@ -29,11 +40,13 @@ _EXAMPLE: dict[str, Any] = {
 }
 
 
-class LimitsSpec(StrictModel):
+class LimitsSpec(RequestModel):
     """Kinematic limits; control bounds come from the actuators' ``max_controls``."""
 
-    max_speed_mps: FiniteFloat = Field(gt=0, description="bound on |nu| (m/s)")
-    max_angular_rate_radps: FiniteFloat = Field(gt=0, description="bound on |Omega| (rad/s)")
+    max_speed_mps: SpeedLimit = Field(description="bound on |nu| (m/s)")
+    max_angular_rate_radps: RateLimit = Field(
+        description="bound on |Omega| (rad/s)"
+    )
 
 
 class PlanRequest(DecouplingRequest):
@@ -43,15 +56,15 @@ class PlanRequest(DecouplingRequest):
     goal: PoseSpec
     limits: LimitsSpec
     profile: Profile = Field("cubic", description="rest-to-rest time scaling of each segment")
-    sample_dt_s: FiniteFloat | None = Field(
-        None, gt=0, description="step of the sampled trajectory (s); default 1/200 of the plan"
+    sample_dt_s: SampleStep | None = Field(
+        None, description="step of the sampled trajectory (s); default 1/200 of the plan"
     )
-    segment_budget: int = Field(6, ge=1, le=8, description="most kinematic motions in a plan")
-    current_ned_mps: Vector3 = Field(
+    segment_budget: JsonInt = Field(6, ge=1, le=8, description="most kinematic motions in a plan")
+    current_ned_mps: Current3 = Field(
         default_factory=lambda: [0.0, 0.0, 0.0],
         description="constant current (m/s, NED) in the simulation check",
     )
-    seed: int = Field(0, ge=0, description="seed of the multi-start search (deterministic)")
+    seed: JsonInt = Field(0, ge=0, description="seed of the multi-start search (deterministic)")
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 

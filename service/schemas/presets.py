@@ -5,7 +5,14 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from service.schemas.common import ActuatorSpec, StrictModel, Vector3, Vector6, VehicleSpec
+from service.schemas.common import (
+    ActuatorSpec,
+    RequestModel,
+    StrictModel,
+    Vector3,
+    Vector6,
+    VehicleSpec,
+)
 
 
 class CoefficientOut(StrictModel):
@@ -97,7 +104,7 @@ class ActuatorSetOut(StrictModel):
     inputs: list[InputOut]
 
 
-class ConnectionRequest(StrictModel):
+class ConnectionRequest(RequestModel):
     """A vehicle and, optionally, its actuators."""
 
     vehicle: VehicleSpec = "remus100-paper"

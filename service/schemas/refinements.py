@@ -8,11 +8,19 @@ quaternions ``(w, x, y, z)`` body to NED; body velocities ``(u, v, w, p, q, r)``
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field, field_validator
+from pydantic import ConfigDict, Discriminator, Field, Tag
 
-from service.schemas.common import FiniteFloat, StrictModel, Vector3
+from service.schemas.common import (
+    Current3,
+    Distance,
+    FiniteFloat,
+    JsonInt,
+    PositivePhysical,
+    RequestModel,
+    StrictModel,
+)
 from service.schemas.plans import PlanRequest, SamplesOut, VerificationOut
 
 _EXAMPLE: dict[str, Any] = {
@@ -27,11 +35,22 @@ _EXAMPLE: dict[str, Any] = {
 }
 
 
-class RefineOptionsSpec(StrictModel):
+# A horizon of at least 1 ms (s); the most is the service's max_horizon_s (a limit problem).
+Horizon = Annotated[float, Field(allow_inf_nan=False, ge=1e-3)]
+HorizonSpec = Annotated[
+    Annotated[Horizon, Tag("HorizonFixed")]
+    | Annotated[
+        Annotated[list[Horizon], Field(min_length=2, max_length=2)], Tag("HorizonRange")
+    ],
+    Discriminator(lambda v: "HorizonRange" if isinstance(v, list) else "HorizonFixed"),
+]
+
+
+class RefineOptionsSpec(RequestModel):
     """How to refine: transcription size, objective, solver, horizon, current."""
 
-    intervals: int = Field(50, ge=2, le=400, description="N collocation intervals")
-    degree: int = Field(3, ge=1, le=7, description="collocation polynomial degree")
+    intervals: JsonInt = Field(50, ge=2, le=400, description="N collocation intervals")
+    degree: JsonInt = Field(3, ge=1, le=7, description="collocation polynomial degree")
     scheme: Literal["radau", "legendre"] = "radau"
     objective: Literal["energy", "time", "weighted"] = Field(
         "energy",
@@ -39,7 +58,9 @@ class RefineOptionsSpec(StrictModel):
         "the propellers' shaft energy 2 pi n Q over the nominal shaft power, plus 0.01 "
         "sum (delta / delta_max)^2 for the fins); time: T; weighted: time_weight * T + energy",
     )
-    time_weight: FiniteFloat = Field(1.0, ge=0, description="weight of T in 'weighted' (1/s)")
+    time_weight: FiniteFloat = Field(
+        1.0, ge=0, le=1e6, description="weight of T in 'weighted' (1/s)"
+    )
     solver: Literal["ipopt", "fatrop"] = Field(
         "ipopt",
         description="'ipopt' (MUMPS; proves infeasibility; stops at max_cpu_s with its last "
@@ -47,10 +68,10 @@ class RefineOptionsSpec(StrictModel):
         "infeasible problem as 'failed', and having no time limit of its own it is stopped "
         "from outside past max_cpu_s: the job fails with a time-limit problem, no iterate)",
     )
-    horizon_s: FiniteFloat | list[FiniteFloat] | None = Field(
+    horizon_s: HorizonSpec | None = Field(
         None,
-        description="fixed duration T (s), or [min, max] for a free horizon; default: the "
-        "kinematic plan's duration (fixed for 'energy', free within [0.2, 2] times it "
+        description="fixed duration T (s), or [min, max] (min <= max) for a free horizon; "
+        "default: the kinematic plan's duration (fixed for 'energy', free within [0.2, 2] times it "
         "otherwise), or an estimate from distance and speed limit",
     )
     max_cpu_s: FiniteFloat = Field(
@@ -63,15 +84,18 @@ class RefineOptionsSpec(StrictModel):
         "the solve has used it (rounded up to whole seconds); the job's own wall-clock limit "
         "applies to all",
     )
-    max_iterations: int = Field(500, ge=1, le=10000)
+    max_iterations: JsonInt = Field(500, ge=1, le=10000)
     tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)
-    current_mps: Vector3 | None = Field(
+    current_mps: Current3 | None = Field(
         None, description="constant current (m/s, NED); default the request's current_ned_mps"
     )
-    depth_band_m: list[FiniteFloat] | None = Field(
-        None, min_length=2, max_length=2, description="[z_min, z_max] NED depth bounds (m)"
+    depth_band_m: list[Distance] | None = Field(
+        None,
+        min_length=2,
+        max_length=2,
+        description="[z_min, z_max] NED depth bounds (m), z_min <= z_max",
     )
-    max_control_rates: list[FiniteFloat] | None = Field(
+    max_control_rates: list[PositivePhysical] | None = Field(
         None,
         description="|d sigma_a / dt| bounds, one per input (units per s; rpm/s and deg/s "
         "for physical actuators, whose own rate limits apply otherwise)",
@@ -93,31 +117,14 @@ class RefineOptionsSpec(StrictModel):
         "non-convex: a plan that turns in reverse can lead to a worse local optimum",
     )
 
-    @field_validator("horizon_s")
-    @classmethod
-    def _horizon(cls, value: float | list[float] | None) -> float | list[float] | None:
-        if isinstance(value, list):
-            if len(value) != 2:
-                raise ValueError("give a number or [min, max]")
-            if not 0 < value[0] <= value[1]:
-                raise ValueError("need 0 < min <= max")
-        elif value is not None and value <= 0:
-            raise ValueError("must be > 0")
-        return value
-
-    @field_validator("depth_band_m")
-    @classmethod
-    def _band(cls, value: list[float] | None) -> list[float] | None:
-        if value is not None and value[0] > value[1]:
-            raise ValueError("need z_min <= z_max")
-        return value
-
-    @field_validator("max_control_rates")
-    @classmethod
-    def _rates(cls, value: list[float] | None) -> list[float] | None:
-        if value is not None and any(v <= 0 for v in value):
-            raise ValueError("rates must be > 0")
-        return value
+    def relation_problem(self) -> tuple[str, str] | None:
+        """``(field, reason)`` of a relation between values that JSON Schema cannot state
+        (``service.adapter.check_refine_options`` answers it as a domain error)."""
+        if isinstance(self.horizon_s, list) and self.horizon_s[0] > self.horizon_s[1]:
+            return "refine.horizon_s", "need min <= max"
+        if self.depth_band_m is not None and self.depth_band_m[0] > self.depth_band_m[1]:
+            return "refine.depth_band_m", "need z_min <= z_max"
+        return None
 
 
 class RefineRequest(PlanRequest):

@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, JsonValue, model_validator
 
-from service.schemas.common import FiniteFloat, StrictModel, Vector3
+from service.schemas.common import FiniteFloat, JsonInt, RequestModel, StrictModel, Vector3
 from service.schemas.decoupling import DecouplingRequest
 from service.schemas.plans import (
     LimitsSpec,
@@ -67,7 +67,7 @@ _GEOJSON_EXAMPLE: dict[str, Any] = {
 }
 
 
-class GeoPoint(StrictModel):
+class GeoPoint(RequestModel):
     """A point on WGS 84 (deg)."""
 
     latitude_deg: FiniteFloat = Field(gt=-90, lt=90)
@@ -89,7 +89,7 @@ _GEO_ONLY = (
 )
 
 
-class SurveyAreaSpec(StrictModel):
+class SurveyAreaSpec(RequestModel):
     """The area, in one of three forms, and its lanes.
 
     - **Local rectangle**: lanes along ``heading_deg`` from ``origin_ned`` (the first
@@ -199,7 +199,7 @@ class SurveyRequest(DecouplingRequest):
     average_speed_mps: FiniteFloat | None = Field(
         None, ge=1e-3, description="transect duration = length / speed (never below the least)"
     )
-    turn_segment_budget: int = Field(6, ge=1, le=8)
+    turn_segment_budget: JsonInt = Field(6, ge=1, le=8)
     current_ned_mps: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     model_config = ConfigDict(

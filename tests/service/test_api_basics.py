@@ -144,7 +144,9 @@ def test_schema_errors_name_the_bad_field(client: TestClient) -> None:
 
 
 def test_domain_errors_are_problem_documents(client: TestClient) -> None:
-    indefinite = {"mass_kg": 1, "metric": [1, 1, 1, 1, 1, -1], "drag": [0] * 6}
+    # a 6x6 metric: the schema cannot say "positive definite" (a diagonal must be > 0)
+    metric = [[float(i == j) * (-1.0 if i == 5 else 1.0) for j in range(6)] for i in range(6)]
+    indefinite = {"mass_kg": 1, "metric": metric, "drag": [0] * 6}
     r = client.post("/v1/connection", json={"vehicle": indefinite})
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
     problem = r.json()

@@ -63,7 +63,7 @@ def test_plan_domain_and_schema_errors(client: TestClient) -> None:
     r = client.post("/v1/plans", json=body)
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
     assert r.json()["field"].startswith("body.goal")
-    assert "zero norm" in r.json()["detail"]
+    assert "zero" in r.json()["detail"] and r.json()["type"] == "/problems/domain-error"
 
     body = straight_plan()
     body["limits"]["max_speed_mps"] = -1
@@ -73,8 +73,15 @@ def test_plan_domain_and_schema_errors(client: TestClient) -> None:
 
     body = straight_plan()
     body["vehicle"] = {"mass_kg": 30, "metric": [1, 1, 1, 1, 1, 0], "drag": [0] * 6}
-    r = client.post("/v1/plans", json=body)
+    r = client.post("/v1/plans", json=body)  # the schema: a diagonal metric is > 0
+    assert r.status_code == 422 and r.json()["field"] == "body.vehicle.metric[5]"
+    assert r.json()["type"] == "/problems/validation-error"
+
+    singular = [[float(i == j and i < 5) for j in range(6)] for i in range(6)]
+    body["vehicle"] = {"mass_kg": 30, "metric": singular, "drag": [0] * 6}
+    r = client.post("/v1/plans", json=body)  # the service: a 6x6 metric is positive definite
     assert r.status_code == 422 and r.json()["field"] == "body.vehicle.metric"
+    assert r.json()["type"] == "/problems/domain-error"
 
 
 def test_samples_are_bounded(settings: Settings) -> None:

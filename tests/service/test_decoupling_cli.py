@@ -69,7 +69,9 @@ def test_vehicle_parameters_full_metric_and_explicit_fields(capsys, monkeypatch)
     ("request_body", "field"),
     [
         ({"vehicle": "nope", "actuators": {"coordinates": [1]}}, "vehicle"),
-        ({"actuators": {"coordinates": [1, 9]}}, "actuators.coordinates"),
+        ({"actuators": {"coordinates": [1, 9]}}, "actuators.coordinates[1]"),
+        ({"actuators": {"coordinates": [1, 1]}}, "actuators.coordinates"),
+        ({"actuators": {"preset": "torpedo-surge-rudder", "coordinates": [1]}}, "actuators"),
         ({"actuators": {"fields": [[1, 0, 0]]}}, "actuators.fields[0]"),
         ({"actuators": {"fields": [[0, 0, 0, 0, 0, 0]]}}, "actuators.fields[0]"),
         ({"actuators": {"coordinates": [1]}, "candidates": [[0, 0, 0, 0, 0, 0]]}, "candidates[0]"),
@@ -77,8 +79,11 @@ def test_vehicle_parameters_full_metric_and_explicit_fields(capsys, monkeypatch)
         ({"actuators": {"coordinates": [1]}, "fluid": "honey"}, "fluid"),
         (
             {"actuators": {"preset": "torpedo-surge-rudder", "parameters": {"fin": 1}}},
-            "actuators.parameters",
+            "actuators.parameters.fin",
         ),
+        ({"actuators": {"coordinates": [1], "parameters": {"yaw_gain": 1}}}, "actuators.parameters"),
+        ({"actuators": {"coordinates": [1]}, "candidates": [[True, 0, 0, 0, 0, 0]]}, "candidates[0][0]"),
+        ({"actuators": {"coordinates": [True]}}, "actuators.coordinates[0]"),
         ({"actuators": {"coordinates": [1, 2]}, "colour": "red"}, "colour"),
     ],
 )
