@@ -81,8 +81,14 @@ def test_vehicle_parameters_full_metric_and_explicit_fields(capsys, monkeypatch)
             {"actuators": {"preset": "torpedo-surge-rudder", "parameters": {"fin": 1}}},
             "actuators.parameters.fin",
         ),
-        ({"actuators": {"coordinates": [1], "parameters": {"yaw_gain": 1}}}, "actuators.parameters"),
-        ({"actuators": {"coordinates": [1]}, "candidates": [[True, 0, 0, 0, 0, 0]]}, "candidates[0][0]"),
+        (
+            {"actuators": {"coordinates": [1], "parameters": {"yaw_gain": 1}}},
+            "actuators.parameters",
+        ),
+        (
+            {"actuators": {"coordinates": [1]}, "candidates": [[True, 0, 0, 0, 0, 0]]},
+            "candidates[0][0]",
+        ),
         ({"actuators": {"coordinates": [True]}}, "actuators.coordinates[0]"),
         ({"actuators": {"coordinates": [1, 2]}, "colour": "red"}, "colour"),
     ],
