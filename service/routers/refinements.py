@@ -103,7 +103,12 @@ _CREATED: dict[int | str, dict[str, Any]] = {
             "RefinementControlsCsv": _link("/controls.csv", "get", "the controls as CSV"),
             "RefinementSamplesCsv": _link("/samples.csv", "get", "the samples as CSV"),
             "RefinementFigurePng": _link("/figure.png", "get", "a figure of the motion"),
-            "RefinementPathGeojson": _link("/path.geojson", "get", "the path as GeoJSON"),
+            **{
+                f"Refinement{''.join(c for c in fmt.file_name.title() if c.isalnum())}": _link(
+                    f"/{fmt.file_name}", "get", f"the waypoints as {fmt.file_name} ({fmt.tool})"
+                )
+                for fmt in FORMATS.values()
+            },
         },
     }
 }

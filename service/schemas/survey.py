@@ -89,6 +89,59 @@ _GEO_ONLY = (
 )
 
 
+# What ``SurveyAreaSpec._one_spacing`` checks, said in the schema (null counts as absent):
+# one of the three forms, one way to give the spacing, depth or altitude.
+_NULL: dict[str, JsonValue] = {"type": "null"}
+_GIVEN: dict[str, JsonValue] = {"not": {"type": "null"}}
+
+
+def _form(given: list[str], absent: list[str], extra: dict[str, JsonValue] | None = None) -> Any:
+    properties: dict[str, JsonValue] = {name: _GIVEN for name in given}
+    properties.update({name: _NULL for name in absent})
+    properties.update(extra or {})
+    return {"required": given, "properties": properties}
+
+
+_DEPTH_OR_ALTITUDE: dict[str, JsonValue] = {
+    "oneOf": [_form(["depth_m"], ["altitude_m"]), _form(["altitude_m"], ["depth_m"])]
+}
+_AREA_SCHEMA: dict[str, JsonValue] = {
+    "allOf": [
+        {
+            "oneOf": [
+                _form(["lane_spacing_m"], ["swath_width_m", "overlap"]),
+                _form(["swath_width_m"], ["lane_spacing_m"]),
+            ]
+        },
+        {
+            "oneOf": [
+                _form(
+                    ["origin_ned", "length_m", "width_m"],
+                    list(_GEO_ONLY),
+                    {"turn_around_distance_m": {"maximum": 0}},
+                ),
+                {
+                    "allOf": [
+                        _form(["geojson"], ["corner", "origin_ned", "length_m", "width_m"]),
+                        _form([], ["bearing_deg"]),
+                        _DEPTH_OR_ALTITUDE,
+                    ]
+                },
+                {
+                    "allOf": [
+                        _form(
+                            ["corner", "bearing_deg", "length_m", "width_m"],
+                            ["geojson", "origin_ned"],
+                        ),
+                        _DEPTH_OR_ALTITUDE,
+                    ]
+                },
+            ]
+        },
+    ]
+}
+
+
 class SurveyAreaSpec(RequestModel):
     """The area, in one of three forms, and its lanes.
 
@@ -154,6 +207,8 @@ class SurveyAreaSpec(RequestModel):
         if self.corner is not None:
             return "corner"
         return "local"
+
+    model_config = ConfigDict(json_schema_extra=_AREA_SCHEMA)
 
     @model_validator(mode="after")
     def _one_spacing(self) -> SurveyAreaSpec:

@@ -32,6 +32,7 @@ STATEFUL_STEPS = 6
 
 EXAMPLES_PER_OPERATION = 12
 EXAMPLES_PER_SOLVE = 3
+EXAMPLES_PER_SURVEY = 2  # eight operations share the survey solve
 
 
 # The schema is loaded when the module is collected (schemathesis parametrizes by
@@ -41,7 +42,7 @@ _APP = create_app(
         db_path=Path(tempfile.mkdtemp(prefix="auvplan-schemathesis-")) / "jobs.sqlite3",
         workers=1,
         plan_workers=1,  # a solver process: a timed-out solve is stopped, not left running
-        sync_time_limit_s=2.0,  # a generated survey of a huge area is a limit, not a stall
+        sync_time_limit_s=1.0,  # a generated survey of a huge area is a limit, not a stall
         job_time_limit_s=5.0,  # generated refinements must not hold the pool
         max_wait_s=0.2,  # nor ?wait= the test
         max_queued_jobs=20,
@@ -55,6 +56,10 @@ _CONFIG = SchemathesisConfig.from_dict(
         "phases": {"coverage": {"enabled": False}},
         "generation": {"max-examples": EXAMPLES_PER_OPERATION},
         "operations": [
+            {
+                "include-path-regex": "^/v1/(missions|exports/surveys)",
+                "generation": {"max-examples": EXAMPLES_PER_SURVEY},
+            },
             {
                 "include-path-regex": "^/v1/(plans|missions|exports|refinements)",
                 "generation": {"max-examples": EXAMPLES_PER_SOLVE},
