@@ -181,9 +181,18 @@ def to_actuators(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
         raise _prefixed(exc, "actuators") from exc
 
 
-def constant_fields(actuators: act.ActuatorSet) -> act.ActuatorSet:
-    """The set, if its input fields are constant; physical actuators (their force
-    depends on the state) are refused with the reason (docs/paper-notes.md, section 12)."""
+def constant_fields(actuators: act.ActuatorSet, vehicle: Vehicle) -> act.ActuatorSet:
+    """The set, if its input fields are constant and the vehicle has no lift; physical
+    actuators (their force depends on the state) are refused with the reason
+    (docs/paper-notes.md, section 12), and so is a physical vehicle: the decoupling
+    analysis and the planner hold drag but not the lift tensor."""
+    if vehicle.has_lift:
+        raise DomainError(
+            "vehicle",
+            f"{vehicle.name!r} has body and fin lift, which the decoupling analysis and the "
+            "kinematic planner do not hold: analyse and plan on the reduced model "
+            "(remus100-paper-inertia), refine on this one (POST /v1/refinements)",
+        )
     if actuators.is_physical:
         raise DomainError(
             "actuators",
@@ -223,7 +232,7 @@ def _rows(matrix: Array) -> list[list[float]]:
 def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
     """Serve a decoupling request."""
     vehicle = to_vehicle(request.vehicle)
-    actuators = constant_fields(to_actuators(request.actuators, vehicle))
+    actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
     result = analyse_decoupling(vehicle, actuators, request.fluid)
     families = [
         FamilyOut(

@@ -108,7 +108,7 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
     """Serve a plan request; domain problems raise :class:`DomainError` naming the field."""
     t0 = time.perf_counter()
     vehicle = to_vehicle(request.vehicle)
-    actuators = constant_fields(to_actuators(request.actuators, vehicle))
+    actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
     try:

@@ -104,7 +104,7 @@ def build_survey(
 ) -> tuple[Survey, ActuatorSet, GeoOrigin | None]:
     """The planned survey of a request, its actuators and its geodetic origin."""
     vehicle = to_vehicle(request.vehicle)
-    actuators = constant_fields(to_actuators(request.actuators, vehicle))
+    actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     try:
         survey = plan_survey(

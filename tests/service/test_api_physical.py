@@ -32,11 +32,29 @@ def test_plans_and_decoupling_refuse_physical_actuators_with_the_reason(
         {"preset": "remus100-fins"},
         {"physical": [{"kind": "propeller"}, {"kind": "rudder", "jammed_deg": 5}]},
     ):
-        r = client.post("/v1/plans", json=plan_body(actuators))
+        body = plan_body(actuators)
+        body["vehicle"] = "remus100-paper-inertia"
+        r = client.post("/v1/plans", json=body)
         assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, r.text
         assert "rest-to-rest" in r.text and "trim_rpm" in r.text
-        r = client.post("/v1/decoupling", json={"vehicle": "remus100", "actuators": actuators})
+        r = client.post(
+            "/v1/decoupling", json={"vehicle": "remus100-paper-inertia", "actuators": actuators}
+        )
         assert r.status_code == 422, r.text
+    # the physical vehicle's lift is not in the decoupling analysis: refused, with why
+    for path, body in (
+        (
+            "/v1/decoupling",
+            {"vehicle": "remus100", "actuators": {"preset": "torpedo-surge-rudder"}},
+        ),
+        ("/v1/plans", plan_body({"preset": "torpedo-surge-rudder"})),
+    ):
+        r = client.post(path, json=body)
+        assert r.status_code == 422 and "lift" in r.text, r.text
+    # the corrected reduced model is analysed and planned as any reduced vehicle
+    body = plan_body({"preset": "torpedo-surge-rudder"})
+    body["vehicle"] = "remus100-paper-inertia"
+    assert client.post("/v1/plans", json=body).status_code == 200
 
 
 def test_bad_physical_actuators_name_the_field(client: TestClient) -> None:
