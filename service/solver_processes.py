@@ -24,6 +24,20 @@ Outcome = tuple[str, Any]
 
 SOLVER_PROCESS_NAME = "auvplan-solver"  # a process of this name may be killed and replaced
 
+_disposable = False
+
+
+def mark_disposable() -> None:
+    """This process may be ended mid-task and replaced (an embedded solver process, a
+    Celery pool process): a task may then bound itself from outside, e.g. a FATROP solve
+    under ``RLIMIT_CPU`` (:mod:`service.cpu_budget`)."""
+    global _disposable
+    _disposable = True
+
+
+def is_disposable() -> bool:
+    return _disposable
+
 
 def resolve_task(path: str) -> Callable[..., JSON]:
     """``"package.module:function"`` to the function."""
@@ -68,6 +82,7 @@ def _worker_main(conn: Connection, tasks: Mapping[str, str]) -> None:
     """Loop of a solver process: once its solvers are imported, send ``"ready"``; then
     receive ``(kind, request[, options])``, send the outcome of :func:`execute`;
     ``None`` or a closed pipe ends it."""
+    mark_disposable()
     preload(tasks)
     conn.send("ready")
     while True:

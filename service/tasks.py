@@ -67,17 +67,16 @@ def run_decoupling_task(request: JSON) -> JSON:
 
 
 def run_refinement_task(request: JSON) -> JSON:
-    import multiprocessing
-
     from ocp.fatrop_guard import set_fatrop_guard
     from service.commands.refine import run_refine
     from service.cpu_budget import process_cpu_budget
     from service.schemas.refinements import RefineRequest
-    from service.solver_processes import SOLVER_PROCESS_NAME
+    from service.solver_processes import is_disposable
 
-    if multiprocessing.current_process().name == SOLVER_PROCESS_NAME:
-        # a disposable solver process: FATROP, which has no time limit, is bounded by
-        # the kernel (past max_cpu_s the process ends and the dispatcher replaces it)
+    if is_disposable():
+        # a disposable solver process (embedded, or a Celery pool process): FATROP, which
+        # has no time limit, is bounded by the kernel (past max_cpu_s the process ends;
+        # its job fails with the time-limit problem and the process is replaced)
         set_fatrop_guard(process_cpu_budget)
     return run_refine(RefineRequest.model_validate(request)).model_dump(mode="json")
 

@@ -14,6 +14,8 @@ Faults, and the settings that meet them:
   when its task ends, and one whose pool process died is put back in the queue, so
   another process (or worker) runs it.  A task that keeps killing its process is
   stopped by the run counter (``max_runs``): past it, the task answers ``lost``.
+  Except a death by ``SIGXCPU`` (:class:`JobRequest`): a FATROP solve past its
+  ``max_cpu_s``, whose process the kernel ended, fails its job with a time limit.
 - ``worker_prefetch_multiplier = 1``: a worker holds no more messages than it has
   free processes, so a long solve never sits on work another worker could do.
 - Per message, a soft time limit at the job's limit (a Python exception) and a hard
@@ -37,9 +39,13 @@ import time
 from typing import Any
 
 import redis
+from billiard.einfo import ExceptionWithTraceback
+from billiard.exceptions import WorkerLostError
 from celery import Celery, Task
 from celery.exceptions import Ignore, SoftTimeLimitExceeded
 from celery.states import READY_STATES
+from celery.worker.request import Request
+from celery.worker.state import task_ready
 
 from service.solver_processes import execute
 
@@ -72,6 +78,32 @@ def cancelled_key(job_id: str) -> str:
 def visibility_timeout_s(hard_limit_s: float) -> float:
     """The broker gives an unacknowledged message back after this: above the longest job."""
     return 2.0 * hard_limit_s + 60.0
+
+
+class CpuTimeLimitExceeded(Exception):
+    """A pool process was ended by the kernel's CPU-time limit (``SIGXCPU``): a FATROP
+    solve ran past its ``max_cpu_s`` (:mod:`service.cpu_budget`)."""
+
+
+class JobRequest(Request):  # type: ignore[misc]
+    """A job's request in the worker's main process.  A pool process that died of
+    ``SIGXCPU`` ran out of the CPU time its solve was given: that is the job's answer
+    (a time limit), not a lost worker, so the job fails instead of running again."""
+
+    def on_failure(
+        self, exc_info: Any, send_failed_event: bool = True, return_ok: bool = False
+    ) -> None:
+        exc = exc_info.exception
+        if isinstance(exc, ExceptionWithTraceback):
+            exc = exc.exc
+        if isinstance(exc, WorkerLostError) and "SIGXCPU" in str(exc):
+            task_ready(self)
+            self.task.backend.mark_as_failure(
+                self.id, CpuTimeLimitExceeded(str(exc)), request=self._context
+            )
+            self.acknowledge()
+            return
+        super().on_failure(exc_info, send_failed_event=send_failed_event, return_ok=return_ok)
 
 
 class AuvplanCelery(Celery):  # type: ignore[misc]
@@ -116,7 +148,9 @@ def make_celery(
         worker_send_task_events=False,
         task_default_queue="auvplan-jobs",
     )
-    app.task(name=TASK_NAME, bind=True, acks_late=True, reject_on_worker_lost=True)(run_job)
+    app.task(
+        name=TASK_NAME, bind=True, acks_late=True, reject_on_worker_lost=True, Request=JobRequest
+    )(run_job)
     return app
 
 

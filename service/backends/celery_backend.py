@@ -37,6 +37,7 @@ from service.backends.celery_app import (
     redis_client,
     worker_key,
 )
+from service.backends.embedded import CPU_LIMIT_DETAIL
 from service.jobs import (
     CANCELLED,
     CANCELLED_ERROR,
@@ -328,6 +329,10 @@ class CeleryBackend(JobBackend):
             exc_type, message = "", str(exc)
         if exc_type == "TimeLimitExceeded":
             self._finish(job.id, FAILED, error=time_limit_error(self.time_limit_s))
+            return
+        if exc_type == "CpuTimeLimitExceeded":  # a FATROP solve past max_cpu_s
+            error = {"type": "/problems/time-limit", "detail": CPU_LIMIT_DETAIL, "field": None}
+            self._finish(job.id, FAILED, error=error)
             return
         detail = f"the worker failed on this job ({exc_type or 'error'}: {message})"[:2000]
         self._finish(job.id, FAILED, error={"detail": detail, "field": None})

@@ -29,7 +29,7 @@ from service.backends.celery_app import (
     redis_client,
     worker_key,
 )
-from service.solver_processes import preload
+from service.solver_processes import mark_disposable, preload
 
 logger = logging.getLogger("service.worker")
 
@@ -113,4 +113,5 @@ def install_worker_hooks(app: AuvplanCelery, *, lease_s: float, concurrency: int
 
     @worker_process_init.connect(weak=False)
     def _preload(**_: Any) -> None:
+        mark_disposable()  # a pool process may die: the worker replaces it
         preload(app.job_tasks)

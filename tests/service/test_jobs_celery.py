@@ -257,3 +257,32 @@ def test_a_job_delivered_twice_returns_one_result(backend: CeleryBackend, cluste
     assert meta["status"] == "SUCCESS" and meta["result"]["payload"] == done.result
     again = backend.get(job.id)
     assert again is not None and again.result == done.result and again.attempts == 1
+
+
+def test_a_fatrop_refinement_past_max_cpu_s_fails_with_a_time_limit_not_a_rerun(
+    backend: CeleryBackend,
+) -> None:
+    """The embedded engine's CPU-time bound on FATROP holds on the workers too: the
+    kernel ends the pool process (SIGXCPU) 1 to 2 s into a solve that needs about
+    10 s here, and the job fails with the time-limit problem, run once."""
+    from tests.service.test_api_refinements import small_refinement
+
+    body = small_refinement()
+    body["goal"] = {"position": [0.0, 30.0, 10.0], "euler_deg": [0, 0, 180]}
+    body["refine"].update(
+        intervals=200,
+        degree=5,
+        horizon_s=60.0,
+        solver="fatrop",
+        max_cpu_s=1.0,
+        max_iterations=1000,
+    )
+    request = RefineRequest.model_validate(body).model_dump(mode="json")
+    job = backend.submit("refinement", request)
+    failed = wait_job(backend, job.id, lambda j: j.state in DONE, timeout_s=240)
+    assert failed.state == FAILED and failed.error is not None, failed
+    assert failed.error["type"] == "/problems/time-limit", failed.error
+    assert "max_cpu_s" in failed.error["detail"]
+    assert failed.attempts == 1 and failed.result is None
+    after = backend.submit("echo", {})  # the worker replaced its pool process
+    assert wait_job(backend, after.id, lambda j: j.state in DONE).state == SUCCEEDED
