@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, JsonValue, model_validator
 
-from service.schemas.common import FiniteFloat, StrictModel, Vector3
+from service.schemas.common import FiniteFloat, JsonInt, RequestModel, StrictModel, Vector3
 from service.schemas.decoupling import DecouplingRequest
 from service.schemas.plans import (
     LimitsSpec,
@@ -69,7 +69,7 @@ _GEOJSON_EXAMPLE: dict[str, Any] = {
 }
 
 
-class GeoPoint(StrictModel):
+class GeoPoint(RequestModel):
     """A point on WGS 84 (deg)."""
 
     latitude_deg: FiniteFloat = Field(gt=-90, lt=90)
@@ -91,7 +91,60 @@ _GEO_ONLY = (
 )
 
 
-class SurveyAreaSpec(StrictModel):
+# What ``SurveyAreaSpec._one_spacing`` checks, said in the schema (null counts as absent):
+# one of the three forms, one way to give the spacing, depth or altitude.
+_NULL: dict[str, JsonValue] = {"type": "null"}
+_GIVEN: dict[str, JsonValue] = {"not": {"type": "null"}}
+
+
+def _form(given: list[str], absent: list[str], extra: dict[str, JsonValue] | None = None) -> Any:
+    properties: dict[str, JsonValue] = {name: _GIVEN for name in given}
+    properties.update({name: _NULL for name in absent})
+    properties.update(extra or {})
+    return {"required": given, "properties": properties}
+
+
+_DEPTH_OR_ALTITUDE: dict[str, JsonValue] = {
+    "oneOf": [_form(["depth_m"], ["altitude_m"]), _form(["altitude_m"], ["depth_m"])]
+}
+_AREA_SCHEMA: dict[str, JsonValue] = {
+    "allOf": [
+        {
+            "oneOf": [
+                _form(["lane_spacing_m"], ["swath_width_m", "overlap"]),
+                _form(["swath_width_m"], ["lane_spacing_m"]),
+            ]
+        },
+        {
+            "oneOf": [
+                _form(
+                    ["origin_ned", "length_m", "width_m"],
+                    list(_GEO_ONLY),
+                    {"turn_around_distance_m": {"maximum": 0}},
+                ),
+                {
+                    "allOf": [
+                        _form(["geojson"], ["corner", "origin_ned", "length_m", "width_m"]),
+                        _form([], ["bearing_deg"]),
+                        _DEPTH_OR_ALTITUDE,
+                    ]
+                },
+                {
+                    "allOf": [
+                        _form(
+                            ["corner", "bearing_deg", "length_m", "width_m"],
+                            ["geojson", "origin_ned"],
+                        ),
+                        _DEPTH_OR_ALTITUDE,
+                    ]
+                },
+            ]
+        },
+    ]
+}
+
+
+class SurveyAreaSpec(RequestModel):
     """The area, in one of three forms, and its lanes.
 
     - **Local rectangle**: lanes along ``heading_deg`` from ``origin_ned`` (the first
@@ -157,6 +210,8 @@ class SurveyAreaSpec(StrictModel):
             return "corner"
         return "local"
 
+    model_config = ConfigDict(json_schema_extra=_AREA_SCHEMA)
+
     @model_validator(mode="after")
     def _one_spacing(self) -> SurveyAreaSpec:
         if self.lane_spacing_m is None and self.swath_width_m is None:
@@ -201,7 +256,7 @@ class SurveyRequest(DecouplingRequest):
     average_speed_mps: FiniteFloat | None = Field(
         None, ge=1e-3, description="transect duration = length / speed (never below the least)"
     )
-    turn_segment_budget: int = Field(6, ge=1, le=8)
+    turn_segment_budget: JsonInt = Field(6, ge=1, le=8)
     current_ned_mps: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
     tracking: TrackingSpec = Field(
         default_factory=lambda: TrackingSpec(include_gains=False),

@@ -16,39 +16,45 @@ import math
 
 from pydantic import Field
 
-from service.schemas.common import FiniteFloat, StrictModel
+from service.schemas.common import FiniteFloat, RequestModel, StrictModel
 from tracking.errors import ERROR_NAMES, ERROR_STATE_TEXT, ERROR_UNITS, LAW_TEXT
 
 
-class TrackingWeightsSpec(StrictModel):
+class TrackingWeightsSpec(RequestModel):
     """Bryson's-rule tolerances of the LQR: the deviation one unit of cost stands for."""
 
-    position_m: FiniteFloat = Field(default=0.2, gt=0, description="position tolerance (m)")
-    attitude_deg: FiniteFloat = Field(
-        default=3.0, gt=0, le=180, description="attitude tolerance (deg)"
+    position_m: FiniteFloat = Field(
+        default=0.2, ge=1e-6, le=1e6, description="position tolerance (m)"
     )
-    speed_mps: FiniteFloat = Field(default=0.2, gt=0, description="body-speed tolerance (m/s)")
+    attitude_deg: FiniteFloat = Field(
+        default=3.0, ge=1e-6, le=180, description="attitude tolerance (deg)"
+    )
+    speed_mps: FiniteFloat = Field(
+        default=0.2, ge=1e-6, le=100, description="body-speed tolerance (m/s)"
+    )
     rate_degps: FiniteFloat = Field(
-        default=10.0, gt=0, description="angular-rate tolerance (deg/s)"
+        default=10.0, ge=1e-6, le=3600, description="angular-rate tolerance (deg/s)"
     )
     control_fraction: FiniteFloat = Field(
         default=1.0,
-        gt=0,
+        ge=1e-6,
+        le=1e6,
         description="control tolerance as a fraction of each bound (smaller: gentler)",
     )
 
 
-class TrackingSpec(StrictModel):
+class TrackingSpec(RequestModel):
     """How the feedback is designed and verified, and what the response carries."""
 
     weights: TrackingWeightsSpec = Field(default_factory=lambda: TrackingWeightsSpec())
     goal_tolerance_m: FiniteFloat = Field(
         default=0.01,
-        gt=0,
+        ge=1e-9,
+        le=1e6,
         description="the nominal closed loop must end this close to the goal (m)",
     )
     goal_tolerance_deg: FiniteFloat = Field(
-        default=0.1, gt=0, le=180, description="... and within this attitude error (deg)"
+        default=0.1, ge=1e-9, le=180, description="... and within this attitude error (deg)"
     )
     disturbances: bool = Field(
         default=True,

@@ -32,11 +32,29 @@ def test_plans_and_decoupling_refuse_physical_actuators_with_the_reason(
         {"preset": "remus100-fins"},
         {"physical": [{"kind": "propeller"}, {"kind": "rudder", "jammed_deg": 5}]},
     ):
-        r = client.post("/v1/plans", json=plan_body(actuators))
+        body = plan_body(actuators)
+        body["vehicle"] = "remus100-paper-inertia"
+        r = client.post("/v1/plans", json=body)
         assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, r.text
         assert "rest-to-rest" in r.text and "trim_rpm" in r.text
-        r = client.post("/v1/decoupling", json={"vehicle": "remus100", "actuators": actuators})
+        r = client.post(
+            "/v1/decoupling", json={"vehicle": "remus100-paper-inertia", "actuators": actuators}
+        )
         assert r.status_code == 422, r.text
+    # the physical vehicle's lift is not in the decoupling analysis: refused, with why
+    for path, body in (
+        (
+            "/v1/decoupling",
+            {"vehicle": "remus100", "actuators": {"preset": "torpedo-surge-rudder"}},
+        ),
+        ("/v1/plans", plan_body({"preset": "torpedo-surge-rudder"})),
+    ):
+        r = client.post(path, json=body)
+        assert r.status_code == 422 and "lift" in r.text, r.text
+    # the corrected reduced model is analysed and planned as any reduced vehicle
+    body = plan_body({"preset": "torpedo-surge-rudder"})
+    body["vehicle"] = "remus100-paper-inertia"
+    assert client.post("/v1/plans", json=body).status_code == 200
 
 
 def test_bad_physical_actuators_name_the_field(client: TestClient) -> None:
@@ -83,3 +101,14 @@ def test_refinement_from_trim_to_trim_reports_rpm_and_degrees() -> None:
         assert "trim_rpm" in str(exc) and "buoyancy" in str(exc)
     else:
         raise AssertionError("a 600 rpm trim should be refused")
+
+
+def test_physical_presets_are_listed(client: TestClient) -> None:
+    sets = {s["name"]: s for s in client.get("/v1/actuator-sets?vehicle=remus100").json()}
+    fins = sets["remus100-fins"]
+    assert [i["name"] for i in fins["inputs"]] == ["propeller", "rudder", "stern_planes"]
+    assert [i["unit"] for i in fins["inputs"]] == ["rad/s", "rad", "rad"]
+    assert np.isclose(fins["inputs"][1]["max_control"], np.radians(20))
+    jammed = client.get("/v1/actuator-sets/remus100-rudder-jammed?vehicle=remus100").json()
+    assert jammed["parameters"] == {"rudder_jammed_deg": 5.0}
+    assert [i["name"] for i in jammed["inputs"]] == ["propeller", "stern_planes"]
