@@ -101,6 +101,7 @@ _CREATED: dict[int | str, dict[str, Any]] = {
             "GetRefinement": _link("", "get", "read the job's state, result and error"),
             "CancelRefinement": _link("", "delete", "cancel the job"),
             "RefinementControlsCsv": _link("/controls.csv", "get", "the controls as CSV"),
+            "RefinementGainsCsv": _link("/gains.csv", "get", "the tracking gains as CSV"),
             "RefinementSamplesCsv": _link("/samples.csv", "get", "the samples as CSV"),
             "RefinementFigurePng": _link("/figure.png", "get", "a figure of the motion"),
             **{
