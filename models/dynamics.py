@@ -136,19 +136,26 @@ def _content_key(vehicle: Vehicle, actuators: ActuatorSet) -> bytes:
     return key + (actuators.content_key() if actuators.is_physical else b"")
 
 
+# casadi's symbolic construction (SX graphs, maps, integrators) is not thread-safe: two
+# threads of the service building at once aborted the process.  Every cached builder
+# holds this lock while it looks up and builds; evaluations need no lock.
+CASADI_BUILD_LOCK = threading.RLock()
+
+
 def _cached_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Function:
     """:func:`build_dynamics_function`, cached on the numbers it bakes in (building it
     takes milliseconds; every request of the service brings new but equal objects)."""
     key = _content_key(vehicle, actuators)
-    function = _FUNCTIONS.get(key)
-    if function is None:
-        function = build_dynamics_function(vehicle, actuators)
-        _FUNCTIONS[key] = function
-        if len(_FUNCTIONS) > _FUNCTIONS_CACHED:
-            _FUNCTIONS.popitem(last=False)
-    else:
-        _FUNCTIONS.move_to_end(key)
-    return function
+    with CASADI_BUILD_LOCK:
+        function = _FUNCTIONS.get(key)
+        if function is None:
+            function = build_dynamics_function(vehicle, actuators)
+            _FUNCTIONS[key] = function
+            if len(_FUNCTIONS) > _FUNCTIONS_CACHED:
+                _FUNCTIONS.popitem(last=False)
+        else:
+            _FUNCTIONS.move_to_end(key)
+        return function
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,6 +287,18 @@ def _segment_integrator(
     makes one integrator serve every segment of every duration, so it is built once
     per dynamics function, degree and tolerances (about 2 ms) and cached."""
     key = (_content_key(model.vehicle, model.actuators), degree, rtol, atol, points)
+    with CASADI_BUILD_LOCK:
+        return _build_segment_integrator(model, key, degree, rtol, atol, points)
+
+
+def _build_segment_integrator(
+    model: DynamicsModel,
+    key: tuple[object, ...],
+    degree: int,
+    rtol: float,
+    atol: float,
+    points: int,
+) -> ca.Function:
     with _INTEGRATORS_LOCK:
         integrator = _INTEGRATORS.get(key)
         if integrator is not None:

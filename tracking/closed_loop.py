@@ -15,7 +15,6 @@ measured there.
 from __future__ import annotations
 
 import re
-import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -23,14 +22,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dynamics import STATE_SIZE, DynamicsModel, _content_key
+from models.dynamics import CASADI_BUILD_LOCK, STATE_SIZE, DynamicsModel, _content_key
 from tracking.errors import ERROR_SIZE, error_state_casadi
 from tracking.lqr import TrackingController
 
 Array = NDArray[np.float64]
 
 _RUNS: OrderedDict[tuple[object, ...], ca.Function] = OrderedDict()
-_LOCK = threading.Lock()
 _CACHED = 32
 # CVODES steps allowed per interval: a tracked run takes a handful; more means the
 # closed loop is blowing up, and the run should say so rather than grind on
@@ -47,11 +45,21 @@ def _run_function(
     times.  The integrator restarts at every sample (the gain and the interpolation
     kink there) without leaving compiled code."""
     key = (_content_key(model.vehicle, model.actuators), times, rtol, atol)
-    with _LOCK:
+    with CASADI_BUILD_LOCK:
         run = _RUNS.get(key)
         if run is not None:
             _RUNS.move_to_end(key)
             return run
+        run = _build_run(model, times, rtol, atol)
+        _RUNS[key] = run
+        if len(_RUNS) > _CACHED:
+            _RUNS.popitem(last=False)
+        return run
+
+
+def _build_run(
+    model: DynamicsModel, times: tuple[float, ...], rtol: float, atol: float
+) -> ca.Function:
     m = model.actuators.size
     x = ca.SX.sym("x", STATE_SIZE)
     t = ca.SX.sym("t")
@@ -82,12 +90,7 @@ def _run_function(
         "nonlinear_solver_iteration": "functional",
         "max_num_steps": MAX_STEPS,
     }
-    run = ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options)
-    with _LOCK:
-        _RUNS[key] = run
-        if len(_RUNS) > _CACHED:
-            _RUNS.popitem(last=False)
-    return run
+    return ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options)
 
 
 @dataclass(frozen=True)

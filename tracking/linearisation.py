@@ -19,21 +19,20 @@ for ``q = q_r (x) exp(eta / 2)``.  The first two rows follow from
 
 from __future__ import annotations
 
-import threading
 from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dynamics import STATE_SIZE, DynamicsModel, _content_key
+from models.dynamics import CASADI_BUILD_LOCK, STATE_SIZE, DynamicsModel, _content_key
 from tracking.errors import ERROR_SIZE
 
 Array = NDArray[np.float64]
 
-_JACOBIANS: OrderedDict[bytes, ca.Function] = OrderedDict()
-_LOCK = threading.Lock()
+_JACOBIANS: OrderedDict[bytes, tuple[ca.Function, ca.Function]] = OrderedDict()
 _CACHED = 32
+CHUNK = 256  # design points per mapped call (one map built per model, not per call)
 
 
 def _skew(v: ca.SX) -> ca.SX:
@@ -42,15 +41,24 @@ def _skew(v: ca.SX) -> ca.SX:
     )
 
 
-def _jacobian_function(model: DynamicsModel) -> ca.Function:
-    """``error_jacobians(x_ref[13], u_ref[m]) -> (A[12x12], B[12xm])``, cached on the
-    numbers the dynamics bake in."""
+def _jacobian_function(model: DynamicsModel) -> tuple[ca.Function, ca.Function]:
+    """``error_jacobians(x_ref[13], u_ref[m]) -> (A[12x12], B[12xm])`` and its map over
+    ``CHUNK`` points, cached on the numbers the dynamics bake in."""
     key = _content_key(model.vehicle, model.actuators)
-    with _LOCK:
-        function = _JACOBIANS.get(key)
-        if function is not None:
+    with CASADI_BUILD_LOCK:
+        functions = _JACOBIANS.get(key)
+        if functions is None:
+            function = _build_jacobian_function(model)
+            functions = (function, function.map(CHUNK))
+            _JACOBIANS[key] = functions
+            if len(_JACOBIANS) > _CACHED:
+                _JACOBIANS.popitem(last=False)
+        else:
             _JACOBIANS.move_to_end(key)
-            return function
+        return functions
+
+
+def _build_jacobian_function(model: DynamicsModel) -> ca.Function:
     m = model.actuators.size
     x = ca.SX.sym("x_ref", STATE_SIZE)
     u = ca.SX.sym("u_ref", m)
@@ -76,12 +84,7 @@ def _jacobian_function(model: DynamicsModel) -> ca.Function:
         ca.horzcat(ca.SX.zeros(6, 3), F_eta, F_xi),
     )
     B = ca.vertcat(ca.SX.zeros(6, m), F_u)
-    function = ca.Function("error_jacobians", [x, u], [ca.densify(A), ca.densify(B)])
-    with _LOCK:
-        _JACOBIANS[key] = function
-        if len(_JACOBIANS) > _CACHED:
-            _JACOBIANS.popitem(last=False)
-    return function
+    return ca.Function("error_jacobians", [x, u], [ca.densify(A), ca.densify(B)])
 
 
 def error_jacobians(
@@ -93,12 +96,20 @@ def error_jacobians(
     X = np.atleast_2d(np.asarray(x_ref, dtype=float))
     U = np.atleast_2d(np.asarray(u_ref, dtype=float))
     n, m = len(X), model.actuators.size
-    mapped = _jacobian_function(model).map(n)
-    A_flat, B_flat = mapped(X.T, U.T)
-    # casadi stacks the N results side by side, each column-major
-    A = np.asarray(A_flat).reshape(ERROR_SIZE, n, ERROR_SIZE).transpose(1, 0, 2)
-    B = np.asarray(B_flat).reshape(ERROR_SIZE, n, m).transpose(1, 0, 2)
-    return A, B
+    _, mapped = _jacobian_function(model)
+    chunks = -(-n // CHUNK)
+    # pad to whole chunks with the last point (its Jacobians are dropped again)
+    Xp = np.vstack([X, np.repeat(X[-1:], chunks * CHUNK - n, axis=0)])
+    Up = np.vstack([U, np.repeat(U[-1:], chunks * CHUNK - n, axis=0)])
+    A = np.empty((chunks * CHUNK, ERROR_SIZE, ERROR_SIZE))
+    B = np.empty((chunks * CHUNK, ERROR_SIZE, m))
+    for c in range(chunks):
+        rows = slice(c * CHUNK, (c + 1) * CHUNK)
+        A_flat, B_flat = mapped(Xp[rows].T, Up[rows].T)
+        # casadi stacks the results side by side, each column-major
+        A[rows] = np.asarray(A_flat).reshape(ERROR_SIZE, CHUNK, ERROR_SIZE).transpose(1, 0, 2)
+        B[rows] = np.asarray(B_flat).reshape(ERROR_SIZE, CHUNK, m).transpose(1, 0, 2)
+    return A[:n], B[:n]
 
 
 def zero_order_hold(A: Array, B: Array, h: ArrayLike) -> tuple[Array, Array]:

@@ -92,3 +92,22 @@ def test_a_fully_actuated_plan_in_the_ideal_fluid_is_flown() -> None:
     # measured 7e-5 m and 1e-5 rad after settling
     assert nominal.final_position_error_m < 1e-3
     assert nominal.final_attitude_error_rad < 1e-3
+
+
+def test_plans_in_threads_build_their_casadi_functions_safely() -> None:
+    """The service plans in threads; casadi's construction is not thread-safe (two
+    threads building at once aborted the process).  Distinct bounds make every thread
+    build its own functions at the same time."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    vehicle = remus100_paper()
+
+    def one(k: int) -> str:
+        bounds = [20.0 + k, 10.0 + k]
+        actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=bounds)
+        goal = _pose(15.0 + k, 0.0, 10.0, 0.0)
+        return plan_motion(vehicle, actuators, "viscous", START, goal, Limits(2, 0.5)).status
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        statuses = list(pool.map(one, range(8)))
+    assert statuses == ["planned"] * 8
