@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: serve test test-slow lint bench clean
+.PHONY: serve test test-slow lint bench clean coverage
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,8 +20,16 @@ lint: $(STAMP)
 	$(BIN)/ruff check models planning ocp missions service tests bench
 	$(BIN)/mypy
 
+# COV=1 (or `make coverage`) also reports line coverage (pytest-cov), solver processes
+# included, so that untested code shows.
+COV ?=
+PYTEST_COV = $(if $(COV),--cov --cov-report=term-missing:skip-covered --cov-report=xml,)
+
 test: lint
-	$(BIN)/python -m pytest -n 2 -q
+	$(BIN)/python -m pytest -n 2 -q $(PYTEST_COV)
+
+coverage: $(STAMP)
+	$(BIN)/python -m pytest -n 2 -q --cov --cov-report=term-missing:skip-covered --cov-report=xml
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q -m slow

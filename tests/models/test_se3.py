@@ -30,9 +30,9 @@ def rng() -> np.random.Generator:
 def test_hat_vee_round_trip_and_cross_product(rng: np.random.Generator) -> None:
     a, b = rng.standard_normal(3), rng.standard_normal(3)
     assert np.allclose(se3.hat(a) @ b, np.cross(a, b), atol=TOL)
-    assert np.allclose(se3.vee(se3.hat(a)), a, atol=0)
+    assert np.array_equal(se3.vee(se3.hat(a)), a)  # vee picks the entries hat placed
     xi = rng.standard_normal(6)
-    assert np.allclose(se3.se3_vee(se3.se3_hat(xi)), xi, atol=0)
+    assert np.array_equal(se3.se3_vee(se3.se3_hat(xi)), xi)
 
 
 def test_group_axioms(rng: np.random.Generator) -> None:
@@ -42,7 +42,7 @@ def test_group_axioms(rng: np.random.Generator) -> None:
         rhs = se3.se3_compose(g1, se3.se3_compose(g2, g3))
         assert np.allclose(lhs, rhs, atol=1e-11)
         assert np.allclose(se3.se3_compose(g1, se3.se3_inverse(g1)), np.eye(4), atol=TOL)
-        assert np.allclose(se3.se3_compose(np.eye(4), g1), g1, atol=0)
+        assert np.array_equal(se3.se3_compose(np.eye(4), g1), g1)  # 1 x + 0 y is x exactly
         R = g1[:3, :3]
         assert np.allclose(R.T @ R, np.eye(3), atol=TOL) and np.linalg.det(R) > 0
 

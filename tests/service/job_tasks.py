@@ -22,6 +22,11 @@ def domain_failure(request: dict[str, Any]) -> dict[str, Any]:
     raise DomainError("horizon_s", "the goal is not reachable in this horizon")
 
 
+def raises(request: dict[str, Any]) -> dict[str, Any]:
+    """A task that fails with an ordinary exception (a library bug)."""
+    raise RuntimeError("the solver tripped over its own feet")
+
+
 def crash(request: dict[str, Any]) -> dict[str, Any]:
     os._exit(3)
 
@@ -60,6 +65,7 @@ TASKS = {
         "echo",
         "sleep",
         "domain_failure",
+        "raises",
         "crash",
         "spin",
         "over_cpu_budget",

@@ -1,12 +1,14 @@
 """``/docs`` and ``/redoc`` render in headless Chromium with the network closed.
 
-Debian's ``chromium`` (installed by ``.ci/run``); skipped, with the reason, where it
-is missing.  Every host but the loopback is mapped to NOTFOUND, so a page that
-needed a CDN would render nothing.
+Debian's ``chromium`` (installed by ``.ci/run``).  Where it is missing the tests skip,
+with the reason, except under ``CI=true`` (``.ci/run`` sets it): there they fail, so CI
+cannot pass without the offline-docs check.  Every host but the loopback is mapped to
+NOTFOUND, so a page that needed a CDN would render nothing.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -17,13 +19,22 @@ from tests.service.live import LiveServer
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        CHROMIUM is None,
-        reason="Debian's chromium is not installed (.ci/run installs it: apt-get install chromium)",
-    ),
-]
+MISSING = "Debian's chromium is not installed (.ci/run installs it: apt-get install chromium)"
+
+pytestmark = [pytest.mark.browser]
+
+
+def browser_required() -> bool:
+    """Under CI a missing browser fails the tests (CI=true, as CI services and .ci/run set)."""
+    return os.environ.get("CI", "").strip().lower() in ("true", "1", "yes")
+
+
+@pytest.fixture(autouse=True)
+def chromium_present() -> None:
+    if CHROMIUM is None:
+        if browser_required():
+            pytest.fail(f"{MISSING}; CI=true, so the offline-docs check may not skip")
+        pytest.skip(MISSING)
 
 
 def render(url: str, profile: Path) -> str:

@@ -5,6 +5,8 @@ again by the next server."""
 from __future__ import annotations
 
 import copy
+import os
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -59,23 +61,43 @@ def test_plan_refine_restart_and_read_back(tmp_path: Path) -> None:
         assert httpx.get(f"{again.url}/healthz", timeout=5).json() == {"status": "ok"}
 
 
+def child_processes(pid: int) -> list[int]:
+    """The processes ``pid`` started (Linux: /proc/PID/task/TID/children)."""
+    children: list[int] = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        children += [int(c) for c in (task / "children").read_text().split()]
+    return children
+
+
 def test_a_job_running_when_the_server_dies_is_run_again(tmp_path: Path) -> None:
     db = tmp_path / "jobs.sqlite3"
     server = LiveServer(db, workers=1).start()
-    body = example(RefineRequest)  # a few seconds of solve, NLP built from scratch
+    body = example(RefineRequest)
     body["refine"]["intervals"] = 80
     try:
+        # a first, small job: once it has run, the solver process has imported its
+        # solvers and takes the next job at once
+        warm = copy.deepcopy(body)
+        warm["refine"].update(intervals=12)  # as in the test above: it succeeds
+        first = httpx.post(f"{server.url}/v1/refinements", json=warm, timeout=30)
+        done = wait_state(server.url + first.headers["location"], {"succeeded", "failed"})
+        assert done["state"] == "succeeded", done
+        # then the solver processes are frozen (SIGSTOP): the next job is handed over and
+        # recorded running, and cannot end before the crash, however fast the machine
+        assert server.process is not None
+        for child in child_processes(server.process.pid):
+            os.kill(child, signal.SIGSTOP)
         created = httpx.post(f"{server.url}/v1/refinements", json=body, timeout=30)
         assert created.status_code == 202
         location = created.headers["location"]
-        running = wait_state(server.url + location, {"running", "succeeded"}, 60, block_s=0)
-        assert running["state"] == "running", "the solve ended before the crash"
+        running = wait_state(server.url + location, {"running"}, 60, block_s=0)
+        assert running["state"] == "running"
     finally:
-        server.stop(kill=True)  # the server and its solver die mid-solve
+        server.stop(kill=True)  # the server and its (stopped) solvers die mid-solve
 
     with LiveServer(db, workers=1) as again:
         job = wait_state(again.url + location, {"succeeded", "failed"}, timeout_s=120)
         assert job["state"] == "succeeded", job
         assert job["attempts"] == 2  # run again after the crash
         ready = httpx.get(f"{again.url}/readyz", timeout=5).json()
-        assert ready["jobs"]["succeeded"] == 1
+        assert ready["jobs"]["succeeded"] == 2  # the small job and this one

@@ -9,7 +9,16 @@ from pathlib import Path
 import pytest
 
 from service.backends.embedded import EmbeddedBackend
-from service.jobs import CANCELLED, FAILED, QUEUED, RUNNING, SUCCEEDED, JobBackend, JobStore
+from service.jobs import (
+    CANCELLED,
+    FAILED,
+    QUEUED,
+    RUNNING,
+    SUCCEEDED,
+    Job,
+    JobBackend,
+    JobStore,
+)
 from tests.service.job_tasks import TASKS
 
 
@@ -86,16 +95,65 @@ def test_domain_errors_and_crashes_fail_the_job_with_the_reason(store: JobStore)
         manager.shutdown()
 
 
+def echo_pid(manager: JobBackend) -> int:
+    job = manager.submit("echo", {})
+    assert wait_until(manager, job.id) == SUCCEEDED
+    done = manager.get(job.id)
+    assert done is not None and done.result is not None
+    return int(done.result["pid"])
+
+
 def test_time_limit_kills_the_solve(store: JobStore) -> None:
     manager = manager_for(store, time_limit_s=0.5)
     try:
-        job = manager.submit("sleep", {"seconds": 30})
-        started = time.monotonic()
+        before = echo_pid(manager)
+        # an hour's sleep: it ends within wait_until's 30 s only if the limit kills it
+        job = manager.submit("sleep", {"seconds": 3600})
         assert wait_until(manager, job.id) == FAILED
-        assert time.monotonic() - started < 10
         failed = manager.get(job.id)
         assert failed is not None and failed.error is not None
         assert "time limit" in failed.error["detail"]
+        assert echo_pid(manager) != before  # the process that slept was replaced
+    finally:
+        manager.shutdown()
+
+
+def test_the_manager_survives_a_judge_an_observer_and_a_run_that_raise(
+    store: JobStore,
+) -> None:
+    observed: list[str] = []
+
+    def judge(kind: str, result: dict[str, object]) -> dict[str, object] | None:
+        if "echo" in result and result["echo"] == {"judge": "raise"}:
+            raise ValueError("the judge broke")
+        return None
+
+    def observer(job: Job, seconds: float) -> None:
+        observed.append(job.id)
+        if job.request == {"observer": "raise"}:
+            raise ValueError("the metrics broke")
+
+    manager = manager_for(store, judge=judge, on_finished=observer)
+    try:
+        judged = manager.submit("echo", {"judge": "raise"})
+        assert wait_until(manager, judged.id) == SUCCEEDED  # a result is never lost
+        done = manager.get(judged.id)
+        assert done is not None and done.result is not None
+        assert done.result["echo"] == {"judge": "raise"}
+
+        watched = manager.submit("echo", {"observer": "raise"})
+        assert wait_until(manager, watched.id) == SUCCEEDED
+
+        broken = manager.submit("raises", {})
+        assert wait_until(manager, broken.id) == FAILED
+        failed = manager.get(broken.id)
+        assert failed is not None and failed.error is not None
+        assert "RuntimeError" in failed.error["detail"]
+        assert "traceback" not in failed.error  # logged, not handed to the client
+
+        after = manager.submit("echo", {"n": 1})  # and the manager still runs jobs
+        assert wait_until(manager, after.id) == SUCCEEDED
+        assert observed == [judged.id, watched.id, broken.id, after.id]
     finally:
         manager.shutdown()
 
@@ -184,13 +242,13 @@ def test_synchronous_solves_in_processes_with_a_time_limit_that_kills() -> None:
         pool = SolvePool(1, solves=TASKS)
         pool.start()
         try:
-            assert (await pool.run("echo", {"n": 1}, timeout_s=30))["echo"] == {"n": 1}
-            started = time.monotonic()
-            with pytest.raises(LimitExceeded):
-                await pool.run("sleep", {"seconds": 60}, timeout_s=0.5)
-            assert time.monotonic() - started < 5
-            # the stuck process was replaced: the next solve runs at once
-            assert (await pool.run("echo", {"n": 2}, timeout_s=30))["echo"] == {"n": 2}
+            first = await pool.run("echo", {"n": 1}, timeout_s=30)
+            assert first["echo"] == {"n": 1}
+            with pytest.raises(LimitExceeded):  # an hour's sleep, stopped at 0.5 s
+                await pool.run("sleep", {"seconds": 3600}, timeout_s=0.5)
+            # the stuck process was replaced (another pid) and the next solve runs
+            second = await pool.run("echo", {"n": 2}, timeout_s=30)
+            assert second["echo"] == {"n": 2} and second["pid"] != first["pid"]
             with pytest.raises(DomainFailure) as failure:
                 await pool.run("domain_failure", {}, timeout_s=30)
             assert failure.value.field == "horizon_s"
