@@ -60,8 +60,25 @@ def test_drag_enters_with_the_sign_the_controls_must_supply() -> None:
     acc = con.connection_with_drag(v.metric, v.drag, V)
     # steady surge at 1.5 m/s needs thrust D1 u^2 = 3.9 * 2.25 N forward
     assert np.allclose(v.metric @ acc, [3.9 * 2.25, 0, 0, 0, 0, 0], rtol=1e-14)
-    # reversing V reverses the drag but not the geodesic part
+    # pure surge has no geodesic part (Omega x M nu = 0): reversing it reverses all
     assert np.allclose(con.connection_with_drag(v.metric, v.drag, -V), -acc)
+
+
+def test_reversing_v_reverses_the_drag_but_not_the_geodesic_part(
+    rng: np.random.Generator,
+) -> None:
+    """For a generic V the geodesic part is even in V (from Kirchhoff's equations, an
+    independent formula: nabla_V V = -V' of the free motion) and the drag part odd."""
+    v = remus100_paper()
+    for _ in range(20):
+        V = rng.standard_normal(6)
+        forward = con.connection_with_drag(v.metric, v.drag, V)
+        backward = con.connection_with_drag(v.metric, v.drag, -V)
+        geodesic = -kirchhoff_velocity_rate(v.metric, V)
+        drag = np.linalg.solve(v.metric, v.drag * V * np.abs(V))
+        assert np.linalg.norm(geodesic) > 1e-2 * np.linalg.norm(drag)  # both parts matter
+        assert np.allclose(forward, geodesic + drag, rtol=1e-12, atol=1e-12)
+        assert np.allclose(backward, geodesic - drag, rtol=1e-12, atol=1e-12)
 
 
 def test_drag_tensor_agrees_with_v_abs_v_on_its_orthant(rng: np.random.Generator) -> None:

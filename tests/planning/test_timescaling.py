@@ -61,10 +61,12 @@ def test_minimum_duration_meets_every_limit_and_binds_one(profile: str) -> None:
     xi = np.array([3.0, 0.5, 0.0, 0.0, 0.2, 0.4])
     alpha = np.array([2.0, -1.0])
     beta = np.array([0.5, 3.0])
-    for v_max, w_max, bounds in [
-        (0.5, 10.0, [np.inf, np.inf]),  # speed binds
-        (100.0, 0.05, [np.inf, np.inf]),  # angular rate binds
-        (100.0, 10.0, [0.01, 0.02]),  # a control bound binds
+    names = ["max_speed", "max_angular_rate", "max_controls[0]", "max_controls[1]"]
+    for v_max, w_max, bounds, expected in [
+        (0.5, 10.0, [np.inf, np.inf], "max_speed"),
+        (100.0, 0.05, [np.inf, np.inf], "max_angular_rate"),
+        # both inputs bounded; input 0 reaches its bound first
+        (100.0, 10.0, [0.01, 0.02], "max_controls[0]"),
     ]:
         T, binding = minimum_duration(
             profile,  # type: ignore[arg-type]
@@ -84,6 +86,8 @@ def test_minimum_duration_meets_every_limit_and_binds_one(profile: str) -> None:
         ]
         assert max(ratios) <= 1.0 + 1e-9
         assert max(ratios) == pytest.approx(1.0, rel=1e-6), binding
+        # the limit it names is the one at its bound, and the one the case sets up
+        assert binding == names[int(np.argmax(ratios))] == expected
 
 
 @pytest.mark.parametrize("profile", ["cubic", "quintic"])

@@ -90,11 +90,13 @@ def test_samples_are_bounded(settings: Settings) -> None:
         body = straight_plan()
         body["sample_dt_s"] = 0.001
         r = test_client.post("/v1/plans", json=body)
-        if r.status_code == 200:  # the grid, plus the segments' end points
-            plan = r.json()
-            assert len(plan["samples"]["t_s"]) <= 20 + len(plan["segments"]) + 1
-        else:
-            assert r.status_code == 422 and "sample" in r.json()["detail"]
+        # a finer step than max_samples allows is coarsened and reported, not refused
+        assert r.status_code == 200, r.text
+        plan = r.json()
+        total = plan["total_duration_s"]
+        assert plan["sample_dt_s"] == pytest.approx(total / (20 - 1), rel=1e-12)
+        # the grid, plus the segments' end points
+        assert len(plan["samples"]["t_s"]) <= 20 + len(plan["segments"]) + 1
 
 
 def test_plans_in_solver_processes(settings: Settings) -> None:

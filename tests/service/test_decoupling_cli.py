@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from service.cli import main
+from tests.oracles import kirchhoff_velocity_rate
 
 
 def run(
@@ -38,6 +39,19 @@ def test_surge_and_rudder_response(capsys, monkeypatch) -> None:  # type: ignore
     assert status == 0
     assert body["input_names"] == ["T1", "T5"] and len(body["input_fields"]) == 2
     assert sorted(f["kind"] for f in body["families"]) == ["ray", "ray", "subspace"]
+    # each member, checked independently: nabla~_V V = -V' of Kirchhoff's free motion
+    # plus G^-1 D V|V| lies in span Y (the paper's G and D, eq. 42)
+    G = np.diag([31.43, 66.0, 66.0, 0.0704, 4.88, 4.88])
+    D = np.array([3.9, 131.0, 131.0, 0.13, 188.0, 94.0])
+    basis, _ = np.linalg.qr(np.array(body["input_fields"]).T)
+    for family in body["families"]:
+        assert family["members"]
+        for V in map(np.asarray, family["members"]):
+            acceleration = -kirchhoff_velocity_rate(G, V) + np.linalg.solve(G, D * V * np.abs(V))
+            off = acceleration - basis @ (basis.T @ acceleration)
+            # measured 3.2e-16 and 5.6e-17 (3 members): bounds 10x, at rounding
+            assert np.linalg.norm(off) <= 3e-15 * max(np.linalg.norm(acceleration), 1.0)
+            assert np.linalg.norm(V - basis @ (basis.T @ V)) <= 6e-16  # V in span Y
     surge, paper_turn = body["candidates"]
     assert surge["in_span"] and surge["decoupling"] and surge["residual"] == 0.0
     assert not paper_turn["in_span"] and not paper_turn["decoupling"]
@@ -61,8 +75,23 @@ def test_vehicle_parameters_full_metric_and_explicit_fields(capsys, monkeypatch)
         monkeypatch,
     )
     assert status == 0 and body["input_names"] == ["prop", "rudder"]
-    for family in body["families"]:
-        assert family["members"]
+    # the coupled metric leaves no decoupling field in span Y: no family at all
+    assert body["families"] == []
+    assert body["lie_algebra_dimension"] == 0
+    # independently (Kirchhoff's equations: nabla_V V = -V' of the free motion), every
+    # direction V of span Y has nabla_V V well outside span Y; the least relative part
+    # outside is 0.707 (at V = e_u), measured over 721 directions
+    G = np.asarray(metric)
+    Y = np.array(body["input_fields"]).T
+    basis, _ = np.linalg.qr(Y)
+    outside = []
+    for angle in np.linspace(0.0, np.pi, 721):
+        V = np.cos(angle) * Y[:, 0] / np.linalg.norm(Y[:, 0])
+        V = V + np.sin(angle) * Y[:, 1] / np.linalg.norm(Y[:, 1])
+        acceleration = -kirchhoff_velocity_rate(G, V)
+        off = acceleration - basis @ (basis.T @ acceleration)
+        outside.append(np.linalg.norm(off) / np.linalg.norm(acceleration))
+    assert min(outside) > 0.5
 
 
 @pytest.mark.parametrize(
