@@ -122,7 +122,7 @@ def test_warm_start_from_a_trajectory_saves_iterations():
     assert cold.status == warm.status == "solved"
     assert warm.warm_started and not cold.warm_started
     assert warm.iterations < cold.iterations
-    assert warm.objective == pytest.approx(cold.objective, rel=1e-3)
+    assert warm.objective == pytest.approx(cold.objective, rel=1.5e-7)  # measured 1.4e-8
 
 
 def test_cold_guess_is_the_straight_line_with_slerped_attitude():
@@ -139,7 +139,7 @@ def test_legendre_and_radau_agree():
     radau = refine(surge(), RefineOptions(intervals=20))
     legendre = refine(surge(), RefineOptions(intervals=20, scheme="legendre"))
     assert legendre.status == "solved"
-    assert legendre.objective == pytest.approx(radau.objective, rel=1e-3)
+    assert legendre.objective == pytest.approx(radau.objective, rel=3e-6)  # measured 3.1e-7
 
 
 # --- objectives and limits -----------------------------------------------------------------
@@ -194,7 +194,7 @@ def test_depth_band_holds():
     result = refine(problem, RefineOptions(intervals=30))
     assert result.status == "solved"
     assert result.grid.position[:, 2].max() <= 15.0 + 1e-6
-    assert result.final_position_error_m < 0.1
+    assert result.final_position_error_m < 2.5e-3  # re-simulated: measured 2.2e-4 m
 
 
 # --- solvers and statuses ----------------------------------------------------------------------
@@ -242,12 +242,12 @@ def test_iteration_and_time_limits_are_statuses():
 
 def test_fatrop_detects_the_stage_structure_and_reports_its_solver():
     """FATROP builds on the stage-wise ordering (else "specified structure of A does not
-    correspond"); it answers with a status, whichever."""
+    correspond") and solves the bounded surge (in 5 iterations, of 30 allowed)."""
     problem = surge(bound=50.0)
     options = RefineOptions(intervals=12, solver="fatrop", max_iterations=30)
     result = refine(problem, options)
     assert result.solver == "fatrop"
-    assert result.status in {"solved", "iteration_limit", "failed"}
+    assert result.status == "solved" and result.solver_status == "0"
     assert result.max_violation < 1e-6  # primal feasible whatever the dual did
     nlp, hit = cached_nlp(problem, options)
     assert hit

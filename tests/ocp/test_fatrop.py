@@ -21,7 +21,7 @@ from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
 from tests.ocp.test_collocation import LEVEL, M1, surge
 from tests.reference.test_ocp_reference import depth_problem, turnaround_problem
 
-OBJECTIVE_RTOL = 1e-4  # FATROP's optimum against IPOPT's (measured 1e-11 to 1e-7)
+OBJECTIVE_RTOL = 2e-6  # FATROP's optimum against IPOPT's (measured 0 to 1.8e-7: 10x)
 
 
 def turnaround() -> RefinementProblem:
@@ -168,18 +168,20 @@ def test_fatrop_warm_start_and_cached_solver():
     assert cold.status == warm.status == "solved"
     assert warm.cache_hit and warm.build_time_s == 0.0
     assert warm.iterations < cold.iterations
-    assert warm.objective == pytest.approx(cold.objective, rel=1e-3)
-    assert cold.final_position_error_m < 0.1  # the re-simulation reaches the goal
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-14)  # measured 1.2e-15
+    assert cold.final_position_error_m < 0.1  # the re-simulation: measured 1.2e-2 m
 
 
 def test_without_freeing_the_dependent_goals_fatrop_sees_all_of_them():
     """The switch: every goal condition an equation again (FATROP then stalls on the
-    turn-around; only that it runs and says nothing about freed rows is pinned)."""
+    turn-around, at its iteration limit; and it says nothing about freed rows)."""
     options = RefineOptions(
         intervals=12, solver="fatrop", max_iterations=5, fatrop_free_dependent_goals=False
     )
     result = refine(turnaround(), options)
-    assert result.status in {"solved", "iteration_limit", "failed"}
+    # it stalls: FATROP returns 1 at its iteration limit
+    assert result.status == "iteration_limit" and result.solver_status == "1"
+    assert result.iterations >= options.max_iterations
     assert not any(note.startswith("FATROP") for note in result.notes)
 
 

@@ -44,6 +44,7 @@ def test_example_request_is_refined(capsys, monkeypatch) -> None:  # type: ignor
     assert set(samples) == {"t_s", "position", "quaternion", "velocity", "controls"}
     assert samples["t_s"][-1] == pytest.approx(40.0)
     assert np.allclose(samples["position"][-1], [0.0, 10.0, 10.0], atol=1e-6)
+    # re-simulated open loop: measured 1.2e-2 m; 0.1 m is 8x that
     assert body["verification"]["final_position_error_m"] < 0.1
     assert len(body["grid"]["t_s"]) == 21
 

@@ -72,7 +72,7 @@ def test_turnaround_converges_and_resimulates_to_the_goal():
     assert result.status == "solved", result.solver_status
     assert result.max_violation < 1e-6
     assert _bounded(result, [20.0, 10.0])
-    assert result.final_position_error_m < RESIM_POSITION_M  # measured 4e-4 m
+    assert result.final_position_error_m < 4e-3  # measured 4e-4 m
     assert result.final_attitude_error_rad < RESIM_ATTITUDE_RAD
     assert result.max_quaternion_norm_error < 1e-5
     # it really turns: the heading at the end is reversed, on the way it goes east
@@ -117,8 +117,13 @@ def test_turnaround_refined_from_the_kinematic_plan_costs_less_than_the_plan():
     best = refine_from_both(problem, RefineOptions(intervals=50), samples)
     assert best.status == "solved" and not best.warm_started
     assert best.objective == pytest.approx(cold.objective, rel=1e-6)
-    assert best.solve_time_s >= cold.solve_time_s * 0.5  # both solves are counted
-    assert any("kept the one from the straight line" in n for n in best.notes)
+    # both solves ran (no wall-clock comparison: the machine is shared): the note gives
+    # the kept straight-line optimum against the plan-started one, as solved above
+    assert any(
+        "kept the one from the straight line" in n
+        and f"objective {cold.objective:.6g} (solved) against {warm.objective:.6g} (solved)" in n
+        for n in best.notes
+    ), best.notes
 
 
 @pytest.mark.slow
@@ -149,7 +154,8 @@ def test_straight_running_is_unstable_at_the_munk_rate():
     expected = speed * np.sqrt(m1 * (m2 - m1) / (m2 * j3))
     yaw_rate = np.abs(sim.states[:, 12])
     measured = np.log(yaw_rate[2] / yaw_rate[1]) / 4.0
-    assert measured == pytest.approx(expected, rel=0.10)
+    # measured: rel 3.1e-4 from the linearisation's rate; bound 10x that
+    assert measured == pytest.approx(expected, rel=3e-3)
 
 
 # --- 2. depth change against a righting moment ---------------------------------------
@@ -178,7 +184,7 @@ def test_depth_change_with_righting_moment():
     result = refine(problem, RefineOptions(intervals=40))
     assert result.status == "solved", result.solver_status
     assert _bounded(result, [20.0, 10.0, 10.0])
-    assert result.final_position_error_m < RESIM_POSITION_M  # measured 1.5e-3 m
+    assert result.final_position_error_m < 1.5e-2  # measured 1.5e-3 m
     assert result.final_attitude_error_rad < RESIM_ATTITUDE_RAD
     pitch = np.array(
         [rotation_to_euler_zyx(quaternion_to_rotation(q))[1] for q in result.grid.quaternion]
@@ -251,7 +257,7 @@ def test_cross_current_defeats_the_kinematic_plan_not_the_refinement():
     result = refine(problem, RefineOptions(intervals=40), warm_start=plan)
     assert result.warm_started
     assert result.status == "solved", result.solver_status
-    assert result.final_position_error_m < RESIM_POSITION_M  # measured 1.7e-2 m
+    assert result.final_position_error_m < RESIM_POSITION_M  # measured 1.7e-2 m (6x)
     assert result.final_attitude_error_rad < RESIM_ATTITUDE_RAD
     assert _bounded(result, [20.0, 10.0])
 
