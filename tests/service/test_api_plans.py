@@ -98,13 +98,15 @@ def test_samples_are_bounded(settings: Settings) -> None:
         body = straight_plan()
         body["sample_dt_s"] = 0.001
         r = test_client.post("/v1/plans", json=body)
+        # a finer step than max_samples allows is coarsened and reported, not refused
         assert r.status_code == 200, r.text
-        # the grid is coarsened to the bound (plus the segments' end points), and the
-        # client flies that coarse reference: 20 samples over 15 s are 2.7 cm off at the
-        # reference's end (measured 0.027 m) and settle to 6 mm within 2 s at rest
         plan = r.json()
+        total = plan["total_duration_s"]
+        assert plan["sample_dt_s"] == pytest.approx(total / (20 - 1), rel=1e-12)
+        # the grid, plus the segments' end points
         assert len(plan["samples"]["t_s"]) <= 20 + len(plan["segments"]) + 1
-        assert plan["sample_dt_s"] > 0.5
+        # the client flies that coarse reference: 20 samples over 15 s are 2.7 cm off at
+        # the reference's end (measured 0.027 m) and settle to 6 mm within 2 s at rest
         nominal = plan["verification"]["closed_loop"]["cases"][0]
         assert 0.01 < nominal["end_position_error_m"] < 0.1
         assert nominal["final_position_error_m"] < 0.01
