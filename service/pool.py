@@ -90,8 +90,10 @@ class SolvePool:
             if slot.process is None or not slot.process.is_alive():
                 slot.restart()
             if not slot.wait_ready(timeout_s if timeout_s is not None else 120.0):
+                # still starting (it replaces one stopped at its time limit): no solver
+                # was free in time, which is not this request's fault
                 slot.restart()
-                return "died", None
+                return "busy", None
             assert slot.conn is not None
             slot.conn.send((name, request, options))
             if not slot.conn.poll(timeout_s):
@@ -146,6 +148,11 @@ class SolvePool:
             raise LimitExceeded(
                 f"the solve exceeded the time limit of {timeout_s:g} s; "
                 "ask for a smaller problem (segment_budget, samples, legs)"
+            )
+        if outcome == "busy":
+            raise TooManyJobs(
+                f"no solver process was ready within {timeout_s:g} s (one was restarting); "
+                "retry later"
             )
         if outcome == "died":
             logger.error("solver process died", extra={"solve": name, "exit_code": payload})

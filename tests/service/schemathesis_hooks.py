@@ -24,7 +24,12 @@ from schemathesis.specs.openapi import checks as openapi_checks
 # service/routers/plans.py); /problems/validation-error and /problems/solve-failed are
 # not among them.
 DOMAIN_PROBLEM_TYPES = frozenset(
-    {"/problems/domain-error", "/problems/unreachable-goal", "/problems/limit-exceeded"}
+    {
+        "/problems/domain-error",
+        "/problems/unreachable-goal",
+        "/problems/unflyable-plan",
+        "/problems/limit-exceeded",
+    }
 )
 
 _builtin_positive_data_acceptance = openapi_checks.positive_data_acceptance
