@@ -53,26 +53,36 @@ async def compute_plan(
         metrics.observe_solve("plan", status, time.perf_counter() - started)
 
 
+# status -> (title, detail when the plan gives no reason, problem type, field)
+_NOT_PLANNED = {
+    "unflyable": (
+        "Plan cannot be flown",
+        "the closed loop does not reach the goal",
+        "/problems/unflyable-plan",
+        "body.tracking",
+    ),
+    "unreachable": (
+        "Unreachable goal",
+        "the decoupling fields cannot reach the goal",
+        "/problems/unreachable-goal",
+        "body.goal",
+    ),
+}
+
+
 def unreachable(http_request: Request, result: dict[str, Any]) -> Response:
     """The 422 problem of a plan that is not ``planned``: an unreachable goal, or an
     exact plan that even the closed loop cannot fly (``unflyable``)."""
-    if result.get("status") == "unflyable":
-        return problem_response(
-            http_request,
-            422,
-            "Plan cannot be flown",
-            str(result.get("reason") or "the closed loop does not reach the goal"),
-            type_="/problems/unflyable-plan",
-            field="body.tracking",
-            extensions={"plan": result},
-        )
+    title, default, type_, field = _NOT_PLANNED.get(
+        str(result.get("status")), _NOT_PLANNED["unreachable"]
+    )
     return problem_response(
         http_request,
         422,
-        "Unreachable goal",
-        str(result.get("reason") or "the decoupling fields cannot reach the goal"),
-        type_="/problems/unreachable-goal",
-        field="body.goal",
+        title,
+        str(result.get("reason") or default),
+        type_=type_,
+        field=field,
         extensions={"plan": result},
     )
 
