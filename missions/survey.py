@@ -42,15 +42,9 @@ from models.actuators import ActuatorSet, torpedo_inputs
 from models.decoupling import analyse_decoupling, check_candidate
 from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
 from models.vehicle import ModelError, Vehicle, remus100_paper
-from planning.planner import (
-    Fluid,
-    Limits,
-    Plan,
-    TrackingOptions,
-    assemble_plan,
-    plan_motion,
-)
+from planning.planner import Fluid, Limits, Plan, assemble_plan, plan_motion
 from planning.timescaling import Profile
+from tracking import TrackingOptions
 
 Array = NDArray[np.float64]
 Side = Literal["starboard", "port"]
