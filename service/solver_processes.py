@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing
+import threading
 import traceback
 from collections.abc import Callable, Mapping
 from multiprocessing.connection import Connection
@@ -106,6 +107,10 @@ class Slot:
         self.process: multiprocessing.process.BaseProcess | None = None
         self.conn: Connection | None = None
         self._ready = False
+        # kill() runs from the thread serving a request (a time limit) and from the
+        # shutdown: only one of them may close the pipe (a second os.close of the same
+        # descriptor failed with EBADF, or could close a reused one)
+        self._lock = threading.Lock()
         self.start()
 
     def start(self) -> None:
@@ -136,13 +141,15 @@ class Slot:
         return self.process is not None and self.process.is_alive()
 
     def kill(self) -> None:
-        if self.process is not None and self.process.is_alive():
-            self.process.kill()
-        if self.process is not None:
-            self.process.join(timeout=5)
-        if self.conn is not None:
-            self.conn.close()
-        self.process, self.conn = None, None
+        with self._lock:
+            process, conn = self.process, self.conn
+            self.process, self.conn = None, None
+        if process is not None and process.is_alive():
+            process.kill()
+        if process is not None:
+            process.join(timeout=5)
+        if conn is not None:
+            conn.close()
 
     def restart(self) -> None:
         self.kill()
