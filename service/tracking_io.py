@@ -59,8 +59,12 @@ def tracking_out(controller: TrackingController | None, include_gains: bool) -> 
 
 
 def closed_loop_out(
-    verification: TrackingVerification | None, controller: TrackingController | None
+    verification: TrackingVerification | None,
+    controller: TrackingController | None,
+    positions: bool = True,
 ) -> ClosedLoopOut | None:
+    """The closed-loop figures; ``positions`` adds the nominal flight's positions (a
+    survey leaves them out unless it carries samples: thousands of legs)."""
     if verification is None or controller is None:
         return None
     return ClosedLoopOut(
@@ -87,7 +91,7 @@ def closed_loop_out(
         ],
         nominal_position=(
             verification.nominal.states[: len(controller.reference.t_s), 0:3].tolist()
-            if verification.nominal.success
+            if positions and verification.nominal.success
             else []
         ),
         design_s=verification.timings_s.get("design", 0.0),

@@ -69,9 +69,11 @@ def verification_out(
     v: Verification | None,
     tracked: TrackingVerification | None = None,
     controller: TrackingController | None = None,
+    *,
+    positions: bool = True,
 ) -> VerificationOut | None:
     """The open-loop replay and the closed-loop cases of a plan, a survey leg or a
-    refinement, as the schema gives them."""
+    refinement, as the schema gives them (``positions``: with the nominal flight's)."""
     if v is None and tracked is None:
         return None
     return VerificationOut(
@@ -79,7 +81,7 @@ def verification_out(
         final_attitude_error_rad=None if v is None else finite_or_none(v.final_attitude_error_rad),
         max_deviation_m=None if v is None else finite_or_none(v.max_deviation_m),
         final_speed_mps=None if v is None else finite_or_none(v.final_speed_mps),
-        closed_loop=closed_loop_out(tracked, controller),
+        closed_loop=closed_loop_out(tracked, controller, positions),
     )
 
 

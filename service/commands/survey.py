@@ -148,7 +148,9 @@ def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> Survey
                 start=pose_out(p.start_pose),
                 goal=pose_out(p.goal_pose),
                 segments=[segment_out(s) for s in p.segments],
-                verification=verification_out(v, p.tracking_verification, p.tracking),
+                verification=verification_out(
+                    v, p.tracking_verification, p.tracking, positions=gains
+                ),
                 samples=samples_out(p.samples) if gains else None,
                 tracking=tracking_out(p.tracking, True) if gains else None,
             )

@@ -150,4 +150,6 @@ def test_thousands_of_legs_within_the_response_bound() -> None:
     # congruent legs are planned once: one transect and two mirror-image turns
     assert len({round(leg.duration_s, 9) for leg in answer.legs}) <= 3
     per_leg = len(answer.model_dump_json()) / len(answer.legs)
-    assert per_leg < 2500  # measured 1648 bytes: the limit bounds a response near 10 MB
+    # measured 3071 bytes with each leg's closed-loop figures (1648 before them, issue 11):
+    # the leg limit bounds a response near 12 MB
+    assert per_leg < 4000
