@@ -109,8 +109,10 @@ class SurveyArea:
 
     @property
     def lane_count(self) -> int:
-        """The fewest lanes, from edge to edge, no further apart than the spacing."""
-        return int(math.ceil(self.width_m / self.spacing_m - 1e-9)) + 1
+        """The fewest lanes, from edge to edge, no further apart than the spacing: at
+        least two, one on each edge, however narrow the area is against the spacing
+        (the ceiling below is 0 once the width is under 1e-9 spacings)."""
+        return max(2, int(math.ceil(self.width_m / self.spacing_m - 1e-9)) + 1)
 
     @property
     def lane_offset_m(self) -> float:

@@ -429,9 +429,16 @@ def _build_system(vehicle: Vehicle, fields: Array, drag: Array | None) -> _Syste
 
 def _sign_rows(system: _System, basis: Array, signs: dict[int, int]) -> list[tuple[int, Array]]:
     """Sign constraints ``s_i V_i >= 0`` as rows in the coordinates of ``basis`` (m x r),
-    for the relevant components that vary on it."""
+    for the relevant components that vary on it and have a sign in ``signs``.
+
+    A sector's conditions leave out the components its face holds at zero (the implicit
+    equalities of :func:`_polyhedral_face`): on the face's basis their rows are rounding
+    (at most 3.6e-13 for the thrusters of 1e6 N at 1 km that schemathesis found, whose
+    lookup here raised a KeyError), not constraints."""
     rows = []
     for i in system.relevant:
+        if i not in signs:
+            continue
         row = signs[i] * (system.span[i] @ basis)
         if np.abs(row).max() > 1e-12:
             rows.append((i, row))

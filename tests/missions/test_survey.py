@@ -52,6 +52,17 @@ def test_direct_spacing_heading_and_port_side() -> None:
     np.testing.assert_allclose(start[:3, 3], [30.0, 105.0, 3.0], atol=1e-9)
 
 
+@pytest.mark.parametrize("width", [1e-12, 2.75e-270, 10.0])
+def test_an_area_narrower_than_the_spacing_has_a_lane_on_each_edge(width: float) -> None:
+    # found by schemathesis: a width under 1e-9 spacings gave one lane and a division by
+    # zero in the lane offset
+    area = SurveyArea((0.0, 0.0, 5.0), 0.0, 100.0, width, lane_spacing_m=50.0)
+    assert area.lane_count == 2
+    assert area.lane_offset_m == width
+    (a0, _), (a1, _) = area.lane_poses()
+    assert a1[1, 3] - a0[1, 3] == width  # the second lane on the far (starboard) edge
+
+
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [

@@ -133,6 +133,27 @@ def test_random_thrusters_on_a_full_metric(seed: int) -> None:
         assert_complete(v, actuators, fluid, result, rng)
 
 
+def test_sectors_on_extreme_thrusters_exact_and_complete() -> None:
+    # schemathesis's case (remus100-paper, three thrusters of 1e6 N up to 1 km off the
+    # origin): sectors whose faces hold a component at zero raised a KeyError
+    rng = np.random.default_rng(7)
+    v = remus100_paper()
+    thrusters = [
+        act.Thruster("a", (798.6144902426465, 0.0, 0.0), (1e6, -958208.457416311, 0.0)),
+        act.Thruster(
+            "b", (-2.00001, -961.2859012961343, 0.0), (710363.1964043092, 0.0, -110076.4042642013)
+        ),
+        act.Thruster(
+            "c", (680.931757912123, 480.02198605845047, -1e-246), (0.0, -979909.8350068136, 0.0)
+        ),
+    ]
+    actuators = act.from_thrusters(v, thrusters)
+    result = analyse_decoupling(v, actuators, "viscous")
+    assert any(f.kind == "ray" and f.sign_conditions for f in result.families)
+    assert_exact(v, actuators, "viscous", result, rng)
+    assert_complete(v, actuators, "viscous", result, rng)
+
+
 def test_six_inputs_everything_decouples() -> None:
     v = remus100_paper()
     result = analyse_decoupling(v, act.coordinate_inputs(v, range(1, 7)), "viscous")
