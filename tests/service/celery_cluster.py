@@ -21,13 +21,14 @@ import pytest
 import redis
 
 from service.backends.celery_app import worker_key
+from tests.ci import in_ci
 from tests.service.live import REPO, free_port
 
 REDIS_SERVER = shutil.which("redis-server")
 # Skipped where redis-server is missing, except in CI (CI=true), where .ci/run installs
 # it: there a missing Redis fails the tests instead of hiding them.
 needs_redis = pytest.mark.skipif(
-    REDIS_SERVER is None and not os.environ.get("CI"),
+    REDIS_SERVER is None and not in_ci(),
     reason="redis-server is not installed (apt-get install redis-server)",
 )
 # The job kinds of the tests' workers (tests.service.job_tasks) beside the real ones.
@@ -47,7 +48,8 @@ class RedisServer:
         return f"redis://127.0.0.1:{self.port}/0"
 
     def start(self) -> RedisServer:
-        assert REDIS_SERVER is not None
+        if REDIS_SERVER is None:  # only reached under CI=true (needs_redis skips elsewhere)
+            pytest.fail("redis-server is not installed; CI=true, so the Celery tests may not skip")
         self.workdir.mkdir(parents=True, exist_ok=True)
         log = open(self.workdir / "redis.log", "ab")  # noqa: SIM115 - closed below
         self.process = subprocess.Popen(

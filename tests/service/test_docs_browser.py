@@ -8,13 +8,13 @@ NOTFOUND, so a page that needed a CDN would render nothing.
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 
+from tests.ci import in_ci
 from tests.service.live import LiveServer
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -24,15 +24,10 @@ MISSING = "Debian's chromium is not installed (.ci/run installs it: apt-get inst
 pytestmark = [pytest.mark.browser]
 
 
-def browser_required() -> bool:
-    """Under CI a missing browser fails the tests (CI=true, as CI services and .ci/run set)."""
-    return os.environ.get("CI", "").strip().lower() in ("true", "1", "yes")
-
-
 @pytest.fixture(autouse=True)
 def chromium_present() -> None:
     if CHROMIUM is None:
-        if browser_required():
+        if in_ci():  # a missing browser fails under CI
             pytest.fail(f"{MISSING}; CI=true, so the offline-docs check may not skip")
         pytest.skip(MISSING)
 

@@ -63,7 +63,7 @@ _CONFIG = SchemathesisConfig.from_dict(
             {
                 "include-path-regex": "^/v1/(plans|missions|exports|refinements)",
                 "generation": {"max-examples": EXAMPLES_PER_SOLVE},
-            }
+            },
         ],
     }
 )
