@@ -13,7 +13,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     AUVPLAN_HOST=0.0.0.0 \
     AUVPLAN_PORT=8000 \
     AUVPLAN_DB_PATH=/data/jobs.sqlite3 \
-    AUVPLAN_WORKERS=2
+    AUVPLAN_WORKERS=2 \
+    NUMBA_CACHE_DIR=/app/.numba-cache
 
 RUN groupadd --system --gid 10001 auvplan \
     && useradd --system --uid 10001 --gid auvplan --home-dir /app --shell /usr/sbin/nologin auvplan \
@@ -28,7 +29,11 @@ COPY planning ./planning
 COPY ocp ./ocp
 COPY missions ./missions
 COPY service ./service
-RUN pip install --no-cache-dir .
+# the tracking kernels compiled at build time into a cache the service may rewrite
+# (numba recompiles where the CPU differs from the build machine's)
+RUN pip install --no-cache-dir . \
+    && python -c "import tracking.kernels as k; k.warm_up()" \
+    && chown -R auvplan:auvplan /app/.numba-cache
 
 USER 10001:10001
 VOLUME ["/data"]

@@ -206,25 +206,25 @@ def design_grid(sample_times: ArrayLike, max_step_s: float) -> Array:
     """The sample times and evenly spaced points between them, no step above
     ``max_step_s``."""
     ts = np.asarray(sample_times, dtype=float)
-    pieces = [ts[:1]]
-    for a, b in zip(ts[:-1], ts[1:], strict=True):
-        n = max(1, int(np.ceil((b - a) / max_step_s - 1e-9)))
-        pieces.append(a + (b - a) * np.arange(1, n + 1) / n)
-    return np.concatenate(pieces)
+    if len(ts) < 2:
+        return ts.copy()
+    gaps = np.diff(ts)
+    counts = np.maximum(1, np.ceil(gaps / max_step_s - 1e-9).astype(np.intp))
+    # each interval's points a + (b - a) j / n, j = 1..n, all intervals at once
+    owner = np.repeat(np.arange(len(gaps)), counts)
+    j = np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+    inner = ts[owner] + gaps[owner] * j / counts[owner]
+    inner[np.cumsum(counts) - 1] = ts[1:]  # each interval ends on its sample exactly
+    return np.concatenate([ts[:1], inner])
 
 
 def compress_gains(gains: Array, change: float) -> NDArray[np.intp]:
     """Indices of the design points kept as gain times: the first, and each whose gain
     differs from the last kept one by more than ``change`` (relative, Frobenius)."""
-    keep = [0]
-    last = gains[0]
-    last_norm = float(np.linalg.norm(last))
-    for j in range(1, len(gains)):
-        if float(np.linalg.norm(gains[j] - last)) > change * max(last_norm, 1e-12):
-            keep.append(j)
-            last = gains[j]
-            last_norm = float(np.linalg.norm(last))
-    return np.asarray(keep, dtype=np.intp)
+    from tracking.kernels import compress_gains_compiled
+
+    flat = np.ascontiguousarray(gains.reshape(len(gains), -1), dtype=float)
+    return np.asarray(compress_gains_compiled(flat, float(change)), dtype=np.intp)
 
 
 def reachable_subspace(A: Array, B: Array, points: int = 200, rtol: float = 1e-6) -> Array:
@@ -293,7 +293,32 @@ def riccati_sweep(
     """Gains ``K (N, m, n)`` of the discrete finite-horizon LQR over the steps
     ``(Phi_k, Gamma_k, h_k)`` from the terminal cost-to-go ``terminal`` (n x n), and the
     cost-to-go ``P_0``, swept backwards; ``Q`` is the state weight's diagonal or the
-    matrix, ``R`` the control weight's diagonal (both per second)."""
+    matrix, ``R`` the control weight's diagonal (both per second).
+
+    The recursion of :func:`riccati_sweep_numpy`, compiled
+    (:mod:`tracking.kernels`, imported on the first call: numba's import and
+    cache load cost a process about 0.8 s once)."""
+    from tracking.kernels import riccati_sweep_compiled
+
+    n = Phi.shape[1]
+    Qm = np.diag(Q) if np.ndim(Q) == 1 else np.asarray(Q)
+    c = np.ascontiguousarray
+    gains, P = riccati_sweep_compiled(
+        c(Phi, dtype=float),
+        c(Gamma, dtype=float),
+        c(h, dtype=float),
+        c(np.broadcast_to(Qm, (n, n)), dtype=float),
+        c(R, dtype=float),
+        c(terminal, dtype=float),
+    )
+    return np.asarray(gains), np.asarray(P)
+
+
+def riccati_sweep_numpy(
+    Phi: Array, Gamma: Array, h: Array, Q: Array, R: Array, terminal: Array
+) -> tuple[Array, Array]:
+    """:func:`riccati_sweep` as a plain numpy loop: its definition, and the reference
+    the compiled kernel is tested against (about 25 times slower)."""
     n_steps, n, m = Gamma.shape
     gains = np.empty((n_steps, m, n))
     P = np.array(terminal, dtype=float)

@@ -11,7 +11,7 @@ from models.actuators import coordinate_inputs, torpedo_inputs
 from models.plant import Plant
 from models.vehicle import remus100_paper, remus100_righting
 from tracking.errors import error_state, state_from_error
-from tracking.linearisation import error_jacobians, zero_order_hold
+from tracking.linearisation import error_jacobians, zero_order_hold, zero_order_hold_numpy
 
 
 def _plants() -> list[Plant]:
@@ -91,6 +91,14 @@ def test_zero_order_hold_is_the_matrix_exponential() -> None:
     B = rng.normal(size=(7, 12, 2))
     h = np.array([1e-9, 0.01, 0.05, 0.1, 0.5, 1.0, 2.0])
     Phi, Gamma = zero_order_hold(A, B, h)
+    # the compiled kernel (each step its own scaling) and the batched numpy form (one
+    # scaling for all): the same polynomial, to rounding (measured 1e-14 to 9e-14)
+    Phi_np, Gamma_np = zero_order_hold_numpy(A, B, h)
+    for k in range(len(h)):
+        np.testing.assert_allclose(Phi[k], Phi_np[k], rtol=0, atol=1e-10 * np.abs(Phi_np[k]).max())
+        np.testing.assert_allclose(
+            Gamma[k], Gamma_np[k], rtol=0, atol=1e-10 * np.abs(Gamma_np[k]).max()
+        )
     for k in range(len(h)):
         M = np.zeros((14, 14))
         M[:12, :12], M[:12, 12:] = A[k], B[k]

@@ -12,7 +12,15 @@ from models.actuators import coordinate_inputs, torpedo_inputs
 from models.plant import Plant
 from models.vehicle import remus100_paper
 from tracking.linearisation import error_jacobians, zero_order_hold
-from tracking.lqr import TrackingWeights, hold_cost, reachable_subspace, riccati_sweep
+from tracking.lqr import (
+    TrackingWeights,
+    compress_gains,
+    design_grid,
+    hold_cost,
+    reachable_subspace,
+    riccati_sweep,
+    riccati_sweep_numpy,
+)
 
 H = 0.05  # s
 
@@ -135,3 +143,52 @@ def test_uncontrolled_pitching_of_a_planar_torpedo_grows_at_the_munk_rate() -> N
     assert controller.uncontrolled_dimension == 6  # depth, roll, pitch and their rates
     expected = U * np.sqrt(m1 * (m3 - m1) / (m3 * j2))
     assert controller.uncontrolled_growth_per_s == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize(("n", "m"), [(12, 6), (10, 2), (6, 1), (8, 3)])
+def test_compiled_sweep_is_the_numpy_recursion(n: int, m: int) -> None:
+    # random time-varying steps, some unstable (|eig| up to about 1.3): the compiled
+    # kernel and the plain numpy loop do the same arithmetic in another order; measured
+    # 3e-15 relative on the gains
+    rng = np.random.default_rng(10 * n + m)
+    steps = 300
+    Phi = np.eye(n) + 0.1 * rng.normal(size=(steps, n, n))
+    Gamma = 0.05 * rng.normal(size=(steps, n, m))
+    h = rng.uniform(0.01, 0.05, steps)
+    Q = np.diag(rng.uniform(1, 100, n))
+    R = rng.uniform(0.1, 10, m)
+    terminal = np.eye(n) * 3.0
+    gains, P = riccati_sweep(Phi, Gamma, h, Q, R, terminal)
+    gains_ref, P_ref = riccati_sweep_numpy(Phi, Gamma, h, Q, R, terminal)
+    np.testing.assert_allclose(gains, gains_ref, rtol=0, atol=1e-12 * np.abs(gains_ref).max())
+    np.testing.assert_allclose(P, P_ref, rtol=0, atol=1e-12 * np.abs(P_ref).max())
+    # the diagonal form of Q is the same weight
+    gains_d, _ = riccati_sweep(Phi, Gamma, h, np.diag(Q), R, terminal)
+    np.testing.assert_array_equal(gains_d, gains)
+
+
+def test_design_grid_subdivides_each_sample_interval_evenly() -> None:
+    ts = np.array([0.0, 0.04, 0.3, 0.31, 1.0])
+    grid = design_grid(ts, 0.05)
+    # every sample is a grid point, every step at most 0.05 s, and within a sample
+    # interval the steps are equal (the fewest that fit): 1, 6, 1 and 14 steps
+    assert set(ts) <= set(grid)
+    steps = np.diff(grid)
+    assert steps.max() <= 0.05 + 1e-15
+    expected = [0.04] + [0.26 / 6] * 6 + [0.01] + [0.69 / 14] * 14
+    np.testing.assert_allclose(steps, expected, rtol=1e-12)
+
+
+def test_compress_keeps_each_gain_that_moved_from_the_last_kept() -> None:
+    # the definition as a loop, on gains that drift, jump and stay
+    rng = np.random.default_rng(3)
+    drift = np.cumsum(rng.normal(scale=0.004, size=(500, 2, 12)), axis=0) + 1.0
+    drift[200:260] = drift[200]  # steady: nothing kept there
+    drift[300] += 5.0  # a one-point jump: kept, and the point after it too
+    for change in (0.0, 0.02, 0.3):
+        keep, last = [0], drift[0]
+        for j in range(1, len(drift)):
+            if np.linalg.norm(drift[j] - last) > change * max(np.linalg.norm(last), 1e-12):
+                keep.append(j)
+                last = drift[j]
+        np.testing.assert_array_equal(compress_gains(drift, change), keep)
