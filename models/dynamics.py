@@ -38,7 +38,6 @@ import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -165,9 +164,22 @@ class DynamicsModel:
     vehicle: Vehicle
     actuators: ActuatorSet
 
-    @cached_property
+    @property
     def function(self) -> ca.Function:
-        return _cached_dynamics_function(self.vehicle, self.actuators)
+        """The dynamics ``casadi.Function``, looked up once per model.
+
+        Not a ``functools.cached_property``: on Python 3.11 that holds one lock for
+        every instance of the class while it computes, and the lookup takes
+        :data:`CASADI_BUILD_LOCK`, so a thread building a closed loop (holding the
+        build lock, asking a model for its function) and a thread asking another model
+        (holding the property's lock, waiting for the build lock) deadlocked
+        (tests/tracking/test_closed_loop.py, plans in threads).  Two threads that miss
+        here at once get the same function from the cache."""
+        function = self.__dict__.get("_function")
+        if function is None:
+            function = _cached_dynamics_function(self.vehicle, self.actuators)
+            object.__setattr__(self, "_function", function)  # frozen: a memo, not state
+        return function
 
     def state_derivative(
         self, x: ArrayLike, sigma: ArrayLike, current_ned: ArrayLike = (0.0, 0.0, 0.0)

@@ -345,6 +345,7 @@ def design_tracking(
     *,
     max_step_s: float = 0.05,
     gain_change: float = 0.02,
+    gains_at_samples: bool = True,
 ) -> TrackingController:
     """The time-varying LQR along ``reference`` for ``plant`` (its dynamics; the current
     does not enter the linearisation): designed on the grid of :func:`design_grid`,
@@ -383,7 +384,13 @@ def design_tracking(
     step_gains = np.concatenate([gains_z, hold_z]) @ T.T
     grid_gains = grid  # one gain per step start, and the hold gain from the end on
     A = A[:-1]
-    keep = compress_gains(step_gains, gain_change)
+    # gain times only at the samples (the gain designed for the step that starts
+    # there): a client's integrator restarts at every sample and every gain time, and
+    # gain times between the samples doubled the closed loop's restarts for 1e-7 m of
+    # accuracy (bench/bench_tracking.py, part 3)
+    # (``gains_at_samples=False`` keeps every design point a candidate, for comparison)
+    at_samples = np.searchsorted(grid, t) if gains_at_samples else np.arange(len(grid))
+    keep = at_samples[compress_gains(step_gains[at_samples], gain_change)]
     if keep[-1] != len(step_gains) - 1:
         keep = np.append(keep, len(step_gains) - 1)  # the hold gain from the end on
     probe = A[:: max(1, len(A) // 64)]

@@ -71,7 +71,10 @@ class VerificationOptions:
     initial_offset_m: float = 0.5
     initial_offset_rad: float = float(np.deg2rad(5.0))
     settle_s: float = 2.0
-    rtol: float = 1e-8  # CVODES; the end error changes by 1e-7 m from 1e-11 to 1e-8
+    # CVODES; against rtol 1e-11, the schema's 3-segment plan flown from a 0.5 m offset
+    # ends 8e-7 m apart (1e-7 m at 1e-8) and is at most 1.2e-5 m apart on the way: a
+    # thousandth of the 0.01 m tolerance, for half the steps of 1e-8
+    rtol: float = 1e-7
 
 
 @dataclass(frozen=True)
