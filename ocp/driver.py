@@ -169,7 +169,11 @@ def track_refinement(
     controller = design_tracking(plant, dense, options.tracking.weights)
     design_s = time.perf_counter() - t0
     tracked = verify_tracking(
-        plant, controller, state_pose(problem.goal), options.tracking.verification
+        plant,
+        controller,
+        state_pose(problem.goal),
+        options.tracking.verification,
+        max_rates=problem.control_rates,
     )
     tracked.timings_s["design"] = design_s
     return controller, tracked

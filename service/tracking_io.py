@@ -3,6 +3,8 @@ law and its closed-loop verification out."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from service.schemas.tracking import (
@@ -38,11 +40,19 @@ def tracking_options(spec: TrackingSpec | None) -> TrackingOptions:
     return TrackingOptions(weights, VerificationOptions(tolerance, disturbances=s.disturbances))
 
 
-def tracking_out(controller: TrackingController | None, include_gains: bool) -> TrackingOut | None:
+def tracking_out(
+    controller: TrackingController | None,
+    include_gains: bool,
+    units: Sequence[str] | None = None,
+) -> TrackingOut | None:
+    """The law as the response gives it; ``units`` names the inputs' units when the
+    controller is in other units than the actuator set lists (a physical set's rpm and
+    degrees: :meth:`TrackingController.in_units` made it so)."""
     if controller is None:
         return None
     w = controller.weights
     return TrackingOut(
+        units=None if units is None else list(units),
         t_s=[float(t) for t in controller.t_s],
         gains=controller.gains.tolist() if include_gains else [],
         max_controls=[finite_or_none(float(b)) for b in controller.max_controls],
@@ -86,6 +96,7 @@ def closed_loop_out(
                 max_deviation_m=finite_or_none(c.max_deviation_m),
                 peak_control_fraction=finite_or_none(c.peak_control_fraction),
                 saturated_fraction=finite_or_none(c.saturated_fraction),
+                peak_rate_fraction=finite_or_none(c.peak_rate_fraction),
             )
             for c in verification.cases
         ],

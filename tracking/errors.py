@@ -27,9 +27,11 @@ Array = NDArray[np.float64]
 ERROR_SIZE = 12
 ERROR_STATE_TEXT = "e = [R_r^T (p - p_r), log(R_r^T R), nu - nu_r, Omega - Omega_r]"
 LAW_TEXT = (
-    "u = clip(u_r - K(t) e, -max_controls, +max_controls), K(t) = K_k on [t_k, t_k+1); "
-    "after the last sample the reference is its pose at rest with u_r = hold_controls and "
-    "the last gain holds"
+    "u = clip(u_r - K(t) e, -max_controls, +max_controls), K(t) = K_k on [t_k, t_k+1), "
+    "u, u_r, K, max_controls in the inputs' units (tracking.units: rpm, deg for physical "
+    "actuators); after the last sample the reference is its last pose at rest, or, when "
+    "it ends in motion, runs on from it at its last body velocity in a straight line, with "
+    "u_r = hold_controls, and the last gain holds"
 )
 ERROR_NAMES = ("x", "y", "z", "roll", "pitch", "yaw", "u", "v", "w", "p", "q", "r")
 ERROR_UNITS = ("m",) * 3 + ("rad",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3

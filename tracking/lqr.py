@@ -37,10 +37,11 @@ kept symmetric at every step; ``S`` is positive definite since ``R > 0``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from models.dynamics import DynamicsModel
 from models.plant import Plant
@@ -121,9 +122,9 @@ class TrackingController:
     control_scale : (m,) array
         The control tolerances used in ``R``.
     hold_controls : (m,) array
-        After the reference's end the reference is its last pose at rest, with this
-        feedforward: the controls (least squares) that hold the vehicle at rest there,
-        zero for a neutrally buoyant vehicle with C_G = C_B.
+        The feedforward after the reference's end (:func:`hold_controls`), where the
+        reference is its last pose at rest, or, for a reference ending in motion, runs
+        on in a straight line at its last body velocity (:func:`continued_state`).
     open_loop_growth_per_s : float
         The largest real part of the eigenvalues of the open-loop error dynamics ``A``
         along the reference (1/s, at up to 64 design points): above zero the reference
@@ -158,12 +159,31 @@ class TrackingController:
 
     def reference_at(self, t: float) -> tuple[Array, Array]:
         """Reference state (13) and feedforward (m) at ``t``, linearly interpolated,
-        quaternion normalised; after the end the last pose at rest with
-        :attr:`hold_controls`."""
-        if t > self.reference.t_s[-1]:  # after the end: at rest at the last pose
-            return np.concatenate([self.reference.states[-1, :7], np.zeros(6)]), self.hold_controls
+        quaternion normalised; after the end the continuation of :func:`continued_state`
+        with :attr:`hold_controls`."""
+        t_end = float(self.reference.t_s[-1])
+        if t > t_end:
+            return continued_state(self.reference, t - t_end), self.hold_controls
         x, u = interpolate_reference(self.reference, np.array([float(t)]))
         return x[0], u[0]
+
+    def in_units(self, per_internal: ArrayLike) -> TrackingController:
+        """The same law with input ``a`` in units ``per_internal[a]`` times the internal
+        ones (rpm per rad/s, deg per rad): the feedforward, gains, bounds, holding
+        controls and control scale scaled by it.  A positive diagonal scaling commutes
+        with the clip, so ``in_units(s).command(t, x) = s * command(t, x)``: the client's
+        commands in those units are the ones the closed loop flew."""
+        s = np.asarray(per_internal, dtype=float).reshape(-1)
+        if s.shape != self.max_controls.shape or not np.all(np.isfinite(s) & (s > 0)):
+            raise ValueError("per_internal must be one positive finite factor per input")
+        return replace(
+            self,
+            reference=replace(self.reference, controls=self.reference.controls * s),
+            gains=self.gains * s[None, :, None],
+            max_controls=self.max_controls * s,
+            control_scale=self.control_scale * s,
+            hold_controls=self.hold_controls * s,
+        )
 
     def command(self, t: float, x: ArrayLike) -> Array:
         """``u = clip(u_r - K e, -max_controls, max_controls)`` at time ``t`` and state
@@ -173,18 +193,61 @@ class TrackingController:
         return np.clip(u_ref - self.gain_at(t) @ e, -self.max_controls, self.max_controls)
 
 
-def hold_controls(model: DynamicsModel, state: Array) -> Array:
-    """The controls (least squares, least norm) that hold the vehicle at rest at the
-    pose of ``state``: zero for a neutrally buoyant vehicle with C_G = C_B, else they
-    balance the restoring forces as far as the inputs reach at rest (fins and a
+# below this (m/s and rad/s), a reference's last body velocity is taken as rest
+MOVING_END = 1e-6
+HOLD_NEWTON_STEPS = 8
+
+
+def ends_moving(reference: Trajectory) -> bool:
+    """Whether the reference ends in motion (a refinement ending on a straight-run
+    trim) rather than at rest."""
+    return bool(np.max(np.abs(reference.velocity[-1])) > MOVING_END)
+
+
+def continued_state(reference: Trajectory, after_s: float) -> Array:
+    """The reference ``after_s`` seconds after its end, as the law continues it: at rest
+    at the last pose when it ends at rest; when it ends in motion, on with its last
+    body velocity and attitude along the straight line ``p_end + R_end nu_end
+    after_s`` (the references the service makes end at rest or on a straight-run trim,
+    where ``Omega = 0``; a vehicle flying on is on the goal when it is on that line)."""
+    last = np.array(reference.states[-1], dtype=float)
+    last[3:7] /= np.linalg.norm(last[3:7])
+    if not ends_moving(reference):
+        last[7:13] = 0.0
+        return last
+    R = Rotation.from_quat(last[3:7], scalar_first=True)
+    last[0:3] = last[0:3] + R.apply(last[7:10]) * max(float(after_s), 0.0)
+    return last
+
+
+def hold_controls(model: DynamicsModel, reference: Trajectory) -> Array:
+    """The feedforward after the reference's end.
+
+    Ending at rest: the controls (least squares, least norm) that hold the vehicle at
+    rest at its last pose: zero for a neutrally buoyant vehicle with C_G = C_B, else
+    they balance the restoring forces as far as the inputs reach at rest (fins and a
     propeller give nothing without flow: their effect at rest is zero, and so is their
-    share)."""
-    rest = np.concatenate([state[0:7], np.zeros(6)])
+    share).  Ending in motion: from the last feedforward, the least-squares Newton
+    steps (a few; the propeller's thrust is quadratic in its speed) to the controls that
+    keep the last body velocity steady (the straight-run trim's commands, where the
+    reference ends on a trim: the last sample's own controls need not be those, only
+    the state is the OCP's goal)."""
     m = model.actuators.size
-    drift = model.state_derivative(rest, np.zeros(m))[7:13]
-    _, B = error_jacobians(model, rest[None, :], np.zeros((1, m)))
-    sigma, *_ = np.linalg.lstsq(B[0, 6:12], -drift, rcond=None)
-    return np.asarray(sigma)
+    state = continued_state(reference, 0.0)
+    if not ends_moving(reference):
+        drift = model.state_derivative(state, np.zeros(m))[7:13]
+        _, B = error_jacobians(model, state[None, :], np.zeros((1, m)))
+        sigma, *_ = np.linalg.lstsq(B[0, 6:12], -drift, rcond=None)
+        return np.asarray(sigma)
+    u = np.asarray(reference.controls[-1], dtype=float).copy()
+    for _ in range(HOLD_NEWTON_STEPS):
+        drift = model.state_derivative(state, u)[7:13]
+        _, B = error_jacobians(model, state[None, :], u[None, :])
+        step, *_ = np.linalg.lstsq(B[0, 6:12], -drift, rcond=None)
+        u = u + step
+        if np.max(np.abs(step)) <= 1e-12 * max(1.0, float(np.max(np.abs(u)))):
+            break
+    return u
 
 
 def interpolate_reference(reference: Trajectory, t: ArrayLike) -> tuple[Array, Array]:
@@ -331,7 +394,7 @@ def design_tracking(
     scale = control_scale(max_controls, reference.controls, t) * w.control_fraction
     Q = w.state_weight
     R = 1.0 / scale**2
-    hold = hold_controls(plant.dynamics, reference.states[-1])
+    hold = hold_controls(plant.dynamics, reference)
     if len(t) < 2:
         gains = np.zeros((len(t), m, ERROR_SIZE))
         return TrackingController(reference, t, gains, max_controls, w, scale, hold)
@@ -339,10 +402,12 @@ def design_tracking(
     h = np.diff(grid)
     x_grid, u_grid = interpolate_reference(reference, grid[:-1])
     # the error dynamics linearised at the start of each step (ZOH over the step), and
-    # at rest at the last pose with the holding controls (what follows the reference)
-    rest = np.concatenate([reference.states[-1, :7], np.zeros(6)])
+    # on the continuation after the end with the holding controls (at rest, or a
+    # straight run: either is time-invariant in the body-frame error, so the terminal
+    # cost is that of holding it for ever)
+    after = continued_state(reference, 0.0)
     A, B = error_jacobians(
-        plant.dynamics, np.vstack([x_grid, rest]), np.vstack([u_grid, hold[None, :]])
+        plant.dynamics, np.vstack([x_grid, after]), np.vstack([u_grid, hold[None, :]])
     )
     h_hold = np.array([max_step_s])
     Phi, Gamma = zero_order_hold(A, B, np.concatenate([h, h_hold]))

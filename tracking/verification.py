@@ -39,7 +39,7 @@ from models.trajectory import Trajectory
 from models.vehicle import ModelError, Vehicle
 from tracking.closed_loop import ClosedLoopRun, simulate_closed_loop
 from tracking.errors import error_state, state_from_error
-from tracking.lqr import TrackingController
+from tracking.lqr import TrackingController, continued_state, ends_moving
 
 Array = NDArray[np.float64]
 
@@ -84,7 +84,11 @@ class CaseResult:
     position at the samples; ``peak_control_fraction``: the largest ``|u_a| /
     max_controls_a`` (``nan`` when no input is bounded); ``saturated_fraction``: the
     fraction of the duration in which some command was clipped (by sample intervals);
-    ``states``: the simulated states at the samples."""
+    ``states``: the simulated states at the samples; ``peak_rate_fraction``: the
+    largest ``|u_k+1 - u_k| / (t_k+1 - t_k)`` of the commands at the samples over the
+    input's rate limit (``nan`` when no input has one).  The closed loop does not
+    enforce a rate limit (it would be a state of the loop, a servo model the data do
+    not give): this says how far the law's commands stay within it."""
 
     name: str
     success: bool
@@ -96,6 +100,7 @@ class CaseResult:
     peak_control_fraction: float
     saturated_fraction: float
     states: Array
+    peak_rate_fraction: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -141,14 +146,18 @@ def _case(
     name: str,
     run: ClosedLoopRun,
     controller: TrackingController,
+    settled_goal: Array,
     goal_pose: Array,
     end_time_s: float | None = None,
+    max_rates: Array | None = None,
 ) -> CaseResult:
+    """``settled_goal``: the goal after the settling time (the goal itself, or where it
+    has run on to for a reference ending in motion); ``goal_pose``: at the end."""
     ref = controller.reference
     if not run.success:
         nan = float("nan")
         return CaseResult(name, False, run.message, nan, nan, nan, nan, nan, nan, run.states)
-    dp, da = se3_distance(state_pose(run.states[-1]), goal_pose)
+    dp, da = se3_distance(state_pose(run.states[-1]), settled_goal)
     k_end = int(np.searchsorted(ref.t_s, end_time_s)) if end_time_s is not None else -1
     end = float(np.linalg.norm(run.states[k_end, 0:3] - goal_pose[:3, 3]))
     deviation = float(np.max(np.linalg.norm(run.states[:, 0:3] - ref.position, axis=1)))
@@ -166,23 +175,39 @@ def _case(
         saturated = float(h[clipped[:-1]].sum() / total) if total > 0 else float(clipped[0])
     else:
         peak, saturated = float("nan"), 0.0
-    return CaseResult(name, True, run.message, dp, da, end, deviation, peak, saturated, run.states)
+    rate_peak = float("nan")
+    if max_rates is not None and len(ref.t_s) > 1:
+        rates = np.asarray(max_rates, dtype=float)
+        limited = np.isfinite(rates)
+        if limited.any():
+            u_flown = np.clip(raw, -bounds, bounds)
+            h = np.diff(ref.t_s)
+            # not the settling's instant at the end (the law's switch from the last
+            # sample's feedforward to hold_controls is a step there)
+            steps = h > 1e-6 * max(1.0, float(ref.t_s[-1]))
+            du = np.abs(np.diff(u_flown, axis=0))[steps] / h[steps, None]
+            rate_peak = float(np.max(du[:, limited] / rates[limited]))
+    return CaseResult(
+        name, True, run.message, dp, da, end, deviation, peak, saturated, run.states, rate_peak
+    )
 
 
 def _with_settling(controller: TrackingController, settle_s: float) -> TrackingController:
-    """The controller whose reference goes on for ``settle_s`` after its end at rest at
-    the last pose, with the controls that hold it there (a client does the same)."""
+    """The controller whose reference goes on for ``settle_s`` after its end as the law
+    continues it (at rest at the last pose, or on along the straight run it ends on:
+    :func:`tracking.lqr.continued_state`, linear in time, so two samples hold it
+    exactly), with the holding controls (a client does the same)."""
     ref = controller.reference
     if settle_s <= 0 or len(ref.t_s) < 2:
         return controller
     hold = controller.hold_controls
+    eps = 1e-9 * max(1.0, ref.t_s[-1])
+    after = np.array([continued_state(ref, eps), continued_state(ref, settle_s)])
     extended = Trajectory(
-        t_s=np.append(
-            ref.t_s, [ref.t_s[-1] + 1e-9 * max(1.0, ref.t_s[-1]), ref.t_s[-1] + settle_s]
-        ),
-        position=np.vstack([ref.position, ref.position[-1:], ref.position[-1:]]),
-        quaternion=np.vstack([ref.quaternion, ref.quaternion[-1:], ref.quaternion[-1:]]),
-        velocity=np.vstack([ref.velocity, np.zeros((2, 6))]),
+        t_s=np.append(ref.t_s, [ref.t_s[-1] + eps, ref.t_s[-1] + settle_s]),
+        position=np.vstack([ref.position, after[:, 0:3]]),
+        quaternion=np.vstack([ref.quaternion, after[:, 3:7]]),
+        velocity=np.vstack([ref.velocity, after[:, 7:13]]),
         controls=np.vstack([ref.controls, hold, hold]),
     )
     return dataclasses.replace(controller, reference=extended)
@@ -195,12 +220,23 @@ def verify_tracking(
     options: VerificationOptions | None = None,
     *,
     unexpected_current_ned: ArrayLike | None = None,
+    max_rates: ArrayLike | None = None,
 ) -> TrackingVerification:
     """Simulate ``controller`` on ``plant`` (the nominal model, its current included) and
-    on the disturbed cases; ``unexpected_current_ned`` adds the ``current`` case."""
+    on the disturbed cases; ``unexpected_current_ned`` adds the ``current`` case;
+    ``max_rates`` (the inputs' rate limits, ``inf``: none) adds each case's
+    ``peak_rate_fraction``."""
     opts = options or VerificationOptions()
     goal = np.asarray(goal_pose, dtype=float)
     t_end = float(controller.reference.t_s[-1])
+    if ends_moving(controller.reference):
+        # the goal of a reference ending in motion moves on with it: after settling, the
+        # vehicle is where the goal has run to along the straight line
+        run_on = continued_state(controller.reference, opts.settle_s)[0:3]
+        settled_goal = goal.copy()
+        settled_goal[:3, 3] += run_on - controller.reference.position[-1]
+    else:
+        settled_goal = goal
     controller = _with_settling(controller, opts.settle_s)
     ref = controller.reference
     x0 = ref.states[0].copy()
@@ -260,7 +296,10 @@ def verify_tracking(
                     ),
                 )
             )
-    cases = tuple(_case(name, run, controller, goal, t_end) for name, run in runs)
+    rates = None if max_rates is None else np.asarray(max_rates, dtype=float)
+    cases = tuple(
+        _case(name, run, controller, settled_goal, goal, t_end, rates) for name, run in runs
+    )
     elapsed = time.perf_counter() - t0
     nominal = cases[0]
     tol = opts.tolerance

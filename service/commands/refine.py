@@ -228,6 +228,17 @@ def refine_response(
     include_gains: bool = True,
 ) -> RefineResponse:
     v = result.verification if result.verification and result.verification.success else None
+    dense, grid, controller = result.dense, result.grid, result.tracking
+    units = None
+    if isinstance(actuators, PhysicalActuatorSet):
+        # the API's units (rpm, deg): the feedforward, the gains and bounds alike, so a
+        # client runs the law in the commands' own units (a positive scaling commutes
+        # with the clip: the same commands the closed loop flew in SI)
+        scale = actuators.api_per_internal
+        units = list(actuators.api_units)
+        dense = dataclasses.replace(dense, controls=dense.controls * scale)
+        grid = dataclasses.replace(grid, controls=grid.controls * scale)
+        controller = None if controller is None else controller.in_units(scale)
     return RefineResponse(
         status=result.status,
         solver_status=result.solver_status,
@@ -245,15 +256,21 @@ def refine_response(
         scheme=result.scheme,
         warm_started=result.warm_started,
         input_names=list(input_names),
-        samples=samples_out(result.dense),
-        grid=samples_out(result.grid),
-        tracking=tracking_out(result.tracking, include_gains),
+        input_units=units if units is not None else _units(actuators, len(input_names)),
+        samples=samples_out(dense),
+        grid=samples_out(grid),
+        tracking=tracking_out(controller, include_gains, units),
         verification=verification_out(v, result.tracking_verification, result.tracking),
         max_quaternion_norm_error=_finite(result.max_quaternion_norm_error),
         commands=commands_out(result, actuators),
         notes=list(result.notes),
         elapsed_s=elapsed_s,
     )
+
+
+def _units(actuators: Any, m: int) -> list[str]:
+    units = getattr(actuators, "units", None)
+    return list(units) if units is not None and len(units) == m else [""] * m
 
 
 def _finite(value: float) -> float:

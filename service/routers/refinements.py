@@ -248,7 +248,9 @@ def _result_table(job: Job) -> TrajectoryTable:
     result: dict[str, Any] = job.result
     request = RefineRequest.model_validate(job.request)
     vehicle = to_vehicle(request.vehicle)
-    units = to_actuators(request.actuators, vehicle).units
+    # the result's own units (rpm and deg for physical actuators); a result stored
+    # before it carried them is in the actuator set's units
+    units = result.get("input_units") or to_actuators(request.actuators, vehicle).units
     title = f"{vehicle.name}: refinement ({result.get('status')})"
     return TrajectoryTable.from_result(result, units, title)
 

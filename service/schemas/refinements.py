@@ -165,11 +165,16 @@ class RefineResponse(StrictModel):
     scheme: str
     warm_started: bool
     input_names: list[str]
+    input_units: list[str] = Field(
+        description="the unit of each input's controls in samples, grid and tracking: "
+        "rpm for a propeller, deg for a fin pair, N for a thruster of a physical set; the "
+        "actuator set's own units otherwise"
+    )
     samples: SamplesOut = Field(
         description="dense trajectory, the reference the tracking feedback holds (controls "
-        "piecewise constant, sampled)"
+        "piecewise constant, sampled; in input_units)"
     )
-    grid: SamplesOut = Field(description="the N + 1 grid points")
+    grid: SamplesOut = Field(description="the N + 1 grid points (controls in input_units)")
     tracking: TrackingOut | None = Field(
         None, description="the feedback law along samples (null when the solve has no point)"
     )

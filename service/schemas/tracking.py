@@ -71,18 +71,32 @@ class TrackingOut(StrictModel):
     law: str = Field(default=LAW_TEXT, description="the command")
     error_names: list[str] = Field(default_factory=lambda: list(ERROR_NAMES))
     error_units: list[str] = Field(default_factory=lambda: list(ERROR_UNITS))
+    units: list[str] | None = Field(
+        None,
+        description="the unit of each input, in which the feedforward u_r (the samples' "
+        "controls), the rows of gains, max_controls, hold_controls and control_scale are "
+        "given: physical actuators in their API units (rpm for a propeller, deg for a "
+        "fin pair, N for a thruster), so that the law in these units gives exactly the "
+        "commands the closed loop flew; null: the actuator set's own units",
+    )
     t_s: list[float] = Field(description="gain times (s): gains[k] holds on [t_s[k], t_s[k+1])")
     gains: list[list[list[float]]] = Field(
-        description="shape (len(t_s), m, 12): actuator units per unit of error "
-        "(m, rad, m/s, rad/s); empty when include_gains is false"
+        description="shape (len(t_s), m, 12): input units (see units: rpm, deg for "
+        "physical actuators) per unit of error (m, rad, m/s, rad/s); empty when "
+        "include_gains is false"
     )
-    max_controls: list[float | None] = Field(description="saturation bounds (null: none)")
+    max_controls: list[float | None] = Field(
+        description="saturation bounds, in the inputs' units (null: none)"
+    )
     hold_controls: list[float] = Field(
-        description="feedforward after the last sample (the reference is then its pose at "
-        "rest): the controls that hold the vehicle there"
+        description="feedforward after the last sample, in the inputs' units: the controls "
+        "that hold the vehicle at rest at the last pose, or, for a reference ending in "
+        "motion (a refinement ending on a straight-run trim), those of that steady run"
     )
     weights: TrackingWeightsSpec
-    control_scale: list[float] = Field(description="the control tolerances of R")
+    control_scale: list[float] = Field(
+        description="the control tolerances of R, in the inputs' units"
+    )
 
 
 class ClosedLoopCaseOut(StrictModel):
@@ -104,6 +118,12 @@ class ClosedLoopCaseOut(StrictModel):
         description="largest |u_a| / max_controls_a (null when no input is bounded)"
     )
     saturated_fraction: float | None = Field(description="fraction of the time clipped")
+    peak_rate_fraction: float | None = Field(
+        None,
+        description="largest command rate between samples over the input's rate limit "
+        "(null: no rate limit); the closed loop does not enforce rate limits, above 1 the "
+        "law asks for faster fins than the limit allows",
+    )
 
 
 class ClosedLoopOut(StrictModel):

@@ -111,3 +111,48 @@ def test_plans_in_threads_build_their_casadi_functions_safely() -> None:
     with ThreadPoolExecutor(max_workers=4) as pool:
         statuses = list(pool.map(one, range(8)))
     assert statuses == ["planned"] * 8
+
+
+def test_the_law_in_other_units_gives_the_same_commands_scaled(torpedo_plan) -> None:  # type: ignore[no-untyped-def]
+    # a positive diagonal scaling commutes with the clip: in_units(s).command = s command,
+    # saturated or not (the offsets below push both inputs past their bounds)
+    plant, plan = torpedo_plan
+    controller = plan.tracking
+    s = np.array([0.25, 180.0 / np.pi])
+    scaled = controller.in_units(s)
+    rng = np.random.default_rng(3)
+    ref = controller.reference
+    saturated = 0
+    for t in np.linspace(ref.t_s[0], ref.t_s[-1] + 1.0, 25):
+        x_ref, _ = controller.reference_at(float(t))
+        x = state_from_error(x_ref, rng.normal(scale=[2, 2, 2, 0.3, 0.3, 0.3, 1, 1, 1, 1, 1, 1]))
+        u = controller.command(float(t), x)
+        saturated += int(np.any(np.abs(u) >= controller.max_controls))
+        np.testing.assert_allclose(scaled.command(float(t), x), s * u, rtol=1e-14, atol=0)
+    assert saturated > 5  # the clip was exercised (measured: all 25)
+    with pytest.raises(ValueError):
+        controller.in_units([1.0, -1.0])
+
+
+def test_a_reference_ending_in_motion_runs_on_in_a_straight_line() -> None:
+    from models.trajectory import Trajectory
+    from tracking.lqr import continued_state, ends_moving
+
+    q = np.array([np.cos(0.3), 0.0, 0.0, np.sin(0.3)])  # yawed 0.6 rad
+    ref = Trajectory(
+        t_s=np.array([0.0, 1.0]),
+        position=np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 5.0]]),
+        quaternion=np.array([q, q]),
+        velocity=np.array([[1.5, 0.1, 0, 0, 0, 0], [1.5, 0.1, 0, 0, 0, 0]]),
+        controls=np.zeros((2, 1)),
+    )
+    assert ends_moving(ref)
+    after = continued_state(ref, 2.0)
+    # 2 s of the body velocity (1.5, 0.1) m/s rotated by the yaw into NED
+    c, s = np.cos(0.6), np.sin(0.6)
+    expected = np.array([1.0, 0.0, 5.0]) + 2.0 * np.array([1.5 * c - 0.1 * s, 1.5 * s + 0.1 * c, 0])
+    np.testing.assert_allclose(after[0:3], expected, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(after[3:13], np.concatenate([q, ref.velocity[-1]]), atol=1e-15)
+    at_rest = Trajectory(ref.t_s, ref.position, ref.quaternion, np.zeros((2, 6)), ref.controls)
+    assert not ends_moving(at_rest)
+    np.testing.assert_array_equal(continued_state(at_rest, 2.0)[0:3], ref.position[-1])
