@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -34,6 +35,7 @@ from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin, ned_to_geodetic
 from missions.lanes import LanePattern
 from missions.survey import Survey
+from models.trajectory import Trajectory
 from models.vehicle import ModelError
 
 Array = NDArray[np.float64]
@@ -218,26 +220,44 @@ def route_from_table(
     )
 
 
-def survey_table(survey: Survey) -> tuple[TrajectoryTable, Array | None]:
+@dataclass(frozen=True)
+class LegOverride:
+    """Refined legs in place of a survey's kinematic ones: ``samples`` by leg index (the
+    refined reference, times from the leg's start), ``t_start_s`` of every leg in the
+    mission, and the legs still without a flown trajectory."""
+
+    samples: Mapping[int, Trajectory]
+    t_start_s: Sequence[float]
+    needs_refinement: tuple[int, ...]
+
+
+def survey_table(
+    survey: Survey, override: LegOverride | None = None
+) -> tuple[TrajectoryTable, Array | None]:
     """The legs of a survey as one table (times from the mission start, a break at every
-    leg), and the altitude above the sea floor at each sample in altitude mode."""
+    leg), and the altitude above the sea floor at each sample in altitude mode;
+    ``override`` puts refined legs in place of kinematic ones."""
     t, position, quaternion = [], [], []
     breaks = []
     for leg in survey.legs:
         s = leg.plan.samples
+        t_start = leg.t_start_s
+        if override is not None:
+            s = override.samples.get(leg.index, s)
+            t_start = float(override.t_start_s[leg.index])
         if len(s.t_s) == 0:
             # no plan at all (a leg that needs the OCP from scratch): its two ends
             for pose in (leg.plan.start_pose, leg.plan.goal_pose):
-                t.append(np.array([leg.t_start_s]))
+                t.append(np.array([t_start]))
                 position.append(pose[:3, 3][None, :])
                 quaternion.append(np.array([[1.0, 0.0, 0.0, 0.0]]))
             continue
-        times = leg.t_start_s + np.asarray(s.t_s) - s.t_s[0]
+        times = t_start + np.asarray(s.t_s) - s.t_s[0]
         first = 0
         if t and len(t[-1]) and times[0] <= t[-1][-1]:
             first = 1  # the previous leg ended where this one starts
         if leg.index > 0:
-            breaks.append(leg.t_start_s)
+            breaks.append(t_start)
         t.append(times[first:])
         position.append(np.asarray(s.position)[first:])
         quaternion.append(np.asarray(s.quaternion)[first:])
@@ -263,14 +283,27 @@ def survey_table(survey: Survey) -> tuple[TrajectoryTable, Array | None]:
 
 
 def route_from_survey(
-    survey: Survey, origin: GeoOrigin, *, spacing_m: float = DEFAULT_SPACING_M, name: str = "survey"
+    survey: Survey,
+    origin: GeoOrigin,
+    *,
+    spacing_m: float = DEFAULT_SPACING_M,
+    name: str = "survey",
+    override: LegOverride | None = None,
 ) -> Route:
-    """The route of a survey: its transects' ends and its turns sampled at ``spacing_m``."""
-    table, altitude = survey_table(survey)
+    """The route of a survey: its transects' ends and its turns sampled at ``spacing_m``
+    (``override``: with refined turns in place of the kinematic ones)."""
+    table, altitude = survey_table(survey, override)
     route = route_from_table(table, origin, spacing_m=spacing_m, altitude_m=altitude, name=name)
-    if survey.needs_refinement:
+    needs = survey.needs_refinement if override is None else override.needs_refinement
+    if override is not None and override.samples:
         note = (
-            f"legs {list(survey.needs_refinement)} have no verified kinematic plan: their "
+            f"legs {sorted(override.samples)} follow their OCP refinement (flown in closed "
+            "loop with their own gains), not their kinematic plan"
+        )
+        route = dataclasses.replace(route, notes=(*route.notes, note))
+    if needs:
+        note = (
+            f"legs {list(needs)} have no verified kinematic plan: their "
             "waypoints follow the unverified plan, or join the leg's ends directly"
         )
         route = dataclasses.replace(route, notes=(*route.notes, note))

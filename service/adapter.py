@@ -39,7 +39,7 @@ from service.schemas.decoupling import (
     DecouplingResponse,
     FamilyOut,
 )
-from service.schemas.refinements import RefineOptionsSpec
+from service.schemas.refinements import RefineSolveSpec
 
 Array = NDArray[np.float64]
 
@@ -201,7 +201,7 @@ def constant_fields(actuators: act.ActuatorSet, vehicle: Vehicle) -> act.Actuato
     return actuators
 
 
-def check_refine_options(spec: RefineOptionsSpec) -> None:
+def check_refine_options(spec: RefineSolveSpec) -> None:
     """:class:`DomainError` for a relation between options the schema cannot state."""
     problem = spec.relation_problem()
     if problem is not None:

@@ -29,7 +29,7 @@ from service.observability import BodyLimitMiddleware, RequestContextMiddleware
 from service.pool import SolvePool
 from service.responses import SafeJSONResponse
 from service.settings import Settings, get_settings
-from service.tasks import job_tasks, refinement_error
+from service.tasks import job_tasks, judge_result
 
 logger = logging.getLogger("service.app")
 
@@ -110,7 +110,7 @@ def create_app(
         metrics.observe_solve(job.kind, status, seconds)
 
     def judge_job(kind: str, result: dict[str, Any]) -> dict[str, Any] | None:
-        return refinement_error(result) if kind == "refinement" else None
+        return judge_result(kind, result)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

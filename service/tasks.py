@@ -17,7 +17,10 @@ from typing import Any
 JSON = dict[str, Any]
 
 # Job kinds and the task each runs ("module:function", request JSON -> result JSON).
-JOB_TASKS: dict[str, str] = {"refinement": "service.tasks:run_refinement_task"}
+JOB_TASKS: dict[str, str] = {
+    "refinement": "service.tasks:run_refinement_task",
+    "refined_survey": "service.tasks:run_refined_survey_task",
+}
 
 
 def job_tasks(extra: str | None = None) -> dict[str, str]:
@@ -43,17 +46,22 @@ def run_plan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
 
 
 def run_survey_task(
-    request: JSON, *, max_legs: int | None = None, export: JSON | None = None
+    request: JSON,
+    *,
+    max_legs: int | None = None,
+    export: JSON | None = None,
+    refined: JSON | None = None,
 ) -> JSON:
     """The survey response, or with ``export`` (file name, origin, waypoint spacing) the
-    survey as that mission file: ``{"text", "media_type"}``."""
+    survey as that mission file: ``{"text", "media_type"}``, with the refined turns of
+    ``refined`` (a finished refined-survey job's result) in place of the kinematic ones."""
     from service.commands.survey import run_survey
     from service.schemas.survey import SurveyRequest
 
     if export is not None:
         from service.commands.export import render_survey_task
 
-        return render_survey_task(request, export=export, max_legs=max_legs)
+        return render_survey_task(request, export=export, max_legs=max_legs, refined=refined)
     return run_survey(SurveyRequest.model_validate(request), max_legs=max_legs).model_dump(
         mode="json"
     )
@@ -79,6 +87,53 @@ def run_refinement_task(request: JSON) -> JSON:
         # its job fails with the time-limit problem and the process is replaced)
         set_fatrop_guard(process_cpu_budget)
     return run_refine(RefineRequest.model_validate(request)).model_dump(mode="json")
+
+
+def run_refined_survey_task(request: JSON) -> JSON:
+    """A survey with every turn-around refined (``refine_turns``): the job of
+    ``POST /v1/missions/survey`` with that option.  The survey's size was checked
+    against ``max_survey_legs`` when the job was accepted."""
+    from ocp.fatrop_guard import set_fatrop_guard
+    from service.commands.survey import run_refined_survey
+    from service.cpu_budget import process_cpu_budget
+    from service.schemas.survey import SurveyRequest
+    from service.solver_processes import is_disposable
+
+    if is_disposable():
+        set_fatrop_guard(process_cpu_budget)  # as for a refinement (FATROP has no time limit)
+    return run_refined_survey(SurveyRequest.model_validate(request)).model_dump(mode="json")
+
+
+def refined_survey_error(result: JSON) -> JSON | None:
+    """A refined survey none of whose turn-arounds was refined fails its job, keeping the
+    result (each turn's reason is in its leg); one with some refined succeeds, its
+    ``refinement.status`` (``partial``) and ``failed_legs`` saying which were not."""
+    refinement = result.get("refinement") or {}
+    if refinement.get("status") != "failed":
+        return None
+    reasons = [
+        f"leg {leg['index']}: {leg['refinement']['reason']}"
+        for leg in result.get("legs", [])
+        if leg.get("refinement") and leg["refinement"].get("status") == "failed"
+    ]
+    return {
+        "type": "/problems/survey-refinement-failed",
+        "detail": "no turn-around of the survey was refined ("
+        + "; ".join(reasons[:3])
+        + ("; ..." if len(reasons) > 3 else "")
+        + ")",
+        "field": "body.refine_turns",
+    }
+
+
+def judge_result(kind: str, result: JSON) -> JSON | None:
+    """The error a finished job of ``kind`` fails with although its task returned (the
+    result kept), or ``None``: it succeeded."""
+    if kind == "refinement":
+        return refinement_error(result)
+    if kind == "refined_survey":
+        return refined_survey_error(result)
+    return None
 
 
 def refinement_error(result: JSON) -> JSON | None:

@@ -18,12 +18,20 @@ import json
 import sys
 from typing import Any
 
+import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from missions.exports.formats import FORMATS, WaypointFormat, waypoint_format
 from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin
-from missions.route import DEFAULT_SPACING_M, Route, route_from_survey, route_from_table
+from missions.route import (
+    DEFAULT_SPACING_M,
+    LegOverride,
+    Route,
+    route_from_survey,
+    route_from_table,
+)
+from models.trajectory import Trajectory
 from models.vehicle import ModelError
 from service.adapter import DomainError
 from service.commands.jsonio import EXIT_BAD_REQUEST, EXIT_OK
@@ -81,12 +89,15 @@ def survey_route(
     surface_altitude_m: float = 0.0,
     spacing_m: float = DEFAULT_SPACING_M,
     max_legs: int | None = None,
+    refined: JSON | None = None,
 ) -> Route:
     """The route of a survey request; the origin is the area's, or the one given (a
-    local rectangle has none of its own)."""
+    local rectangle has none of its own).  ``refined``, the result of the request's
+    refined-survey job, puts its refined turns in place of the kinematic ones."""
     from service.commands.survey import build_survey
 
     survey, _, origin = build_survey(request, max_legs=max_legs)
+    override = None if refined is None else leg_override(refined, len(survey.legs))
     if origin is None:
         origin = geo_origin(latitude_deg, longitude_deg, surface_altitude_m)
     elif latitude_deg is not None or longitude_deg is not None:
@@ -94,7 +105,7 @@ def survey_route(
             "query.latitude_deg", "the survey area has its own origin (area.origin): leave it out"
         )
     try:
-        return route_from_survey(survey, origin, spacing_m=spacing_m)
+        return route_from_survey(survey, origin, spacing_m=spacing_m, override=override)
     except ModelError as exc:
         raise DomainError(
             "query.waypoint_spacing_m" if exc.field == "waypoint_spacing_m" else exc.field,
@@ -102,8 +113,36 @@ def survey_route(
         ) from exc
 
 
-def render_survey_task(request: JSON, *, export: JSON, max_legs: int | None = None) -> JSON:
-    """Solve-process entry: the survey as the file ``export["file_name"]``."""
+def leg_override(result: JSON, legs: int) -> LegOverride:
+    """The refined turns of a refined-survey job's result, for :func:`route_from_survey`
+    (the survey planned again from the job's request: planning is deterministic, so its
+    legs are the result's)."""
+    out = result.get("legs") or []
+    if len(out) != legs:
+        raise DomainError("path.job_id", f"the job's result has {len(out)} legs, not {legs}")
+    samples: dict[int, Trajectory] = {}
+    for leg in out:
+        s = leg.get("samples")
+        if leg.get("status") == "refined" and s:
+            samples[int(leg["index"])] = Trajectory(
+                t_s=np.asarray(s["t_s"], dtype=float),
+                position=np.asarray(s["position"], dtype=float).reshape(-1, 3),
+                quaternion=np.asarray(s["quaternion"], dtype=float).reshape(-1, 4),
+                velocity=np.asarray(s["velocity"], dtype=float).reshape(-1, 6),
+                controls=np.asarray(s["controls"], dtype=float).reshape(len(s["t_s"]), -1),
+            )
+    return LegOverride(
+        samples=samples,
+        t_start_s=[float(leg["t_start_s"]) for leg in out],
+        needs_refinement=tuple(int(i) for i in result.get("needs_refinement", [])),
+    )
+
+
+def render_survey_task(
+    request: JSON, *, export: JSON, max_legs: int | None = None, refined: JSON | None = None
+) -> JSON:
+    """Solve-process entry: the survey as the file ``export["file_name"]`` (``refined``:
+    with the refined turns of that job result)."""
     fmt = export_format(export["file_name"])
     route = survey_route(
         SurveyRequest.model_validate(request),
@@ -112,6 +151,7 @@ def render_survey_task(request: JSON, *, export: JSON, max_legs: int | None = No
         surface_altitude_m=export.get("surface_altitude_m", 0.0),
         spacing_m=export.get("spacing_m", DEFAULT_SPACING_M),
         max_legs=max_legs,
+        refined=refined,
     )
     return {"text": fmt.render(route), "media_type": fmt.media_type}
 
@@ -128,12 +168,18 @@ def _fail(field: str, reason: str) -> int:
 def _route(args: argparse.Namespace, body: JSON) -> Route:
     if "area" in body:
         request = SurveyRequest.model_validate(body)
+        refined = None
+        if request.refine_turns is not None:  # refined in-process, as the job would
+            from service.commands.survey import run_refined_survey
+
+            refined = run_refined_survey(request).model_dump(mode="json")
         return survey_route(
             request,
             latitude_deg=args.latitude_deg,
             longitude_deg=args.longitude_deg,
             surface_altitude_m=args.altitude_m,
             spacing_m=args.waypoint_spacing_m,
+            refined=refined,
         )
     from service.adapter import to_actuators, to_vehicle
 

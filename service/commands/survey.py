@@ -9,22 +9,32 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from missions.areas import area_from_corner, area_from_geojson
 from missions.geodesy import GeoOrigin
 from missions.lanes import LanePattern, plan_lanes
-from missions.survey import Survey, SurveyArea, plan_survey
+from missions.survey import Survey, SurveyArea, SurveyLeg, plan_survey
 from models.actuators import ActuatorSet
 from models.vehicle import ModelError
 from planning.planner import Limits
 from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.commands.plan import pose_out, samples_out, segment_out, verification_out
-from service.schemas.survey import GeoPoint, SurveyLegOut, SurveyRequest, SurveyResponse
+from service.schemas.survey import (
+    GeoPoint,
+    SurveyLegOut,
+    SurveyRefinementOut,
+    SurveyRequest,
+    SurveyResponse,
+    TurnRefinementOut,
+)
 from service.tracking_io import tracking_options, tracking_out
+
+if TYPE_CHECKING:
+    from missions.refined_survey import RefinedSurvey, TurnRefinement, TurnRefinementOptions
 
 
 def survey_lanes(
@@ -126,36 +136,202 @@ def build_survey(
 
 
 def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> SurveyResponse:
-    """Serve a survey request; ``max_legs`` bounds transects plus turns."""
+    """Serve a survey request; ``max_legs`` bounds transects plus turns.  With
+    ``refine_turns`` every turn-around is refined too (:func:`run_refined_survey`: what
+    a survey job runs; the CLI runs it in-process)."""
+    if request.refine_turns is not None:
+        return run_refined_survey(request, max_legs=max_legs)
     t0 = time.perf_counter()
     survey, actuators, origin = build_survey(request, max_legs=max_legs)
-    area = survey.area
-    out = []
-    gains = request.tracking.include_gains
-    for leg in survey.legs:
-        p = leg.plan
-        v = p.verification
-        out.append(
-            SurveyLegOut(
-                index=leg.index,
-                kind=leg.kind,
-                status=p.status,
-                reason=p.reason,
-                needs_refinement=leg.needs_refinement,
-                note=leg.note,
-                t_start_s=leg.t_start_s,
-                duration_s=p.total_duration_s,
-                start=pose_out(p.start_pose),
-                goal=pose_out(p.goal_pose),
-                segments=[segment_out(s) for s in p.segments],
-                verification=verification_out(
-                    v, p.tracking_verification, p.tracking, positions=gains
-                ),
-                samples=samples_out(p.samples) if gains else None,
-                tracking=tracking_out(p.tracking, True) if gains else None,
-            )
+    return survey_response(request, survey, actuators, origin, None, t0)
+
+
+def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
+    """The library's options for refining a survey's turns, from ``refine_turns``;
+    :class:`DomainError` naming the field for a relation the schema cannot state."""
+    from missions.refined_survey import TurnRefinementOptions
+    from ocp.options import RefineOptions
+    from ocp.problem import Objective, ProblemError
+
+    spec = request.refine_turns
+    assert spec is not None
+    problem = spec.relation_problem()
+    if problem is not None:
+        raise DomainError(problem[0].replace("refine.", "refine_turns.", 1), problem[1])
+    horizon: float | tuple[float, float] | None
+    horizon = tuple(spec.horizon_s) if isinstance(spec.horizon_s, list) else spec.horizon_s  # type: ignore[assignment]
+    if spec.objective == "time" and not isinstance(horizon, tuple) and horizon is not None:
+        raise DomainError("refine_turns.horizon_s", "a time-optimal refinement needs [min, max]")
+    try:
+        return TurnRefinementOptions(
+            refine=RefineOptions(
+                intervals=spec.intervals,
+                degree=spec.degree,
+                scheme=spec.scheme,
+                solver=spec.solver,
+                tolerance=spec.tolerance,
+                max_iterations=spec.max_iterations,
+                max_cpu_s=spec.max_cpu_s,
+                sample_dt_s=TURN_SAMPLE_DT_S,
+                tracking=tracking_options(request.tracking),
+            ),
+            objective=Objective(spec.objective, time_weight=spec.time_weight),
+            horizon_s=horizon,
+            warm_start=spec.warm_start,
+            max_speed_mps=request.limits.max_speed_mps,
+            max_angular_rate_radps=request.limits.max_angular_rate_radps,
         )
+    except ProblemError as exc:
+        raise DomainError(f"refine_turns.{exc.field}", exc.reason) from exc
+    except ValueError as exc:
+        field, _, reason = str(exc).partition(": ")
+        raise DomainError(f"refine_turns.{field}", reason or str(exc)) from exc
+
+
+# Spacing of a refined turn's reference (s): a turn-around lasts tens of seconds, so a
+# few hundred samples; the library coarsens it past 5000 samples on a long horizon.
+TURN_SAMPLE_DT_S = 0.1
+
+
+def run_refined_survey(
+    request: SurveyRequest, *, max_legs: int | None = None, progress: Any = None
+) -> SurveyResponse:
+    """The survey with every turn-around refined by the OCP, tracked and flown
+    (:func:`missions.refined_survey.refine_survey_turns`); ``progress(done, total)``
+    is told after each turn."""
+    from missions.refined_survey import refine_survey_turns
+    from models.plant import Plant
+
+    t0 = time.perf_counter()
+    options = turn_options(request)
+    survey, actuators, origin = build_survey(request, max_legs=max_legs)
+    plant = Plant(
+        to_vehicle(request.vehicle),
+        actuators,
+        request.fluid,
+        np.asarray(request.current_ned_mps, dtype=float),
+    )
+    refined = refine_survey_turns(survey, plant, options, on_progress=progress)
+    return survey_response(request, survey, actuators, origin, refined, t0)
+
+
+def _leg_out(leg: SurveyLeg, gains: bool, t_start_s: float) -> SurveyLegOut:
+    p = leg.plan
+    v = p.verification
+    return SurveyLegOut(
+        index=leg.index,
+        kind=leg.kind,
+        status=p.status,
+        reason=p.reason,
+        needs_refinement=leg.needs_refinement,
+        note=leg.note,
+        t_start_s=t_start_s,
+        duration_s=p.total_duration_s,
+        start=pose_out(p.start_pose),
+        goal=pose_out(p.goal_pose),
+        segments=[segment_out(s) for s in p.segments],
+        verification=verification_out(v, p.tracking_verification, p.tracking, positions=gains),
+        samples=samples_out(p.samples) if gains else None,
+        tracking=tracking_out(p.tracking, True) if gains else None,
+        refinement=None,
+    )
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def _turn_refinement_out(turn: TurnRefinement) -> TurnRefinementOut:
+    r = turn.result
+    return TurnRefinementOut(
+        status=turn.status,
+        reason=turn.reason,
+        solver_status=None if r is None else r.solver_status,
+        objective=None if r is None else _finite(r.objective),
+        iterations=None if r is None else r.iterations,
+        horizon_s=None if r is None else r.horizon_s,
+        solve_time_s=None
+        if r is None
+        else (0.0 if turn.solved_for is not None else r.solve_time_s),
+        solved_for=turn.solved_for,
+        max_violation=None if r is None else _finite(r.max_violation),
+        notes=[] if r is None else list(r.notes),
+    )
+
+
+def _refined_leg_out(
+    leg: SurveyLeg, turn: TurnRefinement, gains: bool, t_start_s: float
+) -> SurveyLegOut:
+    """A turn-around leg of a refined survey: the refined turn where it was refined, the
+    kinematic leg with the refinement's reason where not."""
+    out = _leg_out(leg, gains, t_start_s)
+    refinement = _turn_refinement_out(turn)
+    r = turn.result
+    if not turn.refined or r is None:
+        return out.model_copy(
+            update={
+                "note": f"{leg.note}; the OCP refinement failed: {turn.reason}",
+                "refinement": refinement,
+            }
+        )
+    v = r.verification if r.verification is not None and r.verification.success else None
+    return out.model_copy(
+        update={
+            "status": "refined",
+            "reason": turn.reason,
+            "needs_refinement": False,
+            "note": "refined by the OCP, flown in closed loop with its own gains"
+            + ("" if turn.solved_for is None else f" (the refinement of leg {turn.solved_for})"),
+            "duration_s": float(r.horizon_s),
+            "segments": [],
+            "verification": verification_out(
+                v, r.tracking_verification, r.tracking, positions=False
+            ),
+            "samples": samples_out(r.dense),
+            "tracking": tracking_out(r.tracking, gains),
+            "refinement": refinement,
+        }
+    )
+
+
+def survey_response(
+    request: SurveyRequest,
+    survey: Survey,
+    actuators: ActuatorSet,
+    origin: GeoOrigin | None,
+    refined: RefinedSurvey | None,
+    t0: float,
+) -> SurveyResponse:
+    """The JSON answer of a survey, refined (``refined``) or not."""
+    area = survey.area
+    gains = request.tracking.include_gains
+    out = []
+    for leg in survey.legs:
+        turn = None if refined is None else refined.turn(leg.index)
+        if refined is None:
+            out.append(_leg_out(leg, gains, leg.t_start_s))
+        elif turn is None:
+            out.append(_leg_out(leg, gains, refined.t_start_s[leg.index]))
+        else:
+            out.append(_refined_leg_out(leg, turn, gains, refined.t_start_s[leg.index]))
     pattern = area if isinstance(area, LanePattern) else None
+    needs = list(survey.needs_refinement) if refined is None else list(refined.not_flown)
+    notes = list(survey.notes)
+    summary = None
+    if refined is not None:
+        summary = SurveyRefinementOut(
+            status=refined.status,
+            turns=len(refined.turns),
+            solves=refined.solves,
+            refined_legs=[t.leg_index for t in refined.turns if t.refined],
+            failed_legs=[t.leg_index for t in refined.turns if not t.refined],
+            elapsed_s=refined.elapsed_s,
+        )
+        notes.append(
+            f"turn-arounds refined by the OCP: {refined.status} ({len(summary.refined_legs)} of "
+            f"{len(refined.turns)} in {refined.solves} distinct solves); the mission duration "
+            "counts the refined turns' durations"
+        )
     return SurveyResponse(
         fluid=request.fluid,
         origin=None
@@ -167,10 +343,11 @@ def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> Survey
         lane_count=area.lane_count,
         lane_spacing_m=area.lane_offset_m,
         legs=out,
-        total_duration_s=survey.total_duration_s,
-        needs_refinement=list(survey.needs_refinement),
-        exact=survey.exact,
-        notes=list(survey.notes),
+        total_duration_s=survey.total_duration_s if refined is None else refined.total_duration_s,
+        needs_refinement=needs,
+        exact=not needs,
+        notes=notes,
+        refinement=summary,
         elapsed_s=time.perf_counter() - t0,
     )
 

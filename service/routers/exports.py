@@ -26,7 +26,7 @@ from missions.exports.figure import figure_png
 from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
 from missions.route import DEFAULT_SPACING_M
-from service.adapter import to_actuators, to_vehicle
+from service.adapter import DomainError, to_actuators, to_vehicle
 from service.commands.export import geo_origin, route_of_result
 from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
 from service.errors import PROBLEM_RESPONSES
@@ -239,6 +239,12 @@ def _survey_export(fmt: WaypointFormat) -> None:
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
     ) -> Response:
+        if body.refine_turns is not None:
+            raise DomainError(
+                "body.refine_turns",
+                "a survey with refined turns runs as a job: POST /v1/missions/survey, then GET "
+                f"/v1/missions/survey/jobs/{{id}}/{fmt.file_name} once it has ended",
+            )
         started = time.perf_counter()
         status = "failed"
         try:

@@ -144,9 +144,10 @@ def job_url(job_id: str) -> str:
     return f"/v1/refinements/{job_id}"
 
 
-def job_json(job: Job) -> dict[str, Any]:
-    """The job resource as JSON (``result`` as stored)."""
-    fields = job_fields(job, job_url(job.id))
+def job_json(job: Job, url: str | None = None) -> dict[str, Any]:
+    """The job resource as JSON (``result`` as stored); ``url``: its own, when it is not
+    a refinement's."""
+    fields = job_fields(job, url or job_url(job.id))
     for key in ("created_at", "started_at", "finished_at"):
         value = fields[key]
         fields[key] = value.isoformat() if isinstance(value, datetime) else None

@@ -45,8 +45,9 @@ HorizonSpec = Annotated[
 ]
 
 
-class RefineOptionsSpec(RequestModel):
-    """How to refine: transcription size, objective, solver, horizon, current."""
+class RefineSolveSpec(RequestModel):
+    """How to solve one refinement: transcription size, objective, solver, horizon,
+    limits of the work (shared by refinements and a survey's refined turn-arounds)."""
 
     intervals: JsonInt = Field(50, ge=2, le=400, description="N collocation intervals")
     degree: JsonInt = Field(3, ge=1, le=7, description="collocation polynomial degree")
@@ -85,6 +86,18 @@ class RefineOptionsSpec(RequestModel):
     )
     max_iterations: JsonInt = Field(500, ge=1, le=10000)
     tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)
+
+    def relation_problem(self) -> tuple[str, str] | None:
+        """``(field, reason)`` of a relation between values that JSON Schema cannot state
+        (``service.adapter.check_refine_options`` answers it as a domain error)."""
+        if isinstance(self.horizon_s, list) and self.horizon_s[0] > self.horizon_s[1]:
+            return "refine.horizon_s", "need min <= max"
+        return None
+
+
+class RefineOptionsSpec(RefineSolveSpec):
+    """How to refine: transcription size, objective, solver, horizon, current."""
+
     current_mps: Current3 | None = Field(
         None, description="constant current (m/s, NED); default the request's current_ned_mps"
     )
@@ -119,8 +132,9 @@ class RefineOptionsSpec(RequestModel):
     def relation_problem(self) -> tuple[str, str] | None:
         """``(field, reason)`` of a relation between values that JSON Schema cannot state
         (``service.adapter.check_refine_options`` answers it as a domain error)."""
-        if isinstance(self.horizon_s, list) and self.horizon_s[0] > self.horizon_s[1]:
-            return "refine.horizon_s", "need min <= max"
+        problem = super().relation_problem()
+        if problem is not None:
+            return problem
         if self.depth_band_m is not None and self.depth_band_m[0] > self.depth_band_m[1]:
             return "refine.depth_band_m", "need z_min <= z_max"
         return None

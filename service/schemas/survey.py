@@ -19,6 +19,7 @@ from service.schemas.plans import (
     SegmentOut,
     VerificationOut,
 )
+from service.schemas.refinements import HorizonSpec, RefineSolveSpec
 from service.schemas.tracking import TrackingOut, TrackingSpec
 
 _EXAMPLE: dict[str, Any] = {
@@ -247,6 +248,28 @@ class SurveyAreaSpec(RequestModel):
         return self
 
 
+class SurveyRefineSpec(RefineSolveSpec):
+    """Refine every turn-around with the OCP (the survey then runs as a job): the solve
+    options of a refinement, applied to each turn.  Each turn is the rest-to-rest
+    problem from the end of its lane to the start of the next, in the survey's fluid and
+    current, bounded by the actuators' ``max_controls`` and the survey's
+    ``limits.max_speed_mps``; congruent turns are solved once (docs/missions.md)."""
+
+    horizon_s: HorizonSpec | None = Field(  # type: ignore[assignment]
+        None,
+        description="fixed duration T (s) of every turn, or [min, max] (min <= max) for a "
+        "free horizon; default: each turn's kinematic duration (fixed for 'energy', free "
+        "within [0.2, 2] times it otherwise), or for a turn with no kinematic plan twice the "
+        "time to cover its distance and angle at the limits; at least 5 s",
+    )
+    warm_start: Literal["plan", "best", "none"] = Field(
+        "plan",
+        description="'plan' (default): from the turn's kinematic plan (the straight line "
+        "where it has none); 'best': from both, the better kept (about twice the time); "
+        "'none': from the straight line (slerped attitude)",
+    )
+
+
 class SurveyRequest(DecouplingRequest):
     """A decoupling request plus the area, the limits and the transect speed."""
 
@@ -264,16 +287,64 @@ class SurveyRequest(DecouplingRequest):
         "(false by default here: a survey has thousands of legs) adds each leg's samples "
         "and gains to the response",
     )
+    refine_turns: SurveyRefineSpec | None = Field(
+        None,
+        description="refine every turn-around with the OCP, design its gains and fly it in "
+        "closed loop: the survey becomes a job (202 and its Location; the job's result is "
+        "this response with each refined turn in place of the kinematic one). Slower: one "
+        "OCP solve per distinct turn (docs/missions.md)",
+    )
 
     model_config = ConfigDict(
         extra="forbid", json_schema_extra={"examples": [_EXAMPLE, _GEOJSON_EXAMPLE]}
     )
 
 
+class TurnRefinementOut(StrictModel):
+    """How a turn-around's OCP refinement went (refined surveys only)."""
+
+    status: Literal["refined", "failed"] = Field(
+        description="refined: solved, and its nominal closed loop arrives (the leg is the "
+        "refined turn); failed: the leg keeps its kinematic plan, reason says why"
+    )
+    reason: str
+    solver_status: str | None = Field(description="the solver's own status; null if none ran")
+    objective: float | None
+    iterations: int | None
+    horizon_s: float | None
+    solve_time_s: float | None = Field(
+        description="the solver's time (s), 0 for a turn reused from a congruent one"
+    )
+    solved_for: int | None = Field(
+        description="the congruent turn (leg index) whose refinement this one reuses, moved; "
+        "null when solved for this leg"
+    )
+    max_violation: float | None
+    notes: list[str] = Field(default_factory=list)
+
+
+class SurveyRefinementOut(StrictModel):
+    """What the refinement of a survey's turn-arounds did (refined surveys only)."""
+
+    status: Literal["refined", "partial", "failed", "no_turns"] = Field(
+        description="refined: every turn-around refined and flown; partial: some failed "
+        "(their legs keep the kinematic plan, listed in failed_legs); failed: none; "
+        "no_turns: a one-lane survey"
+    )
+    turns: int
+    solves: int = Field(description="distinct OCP problems solved (congruent turns share one)")
+    refined_legs: list[int]
+    failed_legs: list[int]
+    elapsed_s: float = Field(description="time spent refining and flying the turns (s)")
+
+
 class SurveyLegOut(StrictModel):
     index: int
     kind: Literal["transect", "turn"]
-    status: Literal["planned", "unreachable", "unflyable"]
+    status: Literal["planned", "unreachable", "unflyable", "refined"] = Field(
+        description="the kinematic plan's status, or 'refined': a turn-around replaced by its "
+        "OCP refinement, flown in closed loop (refined surveys)"
+    )
     reason: str
     needs_refinement: bool = Field(
         description="no exact kinematic plan, or one the closed loop cannot fly: refine with "
@@ -287,9 +358,18 @@ class SurveyLegOut(StrictModel):
     segments: list[SegmentOut] = Field(description="segment times are from the leg's start")
     verification: VerificationOut | None
     samples: SamplesOut | None = Field(
-        None, description="the leg's reference (times from its start), with include_gains"
+        None,
+        description="the leg's reference (times from its start), with include_gains; a "
+        "refined turn always carries its refined reference",
     )
-    tracking: TrackingOut | None = Field(None, description="the leg's feedback, with include_gains")
+    tracking: TrackingOut | None = Field(
+        None,
+        description="the leg's feedback, with include_gains (a refined turn always carries "
+        "it, its gains only with include_gains)",
+    )
+    refinement: TurnRefinementOut | None = Field(
+        None, description="refined surveys: how this turn-around's refinement went"
+    )
 
 
 class SurveyResponse(StrictModel):
@@ -304,7 +384,13 @@ class SurveyResponse(StrictModel):
     lane_spacing_m: float = Field(description="distance between neighbouring lanes (m)")
     legs: list[SurveyLegOut]
     total_duration_s: float = Field(description="sum of the planned legs (s)")
-    needs_refinement: list[int] = Field(description="indices of legs that need the OCP")
-    exact: bool
+    needs_refinement: list[int] = Field(
+        description="indices of legs that need the OCP (refined surveys: legs still without "
+        "a trajectory the closed loop flies)"
+    )
+    exact: bool = Field(description="no leg needs the OCP (any more)")
     notes: list[str]
+    refinement: SurveyRefinementOut | None = Field(
+        None, description="refined surveys (refine_turns): what the job's refinements did"
+    )
     elapsed_s: float

@@ -1,0 +1,353 @@
+"""Every turn-around of a survey refined by the OCP, tracked and flown in closed loop.
+
+:func:`refine_survey_turns` takes a planned :class:`~missions.survey.Survey` and solves,
+for each turn-around, the rest-to-rest refinement problem from the end of one lane to
+the start of the next on the full forced dynamics (:func:`ocp.driver.refine`, warm-
+started from the turn's kinematic plan where it has one), designs the tracking gains
+along the refined trajectory and flies it in closed loop with the same cases as a
+refinement (:func:`ocp.driver.track_refinement`).
+
+Congruent turns are solved once.  Two turns are congruent when a rigid motion ``h``
+carries one onto the other: the same relative displacement ``a^-1 b``, the same current
+in the start's body frame ``R_a^T c`` and, where restoring forces act, the same gravity
+direction in that frame ``R_a^T e_z``.  The dynamics are invariant under ``h`` (they
+depend on the state only through body velocities, the body-frame current and the
+body-frame gravity), so the refined trajectory of one, moved by ``h`` (positions
+``R_h p + t_h``, attitudes ``R_h R``; body velocities and controls unchanged), is the
+optimum of the other, and the gains and the closed-loop figures carry over as they are
+(the error state is in the reference's body frame).  A rectangle's turns come in two
+mirror images, so a survey of any number of lanes costs at most two solves.
+
+A turn whose refinement does not solve, or whose refined trajectory the closed loop
+does not fly, is kept with its reason (its kinematic leg stays as planned): never an
+exception.  Nothing here knows HTTP or jobs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from missions.survey import Survey, SurveyLeg
+from models.dynamics import rest_state
+from models.plant import Plant
+from models.se3 import (
+    quaternion_to_rotation,
+    rotation_to_quaternion,
+    se3_compose,
+    se3_distance,
+    se3_inverse,
+)
+from models.trajectory import Trajectory
+from models.vehicle import ModelError
+from ocp.driver import refine, refine_from_both
+from ocp.options import RefineOptions
+from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
+from ocp.solution import RefinementResult
+
+Array = NDArray[np.float64]
+WarmStart = Literal["plan", "best", "none"]
+TurnStatus = Literal["refined", "failed"]
+SurveyRefinementStatus = Literal["refined", "partial", "failed", "no_turns"]
+
+# A turn's kinematic plan is too short a guide below this duration (s), and a survey
+# turn shorter than it is a degenerate one (lanes a few centimetres apart).
+MIN_HORIZON_S = 5.0
+# at most this many samples in a refined turn's reference (its dense trajectory)
+MAX_TURN_SAMPLES = 5000
+
+
+@dataclass(frozen=True)
+class TurnRefinementOptions:
+    """How every turn-around is refined.
+
+    Attributes
+    ----------
+    refine : RefineOptions
+        Transcription, solver and tracking options of each solve.
+    objective : Objective
+    horizon_s : float or (float, float) or None
+        A fixed duration (s) or ``(min, max)`` for every turn; ``None``: each turn's
+        kinematic duration (fixed for ``energy``, free within 0.2 to 2 times it for the
+        other objectives), or for a turn without a kinematic plan twice the time to
+        cover its distance and angle at the limits.
+    warm_start : {"plan", "best", "none"}
+        ``plan``: from the turn's kinematic plan (the straight line where it has none);
+        ``best``: from both, the better kept (about twice the time); ``none``: from
+        the straight line.
+    max_speed_mps, max_angular_rate_radps : float
+        The survey's limits: the first bounds the speed through the water along the
+        refined turn, both set the duration guess of a turn with no kinematic plan.
+    """
+
+    refine: RefineOptions
+    objective: Objective = dataclasses.field(default_factory=Objective)
+    horizon_s: float | tuple[float, float] | None = None
+    warm_start: WarmStart = "plan"
+    max_speed_mps: float = 2.0
+    max_angular_rate_radps: float = 0.5
+
+
+@dataclass(frozen=True)
+class TurnRefinement:
+    """The outcome for one turn-around (leg ``leg_index`` of the survey).
+
+    ``result`` is the refinement, moved onto this turn when it was solved for the
+    congruent turn ``solved_for`` (``None`` when this turn was solved itself), or
+    ``None`` when no problem could be posed (``reason`` says why).  ``status`` is
+    ``refined`` when the solve succeeded and the nominal closed loop arrives, else
+    ``failed``; ``elapsed_s`` is this turn's own solve and flight time (0 when reused).
+    """
+
+    leg_index: int
+    status: TurnStatus
+    reason: str
+    result: RefinementResult | None
+    solved_for: int | None
+    elapsed_s: float
+
+    @property
+    def refined(self) -> bool:
+        return self.status == "refined"
+
+    @property
+    def duration_s(self) -> float:
+        return 0.0 if self.result is None else float(self.result.horizon_s)
+
+
+@dataclass(frozen=True)
+class RefinedSurvey:
+    """A survey with every turn-around refined: the kinematic survey, the outcome per
+    turn (in leg order), the number of distinct solves, and the leg start times and
+    total duration with the refined turns' durations in place of the kinematic ones."""
+
+    survey: Survey
+    turns: tuple[TurnRefinement, ...]
+    solves: int
+    t_start_s: tuple[float, ...]
+    total_duration_s: float
+    elapsed_s: float
+
+    @property
+    def status(self) -> SurveyRefinementStatus:
+        """``refined``: every turn; ``partial``: some; ``failed``: none; ``no_turns``: a
+        survey of one lane has nothing to refine."""
+        if not self.turns:
+            return "no_turns"
+        done = sum(t.refined for t in self.turns)
+        return "refined" if done == len(self.turns) else "partial" if done else "failed"
+
+    def turn(self, leg_index: int) -> TurnRefinement | None:
+        return next((t for t in self.turns if t.leg_index == leg_index), None)
+
+    @property
+    def not_flown(self) -> tuple[int, ...]:
+        """Legs with no trajectory the closed loop flies: legs that needed the OCP and were
+        not refined (a turn whose refinement failed keeps its kinematic plan, flown or
+        not)."""
+        out = []
+        for leg in self.survey.legs:
+            turn = self.turn(leg.index)
+            flown = (turn is not None and turn.refined) or not leg.needs_refinement
+            if not flown:
+                out.append(leg.index)
+        return tuple(out)
+
+    def leg_samples(self) -> dict[int, Trajectory]:
+        """The refined reference of each refined turn (times from the leg's start): what
+        replaces the kinematic samples in the mission's path."""
+        return {
+            t.leg_index: t.result.dense for t in self.turns if t.refined and t.result is not None
+        }
+
+
+def congruence_key(plant: Plant, start: Array, goal: Array) -> bytes:
+    """What a turn's refinement depends on (see the module docstring), rounded to 1e-9:
+    the relative displacement, the current in the start's body frame and, with
+    restoring forces, the gravity direction in it."""
+    R = start[:3, :3]
+    parts = [se3_compose(se3_inverse(start), goal).ravel(), R.T @ plant.current_ned]
+    if plant.vehicle.has_restoring_forces:
+        parts.append(R.T @ np.array([0.0, 0.0, 1.0]))
+    return np.round(np.concatenate(parts), 9).tobytes()
+
+
+def move_trajectory(trajectory: Trajectory, motion: Array) -> Trajectory:
+    """``trajectory`` carried by the rigid motion ``motion`` (4x4): positions
+    ``R p + t``, attitudes ``R R_k``; body velocities and controls unchanged."""
+    R, t = motion[:3, :3], motion[:3, 3]
+    quaternions = np.array(
+        [rotation_to_quaternion(R @ quaternion_to_rotation(q)) for q in trajectory.quaternion]
+    )
+    # keep the sign continuous along the samples (q and -q are the same attitude)
+    for k in range(1, len(quaternions)):
+        if float(quaternions[k] @ quaternions[k - 1]) < 0.0:
+            quaternions[k] = -quaternions[k]
+    return dataclasses.replace(
+        trajectory,
+        position=trajectory.position @ R.T + t,
+        quaternion=quaternions.reshape(trajectory.quaternion.shape),
+    )
+
+
+def _moved_result(result: RefinementResult, motion: Array, solved_for: int) -> RefinementResult:
+    """A refinement of a congruent turn carried onto this one (gains and figures as they
+    are: they live in the reference's body frame)."""
+    dense = move_trajectory(result.dense, motion)
+    tracking = result.tracking
+    if tracking is not None:
+        tracking = dataclasses.replace(tracking, reference=dense)
+    return dataclasses.replace(
+        result,
+        dense=dense,
+        grid=move_trajectory(result.grid, motion),
+        tracking=tracking,
+        notes=(
+            *result.notes,
+            f"the refinement of the congruent turn-around leg {solved_for}, moved",
+        ),
+    )
+
+
+def _horizon(options: TurnRefinementOptions, leg: SurveyLeg) -> Horizon:
+    plan = leg.plan
+    if options.horizon_s is not None:
+        if isinstance(options.horizon_s, tuple):
+            return Horizon(options.horizon_s[0], options.horizon_s[1])
+        return Horizon.fixed(float(options.horizon_s))
+    if plan.segments and plan.total_duration_s > 0:
+        nominal = float(plan.total_duration_s)
+    else:
+        distance, angle = se3_distance(plan.start_pose, plan.goal_pose)
+        nominal = 2.0 * max(
+            distance / options.max_speed_mps, angle / options.max_angular_rate_radps
+        )
+    nominal = max(nominal, MIN_HORIZON_S)
+    if options.objective.kind == "energy":
+        return Horizon.fixed(nominal)
+    return Horizon(0.2 * nominal, 2.0 * nominal, nominal)
+
+
+def _solve_turn(
+    plant: Plant, leg: SurveyLeg, options: TurnRefinementOptions
+) -> tuple[TurnStatus, str, RefinementResult | None]:
+    plan = leg.plan
+    a, b = plan.start_pose, plan.goal_pose
+    try:
+        problem = RefinementProblem(
+            vehicle=plant.model_vehicle,
+            actuators=plant.actuators,
+            start=rest_state(a[:3, 3], rotation_to_quaternion(a[:3, :3])),
+            goal=rest_state(b[:3, 3], rotation_to_quaternion(b[:3, :3])),
+            horizon=_horizon(options, leg),
+            objective=options.objective,
+            limits=PathLimits(max_speed_mps=options.max_speed_mps),
+            current_ned=plant.current_ned,
+        )
+    except (ProblemError, ModelError) as exc:
+        return "failed", f"no refinement problem: {exc.field}: {exc.reason}", None
+    warm = plan.samples if plan.segments and len(plan.samples.t_s) > 1 else None
+    if options.warm_start == "none":
+        warm = None
+    solve = options.refine
+    dt = max(solve.sample_dt_s, problem.horizon.maximum_s / (MAX_TURN_SAMPLES - 1))
+    if dt != solve.sample_dt_s:
+        solve = dataclasses.replace(solve, sample_dt_s=dt)
+    if options.warm_start == "best" and warm is not None:
+        result = refine_from_both(problem, solve, warm)
+    else:
+        result = refine(problem, solve, warm_start=warm)
+    tracked = result.tracking_verification
+    if result.status != "solved":
+        return "failed", f"the refinement ended {result.status} ({result.solver_status})", result
+    if tracked is None:
+        return "failed", "the refinement has no closed-loop verification", result
+    if not tracked.flown:
+        return "failed", f"solved, but the closed loop does not fly it: {tracked.reason}", result
+    nominal = tracked.nominal
+    return (
+        "refined",
+        f"solved in {result.iterations} iterations (objective {result.objective:.4g}); the "
+        f"nominal closed loop ends {nominal.final_position_error_m:.2g} m from the goal",
+        result,
+    )
+
+
+def refine_survey_turns(
+    survey: Survey,
+    plant: Plant,
+    options: TurnRefinementOptions,
+    *,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> RefinedSurvey:
+    """Refine every turn-around of ``survey`` (see the module docstring).
+
+    ``plant`` is the survey's (vehicle, actuators, fluid, current): the refinement and
+    its nominal closed loop are for the current the survey was planned in.
+    ``options.refine.track`` must stay on: a refined turn is accepted only when its
+    closed loop flies it.  ``on_progress(done, total)`` is called after each turn."""
+    if not (options.refine.track and options.refine.verify):
+        raise ModelError("refine.track", "a survey's refined turns are accepted in closed loop")
+    t0 = time.perf_counter()
+    turns_legs = [leg for leg in survey.legs if leg.kind == "turn"]
+    solved: dict[bytes, tuple[SurveyLeg, TurnStatus, str, RefinementResult | None]] = {}
+    out: list[TurnRefinement] = []
+    for done, leg in enumerate(turns_legs, start=1):
+        a, b = leg.plan.start_pose, leg.plan.goal_pose
+        key = congruence_key(plant, a, b)
+        first = solved.get(key)
+        if first is None:
+            started = time.perf_counter()
+            status, reason, result = _solve_turn(plant, leg, options)
+            solved[key] = (leg, status, reason, result)
+            out.append(
+                TurnRefinement(
+                    leg.index, status, reason, result, None, time.perf_counter() - started
+                )
+            )
+        else:
+            original, status, reason, result = first
+            motion = se3_compose(a, se3_inverse(original.plan.start_pose))
+            moved = None if result is None else _moved_result(result, motion, original.index)
+            out.append(
+                TurnRefinement(
+                    leg.index,
+                    status,
+                    f"{reason} (as leg {original.index})",
+                    moved,
+                    original.index,
+                    0.0,
+                )
+            )
+        if on_progress is not None:
+            on_progress(done, len(turns_legs))
+    by_leg = {t.leg_index: t for t in out}
+    starts, t = [], 0.0
+    for leg in survey.legs:
+        starts.append(t)
+        turn = by_leg.get(leg.index)
+        t += turn.duration_s if turn is not None and turn.refined else leg.plan.total_duration_s
+    return RefinedSurvey(
+        survey=survey,
+        turns=tuple(out),
+        solves=len(solved),
+        t_start_s=tuple(starts),
+        total_duration_s=t,
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+__all__ = [
+    "RefinedSurvey",
+    "TurnRefinement",
+    "TurnRefinementOptions",
+    "congruence_key",
+    "move_trajectory",
+    "refine_survey_turns",
+]
