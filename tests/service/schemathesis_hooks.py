@@ -5,7 +5,8 @@ its form: a goal no motion reaches, a 6x6 metric that is not positive definite, 
 fields that are not independent, a request over one of the service's configured limits.
 Each has its own problem type.  ``positive_data_acceptance`` (ST202) is told those types
 and nothing else: a ``/problems/validation-error`` (or any other 4xx) for a schema-valid
-body still fails it.
+body still fails it.  ``use_after_free`` is told that a job's ``DELETE`` cancels it, leaving
+it readable in state ``cancelled``.
 
 Loaded by ``tests/service/test_schemathesis.py``, and by ``st run`` started from the
 repository root (``schemathesis.toml`` names this file).
@@ -63,4 +64,30 @@ def positive_data_acceptance(ctx: Any, response: Any, case: Any) -> bool | None:
     if is_domain_answer(response):
         return None
     result: bool | None = _builtin_positive_data_acceptance(ctx, response, case)
+    return result
+
+
+# A job's DELETE cancels it (docs/jobs.md, the operations' summaries): the job stays
+# readable, in state "cancelled", with its error.  The built-in use-after-free check
+# (deleted resources must answer 404) is told that and nothing else: any other read
+# after a successful DELETE still fails it.
+_builtin_use_after_free = openapi_checks.use_after_free
+if CHECKS.get_one("use_after_free") is _builtin_use_after_free:
+    CHECKS.unregister("use_after_free")
+
+
+def is_cancelled_job(response: Any) -> bool:
+    try:
+        body = json.loads(response.content)
+    except ValueError:
+        return False
+    return isinstance(body, dict) and body.get("state") == "cancelled" and "kind" in body
+
+
+@schemathesis.check
+def use_after_free(ctx: Any, response: Any, case: Any) -> bool | None:
+    """The built-in check, except for reading a job that a DELETE cancelled."""
+    if is_cancelled_job(response):
+        return None
+    result: bool | None = _builtin_use_after_free(ctx, response, case)
     return result

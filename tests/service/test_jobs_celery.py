@@ -286,3 +286,29 @@ def test_a_fatrop_refinement_past_max_cpu_s_fails_with_a_time_limit_not_a_rerun(
     assert failed.attempts == 1 and failed.result is None
     after = backend.submit("echo", {})  # the worker replaced its pool process
     assert wait_job(backend, after.id, lambda j: j.state in DONE).state == SUCCEEDED
+
+
+def test_a_refined_survey_runs_on_the_celery_workers(cluster: Cluster, tmp_path: Path) -> None:
+    """The refined-survey kind through the HTTP API on the Celery engine: the same job,
+    the same result as on the embedded engine (tests/service/test_refined_survey.py)."""
+    from tests.service.test_refined_survey import survey_body
+
+    cluster.ensure()
+    with celery_server(tmp_path / "jobs.sqlite3", cluster) as server:
+        r = httpx.post(f"{server.url}/v1/missions/survey", json=survey_body(), timeout=60)
+        assert r.status_code == 202, r.text
+        deadline = time.monotonic() + 240
+        url = server.url + r.headers["location"]
+        while (job := httpx.get(url, params={"wait": 5}, timeout=15).json())["state"] in (
+            "queued",
+            "running",
+        ):
+            assert time.monotonic() < deadline
+        assert job["state"] == "succeeded", job["error"]
+        assert job["kind"] == "refined_survey"
+        summary = job["result"]["refinement"]
+        assert summary["status"] == "refined" and summary["solves"] == 2
+        assert summary["refined_legs"] == [1, 3, 5]
+        for leg in job["result"]["legs"][1::2]:
+            nominal = leg["verification"]["closed_loop"]["cases"][0]
+            assert nominal["final_position_error_m"] < 0.01  # measured 3e-5 and 2.5e-4 m

@@ -100,6 +100,7 @@ def test_every_check_runs() -> None:
     assert CHECKS.get_one("positive_data_acceptance") is (
         schemathesis_hooks.positive_data_acceptance
     )
+    assert CHECKS.get_one("use_after_free") is schemathesis_hooks.use_after_free
 
 
 def test_refinement_links_lead_to_the_job() -> None:
