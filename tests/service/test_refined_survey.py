@@ -29,6 +29,7 @@ from models.actuators import torpedo_inputs
 from models.se3 import euler_zyx_to_rotation, se3_distance, se3_from_parts
 from models.trajectory import Trajectory
 from models.vehicle import remus100_paper
+from service import tasks
 from tests.oracles import fly_closed_loop
 from tests.service.live import LiveServer
 from tests.service.test_end_to_end import child_processes, wait_state
@@ -379,3 +380,22 @@ def test_the_cli_runs_a_refined_survey_in_process(tmp_path: Path) -> None:
     SurveyResponse.model_validate(result)
     assert result["refinement"]["status"] == "failed"
     assert result["legs"][1]["refinement"]["status"] == "failed"
+
+
+@pytest.mark.parametrize(
+    ("status", "fails"),
+    [("refined", False), ("partial", False), ("no_turns", False), ("failed", True)],
+)
+def test_only_a_survey_with_no_turn_refined_fails_its_job(status: str, fails: bool) -> None:
+    result = {
+        "refinement": {"status": status},
+        "legs": [
+            {"index": 1, "refinement": {"status": "failed", "reason": "infeasible"}},
+            {"index": 3, "refinement": {"status": "refined", "reason": "solved"}},
+        ],
+    }
+    error = tasks.judge_result("refined_survey", result)
+    assert (error is not None) == fails
+    if error is not None:
+        assert error["type"] == "/problems/survey-refinement-failed"
+        assert "leg 1: infeasible" in error["detail"] and "leg 3" not in error["detail"]
