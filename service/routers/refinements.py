@@ -144,9 +144,10 @@ def job_url(job_id: str) -> str:
     return f"/v1/refinements/{job_id}"
 
 
-def job_json(job: Job) -> dict[str, Any]:
-    """The job resource as JSON (``result`` as stored)."""
-    fields = job_fields(job, job_url(job.id))
+def job_json(job: Job, url: str | None = None) -> dict[str, Any]:
+    """The job resource as JSON (``result`` as stored); ``url``: its own, when it is not
+    a refinement's."""
+    fields = job_fields(job, url or job_url(job.id))
     for key in ("created_at", "started_at", "finished_at"):
         value = fields[key]
         fields[key] = value.isoformat() if isinstance(value, datetime) else None
@@ -248,7 +249,9 @@ def _result_table(job: Job) -> TrajectoryTable:
     result: dict[str, Any] = job.result
     request = RefineRequest.model_validate(job.request)
     vehicle = to_vehicle(request.vehicle)
-    units = to_actuators(request.actuators, vehicle).units
+    # the result's own units (rpm and deg for physical actuators); a result stored
+    # before it carried them is in the actuator set's units
+    units = result.get("input_units") or to_actuators(request.actuators, vehicle).units
     title = f"{vehicle.name}: refinement ({result.get('status')})"
     return TrajectoryTable.from_result(result, units, title)
 
