@@ -61,6 +61,7 @@ class Job:
     finished_at: float | None
     worker: str | None = None
     dispatched_at: float | None = None
+    progress: JSON | None = None
 
     @property
     def finished(self) -> bool:
@@ -84,12 +85,13 @@ CREATE TABLE IF NOT EXISTS jobs (
     started_at REAL,
     finished_at REAL,
     worker TEXT,
-    dispatched_at REAL
+    dispatched_at REAL,
+    progress TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_state ON jobs (state, created_at);
 """
 # Columns added since the first release, for stores created before them.
-_ADDED_COLUMNS = {"worker": "TEXT", "dispatched_at": "REAL"}
+_ADDED_COLUMNS = {"worker": "TEXT", "dispatched_at": "REAL", "progress": "TEXT"}
 
 
 def _loads(text: str | None) -> JSON | None:
@@ -154,11 +156,12 @@ class JobStore:
             finished_at=row[9],
             worker=row[10],
             dispatched_at=row[11],
+            progress=_loads(row[12]),
         )
 
     _COLUMNS = (
         "id, kind, state, request, result, error, attempts, created_at, started_at, finished_at, "
-        "worker, dispatched_at"
+        "worker, dispatched_at, progress"
     )
 
     def create(self, kind: str, request: JSON) -> Job:
@@ -233,8 +236,8 @@ class JobStore:
         not queued."""
         with self._cursor() as cur:
             cur.execute(
-                "UPDATE jobs SET state = ?, attempts = attempts + 1, started_at = ?, worker = ? "
-                "WHERE id = ? AND state = ?",
+                "UPDATE jobs SET state = ?, attempts = attempts + 1, started_at = ?, worker = ?, "
+                "progress = NULL WHERE id = ? AND state = ?",
                 (RUNNING, time.time(), worker, job_id, QUEUED),
             )
             return cur.rowcount == 1
@@ -244,9 +247,20 @@ class JobStore:
         ``worker``: ``running``, with ``attempts`` at least ``attempt``."""
         with self._cursor(durable=False) as cur:  # the engine tells again after a power cut
             cur.execute(
-                "UPDATE jobs SET state = ?, attempts = MAX(attempts, ?), started_at = ?, "
+                "UPDATE jobs SET state = ?, progress = CASE WHEN ? > attempts THEN NULL "
+                "ELSE progress END, attempts = MAX(attempts, ?), started_at = ?, "
                 "worker = ? WHERE id = ? AND state IN (?, ?)",
-                (RUNNING, attempt, time.time(), worker, job_id, QUEUED, RUNNING),
+                (RUNNING, attempt, attempt, time.time(), worker, job_id, QUEUED, RUNNING),
+            )
+            return cur.rowcount == 1
+
+    def record_progress(self, job_id: str, progress: JSON) -> bool:
+        """What a running job's task reports of its progress (kept once it ends: how far
+        it got); False if the job is not running."""
+        with self._cursor(durable=False) as cur:  # information: a power cut may lose it
+            cur.execute(
+                "UPDATE jobs SET progress = ? WHERE id = ? AND state = ?",
+                (json.dumps(progress), job_id, RUNNING),
             )
             return cur.rowcount == 1
 

@@ -79,10 +79,17 @@ def preload(tasks: Mapping[str, str]) -> None:
             pass
 
 
+PROGRESS = "progress"  # the first item of a progress message, before the outcome
+
+
 def _worker_main(conn: Connection, tasks: Mapping[str, str]) -> None:
     """Loop of a solver process: once its solvers are imported, send ``"ready"``; then
-    receive ``(kind, request[, options])``, send the outcome of :func:`execute`;
-    ``None`` or a closed pipe ends it."""
+    receive ``(kind, request[, options[, progress]])``, send the outcome of
+    :func:`execute`; ``None`` or a closed pipe ends it.  With ``progress`` true (a job
+    engine that reads them) the task's :func:`service.progress.report_progress` calls
+    are sent first, each as ``("progress", report)``."""
+    from service.progress import progress_reporter
+
     mark_disposable()
     preload(tasks)
     conn.send("ready")
@@ -95,7 +102,11 @@ def _worker_main(conn: Connection, tasks: Mapping[str, str]) -> None:
             return
         kind, request, *rest = message
         options: JSON = rest[0] if rest else {}
-        conn.send(execute(tasks[kind], request, options))
+        if len(rest) > 1 and rest[1]:
+            with progress_reporter(lambda report: conn.send((PROGRESS, report))):
+                conn.send(execute(tasks[kind], request, options))
+        else:
+            conn.send(execute(tasks[kind], request, options))
 
 
 class Slot:

@@ -96,12 +96,19 @@ def run_refined_survey_task(request: JSON) -> JSON:
     from ocp.fatrop_guard import set_fatrop_guard
     from service.commands.survey import run_refined_survey
     from service.cpu_budget import process_cpu_budget
+    from service.progress import report_progress
     from service.schemas.survey import SurveyRequest
     from service.solver_processes import is_disposable
 
     if is_disposable():
         set_fatrop_guard(process_cpu_budget)  # as for a refinement (FATROP has no time limit)
-    return run_refined_survey(SurveyRequest.model_validate(request)).model_dump(mode="json")
+
+    def progress(done: int, total: int) -> None:
+        report_progress(done=done, total=total, unit="turn-arounds")
+
+    return run_refined_survey(
+        SurveyRequest.model_validate(request), progress=progress
+    ).model_dump(mode="json")
 
 
 def refined_survey_error(result: JSON) -> JSON | None:

@@ -47,6 +47,7 @@ from celery.states import READY_STATES
 from celery.worker.request import Request
 from celery.worker.state import task_ready
 
+from service.progress import progress_reporter
 from service.solver_processes import execute
 
 TASK_NAME = "auvplan.run_job"
@@ -201,8 +202,13 @@ def run_job(
             "seconds": 0.0,
         }
     started = time.monotonic()
+
+    def report(progress: dict[str, Any]) -> None:  # in the job's STARTED entry
+        self.update_state(task_id=job_id, state="STARTED", meta={**envelope, "progress": progress})
+
     try:
-        outcome, payload = execute(path, request, passthrough=(SoftTimeLimitExceeded,))
+        with progress_reporter(report):
+            outcome, payload = execute(path, request, passthrough=(SoftTimeLimitExceeded,))
     except SoftTimeLimitExceeded:
         outcome, payload = "time_limit", None
     return {

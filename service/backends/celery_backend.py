@@ -256,6 +256,9 @@ class CeleryBackend(JobBackend):
                 # a run not seen yet (a lost run's stale STARTED has run == attempts)
                 if run > job.attempts:
                     self.store.record_start(job.id, run, info.get("worker"))
+                progress = info.get("progress") if isinstance(info, dict) else None
+                if progress is not None and run >= job.attempts and progress != job.progress:
+                    self.store.record_progress(job.id, progress)
             elif status == "SUCCESS" and meta is not None:
                 self._record_envelope(job, meta.get("result"))
                 continue

@@ -23,7 +23,7 @@ from typing import Any
 
 from service.cpu_budget import CPU_LIMIT_EXIT_CODE
 from service.jobs import FAILED, RUNNING, Job, JobBackend, JobStore, time_limit_error
-from service.solver_processes import Slot
+from service.solver_processes import PROGRESS, Slot
 
 logger = logging.getLogger("service.jobs")
 
@@ -146,7 +146,7 @@ class EmbeddedBackend(JobBackend):
         assert slot.conn is not None and slot.process is not None
         started = time.monotonic()
         deadline = started + self.time_limit_s
-        slot.conn.send((job.kind, job.request))
+        slot.conn.send((job.kind, job.request, {}, True))  # with the task's progress
         while True:
             if self._stopping.is_set():
                 return  # left running: the next start recovers it
@@ -175,6 +175,9 @@ class EmbeddedBackend(JobBackend):
                     return
                 self._died(slot, job, time.monotonic() - started)
                 return
+            if outcome == PROGRESS:
+                self.store.record_progress(job.id, payload)
+                continue
             self._finish_outcome(job, outcome, payload, time.monotonic() - started)
             return
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import Generic, Literal, TypeVar
+from typing import Any, Generic, Literal, TypeVar
 
 from pydantic import BaseModel, Field
 
@@ -34,6 +34,12 @@ class JobOut(BaseModel, Generic[ResultT]):
     finished_at: datetime | None = None
     result: ResultT | None = None
     error: JobError | None = None
+    progress: dict[str, Any] | None = Field(
+        None,
+        description="how far the job has got, as its task reports it (a refined survey: "
+        "done, total, unit); null until a report, kept once the job ends",
+        examples=[{"done": 2, "total": 3, "unit": "turn-arounds"}],
+    )
     links: dict[str, str] = Field(default_factory=dict, examples=[{"self": "/v1/refinements/…"}])
 
 
@@ -73,5 +79,6 @@ def job_fields(job: Job, self_url: str) -> dict[str, object]:
         "finished_at": _time(job.finished_at),
         "result": job.result,
         "error": error,
+        "progress": job.progress,
         "links": {"self": self_url},
     }

@@ -59,6 +59,21 @@ def stubborn(request: dict[str, Any]) -> dict[str, Any]:
     return spin(request)
 
 
+def progress_then_wait(request: dict[str, Any]) -> dict[str, Any]:
+    """Report progress, then wait (at most 60 s) for the file ``request["release"]``."""
+    from pathlib import Path
+
+    from service.progress import report_progress
+
+    report_progress(done=1, total=2, unit="steps")
+    release = Path(request["release"])
+    deadline = time.monotonic() + 60.0
+    while not release.exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    report_progress(done=2, total=2, unit="steps")
+    return {"released": release.exists()}
+
+
 TASKS = {
     name: f"tests.service.job_tasks:{name}"
     for name in (
@@ -70,5 +85,6 @@ TASKS = {
         "spin",
         "over_cpu_budget",
         "stubborn",
+        "progress_then_wait",
     )
 }

@@ -107,6 +107,31 @@ def test_a_job_runs_in_another_process_and_succeeds(engine: Engine, store: JobSt
     assert [j.id for j in backend.list("echo")] == [job.id]
 
 
+def test_a_running_job_reports_its_progress(
+    engine: Engine, store: JobStore, tmp_path: Path
+) -> None:
+    """What the task reports (service.progress) is in the record while the job runs,
+    and the last report stays once it ends."""
+    backend = engine.backend(store)
+    release = tmp_path / "release"
+    job = backend.submit("progress_then_wait", {"release": str(release)})
+    assert job.progress is None
+    deadline = time.monotonic() + 60
+    while (seen := backend.get(job.id)) is not None and seen.progress is None:
+        assert time.monotonic() < deadline, seen
+        time.sleep(0.02)
+    assert seen is not None and seen.state == RUNNING  # the task waits for the release
+    assert seen.progress == {"done": 1, "total": 2, "unit": "steps"}
+    release.touch()
+    done = wait_state(backend, job.id, DONE)
+    assert done.state == SUCCEEDED and done.result == {"released": True}
+    # the last report before the end (a report racing the end may be left out)
+    assert done.progress in (
+        {"done": 1, "total": 2, "unit": "steps"},
+        {"done": 2, "total": 2, "unit": "steps"},
+    )
+
+
 def test_domain_errors_and_crashes_fail_the_job_with_the_reason(
     engine: Engine, store: JobStore
 ) -> None:

@@ -130,6 +130,8 @@ def test_the_job_is_acknowledged_survives_a_crash_and_succeeds(finished_job: Any
     assert first["kind"] == "refined_survey"
     assert job["state"] == "succeeded", job["error"]
     assert job["attempts"] == 2  # run again by the second server after the crash
+    # the progress the task reported, turn by turn: the last report stays
+    assert job["progress"] == {"done": 3, "total": 3, "unit": "turn-arounds"}
     result = job["result"]
     assert result["refinement"]["status"] == "refined"
     assert result["refinement"]["turns"] == 3
