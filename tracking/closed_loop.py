@@ -4,9 +4,11 @@ feedback ``u = clip(u_r - K_k e, -max_controls, max_controls)`` evaluated contin
 On the ``k``-th interval ``[t_k, t_k+1]`` of the reference's samples the reference
 state and feedforward are the linear interpolations of samples ``k`` and ``k+1``
 (quaternion normalised), and ``K_k`` holds: exactly the law of
-:class:`tracking.lqr.TrackingController`.  One integrator in the normalised time
-``tau = (t - t_k) / h_k`` serves every interval; the intervals are chained by a
-``mapaccum`` so that the whole run is one call into compiled code.
+:class:`tracking.lqr.TrackingController`.  One CVODES integrator over the grid of
+sample and gain times takes each interval's data (its sample interval's end points, the
+gain) as casadi's piecewise-constant integrator input, so the whole run is one call
+into compiled code; it restarts at every grid time, where the gain or the
+interpolation's slope changes.
 
 The states come at the sample times; deviations, control peaks and saturation are
 measured there.

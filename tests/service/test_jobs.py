@@ -153,6 +153,11 @@ def test_the_manager_survives_a_judge_an_observer_and_a_run_that_raise(
 
         after = manager.submit("echo", {"n": 1})  # and the manager still runs jobs
         assert wait_until(manager, after.id) == SUCCEEDED
+        # the end is recorded before the observer hears of it (a waiter polling the
+        # store can see it first): give the observer its moment, with a bound
+        deadline = time.monotonic() + 10.0
+        while len(observed) < 4 and time.monotonic() < deadline:
+            time.sleep(0.01)
         assert observed == [judged.id, watched.id, broken.id, after.id]
     finally:
         manager.shutdown()
