@@ -203,7 +203,8 @@ def _route(args: argparse.Namespace, body: JSON) -> Route:
     if result.get("status") == "unreachable":
         raise DomainError("goal", str(result.get("reason", "unreachable")))
     vehicle = to_vehicle(vehicle_spec)
-    units = to_actuators(actuator_spec, vehicle).units
+    # a refinement names its controls' units (rpm and deg for physical actuators)
+    units = result.get("input_units") or to_actuators(actuator_spec, vehicle).units
     return route_of_result(result, units, origin, args.waypoint_spacing_m, name)
 
 

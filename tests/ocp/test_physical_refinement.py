@@ -11,6 +11,7 @@ the straight run is open-loop unstable, so the error grows beyond).
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from models.dynamics import DynamicsModel, simulate_piecewise_polynomial
 from models.physical_actuators import RPM_PER_RAD_S, physical_actuator_set
@@ -63,3 +64,31 @@ def test_the_turnaround_is_flown_forward_with_the_fins() -> None:
     half = breaks <= 20.0
     miss = np.linalg.norm(sim.states[half, :3] - result.grid.position[half], axis=1)
     assert np.max(miss) < 0.5
+
+
+def test_the_closed_loop_reports_its_fin_rates_against_the_limit() -> None:
+    # the closed loop does not model the 15 deg/s rate limit (docs/tracking.md); it says
+    # how fast the flown commands change: recomputed here from the flown states with the
+    # numpy law, the settling's instant step at the end left out as the service does
+    problem = forward_turnaround()
+    result = refine(problem, RefineOptions(intervals=50))
+    controller, nominal = result.tracking, result.tracking_verification.nominal
+    assert controller is not None and nominal.success
+    t_ref = controller.reference.t_s
+    t_end = float(t_ref[-1])
+    times = np.append(t_ref, [t_end + 1e-9 * t_end, t_end + 2.0])  # the settling's samples
+    assert len(times) == len(nominal.states)
+    u = np.array([controller.command(t, x) for t, x in zip(times, nominal.states, strict=True)])
+    h = np.diff(times)
+    keep = h > 1e-6 * t_end
+    rates = np.abs(np.diff(u, axis=0))[keep] / h[keep, None]
+    limits = np.asarray(problem.control_rates)
+    fins = np.isfinite(limits)
+    assert list(fins) == [False, True, True]  # the propeller has none
+    expected = float(np.max(rates[:, fins] / limits[fins]))
+    assert nominal.peak_rate_fraction == pytest.approx(expected, rel=1e-9)
+    # above 1 (measured 1.74): the OCP bounds the step between its piecewise-constant
+    # controls by the rate times the interval (0.8 s), and the law's linear
+    # interpolation of the samples (0.5 s apart) makes that step within one sample
+    # interval
+    assert nominal.peak_rate_fraction > 1.0

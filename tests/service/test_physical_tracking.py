@@ -133,6 +133,7 @@ def test_the_turnaround_is_flown_in_closed_loop_with_its_law_in_rpm_and_degrees(
     # time, a peak command at the bound
     assert nominal["saturated_fraction"] > 0.01
     assert nominal["peak_control_fraction"] == pytest.approx(1.0, abs=1e-9)
+    assert nominal["peak_rate_fraction"] is None  # the preset's fins have no rate limit
 
 
 def test_the_api_gains_are_the_si_design_scaled_by_first_principles(refined: Any) -> None:
