@@ -106,9 +106,9 @@ def run_refined_survey_task(request: JSON) -> JSON:
     def progress(done: int, total: int) -> None:
         report_progress(done=done, total=total, unit="turn-arounds")
 
-    return run_refined_survey(
-        SurveyRequest.model_validate(request), progress=progress
-    ).model_dump(mode="json")
+    return run_refined_survey(SurveyRequest.model_validate(request), progress=progress).model_dump(
+        mode="json"
+    )
 
 
 def refined_survey_error(result: JSON) -> JSON | None:

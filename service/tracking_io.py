@@ -65,6 +65,7 @@ def tracking_out(
         ),
         control_scale=[float(c) for c in controller.control_scale],
         hold_controls=[float(c) for c in controller.hold_controls],
+        current_ned=[float(c) for c in controller.current_ned],
     )
 
 

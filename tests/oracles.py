@@ -81,6 +81,7 @@ def fly_closed_loop(
     start_pose: Array,
     *,
     current_ned: Array | None = None,
+    drift_ned: Array | None = None,
     settle_s: float = 2.0,
     rtol: float = 1e-10,
 ) -> tuple[Array, Array]:
@@ -88,13 +89,16 @@ def fly_closed_loop(
     (pose as ``(R, b)``, ``R' = R hat(Omega)``, ``b' = R nu + c``), independent of
     ``models.dynamics`` and of the casadi closed loop: the command is the controller's
     numpy law ``clip(u_r - K e)``, DOP853 restarted at every sample and gain time (the
-    law kinks or jumps there).  Returns the final pose (4x4) and body velocity."""
+    law kinks or jumps there).  After the reference's end it is the last pose at rest in
+    the water, drifting with ``drift_ned`` (the current the plan was made in; the flight's
+    own current is ``current_ned``).  Returns the final pose (4x4) and body velocity."""
     from scipy.integrate import solve_ivp
     from scipy.spatial.transform import Rotation
 
     from models.se3 import hat, se3_from_parts
 
     c = np.zeros(3) if current_ned is None else np.asarray(current_ned, dtype=float)
+    drift = np.zeros(3) if drift_ned is None else np.asarray(drift_ned, dtype=float)
 
     from tracking.errors import error_state
 
@@ -105,7 +109,8 @@ def fly_closed_loop(
         if t <= t_end:
             x_ref, u_ref = controller.reference_at(t)
         else:
-            x_ref, u_ref = rest_end, controller.hold_controls
+            x_ref, u_ref = rest_end.copy(), controller.hold_controls
+            x_ref[:3] += drift * (t - t_end)
         e = error_state(np.concatenate([x[:3], q, xi]), x_ref)
         u = np.clip(u_ref - K @ e, -controller.max_controls, controller.max_controls)
         wrench = -drag * xi * np.abs(xi) + metric @ fields @ u

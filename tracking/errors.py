@@ -29,9 +29,11 @@ ERROR_STATE_TEXT = "e = [R_r^T (p - p_r), log(R_r^T R), nu - nu_r, Omega - Omega
 LAW_TEXT = (
     "u = clip(u_r - K(t) e, -max_controls, +max_controls), K(t) = K_k on [t_k, t_k+1), "
     "u, u_r, K, max_controls in the inputs' units (tracking.units: rpm, deg for physical "
-    "actuators); after the last sample the reference is its last pose at rest, or, when "
-    "it ends in motion, runs on from it at its last body velocity in a straight line, with "
-    "u_r = hold_controls, and the last gain holds"
+    "actuators); after the last sample the reference is its last pose at rest in the "
+    "water, or, when it ends in motion, runs on from it at its last body velocity, in a "
+    "straight line over the ground that drifts with tracking.current_ned (the current the "
+    "plan was made in: zero for plans in still water), with u_r = hold_controls, and the "
+    "last gain holds"
 )
 ERROR_NAMES = ("x", "y", "z", "roll", "pitch", "yaw", "u", "v", "w", "p", "q", "r")
 ERROR_UNITS = ("m",) * 3 + ("rad",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3

@@ -37,7 +37,7 @@ kept symmetric at every step; ``S`` is positive definite since ``R > 0``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -136,6 +136,9 @@ class TrackingController:
         on them, at up to 64 design points): above zero only the model's symmetry keeps
         the vehicle on the reference there (the out-of-plane pitching of a planar
         torpedo at speed), and any disturbance out of it grows that fast.
+    current_ned : (3,) array
+        The current (m/s, NED) the reference was made in: after the end the reference
+        drifts with it (:func:`continued_state`; zero for a plan made in still water).
     """
 
     reference: Trajectory
@@ -148,6 +151,7 @@ class TrackingController:
     open_loop_growth_per_s: float = 0.0
     uncontrolled_dimension: int = 0
     uncontrolled_growth_per_s: float = 0.0
+    current_ned: Array = field(default_factory=lambda: np.zeros(3))
 
     def gain_index(self, t: ArrayLike) -> NDArray[np.intp]:
         """Index of the gain that holds at each time of ``t``."""
@@ -163,7 +167,7 @@ class TrackingController:
         with :attr:`hold_controls`."""
         t_end = float(self.reference.t_s[-1])
         if t > t_end:
-            return continued_state(self.reference, t - t_end), self.hold_controls
+            return continued_state(self.reference, t - t_end, self.current_ned), self.hold_controls
         x, u = interpolate_reference(self.reference, np.array([float(t)]))
         return x[0], u[0]
 
@@ -204,19 +208,27 @@ def ends_moving(reference: Trajectory) -> bool:
     return bool(np.max(np.abs(reference.velocity[-1])) > MOVING_END)
 
 
-def continued_state(reference: Trajectory, after_s: float) -> Array:
+def continued_state(
+    reference: Trajectory, after_s: float, current_ned: ArrayLike = (0.0, 0.0, 0.0)
+) -> Array:
     """The reference ``after_s`` seconds after its end, as the law continues it: at rest
-    at the last pose when it ends at rest; when it ends in motion, on with its last
-    body velocity and attitude along the straight line ``p_end + R_end nu_end
-    after_s`` (the references the service makes end at rest or on a straight-run trim,
-    where ``Omega = 0``; a vehicle flying on is on the goal when it is on that line)."""
+    in the water at the last attitude when it ends at rest; when it ends in motion, on
+    with its last body velocity and attitude; either way along the straight line
+    ``p_end + (R_end nu_end + c) after_s`` over the ground, ``c`` the current (m/s, NED)
+    the reference was made in (the references the service makes end at rest or on a
+    straight-run trim, where ``Omega = 0``; a vehicle at rest in a current drifts with
+    it: a refinement's goal is at rest relative to the water, and holding the pose over
+    the ground instead needs station keeping a torpedo does not have)."""
     last = np.array(reference.states[-1], dtype=float)
     last[3:7] /= np.linalg.norm(last[3:7])
+    dt = max(float(after_s), 0.0)
+    drift = np.asarray(current_ned, dtype=float).reshape(3) * dt
     if not ends_moving(reference):
         last[7:13] = 0.0
+        last[0:3] = last[0:3] + drift
         return last
     R = Rotation.from_quat(last[3:7], scalar_first=True)
-    last[0:3] = last[0:3] + R.apply(last[7:10]) * max(float(after_s), 0.0)
+    last[0:3] = last[0:3] + R.apply(last[7:10]) * dt + drift
     return last
 
 
@@ -423,7 +435,9 @@ def design_tracking(
     hold = hold_controls(plant.dynamics, reference)
     if len(t) < 2:
         gains = np.zeros((len(t), m, ERROR_SIZE))
-        return TrackingController(reference, t, gains, max_controls, w, scale, hold)
+        return TrackingController(
+            reference, t, gains, max_controls, w, scale, hold, current_ned=plant.current_ned
+        )
     grid = design_grid(t, max_step_s)
     h = np.diff(grid)
     x_grid, u_grid = interpolate_reference(reference, grid[:-1])
@@ -478,4 +492,5 @@ def design_tracking(
         growth,
         complement.shape[1],
         uncontrolled,
+        current_ned=np.array(plant.current_ned, dtype=float),
     )

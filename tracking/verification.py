@@ -205,7 +205,8 @@ def _with_settling(controller: TrackingController, settle_s: float) -> TrackingC
         return controller
     hold = controller.hold_controls
     eps = 1e-9 * max(1.0, ref.t_s[-1])
-    after = np.array([continued_state(ref, eps), continued_state(ref, settle_s)])
+    drift = controller.current_ned
+    after = np.array([continued_state(ref, eps, drift), continued_state(ref, settle_s, drift)])
     extended = Trajectory(
         t_s=np.append(ref.t_s, [ref.t_s[-1] + eps, ref.t_s[-1] + settle_s]),
         position=np.vstack([ref.position, after[:, 0:3]]),
@@ -232,12 +233,13 @@ def verify_tracking(
     opts = options or VerificationOptions()
     goal = np.asarray(goal_pose, dtype=float)
     t_end = float(controller.reference.t_s[-1])
-    if ends_moving(controller.reference):
-        # the goal of a reference ending in motion moves on with it: after settling, the
-        # vehicle is where the goal has run to along the straight line
-        run_on = continued_state(controller.reference, opts.settle_s)[0:3]
+    if ends_moving(controller.reference) or np.any(controller.current_ned != 0.0):
+        # the goal of a reference ending in motion, or at rest in the water of a current,
+        # moves on with it: after settling, the vehicle is where the goal has run or
+        # drifted to along the straight line
+        run_on = continued_state(controller.reference, opts.settle_s, controller.current_ned)
         settled_goal = goal.copy()
-        settled_goal[:3, 3] += run_on - controller.reference.position[-1]
+        settled_goal[:3, 3] += run_on[0:3] - controller.reference.position[-1]
     else:
         settled_goal = goal
     controller = _with_settling(controller, opts.settle_s)

@@ -93,6 +93,14 @@ class TrackingOut(StrictModel):
         "that hold the vehicle at rest at the last pose, or, for a reference ending in "
         "motion (a refinement ending on a straight-run trim), those of that steady run"
     )
+    current_ned: list[float] = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        min_length=3,
+        max_length=3,
+        description="the current (m/s, NED) the plan was made in: after the last sample "
+        "the reference drifts with it over the ground (at rest in the water); zero for "
+        "kinematic plans, which are made in still water",
+    )
     weights: TrackingWeightsSpec
     control_scale: list[float] = Field(
         description="the control tolerances of R, in the inputs' units"

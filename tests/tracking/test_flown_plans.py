@@ -77,3 +77,47 @@ def test_refined_turnarounds_are_flown(spacing_m: float, horizon_s: float, inter
     # measured 1e-4 to 7e-4 m (open loop: 4e-4, 22, 54 and 90 m)
     assert verification.nominal.final_position_error_m < 0.1
     assert verification.nominal.saturated_fraction == 0.0
+
+
+@pytest.mark.slow
+def test_a_turnaround_refined_in_a_current_is_flown_drifting_with_it() -> None:
+    # the refinement ends at rest in the water, so after the end the vehicle drifts with
+    # the current: the law's reference drifts too (tracking.current_ned), and the goal
+    # it is judged against 2 s later has drifted 2 s worth (0.28 m here).  Held at the
+    # goal over the ground instead, the check ended 0.23 m off (a torpedo cannot keep
+    # station across a current).
+    from dataclasses import replace
+
+    from models.se3 import se3_distance
+    from tests.oracles import fly_closed_loop
+
+    current = np.array([0.1, 0.1, 0.0])  # 0.14 m/s, across the turn
+    problem = replace(turnaround_problem(10.0, 40.0), current_ned=current)
+    result = refine(problem, RefineOptions(intervals=40, sample_dt_s=0.1))
+    assert result.status == "solved", result.solver_status
+    verification = result.tracking_verification
+    controller = result.tracking
+    assert verification is not None and controller is not None
+    np.testing.assert_array_equal(controller.current_ned, current)
+    nominal = verification.nominal
+    assert verification.flown, nominal
+    # an independent flight (Kirchhoff's equations, DOP853) of the same law in the same
+    # current, its reference drifting after the end as the law says
+    vehicle, actuators = problem.vehicle, problem.actuators
+    start = controller.reference.pose(0)
+    final, _ = fly_closed_loop(
+        vehicle.metric,
+        vehicle.drag,
+        actuators.fields,
+        controller,
+        start,
+        current_ned=current,
+        drift_ned=current,
+    )
+    goal = controller.reference.pose(len(controller.reference.t_s) - 1)
+    goal[:3, 3] += 2.0 * current
+    dp, _ = se3_distance(final, goal)
+    # measured: 6.0e-5 m from the drifted goal, both flights 1.6e-7 m apart (held over
+    # the ground instead, the same law ends 0.229 m off)
+    assert dp == pytest.approx(nominal.final_position_error_m, abs=2e-6)
+    assert nominal.final_position_error_m < 6e-4
