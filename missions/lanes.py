@@ -51,6 +51,8 @@ Array = NDArray[np.float64]
 EntryCorner = Literal["north-west", "north-east", "south-west", "south-east"]
 # lanes shorter than this (m) are left out: a line grazing a vertex
 MIN_LANE_M = 1e-3
+# more lanes than any survey could fly: a bound that keeps the lane count an integer
+MAX_COUNTABLE_LANES = 1e9
 
 
 @dataclass(frozen=True)
@@ -243,7 +245,15 @@ def plan_lanes(
     rad = math.radians(angle)
     frame = _to_lane_frame(polygon, rad)
     umin, vmin, umax, vmax = frame.bounds
-    n = max(1, math.ceil((vmax - vmin) / spacing_m - 1e-9))
+    ratio = (vmax - vmin) / spacing_m
+    if not math.isfinite(ratio) or ratio > MAX_COUNTABLE_LANES:
+        # a spacing of 5e-324 m (schema-valid) made the ratio infinite, whose ceiling
+        # raised OverflowError
+        raise ModelError(
+            f"{f}.lane_spacing_m",
+            f"too small for the area: over {MAX_COUNTABLE_LANES:.0e} lanes",
+        )
+    n = max(1, math.ceil(ratio - 1e-9))
     if max_lanes is not None and n > max_lanes:
         raise ModelError(
             f"{f}.lane_spacing_m",

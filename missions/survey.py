@@ -37,7 +37,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from missions.lanes import LanePattern
+from missions.lanes import MAX_COUNTABLE_LANES, LanePattern
 from models.actuators import ActuatorSet, torpedo_inputs
 from models.decoupling import analyse_decoupling, check_candidate
 from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
@@ -98,6 +98,14 @@ class SurveyArea:
             overlap = 0.0 if self.overlap is None else self.overlap
             if not math.isfinite(overlap) or not 0.0 <= overlap < 1.0:
                 raise ModelError("area.overlap", "must be a fraction in [0, 1)")
+        ratio = self.width_m / self.spacing_m
+        if not math.isfinite(ratio) or ratio > MAX_COUNTABLE_LANES:  # 5e-324 m: inf lanes
+            field = (
+                "area.lane_spacing_m" if self.lane_spacing_m is not None else "area.swath_width_m"
+            )
+            raise ModelError(
+                field, f"too small for the width: over {MAX_COUNTABLE_LANES:.0e} lanes"
+            )
 
     @property
     def spacing_m(self) -> float:

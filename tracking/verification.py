@@ -72,9 +72,10 @@ class VerificationOptions:
     initial_offset_rad: float = float(np.deg2rad(5.0))
     settle_s: float = 2.0
     # CVODES; against rtol 1e-11, the schema's 3-segment plan flown from a 0.5 m offset
-    # ends 8e-7 m apart (1e-7 m at 1e-8) and is at most 1.2e-5 m apart on the way: a
-    # thousandth of the 0.01 m tolerance, for half the steps of 1e-8
-    rtol: float = 1e-7
+    # ends 1e-7 m apart and is at most 3e-6 m apart on the way.  rtol 1e-7 took half
+    # the steps, but a fully actuated plan in the ideal fluid (no drag to damp the
+    # integration error) then ended 1.8e-4 m from an independent DOP853 flight
+    rtol: float = 1e-8
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 from typing import Any
 
 import numpy as np
@@ -209,6 +210,38 @@ def test_a_tiny_survey_speed_is_refused_not_a_500(client: TestClient) -> None:
     assert r.status_code == 422, r.text
     assert r.headers["content-type"] == PROBLEM
     assert "average_speed_mps" in r.text
+
+
+@pytest.mark.parametrize(
+    "area",
+    [
+        # schemathesis's case: the IMC corner with a 5e-324 m lane spacing (OverflowError:
+        # an infinite lane count)
+        {
+            "corner": {"latitude_deg": 0.0, "longitude_deg": 0.0},
+            "bearing_deg": 0.0,
+            "length_m": 100.0,
+            "width_m": 202.5,
+            "lane_spacing_m": 5e-324,
+            "depth_m": 10.0,
+        },
+        # the rectangle in local NED
+        {"origin_ned": [0, 0, 10], "length_m": 100, "width_m": 20, "lane_spacing_m": 5e-324},
+    ],
+)
+def test_a_vanishing_lane_spacing_is_refused_naming_it(
+    client: TestClient, area: dict[str, object]
+) -> None:
+    body = {
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "area": area,
+        "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+    }
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code == 422, r.text
+    assert r.headers["content-type"] == PROBLEM
+    problem = r.json()
+    assert "lane_spacing_m" in json.dumps(problem) and "solve-failed" not in problem["type"]
 
 
 def test_repeated_plans_come_from_the_cache(client: TestClient) -> None:

@@ -58,7 +58,7 @@ def test_cvodes_flight_agrees_with_an_independent_flight(torpedo_plan) -> None: 
         vehicle.metric, vehicle.drag, actuators.fields, plan.tracking, plan.start_pose
     )
     dp, da = se3_distance(final, plan.goal_pose)
-    # both integrate the same law, to rtol 1e-7 and 1e-10: measured 6.9e-7 m apart
+    # both integrate the same law, to rtol 1e-8 and 1e-10: measured 1e-7 m apart
     assert dp == pytest.approx(nominal.final_position_error_m, abs=1e-5)
     assert da == pytest.approx(nominal.final_attitude_error_rad, abs=1e-5)
 
