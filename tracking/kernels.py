@@ -6,12 +6,12 @@
 A sweep is a long chain of small dense products (12 x 12 states or fewer on the
 reachable subspace, one to six inputs): as a plain numpy loop each of its nine
 operations costs a few microseconds of call overhead and almost nothing of
-arithmetic, about 40 us a step (73 ms for 1800 steps).  Compiled, the same
-arithmetic takes about 1.6 us a step (3 ms), which is what makes the issue's 30 ms
-for a 90 s reference possible.  The loops below are written out by hand (rather than
-``@`` and ``np.linalg.solve`` inside numba) because they compile in half the time and
-need no LAPACK; ``S`` is symmetric positive definite (``R > 0``), so a Cholesky
-factorisation solves for the gain.
+arithmetic, 25 to 40 us a step (44 to 73 ms for 1800 steps on this shared machine).
+Compiled, the same arithmetic takes about 1.6 us a step (3 ms), which is what makes
+the issue's 30 ms for a 90 s reference possible.  The sweep's loops are written out by
+hand (rather than ``@`` and ``np.linalg.solve`` inside numba) because they compile in
+half the time and need no LAPACK; ``S`` is symmetric positive definite (``R > 0``),
+so a Cholesky factorisation solves for the gain.
 
 ``cache=True`` keeps the machine code in ``__pycache__`` beside this file (or numba's
 user-wide cache where that is not writable): a process loads it in about 0.4 s, and
