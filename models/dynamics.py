@@ -284,13 +284,38 @@ POINTS_PER_SEGMENT = 64  # output points per segment of simulate_piecewise_polyn
 # CVODES steps allowed between two output points: a stable plan takes tens; more means
 # the state is blowing up, and the check should say so rather than grind on
 MAX_STEPS = 5_000
-_INTEGRATORS: OrderedDict[tuple[object, ...], ca.Function] = OrderedDict()
+
+
+class SerialIntegrator:
+    """A casadi integrator that one thread at a time evaluates.
+
+    Unlike an ``SXFunction``, a casadi integrator is not safe to evaluate from two
+    threads at once: its sundials memory is shared, and four threads calling one
+    CVODES integrator corrupted the heap (``munmap_chunk(): invalid pointer``) or
+    crashed the process.  The caches hand one integrator to every thread of a
+    process (the service plans in threads), so each call holds this integrator's
+    lock; different integrators still run in parallel."""
+
+    def __init__(self, function: ca.Function) -> None:
+        self.function = function
+        self._lock = threading.Lock()
+
+    def __call__(self, **arguments: object) -> dict[str, ca.DM]:
+        with self._lock:
+            return self.function(**arguments)  # type: ignore[no-any-return]
+
+    def stats(self) -> dict[str, object]:
+        with self._lock:
+            return self.function.stats()  # type: ignore[no-any-return]
+
+
+_INTEGRATORS: OrderedDict[tuple[object, ...], SerialIntegrator] = OrderedDict()
 _INTEGRATORS_LOCK = threading.Lock()  # the cache is shared by the threads of a process
 
 
 def _segment_integrator(
     model: DynamicsModel, degree: int, rtol: float, atol: float, points: int
-) -> ca.Function:
+) -> SerialIntegrator:
     """CVODES over one segment in normalised time ``tau = t' / T`` (``t'`` the local
     time, s), outputs at ``tau = 1/points, ..., 1``: ``dx/dtau = T f(x, C p(T tau), c)``
     with ``p(t') = (1, t', ..., t'^degree)``, parameters ``(T, vec(C), c)``.
@@ -310,7 +335,7 @@ def _build_segment_integrator(
     rtol: float,
     atol: float,
     points: int,
-) -> ca.Function:
+) -> SerialIntegrator:
     with _INTEGRATORS_LOCK:
         integrator = _INTEGRATORS.get(key)
         if integrator is not None:
@@ -334,7 +359,7 @@ def _build_segment_integrator(
         "max_num_steps": MAX_STEPS,
     }
     grid = np.arange(1, points + 1) / points
-    integrator = ca.integrator("plan_segment", "cvodes", dae, 0.0, grid, options)
+    integrator = SerialIntegrator(ca.integrator("plan_segment", "cvodes", dae, 0.0, grid, options))
     with _INTEGRATORS_LOCK:
         _INTEGRATORS[key] = integrator
         if len(_INTEGRATORS) > _FUNCTIONS_CACHED:

@@ -8,7 +8,15 @@ state and feedforward are the linear interpolations of samples ``k`` and ``k+1``
 sample and gain times takes each interval's data (its sample interval's end points, the
 gain) as casadi's piecewise-constant integrator input, so the whole run is one call
 into compiled code; it restarts at every grid time, where the gain or the
-interpolation's slope changes.
+interpolation's slope changes.  The verification's cases fly the same law on several
+plants; :func:`simulate_flights` integrates them together, one state per plant stacked
+in one CVODES run, which shares the restarts and the calls.
+
+Tried and not kept: feeding the reference and the gains to the right-hand side as
+tables (casadi's parametric linear interpolants in an ``MX`` function), so that CVODES
+would not restart at the samples.  The kinks at the samples still cut its order and
+its steps (1316 steps against 1729 for the schema's straight plan, at rtol 1e-8), and
+each call cost more, so a flight took as long (19.9 against 19.4 ms).
 
 The states come at the sample times; deviations, control peaks and saturation are
 measured there.
@@ -18,52 +26,60 @@ from __future__ import annotations
 
 import re
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dynamics import CASADI_BUILD_LOCK, STATE_SIZE, DynamicsModel, _content_key
+from models.dynamics import (
+    CASADI_BUILD_LOCK,
+    STATE_SIZE,
+    DynamicsModel,
+    SerialIntegrator,
+    _content_key,
+)
 from tracking.errors import ERROR_SIZE, error_state_casadi
 from tracking.lqr import TrackingController
 
 Array = NDArray[np.float64]
 
-_RUNS: OrderedDict[tuple[object, ...], ca.Function] = OrderedDict()
+_DAES: OrderedDict[tuple[object, ...], dict[str, ca.SX]] = OrderedDict()
+_RUNS: OrderedDict[tuple[object, ...], SerialIntegrator] = OrderedDict()
 _CACHED = 32
 # CVODES steps allowed per interval: a tracked run takes a handful; more means the
 # closed loop is blowing up, and the run should say so rather than grind on
 MAX_STEPS = 2_000
 
 
-def _run_function(
-    model: DynamicsModel, times: tuple[float, ...], rtol: float, atol: float
-) -> ca.Function:
-    """CVODES over the whole reference: ``x0`` and the per-interval inputs ``U`` (one
-    column per interval ``k``: ``(t_k, h_k, x_k[13], x_k1[13], u_k[m], u_k1[m],
-    vec(K_k)[12 m])``, piecewise constant, which is casadi's ``u`` input of an
-    integrator) and ``p = (max_controls[m], current_ned[3])``; states at the sample
-    times.  The integrator restarts at every sample (the gain and the interpolation
-    kink there) without leaving compiled code."""
-    key = (_content_key(model.vehicle, model.actuators), times, rtol, atol)
+def _closed_loop_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
+    """The closed loop's right-hand side for one or more plants flown with the same
+    law, as casadi's DAE dictionary (``t``, ``x``, ``u``, ``p``, ``ode``): ``x`` stacks
+    one state (13) per plant, ``u`` holds the interval's data (see
+    :func:`_run_function`) and ``p = (max_controls[m], current_ned[3] per plant)``.
+    The reference's interpolation is shared; each plant has its own error, command and
+    dynamics.  The graph is cached on the plants' numbers (building it takes
+    milliseconds); each integrator compiles its own function from it.  (Integrators
+    built from one shared ``casadi.Function`` crashed when threads flew and built
+    at once.)"""
+    key = tuple(_content_key(mo.vehicle, mo.actuators) for mo in models)
     with CASADI_BUILD_LOCK:
-        run = _RUNS.get(key)
-        if run is not None:
-            _RUNS.move_to_end(key)
-            return run
-        run = _build_run(model, times, rtol, atol)
-        _RUNS[key] = run
-        if len(_RUNS) > _CACHED:
-            _RUNS.popitem(last=False)
-        return run
+        dae = _DAES.get(key)
+        if dae is not None:
+            _DAES.move_to_end(key)
+            return dae
+        dae = _build_dae(models)
+        _DAES[key] = dae
+        if len(_DAES) > _CACHED:
+            _DAES.popitem(last=False)
+        return dae
 
 
-def _build_run(
-    model: DynamicsModel, times: tuple[float, ...], rtol: float, atol: float
-) -> ca.Function:
-    m = model.actuators.size
-    x = ca.SX.sym("x", STATE_SIZE)
+def _build_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
+    n = len(models)
+    m = models[0].actuators.size
+    x = ca.SX.sym("x", STATE_SIZE * n)
     t = ca.SX.sym("t")
     tk = ca.SX.sym("t_k")
     h = ca.SX.sym("h")
@@ -73,26 +89,54 @@ def _build_run(
     ub = ca.SX.sym("u_k1", m)
     gain = ca.SX.sym("K", m, ERROR_SIZE)
     bound = ca.SX.sym("max_controls", m)
-    current = ca.SX.sym("current_ned", 3)
+    current = ca.SX.sym("current_ned", 3 * n)
     tau = (t - tk) / h
     x_ref = (1 - tau) * xa + tau * xb
     u_ref = (1 - tau) * ua + tau * ub
-    u = ca.fmin(ca.fmax(u_ref - gain @ error_state_casadi(x, x_ref), -bound), bound)
-    dae = {
-        "x": x,
+    rates = []
+    for i, model in enumerate(models):
+        xi = x[STATE_SIZE * i : STATE_SIZE * (i + 1)]
+        u = ca.fmin(ca.fmax(u_ref - gain @ error_state_casadi(xi, x_ref), -bound), bound)
+        rates.append(model.function(xi, u, current[3 * i : 3 * (i + 1)]))
+    return {
         "t": t,
-        "u": ca.vertcat(tk, h, xa, xb, ua, ub, ca.vec(gain)),
+        "x": x,
         "p": ca.vertcat(bound, current),
-        "ode": model.function(x, u, current),
+        "u": ca.vertcat(tk, h, xa, xb, ua, ub, ca.vec(gain)),
+        "ode": ca.vertcat(*rates),
     }
-    options = {
-        "abstol": atol,
-        "reltol": rtol,
-        "linear_multistep_method": "adams",
-        "nonlinear_solver_iteration": "functional",
-        "max_num_steps": MAX_STEPS,
-    }
-    return ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options)
+
+
+def _run_function(
+    models: tuple[DynamicsModel, ...], times: tuple[float, ...], rtol: float, atol: float
+) -> SerialIntegrator:
+    """CVODES over the whole reference: ``x0`` (one state per plant, stacked) and the
+    per-interval inputs ``U`` (one column per interval ``k``: ``(t_k, h_k, x_k[13],
+    x_k1[13], u_k[m], u_k1[m], vec(K_k)[12 m])``, piecewise constant, which is
+    casadi's ``u`` input of an integrator) and ``p = (max_controls[m], current_ned[3]
+    per plant)``; states at the grid times.  The integrator restarts at every grid
+    time (the gain and the interpolation kink there) without leaving compiled code."""
+    key = (tuple(_content_key(mo.vehicle, mo.actuators) for mo in models), times, rtol, atol)
+    with CASADI_BUILD_LOCK:
+        run = _RUNS.get(key)
+        if run is not None:
+            _RUNS.move_to_end(key)
+            return run
+        options = {
+            "abstol": atol,
+            "reltol": rtol,
+            "linear_multistep_method": "adams",
+            "nonlinear_solver_iteration": "functional",
+            "max_num_steps": MAX_STEPS,
+        }
+        dae = _closed_loop_dae(models)
+        run = SerialIntegrator(
+            ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options)
+        )
+        _RUNS[key] = run
+        if len(_RUNS) > _CACHED:
+            _RUNS.popitem(last=False)
+        return run
 
 
 @dataclass(frozen=True)
@@ -106,6 +150,16 @@ class ClosedLoopRun:
     message: str
 
 
+@dataclass(frozen=True)
+class Flight:
+    """One closed-loop run to make: the plant flown (``model``, possibly not the one
+    the law was designed on), its start state and the current (m/s, NED)."""
+
+    model: DynamicsModel
+    x0: Array
+    current_ned: Array
+
+
 def simulate_closed_loop(
     model: DynamicsModel,
     controller: TrackingController,
@@ -117,18 +171,60 @@ def simulate_closed_loop(
 ) -> ClosedLoopRun:
     """Fly ``controller`` on ``model`` (which may differ from the model it was designed
     on: a model error) from ``x0``, in a constant current (m/s, NED)."""
+    flight = Flight(
+        model,
+        np.asarray(x0, dtype=float).reshape(STATE_SIZE),
+        np.asarray(current_ned, dtype=float).reshape(3),
+    )
+    return _fly(controller, (flight,), rtol, atol)[0]
+
+
+def simulate_flights(
+    controller: TrackingController,
+    flights: Sequence[Flight],
+    *,
+    rtol: float = 1e-9,
+    atol: float = 1e-9,
+) -> list[ClosedLoopRun]:
+    """Fly ``controller`` on each of ``flights`` (the verification's cases).
+
+    They are integrated together, as one CVODES run of the stacked states: the
+    integrator's cost is mostly its restarts at the grid times and its calls into the
+    right-hand side, and the flights share both (about half the time of separate runs).
+    CVODES controls the root-mean-square of the local error over all the states, so
+    the tolerances are divided by ``sqrt(len(flights))``: one flight's share of the
+    error is then held to what it would be alone.  If the joint run fails (one flight
+    blowing up stops all of them), each flight is flown alone, so that each reports
+    its own outcome."""
+    flights = tuple(flights)
+    if len(flights) <= 1:
+        return _fly(controller, flights, rtol, atol)
+    scale = 1.0 / np.sqrt(len(flights))
+    runs = _fly(controller, flights, rtol * scale, atol * scale)
+    if all(run.success for run in runs):
+        return runs
+    return [_fly(controller, (flight,), rtol, atol)[0] for flight in flights]
+
+
+def _fly(
+    controller: TrackingController, flights: tuple[Flight, ...], rtol: float, atol: float
+) -> list[ClosedLoopRun]:
     ref = controller.reference
     t = np.asarray(ref.t_s, dtype=float)
-    x_start = np.asarray(x0, dtype=float).reshape(STATE_SIZE)
-    if len(t) < 2:
-        return ClosedLoopRun(t, x_start[None, :], True, "ok")
+    n_flights = len(flights)
+    x_start = np.concatenate([np.asarray(f.x0, dtype=float).reshape(STATE_SIZE) for f in flights])
+    if len(t) < 2 or n_flights == 0:
+        return [
+            ClosedLoopRun(t, x_start[STATE_SIZE * i : STATE_SIZE * (i + 1)][None, :], True, "ok")
+            for i in range(n_flights)
+        ]
     # intervals: between consecutive sample or gain times; on each, the containing
     # sample interval's end points and the gain that holds
     times = np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
     starts = times[:-1]
     k = np.clip(np.searchsorted(t, starts, side="right") - 1, 0, len(t) - 2)
     g = controller.gain_index(starts)
-    m = model.actuators.size
+    m = flights[0].model.actuators.size
     n = len(starts)
     states, controls = ref.states, ref.controls
     K = np.asarray(controller.gains[g], dtype=float)  # (n, m, 12), column-major vec below
@@ -146,17 +242,25 @@ def simulate_closed_loop(
             K.transpose(0, 2, 1).reshape(n, ERROR_SIZE * m).T,
         ]
     )
-    p = np.concatenate([bounds, np.asarray(current_ned, dtype=float).reshape(3)])
-    run = _run_function(model, tuple(float(v) for v in times), rtol, atol)
+    currents = [np.asarray(f.current_ned, dtype=float).reshape(3) for f in flights]
+    p = np.concatenate([bounds, *currents])
+    models = tuple(f.model for f in flights)
+    run = _run_function(models, tuple(float(v) for v in times), rtol, atol)
     try:
         out = np.asarray(run(x0=x_start, p=p, u=U)["xf"]).T
     except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)
         flag = re.search(r'CVode returned "([^"]+)"', str(error))
         why = flag.group(1) if flag else str(error).splitlines()[-1]
-        return ClosedLoopRun(t, np.full((len(t), STATE_SIZE), np.nan), False, f"CVODES: {why}")
+        failed = ClosedLoopRun(t, np.full((len(t), STATE_SIZE), np.nan), False, f"CVODES: {why}")
+        return [failed] * n_flights
     # the states at the sample times
     x_all = np.vstack([x_start[None, :], out])[np.searchsorted(times, t)]
-    if not np.all(np.isfinite(x_all)):
-        return ClosedLoopRun(t, x_all, False, "the closed-loop state became non-finite")
-    x_all[:, 3:7] /= np.linalg.norm(x_all[:, 3:7], axis=1, keepdims=True)
-    return ClosedLoopRun(t, x_all, True, "ok")
+    result = []
+    for i in range(n_flights):
+        xi = x_all[:, STATE_SIZE * i : STATE_SIZE * (i + 1)].copy()
+        if not np.all(np.isfinite(xi)):
+            result.append(ClosedLoopRun(t, xi, False, "the closed-loop state became non-finite"))
+            continue
+        xi[:, 3:7] /= np.linalg.norm(xi[:, 3:7], axis=1, keepdims=True)
+        result.append(ClosedLoopRun(t, xi, True, "ok"))
+    return result

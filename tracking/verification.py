@@ -1,7 +1,7 @@
 """Closed-loop verification of a reference with its feedback, nominally and under
 disturbances.
 
-Cases (each a CVODES run of :func:`tracking.closed_loop.simulate_closed_loop`):
+Cases (CVODES runs of :func:`tracking.closed_loop.simulate_flights`, flown together):
 
 * ``nominal``: the plant the reference was designed on, from the reference's start.
 * ``model_error``: drag ``+20 %`` and added mass ``-10 %`` (``VerificationOptions``
@@ -37,7 +37,7 @@ from models.plant import Plant
 from models.se3 import se3_distance
 from models.trajectory import Trajectory
 from models.vehicle import ModelError, Vehicle
-from tracking.closed_loop import ClosedLoopRun, simulate_closed_loop
+from tracking.closed_loop import ClosedLoopRun, Flight, simulate_flights
 from tracking.errors import error_state, state_from_error
 from tracking.lqr import TrackingController, continued_state, ends_moving
 
@@ -248,60 +248,24 @@ def verify_tracking(
     x0 = ref.states[0].copy()
     t0 = time.perf_counter()
     nominal_model = plant.dynamics
-    runs = [
-        (
-            "nominal",
-            simulate_closed_loop(
-                nominal_model,
-                controller,
-                x0,
-                current_ned=plant.current_ned,
-                rtol=opts.rtol,
-                atol=opts.rtol,
-            ),
-        )
-    ]
+    current = np.asarray(plant.current_ned, dtype=float)
+    flights = [("nominal", Flight(nominal_model, x0, current))]
     if opts.disturbances and len(ref.t_s) > 1:
         wrong = perturbed_vehicle(plant.model_vehicle, opts.drag_factor, opts.added_mass_factor)
-        runs.append(
-            (
-                "model_error",
-                simulate_closed_loop(
-                    DynamicsModel(wrong, plant.actuators),
-                    controller,
-                    x0,
-                    current_ned=plant.current_ned,
-                    rtol=opts.rtol,
-                    atol=opts.rtol,
-                ),
-            )
-        )
+        flights.append(("model_error", Flight(DynamicsModel(wrong, plant.actuators), x0, current)))
         offset = np.zeros(12)
         offset[1] = opts.initial_offset_m
         offset[5] = opts.initial_offset_rad
-        runs.append(
-            (
-                "initial_offset",
-                simulate_closed_loop(
-                    nominal_model,
-                    controller,
-                    state_from_error(x0, offset),
-                    current_ned=plant.current_ned,
-                    rtol=opts.rtol,
-                    atol=opts.rtol,
-                ),
-            )
+        flights.append(
+            ("initial_offset", Flight(nominal_model, state_from_error(x0, offset), current))
         )
         if unexpected_current_ned is not None and np.any(np.asarray(unexpected_current_ned)):
-            c = np.asarray(plant.current_ned) + np.asarray(unexpected_current_ned, dtype=float)
-            runs.append(
-                (
-                    "current",
-                    simulate_closed_loop(
-                        nominal_model, controller, x0, current_ned=c, rtol=opts.rtol, atol=opts.rtol
-                    ),
-                )
-            )
+            c = current + np.asarray(unexpected_current_ned, dtype=float)
+            flights.append(("current", Flight(nominal_model, x0, c)))
+    results = simulate_flights(
+        controller, [flight for _, flight in flights], rtol=opts.rtol, atol=opts.rtol
+    )
+    runs = [(name, run) for (name, _), run in zip(flights, results, strict=True)]
     rates = None if max_rates is None else np.asarray(max_rates, dtype=float)
     cases = tuple(
         _case(name, run, controller, settled_goal, goal, t_end, rates) for name, run in runs

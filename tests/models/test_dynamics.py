@@ -223,3 +223,29 @@ def test_cvodes_blow_up_is_a_failed_result_not_an_exception() -> None:
     assert not sim.success
     assert "CVODES" in sim.message and ".cpp" not in sim.message  # the flag, not casadi's stack
     assert np.isnan(sim.states[-1]).all()
+
+
+def test_one_cached_integrator_flown_from_four_threads_at_once() -> None:
+    """The segment integrator is cached and shared by every thread of a process;
+    casadi integrators are not safe to evaluate concurrently (without the lock
+    this test crashed the process in each of three runs).  Four threads, each with its own controls, must each get exactly
+    the states a serial run gives."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    model = full_model(remus100_paper())
+    rng = np.random.default_rng(4)
+    blocks = [[rng.standard_normal((6, 3)) * [4.0, 0.5, 0.05]] for _ in range(8)]
+    x0 = rest_state([0, 0, 0], [1, 0, 0, 0])
+
+    def fly(k: int) -> np.ndarray:
+        states = []
+        for _ in range(25):
+            states.append(simulate_piecewise_polynomial(model, x0, [0.0, 6.0], blocks[k]).states)
+        return np.array(states)
+
+    serial = [fly(k)[0] for k in range(8)]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        parallel = list(pool.map(fly, range(8)))
+    for k in range(8):
+        for run in parallel[k]:
+            np.testing.assert_array_equal(run, serial[k])  # deterministic: bit for bit
