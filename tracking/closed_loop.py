@@ -258,9 +258,10 @@ def _fly(
     result = []
     for i in range(n_flights):
         xi = x_all[:, STATE_SIZE * i : STATE_SIZE * (i + 1)].copy()
-        if not np.all(np.isfinite(xi)):
+        norms = np.linalg.norm(xi[:, 3:7], axis=1, keepdims=True)
+        if not (np.all(np.isfinite(xi)) and np.all(norms > 0.0)):
             result.append(ClosedLoopRun(t, xi, False, "the closed-loop state became non-finite"))
             continue
-        xi[:, 3:7] /= np.linalg.norm(xi[:, 3:7], axis=1, keepdims=True)
+        xi[:, 3:7] /= norms
         result.append(ClosedLoopRun(t, xi, True, "ok"))
     return result

@@ -227,9 +227,9 @@ def test_cvodes_blow_up_is_a_failed_result_not_an_exception() -> None:
 
 def test_one_cached_integrator_flown_from_four_threads_at_once() -> None:
     """The segment integrator is cached and shared by every thread of a process;
-    casadi integrators are not safe to evaluate concurrently (without the lock
-    this test crashed the process in each of three runs).  Four threads, each with its own controls, must each get exactly
-    the states a serial run gives."""
+    casadi integrators are not safe to evaluate concurrently (without the lock this
+    test crashed the process in each of three runs).  Four threads, each with its own
+    controls, must each get exactly the states a serial run gives."""
     from concurrent.futures import ThreadPoolExecutor
 
     model = full_model(remus100_paper())

@@ -156,3 +156,64 @@ def test_a_reference_ending_in_motion_runs_on_in_a_straight_line() -> None:
     at_rest = Trajectory(ref.t_s, ref.position, ref.quaternion, np.zeros((2, 6)), ref.controls)
     assert not ends_moving(at_rest)
     np.testing.assert_array_equal(continued_state(at_rest, 2.0)[0:3], ref.position[-1])
+
+
+def _cases(plant: Plant, controller) -> list:  # type: ignore[no-untyped-def]
+    from models.dynamics import DynamicsModel
+    from tracking.closed_loop import Flight
+    from tracking.verification import perturbed_vehicle
+
+    x0 = controller.reference.states[0]
+    offset = np.zeros(12)
+    offset[1], offset[5] = 0.5, np.deg2rad(5.0)
+    wrong = DynamicsModel(perturbed_vehicle(plant.vehicle, 1.2, 0.9), plant.actuators)
+    still, drift = np.zeros(3), np.array([0.1, 0.05, 0.0])
+    return [
+        Flight(plant.dynamics, x0, still),
+        Flight(wrong, x0, still),
+        Flight(plant.dynamics, state_from_error(x0, offset), still),
+        Flight(plant.dynamics, x0, drift),
+    ]
+
+
+def test_flights_flown_together_are_the_flights_flown_alone(torpedo_plan) -> None:  # type: ignore[no-untyped-def]
+    """Four plants in one stacked CVODES run (tolerances over sqrt(4)) against each
+    flown alone to rtol 1e-12 (the truth): together they are no less accurate than
+    alone at the same rtol 1e-8.  Measured, together against alone: 2.2e-7 / 3.8e-7 m
+    (nominal), 4.1e-4 / 8.0e-4 m (model error), 2.5e-6 / 2.8e-6 m (offset), 7.2e-6 /
+    9.5e-6 m (current)."""
+    from tracking.closed_loop import simulate_flights
+
+    plant, plan = torpedo_plan
+    controller = plan.tracking
+    flights = _cases(plant, controller)
+    together = simulate_flights(controller, flights, rtol=1e-8, atol=1e-8)
+    assert len(together) == 4 and all(run.success for run in together)
+    for flight, run in zip(flights, together, strict=True):
+        truth = simulate_flights(controller, [flight], rtol=1e-12, atol=1e-12)[0].states
+        alone = simulate_flights(controller, [flight], rtol=1e-8, atol=1e-8)[0].states
+        gap = np.linalg.norm(run.states[:, 0:3] - truth[:, 0:3], axis=1).max()
+        gap_alone = np.linalg.norm(alone[:, 0:3] - truth[:, 0:3], axis=1).max()
+        assert gap <= 1.5 * gap_alone + 1e-7
+        assert gap < 4e-3
+        np.testing.assert_allclose(np.linalg.norm(run.states[:, 3:7], axis=1), 1.0, atol=1e-12)
+    # the cases differ from each other: nothing was flown once and copied
+    for run in together[1:]:
+        assert np.linalg.norm(run.states[:, 0:3] - together[0].states[:, 0:3], axis=1).max() > 1e-3
+
+
+def test_a_flight_that_blows_up_does_not_take_the_others_with_it(torpedo_plan) -> None:  # type: ignore[no-untyped-def]
+    from tracking.closed_loop import Flight, simulate_flights
+
+    plant, plan = torpedo_plan
+    controller = plan.tracking
+    flights = _cases(plant, controller)[:2]
+    broken = controller.reference.states[0].copy()
+    broken[7:13] = np.nan  # the right-hand side fails at its first call
+    flights.append(Flight(plant.dynamics, broken, np.zeros(3)))
+    runs = simulate_flights(controller, flights, rtol=1e-8, atol=1e-8)
+    assert [run.success for run in runs] == [True, True, False]
+    assert "CVODES" in runs[2].message or "non-finite" in runs[2].message
+    for flight, run in zip(flights[:2], runs[:2], strict=True):
+        alone = simulate_flights(controller, [flight], rtol=1e-8, atol=1e-8)[0]
+        np.testing.assert_array_equal(run.states, alone.states)  # flown alone, as said
