@@ -329,7 +329,9 @@ def reachable_subspace(A: Array, B: Array, points: int = 200, rtol: float = 1e-6
     for _ in range(n):
         if V.shape[1] in (0, n):
             break
-        grown = basis(np.concatenate([V, *(Ak @ V for Ak in As)], axis=1))
+        # [V, A_0 V, A_1 V, ...] side by side, as one batched product
+        images = np.matmul(As, V).transpose(1, 0, 2).reshape(n, -1)
+        grown = basis(np.concatenate([V, images], axis=1))
         if grown.shape[1] == V.shape[1]:
             break
         V = grown
