@@ -34,6 +34,7 @@ import numpy as np
 
 from models.actuators import torpedo_inputs
 from models.dynamics import rest_state
+from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import remus100_paper
 from ocp.cache import clear_cache
@@ -50,8 +51,7 @@ def turnaround(lane_spacing_m: float = 10.0) -> RefinementProblem:
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
     return RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0.0, 0.0, 10.0], rotation_to_quaternion(np.eye(3))),
         rest_state(
             [0.0, lane_spacing_m, 10.0],

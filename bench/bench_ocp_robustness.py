@@ -32,6 +32,7 @@ import numpy as np
 
 from models.actuators import coordinate_inputs, torpedo_inputs
 from models.dynamics import rest_state
+from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import remus100_paper, remus100_righting
 from ocp.driver import refine
@@ -103,13 +104,11 @@ def random_problems(seed: int, count: int) -> list[RefinementProblem]:
         )
         problems.append(
             RefinementProblem(
-                vehicle,
-                actuators,
+                Plant(vehicle, actuators, current_ned=current),
                 rest_state([0.0, 0.0, 10.0], level),
                 goal,
                 Horizon.fixed(float(rng.uniform(30.0, 60.0))),
                 limits=limits,
-                current_ned=current,
             )
         )
     return problems

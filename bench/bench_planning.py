@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 
 from missions.survey import SurveyArea, paper_mission, plan_survey  # noqa: E402
 from models.actuators import coordinate_inputs, torpedo_inputs  # noqa: E402
+from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
 from planning.planner import Limits, plan_motion  # noqa: E402
@@ -59,12 +60,14 @@ def main() -> None:
     full = coordinate_inputs(vehicle, range(1, 7))
     limits = Limits(2.0, 0.5)
     start, goal = pose(0.0, 0.0, 0.0), pose(20.0, 10.0, np.pi)
-    plan_motion(vehicle, rudder, "viscous", start, goal, limits)  # warm caches
+    plan_motion(Plant(vehicle, rudder, "viscous"), start, goal, limits)  # warm caches
 
     def three(verify: bool) -> Callable[[], object]:
-        return lambda: plan_motion(vehicle, rudder, "viscous", start, goal, limits, verify=verify)
+        return lambda: plan_motion(
+            Plant(vehicle, rudder, "viscous"), start, goal, limits, verify=verify
+        )
 
-    plan = plan_motion(vehicle, rudder, "viscous", start, goal, limits)
+    plan = plan_motion(Plant(vehicle, rudder, "viscous"), start, goal, limits)
     print(f"plan, {len(plan.segments)} segments ({plan.status}):")
     search = median_time(three(False), 3 * repeats)
     search_cpu = median_time(three(False), 3 * repeats, clock="cpu")
@@ -76,11 +79,13 @@ def main() -> None:
     print(f"  with simulation check  median {verified * 1e3:9.1f} ms")
     screw_goal = se3_from_parts(euler_zyx_to_rotation(0.2, 0.1, 1.0), [5.0, 3.0, 12.0])
     screw = median_time(
-        lambda: plan_motion(vehicle, full, "viscous", start, screw_goal, limits, verify=False),
+        lambda: plan_motion(
+            Plant(vehicle, full, "viscous"), start, screw_goal, limits, verify=False
+        ),
         repeats,
     )
     screw_v = median_time(
-        lambda: plan_motion(vehicle, full, "viscous", start, screw_goal, limits), repeats
+        lambda: plan_motion(Plant(vehicle, full, "viscous"), start, screw_goal, limits), repeats
     )
     print(
         f"fully actuated screw     median {screw * 1e3:9.1f} ms   "
@@ -97,7 +102,7 @@ def main() -> None:
     def lanes(n: int, reuse: bool) -> Callable[[], object]:
         area = SurveyArea((0.0, 0.0, 5.0), 0.0, 60.0, 10.0 * (n - 1), lane_spacing_m=10.0)
         return lambda: plan_survey(
-            vehicle, full, "viscous", area, Limits(1.0, 0.3), reuse_congruent=reuse
+            Plant(vehicle, full, "viscous"), area, Limits(1.0, 0.3), reuse_congruent=reuse
         )
 
     for reuse in (True, False):

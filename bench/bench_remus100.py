@@ -25,6 +25,7 @@ import numpy as np
 from models.actuators import torpedo_inputs
 from models.dynamics import DynamicsModel, rest_state
 from models.physical_actuators import RPM_PER_RAD_S
+from models.plant import Plant
 from models.remus100 import remus100_actuators, remus100_vehicle
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.trim import straight_run_trim, turned
@@ -41,8 +42,7 @@ def reduced_turnaround() -> RefinementProblem:
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
     reversed_ = rotation_to_quaternion(euler_zyx_to_rotation(0.0, 0.0, np.pi))
     return RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0.0, 0.0, 10.0], [1.0, 0.0, 0.0, 0.0]),
         rest_state([0.0, 30.0, 10.0], reversed_),
         Horizon.fixed(60.0),
@@ -55,7 +55,7 @@ def physical_turnaround() -> RefinementProblem:
     trim = straight_run_trim(DynamicsModel(vehicle, actuators), 1500 / RPM_PER_RAD_S)
     start = turned(trim, np.array([0.0, 0.0, 10.0]), 0.0)
     goal = turned(trim, np.array([0.0, 30.0, 10.0]), np.pi)
-    return RefinementProblem(vehicle, actuators, start, goal, Horizon.fixed(40.0))
+    return RefinementProblem(Plant(vehicle, actuators), start, goal, Horizon.fixed(40.0))
 
 
 def moved(problem: RefinementProblem, shift_m: float) -> RefinementProblem:

@@ -76,11 +76,11 @@ def main() -> None:
     nominal_only = VerificationOptions(disturbances=False)
 
     # 1. the 3-segment plan: before tracking against with it
-    plan_motion(vehicle, actuators, "viscous", start, goal, limits)  # warm the caches
+    plan_motion(plant, start, goal, limits)  # warm the caches
     before, after = [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        plan = plan_motion(vehicle, actuators, "viscous", start, goal, limits, verify=False)
+        plan = plan_motion(plant, start, goal, limits, verify=False)
         t1 = time.perf_counter()
         simulate_piecewise_polynomial(
             plant.dynamics,
@@ -105,9 +105,7 @@ def main() -> None:
 
     # 2. gain design for a 90 s reference at 0.05 s
     slow = plan_motion(
-        vehicle,
-        actuators,
-        "viscous",
+        plant,
         start,
         goal,
         Limits(0.55, 0.14),

@@ -241,14 +241,12 @@ def _solve_turn(
     a, b = plan.start_pose, plan.goal_pose
     try:
         problem = RefinementProblem(
-            vehicle=plant.model_vehicle,
-            actuators=plant.actuators,
+            plant=plant,
             start=rest_state(a[:3, 3], rotation_to_quaternion(a[:3, :3])),
             goal=rest_state(b[:3, 3], rotation_to_quaternion(b[:3, :3])),
             horizon=_horizon(options, leg),
             objective=options.objective,
             limits=PathLimits(max_speed_mps=options.max_speed_mps),
-            current_ned=plant.current_ned,
         )
     except (ProblemError, ModelError) as exc:
         return "failed", f"no refinement problem: {exc.field}: {exc.reason}", None

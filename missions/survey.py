@@ -35,14 +35,15 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from missions.lanes import MAX_COUNTABLE_LANES, LanePattern
-from models.actuators import ActuatorSet, torpedo_inputs
+from models.actuators import torpedo_inputs
 from models.decoupling import analyse_decoupling, check_candidate
+from models.plant import Fluid, Plant
 from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
-from models.vehicle import ModelError, Vehicle, remus100_paper
-from planning.planner import Fluid, Limits, Plan, assemble_plan, plan_motion
+from models.vehicle import ModelError, remus100_paper
+from planning.planner import Limits, Plan, assemble_plan, plan_motion
 from planning.timescaling import Profile
 from tracking import TrackingOptions
 
@@ -192,28 +193,24 @@ def _key(relative: Array, rotation: Array | None) -> bytes:
 
 
 def _transect_plan(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     start: Array,
     end: Array,
     limits: Limits,
     profile: Profile,
     average_speed_mps: float | None,
-    current_ned: ArrayLike,
     tracking: TrackingOptions | None,
 ) -> Plan:
     relative = se3_compose(se3_inverse(start), end)
     xi = np.zeros(6)
     xi[0] = float(np.linalg.norm(relative[:3, 3]))
-    analysis = analyse_decoupling(vehicle, actuators, fluid)
+    model = (plant.vehicle, plant.actuators, plant.fluid)
+    analysis = analyse_decoupling(*model)
     for idx, family in enumerate(analysis.families):
-        if family.contains(xi) and check_candidate(vehicle, actuators, fluid, xi).decoupling:
+        if family.contains(xi) and check_candidate(*model, xi).decoupling:
             wanted = None if average_speed_mps is None else xi[0] / average_speed_mps
             return assemble_plan(
-                vehicle,
-                actuators,
-                fluid,
+                plant,
                 start,
                 end,
                 xi[None, :],
@@ -222,39 +219,26 @@ def _transect_plan(
                 family_indices=[idx],
                 families=analysis.families,
                 durations_s=[wanted],
-                current_ned=current_ned,
                 tracking=tracking,
                 missing_directions=analysis.missing_directions,
             )
-    return plan_motion(
-        vehicle,
-        actuators,
-        fluid,
-        start,
-        end,
-        limits,
-        profile=profile,
-        current_ned=current_ned,
-        tracking=tracking,
-    )
+    return plan_motion(plant, start, end, limits, profile=profile, tracking=tracking)
 
 
 def plan_survey(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     area: SurveyArea | LanePattern,
     limits: Limits,
     *,
     profile: Profile = "cubic",
     average_speed_mps: float | None = None,
     turn_segment_budget: int = 5,
-    current_ned: ArrayLike = (0.0, 0.0, 0.0),
     tracking: TrackingOptions | None = None,
     seed: int = 0,
     reuse_congruent: bool = True,
 ) -> Survey:
-    """Plan a lawnmower survey of ``area`` (transects and turn-arounds, at rest between).
+    """Plan a lawnmower survey of ``area`` (transects and turn-arounds, at rest between)
+    for ``plant`` (vehicle, actuators, fluid and current, as :func:`plan_motion` takes it).
 
     ``average_speed_mps`` sets the duration of each transect to ``length / speed``
     (never below the least duration under ``limits``).  Turn-arounds use at most
@@ -268,7 +252,7 @@ def plan_survey(
             "average_speed_mps", f"must be a finite number of at least {MIN_AVERAGE_SPEED_MPS} m/s"
         )
     lanes = area.lane_poses()
-    attitude_matters = vehicle.has_restoring_forces or bool(np.any(np.asarray(current_ned) != 0))
+    attitude_matters = plant.vehicle.has_restoring_forces or plant.has_current
     cache: dict[tuple[str, bytes], Plan] = {}
     legs: list[SurveyLeg] = []
     t = 0.0
@@ -279,35 +263,21 @@ def plan_survey(
         cached = cache.get(key) if reuse_congruent else None
         if cached is None:
             if kind == "transect":
-                plan = _transect_plan(
-                    vehicle,
-                    actuators,
-                    fluid,
-                    a,
-                    b,
-                    limits,
-                    profile,
-                    average_speed_mps,
-                    current_ned,
-                    tracking,
-                )
+                plan = _transect_plan(plant, a, b, limits, profile, average_speed_mps, tracking)
             else:
                 plan = plan_motion(
-                    vehicle,
-                    actuators,
-                    fluid,
+                    plant,
                     a,
                     b,
                     limits,
                     profile=profile,
                     segment_budget=turn_segment_budget,
-                    current_ned=current_ned,
                     tracking=tracking,
                     seed=seed,
                 )
             cache[key] = plan
         else:
-            plan = _moved(vehicle, actuators, fluid, cached, a, b, limits, profile)
+            plan = _moved(plant, cached, a, b, limits, profile)
         needs = not plan.planned
         odd = "; ".join(s.description for s in plan.segments if s.unusual)
         if needs and plan.segments:
@@ -331,20 +301,18 @@ def plan_survey(
             leg("turn", b, lanes[k + 1][0])
 
     refinement = tuple(g.index for g in legs if g.needs_refinement)
-    notes = [f"{area.summary}, {len(legs)} legs in the {fluid} fluid"]
+    notes = [f"{area.summary}, {len(legs)} legs in the {plant.fluid} fluid"]
     if refinement:
         notes.append(
             f"legs {list(refinement)} have no verified kinematic plan and need the OCP "
             "refinement; the mission duration counts their kinematic plan where one exists "
             "(it is exact on paper but fails in simulation) and zero where none does"
         )
-    return Survey(area, fluid, tuple(legs), t, refinement, tuple(notes))
+    return Survey(area, plant.fluid, tuple(legs), t, refinement, tuple(notes))
 
 
 def _moved(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     plan: Plan,
     start: Array,
     goal: Array,
@@ -358,16 +326,14 @@ def _moved(
     if not plan.segments:
         return dataclasses.replace(plan, start_pose=start, goal_pose=goal, closest_pose=None)
     moved = assemble_plan(
-        vehicle,
-        actuators,
-        fluid,
+        plant,
         start,
         goal,
         np.array([s.extent * s.field for s in plan.segments]),
         limits=limits,
         profile=profile,
         family_indices=[s.family_index for s in plan.segments],
-        families=analyse_decoupling(vehicle, actuators, fluid).families,
+        families=analyse_decoupling(plant.vehicle, plant.actuators, plant.fluid).families,
         durations_s=[s.duration_s for s in plan.segments],
         verify=False,
         missing_directions=plan.missing_directions,
@@ -411,9 +377,7 @@ def paper_mission(
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
     return plan_survey(
-        vehicle,
-        actuators,
-        fluid,
+        Plant(vehicle, actuators, fluid),
         paper_mission_area(lane_spacing_m),
         limits or Limits(max_speed_mps=2.5, max_angular_rate_radps=0.5),
         profile=profile,

@@ -31,8 +31,7 @@ def cached_nlp(problem: RefinementProblem, options: RefineOptions) -> tuple[Coll
             _cache.move_to_end(key)
             return nlp, True
     nlp = CollocationNLP(
-        problem.vehicle,
-        problem.actuators,
+        problem.dynamics,
         intervals=options.intervals,
         degree=options.degree,
         scheme=options.scheme,

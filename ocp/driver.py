@@ -11,7 +11,6 @@ from dataclasses import replace
 import numpy as np
 
 from models.dynamics import state_pose
-from models.plant import Plant
 from models.trajectory import Trajectory
 from ocp.cache import cached_nlp
 from ocp.fatrop_guard import fatrop_guard
@@ -163,8 +162,9 @@ def track_refinement(
     problem: RefinementProblem, dense: Trajectory, options: RefineOptions
 ) -> tuple[TrackingController, TrackingVerification]:
     """The tracking feedback along the refined trajectory and its closed-loop flights
-    (the problem's own current is part of the nominal plant: the OCP planned for it)."""
-    plant = Plant(problem.vehicle, problem.actuators, "viscous", problem.current_ned)
+    (the problem's plant, its current included, is the nominal plant: the OCP planned
+    for it)."""
+    plant = problem.plant
     t0 = time.perf_counter()
     controller = design_tracking(plant, dense, options.tracking.weights)
     design_s = time.perf_counter() - t0

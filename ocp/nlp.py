@@ -40,10 +40,11 @@ they stay in ``g`` and our status checks them on the result.
 
 Structure cache
 ---------------
-An NLP is built once per structure (vehicle, actuators, N, degree, scheme, objective
-kind, free or fixed horizon, rate bounds or not) and solver configuration; start,
-goal, horizon bounds, current, control bounds, limits and weights are Opti parameters,
-so a second request of the same structure only sets values and solves
+An NLP is built once per structure (the plant's model vehicle, i.e. the vehicle without
+drag in the ideal fluid, its actuators, N, degree, scheme, objective kind, free or fixed
+horizon, rate bounds or not) and solver configuration; start, goal, horizon bounds,
+current, control bounds, limits and weights are Opti parameters, so a second request
+of the same structure only sets values and solves
 (:mod:`ocp.structure` says what the structure is, :mod:`ocp.cache` keeps the NLPs).
 """
 
@@ -61,7 +62,6 @@ from numpy.typing import NDArray
 
 from models.actuators import ActuatorSet
 from models.dynamics import STATE_SIZE, DynamicsModel
-from models.vehicle import Vehicle
 from ocp.fatrop_guard import fatrop_guard
 from ocp.goal_reduction import GoalReduction, zero_rows
 from ocp.guess import InitialGuess
@@ -107,12 +107,14 @@ class RawSolution:
 
 
 class CollocationNLP:
-    """One built NLP: an Opti problem of a fixed structure with its solver."""
+    """One built NLP: an Opti problem of a fixed structure with its solver.
+
+    ``model`` is the problem's ``plant.dynamics``: its function is the one the
+    collocation equations call, its actuators set the controls."""
 
     def __init__(
         self,
-        vehicle: Vehicle,
-        actuators: ActuatorSet,
+        model: DynamicsModel,
         *,
         intervals: int,
         degree: int,
@@ -129,9 +131,10 @@ class CollocationNLP:
         self.free_horizon = free_horizon
         self.rate_limited = rate_limited
         self.objective_kind = objective_kind
+        actuators = model.actuators
         self.m = m = actuators.size
         d = degree
-        dynamics = DynamicsModel(vehicle, actuators).function
+        dynamics = model.function
         opti = self.opti = ca.Opti()
 
         # ---------------------------------------------------------------------

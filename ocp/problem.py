@@ -8,8 +8,10 @@ the attitude quaternion ``(w, x, y, z)`` body to NED, ``xi = (nu, Omega)`` the b
 velocity relative to the water (m/s, rad/s); controls in the actuators' units;
 currents NED (m/s); times s.
 
-The restoring forces (``W != B``, ``C_G != C_B``) are part of the vehicle and so of
-the dynamics function: nothing is switched on here, they simply act.
+The vehicle, its actuators, the fluid and the current come as one
+:class:`models.plant.Plant`.  The restoring forces (``W != B``, ``C_G != C_B``) are part
+of the vehicle and so of the dynamics function: nothing is switched on here, they
+simply act.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models.actuators import ActuatorSet
-from models.dynamics import STATE_SIZE
+from models.dynamics import STATE_SIZE, DynamicsModel
+from models.plant import Plant
 from models.se3 import normalize_quaternion
 from models.vehicle import ModelError, Vehicle
 
@@ -139,35 +142,36 @@ class RefinementProblem:
 
     Parameters
     ----------
-    vehicle, actuators
-        The model; ``actuators.max_controls`` bound the controls (``inf``: none).
+    plant : Plant
+        The vehicle, its actuators (``max_controls`` bound the controls, ``inf``: none),
+        the fluid and the constant, uniform current (m/s, NED).  The collocation, the
+        open-loop re-simulation, the NLP cache's key and the tracking feedback all use
+        ``plant.dynamics``, i.e. ``plant.model_vehicle``: in the ``"ideal"`` fluid the
+        vehicle without drag (and lift).  The ideal fluid is accepted rather than
+        refused because it is a complete model of its own (the same rigid body, no
+        viscous forces), on which a refinement is as well posed as in the viscous
+        fluid, and ``POST /v1/refinements`` has always refined the drag-free vehicle for
+        ``fluid: "ideal"``.
     start, goal : (13,) arrays
         States ``(b, q, xi)``; build rest states with :func:`models.dynamics.rest_state`.
         The goal attitude is met up to the sign of the quaternion (same rotation).
     horizon : Horizon
     objective : Objective
     limits : PathLimits
-    current_ned : (3,) array
-        Constant, uniform ocean current (m/s, NED).
     """
 
-    vehicle: Vehicle
-    actuators: ActuatorSet
+    plant: Plant
     start: Array
     goal: Array
     horizon: Horizon
     objective: Objective = field(default_factory=Objective)
     limits: PathLimits = field(default_factory=PathLimits)
-    current_ned: Array = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
+        if not isinstance(self.plant, Plant):
+            raise ProblemError("plant", "must be a models.plant.Plant")
         object.__setattr__(self, "start", _state(self.start, "start"))
         object.__setattr__(self, "goal", _state(self.goal, "goal"))
-        c = np.array(self.current_ned, dtype=float).reshape(-1)
-        if c.shape != (3,) or not np.all(np.isfinite(c)):
-            raise ProblemError("current_ned", "must be 3 finite numbers (m/s, NED)")
-        c.setflags(write=False)
-        object.__setattr__(self, "current_ned", c)
         rates = self.limits.max_control_rates
         if rates is not None and len(rates) != self.actuators.size:
             raise ProblemError(
@@ -175,6 +179,27 @@ class RefinementProblem:
             )
         if self.objective.kind == "time" and self.horizon.is_fixed:
             raise ProblemError("horizon_s", "a time-optimal problem needs a free horizon")
+
+    @property
+    def vehicle(self) -> Vehicle:
+        """The vehicle whose dynamics act (``plant.model_vehicle``: no drag in the ideal
+        fluid)."""
+        return self.plant.model_vehicle
+
+    @property
+    def actuators(self) -> ActuatorSet:
+        return self.plant.actuators
+
+    @property
+    def current_ned(self) -> Array:
+        """The constant current (m/s, NED), read-only."""
+        return self.plant.current_ned
+
+    @property
+    def dynamics(self) -> DynamicsModel:
+        """``plant.dynamics``: the one dynamics model of the collocation, the
+        re-simulation and the tracking feedback."""
+        return self.plant.dynamics
 
     @property
     def control_scale(self) -> Array:

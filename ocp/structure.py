@@ -46,7 +46,10 @@ def actuators_fingerprint(actuators: ActuatorSet) -> str:
 
 
 def structure_key(problem: RefinementProblem, options: RefineOptions) -> tuple[Hashable, ...]:
-    """What fixes the NLP's structure; everything else is a parameter value."""
+    """What fixes the NLP's structure; everything else is a parameter value.  The
+    vehicle is the plant's model vehicle (the one whose dynamics the NLP holds), so an
+    ideal-fluid plant and the same vehicle stripped of drag in the viscous fluid share
+    an NLP, as they share the dynamics."""
     return (
         vehicle_fingerprint(problem.vehicle),
         actuators_fingerprint(problem.actuators),

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.dynamics import STATE_SIZE, DynamicsModel, simulate_piecewise_polynomial, state_pose
+from models.dynamics import STATE_SIZE, simulate_piecewise_polynomial, state_pose
 from models.trajectory import Verification, compare_with_plan
 from ocp.guess import InitialGuess
 from ocp.problem import RefinementProblem
@@ -15,9 +15,10 @@ NX = STATE_SIZE
 
 def resimulate(problem: RefinementProblem, point: InitialGuess) -> Verification:
     """Re-simulate the refined controls (constant on each interval) on the full dynamics
-    from the problem's start, by CVODES at rtol 1e-12; the deviation is measured
-    against the refined states at the grid points."""
-    model = DynamicsModel(problem.vehicle, problem.actuators)
+    (``problem.plant.dynamics``, in the plant's current) from the problem's start, by
+    CVODES at rtol 1e-12; the deviation is measured against the refined states at the
+    grid points."""
+    model = problem.dynamics
     N = len(point.controls)
     breakpoints = point.horizon_s * np.arange(N + 1) / N
     # Start exactly at the problem's start: the collocated first state equals it only to

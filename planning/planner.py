@@ -50,7 +50,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.actuators import COORDINATE_NAMES, ActuatorSet
+from models.actuators import COORDINATE_NAMES
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
 from models.dynamics import rest_state, simulate_piecewise_polynomial
 from models.plant import Plant
@@ -64,7 +64,7 @@ from models.se3 import (
     so3_log,
 )
 from models.trajectory import Trajectory, Verification, compare_with_plan
-from models.vehicle import ModelError, Vehicle
+from models.vehicle import ModelError
 from planning.controls import (
     KinematicSegment,
     PiecewisePolynomial,
@@ -83,7 +83,6 @@ from tracking import (
 )
 
 Array = NDArray[np.float64]
-Fluid = Literal["ideal", "viscous"]
 Status = Literal["planned", "unreachable", "unflyable"]
 
 GOAL_TOLERANCE_M = 1e-6
@@ -219,18 +218,14 @@ class Plan:
 
 
 def _members_verified(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
-    families: Sequence[DecouplingFamily],
-    candidate: Candidate,
+    plant: Plant, families: Sequence[DecouplingFamily], candidate: Candidate
 ) -> bool:
     for xi, idx in zip(candidate.xis, candidate.indices, strict=True):
         if np.linalg.norm(xi) == 0.0:
             continue
         if not families[idx].contains(xi):
             return False
-        if not check_candidate(vehicle, actuators, fluid, xi).decoupling:
+        if not check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi).decoupling:
             return False
     return True
 
@@ -268,9 +263,7 @@ def describe_motion(xi: ArrayLike) -> tuple[str, bool]:
 
 
 def _segments(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     xis: Array,
     indices: Sequence[int],
     families: Sequence[DecouplingFamily],
@@ -281,7 +274,7 @@ def _segments(
     out: list[PlanSegment] = []
     t = 0.0
     alphas, betas, durations, bindings = _least_durations(
-        vehicle, actuators, fluid, np.asarray(xis, dtype=float).reshape(-1, 6), limits, profile
+        plant, np.asarray(xis, dtype=float).reshape(-1, 6), limits, profile
     )
     for k, (xi, idx) in enumerate(zip(xis, indices, strict=True)):
         alpha, beta = alphas[k], betas[k]
@@ -291,7 +284,7 @@ def _segments(
             # a longer duration asked for (a survey's average speed); never a shorter one
             duration, binding = float(wanted), "requested"
         extent = float(np.linalg.norm(xi))
-        check = check_candidate(vehicle, actuators, fluid, xi)
+        check = check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi)
         text, unusual = describe_motion(xi)
         out.append(
             PlanSegment(
@@ -318,9 +311,7 @@ def segment_duration(segments: Sequence[PlanSegment]) -> float:
 
 
 def _total_durations(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     candidates: Sequence[Candidate],
     limits: Limits,
     profile: Profile,
@@ -329,15 +320,13 @@ def _total_durations(
     if not candidates:
         return []
     xis = np.vstack([c.xis for c in candidates])
-    durations = _least_durations(vehicle, actuators, fluid, xis, limits, profile)[2]
+    durations = _least_durations(plant, xis, limits, profile)[2]
     ends = np.cumsum([len(c.xis) for c in candidates])
     return [float(d.sum()) for d in np.split(durations, ends[:-1])]
 
 
 def _least_durations(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     xis: Array,
     limits: Limits,
     profile: Profile,
@@ -345,8 +334,9 @@ def _least_durations(
     """The control factors ``alpha, beta (N, m)`` of the motions ``exp(xi)`` of the rows
     of ``xis (N, 6)``, their least rest-to-rest durations (s) under ``limits`` and the
     control bounds, and the limits that bind."""
+    actuators = plant.actuators
     alpha, beta, _ = segment_control_factors_batch(
-        vehicle, actuators.fields, fluid == "viscous", xis
+        plant.vehicle, actuators.fields, plant.viscous, xis
     )
     durations, binding = minimum_durations(
         profile,
@@ -432,9 +422,7 @@ def direction_names(missing: Array) -> tuple[str, ...]:
 
 
 def assemble_plan(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     g_start: ArrayLike,
     g_goal: ArrayLike,
     xis: ArrayLike,
@@ -446,30 +434,28 @@ def assemble_plan(
     durations_s: Sequence[float | None] | None = None,
     sample_dt_s: float | None = None,
     verify: bool = True,
-    current_ned: ArrayLike = (0.0, 0.0, 0.0),
     tracking: TrackingOptions | None = None,
     missing_directions: Array | None = None,
     timings_s: dict[str, float] | None = None,
     max_samples: int = _MAX_SAMPLES,
 ) -> Plan:
-    """A plan from given displacements ``xi_i`` (rows): durations, controls, samples and
-    the simulation check.  ``durations_s`` may ask for longer durations of some segments
-    (a shorter one than the least under the limits is raised to it).  Used by
-    :func:`plan_motion` and the survey."""
+    """A plan from given displacements ``xi_i`` (rows) on ``plant``: durations, controls,
+    samples, the tracking feedback and the closed-loop check (``verify``).
+    ``durations_s`` may ask for longer durations of some segments (a shorter one than
+    the least under the limits is raised to it).  Used by :func:`plan_motion` and the
+    survey; the parameters are those of :func:`plan_motion`."""
     timings = dict(timings_s or {})
     t0 = time.perf_counter()
     start = np.asarray(g_start, dtype=float)
     goal = np.asarray(g_goal, dtype=float)
     X = np.asarray(xis, dtype=float).reshape(-1, 6)
     indices = list(family_indices) if family_indices is not None else [0] * len(X)
-    segments = _segments(
-        vehicle, actuators, fluid, X, indices, families, limits, profile, durations_s
-    )
+    segments = _segments(plant, X, indices, families, limits, profile, durations_s)
     total = segment_duration(segments)
     controls = PiecewisePolynomial(
         breakpoints=np.array([s.t_start_s for s in segments] + [total]),
         coefficients=tuple(s.coefficients for s in segments),
-        size=actuators.size,
+        size=plant.actuators.size,
     )
     # at most max_samples samples: a finer step than that is coarsened (and reported)
     if sample_dt_s is None:
@@ -495,12 +481,11 @@ def assemble_plan(
     tracked: TrackingVerification | None = None
     if verify and segments:
         t1 = time.perf_counter()
-        plant = Plant(vehicle, actuators, fluid, np.asarray(current_ned, dtype=float))
         options = tracking or TrackingOptions()
         # the kinematic motions are exact in still water: that is the nominal plant the
-        # gains are designed on and the closed loop must fly; the request's current is
+        # gains are designed on and the closed loop must fly; the plant's current is
         # one of the disturbance cases
-        still = plant.with_current(np.zeros(3))
+        still = plant.with_current(np.zeros(3)) if plant.has_current else plant
         controller = design_tracking(still, samples, options.weights)
         t2 = time.perf_counter()
         tracked = verify_tracking(
@@ -532,8 +517,8 @@ def assemble_plan(
     return Plan(
         status=status,
         reason=reason,
-        input_names=actuators.names,
-        input_fields=actuators.fields,
+        input_names=plant.actuators.names,
+        input_fields=plant.actuators.fields,
         start_pose=start,
         goal_pose=goal,
         segments=tuple(segments),
@@ -568,9 +553,7 @@ def _configuration(g: ArrayLike, name: str) -> Array:
 
 
 def plan_motion(
-    vehicle: Vehicle,
-    actuators: ActuatorSet,
-    fluid: Fluid,
+    plant: Plant,
     g_start: ArrayLike,
     g_goal: ArrayLike,
     limits: Limits,
@@ -585,15 +568,18 @@ def plan_motion(
     max_samples: int = _MAX_SAMPLES,
     seed: int = 0,
     verify: bool = True,
-    current_ned: ArrayLike = (0.0, 0.0, 0.0),
     tracking: TrackingOptions | None = None,
 ) -> Plan:
     """Plan rest-to-rest kinematic motions from ``g_start`` to ``g_goal`` (4x4, NED).
 
     Parameters
     ----------
-    vehicle, actuators, fluid
-        The model; ``fluid`` is ``"ideal"`` (no drag) or ``"viscous"`` (drag ``-D v|v|``).
+    plant : Plant
+        The vehicle, its actuators, the fluid (``"ideal"``: no drag, ``"viscous"``: drag
+        ``-D v|v|``) and the constant current (m/s, NED).  The kinematic motions are
+        exact in still water: the tracking gains are designed and the nominal closed
+        loop is flown without the current, which is one of the disturbance cases of the
+        closed-loop check and part of the open-loop replay.
     g_start, g_goal : (4, 4) arrays
         Configurations (rotation body to NED, position NED in m).
     limits : Limits
@@ -617,9 +603,6 @@ def plan_motion(
     max_verifications : int
         How many distinct exact plans (least duration first) to fly in closed loop
         before answering ``unflyable``.
-    current_ned : (3,) array
-        Constant current (m/s, NED): a disturbance case of the closed-loop check (the
-        kinematic motions are exact in still water) and part of the open-loop replay.
     tracking : TrackingOptions, optional
         LQR weights and the closed-loop verification's cases and tolerance.
     """
@@ -633,7 +616,8 @@ def plan_motion(
     goal = _configuration(g_goal, "goal")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    analysis = analyse_decoupling(vehicle, actuators, fluid)
+    actuators = plant.actuators
+    analysis = analyse_decoupling(plant.vehicle, actuators, plant.fluid)
     families = list(analysis.families)
     timings["analysis"] = time.perf_counter() - t0
 
@@ -646,7 +630,6 @@ def plan_motion(
         families=families,
         sample_dt_s=sample_dt_s,
         verify=verify,
-        current_ned=current_ned,
         tracking=tracking,
         missing_directions=analysis.missing_directions,
         max_samples=max_samples,
@@ -654,9 +637,7 @@ def plan_motion(
     if float(np.linalg.norm(screw)) <= 1e-12:
         timings["search"] = time.perf_counter() - t1
         return assemble_plan(
-            vehicle,
-            actuators,
-            fluid,
+            plant,
             start,
             goal,
             np.zeros((0, 6)),
@@ -671,7 +652,7 @@ def plan_motion(
 
     def verified(cand: Candidate) -> bool:
         if id(cand) not in checked:
-            checked[id(cand)] = _members_verified(vehicle, actuators, fluid, families, cand)
+            checked[id(cand)] = _members_verified(plant, families, cand)
         return checked[id(cand)]
 
     def least(items: list[tuple[float, Candidate]]) -> tuple[float, Candidate | None]:
@@ -684,7 +665,7 @@ def plan_motion(
     for idx, fam in enumerate(families):
         cand = Candidate(screw[None, :], (idx,), 0.0, True)
         if fam.contains(screw):
-            duration = _total_durations(vehicle, actuators, fluid, [cand], limits, profile)[0]
+            duration = _total_durations(plant, [cand], limits, profile)[0]
             exact.append((duration, cand))
     best_duration, best = least(exact)
     missing = analysis.missing_directions
@@ -719,7 +700,7 @@ def plan_motion(
                 if closest is None or cand.error < closest.error:
                     closest = cand
             solved = [_drop_empty(c) for c in found if c.exact]
-            durations = _total_durations(vehicle, actuators, fluid, solved, limits, profile)
+            durations = _total_durations(plant, solved, limits, profile)
             exact.extend(zip(durations, solved, strict=True))
             best_duration, best = least(exact)
     timings["search"] = time.perf_counter() - t1
@@ -737,9 +718,7 @@ def plan_motion(
         for cand in itertools.islice(checked_ok, max(1, max_verifications)):
             simulated += 1
             plan = assemble_plan(
-                vehicle,
-                actuators,
-                fluid,
+                plant,
                 start,
                 goal,
                 cand.xis,

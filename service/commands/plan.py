@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from models.plant import Plant
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Trajectory, Verification
 from models.vehicle import ModelError
@@ -132,18 +133,18 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
     try:
+        plant = Plant(
+            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
+        )
         limits = Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
         plan = plan_motion(
-            vehicle,
-            actuators,
-            request.fluid,
+            plant,
             start,
             goal,
             limits,
             profile=request.profile,
             sample_dt_s=request.sample_dt_s,
             segment_budget=request.segment_budget,
-            current_ned=np.asarray(request.current_ned_mps, dtype=float),
             seed=request.seed,
             max_samples=max_samples,
             tracking=tracking_options(request.tracking),

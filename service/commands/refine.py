@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from models.dynamics import DynamicsModel, rest_state
+from models.dynamics import rest_state
 from models.physical_actuators import RPM_PER_RAD_S, PhysicalActuatorSet
+from models.plant import Plant
 from models.se3 import rotation_to_quaternion, se3_distance
 from models.trajectory import Trajectory
 from models.trim import straight_run_trim, turned
@@ -60,17 +61,16 @@ def _estimated_duration(start: Array, goal: Array, speed_mps: float, rate_radps:
     return float(max(2.0 * distance / speed_mps, 2.0 * angle / rate_radps, 5.0))
 
 
-def _warm_plan(request: RefineRequest, vehicle: Any, actuators: Any) -> Trajectory | None:
-    """The kinematic plan's samples, when the planner finds a verified plan."""
+def _warm_plan(request: RefineRequest, plant: Plant) -> Trajectory | None:
+    """The kinematic plan's samples, when the planner finds an exact plan (not flown:
+    the refinement tracks its own result)."""
     try:
         from planning.planner import Limits, plan_motion
     except ImportError:  # planning not shipped in this build
         return None
     try:
         plan = plan_motion(
-            vehicle,
-            actuators,
-            request.fluid,
+            plant,
             to_pose(request.start, "start"),
             to_pose(request.goal, "goal"),
             Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
@@ -88,27 +88,31 @@ def refinement_problem(
     request: RefineRequest,
 ) -> tuple[RefinementProblem, RefineOptions, Trajectory | None]:
     """The library problem, options and warm start of a request; :class:`DomainError`
-    naming the field for what the schema cannot check."""
+    naming the field for what the schema cannot check.
+
+    The plant's fluid is the request's: in the ideal fluid the refinement, its
+    re-simulation and its tracking all act on the vehicle without drag (and lift),
+    ``plant.model_vehicle`` (see :class:`ocp.problem.RefinementProblem`)."""
     vehicle = to_vehicle(request.vehicle)
-    if request.fluid == "ideal":
-        vehicle = (
-            vehicle.without_viscous_forces()
-            if vehicle.has_lift
-            else dataclasses.replace(vehicle, drag=np.zeros(6))
-        )
+    # the input fields depend on the metric only, the same in either fluid
     actuators = to_actuators(request.actuators, vehicle)
     g_start = to_pose(request.start, "start")
     g_goal = to_pose(request.goal, "goal")
     spec = request.refine
     check_refine_options(spec)
+    current = spec.current_mps if spec.current_mps is not None else request.current_ned_mps
+    try:
+        plant = Plant(vehicle, actuators, request.fluid, np.asarray(current, dtype=float))
+    except ModelError as exc:  # the current: named as the refinement's, as it always was
+        raise DomainError(f"refine.{exc.field}", exc.reason) from exc
     warm = None
     if spec.warm_start != "none" and not actuators.is_physical:
         # physical actuators have no kinematic plan (their fins act only at speed)
-        warm = _warm_plan(request, vehicle, actuators)
+        warm = _warm_plan(request, plant)
     start_state = rest_state(g_start[:3, 3], rotation_to_quaternion(g_start[:3, :3]))
     goal_state = rest_state(g_goal[:3, 3], rotation_to_quaternion(g_goal[:3, :3]))
     if spec.trim_rpm is not None:
-        start_state, goal_state = _trim_ends(request, vehicle, actuators, g_start, g_goal)
+        start_state, goal_state = _trim_ends(request, plant, g_start, g_goal)
 
     free = spec.objective != "energy"
     if spec.horizon_s is None:
@@ -128,7 +132,6 @@ def refinement_problem(
         horizon = Horizon.fixed(spec.horizon_s)
     if spec.objective == "time" and horizon.is_fixed:
         raise DomainError("refine.horizon_s", "a time-optimal refinement needs [min, max]")
-    current = spec.current_mps if spec.current_mps is not None else request.current_ned_mps
     rates = spec.max_control_rates
     if rates is not None and len(rates) != actuators.size:
         raise DomainError("refine.max_control_rates", f"need one rate per input ({actuators.size})")
@@ -137,8 +140,7 @@ def refinement_problem(
     band = None if spec.depth_band_m is None else (spec.depth_band_m[0], spec.depth_band_m[1])
     try:
         problem = RefinementProblem(
-            vehicle=vehicle,
-            actuators=actuators,
+            plant=plant,
             start=start_state,
             goal=goal_state,
             horizon=horizon,
@@ -148,7 +150,6 @@ def refinement_problem(
                 max_speed_mps=request.limits.max_speed_mps,
                 max_control_rates=None if rates is None else tuple(rates),
             ),
-            current_ned=np.asarray(current, dtype=float),
         )
         options = RefineOptions(
             intervals=spec.intervals,
@@ -176,10 +177,12 @@ def refinement_problem(
 
 
 def _trim_ends(
-    request: RefineRequest, vehicle: Any, actuators: Any, g_start: Array, g_goal: Array
+    request: RefineRequest, plant: Plant, g_start: Array, g_goal: Array
 ) -> tuple[Array, Array]:
-    """Start and goal on the level straight-run trim at ``refine.trim_rpm``."""
+    """Start and goal on the level straight-run trim at ``refine.trim_rpm`` (of the
+    plant's dynamics: the vehicle without drag in the ideal fluid)."""
     spec = request.refine
+    actuators = plant.actuators
     if not isinstance(actuators, PhysicalActuatorSet) or not actuators.propellers:
         raise DomainError(
             "refine.trim_rpm", "needs physical actuators with a propeller (e.g. remus100-fins)"
@@ -187,7 +190,7 @@ def _trim_ends(
     if actuators.commanded[0] is not actuators.propellers[0]:
         raise DomainError("refine.trim_rpm", "the propeller must be the first actuator")
     assert spec.trim_rpm is not None
-    trim = straight_run_trim(DynamicsModel(vehicle, actuators), spec.trim_rpm / RPM_PER_RAD_S)
+    trim = straight_run_trim(plant.dynamics, spec.trim_rpm / RPM_PER_RAD_S)
     if not trim.residual < 1e-8:
         raise DomainError(
             "refine.trim_rpm",

@@ -18,6 +18,7 @@ from missions.geodesy import GeoOrigin
 from missions.lanes import LanePattern, plan_lanes
 from missions.survey import Survey, SurveyArea, SurveyLeg, plan_survey
 from models.actuators import ActuatorSet
+from models.plant import Plant
 from models.vehicle import ModelError
 from planning.planner import Limits
 from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
@@ -112,27 +113,28 @@ def survey_lanes(
 
 def build_survey(
     request: SurveyRequest, *, max_legs: int | None = None
-) -> tuple[Survey, ActuatorSet, GeoOrigin | None]:
-    """The planned survey of a request, its actuators and its geodetic origin."""
+) -> tuple[Survey, Plant, GeoOrigin | None]:
+    """The planned survey of a request, its plant (vehicle, actuators, fluid and
+    current) and its geodetic origin."""
     vehicle = to_vehicle(request.vehicle)
     actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     try:
+        plant = Plant(
+            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
+        )
         survey = plan_survey(
-            vehicle,
-            actuators,
-            request.fluid,
+            plant,
             lanes,
             Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
             profile=request.profile,
             average_speed_mps=request.average_speed_mps,
             turn_segment_budget=request.turn_segment_budget,
-            current_ned=np.asarray(request.current_ned_mps, dtype=float),
             tracking=tracking_options(request.tracking),
         )
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc
-    return survey, actuators, origin
+    return survey, plant, origin
 
 
 def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> SurveyResponse:
@@ -142,8 +144,8 @@ def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> Survey
     if request.refine_turns is not None:
         return run_refined_survey(request, max_legs=max_legs)
     t0 = time.perf_counter()
-    survey, actuators, origin = build_survey(request, max_legs=max_legs)
-    return survey_response(request, survey, actuators, origin, None, t0)
+    survey, plant, origin = build_survey(request, max_legs=max_legs)
+    return survey_response(request, survey, plant.actuators, origin, None, t0)
 
 
 def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
@@ -200,19 +202,12 @@ def run_refined_survey(
     (:func:`missions.refined_survey.refine_survey_turns`); ``progress(done, total)``
     is told after each turn."""
     from missions.refined_survey import refine_survey_turns
-    from models.plant import Plant
 
     t0 = time.perf_counter()
     options = turn_options(request)
-    survey, actuators, origin = build_survey(request, max_legs=max_legs)
-    plant = Plant(
-        to_vehicle(request.vehicle),
-        actuators,
-        request.fluid,
-        np.asarray(request.current_ned_mps, dtype=float),
-    )
+    survey, plant, origin = build_survey(request, max_legs=max_legs)
     refined = refine_survey_turns(survey, plant, options, on_progress=progress)
-    return survey_response(request, survey, actuators, origin, refined, t0)
+    return survey_response(request, survey, plant.actuators, origin, refined, t0)
 
 
 def _leg_out(leg: SurveyLeg, gains: bool, t_start_s: float) -> SurveyLegOut:

@@ -38,6 +38,7 @@ from missions.lanes import plan_lanes
 from missions.route import Route, route_from_survey, route_from_table
 from missions.survey import plan_survey
 from models.actuators import coordinate_inputs, torpedo_inputs
+from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
 from planning.planner import Limits, plan_motion
@@ -50,7 +51,7 @@ def plan_route() -> Route:
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
     start = se3_from_parts(np.eye(3), np.array([0.0, 0.0, 10.0]))
     goal = se3_from_parts(euler_zyx_to_rotation(0, 0, math.pi), np.array([0.0, 20.0, 10.0]))
-    plan = plan_motion(vehicle, actuators, "viscous", start, goal, Limits(2.5, 0.5))
+    plan = plan_motion(Plant(vehicle, actuators, "viscous"), start, goal, Limits(2.5, 0.5))
     assert plan.planned
     s = plan.samples
     table = TrajectoryTable(
@@ -72,7 +73,7 @@ def survey_route() -> Route:
     actuators = coordinate_inputs(vehicle, range(1, 7))  # fully actuated: every leg exact
     area = area_from_geojson(bay_and_island(), ORIGIN)
     lanes = plan_lanes(area, spacing_m=50.0, angle_deg=0.0, altitude_m=8.0, seafloor_depth_m=40.0)
-    survey = plan_survey(vehicle, actuators, "viscous", lanes, Limits(1.5, 0.3))
+    survey = plan_survey(Plant(vehicle, actuators, "viscous"), lanes, Limits(1.5, 0.3))
     return route_from_survey(survey, area.origin, spacing_m=10.0)
 
 

@@ -14,6 +14,7 @@ from missions.lanes import plan_lanes
 from missions.route import _segment_distances, route_from_survey, route_from_table
 from missions.survey import plan_survey
 from models.actuators import coordinate_inputs
+from models.plant import Plant
 from models.vehicle import ModelError, remus100_paper
 from planning.planner import Limits
 from tests.missions.test_lanes import ORIGIN, bay_and_island
@@ -94,7 +95,7 @@ def test_polygon_survey_legs_follow_the_lanes_and_reuse_congruent_plans() -> Non
     lanes = plan_lanes(
         area, spacing_m=40.0, angle_deg=0.0, depth_m=20.0, turn_around_distance_m=10.0
     )
-    survey = plan_survey(vehicle, actuators, "viscous", lanes, Limits(1.5, 0.3))
+    survey = plan_survey(Plant(vehicle, actuators, "viscous"), lanes, Limits(1.5, 0.3))
     # (turns of 40 m are exact but open-loop unstable: they are flagged for the OCP)
     assert len(survey.legs) == 2 * lanes.lane_count - 1
     for lane, leg in zip(lanes.lanes, survey.legs[::2], strict=True):
@@ -116,7 +117,7 @@ def test_2_km_survey_of_199_legs_plans_a_handful() -> None:
     actuators = coordinate_inputs(vehicle, range(1, 7))
     area = area_from_corner(41.5, -70.7, 0.0, 2000.0, 2000.0)
     lanes = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=10.0)
-    survey = plan_survey(vehicle, actuators, "viscous", lanes, Limits(1.5, 0.3))
+    survey = plan_survey(Plant(vehicle, actuators, "viscous"), lanes, Limits(1.5, 0.3))
     assert len(survey.legs) == 199
     # congruent legs planned once: one transect, one turn each way
     distinct = {round(leg.plan.total_duration_s, 9) for leg in survey.legs}

@@ -18,6 +18,7 @@ from missions.survey import (
 )
 from models.actuators import coordinate_inputs, torpedo_inputs
 from models.decoupling import check_candidate
+from models.plant import Plant
 from models.se3 import se3_distance, se3_exp
 from models.vehicle import ModelError, remus100_paper
 from planning.planner import Limits
@@ -144,7 +145,7 @@ def test_fully_actuated_survey_is_exact_and_reuses_congruent_legs() -> None:
     area = SurveyArea((0.0, 0.0, 5.0), 0.4, 60.0, 20.0, lane_spacing_m=10.0)
     # viscous: the steady turn (surge + yaw) is damped by the yaw drag and verifies; in
     # the ideal fluid the same exact screw is open-loop unstable and is rejected
-    survey = plan_survey(vehicle, actuators, "viscous", area, Limits(1.0, 0.3))
+    survey = plan_survey(Plant(vehicle, actuators, "viscous"), area, Limits(1.0, 0.3))
     assert survey.exact and len(survey.legs) == 5
     t = 0.0
     for leg in survey.legs:
@@ -167,7 +168,7 @@ def test_surge_only_survey_flags_the_turns() -> None:
     vehicle = remus100_paper()
     actuators = coordinate_inputs(vehicle, [1])
     area = SurveyArea((0.0, 0.0, 5.0), 0.0, 50.0, 10.0, lane_spacing_m=10.0)
-    survey = plan_survey(vehicle, actuators, "viscous", area, Limits(1.0, 0.3))
+    survey = plan_survey(Plant(vehicle, actuators, "viscous"), area, Limits(1.0, 0.3))
     assert survey.needs_refinement == (1,)
     turn = survey.legs[1]
     assert turn.plan.status == "unreachable" and not turn.plan.segments
@@ -181,9 +182,7 @@ def test_average_speed_must_give_a_finite_duration(speed: float) -> None:
     area = SurveyArea((0.0, 0.0, 5.0), 0.0, 100.0, 20.0, lane_spacing_m=20.0)
     with pytest.raises(ModelError) as info:
         plan_survey(
-            v,
-            coordinate_inputs(v, range(1, 7)),
-            "viscous",
+            Plant(v, coordinate_inputs(v, range(1, 7)), "viscous"),
             area,
             Limits(1.0, 0.3),
             average_speed_mps=speed,

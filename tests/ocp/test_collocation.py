@@ -10,6 +10,7 @@ import pytest
 
 from models.actuators import coordinate_inputs, torpedo_inputs
 from models.dynamics import rest_state
+from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import diagonal_vehicle, remus100_paper, remus100_righting
 from ocp.cache import cached_nlp, clear_cache
@@ -27,14 +28,21 @@ M1 = 31.43
 TWENTY_SECONDS = Horizon.fixed(20.0)
 
 
-def surge(length=20.0, horizon=TWENTY_SECONDS, bound=None, drag=3.9, **kwargs):
+def surge(
+    length=20.0,
+    horizon=TWENTY_SECONDS,
+    bound=None,
+    drag=3.9,
+    current_ned=(0, 0, 0),
+    fluid="viscous",
+    **kwargs,
+):
     vehicle = diagonal_vehicle(
         "surge", 30.5, (M1, 66.0, 66.0, 0.0704, 4.88, 4.88), (drag, 131, 131, 0.13, 188, 94)
     )
     actuators = coordinate_inputs(vehicle, [1], max_controls=None if bound is None else [bound])
     return RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators, fluid, current_ned),
         rest_state([0, 0, 10], LEVEL),
         rest_state([length, 0, 10], LEVEL),
         horizon,
@@ -89,6 +97,37 @@ def test_structure_key_ignores_parameter_values_not_structure():
     assert structure_key(free, options) != base
 
 
+def test_an_ideal_fluid_plant_refines_the_drag_free_vehicle():
+    # RefinementProblem takes the plant's fluid: the NLP, the re-simulation and the
+    # tracking all act on plant.model_vehicle.  Truth: without drag, m1 u' = sigma, the
+    # energy optimum rest to rest over L in T is sigma linear, J = 12 m1^2 L^2 / T^3.
+    options = RefineOptions(intervals=12)
+    ideal = surge(fluid="ideal")
+    explicit = RefinementProblem(
+        Plant(ideal.vehicle, ideal.actuators, "viscous"), ideal.start, ideal.goal, ideal.horizon
+    )
+    assert np.all(ideal.vehicle.drag == 0) and np.all(ideal.plant.vehicle.drag > 0)
+    clear_cache()
+    a = refine(ideal, options)
+    clear_cache()
+    b = refine(explicit, options)
+    assert a.status == b.status == "solved"
+    L, T = 20.0, 20.0
+    # piecewise-constant controls on 12 intervals: measured 0.70 % above the optimum
+    assert a.objective == pytest.approx(12 * M1**2 * L**2 / T**3, rel=7e-2)
+    # the two routes to the drag-free dynamics agree (measured: bit for bit)
+    assert a.objective == pytest.approx(b.objective, rel=1e-12)
+    assert a.verification is not None and b.verification is not None
+    assert a.verification.final_position_error_m == pytest.approx(
+        b.verification.final_position_error_m, rel=1e-9, abs=1e-12
+    )
+    assert a.tracking_verification is not None and b.tracking_verification is not None
+    na, nb = a.tracking_verification.nominal, b.tracking_verification.nominal
+    assert na.final_position_error_m == pytest.approx(nb.final_position_error_m, abs=1e-12)
+    # with its drag the same request costs more (measured 1.94 times as much)
+    assert refine(surge(), options).objective > 1.5 * a.objective
+
+
 # --- goals, warm start, schemes ------------------------------------------------------------
 
 
@@ -99,7 +138,7 @@ def test_goal_attitude_up_to_quaternion_sign():
     goal = flipped.goal.copy()
     goal[3:7] *= -1
     b = refine(
-        RefinementProblem(flipped.vehicle, flipped.actuators, flipped.start, goal, flipped.horizon),
+        RefinementProblem(flipped.plant, flipped.start, goal, flipped.horizon),
         options,
     )
     assert b.status == "solved"
@@ -110,8 +149,7 @@ def test_warm_start_from_a_trajectory_saves_iterations():
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
     problem = RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0, 0, 10], LEVEL),
         rest_state([0, 10, 10], rotation_to_quaternion(euler_zyx_to_rotation(0, 0, np.pi))),
         Horizon.fixed(40.0),
@@ -184,8 +222,7 @@ def test_depth_band_holds():
     vehicle = remus100_righting()
     actuators = coordinate_inputs(vehicle, [1, 5, 6], max_controls=[20.0, 10.0, 10.0])
     problem = RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0, 0, 10], LEVEL),
         rest_state([15, 0, 15], LEVEL),
         Horizon.fixed(30.0),

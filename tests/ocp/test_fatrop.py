@@ -11,6 +11,7 @@ import pytest
 
 from models.actuators import coordinate_inputs
 from models.dynamics import rest_state
+from models.plant import Plant
 from models.vehicle import remus100_paper, remus100_righting
 from ocp.cache import cached_nlp
 from ocp.driver import refine
@@ -41,7 +42,7 @@ def _names(rows) -> set[str]:
 def fully_actuated(problem: RefinementProblem) -> RefinementProblem:
     """The same problem with all six coordinate inputs (20 N or N m each)."""
     six = coordinate_inputs(problem.vehicle, [1, 2, 3, 4, 5, 6], max_controls=[20.0] * 6)
-    return replace(problem, actuators=six)
+    return replace(problem, plant=problem.plant.with_actuators(six))
 
 
 def time_optimal_surge() -> RefinementProblem:
@@ -191,8 +192,7 @@ def test_fatrop_on_an_infeasible_problem_is_a_failure_not_an_iteration_limit():
     (FATROP does not prove infeasibility), the goal violation as it is."""
     vehicle = remus100_paper()
     problem = RefinementProblem(
-        vehicle,
-        coordinate_inputs(vehicle, [1], max_controls=[2.0]),
+        Plant(vehicle, coordinate_inputs(vehicle, [1], max_controls=[2.0])),
         rest_state([0, 0, 10], LEVEL),
         rest_state([50, 0, 10], LEVEL),
         Horizon.fixed(10.0),

@@ -67,7 +67,7 @@ PROBLEMS = [
     ("turn-around", turnaround(), RefineOptions(intervals=12, solver="fatrop")),
     (
         "turn-around, Legendre, in a current",
-        replace(turnaround(), current_ned=np.array([0.1, -0.2, 0.05])),
+        replace(turnaround(), plant=turnaround().plant.with_current([0.1, -0.2, 0.05])),
         RefineOptions(intervals=10, scheme="legendre", solver="fatrop"),
     ),
     (

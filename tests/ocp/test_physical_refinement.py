@@ -15,6 +15,7 @@ import pytest
 
 from models.dynamics import DynamicsModel, simulate_piecewise_polynomial
 from models.physical_actuators import RPM_PER_RAD_S, physical_actuator_set
+from models.plant import Plant
 from models.remus100 import nominal_speed_mps, propeller, remus100_vehicle, rudder, stern_planes
 from models.se3 import quaternion_to_rotation
 from models.trim import straight_run_trim, turned
@@ -37,7 +38,7 @@ def forward_turnaround(lane_spacing_m: float = 30.0, duration_s: float = 40.0): 
     assert trim.residual < 1e-10
     start = turned(trim, np.array([0.0, 0.0, 10.0]), 0.0)
     goal = turned(trim, np.array([0.0, lane_spacing_m, 10.0]), np.pi)
-    return RefinementProblem(vehicle, actuators, start, goal, Horizon.fixed(duration_s))
+    return RefinementProblem(Plant(vehicle, actuators), start, goal, Horizon.fixed(duration_s))
 
 
 def test_the_turnaround_is_flown_forward_with_the_fins() -> None:

@@ -10,6 +10,7 @@ import pytest
 
 from models import actuators as act
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
+from models.plant import Plant
 from models.vehicle import remus100_paper
 from planning.planner import _members_verified
 from planning.search import Candidate
@@ -32,7 +33,7 @@ def index_of(families: tuple[DecouplingFamily, ...], kind: str) -> int:
 
 def verified(families: tuple[DecouplingFamily, ...], xis: np.ndarray, idx: tuple[int, ...]) -> bool:
     candidate = Candidate(np.atleast_2d(xis), idx, 0.0, True)
-    return _members_verified(VEHICLE, ACTUATORS, "viscous", list(families), candidate)
+    return _members_verified(Plant(VEHICLE, ACTUATORS, "viscous"), list(families), candidate)
 
 
 def test_members_of_their_families_are_kept(families: tuple[DecouplingFamily, ...]) -> None:

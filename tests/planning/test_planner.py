@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 
 from models.actuators import ActuatorSet, coordinate_inputs, torpedo_inputs
 from models.decoupling import analyse_decoupling
+from models.plant import Plant
 from models.se3 import (
     euler_zyx_to_rotation,
     hat,
@@ -159,7 +160,7 @@ def test_fully_actuated_is_one_screw_motion(remus: Vehicle, fluid: str) -> None:
     rng = np.random.default_rng(7)
     for _ in range(3):
         goal = START @ se3_exp(np.concatenate([rng.uniform(-5, 5, 3), rng.uniform(-1, 1, 3)]))
-        plan = plan_motion(remus, actuators, fluid, START, goal, LIMITS)  # type: ignore[arg-type]
+        plan = plan_motion(Plant(remus, actuators, fluid), START, goal, LIMITS)  # type: ignore[arg-type]
         assert len(plan.segments) == 1
         check_plan(remus, actuators, fluid, plan, goal)
 
@@ -187,7 +188,7 @@ def test_proposition_7_subsets_between_reachable_goals(
     assert analyse_decoupling(remus, actuators, fluid).kinematically_controllable  # type: ignore[arg-type]
     rng = np.random.default_rng(sum(subset))
     goal = reachable_goal(remus, actuators, fluid, rng)
-    plan = plan_motion(remus, actuators, fluid, START, goal, LIMITS)  # type: ignore[arg-type]
+    plan = plan_motion(Plant(remus, actuators, fluid), START, goal, LIMITS)  # type: ignore[arg-type]
     check_plan(remus, actuators, fluid, plan, goal)
 
 
@@ -201,7 +202,7 @@ def test_every_controllable_coordinate_subset(remus: Vehicle, fluid: str) -> Non
         actuators = coordinate_inputs(remus, subset)
         for _ in range(2):
             goal = reachable_goal(remus, actuators, fluid, rng)
-            plan = plan_motion(remus, actuators, fluid, START, goal, LIMITS)  # type: ignore[arg-type]
+            plan = plan_motion(Plant(remus, actuators, fluid), START, goal, LIMITS)  # type: ignore[arg-type]
             check_plan(remus, actuators, fluid, plan, goal)
 
 
@@ -214,7 +215,7 @@ def test_generic_goal_with_surge_pitch_yaw(remus: Vehicle) -> None:
     # against Kirchhoff), and the closed loop flies the whole plan.
     actuators = coordinate_inputs(remus, (1, 5, 6))
     goal = pose(8.0, 3.0, 12.0, 0.2, 0.1, 1.0)
-    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS)
+    plan = plan_motion(Plant(remus, actuators, "viscous"), START, goal, LIMITS)
     assert len(plan.segments) >= 4
     g = plan.start_pose.copy()
     for s in plan.segments:
@@ -249,7 +250,7 @@ def test_plans_are_not_far_longer_than_the_physics_requires(
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     for _ in range(3):
         goal = pose(*rng.uniform(-15, 15, 2), 10.0 + rng.uniform(-5, 5), *rng.uniform(-0.4, 0.4, 3))
-        plan = plan_motion(remus, actuators, "viscous", start, goal, LIMITS, verify=False)
+        plan = plan_motion(Plant(remus, actuators, "viscous"), start, goal, LIMITS, verify=False)
         assert plan.planned, plan.reason
         angle = float(np.linalg.norm(so3_log(goal[:3, :3])))
         bound = max(
@@ -264,7 +265,7 @@ def test_torpedo_surge_rudder_plans_planar_goal_with_reverse_turns(remus: Vehicl
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
-    plan = plan_motion(remus, actuators, "viscous", start, goal, Limits(2.0, 0.5))
+    plan = plan_motion(Plant(remus, actuators, "viscous"), start, goal, Limits(2.0, 0.5))
     check_plan(remus, actuators, "viscous", plan, goal, Limits(2.0, 0.5))
     turns = [s for s in plan.segments if abs(s.field[5]) > 1e-9]
     assert turns and all(s.field[0] < 0 and s.unusual for s in turns)  # exact turns reverse
@@ -283,7 +284,9 @@ def test_duration_lower_bound_is_met_by_a_straight_speed_limited_motion(remus: V
         (pose(6.0, -8.0, 0.0, 0.0, 0.0, 0.0), 10.0),
         (pose(0, 0, 0, 0, 0, 1.2), 3.6),
     ):
-        plan = plan_motion(remus, actuators, "viscous", np.eye(4), goal, limits, verify=False)
+        plan = plan_motion(
+            Plant(remus, actuators, "viscous"), np.eye(4), goal, limits, verify=False
+        )
         assert len(plan.segments) == 1
         assert duration_lower_bound(goal, limits, "cubic") == pytest.approx(expected, rel=1e-12)
         assert plan.total_duration_s == pytest.approx(expected, rel=1e-9)
@@ -297,9 +300,9 @@ def test_exhaustive_search_is_never_slower_to_fly(remus: Vehicle) -> None:
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(12.0, -6.0, 10.0, 0.0, 0.0, 2.0)
     limits = Limits(2.0, 0.5)
-    first = plan_motion(remus, actuators, "viscous", start, goal, limits, segment_budget=4)
+    first = plan_motion(Plant(remus, actuators, "viscous"), start, goal, limits, segment_budget=4)
     every = plan_motion(
-        remus, actuators, "viscous", start, goal, limits, segment_budget=4, exhaustive=True
+        Plant(remus, actuators, "viscous"), start, goal, limits, segment_budget=4, exhaustive=True
     )
     assert first.planned and every.planned, (first.reason, every.reason)
     assert every.total_duration_s <= first.total_duration_s * (1 + 1e-12)
@@ -310,7 +313,7 @@ def test_torpedo_surge_rudder_straight_goal_is_one_surge(remus: Vehicle) -> None
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.5)
     goal = start @ se3_exp([30.0, 0, 0, 0, 0, 0])
-    plan = plan_motion(remus, actuators, "viscous", start, goal, LIMITS)
+    plan = plan_motion(Plant(remus, actuators, "viscous"), start, goal, LIMITS)
     assert len(plan.segments) == 1
     np.testing.assert_allclose(plan.segments[0].field, [1, 0, 0, 0, 0, 0], atol=1e-12)
     check_plan(remus, actuators, "viscous", plan, goal)
@@ -322,7 +325,7 @@ def test_unreachable_depth_and_pitch_with_surge_and_rudder(remus: Vehicle) -> No
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(20.0, 0.0, 15.0, 0.0, 0.2, 0.0)
-    plan = plan_motion(remus, actuators, "viscous", start, goal, LIMITS)
+    plan = plan_motion(Plant(remus, actuators, "viscous"), start, goal, LIMITS)
     assert plan.status == "unreachable"
     assert not plan.segments
     names = " ".join(plan.unreachable_directions)
@@ -338,7 +341,7 @@ def test_controls_respect_their_bounds_and_one_binds(remus: Vehicle) -> None:
     actuators = coordinate_inputs(remus, (1, 5, 6), max_controls=bounds)
     goal = pose(8.0, 3.0, 12.0, 0.2, 0.1, 1.0)
     fast = Limits(10.0, 10.0)  # only the control bounds limit the durations
-    plan = plan_motion(remus, actuators, "ideal", START, goal, fast, profile="quintic")
+    plan = plan_motion(Plant(remus, actuators, "ideal"), START, goal, fast, profile="quintic")
     assert plan.status == "planned", plan.reason
     t = np.linspace(0.0, plan.total_duration_s, 40001)
     sigma = plan.controls(t)
@@ -353,7 +356,7 @@ def test_controls_respect_their_bounds_and_one_binds(remus: Vehicle) -> None:
 
 def test_start_equal_to_goal_is_an_empty_plan(remus: Vehicle) -> None:
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
-    plan = plan_motion(remus, actuators, "viscous", START, START.copy(), LIMITS)
+    plan = plan_motion(Plant(remus, actuators, "viscous"), START, START.copy(), LIMITS)
     assert plan.status == "planned" and not plan.segments
     assert plan.total_duration_s == 0.0
 
@@ -361,8 +364,8 @@ def test_start_equal_to_goal_is_an_empty_plan(remus: Vehicle) -> None:
 def test_search_is_deterministic_for_a_seed(remus: Vehicle) -> None:
     actuators = coordinate_inputs(remus, (1, 5, 6))
     goal = reachable_goal(remus, actuators, "ideal", np.random.default_rng(2), k=2)
-    a = plan_motion(remus, actuators, "ideal", START, goal, LIMITS, seed=5, verify=False)
-    b = plan_motion(remus, actuators, "ideal", START, goal, LIMITS, seed=5, verify=False)
+    a = plan_motion(Plant(remus, actuators, "ideal"), START, goal, LIMITS, seed=5, verify=False)
+    b = plan_motion(Plant(remus, actuators, "ideal"), START, goal, LIMITS, seed=5, verify=False)
     assert [s.extent for s in a.segments] == [s.extent for s in b.segments]
 
 
@@ -374,9 +377,7 @@ def test_bad_limits_and_profile_are_errors() -> None:
     vehicle = remus100_paper()
     with pytest.raises(ModelError, match="profile"):
         plan_motion(
-            vehicle,
-            coordinate_inputs(vehicle, range(1, 7)),
-            "ideal",
+            Plant(vehicle, coordinate_inputs(vehicle, range(1, 7)), "ideal"),
             START,
             START,
             LIMITS,
@@ -390,7 +391,7 @@ def test_samples_follow_the_plan(remus: Vehicle) -> None:
     goal = START @ se3_exp(1.5 * families[0].members[0]) @ se3_exp(1.0 * families[1].members[0])
     # pitch has no input: an error the interpolated reference leaves in it at the end
     # cannot be undone at rest, so the samples must be fine (0.25 s ended 0.2 deg off)
-    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS, sample_dt_s=0.05)
+    plan = plan_motion(Plant(remus, actuators, "viscous"), START, goal, LIMITS, sample_dt_s=0.05)
     assert plan.status == "planned", plan.reason
     assert len(plan.segments) >= 2
     samples = plan.samples
@@ -416,7 +417,7 @@ def test_restoring_forces_vanish_on_planar_motions_of_a_righting_vehicle() -> No
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
-    plan = plan_motion(vehicle, actuators, "viscous", start, goal, Limits(2.0, 0.5))
+    plan = plan_motion(Plant(vehicle, actuators, "viscous"), start, goal, Limits(2.0, 0.5))
     check_plan(vehicle, actuators, "viscous", plan, goal, Limits(2.0, 0.5))
 
 
@@ -429,7 +430,7 @@ def test_a_current_drifts_the_open_loop_by_c_times_t_and_the_feedback_holds_it(
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
     goal = START @ se3_exp([30.0, 0, 0, 0, 0, 0])
     current = np.array([0.1, 0.05, 0.0])
-    plan = plan_motion(remus, actuators, "viscous", START, goal, LIMITS, current_ned=current)
+    plan = plan_motion(Plant(remus, actuators, "viscous", current), START, goal, LIMITS)
     assert plan.status == "planned", plan.reason
     assert plan.verification is not None and plan.tracking_verification is not None
     drift = float(np.linalg.norm(current)) * plan.total_duration_s
@@ -451,9 +452,7 @@ def test_quintic_controls_are_continuous_and_cubic_ones_jump(remus: Vehicle) -> 
     goal = pose(20.0, 10.0, 10.0, 0.0, 0.0, np.pi)
     for profile, continuous in (("quintic", True), ("cubic", False)):
         plan = plan_motion(
-            remus,
-            actuators,
-            "viscous",
+            Plant(remus, actuators, "viscous"),
             start,
             goal,
             Limits(2.0, 0.5),
@@ -489,10 +488,10 @@ def test_bad_configurations_name_start_or_goal(remus: Vehicle) -> None:
     bad = START.copy()
     bad[0, 0] = np.nan
     with pytest.raises(ModelError) as info:
-        plan_motion(remus, actuators, "ideal", bad, START, LIMITS)
+        plan_motion(Plant(remus, actuators, "ideal"), bad, START, LIMITS)
     assert info.value.field == "start"
     sheared = START.copy()
     sheared[0, 1] += 0.1
     with pytest.raises(ModelError) as info:
-        plan_motion(remus, actuators, "ideal", START, sheared, LIMITS)
+        plan_motion(Plant(remus, actuators, "ideal"), START, sheared, LIMITS)
     assert info.value.field == "goal"

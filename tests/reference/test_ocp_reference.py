@@ -25,6 +25,7 @@ from scipy.integrate import solve_bvp
 
 from models.actuators import coordinate_inputs, torpedo_inputs
 from models.dynamics import DynamicsModel, rest_state, simulate
+from models.plant import Plant
 from models.se3 import (
     euler_zyx_to_rotation,
     quaternion_to_rotation,
@@ -58,8 +59,7 @@ def turnaround_problem(lane_spacing_m: float, duration_s: float) -> RefinementPr
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
     return RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0.0, 0.0, 10.0], LEVEL),
         rest_state([0.0, lane_spacing_m, 10.0], REVERSED),
         Horizon.fixed(duration_s),
@@ -93,9 +93,7 @@ def test_turnaround_refined_from_the_kinematic_plan_costs_less_than_the_plan():
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
     reversed_rotation = euler_zyx_to_rotation(0.0, 0.0, np.pi)
     plan = planner.plan_motion(
-        vehicle,
-        actuators,
-        "viscous",
+        Plant(vehicle, actuators, "viscous"),
         se3_from_parts(np.eye(3), [0.0, 0.0, 10.0]),
         se3_from_parts(reversed_rotation, [0.0, 10.0, 10.0]),
         planner.Limits(1.0, 0.3),
@@ -166,8 +164,7 @@ def depth_problem(vehicle) -> RefinementProblem:
     torques (paper I_1, I_5, I_6) bounded by 20 N and 10 N m."""
     actuators = coordinate_inputs(vehicle, [1, 5, 6], max_controls=[20.0, 10.0, 10.0])
     return RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0.0, 0.0, 10.0], LEVEL),
         rest_state([15.0, 0.0, 15.0], LEVEL),
         Horizon.fixed(30.0),
@@ -224,12 +221,10 @@ def test_cross_current_defeats_the_kinematic_plan_not_the_refinement():
     current = np.array([0.0, 0.1, 0.0])
     T, L = 20.0, 10.0
     problem = RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators, current_ned=current),
         rest_state([0.0, 0.0, 10.0], LEVEL),
         rest_state([L, 0.0, 10.0], LEVEL),
         Horizon.fixed(T),
-        current_ned=current,
     )
     # the kinematic plan: s(t) = L (3 tau^2 - 2 tau^3), V = e1 (surge), T1 only
     from models.trajectory import Trajectory
@@ -271,8 +266,7 @@ def surge_problem(drag: float, length_m: float, duration_s: float) -> Refinement
     )
     actuators = coordinate_inputs(vehicle, [1])  # unbounded: energy = int sigma^2 dt
     return RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0.0, 0.0, 10.0], LEVEL),
         rest_state([length_m, 0.0, 10.0], LEVEL),
         Horizon.fixed(duration_s),
@@ -354,8 +348,7 @@ def test_bounds_too_tight_for_the_horizon_is_reported_infeasible():
     vehicle = remus100_paper()
     actuators = coordinate_inputs(vehicle, [1], max_controls=[2.0])
     problem = RefinementProblem(
-        vehicle,
-        actuators,
+        Plant(vehicle, actuators),
         rest_state([0.0, 0.0, 10.0], LEVEL),
         rest_state([50.0, 0.0, 10.0], LEVEL),
         Horizon.fixed(10.0),

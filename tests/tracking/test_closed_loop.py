@@ -28,9 +28,10 @@ def _pose(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
 def torpedo_plan():  # type: ignore[no-untyped-def]
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
-    plan = plan_motion(vehicle, actuators, "viscous", START, _pose(20, 10, 10, 180), Limits(2, 0.5))
+    plant = Plant(vehicle, actuators, "viscous")
+    plan = plan_motion(plant, START, _pose(20, 10, 10, 180), Limits(2, 0.5))
     assert plan.planned, plan.reason
-    return Plant(vehicle, actuators), plan
+    return plant, plan
 
 
 def test_the_closed_loop_returns_to_the_reference_after_an_offset(torpedo_plan) -> None:  # type: ignore[no-untyped-def]
@@ -66,8 +67,8 @@ def test_cvodes_flight_agrees_with_an_independent_flight(torpedo_plan) -> None: 
 def test_saturation_is_reported_and_gentle_weights_saturate_less() -> None:
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
-    plan = plan_motion(vehicle, actuators, "viscous", START, _pose(20, 0, 10, 0), Limits(2, 0.5))
-    plant = Plant(vehicle, actuators)
+    plant = Plant(vehicle, actuators, "viscous")
+    plan = plan_motion(plant, START, _pose(20, 0, 10, 0), Limits(2, 0.5))
     verification = plan.tracking_verification
     offset = verification.case("initial_offset")
     assert offset is not None and offset.success
@@ -86,7 +87,7 @@ def test_a_fully_actuated_plan_in_the_ideal_fluid_is_flown() -> None:
     vehicle = remus100_paper()
     actuators = coordinate_inputs(vehicle, (1, 2, 3, 4, 5, 6))
     goal = se3_from_parts(euler_zyx_to_rotation(0.1, -0.1, 0.6), [8.0, 3.0, 12.0])
-    plan = plan_motion(vehicle, actuators, "ideal", START, goal, Limits(1.0, 0.5))
+    plan = plan_motion(Plant(vehicle, actuators, "ideal"), START, goal, Limits(1.0, 0.5))
     assert plan.planned, plan.reason
     nominal = plan.tracking_verification.nominal
     # measured 7e-5 m and 1e-5 rad after settling
@@ -106,7 +107,7 @@ def test_plans_in_threads_build_their_casadi_functions_safely() -> None:
         bounds = [20.0 + k, 10.0 + k]
         actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=bounds)
         goal = _pose(15.0 + k, 0.0, 10.0, 0.0)
-        return plan_motion(vehicle, actuators, "viscous", START, goal, Limits(2, 0.5)).status
+        return plan_motion(Plant(vehicle, actuators, "viscous"), START, goal, Limits(2, 0.5)).status
 
     with ThreadPoolExecutor(max_workers=4) as pool:
         statuses = list(pool.map(one, range(8)))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from models.actuators import coordinate_inputs, torpedo_inputs
+from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
 from ocp import RefineOptions, refine
@@ -54,7 +55,7 @@ def test_random_goals_are_flown(inputs: object, fluid: str) -> None:
     statuses = []
     for _ in range(GOALS):
         goal = random_goal(rng, inputs)
-        plan = plan_motion(vehicle, actuators, fluid, start, goal, Limits(2.0, 0.5))  # type: ignore[arg-type]
+        plan = plan_motion(Plant(vehicle, actuators, fluid), start, goal, Limits(2.0, 0.5))  # type: ignore[arg-type]
         statuses.append(plan.status)
         if plan.planned:
             nominal = plan.tracking_verification.nominal  # type: ignore[union-attr]
@@ -92,7 +93,8 @@ def test_a_turnaround_refined_in_a_current_is_flown_drifting_with_it() -> None:
     from tests.oracles import fly_closed_loop
 
     current = np.array([0.1, 0.1, 0.0])  # 0.14 m/s, across the turn
-    problem = replace(turnaround_problem(10.0, 40.0), current_ned=current)
+    still = turnaround_problem(10.0, 40.0)
+    problem = replace(still, plant=still.plant.with_current(current))
     result = refine(problem, RefineOptions(intervals=40, sample_dt_s=0.1))
     assert result.status == "solved", result.solver_status
     verification = result.tracking_verification
