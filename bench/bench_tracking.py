@@ -12,6 +12,10 @@ cost, against baselines measured in the same process.  No timed asserts.
 3. What each design choice costs in accuracy: the nominal closed loop of the 90 s
    reference with gains kept where they change by 2 % (the default) and by 0 % (every
    design point a gain time), and the number of gain times each gives.
+4. Memory of the gain design on a survey transect of the paper's mission (10 km in
+   6250 s, 125 000 design steps): the design in chunks of ``DESIGN_CHUNK`` steps (the
+   default) against all steps at once, peak of the arrays allocated (tracemalloc), and
+   the time each takes.
 
 Run: ``.venv/bin/python bench/bench_tracking.py [--repeats 5]``.
 """
@@ -167,6 +171,33 @@ def main() -> None:
             f"{off.max_deviation_m:.2e} m; nominal flight {1e3 * flight:.1f} ms"
         )
     print(f"   (timings spread: design {statistics.pstdev(designs) * 1e3:.1f} ms)")
+    transect_memory()
+
+
+def transect_memory() -> None:
+    import tracemalloc
+
+    import tracking.lqr as lqr
+    from missions.survey import paper_mission
+
+    leg = paper_mission().legs[0].plan
+    survey_plant = Plant(remus100_paper(), torpedo_inputs(remus100_paper(), "torpedo-surge-rudder"))
+    steps = len(lqr.design_grid(leg.samples.t_s, 0.05)) - 1
+    print(f"4. gain design of a {leg.samples.t_s[-1]:.0f} s transect, {steps} design steps")
+    chunk = lqr.DESIGN_CHUNK
+    peaks = {}
+    for label, size in (("all at once (before)", steps + 1), (f"in chunks of {chunk}", chunk)):
+        lqr.DESIGN_CHUNK = size
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        lqr.design_tracking(survey_plant, leg.samples)
+        elapsed = time.perf_counter() - t0
+        peaks[label] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        print(f"   {label:22s} peak {peaks[label] / 2**20:8.1f} MiB, {elapsed:6.2f} s")
+    lqr.DESIGN_CHUNK = chunk
+    before, after = peaks.values()
+    print(f"   ratio {after / before:.3f} of the memory")
 
 
 if __name__ == "__main__":

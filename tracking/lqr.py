@@ -52,6 +52,10 @@ from tracking.linearisation import error_jacobians, zero_order_hold
 
 Array = NDArray[np.float64]
 
+# design steps linearised, discretised and swept at once (about 10 MB of matrices); a
+# longer reference is designed in chunks of as many steps
+DESIGN_CHUNK = 8192
+
 
 @dataclass(frozen=True)
 class TrackingWeights:
@@ -442,51 +446,74 @@ def design_tracking(
         )
     grid = design_grid(t, max_step_s)
     h = np.diff(grid)
-    x_grid, u_grid = interpolate_reference(reference, grid[:-1])
+    n_steps = len(h)
     # the error dynamics linearised at the start of each step (ZOH over the step), and
     # on the continuation after the end with the holding controls (at rest, or a
     # straight run: either is time-invariant in the body-frame error, so the terminal
     # cost is that of holding it for ever)
     after = continued_state(reference, 0.0)
-    A, B = error_jacobians(
-        plant.dynamics, np.vstack([x_grid, after]), np.vstack([u_grid, hold[None, :]])
-    )
-    h_hold = np.array([max_step_s])
-    Phi, Gamma = zero_order_hold(A, B, np.concatenate([h, h_hold]))
+
+    def linearised(steps: NDArray[np.intp]) -> tuple[Array, Array]:
+        """``A, B`` at design steps ``steps`` (index ``n_steps``: the continuation)."""
+        x, u = interpolate_reference(reference, grid[np.minimum(steps, n_steps - 1)])
+        x[steps == n_steps], u[steps == n_steps] = after, hold
+        return error_jacobians(plant.dynamics, x, u)
+
+    # everything at once for a reference of up to DESIGN_CHUNK steps; a longer one (a
+    # survey's 6250 s transect: 125 000 steps, 1.1 GB at once) is linearised,
+    # discretised and swept a chunk at a time, backwards, which gives the same gains
+    everything = np.arange(n_steps + 1)
+    A_all, B_all = linearised(everything) if n_steps <= DESIGN_CHUNK else (None, None)
+
+    def at(steps: NDArray[np.intp]) -> tuple[Array, Array]:
+        if A_all is not None and B_all is not None:
+            return A_all[steps], B_all[steps]
+        return linearised(steps)
+
     # the sweep on the reachable subspace only (coordinates z = T^T e, see the module
-    # docstring); T is orthonormal, so the weights become T^T diag(Q) T
-    T = reachable_subspace(A, B)
-    Phi_z = T.T @ Phi @ T
-    Gamma_z = T.T @ Gamma
+    # docstring); T is orthonormal, so the weights become T^T diag(Q) T.  T comes from
+    # at most 200 linearisations spread over the steps and the continuation
+    spread = np.unique(np.linspace(0, n_steps, min(200, n_steps + 1)).round().astype(int))
+    T = reachable_subspace(*at(spread), points=len(spread))
     Q_z, R_z = T.T @ np.diag(Q) @ T, R
-    terminal = hold_cost(Phi_z[-1], Gamma_z[-1], Q_z * max_step_s, R_z * max_step_s)
-    gains_z, _ = riccati_sweep(Phi_z[:-1], Gamma_z[:-1], h, Q_z, R_z, terminal)
-    hold_z = riccati_sweep(Phi_z[-1:], Gamma_z[-1:], h_hold, Q_z, R_z, terminal)[0]
-    step_gains = np.concatenate([gains_z, hold_z]) @ T.T
-    grid_gains = grid  # one gain per step start, and the hold gain from the end on
-    A = A[:-1]
-    # gain times only at the samples (the gain designed for the step that starts
+    h_hold = np.array([max_step_s])
+    A_hold, B_hold = at(np.array([n_steps]))
+    Phi_hold, Gamma_hold = zero_order_hold(A_hold, B_hold, h_hold)
+    Phi_hold_z, Gamma_hold_z = T.T @ Phi_hold @ T, T.T @ Gamma_hold
+    terminal = hold_cost(Phi_hold_z[0], Gamma_hold_z[0], Q_z * max_step_s, R_z * max_step_s)
+    hold_z = riccati_sweep(Phi_hold_z, Gamma_hold_z, h_hold, Q_z, R_z, terminal)[0]
+    # the gains wanted: at the samples only (the gain designed for the step that starts
     # there): a client's integrator restarts at every sample and every gain time, and
     # gain times between the samples doubled the closed loop's restarts for 1e-7 m of
     # accuracy (bench/bench_tracking.py, part 3)
     # (``gains_at_samples=False`` keeps every design point a candidate, for comparison)
-    at_samples = np.searchsorted(grid, t) if gains_at_samples else np.arange(len(grid))
-    keep = at_samples[compress_gains(step_gains[at_samples], gain_change)]
-    if keep[-1] != len(step_gains) - 1:
-        keep = np.append(keep, len(step_gains) - 1)  # the hold gain from the end on
-    probe = A[:: max(1, len(A) // 64)]
-    growth = float(np.linalg.eigvals(probe).real.max())
+    wanted = np.searchsorted(grid, t) if gains_at_samples else everything
+    wanted_gains = np.empty((len(wanted), m, ERROR_SIZE))
+    wanted_gains[wanted == n_steps] = hold_z[0] @ T.T  # the hold gain from the end on
+    P = terminal
+    for stop in range(n_steps, 0, -DESIGN_CHUNK):
+        steps = np.arange(max(0, stop - DESIGN_CHUNK), stop)
+        A, B = at(steps)
+        Phi, Gamma = zero_order_hold(A, B, h[steps])
+        gains_z, P = riccati_sweep(T.T @ Phi @ T, T.T @ Gamma, h[steps], Q_z, R_z, P)
+        inside = (wanted >= steps[0]) & (wanted < stop)
+        wanted_gains[inside] = gains_z[wanted[inside] - steps[0]] @ T.T
+    keep = compress_gains(wanted_gains, gain_change)
+    if wanted[keep[-1]] != n_steps:
+        keep = np.append(keep, len(wanted) - 1)  # the hold gain from the end on
+    A_probe, _ = at(np.arange(0, n_steps, max(1, n_steps // 64)))
+    growth = float(np.linalg.eigvals(A_probe).real.max())
     U, _, _ = np.linalg.svd(T, full_matrices=True)
     complement = U[:, T.shape[1] :]
     uncontrolled = (
-        float(np.linalg.eigvals(complement.T @ probe @ complement).real.max())
+        float(np.linalg.eigvals(complement.T @ A_probe @ complement).real.max())
         if complement.shape[1]
         else 0.0
     )
     return TrackingController(
         reference,
-        grid_gains[keep],
-        step_gains[keep],
+        grid[wanted[keep]],
+        wanted_gains[keep],
         max_controls,
         w,
         scale,

@@ -192,3 +192,32 @@ def test_compress_keeps_each_gain_that_moved_from_the_last_kept() -> None:
                 keep.append(j)
                 last = drift[j]
         np.testing.assert_array_equal(compress_gains(drift, change), keep)
+
+
+@pytest.mark.parametrize("gains_at_samples", [True, False])
+def test_a_design_in_chunks_is_the_design_at_once(
+    monkeypatch: pytest.MonkeyPatch, gains_at_samples: bool
+) -> None:
+    """A long reference is linearised, discretised and swept a chunk at a time (the
+    memory of a 6250 s transect); chained through the cost-to-go, the chunks must give
+    the gains of the sweep at once.  The schema's 180 degree turn (about 800 design
+    steps) in chunks of 37 steps, a prime, so that no chunk boundary falls on a sample."""
+    import tracking.lqr as lqr
+    from models.se3 import euler_zyx_to_rotation, se3_from_parts
+    from planning.planner import Limits, plan_motion
+
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20, 10]))
+    start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
+    goal = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, np.pi), [20.0, 10.0, 10.0])
+    plan = plan_motion(plant, start, goal, Limits(2.0, 0.5), verify=False)
+    at_once = lqr.design_tracking(plant, plan.samples, gains_at_samples=gains_at_samples)
+    monkeypatch.setattr(lqr, "DESIGN_CHUNK", 37)
+    chunked = lqr.design_tracking(plant, plan.samples, gains_at_samples=gains_at_samples)
+    steps = len(lqr.design_grid(plan.samples.t_s, 0.05)) - 1
+    assert steps > 20 * 37  # many chunks
+    np.testing.assert_array_equal(chunked.t_s, at_once.t_s)
+    scale = np.abs(at_once.gains).max()
+    np.testing.assert_allclose(chunked.gains, at_once.gains, rtol=0, atol=1e-12 * scale)
+    assert chunked.open_loop_growth_per_s == at_once.open_loop_growth_per_s
+    assert chunked.uncontrolled_dimension == at_once.uncontrolled_dimension
