@@ -14,7 +14,15 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     AUVPLAN_PORT=8000 \
     AUVPLAN_DB_PATH=/data/jobs.sqlite3 \
     AUVPLAN_WORKERS=2 \
-    NUMBA_CACHE_DIR=/app/.numba-cache
+    NUMBA_CACHE_DIR=/app/.numba-cache \
+    AUVPLAN_RHS_CACHE_DIR=/app/.rhs-cache
+
+# a C compiler: the closed-loop verification compiles its right-hand side once per
+# vehicle and actuator set (tracking/compiled_rhs.py: the same numbers, verification
+# about twice as fast); without one it flies on casadi's virtual machine
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends gcc libc6-dev \
+    && rm -rf /var/lib/apt/lists/*
 
 RUN groupadd --system --gid 10001 auvplan \
     && useradd --system --uid 10001 --gid auvplan --home-dir /app --shell /usr/sbin/nologin auvplan \
@@ -33,7 +41,8 @@ COPY service ./service
 # (numba recompiles where the CPU differs from the build machine's)
 RUN pip install --no-cache-dir . \
     && python -c "import tracking.kernels as k; k.warm_up()" \
-    && chown -R auvplan:auvplan /app/.numba-cache
+    && mkdir -p /app/.rhs-cache \
+    && chown -R auvplan:auvplan /app/.numba-cache /app/.rhs-cache
 
 USER 10001:10001
 VOLUME ["/data"]

@@ -40,6 +40,7 @@ from models.dynamics import (
     SerialIntegrator,
     _content_key,
 )
+from tracking.compiled_rhs import compiled_dae
 from tracking.errors import ERROR_SIZE, error_state_casadi
 from tracking.lqr import TrackingController
 
@@ -107,6 +108,16 @@ def _build_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
     }
 
 
+def compile_right_hand_side(models: tuple[DynamicsModel, ...]) -> bool:
+    """Compile the closed loop's right-hand side for these plants now (flown together,
+    in this order), rather than in the background on first use: whether the compiled
+    function is ready (``False`` without a compiler; see :mod:`tracking.compiled_rhs`)."""
+    key = tuple(_content_key(mo.vehicle, mo.actuators) for mo in models)
+    with CASADI_BUILD_LOCK:
+        graph = _closed_loop_dae(models)
+    return compiled_dae(key, graph, wait=True) is not None
+
+
 def _run_function(
     models: tuple[DynamicsModel, ...], times: tuple[float, ...], rtol: float, atol: float
 ) -> SerialIntegrator:
@@ -129,7 +140,11 @@ def _run_function(
             "nonlinear_solver_iteration": "functional",
             "max_num_steps": MAX_STEPS,
         }
-        dae = _closed_loop_dae(models)
+        graph = _closed_loop_dae(models)
+        # the compiled right-hand side where it is built (the same numbers, faster:
+        # tracking.compiled_rhs), casadi's virtual machine on the graph meanwhile
+        compiled = compiled_dae(key[0], graph)
+        dae = graph if compiled is None else compiled
         run = SerialIntegrator(
             ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options)
         )

@@ -1,0 +1,91 @@
+"""The closed loop's compiled right-hand side gives casadi's virtual machine's numbers,
+so that which one flies is a matter of speed only."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tracking.closed_loop as closed_loop
+import tracking.compiled_rhs as compiled_rhs
+from models.actuators import torpedo_inputs
+from models.dynamics import DynamicsModel
+from models.plant import Plant
+from models.se3 import euler_zyx_to_rotation, se3_from_parts
+from models.vehicle import remus100_paper
+from planning.planner import Limits, plan_motion
+from tracking.closed_loop import Flight, compile_right_hand_side, simulate_flights
+from tracking.errors import state_from_error
+from tracking.verification import perturbed_vehicle
+
+
+def _fresh(monkeypatch: pytest.MonkeyPatch) -> None:
+    # no integrator or compiled function left over from another test
+    monkeypatch.setattr(closed_loop, "_RUNS", type(closed_loop._RUNS)())
+    monkeypatch.setattr(compiled_rhs, "_sources", {})
+    monkeypatch.setattr(compiled_rhs, "_built", {})
+    monkeypatch.setattr(compiled_rhs, "_failed", set())
+    with compiled_rhs._settled:  # a compilation another test started in the background
+        compiled_rhs._settled.wait_for(lambda: not compiled_rhs._pending, timeout=180)
+
+
+@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+def test_compiled_flights_are_the_virtual_machine_flights_bit_for_bit(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20, 10]))
+    start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
+    goal = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, np.pi), [20.0, 10.0, 10.0])
+    controller = plan_motion(plant, start, goal, Limits(2.0, 0.5)).tracking
+    assert controller is not None
+    x0 = controller.reference.states[0]
+    offset = np.zeros(12)
+    offset[1], offset[5] = 0.5, 0.1
+    wrong = DynamicsModel(perturbed_vehicle(vehicle, 1.2, 0.9), plant.actuators)
+    flights = [
+        Flight(plant.dynamics, x0, np.zeros(3)),
+        Flight(wrong, x0, np.zeros(3)),
+        Flight(plant.dynamics, state_from_error(x0, offset), np.array([0.1, 0.05, 0.0])),
+    ]
+    models = tuple(f.model for f in flights)
+
+    monkeypatch.setenv("AUVPLAN_COMPILE_RHS", "0")
+    _fresh(monkeypatch)
+    assert not compile_right_hand_side(models)  # compilation off: nothing built
+    on_the_vm = simulate_flights(controller, flights, rtol=1e-8, atol=1e-8)
+
+    monkeypatch.setenv("AUVPLAN_COMPILE_RHS", "1")
+    monkeypatch.setenv("AUVPLAN_RHS_CACHE_DIR", str(tmp_path))
+    _fresh(monkeypatch)
+    assert compile_right_hand_side(models)
+    libraries = list(tmp_path.glob("closed_loop_rhs_*.so"))
+    assert len(libraries) == 1
+    compiled = simulate_flights(controller, flights, rtol=1e-8, atol=1e-8)
+    assert all(run.success for run in compiled)
+    for a, b in zip(on_the_vm, compiled, strict=True):
+        np.testing.assert_array_equal(a.states, b.states)
+
+    # another process (here: a cleared memory) finds the library on disk, compiles nothing
+    _fresh(monkeypatch)
+    built = libraries[0].stat().st_mtime_ns
+    assert compile_right_hand_side(models)
+    assert libraries[0].stat().st_mtime_ns == built
+    assert list(tmp_path.glob("closed_loop_rhs_*.so")) == libraries
+
+
+def test_without_a_compiler_the_flights_fly_on_the_virtual_machine(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    monkeypatch.setenv("AUVPLAN_RHS_CACHE_DIR", str(tmp_path))
+    _fresh(monkeypatch)
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"))
+    assert not compile_right_hand_side((plant.dynamics,))
+    start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
+    plan = plan_motion(plant, start, se3_from_parts(np.eye(3), [15.0, 0.0, 10.0]), Limits(2, 0.5))
+    assert plan.planned, plan.reason
+    assert not list(tmp_path.iterdir())

@@ -1,0 +1,163 @@
+"""The closed loop's right-hand side as compiled C, where a C compiler is at hand.
+
+CVODES spends most of a closed-loop flight in the right-hand side: casadi's ``SX``
+virtual machine evaluates its few hundred operations per plant in about 1.8 us, and a
+flight of the schema's straight plan calls it some 3600 times.  The same function
+generated as C by casadi's code generator and compiled (``cc -O2``) is evaluated
+through ``casadi.external`` about four times faster; the three stacked flights of the
+straight plan's verification took 14 ms against 33 ms.
+
+The code generator writes the same operations in the same order, and the compiler is
+told not to contract or reorder floating-point arithmetic (``-ffp-contract=off``, no
+``-ffast-math``), so the compiled function gives the virtual machine's numbers: the
+flights agree bit for bit (a test).  Which one runs is therefore a matter of speed,
+never of results, and the compilation can run in the background: a flight asks for
+the compiled function and gets ``None`` until it is built, and flies on the virtual
+machine meanwhile.
+
+Compiled libraries are kept on disk, named by a hash of the generated source and the
+compiler's flags, in ``AUVPLAN_RHS_CACHE_DIR`` (default ``~/.cache/auvplan/rhs``), so
+that the processes of a service and later runs share them; ``AUVPLAN_COMPILE_RHS=0``
+turns compilation off.  Without a compiler (``cc``, or ``CC``) nothing is compiled.
+A compilation takes about a second.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from pathlib import Path
+
+import casadi as ca
+
+from models.dynamics import CASADI_BUILD_LOCK
+
+log = logging.getLogger(__name__)
+
+FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+_NAMES = ("t", "x", "p", "u")
+
+_lock = threading.Lock()
+_settled = threading.Condition(_lock)  # a compilation ended (built or failed)
+_sources: dict[object, tuple[str, str]] = {}  # the plants' key -> (C source, its hash)
+_built: dict[str, Path] = {}  # source hash -> compiled library
+_pending: set[str] = set()
+_failed: set[str] = set()
+
+
+def compiler() -> str | None:
+    """The C compiler to use, or ``None`` (compilation off, or none installed)."""
+    if os.environ.get("AUVPLAN_COMPILE_RHS", "1").strip().lower() in ("0", "false", "no"):
+        return None
+    return shutil.which(os.environ.get("CC", "cc"))
+
+
+def cache_dir() -> Path:
+    default = Path.home() / ".cache" / "auvplan" / "rhs"
+    return Path(os.environ.get("AUVPLAN_RHS_CACHE_DIR", str(default)))
+
+
+def _generate(dae: dict[str, ca.SX]) -> tuple[str, str]:
+    """C source of ``dae`` (and of its Jacobian, which casadi's integrator asks an
+    external function for when it is built, though CVODES's functional iteration never
+    calls it) and its hash.  Called under :data:`CASADI_BUILD_LOCK`."""
+    f = ca.Function("closed_loop_rhs", [dae[n] for n in _NAMES], [dae["ode"]], _NAMES, ["ode"])
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "closed_loop_rhs.c"
+        generator = ca.CodeGenerator(path.name, {"with_header": False})
+        generator.add(f)
+        generator.add(f.jacobian())
+        generator.generate(tmp + os.sep)
+        source = path.read_text()
+    digest = hashlib.sha256((source + " ".join(FLAGS) + ca.__version__).encode()).hexdigest()
+    return source, digest[:32]
+
+
+def _compile(source: str, digest: str, cc: str) -> None:
+    target = cache_dir() / f"closed_loop_rhs_{digest}.so"
+    try:
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+                c_file = Path(tmp) / "closed_loop_rhs.c"
+                c_file.write_text(source)
+                built = Path(tmp) / target.name
+                subprocess.run(
+                    [cc, *FLAGS, str(c_file), "-o", str(built), "-lm"],
+                    check=True,
+                    capture_output=True,
+                    timeout=120,
+                )
+                os.replace(built, target)  # atomic: another process may race us
+        with _lock:
+            _built[digest] = target
+    except (OSError, subprocess.SubprocessError) as error:
+        log.warning("closed-loop right-hand side not compiled (%s); flying on casadi's VM", error)
+        with _lock:
+            _failed.add(digest)
+    finally:
+        with _settled:
+            _pending.discard(digest)
+            _settled.notify_all()
+
+
+def compiled_dae(key: object, dae: dict[str, ca.SX], *, wait: bool = False) -> ca.Function | None:
+    """``dae`` (whose numbers ``key`` names) as a casadi DAE function (``t, x, z, p, u
+    -> ode, alg, quad, zero``) that calls the compiled library, or ``None`` while it is
+    being compiled (in a thread; ``wait``: compile now), when compiling failed, or
+    without a compiler.  A new function each call, so that no two integrators share
+    one."""
+    cc = compiler()
+    if cc is None:
+        return None
+    with CASADI_BUILD_LOCK:
+        generated = _sources.get(key)
+        if generated is None:
+            generated = _sources[key] = _generate(dae)
+    source, digest = generated
+    with _lock:
+        library = _built.get(digest)
+        if library is None and digest not in _failed:
+            cached = cache_dir() / f"closed_loop_rhs_{digest}.so"
+            if cached.exists():
+                library = _built[digest] = cached
+            elif digest not in _pending:
+                _pending.add(digest)
+                start = True
+            else:
+                start = False
+        else:
+            start = False
+    if library is None:
+        if start:
+            if wait:
+                _compile(source, digest, cc)
+            else:
+                threading.Thread(
+                    target=_compile, args=(source, digest, cc), daemon=True, name="rhs-cc"
+                ).start()
+        if not wait:
+            return None
+        with _settled:  # compiled here, or by another thread that started first
+            _settled.wait_for(lambda: digest not in _pending, timeout=180)
+            library = _built.get(digest)
+        if library is None:
+            return None
+    with CASADI_BUILD_LOCK:
+        external = ca.external("closed_loop_rhs", str(library))
+        sym = {n: ca.MX.sym(n, dae[n].shape[0]) for n in _NAMES}
+        ode = external(*(sym[n] for n in _NAMES))
+        empty = ca.MX(0, 1)
+        inputs = {"z": empty, **sym}
+        return ca.Function(
+            "closed_loop_dae",
+            [inputs[n] for n in ca.dyn_in()],
+            [ode, empty, empty, empty],
+            list(ca.dyn_in()),
+            list(ca.dyn_out()),
+        )
