@@ -19,7 +19,10 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 
 # a C compiler: the closed-loop verification compiles its right-hand side once per
 # vehicle and actuator set (tracking/compiled_rhs.py: the same numbers, verification
-# about twice as fast); without one it flies on casadi's virtual machine
+# about twice as fast); without one it flies on casadi's virtual machine.  Not pinned:
+# the base image's Debian release fixes the version, and a pin breaks at its next point
+# release
+# hadolint ignore=DL3008
 RUN apt-get update \
     && apt-get install -y --no-install-recommends gcc libc6-dev \
     && rm -rf /var/lib/apt/lists/*
