@@ -9,7 +9,16 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, JsonValue, model_validator
 
-from service.schemas.common import FiniteFloat, JsonInt, RequestModel, StrictModel, Vector3
+from service.schemas.common import (
+    MAX_DISTANCE_M,
+    AngleDeg,
+    FiniteFloat,
+    JsonInt,
+    Position3,
+    RequestModel,
+    StrictModel,
+    Vector3,
+)
 from service.schemas.decoupling import DecouplingRequest
 from service.schemas.plans import (
     LimitsSpec,
@@ -164,21 +173,23 @@ class SurveyAreaSpec(RequestModel):
     lanes lie half an offset inside the edges and concave areas and holes are split
     into boustrophedon cells (docs/missions.md)."""
 
-    origin_ned: Vector3 | None = Field(
+    origin_ned: Position3 | None = Field(
         None, description="local rectangle: start of the first lane (m, NED); z is the depth"
     )
-    heading_deg: FiniteFloat = Field(0.0, description="direction of the lanes, from north to east")
-    length_m: FiniteFloat | None = Field(None, gt=0)
-    width_m: FiniteFloat | None = Field(None, gt=0)
-    lane_spacing_m: FiniteFloat | None = Field(None, gt=0)
-    swath_width_m: FiniteFloat | None = Field(None, gt=0)
+    heading_deg: AngleDeg = Field(0.0, description="direction of the lanes, from north to east")
+    # extents within the service's operating area (MAX_DISTANCE_M, 1000 km): a width
+    # of 4e307 m made a turn-around's time scaling overflow (schemathesis)
+    length_m: FiniteFloat | None = Field(None, gt=0, le=MAX_DISTANCE_M)
+    width_m: FiniteFloat | None = Field(None, gt=0, le=MAX_DISTANCE_M)
+    lane_spacing_m: FiniteFloat | None = Field(None, gt=0, le=MAX_DISTANCE_M)
+    swath_width_m: FiniteFloat | None = Field(None, gt=0, le=MAX_DISTANCE_M)
     overlap: FiniteFloat | None = Field(None, ge=0, lt=1, description="fraction of the swath")
     side: Literal["starboard", "port"] = "starboard"
     geojson: dict[str, JsonValue] | None = Field(
         None, description="GeoJSON Polygon or Feature (lon, lat in deg; holes allowed)"
     )
     corner: GeoPoint | None = Field(None, description="IMC Rows: the start corner")
-    bearing_deg: FiniteFloat | None = Field(
+    bearing_deg: AngleDeg | None = Field(
         None, description="IMC Rows: direction of the rows (deg from north to east)"
     )
     origin: GeoPoint | None = Field(
@@ -186,21 +197,29 @@ class SurveyAreaSpec(RequestModel):
         description="geodetic origin of the local NED frame (default: the GeoJSON outer "
         "ring's first vertex, or the corner)",
     )
-    lane_angle_deg: FiniteFloat | None = Field(
+    lane_angle_deg: AngleDeg | None = Field(
         None, description="bearing of the lanes (deg); default: fewest lanes (or the bearing)"
     )
     turn_around_distance_m: FiniteFloat = Field(
-        0.0, ge=0, description="run-out of each lane past the edge (m)"
+        0.0, ge=0, le=MAX_DISTANCE_M, description="run-out of each lane past the edge (m)"
     )
     entry_corner: EntryCorner | None = Field(
         None, description="start at the lane end nearest this corner of the bounding box"
     )
-    depth_m: FiniteFloat | None = Field(None, ge=0, description="depth of the lanes (m)")
+    depth_m: FiniteFloat | None = Field(
+        None, ge=0, le=MAX_DISTANCE_M, description="depth of the lanes (m)"
+    )
     altitude_m: FiniteFloat | None = Field(
-        None, gt=0, description="altitude mode: lanes at this height above the sea floor (m)"
+        None,
+        gt=0,
+        le=MAX_DISTANCE_M,
+        description="altitude mode: lanes at this height above the sea floor (m)",
     )
     seafloor_depth_m: FiniteFloat | None = Field(
-        None, gt=0, description="altitude mode: depth of the sea floor, constant (m)"
+        None,
+        gt=0,
+        le=MAX_DISTANCE_M,
+        description="altitude mode: depth of the sea floor, constant (m)",
     )
 
     @property

@@ -244,6 +244,32 @@ def test_a_vanishing_lane_spacing_is_refused_naming_it(
     assert "lane_spacing_m" in json.dumps(problem) and "solve-failed" not in problem["type"]
 
 
+@pytest.mark.parametrize(
+    ("field", "area"),
+    [
+        # schemathesis's case: a 4e307 m wide area made a turn-around's time scaling
+        # overflow (LinAlgError, answered as a failed solve)
+        ("width_m", {"origin_ned": [0, 0, 10], "length_m": 100, "width_m": 4.2e307}),
+        ("origin_ned", {"origin_ned": [0, -1.1e155, 10], "length_m": 100, "width_m": 20}),
+        ("length_m", {"origin_ned": [0, 0, 10], "length_m": 3.7e16, "width_m": 20}),
+    ],
+)
+def test_an_area_beyond_the_operating_area_is_refused_naming_the_field(
+    client: TestClient, field: str, area: dict[str, object]
+) -> None:
+    body = {
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "area": {**area, "lane_spacing_m": 20},
+        "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+    }
+    for path in ("/v1/missions/survey", "/v1/exports/surveys/path.geojson"):
+        r = client.post(path, json=body)
+        assert r.status_code == 422, r.text
+        assert r.headers["content-type"] == PROBLEM
+        problem = json.dumps(r.json())
+        assert field in problem and "1000000" in problem and "solve-failed" not in problem
+
+
 def test_repeated_plans_come_from_the_cache(client: TestClient) -> None:
     body = straight_plan()
     first = client.post("/v1/plans", json=body)
