@@ -61,9 +61,8 @@ def _closed_loop_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
     :func:`_run_function`) and ``p = (max_controls[m], current_ned[3] per plant)``.
     The reference's interpolation is shared; each plant has its own error, command and
     dynamics.  The graph is cached on the plants' numbers (building it takes
-    milliseconds); each integrator compiles its own function from it.  (Integrators
-    built from one shared ``casadi.Function`` crashed when threads flew and built
-    at once.)"""
+    milliseconds); each integrator makes its own function from it (or its own handle
+    on the compiled library), so that no two integrators share a function object."""
     key = tuple(_content_key(mo.vehicle, mo.actuators) for mo in models)
     with CASADI_BUILD_LOCK:
         dae = _DAES.get(key)
@@ -205,14 +204,17 @@ def simulate_flights(
 
     They are integrated together, as one CVODES run of the stacked states: the
     integrator's cost is mostly its restarts at the grid times and its calls into the
-    right-hand side, and the flights share both (about half the time of separate runs).
+    right-hand side, and the flights share both (the four flights of the schema's
+    straight plan on casadi's VM: 49 ms together against 69 ms one by one).
     CVODES controls the root-mean-square of the local error over all the states, so
     the tolerances are divided by ``sqrt(len(flights))``: one flight's share of the
     error is then held to what it would be alone.  If the joint run fails (one flight
     blowing up stops all of them), each flight is flown alone, so that each reports
     its own outcome."""
     flights = tuple(flights)
-    if len(flights) <= 1:
+    if not flights:
+        return []
+    if len(flights) == 1:
         return _fly(controller, flights, rtol, atol)
     scale = 1.0 / np.sqrt(len(flights))
     runs = _fly(controller, flights, rtol * scale, atol * scale)
@@ -228,7 +230,7 @@ def _fly(
     t = np.asarray(ref.t_s, dtype=float)
     n_flights = len(flights)
     x_start = np.concatenate([np.asarray(f.x0, dtype=float).reshape(STATE_SIZE) for f in flights])
-    if len(t) < 2 or n_flights == 0:
+    if len(t) < 2:
         return [
             ClosedLoopRun(t, x_start[STATE_SIZE * i : STATE_SIZE * (i + 1)][None, :], True, "ok")
             for i in range(n_flights)

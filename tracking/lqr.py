@@ -460,7 +460,7 @@ def design_tracking(
         return error_jacobians(plant.dynamics, x, u)
 
     # everything at once for a reference of up to DESIGN_CHUNK steps; a longer one (a
-    # survey's 6250 s transect: 125 000 steps, 1.1 GB at once) is linearised,
+    # survey's 6250 s transect: 125 000 steps, 588 MiB of arrays at once) is linearised,
     # discretised and swept a chunk at a time, backwards, which gives the same gains
     everything = np.arange(n_steps + 1)
     A_all, B_all = linearised(everything) if n_steps <= DESIGN_CHUNK else (None, None)
