@@ -149,7 +149,14 @@ def compiled_dae(key: object, dae: dict[str, ca.SX], *, wait: bool = False) -> c
         if library is None:
             return None
     with CASADI_BUILD_LOCK:
-        external = ca.external("closed_loop_rhs", str(library))
+        try:
+            external = ca.external("closed_loop_rhs", str(library))
+        except RuntimeError as error:  # not loadable here (another machine's library)
+            log.warning("compiled right-hand side %s not loaded (%s)", library, error)
+            with _lock:
+                _failed.add(digest)
+                _built.pop(digest, None)
+            return None
         sym = {n: ca.MX.sym(n, dae[n].shape[0]) for n in _NAMES}
         ode = external(*(sym[n] for n in _NAMES))
         empty = ca.MX(0, 1)

@@ -89,3 +89,24 @@ def test_without_a_compiler_the_flights_fly_on_the_virtual_machine(
     plan = plan_motion(plant, start, se3_from_parts(np.eye(3), [15.0, 0.0, 10.0]), Limits(2, 0.5))
     assert plan.planned, plan.reason
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+def test_a_library_that_does_not_load_is_flown_on_the_virtual_machine(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    # a cache shared with a machine of another kind: the file is there, but not a
+    # library this process can load
+    monkeypatch.setenv("AUVPLAN_RHS_CACHE_DIR", str(tmp_path))
+    _fresh(monkeypatch)
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"))
+    models = (plant.dynamics,)
+    graph = closed_loop._closed_loop_dae(models)
+    key = tuple(closed_loop._content_key(mo.vehicle, mo.actuators) for mo in models)
+    _, digest = compiled_rhs._generate(graph)
+    (tmp_path / f"closed_loop_rhs_{digest}.so").write_bytes(b"not a shared object")
+    assert compiled_rhs.compiled_dae(key, graph, wait=True) is None
+    start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
+    plan = plan_motion(plant, start, se3_from_parts(np.eye(3), [15.0, 0.0, 10.0]), Limits(2, 0.5))
+    assert plan.planned, plan.reason
