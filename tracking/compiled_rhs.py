@@ -19,7 +19,9 @@ Compiled libraries are kept on disk, named by a hash of the generated source and
 compiler's flags, in ``AUVPLAN_RHS_CACHE_DIR`` (default ``~/.cache/auvplan/rhs``), so
 that the processes of a service and later runs share them; ``AUVPLAN_COMPILE_RHS=0``
 turns compilation off.  Without a compiler (``cc``, or ``CC``) nothing is compiled.
-A compilation takes about a second.
+A compilation takes about a second of CPU, so a process compiles a set of plants only
+once it has flown it ``COMPILE_AFTER`` times (a request with a one-off actuator set
+never pays for a compiler), and one compilation at a time.
 """
 
 from __future__ import annotations
@@ -40,11 +42,16 @@ from models.dynamics import CASADI_BUILD_LOCK
 log = logging.getLogger(__name__)
 
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+COMPILE_AFTER = 3  # flights of a set of plants before this process compiles it
+_REMEMBERED = 4096  # sets of plants counted
+_SOURCES_KEPT = 64
 _NAMES = ("t", "x", "p", "u")
 
 _lock = threading.Lock()
 _settled = threading.Condition(_lock)  # a compilation ended (built or failed)
 _sources: dict[object, tuple[str, str]] = {}  # the plants' key -> (C source, its hash)
+_uses: dict[object, int] = {}  # the plants' key -> flights asked for
+_one_compiler = threading.Lock()  # one compilation at a time in a process
 _built: dict[str, Path] = {}  # source hash -> compiled library
 _pending: set[str] = set()
 _failed: set[str] = set()
@@ -81,6 +88,7 @@ def _generate(dae: dict[str, ca.SX]) -> tuple[str, str]:
 def _compile(source: str, digest: str, cc: str) -> None:
     target = cache_dir() / f"closed_loop_rhs_{digest}.so"
     try:
+        _one_compiler.acquire()
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
@@ -101,6 +109,7 @@ def _compile(source: str, digest: str, cc: str) -> None:
         with _lock:
             _failed.add(digest)
     finally:
+        _one_compiler.release()
         with _settled:
             _pending.discard(digest)
             _settled.notify_all()
@@ -108,17 +117,27 @@ def _compile(source: str, digest: str, cc: str) -> None:
 
 def compiled_dae(key: object, dae: dict[str, ca.SX], *, wait: bool = False) -> ca.Function | None:
     """``dae`` (whose numbers ``key`` names) as a casadi DAE function (``t, x, z, p, u
-    -> ode, alg, quad, zero``) that calls the compiled library, or ``None`` while it is
-    being compiled (in a thread; ``wait``: compile now), when compiling failed, or
+    -> ode, alg, quad, zero``) that calls the compiled library, or ``None`` until it is
+    compiled (in a thread, from the ``COMPILE_AFTER``-th call with ``key``, which
+    first looks for the library on disk; ``wait``: now), when compiling failed, or
     without a compiler.  A new function each call, so that no two integrators share
     one."""
     cc = compiler()
     if cc is None:
         return None
+    with _lock:
+        if len(_uses) > _REMEMBERED:  # one-off sets (fuzzed actuators): forget them
+            _uses.clear()
+        _uses[key] = uses = _uses.get(key, 0) + 1
+        known = key in _sources
+    if not (wait or known or uses >= COMPILE_AFTER):
+        return None
     with CASADI_BUILD_LOCK:
         generated = _sources.get(key)
         if generated is None:
             generated = _sources[key] = _generate(dae)
+            if len(_sources) > _SOURCES_KEPT:  # the oldest source (about 160 kB each)
+                _sources.pop(next(iter(_sources)))
     source, digest = generated
     with _lock:
         library = _built.get(digest)

@@ -25,6 +25,7 @@ def _fresh(monkeypatch: pytest.MonkeyPatch) -> None:
     # no integrator or compiled function left over from another test
     monkeypatch.setattr(closed_loop, "_RUNS", type(closed_loop._RUNS)())
     monkeypatch.setattr(compiled_rhs, "_sources", {})
+    monkeypatch.setattr(compiled_rhs, "_uses", {})
     monkeypatch.setattr(compiled_rhs, "_built", {})
     monkeypatch.setattr(compiled_rhs, "_failed", set())
     with compiled_rhs._settled:  # a compilation another test started in the background
@@ -110,3 +111,25 @@ def test_a_library_that_does_not_load_is_flown_on_the_virtual_machine(
     start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
     plan = plan_motion(plant, start, se3_from_parts(np.eye(3), [15.0, 0.0, 10.0]), Limits(2, 0.5))
     assert plan.planned, plan.reason
+
+
+@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+def test_a_set_of_plants_flown_once_or_twice_is_not_compiled(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    # a compilation costs about a second of CPU: a one-off actuator set must not pay it
+    monkeypatch.setenv("AUVPLAN_RHS_CACHE_DIR", str(tmp_path))
+    _fresh(monkeypatch)
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"))
+    models = (plant.dynamics,)
+    graph = closed_loop._closed_loop_dae(models)
+    key = tuple(closed_loop._content_key(mo.vehicle, mo.actuators) for mo in models)
+    for _ in range(compiled_rhs.COMPILE_AFTER - 1):
+        assert compiled_rhs.compiled_dae(key, graph) is None
+    assert not compiled_rhs._pending and not list(tmp_path.iterdir())
+    compiled_rhs.compiled_dae(key, graph)  # the third: compiled in the background
+    with compiled_rhs._settled:
+        compiled_rhs._settled.wait_for(lambda: not compiled_rhs._pending, timeout=180)
+    assert len(list(tmp_path.glob("closed_loop_rhs_*.so"))) == 1
+    assert compiled_rhs.compiled_dae(key, graph) is not None
