@@ -296,8 +296,9 @@ class SerialIntegrator:
     process (the service plans in threads), so each call holds this integrator's
     lock; different integrators still run in parallel."""
 
-    def __init__(self, function: ca.Function) -> None:
+    def __init__(self, function: ca.Function, *, compiled: bool = False) -> None:
         self.function = function
+        self.compiled = compiled  # its right-hand side is compiled C (tracking.compiled_rhs)
         self._lock = threading.Lock()
 
     def __call__(self, **arguments: object) -> dict[str, ca.DM]:

@@ -129,7 +129,15 @@ def _run_function(
     key = (tuple(_content_key(mo.vehicle, mo.actuators) for mo in models), times, rtol, atol)
     with CASADI_BUILD_LOCK:
         run = _RUNS.get(key)
-        if run is not None:
+        # the compiled right-hand side where it is built (the same numbers, faster:
+        # tracking.compiled_rhs), casadi's virtual machine on the graph meanwhile; an
+        # integrator built on the VM is built again once the compiled one is ready
+        if run is not None and run.compiled:
+            _RUNS.move_to_end(key)
+            return run
+        graph = _closed_loop_dae(models)
+        compiled = compiled_dae(key[0], graph)
+        if run is not None and compiled is None:
             _RUNS.move_to_end(key)
             return run
         options = {
@@ -139,15 +147,13 @@ def _run_function(
             "nonlinear_solver_iteration": "functional",
             "max_num_steps": MAX_STEPS,
         }
-        graph = _closed_loop_dae(models)
-        # the compiled right-hand side where it is built (the same numbers, faster:
-        # tracking.compiled_rhs), casadi's virtual machine on the graph meanwhile
-        compiled = compiled_dae(key[0], graph)
         dae = graph if compiled is None else compiled
         run = SerialIntegrator(
-            ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options)
+            ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options),
+            compiled=compiled is not None,
         )
         _RUNS[key] = run
+        _RUNS.move_to_end(key)
         if len(_RUNS) > _CACHED:
             _RUNS.popitem(last=False)
         return run

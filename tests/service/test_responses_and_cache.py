@@ -40,10 +40,27 @@ def test_nan_and_infinities_become_null_at_any_depth() -> None:
 
 
 def test_finite_content_is_rendered_as_it_is() -> None:
-    content = {"x": [0.1, -2.5e-300, 1e300], "unicode": "é", "n": 0}
+    # orjson writes each float in its shortest round-trip form ("1e300" where the
+    # standard library writes "1e+300"): the same numbers, read back exactly
+    content = {"x": [0.1, -2.5e-300, 1e300, 1 / 3, 5e-324], "unicode": "é", "n": 0}
     body = SafeJSONResponse(content).body
-    assert body == json.dumps(content, ensure_ascii=False, separators=(",", ":")).encode()
+    assert strict_loads(body) == content
+    assert "é".encode() in body and b" " not in body  # UTF-8, compact
     assert finite(content) == content
+
+
+def test_what_orjson_cannot_encode_goes_through_the_standard_library() -> None:
+    import numpy as np
+
+    # integer keys and an integer past 64 bits: orjson refuses both
+    content = {1: [math.nan, 2.0], "big": 2**70, "array": [0.5]}
+    assert strict_loads(SafeJSONResponse(content).body) == {
+        "1": [None, 2.0],
+        "big": 2**70,
+        "array": [0.5],
+    }
+    # numpy arrays (and their NaN) are encoded directly
+    assert strict_loads(SafeJSONResponse({"a": np.array([1.0, np.nan])}).body) == {"a": [1.0, None]}
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])

@@ -18,6 +18,7 @@ from models.vehicle import remus100_paper
 from planning.planner import Limits, plan_motion
 from tracking.closed_loop import Flight, compile_right_hand_side, simulate_flights
 from tracking.errors import state_from_error
+from tracking.lqr import design_tracking
 from tracking.verification import perturbed_vehicle
 
 
@@ -133,3 +134,27 @@ def test_a_set_of_plants_flown_once_or_twice_is_not_compiled(
         compiled_rhs._settled.wait_for(lambda: not compiled_rhs._pending, timeout=180)
     assert len(list(tmp_path.glob("closed_loop_rhs_*.so"))) == 1
     assert compiled_rhs.compiled_dae(key, graph) is not None
+
+
+@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+def test_a_flight_repeated_moves_to_the_compiled_function_once_it_is_built(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    # the integrator of a reference is cached on its sample times: one built on the VM
+    # before the compilation must not stay on the VM (the same request, flown again)
+    monkeypatch.setenv("AUVPLAN_RHS_CACHE_DIR", str(tmp_path))
+    _fresh(monkeypatch)
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20, 10]))
+    start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
+    goal = se3_from_parts(np.eye(3), [15.0, 0.0, 10.0])
+    plan = plan_motion(plant, start, goal, Limits(2.0, 0.5), verify=False)  # not flown yet
+    controller = design_tracking(plant, plan.samples)
+    flight = [Flight(plant.dynamics, controller.reference.states[0], np.zeros(3))]
+    runs = [simulate_flights(controller, flight)[0] for _ in range(compiled_rhs.COMPILE_AFTER)]
+    assert [r.compiled for r in closed_loop._RUNS.values()] == [False]
+    with compiled_rhs._settled:
+        compiled_rhs._settled.wait_for(lambda: not compiled_rhs._pending, timeout=180)
+    again = simulate_flights(controller, flight)[0]
+    assert [r.compiled for r in closed_loop._RUNS.values()] == [True]
+    np.testing.assert_array_equal(again.states, runs[0].states)
