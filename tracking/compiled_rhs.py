@@ -88,20 +88,20 @@ def _generate(dae: dict[str, ca.SX]) -> tuple[str, str]:
 def _compile(source: str, digest: str, cc: str) -> None:
     target = cache_dir() / f"closed_loop_rhs_{digest}.so"
     try:
-        _one_compiler.acquire()
-        if not target.exists():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-                c_file = Path(tmp) / "closed_loop_rhs.c"
-                c_file.write_text(source)
-                built = Path(tmp) / target.name
-                subprocess.run(
-                    [cc, *FLAGS, str(c_file), "-o", str(built), "-lm"],
-                    check=True,
-                    capture_output=True,
-                    timeout=120,
-                )
-                os.replace(built, target)  # atomic: another process may race us
+        with _one_compiler:
+            if not target.exists():
+                target.parent.mkdir(parents=True, exist_ok=True)
+                with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+                    c_file = Path(tmp) / "closed_loop_rhs.c"
+                    c_file.write_text(source)
+                    built = Path(tmp) / target.name
+                    subprocess.run(
+                        [cc, *FLAGS, str(c_file), "-o", str(built), "-lm"],
+                        check=True,
+                        capture_output=True,
+                        timeout=120,
+                    )
+                    os.replace(built, target)  # atomic: another process may race us
         with _lock:
             _built[digest] = target
     except (OSError, subprocess.SubprocessError) as error:
@@ -109,7 +109,6 @@ def _compile(source: str, digest: str, cc: str) -> None:
         with _lock:
             _failed.add(digest)
     finally:
-        _one_compiler.release()
         with _settled:
             _pending.discard(digest)
             _settled.notify_all()
