@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
+from models.actuators import ActuatorSet
 from models.dynamics import STATE_SIZE
 from models.trajectory import Trajectory
 from ocp.options import RefineOptions
@@ -162,7 +163,7 @@ def _states_from_trajectory(trajectory: Trajectory, times: Array, horizon_s: flo
 
 
 def _controls_from_trajectory(
-    trajectory: Trajectory, times: Array, horizon_s: float, m: int
+    trajectory: Trajectory, times: Array, horizon_s: float, m: int, *, forces: bool = True
 ) -> Array:
     t = np.asarray(trajectory.t_s, float) - float(trajectory.t_s[0])
     duration = float(t[-1]) if t[-1] > 0 else horizon_s
@@ -171,18 +172,25 @@ def _controls_from_trajectory(
     controls = np.asarray(trajectory.controls, float)
     if controls.ndim != 2 or controls.shape[1] != m:
         return np.zeros((len(tt), m))
-    # forces scale with accelerations (~ 1 / time^2) where the horizon differs
-    return scale**2 * np.column_stack([np.interp(tt, t, controls[:, a]) for a in range(m)])
+    # forces scale with accelerations (~ 1 / time^2) where the horizon differs; physical
+    # commands (rpm, deflections) are not forces and are kept
+    gain = scale**2 if forces else 1.0
+    return gain * np.column_stack([np.interp(tt, t, controls[:, a]) for a in range(m)])
+
+
+def nominal_commands(actuators: ActuatorSet) -> Array:
+    """Zero, or for physical actuators the propellers at their nominal speed (rad/s)
+    and the fins, which do nothing at rest, at zero: the controls of a cold start, and
+    of a warm start planned on another model (the reduced one)."""
+    commanded = getattr(actuators, "commanded", None)
+    if not actuators.is_physical or commanded is None:
+        return np.zeros(actuators.size)
+    return np.array([float(getattr(a, "nominal_rad_s", 0.0)) for a in commanded])
 
 
 def resting_controls(problem: RefinementProblem) -> Array:
-    """The controls of a cold start: zero, or for physical actuators the propellers at
-    their nominal speed (fins, which do nothing at rest, at zero)."""
-    m = problem.actuators.size
-    commanded = getattr(problem.actuators, "commanded", None)
-    if not problem.actuators.is_physical or commanded is None:
-        return np.zeros(m)
-    return np.array([float(getattr(a, "nominal_rad_s", 0.0)) for a in commanded])
+    """The controls of a cold start (:func:`nominal_commands`)."""
+    return nominal_commands(problem.actuators)
 
 
 def initial_guess(
@@ -209,7 +217,9 @@ def initial_guess(
     else:
         states = _states_from_trajectory(warm_start, nodes, horizon)
         cstates = _states_from_trajectory(warm_start, colloc.reshape(-1), horizon)
-        controls = _controls_from_trajectory(warm_start, mids, horizon, m)
+        controls = _controls_from_trajectory(
+            warm_start, mids, horizon, m, forces=not problem.actuators.is_physical
+        )
         if problem.actuators.is_physical and warm_start.controls.shape[-1] != m:
             controls = np.tile(resting_controls(problem), (N, 1))  # another model's plan
         bounds = np.asarray(problem.actuators.max_controls, float)
@@ -218,4 +228,4 @@ def initial_guess(
     return InitialGuess(states, cstates.reshape(N, d, NX), controls, horizon)
 
 
-__all__ = ["InitialGuess", "initial_guess", "straight_line_states"]
+__all__ = ["InitialGuess", "initial_guess", "nominal_commands", "straight_line_states"]

@@ -196,7 +196,8 @@ def constant_fields(actuators: act.ActuatorSet, vehicle: Vehicle) -> act.Actuato
             "actuators",
             "physical actuators (fins, propeller) have no kinematic plan or decoupling "
             "analysis: their fields vanish at rest, so no rest-to-rest turn exists; refine "
-            "instead (POST /v1/refinements with refine.trim_rpm: trim to trim, flown forward)",
+            "instead (POST /v1/refinements with refine.trim_rpm: trim to trim, flown forward; "
+            "rest to rest, the refinement starts from the reduced model's kinematic plan)",
         )
     return actuators
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,7 @@ from models.trajectory import Trajectory
 from models.trim import straight_run_trim, turned
 from models.vehicle import ModelError
 from ocp.driver import refine, refine_from_both
+from ocp.guess import nominal_commands
 from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
@@ -61,16 +62,37 @@ def _estimated_duration(start: Array, goal: Array, speed_mps: float, rate_radps:
     return float(max(2.0 * distance / speed_mps, 2.0 * angle / rate_radps, 5.0))
 
 
-def _warm_plan(request: RefineRequest, plant: Plant) -> Trajectory | None:
+def _warm_plan(request: RefineRequest, plant: Plant) -> WarmStart:
     """The kinematic plan's samples, when the planner finds an exact plan (not flown:
-    the refinement tracks its own result)."""
+    the refinement tracks its own result).
+
+    Physical actuators have no kinematic plan (their fins act only at speed; the
+    planner refuses them), so the plan comes from the reduced model
+    (:func:`planning.reduced.reduced_plant`, the paper's ``T1..T3`` on the neutral
+    vehicle without lift): its states start the OCP, with the physical actuators'
+    nominal commands in place of its controls.  Between trim ends (``refine.trim_rpm``)
+    the reduced model's rest-to-rest plan is no guess, and the forward-flight curve is
+    used.  The note says which, and why."""
+    if request.refine.warm_start == "none":
+        return WarmStart(None, None)
+    physical = plant.actuators.is_physical or plant.vehicle.has_lift
+    if physical and request.refine.trim_rpm is not None:
+        return WarmStart(
+            None,
+            "initial guess: the forward-flight curve from trim to trim; the reduced "
+            "model's kinematic plans are rest-to-rest and are no guess between trim ends",
+        )
     try:
         from planning.planner import Limits, plan_motion
+        from planning.reduced import reduced_plant
     except ImportError:  # planning not shipped in this build
-        return None
+        return WarmStart(None, None)
+    reduced = reduced_plant(plant) if physical else None
+    if physical and reduced is None:
+        return WarmStart(None, "initial guess: the straight line (no actuator to plan with)")
     try:
         plan = plan_motion(
-            plant,
+            reduced.plant if reduced is not None else plant,
             to_pose(request.start, "start"),
             to_pose(request.goal, "goal"),
             Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
@@ -80,15 +102,45 @@ def _warm_plan(request: RefineRequest, plant: Plant) -> Trajectory | None:
             verify=False,
         )
     except (ModelError, ValueError):
-        return None
-    return plan.samples if plan.planned else None
+        return WarmStart(None, None)
+    if reduced is None:
+        return WarmStart(plan.samples if plan.planned else None, None)
+    if not plan.planned:
+        return WarmStart(
+            None,
+            "initial guess: the straight line; the physical actuators have no kinematic "
+            f"plan (fins act only at speed), and the reduced model ({reduced.description}) "
+            f"has none either: {plan.reason}",
+        )
+    samples = plan.samples
+    commands = np.tile(nominal_commands(plant.actuators), (len(samples.t_s), 1))
+    return WarmStart(
+        dataclasses.replace(samples, controls=commands),
+        "initial guess: the reduced model's kinematic plan (the physical actuators have "
+        "none: fins act only at speed, so no rest-to-rest turn exists); on "
+        f"{reduced.description}: {plan.reason}; its states start the OCP, with the "
+        "propeller at its nominal speed and the fins at zero for its controls",
+    )
 
 
-def refinement_problem(
-    request: RefineRequest,
-) -> tuple[RefinementProblem, RefineOptions, Trajectory | None]:
-    """The library problem, options and warm start of a request; :class:`DomainError`
-    naming the field for what the schema cannot check.
+class WarmStart(NamedTuple):
+    """The OCP's warm start (``None``: the cold start) and, for the result's notes, why
+    it is what it is (``None``: nothing to say)."""
+
+    trajectory: Trajectory | None
+    note: str | None
+
+
+class RefinementSetup(NamedTuple):
+    problem: RefinementProblem
+    options: RefineOptions
+    warm: Trajectory | None
+    warm_note: str | None
+
+
+def refinement_problem(request: RefineRequest) -> RefinementSetup:
+    """The library problem, options and warm start of a request (and why that warm
+    start); :class:`DomainError` naming the field for what the schema cannot check.
 
     The plant's fluid is the request's: in the ideal fluid the refinement, its
     re-simulation and its tracking all act on the vehicle without drag (and lift),
@@ -105,10 +157,7 @@ def refinement_problem(
         plant = Plant(vehicle, actuators, request.fluid, np.asarray(current, dtype=float))
     except ModelError as exc:  # the current: named as the refinement's, as it always was
         raise DomainError(f"refine.{exc.field}", exc.reason) from exc
-    warm = None
-    if spec.warm_start != "none" and not actuators.is_physical:
-        # physical actuators have no kinematic plan (their fins act only at speed)
-        warm = _warm_plan(request, plant)
+    warm, warm_note = _warm_plan(request, plant)
     start_state = rest_state(g_start[:3, 3], rotation_to_quaternion(g_start[:3, :3]))
     goal_state = rest_state(g_goal[:3, 3], rotation_to_quaternion(g_goal[:3, :3]))
     if spec.trim_rpm is not None:
@@ -173,7 +222,7 @@ def refinement_problem(
     except ValueError as exc:
         field, _, reason = str(exc).partition(": ")
         raise DomainError(f"refine.{field}", reason or str(exc)) from exc
-    return problem, options, warm
+    return RefinementSetup(problem, options, warm, warm_note)
 
 
 def _trim_ends(
@@ -284,12 +333,14 @@ def _finite(value: float) -> float:
 def run_refine(request: RefineRequest) -> RefineResponse:
     """Serve a refine request; domain problems raise :class:`DomainError`."""
     t0 = time.perf_counter()
-    problem, options, warm = refinement_problem(request)
+    problem, options, warm, warm_note = refinement_problem(request)
     if request.refine.warm_start == "best" and warm is not None:
         result = refine_from_both(problem, options, warm)
     else:
         # "best" without a kinematic plan has only the straight line to start from
         result = refine(problem, options, warm_start=warm)
+    if warm_note is not None:
+        result = dataclasses.replace(result, notes=(warm_note, *result.notes))
     return refine_response(
         result,
         problem.actuators.names,

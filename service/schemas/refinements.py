@@ -126,7 +126,9 @@ class RefineOptionsSpec(RefineSolveSpec):
         "from the straight line, and keep the better (solved first, then the lower "
         "objective; about twice the time of one solve). 'plan': from the kinematic plan "
         "only; 'none': from the straight line (slerped attitude) only. The OCP is "
-        "non-convex: a plan that turns in reverse can lead to a worse local optimum",
+        "non-convex: a plan that turns in reverse can lead to a worse local optimum. "
+        "Physical actuators have no kinematic plan: rest to rest, the plan is the reduced "
+        "model's (docs/remus100.md) with the nominal commands; the first note says which",
     )
 
     def relation_problem(self) -> tuple[str, str] | None:

@@ -95,7 +95,7 @@ def test_adapter_defaults_horizon_and_current() -> None:
     body = example()
     body["refine"] = {"warm_start": "none", "objective": "weighted"}
     body["current_ned_mps"] = [0.0, 0.1, 0.0]
-    problem, options, warm = refinement_problem(RefineRequest.model_validate(body))
+    problem, options, warm, _ = refinement_problem(RefineRequest.model_validate(body))
     assert warm is None
     assert not problem.horizon.is_fixed  # free within [0.2, 2] times the estimate
     assert problem.horizon.maximum_s == pytest.approx(10 * problem.horizon.minimum_s)
@@ -107,7 +107,7 @@ def test_adapter_defaults_horizon_and_current() -> None:
 def test_ideal_fluid_drops_the_drag() -> None:
     body = example()
     body["fluid"] = "ideal"
-    problem, _, _ = refinement_problem(RefineRequest.model_validate(body))
+    problem, _, _, _ = refinement_problem(RefineRequest.model_validate(body))
     assert np.all(problem.vehicle.drag == 0)
 
 
