@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from models import actuators as act
 from models import remus100 as remus
@@ -224,8 +224,11 @@ def to_pose(spec: PoseSpec, field: str) -> Array:
     return se3_from_parts(R, np.asarray(spec.position, dtype=float))
 
 
-def _rows(matrix: Array) -> list[list[float]]:
-    return [[float(v) for v in row] for row in np.atleast_2d(matrix)]
+def rows(matrix: ArrayLike) -> list[list[float]]:
+    """A matrix as JSON rows of Python floats (numpy's ``tolist``: the same values as
+    ``float`` of each entry, at a tenth of the cost of a Python loop on a plan's
+    samples)."""
+    return np.atleast_2d(np.asarray(matrix, dtype=float)).tolist()  # type: ignore[no-any-return]
 
 
 def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
@@ -237,10 +240,10 @@ def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
         FamilyOut(
             kind=f.kind,
             dimension=f.dimension,
-            basis=_rows(f.basis.T),
-            equations=[_rows(q) for q in f.equations],
+            basis=rows(f.basis.T),
+            equations=[rows(q) for q in f.equations],
             sign_conditions=[(int(i), int(s)) for i, s in f.sign_conditions],
-            members=_rows(f.members),
+            members=rows(f.members),
             description=f.description,
         )
         for f in result.families
@@ -263,13 +266,13 @@ def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
     return DecouplingResponse(
         fluid=request.fluid,
         input_names=list(actuators.names),
-        input_fields=_rows(actuators.fields.T),
+        input_fields=rows(actuators.fields.T),
         fully_actuated=result.fully_actuated,
         families=families,
         candidates=candidates,
         kinematically_controllable=result.kinematically_controllable,
         lie_algebra_dimension=result.lie_algebra_dimension,
-        missing_directions=_rows(result.missing_directions.T)
+        missing_directions=rows(result.missing_directions.T)
         if result.missing_directions.size
         else [],
         missing_direction_names=list(result.missing_direction_names),

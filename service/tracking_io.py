@@ -53,7 +53,7 @@ def tracking_out(
     w = controller.weights
     return TrackingOut(
         units=None if units is None else list(units),
-        t_s=[float(t) for t in controller.t_s],
+        t_s=np.asarray(controller.t_s, dtype=float).tolist(),
         gains=controller.gains.tolist() if include_gains else [],
         max_controls=[finite_or_none(float(b)) for b in controller.max_controls],
         weights=TrackingWeightsSpec(

@@ -19,7 +19,7 @@ from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Trajectory, Verification
 from models.vehicle import ModelError
 from planning.planner import Limits, Plan, PlanSegment, plan_motion
-from service.adapter import DomainError, constant_fields, to_actuators, to_pose, to_vehicle
+from service.adapter import DomainError, constant_fields, rows, to_actuators, to_pose, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.schemas.plans import (
     PlanRequest,
@@ -34,10 +34,6 @@ from service.tracking_io import closed_loop_out, tracking_options, tracking_out
 from tracking import TrackingController, TrackingVerification
 
 DEFAULT_MAX_SAMPLES = 5000
-
-
-def _rows(matrix: NDArray[np.float64]) -> list[list[float]]:
-    return [[float(v) for v in row] for row in np.atleast_2d(matrix)]
 
 
 def pose_out(g: NDArray[np.float64]) -> PoseOut:
@@ -56,7 +52,7 @@ def segment_out(s: PlanSegment) -> SegmentOut:
         duration_s=s.duration_s,
         t_start_s=s.t_start_s,
         profile=s.profile,
-        coefficients=_rows(s.coefficients),
+        coefficients=rows(s.coefficients),
         family_index=s.family_index,
         family_kind=s.family_kind,  # type: ignore[arg-type]
         binding_limit=s.binding_limit,
@@ -89,11 +85,11 @@ def verification_out(
 def samples_out(traj: Trajectory, keep: slice = slice(None)) -> SamplesOut:
     """A sampled trajectory (``keep``: which rows) as the schema gives it."""
     return SamplesOut(
-        t_s=[float(t) for t in traj.t_s[keep]],
-        position=_rows(traj.position[keep]) if len(traj.t_s[keep]) else [],
-        quaternion=_rows(traj.quaternion[keep]) if len(traj.t_s[keep]) else [],
-        velocity=_rows(traj.velocity[keep]) if len(traj.t_s[keep]) else [],
-        controls=_rows(traj.controls[keep]) if len(traj.t_s[keep]) else [],
+        t_s=np.asarray(traj.t_s[keep], dtype=float).tolist(),
+        position=rows(traj.position[keep]) if len(traj.t_s[keep]) else [],
+        quaternion=rows(traj.quaternion[keep]) if len(traj.t_s[keep]) else [],
+        velocity=rows(traj.velocity[keep]) if len(traj.t_s[keep]) else [],
+        controls=rows(traj.controls[keep]) if len(traj.t_s[keep]) else [],
     )
 
 
@@ -109,7 +105,7 @@ def plan_response(
         status=plan.status,
         reason=plan.reason,
         input_names=list(plan.input_names),
-        input_fields=_rows(plan.input_fields.T),
+        input_fields=rows(plan.input_fields.T),
         segments=[segment_out(s) for s in plan.segments],
         samples=samples_out(traj, keep),
         tracking=tracking_out(plan.tracking, include_gains and samples),
@@ -119,7 +115,7 @@ def plan_response(
         composition_error_m=plan.composition_error[0],
         composition_error_rad=plan.composition_error[1],
         unreachable_directions=list(plan.unreachable_directions),
-        missing_directions=_rows(plan.missing_directions.T) if plan.missing_directions.size else [],
+        missing_directions=rows(plan.missing_directions.T) if plan.missing_directions.size else [],
         closest=None if plan.closest_pose is None else pose_out(plan.closest_pose),
         elapsed_s=elapsed_s,
     )

@@ -29,30 +29,22 @@ from ocp.guess import nominal_commands
 from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
-from service.adapter import DomainError, check_refine_options, to_actuators, to_pose, to_vehicle
+from service.adapter import (
+    DomainError,
+    check_refine_options,
+    rows,
+    to_actuators,
+    to_pose,
+    to_vehicle,
+)
 from service.commands.jsonio import add_input_argument, run_json_command
-from service.commands.plan import verification_out
-from service.schemas.plans import SamplesOut
+from service.commands.plan import samples_out, verification_out
 from service.schemas.refinements import CommandsOut, RefineRequest, RefineResponse
 from service.tracking_io import tracking_options, tracking_out
 
 Array = NDArray[np.float64]
 
 MAX_SAMPLES = 5000
-
-
-def _rows(matrix: Array) -> list[list[float]]:
-    return [[float(v) for v in row] for row in np.atleast_2d(matrix)]
-
-
-def samples_out(trajectory: Trajectory) -> SamplesOut:
-    return SamplesOut(
-        t_s=[float(t) for t in trajectory.t_s],
-        position=_rows(trajectory.position),
-        quaternion=_rows(trajectory.quaternion),
-        velocity=_rows(trajectory.velocity),
-        controls=_rows(trajectory.controls),
-    )
 
 
 def _estimated_duration(start: Array, goal: Array, speed_mps: float, rate_radps: float) -> float:
@@ -265,9 +257,9 @@ def commands_out(result: RefinementResult, actuators: Any) -> CommandsOut | None
     api = actuators.to_api(result.grid.controls)
     return CommandsOut(
         units=list(actuators.api_units),
-        t_s=[float(t) for t in result.grid.t_s],
-        commanded=_rows(api),
-        effective=_rows(api),
+        t_s=np.asarray(result.grid.t_s, dtype=float).tolist(),
+        commanded=rows(api),
+        effective=rows(api),
     )
 
 
