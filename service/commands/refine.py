@@ -67,7 +67,8 @@ def _warm_plan(request: RefineRequest, plant: Plant) -> WarmStart:
     used.  The note says which, and why."""
     if request.refine.warm_start == "none":
         return WarmStart(None, None)
-    physical = plant.actuators.is_physical or plant.vehicle.has_lift
+    # a lifting vehicle with constant-field inputs plans on itself, as it always did
+    physical = plant.actuators.is_physical
     if physical and request.refine.trim_rpm is not None:
         return WarmStart(
             None,
@@ -97,21 +98,20 @@ def _warm_plan(request: RefineRequest, plant: Plant) -> WarmStart:
         return WarmStart(None, None)
     if reduced is None:
         return WarmStart(plan.samples if plan.planned else None, None)
+    why = "physical actuators have no kinematic plan: fins act only at speed"
     if not plan.planned:
         return WarmStart(
             None,
-            "initial guess: the straight line; the physical actuators have no kinematic "
-            f"plan (fins act only at speed), and the reduced model ({reduced.description}) "
-            f"has none either: {plan.reason}",
+            f"initial guess: the straight line; {why}, and the reduced model "
+            f"({reduced.description}) has no plan either: {plan.reason}",
         )
     samples = plan.samples
     commands = np.tile(nominal_commands(plant.actuators), (len(samples.t_s), 1))
     return WarmStart(
         dataclasses.replace(samples, controls=commands),
-        "initial guess: the reduced model's kinematic plan (the physical actuators have "
-        "none: fins act only at speed, so no rest-to-rest turn exists); on "
+        f"initial guess: the reduced model's kinematic plan ({why}); on "
         f"{reduced.description}: {plan.reason}; its states start the OCP, with the "
-        "propeller at its nominal speed and the fins at zero for its controls",
+        "nominal commands (propellers at their nominal speed, fins at zero) as its controls",
     )
 
 

@@ -119,4 +119,4 @@ def test_the_reduced_plan_reaches_the_response_notes_and_trim_ends_do_not_use_it
     no_rudder = _physical_body([15.0, 10.0, 10.0], 90, warm_start="best")
     no_rudder["actuators"] = {"preset": "remus100-no-rudder"}
     _, _, warm, note = refinement_problem(RefineRequest.model_validate(no_rudder))
-    assert warm is None and note is not None and "has none either" in note
+    assert warm is None and note is not None and "has no plan either" in note
