@@ -55,6 +55,13 @@ Array = NDArray[np.float64]
 # design steps linearised, discretised and swept at once (about 10 MB of matrices); a
 # longer reference is designed in chunks of as many steps
 DESIGN_CHUNK = 8192
+# at most this many design steps (about 8 s of design): a longer reference than
+# MAX_DESIGN_STEPS * max_step_s (50 000 s at 0.05 s; the paper's 10 km transect is
+# 6250 s) is designed on evenly coarser steps.  Without the bound a schema-valid plan
+# of 1e8 s (schemathesis: lanes of 1e6 m at a 1639 s sample step) asked for a grid of
+# 2.3e9 steps, 17 GiB, and its solver process was killed.  Coarser steps change the
+# gains the closed loop then verifies, and the verification says whether they hold it
+MAX_DESIGN_STEPS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -283,7 +290,7 @@ def interpolate_reference(reference: Trajectory, t: ArrayLike) -> tuple[Array, A
 
 def design_grid(sample_times: ArrayLike, max_step_s: float) -> Array:
     """The sample times and evenly spaced points between them, no step above
-    ``max_step_s``."""
+    ``max_step_s``: at most ``duration / max_step_s`` points plus one per sample."""
     ts = np.asarray(sample_times, dtype=float)
     if len(ts) < 2:
         return ts.copy()
@@ -444,7 +451,7 @@ def design_tracking(
         return TrackingController(
             reference, t, gains, max_controls, w, scale, hold, current_ned=plant.current_ned
         )
-    grid = design_grid(t, max_step_s)
+    grid = design_grid(t, max(max_step_s, float(t[-1] - t[0]) / MAX_DESIGN_STEPS))
     h = np.diff(grid)
     n_steps = len(h)
     # the error dynamics linearised at the start of each step (ZOH over the step), and

@@ -221,3 +221,40 @@ def test_a_design_in_chunks_is_the_design_at_once(
     np.testing.assert_allclose(chunked.gains, at_once.gains, rtol=0, atol=1e-12 * scale)
     assert chunked.open_loop_growth_per_s == at_once.open_loop_growth_per_s
     assert chunked.uncontrolled_dimension == at_once.uncontrolled_dimension
+
+
+def test_a_reference_longer_than_the_design_bound_is_designed_on_coarser_steps(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """At most MAX_DESIGN_STEPS design steps (plus one per sample): a schema-valid plan
+    of 1e8 s once asked for a 17 GiB grid.  Here the bound is 60 steps for the 15 s
+    straight plan (about 300 steps at 0.05 s): the grid keeps to it, and the closed
+    loop with the gains of the coarser design still ends within the default 1 cm."""
+    import tracking.lqr as lqr
+    from models.se3 import se3_from_parts
+    from planning.planner import Limits, plan_motion
+    from tracking import verify_tracking
+
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20, 10]))
+    start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
+    goal = se3_from_parts(np.eye(3), [20.0, 0.0, 10.0])
+    plan = plan_motion(plant, start, goal, Limits(2.0, 0.5), verify=False, sample_dt_s=0.5)
+    grids: list[int] = []
+    real_grid = lqr.design_grid
+
+    def spy(ts: np.ndarray, step: float) -> np.ndarray:
+        grid = real_grid(ts, step)
+        grids.append(len(grid) - 1)
+        return grid
+
+    monkeypatch.setattr(lqr, "design_grid", spy)
+    fine = lqr.design_tracking(plant, plan.samples)
+    monkeypatch.setattr(lqr, "MAX_DESIGN_STEPS", 60)
+    coarse = lqr.design_tracking(plant, plan.samples)
+    n_samples = len(plan.samples.t_s)
+    assert grids[0] >= 15.0 / 0.05  # the default steps
+    assert grids[1] <= 60 + n_samples
+    assert not np.allclose(coarse.gains[0], fine.gains[0])  # a different design
+    flown = verify_tracking(plant, coarse, goal)
+    assert flown.flown, flown.reason
