@@ -81,6 +81,25 @@ def route_of_result(
         ) from exc
 
 
+def survey_origin(
+    request: SurveyRequest,
+    latitude_deg: float | None,
+    longitude_deg: float | None,
+    surface_altitude_m: float = 0.0,
+) -> GeoOrigin | None:
+    """The origin a caller gives for a survey's file: required for a local rectangle
+    (it has none of its own), refused for an area in latitude and longitude.  Checked
+    before the survey is planned, so that a missing origin is a 422 at once and not
+    after the solve (schemathesis: 44 s)."""
+    if request.area.kind == "local":
+        return geo_origin(latitude_deg, longitude_deg, surface_altitude_m)
+    if latitude_deg is not None or longitude_deg is not None:
+        raise DomainError(
+            "query.latitude_deg", "the survey area has its own origin (area.origin): leave it out"
+        )
+    return None
+
+
 def survey_route(
     request: SurveyRequest,
     *,
@@ -96,14 +115,11 @@ def survey_route(
     refined-survey job, puts its refined turns in place of the kinematic ones."""
     from service.commands.survey import build_survey
 
-    survey, _, origin = build_survey(request, max_legs=max_legs)
+    given = survey_origin(request, latitude_deg, longitude_deg, surface_altitude_m)
+    survey, _, own = build_survey(request, max_legs=max_legs)
     override = None if refined is None else leg_override(refined, len(survey.legs))
-    if origin is None:
-        origin = geo_origin(latitude_deg, longitude_deg, surface_altitude_m)
-    elif latitude_deg is not None or longitude_deg is not None:
-        raise DomainError(
-            "query.latitude_deg", "the survey area has its own origin (area.origin): leave it out"
-        )
+    origin = own or given
+    assert origin is not None  # survey_origin required one where the area has none
     try:
         return route_from_survey(survey, origin, spacing_m=spacing_m, override=override)
     except ModelError as exc:

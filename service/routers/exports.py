@@ -27,7 +27,7 @@ from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
 from missions.route import DEFAULT_SPACING_M
 from service.adapter import DomainError, to_actuators, to_vehicle
-from service.commands.export import geo_origin, route_of_result
+from service.commands.export import geo_origin, route_of_result, survey_origin
 from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
 from service.errors import PROBLEM_RESPONSES
 from service.routers.plans import compute_plan, unreachable
@@ -245,6 +245,7 @@ def _survey_export(fmt: WaypointFormat) -> None:
                 "a survey with refined turns runs as a job: POST /v1/missions/survey, then GET "
                 f"/v1/missions/survey/jobs/{{id}}/{fmt.file_name} once it has ended",
             )
+        survey_origin(body, latitude_deg, longitude_deg, altitude_m)
         started = time.perf_counter()
         status = "failed"
         try:

@@ -119,6 +119,21 @@ def test_export_needs_an_origin_where_the_request_has_none(client: TestClient) -
     assert r.status_code == 422 and r.json()["field"] == "query.latitude_deg"
 
 
+def test_a_missing_origin_is_refused_before_the_survey_is_planned(client: TestClient) -> None:
+    """The origin is checked first: a local rectangle of lanes too close, without an
+    origin, is refused for the origin, not for its lanes (which planning finds)."""
+    local = example(SurveyRequest)
+    local["area"]["lane_spacing_m"] = 0.01
+    r = client.post("/v1/exports/surveys/path.kml", json=local)
+    assert r.status_code == 422 and r.json()["field"] == "query.latitude_deg", r.text
+    r = client.post(
+        "/v1/exports/surveys/path.kml",
+        json=local,
+        params={"latitude_deg": 41.5, "longitude_deg": -70.7},
+    )
+    assert r.status_code == 422 and r.json()["field"] == "body.area", r.text
+
+
 @pytest.mark.parametrize(
     ("area", "field"),
     [
