@@ -118,8 +118,9 @@ def survey_route(
     given = survey_origin(request, latitude_deg, longitude_deg, surface_altitude_m)
     survey, _, own = build_survey(request, max_legs=max_legs)
     override = None if refined is None else leg_override(refined, len(survey.legs))
-    origin = own or given
-    assert origin is not None  # survey_origin required one where the area has none
+    origin = own if own is not None else given
+    if origin is None:  # not reached: survey_origin requires one where the area has none
+        raise DomainError("query.latitude_deg", "the request has no geodetic origin")
     try:
         return route_from_survey(survey, origin, spacing_m=spacing_m, override=override)
     except ModelError as exc:
