@@ -73,6 +73,53 @@ def random_spd(rng: np.random.Generator, size: int = 6, condition: float = 50.0)
     return (q * rng.uniform(1.0, condition, size)) @ q.T
 
 
+def _cross(a: Array, b: Array) -> Array:
+    """``a x b`` of two 3-vectors (``np.cross`` costs ten times as much on one pair)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def _hat(w: Array) -> Array:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _quaternion_matrix(q: Array) -> Array:
+    """The rotation matrix of a unit quaternion ``(w, x, y, z)``."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _rotation_log(R: Array) -> Array:
+    """``log(R)`` as a rotation vector, angle in ``[0, pi)``: Shepperd's quaternion of
+    ``R`` (from its largest diagonal combination), then ``2 atan2(|v|, w) v / |v|``."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    d = (tr, R[0, 0], R[1, 1], R[2, 2])
+    i = int(np.argmax(d))
+    if i == 0:
+        w = 0.5 * np.sqrt(1.0 + tr)
+        v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4 * w)
+    else:
+        a = i - 1
+        b, c = (a + 1) % 3, (a + 2) % 3
+        va = 0.5 * np.sqrt(1.0 + 2 * R[a, a] - tr)
+        v = np.empty(3)
+        v[a] = va
+        v[b] = (R[b, a] + R[a, b]) / (4 * va)
+        v[c] = (R[c, a] + R[a, c]) / (4 * va)
+        w = (R[c, b] - R[b, c]) / (4 * va)
+    if w < 0:
+        w, v = -w, -v
+    n = float(np.sqrt(v @ v))
+    return v * (2.0 / w if n < 1e-300 else 2.0 * np.arctan2(n, w) / n)
+
+
 def fly_closed_loop(
     metric: Array,
     drag: Array,
@@ -87,44 +134,55 @@ def fly_closed_loop(
 ) -> tuple[Array, Array]:
     """Fly a :class:`tracking.lqr.TrackingController` on Kirchhoff's equations with drag
     (pose as ``(R, b)``, ``R' = R hat(Omega)``, ``b' = R nu + c``), independent of
-    ``models.dynamics`` and of the casadi closed loop: the command is the controller's
-    numpy law ``clip(u_r - K e)``, DOP853 restarted at every sample and gain time (the
-    law kinks or jumps there).  After the reference's end it is the last pose at rest in
-    the water, drifting with ``drift_ned`` (the current the plan was made in; the flight's
+    ``models.dynamics``, of the casadi closed loop and of ``tracking.errors``: the
+    command is the documented law ``clip(u_r - K e)`` written out here (the samples
+    interpolated linearly, the quaternion normalised, ``e = [R_r^T (p - p_r),
+    log(R_r^T R), xi - xi_r]``), DOP853 restarted at every sample and gain time (the law
+    kinks or jumps there).  After the reference's end it is the last pose at rest in the
+    water, drifting with ``drift_ned`` (the current the plan was made in; the flight's
     own current is ``current_ned``).  Returns the final pose (4x4) and body velocity."""
     from scipy.integrate import solve_ivp
-    from scipy.spatial.transform import Rotation
 
-    from models.se3 import hat, se3_from_parts
+    from models.se3 import se3_from_parts
 
     c = np.zeros(3) if current_ned is None else np.asarray(current_ned, dtype=float)
     drift = np.zeros(3) if drift_ned is None else np.asarray(drift_ned, dtype=float)
+    G = np.asarray(metric, dtype=float)
+    G_inv = np.linalg.inv(G)
+    forcing = G @ np.asarray(fields, dtype=float)  # the body wrench per unit input
+    lo, hi = -np.asarray(controller.max_controls), np.asarray(controller.max_controls)
 
-    from tracking.errors import error_state
-
-    def rhs(t: float, x: Array, K: Array) -> Array:
+    def rhs(t: float, x: Array, K: Array, k: int) -> Array:
         R = x[3:12].reshape(3, 3)
         xi = x[12:]
-        q = Rotation.from_matrix(R).as_quat(scalar_first=True)
-        if t <= t_end:
-            x_ref, u_ref = controller.reference_at(t)
+        if k < 0:  # after the end: at rest, drifting
+            p_r, q_r, xi_r, u_r = rest_p + drift * (t - t_end), rest_q, np.zeros(6), hold
         else:
-            x_ref, u_ref = rest_end.copy(), controller.hold_controls
-            x_ref[:3] += drift * (t - t_end)
-        e = error_state(np.concatenate([x[:3], q, xi]), x_ref)
-        u = np.clip(u_ref - K @ e, -controller.max_controls, controller.max_controls)
-        wrench = -drag * xi * np.abs(xi) + metric @ fields @ u
-        return np.concatenate(
-            [R @ xi[:3] + c, (R @ hat(xi[3:])).ravel(), kirchhoff_velocity_rate(metric, xi, wrench)]
-        )
+            a = min(max((t - ts[k]) / (ts[k + 1] - ts[k]), 0.0), 1.0)
+            s = (1 - a) * states[k] + a * states[k + 1]
+            p_r, q_r, xi_r = s[:3], s[3:7] / np.sqrt(s[3:7] @ s[3:7]), s[7:]
+            u_r = (1 - a) * controls[k] + a * controls[k + 1]
+        R_r = _quaternion_matrix(q_r)
+        e = np.concatenate([R_r.T @ (x[:3] - p_r), _rotation_log(R_r.T @ R), xi - xi_r])
+        u = np.minimum(np.maximum(u_r - K @ e, lo), hi)
+        nu, om = xi[:3], xi[3:]
+        mom = G @ xi
+        P, Pi = mom[:3], mom[3:]
+        wrench = -drag * xi * np.abs(xi) + forcing @ u
+        rate = np.concatenate([_cross(P, om), _cross(Pi, om) + _cross(P, nu)]) + wrench
+        return np.concatenate([R @ nu + c, (R @ _hat(om)).ravel(), G_inv @ rate])
 
     ref = controller.reference
-    t_end = float(ref.t_s[-1])
-    rest_end = np.concatenate([ref.states[-1, :7], np.zeros(6)])
-    cuts = np.union1d(np.append(ref.t_s, ref.t_s[-1] + settle_s), controller.t_s)
+    ts, states, controls = ref.t_s, ref.states, ref.controls
+    hold = np.asarray(controller.hold_controls, dtype=float)
+    t_end = float(ts[-1])
+    rest_p, rest_q = states[-1, :3], states[-1, 3:7] / np.linalg.norm(states[-1, 3:7])
+    cuts = np.union1d(np.append(ts, t_end + settle_s), controller.t_s)
     x = np.concatenate([start_pose[:3, 3], start_pose[:3, :3].ravel(), np.zeros(6)])
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         K = controller.gains[int(controller.gain_index(a))]  # the gain that holds on [a, b)
-        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=rtol, atol=rtol, args=(K,))
+        # the samples the interval lies between (-1 after the end)
+        k = -1 if a >= t_end else min(int(np.searchsorted(ts, a, side="right")) - 1, len(ts) - 2)
+        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=rtol, atol=rtol, args=(K, k))
         x = sol.y[:, -1]
     return se3_from_parts(x[3:12].reshape(3, 3), x[:3]), x[12:]
