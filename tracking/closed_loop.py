@@ -7,14 +7,20 @@ state and feedforward are the linear interpolations of samples ``k`` and ``k+1``
 :class:`tracking.lqr.TrackingController`.  One CVODES integrator over the grid of
 sample and gain times takes each interval's data (its sample interval's end points, the
 gain) as casadi's piecewise-constant integrator input, so the whole run is one call
-into compiled code; it restarts at every grid time, where the gain or the
-interpolation's slope changes.  The verification's cases fly the same law on several
-plants; :func:`simulate_flights` integrates them together, one state per plant stacked
-in one CVODES run, which shares the restarts and the calls.
+into compiled code.  At every grid time, where the gain or the interpolation's slope
+changes, casadi stops CVODES exactly there (``CVodeSetStopTime``) and goes on with its
+history; it does not re-initialise it.  The step the right-hand side takes there then
+fails CVODES's error test or cuts its order: that, not the stop, is what the grid
+costs (on a toy oscillator with 200 intervals, ``bench/bench_flight_cost.py``: 176
+steps with no change, 263 with a stop but the same right-hand side, 956 with a jump of
+1e-6 in it at every interval, and 2200 if CVODES were re-initialised at each one).
+The verification's cases fly the same law on several plants; :func:`simulate_flights`
+integrates them together, one state per plant stacked in one CVODES run, which shares
+the stops and the calls.
 
 Tried and not kept: feeding the reference and the gains to the right-hand side as
 tables (casadi's parametric linear interpolants in an ``MX`` function), so that CVODES
-would not restart at the samples.  The kinks at the samples still cut its order and
+would not stop at the samples.  The kinks at the samples still cut its order and
 its steps (1316 steps against 1729 for the schema's straight plan, at rtol 1e-8), and
 each call cost more, so a flight took as long (19.9 against 19.4 ms).
 
@@ -124,8 +130,8 @@ def _run_function(
     per-interval inputs ``U`` (one column per interval ``k``: ``(t_k, h_k, x_k[13],
     x_k1[13], u_k[m], u_k1[m], vec(K_k)[12 m])``, piecewise constant, which is
     casadi's ``u`` input of an integrator) and ``p = (max_controls[m], current_ned[3]
-    per plant)``; states at the grid times.  The integrator restarts at every grid
-    time (the gain and the interpolation kink there) without leaving compiled code."""
+    per plant)``; states at the grid times.  The integrator stops at every grid time
+    (the gain and the interpolation kink there) without leaving compiled code."""
     key = (tuple(_content_key(mo.vehicle, mo.actuators) for mo in models), times, rtol, atol)
     with CASADI_BUILD_LOCK:
         run = _RUNS.get(key)
@@ -209,7 +215,7 @@ def simulate_flights(
     """Fly ``controller`` on each of ``flights`` (the verification's cases).
 
     They are integrated together, as one CVODES run of the stacked states: the
-    integrator's cost is mostly its restarts at the grid times and its calls into the
+    integrator's cost is mostly its steps at the grid times and its calls into the
     right-hand side, and the flights share both (the four flights of the schema's
     straight plan on casadi's VM: 49 ms together against 69 ms one by one).
     CVODES controls the root-mean-square of the local error over all the states, so

@@ -490,9 +490,9 @@ def design_tracking(
     terminal = hold_cost(Phi_hold_z[0], Gamma_hold_z[0], Q_z * max_step_s, R_z * max_step_s)
     hold_z = riccati_sweep(Phi_hold_z, Gamma_hold_z, h_hold, Q_z, R_z, terminal)[0]
     # the gains wanted: at the samples only (the gain designed for the step that starts
-    # there): a client's integrator restarts at every sample and every gain time, and
-    # gain times between the samples doubled the closed loop's restarts for 1e-7 m of
-    # accuracy (bench/bench_tracking.py, part 3)
+    # there): a client's integrator stops (or restarts) at every sample and every gain
+    # time, and gain times between the samples doubled the closed loop's stops for
+    # 1e-7 m of accuracy (bench/bench_tracking.py, part 3)
     # (``gains_at_samples=False`` keeps every design point a candidate, for comparison)
     wanted = np.searchsorted(grid, t) if gains_at_samples else everything
     wanted_gains = np.empty((len(wanted), m, ERROR_SIZE))
