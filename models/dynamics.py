@@ -314,19 +314,62 @@ _INTEGRATORS: OrderedDict[tuple[object, ...], SerialIntegrator] = OrderedDict()
 _INTEGRATORS_LOCK = threading.Lock()  # the cache is shared by the threads of a process
 
 
+@dataclass(frozen=True)
+class GravityFeedforward:
+    """An input term ``gain @ k(t)`` added to the piecewise-polynomial controls of
+    :func:`simulate_piecewise_polynomial`: ``k(t) = R_ref(t)^T e3``, the direction of
+    gravity in the body frame of a reference that turns, on segment ``j``, as
+    ``R_ref = R_j exp(f(tau) [omega_j]x)`` (``tau = t' / T_j``, ``f`` the time scaling
+    with ascending coefficients ``scaling``).  Then ``k = exp(-f omega_j) k_j`` with
+    ``k_j = R_j^T e3`` (``start_directions``), by Rodrigues' formula.  A kinematic
+    plan's compensation of the restoring forces has this form
+    (:mod:`planning.restoring`): ``gain`` is ``(m, 3)``, in the actuators' units."""
+
+    gain: Array
+    start_directions: tuple[Array, ...]
+    rotations: tuple[Array, ...]
+    scaling: Array
+
+    def parameters(self, segment: int) -> Array:
+        """The integrator's parameters for ``segment``: ``vec(gain)`` (column-major),
+        ``k_j - b``, ``a_hat x k_j``, ``b = a_hat (a_hat . k_j)``, the angle
+        ``|omega_j|`` and the scaling's coefficients padded to six."""
+        k0 = np.asarray(self.start_directions[segment], dtype=float).reshape(3)
+        omega = np.asarray(self.rotations[segment], dtype=float).reshape(3)
+        angle = float(np.linalg.norm(omega))
+        axis = omega / angle if angle > 0.0 else np.array([0.0, 0.0, 1.0])
+        along = axis * float(axis @ k0)
+        f = np.zeros(GRAVITY_SCALING_TERMS)
+        f[: len(self.scaling)] = self.scaling
+        gain = np.asarray(self.gain, dtype=float)
+        return np.concatenate(
+            [gain.T.reshape(-1), k0 - along, np.cross(axis, k0), along, [angle], f]
+        )
+
+
+GRAVITY_SCALING_TERMS = 6  # a quintic time scaling at most
+
+
 def _segment_integrator(
-    model: DynamicsModel, degree: int, rtol: float, atol: float, points: int
+    model: DynamicsModel,
+    degree: int,
+    rtol: float,
+    atol: float,
+    points: int,
+    gravity: bool = False,
 ) -> SerialIntegrator:
     """CVODES over one segment in normalised time ``tau = t' / T`` (``t'`` the local
     time, s), outputs at ``tau = 1/points, ..., 1``: ``dx/dtau = T f(x, C p(T tau), c)``
-    with ``p(t') = (1, t', ..., t'^degree)``, parameters ``(T, vec(C), c)``.
+    with ``p(t') = (1, t', ..., t'^degree)``, parameters ``(T, vec(C), c)``; with
+    ``gravity`` the controls add ``M k(tau)`` of :class:`GravityFeedforward`, its
+    parameters after those.
 
     Adams with functional iteration (the dynamics are not stiff); the normalised time
     makes one integrator serve every segment of every duration, so it is built once
     per dynamics function, degree and tolerances (about 2 ms) and cached."""
-    key = (_content_key(model.vehicle, model.actuators), degree, rtol, atol, points)
+    key = (_content_key(model.vehicle, model.actuators), degree, rtol, atol, points, gravity)
     with CASADI_BUILD_LOCK:
-        return _build_segment_integrator(model, key, degree, rtol, atol, points)
+        return _build_segment_integrator(model, key, degree, rtol, atol, points, gravity)
 
 
 def _build_segment_integrator(
@@ -336,6 +379,7 @@ def _build_segment_integrator(
     rtol: float,
     atol: float,
     points: int,
+    gravity: bool,
 ) -> SerialIntegrator:
     with _INTEGRATORS_LOCK:
         integrator = _INTEGRATORS.get(key)
@@ -350,8 +394,19 @@ def _build_segment_integrator(
     current = ca.SX.sym("current", 3)
     local = duration * tau
     powers = ca.vertcat(*[local**k for k in range(degree + 1)])
-    ode = duration * model.function(x, coefficients @ powers, current)
-    dae = {"x": x, "t": tau, "p": ca.vertcat(duration, ca.vec(coefficients), current), "ode": ode}
+    sigma = coefficients @ powers
+    parameters = [duration, ca.vec(coefficients), current]
+    if gravity:
+        gain = ca.SX.sym("M", m, 3)
+        across, normal, along = ca.SX.sym("k_across", 3), ca.SX.sym("n", 3), ca.SX.sym("b", 3)
+        angle = ca.SX.sym("angle")
+        f = ca.SX.sym("f", GRAVITY_SCALING_TERMS)
+        turned = angle * ca.dot(f, ca.vertcat(*[tau**k for k in range(GRAVITY_SCALING_TERMS)]))
+        k = across * ca.cos(turned) - normal * ca.sin(turned) + along
+        sigma = sigma + gain @ k
+        parameters += [ca.vec(gain), across, normal, along, angle, f]
+    ode = duration * model.function(x, sigma, current)
+    dae = {"x": x, "t": tau, "p": ca.vertcat(*parameters), "ode": ode}
     options = {
         "abstol": atol,
         "reltol": rtol,
@@ -378,11 +433,13 @@ def simulate_piecewise_polynomial(
     rtol: float = 1e-10,
     atol: float = 1e-10,
     points_per_segment: int = POINTS_PER_SEGMENT,
+    gravity: GravityFeedforward | None = None,
 ) -> SimulationResult:
     """Integrate the dynamics from ``x0`` under piecewise-polynomial controls: on
     ``[breakpoints[k], breakpoints[k+1]]`` (s) control ``a`` (in its actuator's units) is
     ``sum_j coefficients[k][a, j] (t - breakpoints[k])^j`` (the form of
-    ``planning.controls.PiecewisePolynomial``), with a constant current ``current_ned``
+    ``planning.controls.PiecewisePolynomial``), plus ``gravity``'s term where given
+    (one set of its parameters per segment), with a constant current ``current_ned``
     (m/s, NED).
 
     CVODES (sundials, as casadi ships it) integrates each segment in compiled code, about
@@ -402,9 +459,14 @@ def simulate_piecewise_polynomial(
         if T <= 0.0:
             continue
         grid = breaks[k] + T * np.arange(1, points_per_segment + 1) / points_per_segment
-        integrator = _segment_integrator(model, C.shape[1] - 1, rtol, atol, points_per_segment)
+        integrator = _segment_integrator(
+            model, C.shape[1] - 1, rtol, atol, points_per_segment, gravity is not None
+        )
+        p = np.concatenate([[T], C.T.reshape(-1), c])
+        if gravity is not None:
+            p = np.concatenate([p, gravity.parameters(k)])
         try:
-            out = integrator(x0=x, p=np.concatenate([[T], C.T.reshape(-1), c]))["xf"]
+            out = integrator(x0=x, p=p)["xf"]
         except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)
             # casadi's message is a stack of source locations; keep the sundials flag
             flag = re.search(r'CVode returned "([^"]+)"', str(error))

@@ -72,6 +72,7 @@ from planning.controls import (
     segment_control_coefficients,
     segment_control_factors_batch,
 )
+from planning.restoring import compensation, gravity_feedforward, needs_compensation
 from planning.search import Candidate, compose, family_sequences, solve_sequences
 from planning.timescaling import PROFILES, Profile, minimum_durations, peak_rate
 from tracking import (
@@ -91,6 +92,9 @@ _MAX_SAMPLES = 200_000
 # CVODES tolerance of the open-loop replay (relative and absolute): information only,
 # so a cheap one (at 1e-10 a 10 km transect ends 1.4e-5 m off, at 1e-12 1e-9 m)
 SCREEN_RTOL = 1e-9
+# the restoring acceleration's part (relative) that the feedforward may leave unbalanced
+# before the plan says so: above rounding, far below a part that matters
+UNBALANCED_RESTORING = 1e-9
 
 
 # --- inputs ---------------------------------------------------------------------
@@ -366,22 +370,33 @@ def _poses_at(segments: Sequence[PlanSegment], g_start: Array, t: Array) -> tupl
 
 
 def _sample(
+    plant: Plant,
     segments: Sequence[PlanSegment],
     g_start: Array,
     controls: PiecewisePolynomial,
     dt_s: float,
-) -> Trajectory:
+) -> tuple[Trajectory, float]:
+    """The reference at the sample times, and the largest restoring acceleration its
+    feedforward leaves over the largest there is (0 without restoring forces).  The
+    feedforward is the segments' polynomial controls plus, for a vehicle with restoring
+    forces, their compensation at the planned attitude (:mod:`planning.restoring`)."""
     total = segment_duration(segments)
     breaks = [s.t_start_s for s in segments] + [total]
     t = sample_times(total, dt_s, breaks)
     poses, velocity = _poses_at(segments, g_start, t)
-    return Trajectory(
+    u = np.atleast_2d(controls(t)).reshape(t.size, controls.size)
+    left = 0.0
+    if needs_compensation(plant.vehicle, plant.actuators):
+        extra, left = compensation(plant.model_vehicle, plant.actuators, poses[:, :3, :3])
+        u = u + extra
+    samples = Trajectory(
         t_s=t,
         position=poses[:, :3, 3].copy(),
         quaternion=rotation_to_quaternion(poses[:, :3, :3]),
         velocity=velocity,
-        controls=np.atleast_2d(controls(t)).reshape(t.size, controls.size),
+        controls=u,
     )
+    return samples, left
 
 
 def _open_loop_replay(
@@ -394,7 +409,19 @@ def _open_loop_replay(
     """The open-loop controls simulated on the full dynamics (CVODES at the screening
     tolerance, ``POINTS_PER_SEGMENT`` points a segment), compared with the planned
     positions there: information only (an exact plan that is open-loop unstable drifts
-    off without feedback, which says nothing about the plan)."""
+    off without feedback, which says nothing about the plan).  The controls are the
+    samples' feedforward without its sampling: the segments' polynomials, plus the
+    restoring forces' compensation at the planned attitude where the vehicle has
+    them."""
+    gravity = None
+    if needs_compensation(plant.vehicle, plant.actuators) and segments:
+        gravity = gravity_feedforward(
+            plant.model_vehicle,
+            plant.actuators,
+            start,
+            [s.extent * s.field for s in segments],
+            segments[0].profile,
+        )
     sim = simulate_piecewise_polynomial(
         plant.dynamics,
         rest_state(start[:3, 3], rotation_to_quaternion(start[:3, :3])),
@@ -403,6 +430,7 @@ def _open_loop_replay(
         current_ned=plant.current_ned,
         rtol=SCREEN_RTOL,
         atol=SCREEN_RTOL,
+        gravity=gravity,
     )
     return compare_with_plan(sim, _poses_at(segments, start, sim.t_s)[0][:, :3, 3], goal)
 
@@ -462,7 +490,7 @@ def assemble_plan(
         dt = max(total / min(200, max_samples - 1), 1e-3)
     else:
         dt = max(float(sample_dt_s), total / max(max_samples - 1, 1))
-    samples = _sample(segments, start, controls, dt)
+    samples, unbalanced = _sample(plant, segments, start, controls, dt)
     reached = se3_compose(start, compose(X)) if len(X) else start
     composition = se3_distance(reached, goal)
     timings["assembly"] = time.perf_counter() - t0
@@ -510,6 +538,13 @@ def assemble_plan(
             )
         elif status == "planned":
             reason += f"; {tracked.reason}"
+        if unbalanced > UNBALANCED_RESTORING:
+            # the restoring forces along the motions have a part no input reaches: the
+            # motions are then not exact on the full dynamics, whatever the feedback does
+            reason += (
+                f"; the restoring forces (C_G not at C_B) have a part the inputs cannot "
+                f"balance along the motions, up to {100 * unbalanced:.3g} % of their largest"
+            )
     elif verify:
         verification = Verification(
             composition[0], composition[1], 0.0, 0.0, True, "empty plan", samples.states

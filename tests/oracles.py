@@ -131,6 +131,7 @@ def fly_closed_loop(
     drift_ned: Array | None = None,
     settle_s: float = 2.0,
     rtol: float = 1e-10,
+    restoring: tuple[float, float, Array, Array] | None = None,
 ) -> tuple[Array, Array]:
     """Fly a :class:`tracking.lqr.TrackingController` on Kirchhoff's equations with drag
     (pose as ``(R, b)``, ``R' = R hat(Omega)``, ``b' = R nu + c``), independent of
@@ -140,7 +141,9 @@ def fly_closed_loop(
     log(R_r^T R), xi - xi_r]``), DOP853 restarted at every sample and gain time (the law
     kinks or jumps there).  After the reference's end it is the last pose at rest in the
     water, drifting with ``drift_ned`` (the current the plan was made in; the flight's
-    own current is ``current_ned``).  Returns the final pose (4x4) and body velocity."""
+    own current is ``current_ned``).  ``restoring = (W, B, r_G, r_B)`` adds gravity and
+    buoyancy as Fossen writes them (:func:`fossen_restoring`, in the roll and pitch of
+    ``R``).  Returns the final pose (4x4) and body velocity."""
     from scipy.integrate import solve_ivp
 
     from models.se3 import se3_from_parts
@@ -169,6 +172,9 @@ def fly_closed_loop(
         mom = G @ xi
         P, Pi = mom[:3], mom[3:]
         wrench = -drag * xi * np.abs(xi) + forcing @ u
+        if restoring is not None:
+            roll, pitch = np.arctan2(R[2, 1], R[2, 2]), -np.arcsin(np.clip(R[2, 0], -1.0, 1.0))
+            wrench = wrench + fossen_restoring(*restoring, roll, pitch)
         rate = np.concatenate([_cross(P, om), _cross(Pi, om) + _cross(P, nu)]) + wrench
         return np.concatenate([R @ nu + c, (R @ _hat(om)).ravel(), G_inv @ rate])
 

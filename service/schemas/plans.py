@@ -82,7 +82,9 @@ class SegmentOut(StrictModel):
     t_start_s: float
     profile: Profile
     coefficients: list[list[float]] = Field(
-        description="per input: ascending powers of (t - t_start_s), actuator units"
+        description="per input: ascending powers of (t - t_start_s), actuator units; the "
+        "paper's controls, without the restoring forces' compensation that samples.controls "
+        "add for a vehicle with C_G not at C_B"
     )
     family_index: int
     family_kind: Literal["subspace", "ray", "cone"]
@@ -99,7 +101,11 @@ class SamplesOut(StrictModel):
     position: list[Vector3]
     quaternion: list[list[float]] = Field(description="(w, x, y, z), body to NED")
     velocity: list[Vector6] = Field(description="body velocity (m/s, rad/s)")
-    controls: list[list[float]] = Field(description="one value per input (actuator units)")
+    controls: list[list[float]] = Field(
+        description="the feedforward, one value per input (actuator units): the segments' "
+        "polynomial controls plus, for a vehicle with restoring forces (C_G not at C_B), "
+        "the controls that balance them at the planned attitude"
+    )
 
 
 class VerificationOut(StrictModel):
