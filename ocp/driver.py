@@ -21,7 +21,13 @@ from ocp.problem import RefinementProblem
 from ocp.sampling import dense_trajectory, grid_trajectory
 from ocp.solution import RefinementResult, RefinementStatus, classify_status
 from ocp.verification import quaternion_norm_error, resimulate
-from tracking import TrackingController, TrackingVerification, design_tracking, verify_tracking
+from tracking import (
+    TrackingController,
+    TrackingDesignError,
+    TrackingVerification,
+    design_tracking,
+    verify_tracking,
+)
 
 RESIMULATION_NOTE_M = 0.1  # above this final miss, the result says why it may happen
 
@@ -128,9 +134,13 @@ def refine(
         notes.append("the solver returned non-finite values; no re-simulation")
     controller, tracked = None, None
     if options.verify and options.track and finite and status != "infeasible":
-        controller, tracked = track_refinement(problem, dense, options)
-        if not tracked.flown:
-            notes.append(f"tracking: {tracked.reason}")
+        try:
+            controller, tracked = track_refinement(problem, dense, options)
+        except TrackingDesignError as error:
+            notes.append(f"tracking: no feedback could be designed: {error.reason}")
+        else:
+            if not tracked.flown:
+                notes.append(f"tracking: {tracked.reason}")
     q_error = quaternion_norm_error(point) if finite else float("nan")
     return RefinementResult(
         status=status,

@@ -77,6 +77,7 @@ from planning.search import Candidate, compose, family_sequences, solve_sequence
 from planning.timescaling import PROFILES, Profile, minimum_durations, peak_rate
 from tracking import (
     TrackingController,
+    TrackingDesignError,
     TrackingOptions,
     TrackingVerification,
     design_tracking,
@@ -514,29 +515,40 @@ def assemble_plan(
         # gains are designed on and the closed loop must fly; the plant's current is
         # one of the disturbance cases
         still = plant.with_current(np.zeros(3)) if plant.has_current else plant
-        controller = design_tracking(still, samples, options.weights)
+        design_failure = ""
+        try:
+            controller = design_tracking(still, samples, options.weights)
+        except TrackingDesignError as error:
+            design_failure = error.reason
         t2 = time.perf_counter()
-        tracked = verify_tracking(
-            still,
-            controller,
-            goal,
-            options.verification,
-            unexpected_current_ned=plant.current_ned,
-        )
-        tracked.timings_s["design"] = t2 - t1
+        if controller is not None:
+            tracked = verify_tracking(
+                still,
+                controller,
+                goal,
+                options.verification,
+                unexpected_current_ned=plant.current_ned,
+            )
+            tracked.timings_s["design"] = t2 - t1
         timings["tracking"] = time.perf_counter() - t1
         # the open-loop replay stays as information (screening accuracy): it tells how
         # far the feedforward alone gets, not whether the plan can be flown
         t3 = time.perf_counter()
         verification = _open_loop_replay(plant, segments, start, goal, controls)
         timings["verification"] = time.perf_counter() - t3
-        if status == "planned" and not tracked.flown:
+        if status == "planned" and tracked is None:
+            status = "unflyable"
+            reason = (
+                "the kinematic motions reach the goal exactly, but no tracking feedback "
+                f"could be designed for them: {design_failure}"
+            )
+        elif status == "planned" and tracked is not None and not tracked.flown:
             status = "unflyable"
             reason = (
                 "the kinematic motions reach the goal exactly, but the tracking feedback "
                 f"cannot hold the vehicle on them: {tracked.reason}"
             )
-        elif status == "planned":
+        elif status == "planned" and tracked is not None:
             reason += f"; {tracked.reason}"
         if unbalanced > UNBALANCED_RESTORING:
             # the restoring forces along the motions have a part no input reaches: the

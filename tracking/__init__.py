@@ -9,7 +9,12 @@ Nothing here knows HTTP.  Planning and the OCP hand a :class:`models.trajectory.
 """
 
 from tracking.errors import ERROR_STATE_TEXT, LAW_TEXT, error_state
-from tracking.lqr import TrackingController, TrackingWeights, design_tracking
+from tracking.lqr import (
+    TrackingController,
+    TrackingDesignError,
+    TrackingWeights,
+    design_tracking,
+)
 from tracking.options import TrackingOptions
 from tracking.verification import (
     CaseResult,
@@ -24,6 +29,7 @@ __all__ = [
     "LAW_TEXT",
     "CaseResult",
     "TrackingController",
+    "TrackingDesignError",
     "TrackingOptions",
     "TrackingTolerance",
     "TrackingVerification",

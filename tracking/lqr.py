@@ -426,6 +426,17 @@ def riccati_sweep_numpy(
     return gains, P
 
 
+class TrackingDesignError(Exception):
+    """No gains could be computed along the reference: the design's linear algebra broke
+    down (a singular step of the sweep, a non-finite gain), which extreme models and
+    feedforwards can cause.  ``reason`` says where; the plan or refinement it was for
+    is then reported as not flyable, not as a failed request."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
 def design_tracking(
     plant: Plant,
     reference: Trajectory,
@@ -437,7 +448,34 @@ def design_tracking(
 ) -> TrackingController:
     """The time-varying LQR along ``reference`` for ``plant`` (its dynamics; the current
     does not enter the linearisation): designed on the grid of :func:`design_grid`,
-    returned at the gain times of :func:`compress_gains`."""
+    returned at the gain times of :func:`compress_gains`.
+
+    Raises :class:`TrackingDesignError` where the sweep breaks down numerically
+    (schemathesis found two: a vehicle of 7e8 kg with 1e8 N of weight, whose holding
+    step made ``I + G H`` singular, and C_G 1000 m from C_B, whose restoring controls
+    of 1e10 made the inputs' weights underflow and the sweep's ``S`` singular)."""
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            controller = _design(
+                plant, reference, weights, max_step_s, gain_change, gains_at_samples
+            )
+    except (np.linalg.LinAlgError, ZeroDivisionError, FloatingPointError) as error:
+        raise TrackingDesignError(
+            f"the Riccati sweep broke down ({type(error).__name__}: {error})"
+        ) from error
+    if not np.all(np.isfinite(controller.gains)):
+        raise TrackingDesignError("the Riccati sweep gave non-finite gains")
+    return controller
+
+
+def _design(
+    plant: Plant,
+    reference: Trajectory,
+    weights: TrackingWeights | None,
+    max_step_s: float,
+    gain_change: float,
+    gains_at_samples: bool,
+) -> TrackingController:
     w = weights or TrackingWeights()
     t = np.asarray(reference.t_s, dtype=float)
     m = plant.actuators.size

@@ -282,3 +282,105 @@ def test_repeated_plans_come_from_the_cache(client: TestClient) -> None:
     metrics = client.get("/metrics").text
     assert 'auvplan_solves_total{kind="plan",status="cached"} 1.0' in metrics
     assert 'auvplan_solves_total{kind="plan",status="planned"} 2.0' in metrics
+
+
+@pytest.mark.parametrize(
+    ("fluid", "breakdown"), [("ideal", "non-finite gains"), ("viscous", "LinAlgError")]
+)
+def test_a_plan_whose_gains_cannot_be_designed_is_unflyable_with_the_reason(
+    client: TestClient, fluid: str, breakdown: str
+) -> None:
+    # schemathesis (seed 53), its numbers as it sent them: C_G 1000 m from C_B and a
+    # metric spread over eleven decades; the inputs' Bryson weights underflow against
+    # the restoring controls and the Riccati sweep breaks down: non-finite gains (which
+    # the closed loop then reported as a CVODES failure), or a singular step (which was
+    # a 422 "solve failed").  Either is an answer about the plan, 422 unflyable with the
+    # reason, not a failed solve
+    body = {
+        "vehicle": {
+            "name": "extreme",
+            "mass_kg": 2.00001,
+            "buoyancy_n": 5.960464477539063e-08,
+            "cg_m": [-1.401298464324817e-45, -999.9999999999999, -993.8255874865764],
+            "cb_m": [-224.34495841571845, 721.2815272026191, 167.92888261575695],
+            "metric": [
+                408413727.82018465,
+                771670392.6591933,
+                902769530.2026122,
+                0.0010000000000000002,
+                709373509.8817818,
+                477467521.01964587,
+            ],
+            "drag": [
+                979657872.5011467,
+                841831241.2536744,
+                343730735.5622124,
+                5.960464477539063e-08,
+                499654951.87040174,
+                694725250.444769,
+            ],
+        },
+        "actuators": {
+            "fields": [
+                [
+                    79450.99445372098,
+                    -76816.73148368008,
+                    -20241.31151743955,
+                    79266.64870459796,
+                    599286.9329147267,
+                    -171246.45283326937,
+                ],
+                [
+                    -1e-05,
+                    -1.9,
+                    53889.27459148737,
+                    -0.99999,
+                    181088.0689122707,
+                    -1.6449414362926962e-280,
+                ],
+                [
+                    -767901.3300936432,
+                    -954546.5623512946,
+                    -511838.39781450655,
+                    -994811.4379518928,
+                    -1.1143751465178689e-190,
+                    477473.305622197,
+                ],
+                [
+                    6.749531917879267e-200,
+                    1.1125369292536007e-308,
+                    2.2250738585072014e-308,
+                    2.2394481152368033e-300,
+                    382673.54540854925,
+                    644329.7109520815,
+                ],
+                [
+                    -848800.2627472597,
+                    -5.2911805884669976e-21,
+                    743655.2386330315,
+                    -3867.0022748810006,
+                    40631.63414942101,
+                    501393.14586187084,
+                ],
+                [
+                    -103685.83104507474,
+                    876476.0762878985,
+                    -316981.3846500346,
+                    860585.3982139879,
+                    2.225073858507203e-309,
+                    -1.401298464324817e-45,
+                ],
+            ]
+        },
+        "fluid": fluid,
+        "start": {"position": [0.0, 0.0, 10.0]},
+        "goal": {"position": [20.0, 0.0, 10.0]},
+        "limits": {"max_speed_mps": 1.0, "max_angular_rate_radps": 0.5},
+    }
+    r = client.post("/v1/plans", json=body)
+    assert r.status_code == 422, r.text
+    problem = r.json()
+    assert problem["type"] == "/problems/unflyable-plan"
+    assert "no tracking feedback could be designed" in problem["detail"]
+    assert breakdown in problem["detail"]
+    assert problem["plan"]["tracking"] is None
