@@ -451,9 +451,9 @@ def design_tracking(
     returned at the gain times of :func:`compress_gains`.
 
     Raises :class:`TrackingDesignError` where the sweep breaks down numerically
-    (schemathesis found two: a vehicle of 7e8 kg with 1e8 N of weight, whose holding
-    step made ``I + G H`` singular, and C_G 1000 m from C_B, whose restoring controls
-    of 1e10 made the inputs' weights underflow and the sweep's ``S`` singular)."""
+    (schemathesis found two vehicles whose metrics spread over eight to eleven decades:
+    the holding cost's ``I + G H`` was singular to working precision, or the compiled
+    sweep met a zero pivot in ``S``)."""
     try:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             controller = _design(
