@@ -451,7 +451,7 @@ def design_tracking(
     returned at the gain times of :func:`compress_gains`.
 
     Raises :class:`TrackingDesignError` where the sweep breaks down numerically
-    (schemathesis found two vehicles whose metrics spread over eight to eleven decades:
+    (schemathesis found two vehicles whose metrics spread over nine to twelve decades:
     the holding cost's ``I + G H`` was singular to working precision, or the compiled
     sweep met a zero pivot in ``S``)."""
     try:
