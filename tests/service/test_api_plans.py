@@ -290,7 +290,7 @@ def test_repeated_plans_come_from_the_cache(client: TestClient) -> None:
 def test_a_plan_whose_gains_cannot_be_designed_is_unflyable_with_the_reason(
     client: TestClient, fluid: str, breakdown: str
 ) -> None:
-    # schemathesis (seed 53), its numbers as it sent them: a metric spread over eleven
+    # schemathesis (seed 53), its numbers as it sent them: a metric spread over twelve
     # decades (0.001 to 9e8) and C_G 1000 m from C_B; the Riccati sweep breaks down:
     # non-finite gains (which the closed loop then reported as a CVODES failure), or a
     # step singular to working precision (which was a 422 "solve failed").  Either is an
