@@ -309,6 +309,9 @@ JobObserver = Callable[[Job, float], None]
 OutcomeJudge = Callable[[str, JSON], JSON | None]
 
 CANCELLED_ERROR: JSON = {"type": "/problems/cancelled", "detail": "cancelled by a client"}
+DOMAIN_ERROR = "/problems/domain-error"
+SOLVE_FAILED = "/problems/solve-failed"
+INTERNAL_ERROR = "/problems/internal-error"
 
 
 def time_limit_error(limit_s: float) -> JSON:
@@ -511,7 +514,13 @@ class JobBackend:
         payload.pop("reason", None)
         if trace:
             logger.error("job failed", extra={"job": job.id, "traceback": trace})
-        payload.setdefault("field", None)
+        # the problem type and field of the synchronous answer to the same failure
+        # (service.errors): a request the models refuse (``body.refine.trim_rpm``), or
+        # a solver that failed on it
+        from service.errors import domain_field
+
+        payload["field"] = domain_field(payload.get("field"))
+        payload.setdefault("type", DOMAIN_ERROR if outcome == "domain" else SOLVE_FAILED)
         self._finish(job.id, FAILED, error=payload, solve_s=solve_s)
 
     def _judge(self, kind: str, result: JSON) -> JSON | None:

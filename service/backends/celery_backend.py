@@ -42,6 +42,7 @@ from service.jobs import (
     CANCELLED,
     CANCELLED_ERROR,
     FAILED,
+    SOLVE_FAILED,
     Job,
     JobBackend,
     JobStore,
@@ -298,7 +299,11 @@ class CeleryBackend(JobBackend):
             self._finish(
                 job.id,
                 FAILED,
-                error={"detail": f"unreadable result: {envelope!r}"[:500], "field": None},
+                error={
+                    "type": SOLVE_FAILED,
+                    "detail": f"unreadable result: {envelope!r}"[:500],
+                    "field": None,
+                },
             )
             return
         run = int(envelope.get("run", 0))
@@ -319,7 +324,8 @@ class CeleryBackend(JobBackend):
             )
         else:
             detail = str((envelope.get("payload") or {}).get("detail", outcome))
-            self._finish(job.id, FAILED, error={"detail": detail, "field": None})
+            error = {"type": SOLVE_FAILED, "detail": detail, "field": None}
+            self._finish(job.id, FAILED, error=error)
 
     def _record_failure(self, job: Job, exc: Any) -> None:
         """The task raised past its envelope: the hard time limit, or a worker's fault.
@@ -338,4 +344,4 @@ class CeleryBackend(JobBackend):
             self._finish(job.id, FAILED, error=error)
             return
         detail = f"the worker failed on this job ({exc_type or 'error'}: {message})"[:2000]
-        self._finish(job.id, FAILED, error={"detail": detail, "field": None})
+        self._finish(job.id, FAILED, error={"type": SOLVE_FAILED, "detail": detail, "field": None})

@@ -22,7 +22,15 @@ from collections.abc import Mapping
 from typing import Any
 
 from service.cpu_budget import CPU_LIMIT_EXIT_CODE
-from service.jobs import FAILED, RUNNING, Job, JobBackend, JobStore, time_limit_error
+from service.jobs import (
+    FAILED,
+    INTERNAL_ERROR,
+    RUNNING,
+    Job,
+    JobBackend,
+    JobStore,
+    time_limit_error,
+)
 from service.solver_processes import PROGRESS, Slot
 
 logger = logging.getLogger("service.jobs")
@@ -121,7 +129,8 @@ class EmbeddedBackend(JobBackend):
                 if self._stopping.is_set():
                     return
                 logger.exception("dispatcher failed", extra={"job": job_id})
-                self._finish(job_id, FAILED, error={"detail": f"internal error: {exc}"})
+                error = {"type": INTERNAL_ERROR, "detail": f"internal error: {exc}", "field": None}
+                self._finish(job_id, FAILED, error=error)
                 slot.restart()
             finally:
                 with self._lock:

@@ -164,3 +164,27 @@ def test_list_of_jobs(finished: Any) -> None:
     done = client.get("/v1/refinements", params={"state": "succeeded", "limit": 1}).json()
     assert len(done) == 1 and done[0]["state"] == "succeeded"
     assert client.get("/v1/refinements", params={"state": "lost"}).status_code == 422
+
+
+def test_a_request_the_models_refuse_in_the_job_fails_it_as_a_domain_error(
+    client: TestClient,
+) -> None:
+    # the fins of the physical REMUS cannot hold its buoyancy on a level run at 600 rpm:
+    # found only in the job (the trim is solved there); the job's error is the problem
+    # the synchronous path answers, type and field included (it had neither a type nor
+    # the body's prefix)
+    body = {
+        "vehicle": "remus100",
+        "actuators": {"preset": "remus100-fins"},
+        "start": {"position": [0.0, 0.0, 10.0], "euler_deg": [0, 0, 0]},
+        "goal": {"position": [0.0, 30.0, 10.0], "euler_deg": [0, 0, 180]},
+        "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 1.0},
+        "refine": {"intervals": 10, "horizon_s": 40.0, "trim_rpm": 600, "warm_start": "none"},
+    }
+    r = client.post("/v1/refinements", json=body, params={"wait": 50})
+    assert r.status_code == 202, r.text
+    job = wait_for(client, r.headers["location"])
+    assert job["state"] == "failed"
+    assert job["error"]["type"] == "/problems/domain-error", job["error"]
+    assert job["error"]["field"] == "body.refine.trim_rpm"
+    assert "buoyancy" in job["error"]["detail"]

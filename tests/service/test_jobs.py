@@ -80,7 +80,8 @@ def test_domain_errors_and_crashes_fail_the_job_with_the_reason(store: JobStore)
         assert wait_until(manager, bad.id) == FAILED
         job = manager.get(bad.id)
         assert job is not None and job.error is not None
-        assert job.error["field"] == "horizon_s" and "not reachable" in job.error["detail"]
+        assert job.error["field"] == "body.horizon_s" and "not reachable" in job.error["detail"]
+        assert job.error["type"] == "/problems/domain-error"
 
         crashed = manager.submit("crash", {})
         assert wait_until(manager, crashed.id) == FAILED

@@ -139,8 +139,18 @@ def test_domain_errors_and_crashes_fail_the_job_with_the_reason(
     bad = backend.submit("domain_failure", {})
     failed = wait_state(backend, bad.id, DONE)
     assert failed.state == FAILED and failed.error is not None
-    assert failed.error["field"] == "horizon_s" and "not reachable" in failed.error["detail"]
+    # the problem a synchronous answer would be: its type, the field in the body
+    assert failed.error["type"] == "/problems/domain-error"
+    assert failed.error["field"] == "body.horizon_s"
+    assert "not reachable" in failed.error["detail"]
     assert failed.attempts == 1  # a domain error is an answer: never run again
+
+    # a task that raises (a library bug): failed as a solve that failed, with the reason
+    tripped = wait_state(backend, backend.submit("raises", {}).id, DONE)
+    assert tripped.state == FAILED and tripped.error is not None
+    assert tripped.error["type"] == "/problems/solve-failed"
+    assert "tripped over its own feet" in tripped.error["detail"]
+    assert "Traceback" not in tripped.error["detail"]
 
     # a task that kills its process: run again once (max_attempts 2), then failed
     crashed = backend.submit("crash", {})
