@@ -11,7 +11,7 @@ the level run, which picks the nearest solution.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,14 +23,29 @@ from models.se3 import euler_zyx_to_rotation, quaternion_to_rotation, rotation_t
 Array = NDArray[np.float64]
 
 
+# the equations of a trim, in the order of its residuals: the body-velocity rates
+# (surge, sway, heave in m/s^2; roll, pitch, yaw in rad/s^2) and, for a level run, the
+# climb rate (m/s)
+TRIM_EQUATIONS = ("surge", "sway", "heave", "roll", "pitch", "yaw", "climb")
+TRIM_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2", "rad/s^2", "rad/s^2", "m/s")
+
+
 @dataclass(frozen=True)
 class Trim:
     """A straight-run trim: ``state`` (13, heading north at the origin), ``controls``
-    (SI), and ``residual`` (the largest velocity rate left, m/s^2 or rad/s^2)."""
+    (SI), ``residual`` (the largest velocity rate left, m/s^2 or rad/s^2) and
+    ``residuals`` (each equation's, in the order of :data:`TRIM_EQUATIONS`)."""
 
     state: Array
     controls: Array
     residual: float
+    residuals: Array = field(default_factory=lambda: np.zeros(0))
+
+    def unbalanced(self, tolerance: float = 1e-8) -> list[str]:
+        """The equations left above ``tolerance``, largest first (``"sway"``)."""
+        left = np.abs(self.residuals)
+        order = np.argsort(-left)
+        return [TRIM_EQUATIONS[i] for i in order if left[i] > tolerance]
 
 
 def straight_run_trim(model: DynamicsModel, propeller_rad_s: float, *, level: bool = True) -> Trim:
@@ -61,7 +76,8 @@ def straight_run_trim(model: DynamicsModel, propeller_rad_s: float, *, level: bo
     start[0] = speed
     sol = least_squares(residual, start, xtol=1e-14, ftol=1e-14, gtol=1e-14)
     x, sigma = unpack(sol.x)
-    return Trim(x, sigma, float(np.max(np.abs(residual(sol.x)))))
+    left = np.asarray(residual(sol.x), dtype=float)
+    return Trim(x, sigma, float(np.max(np.abs(left))), left)
 
 
 def steady_turn(
@@ -96,7 +112,8 @@ def steady_turn(
     z0 = np.r_[base.state[7:10], roll0, pitch0, rate0, base.controls[-1]]
     sol = least_squares(residual, z0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
     x, sigma = unpack(sol.x)
-    return Trim(x, sigma, float(np.max(np.abs(residual(sol.x))))), float(sol.x[5])
+    left = np.asarray(residual(sol.x), dtype=float)
+    return Trim(x, sigma, float(np.max(np.abs(left))), left), float(sol.x[5])
 
 
 def turned(trim: Trim, position_m: Array, heading_rad: float) -> Array:

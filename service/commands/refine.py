@@ -22,7 +22,7 @@ from models.physical_actuators import RPM_PER_RAD_S, PhysicalActuatorSet
 from models.plant import Plant
 from models.se3 import rotation_to_quaternion, se3_distance
 from models.trajectory import Trajectory
-from models.trim import straight_run_trim, turned
+from models.trim import TRIM_EQUATIONS, TRIM_UNITS, Trim, straight_run_trim, turned
 from models.vehicle import ModelError
 from ocp.driver import refine, refine_from_both
 from ocp.guess import nominal_commands
@@ -217,6 +217,31 @@ def refinement_problem(request: RefineRequest) -> RefinementSetup:
     return RefinementSetup(problem, options, warm, warm_note)
 
 
+def _no_trim_reason(trim: Trim, rpm: float) -> str:
+    """Why there is no level straight run at ``rpm``, from the equations the trim leaves
+    unbalanced.  Sideways (sway, yaw): nothing balances the side force and yaw moment,
+    as without a rudder: the propeller's torque rolls the vehicle, its net buoyancy
+    then pushes it sideways, and the sideslip that would hold that force turns it
+    (``remus100-no-rudder`` from about 1200 rpm, rolled 3.5 deg and more: sway
+    8.6e-3 m/s^2 left at 1444 rpm; below that its fins cannot hold the buoyancy).
+    Otherwise the fins cannot hold the buoyancy at that speed (their lift grows with
+    the square of the speed: ``remus100-fins`` at 600 rpm)."""
+    left = trim.unbalanced()
+    sideways = bool(left) and left[0] in ("sway", "yaw")
+    why = (
+        "nothing balances the side force and yaw moment (the propeller's torque rolls "
+        "the vehicle and its net buoyancy pushes it sideways; a straight run needs a rudder)"
+        if sideways
+        else "the fins cannot hold the buoyancy at that speed"
+    )
+    named = ", ".join(
+        f"{name} {trim.residuals[k]:.2g} {TRIM_UNITS[k]}"
+        for name in left[:3]
+        for k in [TRIM_EQUATIONS.index(name)]
+    )
+    return f"no level straight run at {rpm:g} rpm: {why} (left unbalanced: {named})"
+
+
 def _trim_ends(
     request: RefineRequest, plant: Plant, g_start: Array, g_goal: Array
 ) -> tuple[Array, Array]:
@@ -233,11 +258,7 @@ def _trim_ends(
     assert spec.trim_rpm is not None
     trim = straight_run_trim(plant.dynamics, spec.trim_rpm / RPM_PER_RAD_S)
     if not trim.residual < 1e-8:
-        raise DomainError(
-            "refine.trim_rpm",
-            f"no level straight run at {spec.trim_rpm:g} rpm (trim residual "
-            f"{trim.residual:.2g}: the fins cannot hold the buoyancy at that speed)",
-        )
+        raise DomainError("refine.trim_rpm", _no_trim_reason(trim, spec.trim_rpm))
     if float(np.linalg.norm(trim.state[7:10])) > request.limits.max_speed_mps:
         raise DomainError(
             "limits.max_speed_mps",

@@ -98,9 +98,22 @@ def test_refinement_from_trim_to_trim_reports_rpm_and_degrees() -> None:
     try:
         run_refine(RefineRequest.model_validate(body))
     except ValueError as exc:
-        assert "trim_rpm" in str(exc) and "buoyancy" in str(exc)
+        assert "trim_rpm" in str(exc) and "cannot hold the buoyancy" in str(exc)
+        assert "left unbalanced: surge" in str(exc)
     else:
         raise AssertionError("a 600 rpm trim should be refused")
+    # without a rudder no speed gives a straight run: rolled by the propeller's torque,
+    # the positively buoyant vehicle is pushed sideways, and nothing holds the sway
+    # force and yaw moment; the reason says that, not the buoyancy
+    body["actuators"] = {"preset": "remus100-no-rudder"}
+    body["refine"]["trim_rpm"] = 1444
+    try:
+        run_refine(RefineRequest.model_validate(body))
+    except ValueError as exc:
+        assert "trim_rpm" in str(exc) and "needs a rudder" in str(exc), str(exc)
+        assert "left unbalanced: sway" in str(exc) and "m/s^2" in str(exc)
+    else:
+        raise AssertionError("a straight run without a rudder should be refused")
 
 
 def test_physical_presets_are_listed(client: TestClient) -> None:
