@@ -20,7 +20,7 @@ from ocp.options import RefineOptions
 from ocp.problem import RefinementProblem
 from ocp.sampling import dense_trajectory, grid_trajectory
 from ocp.solution import RefinementResult, RefinementStatus, classify_status
-from ocp.verification import quaternion_norm_error, resimulate
+from ocp.verification import collocation_error, quaternion_norm_error, resimulate
 from tracking import (
     TrackingController,
     TrackingDesignError,
@@ -30,6 +30,12 @@ from tracking import (
 )
 
 RESIMULATION_NOTE_M = 0.1  # above this final miss, the result says why it may happen
+# a closed loop that misses is explained by the collocation's own error over one
+# interval when that is above this share of the goal tolerance: the feedback holds the
+# collocation polynomials, and has to absorb what they are off the dynamics (the
+# schema's refinement at 8 intervals is 1.5 cm off over one and still arrives within
+# 1.8 mm; the fuzzed roll swings at 0.45 m did not)
+COLLOCATION_NOTE_SHARE = 0.1
 
 
 def refine(
@@ -132,6 +138,9 @@ def refine(
             )
     elif not finite:
         notes.append("the solver returned non-finite values; no re-simulation")
+    local = None
+    if options.verify and finite and status != "infeasible":
+        local = collocation_error(problem, point)
     controller, tracked = None, None
     if options.verify and options.track and finite and status != "infeasible":
         try:
@@ -141,6 +150,18 @@ def refine(
         else:
             if not tracked.flown:
                 notes.append(f"tracking: {tracked.reason}")
+        allowed = COLLOCATION_NOTE_SHARE * options.tracking.verification.tolerance.position_m
+        missed = tracked is None or not tracked.flown
+        if missed and local is not None and local.position_m > allowed:  # NaN: not known
+            notes.append(
+                f"the collocation's own error over one interval reaches "
+                f"{local.position_m:.3g} m (interval {local.interval} of "
+                f"{len(point.controls)}, from {local.at_s:.3g} s) and "
+                f"{np.degrees(local.attitude_rad):.3g} deg (the full dynamics integrated "
+                "from each interval's start state with its controls): the grid is too "
+                "coarse for this motion (the reference the feedback holds is off the dynamics "
+                "by that much); more intervals resolve it"
+            )
     q_error = quaternion_norm_error(point) if finite else float("nan")
     return RefinementResult(
         status=status,
@@ -158,6 +179,7 @@ def refine(
         dense=dense,
         verification=verification,
         max_quaternion_norm_error=q_error,
+        collocation_error=local,
         warm_started=warm_start is not None,
         intervals=options.intervals,
         degree=options.degree,

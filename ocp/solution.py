@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from models.trajectory import Trajectory, Verification
+from ocp.verification import CollocationError
 from tracking import TrackingController, TrackingVerification
 
 Array = NDArray[np.float64]
@@ -118,6 +119,9 @@ class RefinementResult:
         the simulator; ``None`` if the solver returned no usable point.
     max_quaternion_norm_error : float
         ``max | |q| - 1 |`` over grid and collocation points.
+    collocation_error : CollocationError or None
+        The collocation's error over one interval, the largest
+        (:func:`ocp.verification.collocation_error`); ``None`` without verification.
     warm_started : bool
     tracking : TrackingController or None
         The feedback along ``dense`` (the reference), when the options ask for it.
@@ -147,6 +151,7 @@ class RefinementResult:
     notes: tuple[str, ...] = field(default_factory=tuple)
     tracking: TrackingController | None = None
     tracking_verification: TrackingVerification | None = None
+    collocation_error: CollocationError | None = None
 
     @property
     def success(self) -> bool:

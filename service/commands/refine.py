@@ -29,6 +29,7 @@ from ocp.guess import nominal_commands
 from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
+from ocp.verification import CollocationError
 from service.adapter import (
     DomainError,
     check_refine_options,
@@ -39,7 +40,12 @@ from service.adapter import (
 )
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.commands.plan import samples_out, verification_out
-from service.schemas.refinements import CommandsOut, RefineRequest, RefineResponse
+from service.schemas.refinements import (
+    CollocationErrorOut,
+    CommandsOut,
+    RefineRequest,
+    RefineResponse,
+)
 from service.tracking_io import tracking_options, tracking_out
 
 Array = NDArray[np.float64]
@@ -327,9 +333,25 @@ def refine_response(
         tracking=tracking_out(controller, include_gains, units),
         verification=verification_out(v, result.tracking_verification, result.tracking),
         max_quaternion_norm_error=_finite(result.max_quaternion_norm_error),
+        collocation_error=collocation_error_out(result.collocation_error),
         commands=commands_out(result, actuators),
         notes=list(result.notes),
         elapsed_s=elapsed_s,
+    )
+
+
+def collocation_error_out(local: CollocationError | None) -> CollocationErrorOut | None:
+    if local is None:
+        return None
+
+    def number(value: float) -> float | None:
+        return float(value) if np.isfinite(value) else None
+
+    return CollocationErrorOut(
+        position_m=number(local.position_m),
+        attitude_rad=number(local.attitude_rad),
+        interval=local.interval,
+        at_s=local.at_s,
     )
 
 

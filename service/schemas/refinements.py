@@ -162,6 +162,19 @@ class CommandsOut(StrictModel):
     effective: list[list[float]]
 
 
+class CollocationErrorOut(StrictModel):
+    """The collocation's own error over one interval: the full dynamics integrated from
+    the collocated state at the interval's start with its controls, against the
+    collocated state at its end; the largest over the intervals.  Nothing compounds
+    (each interval starts on the collocation), so this is how well the grid resolves
+    the motion; the feedback holds the collocated trajectory and cannot remove it."""
+
+    position_m: float | None = Field(description="largest position error (m); null: not computed")
+    attitude_rad: float | None = Field(description="largest attitude error (rad)")
+    interval: int = Field(description="the interval of the largest position error (0-based)")
+    at_s: float = Field(description="its start time (s)")
+
+
 class RefineResponse(StrictModel):
     """What the refinement produced (see ``ocp.solution.RefinementResult``)."""
 
@@ -199,6 +212,11 @@ class RefineResponse(StrictModel):
         "simulation of the piecewise-constant controls against the goal"
     )
     max_quaternion_norm_error: float
+    collocation_error: CollocationErrorOut | None = Field(
+        None,
+        description="the collocation's error over one interval (null when the solve has no "
+        "point to check)",
+    )
     commands: CommandsOut | None = Field(
         None, description="physical actuators: the grid's commands in rpm and degrees"
     )
