@@ -64,7 +64,8 @@ def gains_csv(table: TrajectoryTable) -> str:
     then the 12 gains on the error state ``e = [R_r^T (p - p_r), log(R_r^T R), nu - nu_r,
     Omega - Omega_r]`` (header ``K_<error>_per_<unit>``: the input's unit per unit of that
     error).  The gain of a row holds from its ``t_s`` to the next row's.  Empty of rows
-    when the response has no gains (``include_gains`` false, or no plan)."""
+    when the response has no gains (the service asks for a plan's gains whatever its
+    ``include_gains``, and answers 409 for a refinement without them)."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     columns = [

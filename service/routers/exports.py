@@ -104,7 +104,8 @@ async def plan_controls_csv(
     responses=content(
         CSV,
         "t_s, input, unit and the 12 gains on the error state (input units per error unit); "
-        "a row's gain holds until the next row's t_s",
+        "a row's gain holds until the next row's t_s; the gains are made whatever "
+        "tracking.include_gains says",
     ),
 )
 async def plan_gains_csv(
@@ -115,6 +116,10 @@ async def plan_gains_csv(
     metrics: MetricsDep,
     cache: PlanCacheDep,
 ) -> Response:
+    # the file is the request for the gains: made with them whatever the body's
+    # tracking.include_gains says (false gave a file of headers only)
+    tracking = body.tracking.model_copy(update={"include_gains": True})
+    body = body.model_copy(update={"tracking": tracking})
     table = await _plan_table(body, http_request, solves, settings, metrics, cache)
     if isinstance(table, Response):
         return table

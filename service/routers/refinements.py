@@ -285,7 +285,17 @@ async def refinement_controls_csv(job_id: JobId, jobs: JobsDep) -> Response:
     },
 )
 async def refinement_gains_csv(job_id: JobId, jobs: JobsDep) -> Response:
-    table = await _finished_table(jobs, job_id)
+    job = await run_in_threadpool(_job, jobs, job_id)
+    table = await run_in_threadpool(_result_table, job)
+    if table.gains is None:
+        # a file of headers only would look like a law without feedback
+        request = RefineRequest.model_validate(job.request)
+        why = (
+            "it was submitted with tracking.include_gains false; submit it again without"
+            if not request.tracking.include_gains
+            else "no tracking feedback was designed for it (its notes say why)"
+        )
+        raise Conflict(f"the refinement's result holds no gains: {why}", field="path.job_id")
     return Response(gains_csv(table), media_type=CSV)
 
 

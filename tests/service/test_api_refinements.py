@@ -188,3 +188,20 @@ def test_a_request_the_models_refuse_in_the_job_fails_it_as_a_domain_error(
     assert job["error"]["type"] == "/problems/domain-error", job["error"]
     assert job["error"]["field"] == "body.refine.trim_rpm"
     assert "buoyancy" in job["error"]["detail"]
+
+
+def test_gains_csv_of_a_refinement_without_gains_says_why(client: TestClient) -> None:
+    # a refinement asked without its gains keeps none: the export answers 409 with the
+    # reason rather than a file of headers only (a law that looks like no feedback)
+    body = small_refinement()
+    body["tracking"] = {"include_gains": False}
+    r = client.post("/v1/refinements", json=body, params={"wait": 50})
+    job = wait_for(client, r.headers["location"])
+    assert job["state"] == "succeeded", job
+    assert job["result"]["tracking"]["gains"] == []
+    e = client.get(f"{r.headers['location']}/gains.csv")
+    assert e.status_code == 409 and e.headers["content-type"] == PROBLEM
+    assert "include_gains false" in e.json()["detail"]
+    assert e.json()["field"] == "path.job_id"
+    # the other exports are unaffected
+    assert client.get(f"{r.headers['location']}/controls.csv").status_code == 200

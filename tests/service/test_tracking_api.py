@@ -71,6 +71,17 @@ def test_gains_csv_is_the_responses_gains(client: TestClient) -> None:
         np.testing.assert_array_equal([float(v) for v in row[3:]], gains[g, a])
 
 
+def test_gains_csv_carries_the_gains_even_when_the_body_drops_them(client: TestClient) -> None:
+    # the file is the request for the gains; it was a file of headers only
+    body = straight()
+    full = list(csv.reader(io.StringIO(client.post("/v1/exports/plans/gains.csv", json=body).text)))
+    body["tracking"] = {"include_gains": False}
+    r = client.post("/v1/exports/plans/gains.csv", json=body)
+    assert r.status_code == 200, r.text
+    dropped = list(csv.reader(io.StringIO(r.text)))
+    assert len(dropped) > 1 and dropped == full
+
+
 def test_the_figure_draws_the_closed_loop(client: TestClient) -> None:
     r = client.post("/v1/exports/plans/figure.png", json=straight())
     assert r.status_code == 200 and r.content[:8] == b"\x89PNG\r\n\x1a\n"
