@@ -44,9 +44,32 @@ class Area:
     field: str = "area"
 
 
+# an area narrower than this (m) has no area: positions on one line of latitude and
+# longitude are not on one line in the tangent plane (the parallel of 41.5 deg over
+# 330 m bows by 1.9 mm), so a collinear polygon got a sliver of 0.3 m^2 and a survey of
+# one lane; a real corridor is metres wide
+MIN_AREA_WIDTH_M = 0.1
+
+
+def narrowest_width(polygon: Polygon) -> float:
+    """The shorter side of the polygon's minimum rotated rectangle (m)."""
+    rectangle = shapely.minimum_rotated_rectangle(polygon)
+    if rectangle.geom_type != "Polygon":  # a line or a point
+        return 0.0
+    x, y = np.array(rectangle.exterior.coords).T
+    return float(np.min(np.hypot(np.diff(x), np.diff(y))))
+
+
 def _check(polygon: Polygon, field: str) -> Polygon:
     if polygon.is_empty or polygon.area <= 0:
         raise ModelError(field, "the polygon has no area")
+    width = narrowest_width(polygon)
+    if width < MIN_AREA_WIDTH_M:
+        raise ModelError(
+            field,
+            f"the polygon has no area: it is {width:.2g} m wide at most (its positions lie "
+            "on one line)",
+        )
     if not polygon.is_valid:
         raise ModelError(field, f"the polygon is not valid: {explain_validity(polygon)}")
     minx, miny, maxx, maxy = polygon.bounds

@@ -258,3 +258,26 @@ def test_bad_geojson_names_the_field(geojson: dict[str, Any], field: str) -> Non
     with pytest.raises(ModelError) as err:
         area_from_geojson(geojson)
     assert err.value.field == field
+
+
+def test_a_polygon_on_one_line_has_no_area() -> None:
+    # three positions on the parallel of 41.52 deg: on one line in latitude and
+    # longitude, but the parallel bows by 1.9 mm in the tangent plane, so shapely saw
+    # 0.32 m^2 and the service planned a survey of one lane
+    lon, lat, d = -70.67, 41.52, 0.002
+    line = {
+        "type": "Polygon",
+        "coordinates": [[[lon, lat], [lon + d, lat], [lon + 2 * d, lat], [lon, lat]]],
+    }
+    with pytest.raises(ModelError) as err:
+        area_from_geojson(line)
+    assert err.value.field == "area.geojson"
+    assert "no area" in err.value.reason and "m wide" in err.value.reason
+    # a corridor 1 m wide is an area
+    corridor = {
+        "type": "Polygon",
+        "coordinates": [
+            [[lon, lat], [lon + d, lat], [lon + d, lat + 1e-5], [lon, lat + 1e-5], [lon, lat]]
+        ],
+    }
+    assert area_from_geojson(corridor).polygon.area > 100.0
