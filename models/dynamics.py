@@ -413,6 +413,9 @@ def _build_segment_integrator(
         "linear_multistep_method": "adams",
         "nonlinear_solver_iteration": "functional",
         "max_num_steps": MAX_STEPS,
+        # a failed run is a result (SimulationResult.message names the CVODES flag);
+        # SUNDIALS would also print it to stderr
+        "disable_internal_warnings": True,
     }
     grid = np.arange(1, points + 1) / points
     integrator = SerialIntegrator(ca.integrator("plan_segment", "cvodes", dae, 0.0, grid, options))

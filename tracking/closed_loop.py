@@ -152,6 +152,10 @@ def _run_function(
             "linear_multistep_method": "adams",
             "nonlinear_solver_iteration": "functional",
             "max_num_steps": MAX_STEPS,
+            # a flight that blows up is a result (its case's message names the CVODES
+            # flag); SUNDIALS would also print it to stderr, into the CLI's output and
+            # the service's log
+            "disable_internal_warnings": True,
         }
         dae = graph if compiled is None else compiled
         run = SerialIntegrator(

@@ -203,7 +203,7 @@ def test_flights_flown_together_are_the_flights_flown_alone(torpedo_plan) -> Non
         assert np.linalg.norm(run.states[:, 0:3] - together[0].states[:, 0:3], axis=1).max() > 1e-3
 
 
-def test_a_flight_that_blows_up_does_not_take_the_others_with_it(torpedo_plan) -> None:  # type: ignore[no-untyped-def]
+def test_a_flight_that_blows_up_does_not_take_the_others_with_it(torpedo_plan, capfd) -> None:  # type: ignore[no-untyped-def]
     from tracking.closed_loop import Flight, simulate_flights
 
     plant, plan = torpedo_plan
@@ -218,3 +218,13 @@ def test_a_flight_that_blows_up_does_not_take_the_others_with_it(torpedo_plan) -
     for flight, run in zip(flights[:2], runs[:2], strict=True):
         alone = simulate_flights(controller, [flight], rtol=1e-8, atol=1e-8)[0]
         np.testing.assert_array_equal(run.states, alone.states)  # flown alone, as said
+    # a flight that spins up (1000 rad/s) runs out of steps: the failure is the
+    # result's message, and SUNDIALS prints nothing of its own to the process's stderr
+    # (it printed "At t = 0.00517, mxstep steps taken before reaching tout." into the
+    # CLI's output and the service's log)
+    spun = controller.reference.states[0].copy()
+    spun[7:13] = [1e3, 0.0, 0.0, 1e3, 1e3, 1e3]
+    capfd.readouterr()
+    run = simulate_closed_loop(plant.dynamics, controller, spun, rtol=1e-8, atol=1e-8)
+    assert not run.success and "CV_TOO_MUCH_WORK" in run.message
+    assert "mxstep" not in capfd.readouterr().err
