@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -298,5 +299,28 @@ def verify_tracking(
             f"{np.rad2deg(nominal.final_attitude_error_rad):.2g} deg from the goal "
             f"{opts.settle_s:g} s after the reference "
             f"({nominal.end_position_error_m:.2g} m at its end)"
-        )
+        ) + _fragile(cases[1:])
     return TrackingVerification(cases, tol, flown, reason, {"simulation": elapsed})
+
+
+# a disturbed case that ends farther than this from the goal (m), or whose flight fails,
+# is named in the reason of a flown plan: the status is the nominal flight's, but a
+# user should not have to read the cases to learn that a 20 % drag error sends the
+# schema's survey turn-around (in reverse) 20 m off.  The disturbed cases of the plans
+# and refinements that hold end millimetres to centimetres off (0.14 m: the physical
+# REMUS's refined 30 m turn with its model error); a metre is twice the offset case's
+# own start error
+FRAGILE_M = 1.0
+
+
+def _fragile(disturbed: Sequence[CaseResult]) -> str:
+    """``"; not robust: ..."`` naming the disturbed cases that fail or end off, or
+    ``""``."""
+    named = []
+    for case in disturbed:
+        label = case.name.replace("_", " ")
+        if not case.success:
+            named.append(f"the {label} flight failed ({case.message})")
+        elif not case.final_position_error_m <= FRAGILE_M:
+            named.append(f"{label} ends {case.final_position_error_m:.3g} m off")
+    return f"; not robust: {', '.join(named)}" if named else ""

@@ -228,3 +228,29 @@ def test_a_flight_that_blows_up_does_not_take_the_others_with_it(torpedo_plan, c
     run = simulate_closed_loop(plant.dynamics, controller, spun, rtol=1e-8, atol=1e-8)
     assert not run.success and "CV_TOO_MUCH_WORK" in run.message
     assert "mxstep" not in capfd.readouterr().err
+
+
+def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> None:
+    # the survey turn-around of the schema's survey (lanes 24.1 m apart, 2.5 m/s,
+    # 0.5 rad/s): three motions in reverse, flown nominally to 0.4 mm, but a 20 % drag
+    # error sends it 20 m off (measured) and the 0.5 m offset 42 m: planned, and the
+    # reason says it is not robust
+    vehicle = remus100_paper()
+    actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
+    plant = Plant(vehicle, actuators, "viscous")
+    plan = plan_motion(plant, START, _pose(0.0, 24.1137, 10.0, 180.0), Limits(2.5, 0.5))
+    assert plan.planned, plan.reason
+    model_error = plan.tracking_verification.cases[1]
+    assert model_error.name == "model_error" and model_error.final_position_error_m > 5.0
+    assert "not robust: model error ends" in plan.reason
+    # the independent flight (Kirchhoff's equations, DOP853, the law written out) of the
+    # perturbed model diverges as well: the claim is the physics', not the integrator's
+    from tracking.verification import perturbed_vehicle
+
+    wrong = perturbed_vehicle(vehicle, 1.2, 0.9)
+    final, _ = fly_closed_loop(wrong.metric, wrong.drag, actuators.fields, plan.tracking, START)
+    dp, _ = se3_distance(final, plan.goal_pose)
+    assert dp > 5.0
+    # the straight plan's cases all hold: no such words
+    straight = plan_motion(plant, START, _pose(20.0, 0.0, 10.0, 0.0), Limits(2.0, 0.5))
+    assert straight.planned and "not robust" not in straight.reason
