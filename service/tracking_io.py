@@ -86,6 +86,7 @@ def closed_loop_out(
         open_loop_growth_per_s=controller.open_loop_growth_per_s,
         uncontrolled_dimension=controller.uncontrolled_dimension,
         uncontrolled_growth_per_s=controller.uncontrolled_growth_per_s,
+        robust=verification.robust,
         cases=[
             ClosedLoopCaseOut(
                 name=c.name,

@@ -126,6 +126,13 @@ class TrackingVerification:
     def case(self, name: str) -> CaseResult | None:
         return next((c for c in self.cases if c.name == name), None)
 
+    @property
+    def robust(self) -> bool | None:
+        """Whether every disturbed case flew and ended within :data:`FRAGILE_M` of the
+        goal; ``None`` when none was flown."""
+        disturbed = self.cases[1:]
+        return all(_holds(c) for c in disturbed) if disturbed else None
+
 
 def added_mass_part(vehicle: Vehicle) -> Array:
     """The added-mass part of the metric (6x6): ``G`` less the rigid body's ``m I`` in
@@ -313,6 +320,10 @@ def verify_tracking(
 FRAGILE_M = 1.0
 
 
+def _holds(case: CaseResult) -> bool:
+    return case.success and case.final_position_error_m <= FRAGILE_M
+
+
 def _fragile(disturbed: Sequence[CaseResult]) -> str:
     """``"; not robust: ..."`` naming the disturbed cases that fail or end off, or
     ``""``."""
@@ -321,6 +332,6 @@ def _fragile(disturbed: Sequence[CaseResult]) -> str:
         label = case.name.replace("_", " ")
         if not case.success:
             named.append(f"the {label} flight failed ({case.message})")
-        elif not case.final_position_error_m <= FRAGILE_M:
+        elif not _holds(case):
             named.append(f"{label} ends {case.final_position_error_m:.3g} m off")
     return f"; not robust: {', '.join(named)}" if named else ""

@@ -152,6 +152,12 @@ class ClosedLoopOut(StrictModel):
         description="their largest growth rate (1/s): above zero only the model's symmetry "
         "keeps the vehicle on the reference there (a planar torpedo pitching at speed)"
     )
+    robust: bool | None = Field(
+        None,
+        description="whether every disturbed case flew and ended within 1 m of the goal "
+        "(null: none was flown); flown decides the status, this says whether it holds "
+        "under the model error, the offset start and the current",
+    )
     cases: list[ClosedLoopCaseOut]
     nominal_position: list[list[float]] = Field(
         default_factory=list,

@@ -40,9 +40,18 @@ def test_a_plan_carries_its_feedback_law(client: TestClient) -> None:
     assert "clip(u_r - K(t) e" in tracking["law"]
     closed = plan["verification"]["closed_loop"]
     assert closed["flown"] and closed["uncontrolled_dimension"] == 6
+    assert closed["robust"] is True  # every disturbed case ends within 1 m
     assert len(closed["nominal_position"]) == len(plan["samples"]["t_s"])
     # the straight run of REMUS is open-loop unstable (Munk), measured 2.7 /s at 2 m/s
     assert closed["open_loop_growth_per_s"] > 1.0
+
+
+def test_without_disturbed_cases_robustness_is_not_known(client: TestClient) -> None:
+    body = straight()
+    body["tracking"] = {"disturbances": False}
+    closed = client.post("/v1/plans", json=body).json()["verification"]["closed_loop"]
+    assert [c["name"] for c in closed["cases"]] == ["nominal"]
+    assert closed["flown"] and closed["robust"] is None
 
 
 def test_include_gains_false_drops_only_the_gains(client: TestClient) -> None:

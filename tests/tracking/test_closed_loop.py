@@ -243,6 +243,7 @@ def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> N
     model_error = plan.tracking_verification.cases[1]
     assert model_error.name == "model_error" and model_error.final_position_error_m > 5.0
     assert "not robust: model error ends" in plan.reason
+    assert plan.tracking_verification.robust is False
     # the independent flight (Kirchhoff's equations, DOP853, the law written out) of the
     # perturbed model diverges as well: the claim is the physics', not the integrator's
     from tracking.verification import perturbed_vehicle
@@ -254,3 +255,4 @@ def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> N
     # the straight plan's cases all hold: no such words
     straight = plan_motion(plant, START, _pose(20.0, 0.0, 10.0, 0.0), Limits(2.0, 0.5))
     assert straight.planned and "not robust" not in straight.reason
+    assert straight.tracking_verification.robust is True
