@@ -20,7 +20,10 @@ mirror images, so a survey of any number of lanes costs at most two solves.
 
 A turn whose refinement does not solve, or whose refined trajectory the closed loop
 does not fly, is kept with its reason (its kinematic leg stays as planned): never an
-exception.  Nothing here knows HTTP or jobs.
+exception.  So is one whose refinement the closed loop flies only nominally (a
+disturbed case fails or ends more than ``tracking.verification.FRAGILE_M`` off) where
+the kinematic turn holds under every case; a refinement accepted that is not robust
+says so in its reason.  Nothing here knows HTTP or jobs.
 """
 
 from __future__ import annotations
@@ -101,8 +104,9 @@ class TurnRefinement:
     ``result`` is the refinement, moved onto this turn when it was solved for the
     congruent turn ``solved_for`` (``None`` when this turn was solved itself), or
     ``None`` when no problem could be posed (``reason`` says why).  ``status`` is
-    ``refined`` when the solve succeeded and the nominal closed loop arrives, else
-    ``failed``; ``elapsed_s`` is this turn's own solve and flight time (0 when reused).
+    ``refined`` when the solve succeeded and the nominal closed loop arrives (unless
+    only nominally, where the kinematic turn is robust), else ``failed``;
+    ``elapsed_s`` is this turn's own solve and flight time (0 when reused).
     """
 
     leg_index: int
@@ -269,12 +273,24 @@ def _solve_turn(
     if not tracked.flown:
         return "failed", f"solved, but the closed loop does not fly it: {tracked.reason}", result
     nominal = tracked.nominal
-    return (
-        "refined",
+    solved = (
         f"solved in {result.iterations} iterations (objective {result.objective:.4g}); the "
-        f"nominal closed loop ends {nominal.final_position_error_m:.2g} m from the goal",
-        result,
+        f"nominal closed loop ends {nominal.final_position_error_m:.2g} m from the goal"
     )
+    kinematic = plan.tracking_verification
+    if tracked.robust is False and plan.planned and kinematic and kinematic.robust:
+        # the refinement would trade a turn that holds under the model error and the
+        # offset for one that does not (the schema's GeoJSON survey: a refined turn
+        # 10.8 m off with the model error, its kinematic turn 0.45 m): keep the latter
+        return (
+            "failed",
+            f"{solved}, but it is {tracked.fragility}, where the kinematic turn holds "
+            "under every disturbed case: the kinematic turn is kept",
+            result,
+        )
+    if tracked.robust is False:
+        solved += f"; {tracked.fragility}"
+    return "refined", solved, result
 
 
 def refine_survey_turns(

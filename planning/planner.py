@@ -584,6 +584,31 @@ def assemble_plan(
     )
 
 
+def _over_fragile(plan: Plan, passed: Sequence[Plan]) -> Plan:
+    """``plan``, its reason naming the faster plans flown only nominally that it was
+    preferred to (none: ``plan`` as it is)."""
+    if not passed:
+        return plan
+    fastest = passed[0]
+    fragility = fastest.tracking_verification.fragility if fastest.tracking_verification else ""
+    return dataclasses.replace(
+        plan,
+        reason=plan.reason
+        + f"; preferred to {len(passed)} faster plan(s) that the closed loop flies only "
+        f"nominally (the fastest, {fastest.total_duration_s:.4g} s, is {fragility})",
+    )
+
+
+def _none_robust(plan: Plan, others: int) -> Plan:
+    """The fastest plan flown only nominally, when no plan tried holds under the
+    disturbed cases: its reason says so."""
+    if others == 0:
+        return plan
+    return dataclasses.replace(
+        plan, reason=plan.reason + f" (and so are the {others} other flown plan(s) tried)"
+    )
+
+
 def _configuration(g: ArrayLike, name: str) -> Array:
     """A 4x4 configuration, checked: finite, a rotation block, ``[0, 0, 0, 1]`` below."""
     m = np.asarray(g, dtype=float)
@@ -649,9 +674,15 @@ def plan_motion(
         ``unflyable`` if the nominal closed loop misses the goal).
     max_verifications : int
         How many distinct exact plans (least duration first) to fly in closed loop
-        before answering ``unflyable``.
+        before answering ``unflyable``, or (``tracking.prefer_robust``) before
+        answering the fastest of those flown only nominally.
     tracking : TrackingOptions, optional
-        LQR weights and the closed-loop verification's cases and tolerance.
+        LQR weights, the closed-loop verification's cases and tolerance, and
+        ``prefer_robust``: a plan whose nominal closed loop flies but one of whose
+        disturbed cases fails or ends more than :data:`tracking.verification.FRAGILE_M`
+        off gives way to the next plan that holds under them all (its reason names the
+        faster plan passed over); when none does, the fastest flown plan is the answer,
+        its reason saying it is not robust.
     """
     if profile not in PROFILES:
         raise ModelError("profile", f"must be one of {', '.join(PROFILES)}")
@@ -754,8 +785,13 @@ def plan_motion(
 
     if best is not None:
         # least duration first; a plan that the closed loop does not fly (saturated
-        # controls, say) gives way to the next
+        # controls, say) gives way to the next, and so does one that it flies only
+        # nominally (a disturbed case fails or ends off): the schema's survey
+        # turn-around in reverse (17.9 s) ends 20 m off with 10 % more drag, the next
+        # plans that hold it take 29.7 s.  A vehicle's model is never right to 10 %
         rejected: Plan | None = None
+        fragile: list[Plan] = []
+        prefer_robust = (tracking or TrackingOptions()).prefer_robust
         exact.sort(key=lambda item: item[0])
         distinct = [
             c for k, (_, c) in enumerate(exact) if k == 0 or not c.same_motions(exact[k - 1][1])
@@ -779,8 +815,16 @@ def plan_motion(
             )
             plan.timings_s.update(timings)
             if plan.planned:
-                return plan
+                robust = plan.tracking_verification is None or (
+                    plan.tracking_verification.robust is not False
+                )
+                if robust or not prefer_robust:
+                    return _over_fragile(plan, fragile)
+                fragile.append(plan)
+                continue
             rejected = rejected or plan
+        if fragile:
+            return _none_robust(fragile[0], len(fragile) - 1)
         assert rejected is not None
         if simulated > 1:
             rejected = dataclasses.replace(

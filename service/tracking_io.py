@@ -37,7 +37,11 @@ def tracking_options(spec: TrackingSpec | None) -> TrackingOptions:
         control_fraction=w.control_fraction,
     )
     tolerance = TrackingTolerance(s.goal_tolerance_m, float(np.deg2rad(s.goal_tolerance_deg)))
-    return TrackingOptions(weights, VerificationOptions(tolerance, disturbances=s.disturbances))
+    return TrackingOptions(
+        weights,
+        VerificationOptions(tolerance, disturbances=s.disturbances),
+        prefer_robust=s.prefer_robust,
+    )
 
 
 def tracking_out(

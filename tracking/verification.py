@@ -133,6 +133,12 @@ class TrackingVerification:
         disturbed = self.cases[1:]
         return all(_holds(c) for c in disturbed) if disturbed else None
 
+    @property
+    def fragility(self) -> str:
+        """``"not robust: ..."`` naming the disturbed cases that fail or end more than
+        :data:`FRAGILE_M` off, or ``""``."""
+        return _fragility(self.cases[1:])
+
 
 def added_mass_part(vehicle: Vehicle) -> Array:
     """The added-mass part of the metric (6x6): ``G`` less the rigid body's ``m I`` in
@@ -306,7 +312,10 @@ def verify_tracking(
             f"{np.rad2deg(nominal.final_attitude_error_rad):.2g} deg from the goal "
             f"{opts.settle_s:g} s after the reference "
             f"({nominal.end_position_error_m:.2g} m at its end)"
-        ) + _fragile(cases[1:])
+        )
+        fragility = _fragility(cases[1:])
+        if fragility:
+            reason += f"; {fragility}"
     return TrackingVerification(cases, tol, flown, reason, {"simulation": elapsed})
 
 
@@ -324,8 +333,8 @@ def _holds(case: CaseResult) -> bool:
     return case.success and case.final_position_error_m <= FRAGILE_M
 
 
-def _fragile(disturbed: Sequence[CaseResult]) -> str:
-    """``"; not robust: ..."`` naming the disturbed cases that fail or end off, or
+def _fragility(disturbed: Sequence[CaseResult]) -> str:
+    """``"not robust: ..."`` naming the disturbed cases that fail or end off, or
     ``""``."""
     named = []
     for case in disturbed:
@@ -334,4 +343,4 @@ def _fragile(disturbed: Sequence[CaseResult]) -> str:
             named.append(f"the {label} flight failed ({case.message})")
         elif not _holds(case):
             named.append(f"{label} ends {case.final_position_error_m:.3g} m off")
-    return f"; not robust: {', '.join(named)}" if named else ""
+    return f"not robust: {', '.join(named)}" if named else ""

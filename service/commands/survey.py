@@ -33,6 +33,7 @@ from service.schemas.survey import (
     TurnRefinementOut,
 )
 from service.tracking_io import tracking_options, tracking_out
+from tracking.verification import FRAGILE_M
 
 if TYPE_CHECKING:
     from missions.refined_survey import RefinedSurvey, TurnRefinement, TurnRefinementOptions
@@ -289,6 +290,13 @@ def _refined_leg_out(
     )
 
 
+def _only_nominal(leg: SurveyLegOut) -> bool:
+    """A leg the mission flies (planned or refined) whose disturbed cases do not all
+    hold."""
+    closed = None if leg.verification is None else leg.verification.closed_loop
+    return leg.status in ("planned", "refined") and closed is not None and closed.robust is False
+
+
 def survey_response(
     request: SurveyRequest,
     survey: Survey,
@@ -312,6 +320,13 @@ def survey_response(
     pattern = area if isinstance(area, LanePattern) else None
     needs = list(survey.needs_refinement) if refined is None else list(refined.not_flown)
     notes = list(survey.notes)
+    fragile = [leg.index for leg in out if _only_nominal(leg)]
+    if fragile:
+        notes.append(
+            f"{len(fragile)} leg(s) flown only nominally (a disturbed case fails or ends more "
+            f"than {FRAGILE_M:g} m off; each leg's reason names them): "
+            + ", ".join(map(str, fragile))
+        )
     summary = None
     if refined is not None:
         summary = SurveyRefinementOut(
@@ -341,6 +356,7 @@ def survey_response(
         total_duration_s=survey.total_duration_s if refined is None else refined.total_duration_s,
         needs_refinement=needs,
         exact=not needs,
+        not_robust=fragile,
         notes=notes,
         refinement=summary,
         elapsed_s=time.perf_counter() - t0,

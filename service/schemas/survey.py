@@ -408,6 +408,13 @@ class SurveyResponse(StrictModel):
         "a trajectory the closed loop flies)"
     )
     exact: bool = Field(description="no leg needs the OCP (any more)")
+    not_robust: list[int] = Field(
+        default_factory=list,
+        description="indices of the legs the mission flies (planned or refined) whose "
+        "closed loop arrives only nominally: a disturbed case (model error, initial "
+        "offset, current) fails or ends more than 1 m off (verification.closed_loop."
+        "robust is false)",
+    )
     notes: list[str]
     refinement: SurveyRefinementOut | None = Field(
         None, description="refined surveys (refine_turns): what the job's refinements did"

@@ -151,6 +151,45 @@ def test_survey_small_area(client: TestClient) -> None:
     assert survey["legs"][0]["status"] == "planned"
 
 
+def test_a_survey_names_its_legs_flown_only_nominally(client: TestClient) -> None:
+    # the schema's GeoJSON survey's geometry, 3 lanes: the fastest turn-around is three
+    # motions in reverse, flown nominally to 0.4 mm but 20 m and 40 m off with the
+    # model error (measured); asked for the fastest plans, the survey lists both turns
+    body = {
+        "vehicle": "remus100-paper",
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "fluid": "viscous",
+        "area": {
+            "origin_ned": [0, 0, 10],
+            "length_m": 100,
+            "width_m": 2 * 24.1137,
+            "lane_spacing_m": 24.1137,
+        },
+        "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 0.5},
+        "tracking": {"prefer_robust": False},
+    }
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code == 200, r.text
+    fastest = r.json()
+    assert fastest["not_robust"] == [1, 3] and fastest["exact"]
+    assert any("2 leg(s) flown only nominally" in note for note in fastest["notes"])
+    for k in (1, 3):
+        leg = fastest["legs"][k]
+        assert leg["status"] == "planned" and "not robust" in leg["reason"]
+        assert leg["verification"]["closed_loop"]["robust"] is False
+    # by default each turn gives way to the fastest plan that holds under every case
+    body["tracking"] = {}
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code == 200, r.text
+    robust = r.json()
+    assert robust["not_robust"] == [] and robust["exact"]
+    for k in (1, 3):
+        leg, passed = robust["legs"][k], fastest["legs"][k]
+        assert leg["verification"]["closed_loop"]["robust"] is True
+        assert leg["duration_s"] > passed["duration_s"]
+        assert "preferred to 3 faster plan(s)" in leg["reason"]
+
+
 def test_survey_legs_are_limited(settings: Settings) -> None:
     few = settings.model_copy(update={"max_survey_legs": 3})
     with TestClient(create_app(few)) as test_client:

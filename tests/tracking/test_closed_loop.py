@@ -13,7 +13,13 @@ from models.se3 import euler_zyx_to_rotation, se3_distance, se3_from_parts
 from models.vehicle import remus100_paper
 from planning.planner import Limits, plan_motion
 from tests.oracles import fly_closed_loop
-from tracking import VerificationOptions, design_tracking, error_state, verify_tracking
+from tracking import (
+    TrackingOptions,
+    VerificationOptions,
+    design_tracking,
+    error_state,
+    verify_tracking,
+)
 from tracking.closed_loop import simulate_closed_loop
 from tracking.errors import state_from_error
 
@@ -232,13 +238,15 @@ def test_a_flight_that_blows_up_does_not_take_the_others_with_it(torpedo_plan, c
 
 def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> None:
     # the survey turn-around of the schema's survey (lanes 24.1 m apart, 2.5 m/s,
-    # 0.5 rad/s): three motions in reverse, flown nominally to 0.4 mm, but a 20 % drag
-    # error sends it 20 m off (measured) and the 0.5 m offset 42 m: planned, and the
-    # reason says it is not robust
+    # 0.5 rad/s): its fastest plan is three motions in reverse, flown nominally to
+    # 0.4 mm, but a 20 % drag error sends it 20 m off (measured) and the 0.5 m offset
+    # 42 m.  Without the preference for robust plans: planned, the reason saying so
     vehicle = remus100_paper()
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder")
     plant = Plant(vehicle, actuators, "viscous")
-    plan = plan_motion(plant, START, _pose(0.0, 24.1137, 10.0, 180.0), Limits(2.5, 0.5))
+    goal = _pose(0.0, 24.1137, 10.0, 180.0)
+    fastest = TrackingOptions(prefer_robust=False)
+    plan = plan_motion(plant, START, goal, Limits(2.5, 0.5), tracking=fastest)
     assert plan.planned, plan.reason
     model_error = plan.tracking_verification.cases[1]
     assert model_error.name == "model_error" and model_error.final_position_error_m > 5.0
@@ -246,13 +254,44 @@ def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> N
     assert plan.tracking_verification.robust is False
     # the independent flight (Kirchhoff's equations, DOP853, the law written out) of the
     # perturbed model diverges as well: the claim is the physics', not the integrator's
-    from tracking.verification import perturbed_vehicle
+    from tracking.verification import FRAGILE_M, perturbed_vehicle
 
     wrong = perturbed_vehicle(vehicle, 1.2, 0.9)
     final, _ = fly_closed_loop(wrong.metric, wrong.drag, actuators.fields, plan.tracking, START)
     dp, _ = se3_distance(final, plan.goal_pose)
     assert dp > 5.0
+    # by default the planner passes it over for the fastest plan that holds under every
+    # disturbed case (29.7 s, measured: the model error ends 0.45 m off), and says so
+    robust = plan_motion(plant, START, goal, Limits(2.5, 0.5))
+    assert robust.planned and robust.tracking_verification.robust is True
+    assert robust.total_duration_s > plan.total_duration_s
+    assert "not robust" in robust.reason and "preferred to 3 faster plan(s)" in robust.reason
+    assert f"the fastest, {plan.total_duration_s:.4g} s" in robust.reason
+    # and the independent flight of the perturbed model holds it too (the oracle flies
+    # the reference without the settling, so it is held to the metre of FRAGILE_M)
+    final, _ = fly_closed_loop(wrong.metric, wrong.drag, actuators.fields, robust.tracking, START)
+    dp, _ = se3_distance(final, robust.goal_pose)
+    assert dp < FRAGILE_M
     # the straight plan's cases all hold: no such words
     straight = plan_motion(plant, START, _pose(20.0, 0.0, 10.0, 0.0), Limits(2.0, 0.5))
     assert straight.planned and "not robust" not in straight.reason
     assert straight.tracking_verification.robust is True
+
+
+def test_when_no_flown_plan_tried_is_robust_the_fastest_is_the_answer() -> None:
+    # the same turn-around, searched exhaustively: the three fastest exact plans are in
+    # reverse, the first and third flown only nominally (20 m and 5.8 m off with the
+    # model error, measured), the second not flown at all (0.52 m from the goal)
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"), "viscous")
+    goal = _pose(0.0, 24.1137, 10.0, 180.0)
+    kwargs = dict(exhaustive=True, max_verifications=3)
+    plan = plan_motion(plant, START, goal, Limits(2.5, 0.5), **kwargs)
+    assert plan.planned and plan.tracking_verification.robust is False
+    assert plan.reason.endswith("(and so are the 1 other flown plan(s) tried)")
+    assert "preferred" not in plan.reason
+    # it is the plan the planner answers without the preference, reason apart
+    options = TrackingOptions(prefer_robust=False)
+    fastest = plan_motion(plant, START, goal, Limits(2.5, 0.5), tracking=options, **kwargs)
+    assert fastest.total_duration_s == plan.total_duration_s
+    assert plan.reason.startswith(fastest.reason)
