@@ -42,9 +42,12 @@ class Trim:
     residuals: Array = field(default_factory=lambda: np.zeros(0))
 
     def unbalanced(self, tolerance: float = 1e-8) -> list[str]:
-        """The equations left above ``tolerance``, largest first (``"sway"``)."""
+        """The equations left above ``tolerance``, largest first (``"sway"``); one that
+        did not evaluate to a finite number counts as the largest (NaN compares false,
+        so it would otherwise look balanced)."""
         left = np.abs(self.residuals)
-        order = np.argsort(-left)
+        left = np.where(np.isfinite(left), left, np.inf)
+        order = np.argsort(-left, kind="stable")
         return [TRIM_EQUATIONS[i] for i in order if left[i] > tolerance]
 
 

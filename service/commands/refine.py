@@ -233,6 +233,12 @@ def _no_trim_reason(trim: Trim, rpm: float) -> str:
     Otherwise the fins cannot hold the buoyancy at that speed (their lift grows with
     the square of the speed: ``remus100-fins`` at 600 rpm)."""
     left = trim.unbalanced()
+    invalid = [TRIM_EQUATIONS[k] for k, v in enumerate(trim.residuals) if not np.isfinite(v)]
+    if invalid:
+        return (
+            f"no level straight run at {rpm:g} rpm: the trim's equations do not evaluate to "
+            f"finite numbers ({', '.join(invalid)})"
+        )
     sideways = bool(left) and left[0] in ("sway", "yaw")
     why = (
         "nothing balances the side force and yaw moment (the propeller's torque rolls "
@@ -245,6 +251,10 @@ def _no_trim_reason(trim: Trim, rpm: float) -> str:
         for name in left[:3]
         for k in [TRIM_EQUATIONS.index(name)]
     )
+    if not named:
+        # a trim without per-equation residuals (or none left above the tolerance while
+        # the largest is not below it: NaN) cannot say which equations are unbalanced
+        return f"no level straight run at {rpm:g} rpm: {why} (residual {trim.residual:.2g})"
     return f"no level straight run at {rpm:g} rpm: {why} (left unbalanced: {named})"
 
 
