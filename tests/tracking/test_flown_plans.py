@@ -1,5 +1,6 @@
 """The issue's acceptance figures, as slow tests: seeded random goals per actuator set
-and fluid are planned (flown in nominal closed loop) for at least 95 % of them, and
+and fluid are planned (flown in nominal closed loop) for at least 95 % of them, and as
+many hold under the disturbed cases (``robust``); and
 refined turn-arounds between lanes 10, 30, 60 and 100 m apart end within 0.1 m of the
 goal in nominal closed loop (their open-loop replays miss by up to 90 m)."""
 
@@ -53,6 +54,7 @@ def test_random_goals_are_flown(inputs: object, fluid: str) -> None:
     start = se3_from_parts(np.eye(3), [0.0, 0.0, 20.0])
     rng = np.random.default_rng(2026)
     statuses = []
+    robust = 0
     for _ in range(GOALS):
         goal = random_goal(rng, inputs)
         plan = plan_motion(Plant(vehicle, actuators, fluid), start, goal, Limits(2.0, 0.5))  # type: ignore[arg-type]
@@ -60,8 +62,13 @@ def test_random_goals_are_flown(inputs: object, fluid: str) -> None:
         if plan.planned:
             nominal = plan.tracking_verification.nominal  # type: ignore[union-attr]
             assert nominal.final_position_error_m < 0.01
+            robust += plan.tracking_verification.robust is True  # type: ignore[union-attr]
     planned = statuses.count("planned")
     assert planned >= 0.95 * GOALS, statuses
+    # and they hold under the model error and the offset (within FRAGILE_M = 1 m): all
+    # 20 of every set, measured; without the preference for robust plans only 9 of the
+    # 20 surge-and-rudder plans in the viscous fluid do
+    assert robust >= 0.95 * GOALS, (robust, statuses)
 
 
 @pytest.mark.slow
