@@ -809,10 +809,10 @@ def plan_motion(
                 timings_s=timings,
                 **common,  # type: ignore[arg-type]
             )
-            # the time spent on every candidate's simulation counts
-            timings["verification"] = timings.get("verification", 0.0) + plan.timings_s.get(
-                "verification", 0.0
-            )
+            # the time spent on every candidate's simulation (open loop) and tracking
+            # (gains and closed-loop flights) counts, the plans passed over included
+            for part in ("verification", "tracking"):
+                timings[part] = timings.get(part, 0.0) + plan.timings_s.get(part, 0.0)
             plan.timings_s.update(timings)
             if plan.planned:
                 robust = plan.tracking_verification is None or (
