@@ -20,10 +20,10 @@ mirror images, so a survey of any number of lanes costs at most two solves.
 
 A turn whose refinement does not solve, or whose refined trajectory the closed loop
 does not fly, is kept with its reason (its kinematic leg stays as planned): never an
-exception.  So is one whose refinement the closed loop flies only nominally (a
-disturbed case fails or ends more than ``tracking.verification.FRAGILE_M`` off) where
-the kinematic turn holds under every case; a refinement accepted that is not robust
-says so in its reason.  Nothing here knows HTTP or jobs.
+exception.  A turn whose refinement the closed loop flies only nominally (a disturbed
+case fails or ends more than ``tracking.verification.FRAGILE_M`` off) where the
+kinematic turn holds under every case keeps its kinematic plan too, as ``kept``; a
+refinement accepted that is not robust says so in its reason.  Nothing here knows HTTP or jobs.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ from ocp.solution import RefinementResult
 
 Array = NDArray[np.float64]
 WarmStart = Literal["plan", "best", "none"]
-TurnStatus = Literal["refined", "failed"]
+TurnStatus = Literal["refined", "kept", "failed"]
 SurveyRefinementStatus = Literal["refined", "partial", "failed", "no_turns"]
 
 # A turn's kinematic plan is too short a guide below this duration (s), and a survey
@@ -104,9 +104,11 @@ class TurnRefinement:
     ``result`` is the refinement, moved onto this turn when it was solved for the
     congruent turn ``solved_for`` (``None`` when this turn was solved itself), or
     ``None`` when no problem could be posed (``reason`` says why).  ``status`` is
-    ``refined`` when the solve succeeded and the nominal closed loop arrives (unless
-    only nominally, where the kinematic turn is robust), else ``failed``;
-    ``elapsed_s`` is this turn's own solve and flight time (0 when reused).
+    ``refined`` when the solve succeeded and the nominal closed loop arrives; ``kept``
+    when it does so only nominally (a disturbed case fails or ends off) while the
+    kinematic turn holds under every case, which the mission then flies; else
+    ``failed``.  ``elapsed_s`` is this turn's own solve and flight time (0 when
+    reused).
     """
 
     leg_index: int
@@ -140,12 +142,14 @@ class RefinedSurvey:
 
     @property
     def status(self) -> SurveyRefinementStatus:
-        """``refined``: every turn; ``partial``: some; ``failed``: none; ``no_turns``: a
-        survey of one lane has nothing to refine."""
+        """``refined``: every turn; ``partial``: some turns refined or kept (a robust
+        kinematic turn kept over a refinement that is not), the rest failed; ``failed``:
+        none refined or kept; ``no_turns``: a survey of one lane has nothing to refine."""
         if not self.turns:
             return "no_turns"
         done = sum(t.refined for t in self.turns)
-        return "refined" if done == len(self.turns) else "partial" if done else "failed"
+        settled = done + sum(t.status == "kept" for t in self.turns)
+        return "refined" if done == len(self.turns) else "partial" if settled else "failed"
 
     def turn(self, leg_index: int) -> TurnRefinement | None:
         return next((t for t in self.turns if t.leg_index == leg_index), None)
@@ -283,7 +287,7 @@ def _solve_turn(
         # offset for one that does not (the schema's GeoJSON survey: a refined turn
         # 10.8 m off with the model error, its kinematic turn 0.45 m): keep the latter
         return (
-            "failed",
+            "kept",
             f"{solved}, but it is {tracked.fragility}, where the kinematic turn holds "
             "under every disturbed case: the kinematic turn is kept",
             result,

@@ -112,9 +112,11 @@ def run_refined_survey_task(request: JSON) -> JSON:
 
 
 def refined_survey_error(result: JSON) -> JSON | None:
-    """A refined survey none of whose turn-arounds was refined fails its job, keeping the
-    result (each turn's reason is in its leg); one with some refined succeeds, its
-    ``refinement.status`` (``partial``) and ``failed_legs`` saying which were not."""
+    """A refined survey none of whose turn-arounds was refined or kept (a robust
+    kinematic turn over a refinement that is not) fails its job, keeping the result
+    (each turn's reason is in its leg); one with some refined or kept succeeds, its
+    ``refinement.status`` (``partial``), ``kept_legs`` and ``failed_legs`` saying which
+    were not refined."""
     refinement = result.get("refinement") or {}
     if refinement.get("status") != "failed":
         return None

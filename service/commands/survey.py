@@ -264,9 +264,10 @@ def _refined_leg_out(
     refinement = _turn_refinement_out(turn)
     r = turn.result
     if not turn.refined or r is None:
+        what = "was not used" if turn.status == "kept" else "failed"
         return out.model_copy(
             update={
-                "note": f"{leg.note}; the OCP refinement failed: {turn.reason}",
+                "note": f"{leg.note}; the OCP refinement {what}: {turn.reason}",
                 "refinement": refinement,
             }
         )
@@ -334,13 +335,20 @@ def survey_response(
             turns=len(refined.turns),
             solves=refined.solves,
             refined_legs=[t.leg_index for t in refined.turns if t.refined],
-            failed_legs=[t.leg_index for t in refined.turns if not t.refined],
+            kept_legs=[t.leg_index for t in refined.turns if t.status == "kept"],
+            failed_legs=[t.leg_index for t in refined.turns if t.status == "failed"],
             elapsed_s=refined.elapsed_s,
+        )
+        kept = (
+            f", {len(summary.kept_legs)} kinematic turn(s) kept over refinements that are not "
+            "robust"
+            if summary.kept_legs
+            else ""
         )
         notes.append(
             f"turn-arounds refined by the OCP: {refined.status} ({len(summary.refined_legs)} of "
-            f"{len(refined.turns)} in {refined.solves} distinct solves); the mission duration "
-            "counts the refined turns' durations"
+            f"{len(refined.turns)} in {refined.solves} distinct solves{kept}); the mission "
+            "duration counts the refined turns' durations"
         )
     return SurveyResponse(
         fluid=request.fluid,

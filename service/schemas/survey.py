@@ -322,9 +322,12 @@ class SurveyRequest(DecouplingRequest):
 class TurnRefinementOut(StrictModel):
     """How a turn-around's OCP refinement went (refined surveys only)."""
 
-    status: Literal["refined", "failed"] = Field(
+    status: Literal["refined", "kept", "failed"] = Field(
         description="refined: solved, and its nominal closed loop arrives (the leg is the "
-        "refined turn); failed: the leg keeps its kinematic plan, reason says why"
+        "refined turn); kept: solved and flown, but only nominally (a disturbed case fails "
+        "or ends more than 1 m off) where the kinematic turn holds under every case, so the "
+        "leg keeps its kinematic plan; failed: the leg keeps its kinematic plan, reason "
+        "says why"
     )
     reason: str
     solver_status: str | None = Field(description="the solver's own status; null if none ran")
@@ -346,13 +349,18 @@ class SurveyRefinementOut(StrictModel):
     """What the refinement of a survey's turn-arounds did (refined surveys only)."""
 
     status: Literal["refined", "partial", "failed", "no_turns"] = Field(
-        description="refined: every turn-around refined and flown; partial: some failed "
-        "(their legs keep the kinematic plan, listed in failed_legs); failed: none; "
-        "no_turns: a one-lane survey"
+        description="refined: every turn-around refined and flown; partial: some refined "
+        "or kept, the others failed (all keep the kinematic plan: kept_legs, "
+        "failed_legs); failed: none refined or kept; no_turns: a one-lane survey"
     )
     turns: int
     solves: int = Field(description="distinct OCP problems solved (congruent turns share one)")
     refined_legs: list[int]
+    kept_legs: list[int] = Field(
+        default_factory=list,
+        description="turns whose refinement is not robust where the kinematic turn is: "
+        "the kinematic turn is kept",
+    )
     failed_legs: list[int]
     elapsed_s: float = Field(description="time spent refining and flying the turns (s)")
 

@@ -44,12 +44,14 @@ def test_a_robust_kinematic_turn_is_kept_over_a_refinement_that_is_not() -> None
     assert (
         tracked.robust is False and tracked.case("model_error").final_position_error_m > FRAGILE_M
     )
-    assert outcome.status == "failed"
+    assert outcome.status == "kept" and not outcome.refined
     assert "not robust: model error ends" in outcome.reason
     assert outcome.reason.endswith("the kinematic turn is kept")
     # the mission flies the kinematic turn: nothing is left without a flown trajectory,
-    # and its duration is the kinematic turn's
-    assert refined.not_flown == () and refined.status == "failed"
+    # its duration is the kinematic turn's, and the survey's refinement is partial (a
+    # job would succeed: it fails only when no turn is refined or kept)
+    assert refined.not_flown == () and refined.status == "partial"
+    assert refined.leg_samples() == {}
     transects = sum(leg.plan.total_duration_s for leg in survey.legs if leg.kind == "transect")
     assert refined.total_duration_s == transects + turn.plan.total_duration_s
 

@@ -401,3 +401,41 @@ def test_only_a_survey_with_no_turn_refined_fails_its_job(status: str, fails: bo
     if error is not None:
         assert error["type"] == "/problems/survey-refinement-failed"
         assert "leg 1: infeasible" in error["detail"] and "leg 3" not in error["detail"]
+
+
+def test_a_robust_kinematic_turn_kept_over_its_refinement_does_not_fail_the_job() -> None:
+    # two lanes of the schema GeoJSON survey's spacing, turning to port: the refinement
+    # (30 intervals) flies nominally but ends 4.2 m off with the model error, and the
+    # kinematic turn (the robust 29.7 s plan) 0.45 m (measured): the turn is kept
+    from service.commands.survey import run_refined_survey
+    from service.schemas.survey import SurveyRequest
+
+    body = {
+        "vehicle": "remus100-paper",
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "fluid": "viscous",
+        "area": {
+            "origin_ned": [0.0, 0.0, 10.0],
+            "length_m": 100.0,
+            "width_m": 24.1137,
+            "lane_spacing_m": 24.1137,
+            "side": "port",
+        },
+        "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 0.5},
+        "average_speed_mps": 1.6,
+        "refine_turns": {"intervals": 30},
+    }
+    result = run_refined_survey(SurveyRequest.model_validate(body)).model_dump(mode="json")
+    summary = result["refinement"]
+    assert summary["status"] == "partial", summary
+    assert summary["kept_legs"] == [1] and summary["refined_legs"] == []
+    assert summary["failed_legs"] == []
+    turn = result["legs"][1]
+    assert turn["status"] == "planned" and turn["refinement"]["status"] == "kept"
+    assert turn["verification"]["closed_loop"]["robust"] is True
+    assert "the OCP refinement was not used" in turn["note"]
+    assert turn["refinement"]["reason"].endswith("the kinematic turn is kept")
+    assert any("1 kinematic turn(s) kept" in note for note in result["notes"])
+    assert result["not_robust"] == [] and result["needs_refinement"] == []
+    # the job of this request succeeds, its result as above
+    assert tasks.judge_result("refined_survey", result) is None
