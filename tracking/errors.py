@@ -39,19 +39,53 @@ ERROR_NAMES = ("x", "y", "z", "roll", "pitch", "yaw", "u", "v", "w", "p", "q", "
 ERROR_UNITS = ("m",) * 3 + ("rad",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3
 
 
+def _cross(a: Array, b: Array) -> Array:
+    """Row-wise ``a x b`` of (N, 3) arrays (broadcasting); ``np.cross`` costs several
+    times as much on arrays this small."""
+    return np.stack(
+        (
+            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+        ),
+        axis=1,
+    )
+
+
 def _rotations(q: Array) -> Rotation:
     return Rotation.from_quat(q, scalar_first=True)
 
 
 def error_state(x: ArrayLike, x_ref: ArrayLike) -> Array:
     """The error ``e`` (``(12,)`` or ``(N, 12)``) of states ``x`` against references
-    ``x_ref`` (``(13,)`` or ``(N, 13)``); quaternions need not be normalised."""
+    ``x_ref`` (``(13,)`` or ``(N, 13)``); quaternions need not be normalised.
+
+    Quaternion algebra in plain numpy: the verification evaluates it on every case's
+    samples of every plan, where scipy's ``Rotation`` objects took 0.83 ms a call for
+    205 samples (about 2.5 ms of a 49 ms plan), this 0.33 ms;
+    ``tests/tracking/test_errors.py`` checks it against ``Rotation`` to 1e-12."""
     xs = np.atleast_2d(np.asarray(x, dtype=float))
     rs = np.atleast_2d(np.asarray(x_ref, dtype=float))
-    R_ref = _rotations(rs[:, 3:7])
+    qr = rs[:, 3:7] / np.linalg.norm(rs[:, 3:7], axis=1, keepdims=True)
+    qx = xs[:, 3:7] / np.linalg.norm(xs[:, 3:7], axis=1, keepdims=True)
+    w1, u1 = qr[:, :1], -qr[:, 1:4]  # the conjugate of q_r: R_r^T
     e = np.empty((max(len(xs), len(rs)), ERROR_SIZE))
-    e[:, 0:3] = R_ref.inv().apply(xs[:, 0:3] - rs[:, 0:3])
-    e[:, 3:6] = (R_ref.inv() * _rotations(xs[:, 3:7])).as_rotvec()
+    # R_r^T d, by the quaternion sandwich: d + 2 w (u x d) + 2 u x (u x d)
+    d = xs[:, 0:3] - rs[:, 0:3]
+    t = 2.0 * _cross(u1, d)
+    e[:, 0:3] = d + w1 * t + _cross(u1, t)
+    # log(R_r^T R): the rotation vector of conj(q_r) q, taken with w >= 0 (angle <= pi)
+    w2, u2 = qx[:, :1], qx[:, 1:4]
+    w = w1 * w2 - np.sum(u1 * u2, axis=1, keepdims=True)
+    v = w1 * u2 + w2 * u1 + _cross(u1, u2)
+    flip = np.where(w < 0.0, -1.0, 1.0)
+    w, v = w * flip, v * flip
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    # angle / |v| = 2 atan2(|v|, w) / |v|, which tends to 2 / w as |v| -> 0
+    small = n < 1e-8
+    safe_n = np.where(small, 1.0, n)
+    scale = np.where(small, 2.0 / np.maximum(w, 1e-300), 2.0 * np.arctan2(n, w) / safe_n)
+    e[:, 3:6] = v * scale
     e[:, 6:12] = xs[:, 7:13] - rs[:, 7:13]
     return e[0] if np.ndim(x) == 1 and np.ndim(x_ref) == 1 else e
 

@@ -1,0 +1,69 @@
+"""The numpy error state against scipy's ``Rotation`` (an independent implementation of
+the same formulas): ``e = [R_r^T (p - p_r), log(R_r^T R), nu - nu_r, Omega - Omega_r]``."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from tracking.errors import error_state, state_from_error
+
+
+def scipy_error_state(x: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
+    R_ref = Rotation.from_quat(x_ref[:, 3:7], scalar_first=True)
+    R = Rotation.from_quat(x[:, 3:7], scalar_first=True)
+    e = np.empty((len(x), 12))
+    e[:, 0:3] = R_ref.inv().apply(x[:, 0:3] - x_ref[:, 0:3])
+    e[:, 3:6] = (R_ref.inv() * R).as_rotvec()
+    e[:, 6:12] = x[:, 7:13] - x_ref[:, 7:13]
+    return e
+
+
+def _states(rng: np.random.Generator, n: int) -> np.ndarray:
+    x = rng.normal(size=(n, 13)) * 10.0
+    x[:, 3:7] *= rng.uniform(0.1, 10.0, size=(n, 1))  # quaternions not normalised
+    return x
+
+
+def test_agrees_with_scipy_on_random_states() -> None:
+    rng = np.random.default_rng(7)
+    x, r = _states(rng, 500), _states(rng, 500)
+    np.testing.assert_allclose(error_state(x, r), scipy_error_state(x, r), rtol=0, atol=1e-12)
+
+
+def test_agrees_near_zero_and_near_pi_and_for_either_sign_of_q() -> None:
+    rng = np.random.default_rng(8)
+    r = _states(rng, 6)
+    axes = rng.normal(size=(6, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    for angle in (0.0, 1e-12, 1e-9, 1e-6, 0.3, np.pi - 1e-6, np.pi - 1e-12):
+        turn = Rotation.from_rotvec(axes * angle)
+        q = (Rotation.from_quat(r[:, 3:7], scalar_first=True) * turn).as_quat(scalar_first=True)
+        for sign in (1.0, -1.0):
+            x = r.copy()
+            x[:, 3:7] = sign * q
+            mine, theirs = error_state(x, r), scipy_error_state(x, r)
+            if angle < np.pi - 1e-3:
+                np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-12)
+                np.testing.assert_allclose(mine[:, 3:6], axes * angle, rtol=0, atol=1e-12)
+            else:
+                # at pi the axis's sign is arbitrary: the rotation and the angle agree
+                angles = np.linalg.norm(mine[:, 3:6], axis=1)
+                np.testing.assert_allclose(angles, angle, rtol=0, atol=1e-9)
+                same = (
+                    Rotation.from_rotvec(mine[:, 3:6]) * Rotation.from_rotvec(theirs[:, 3:6]).inv()
+                )
+                np.testing.assert_allclose(same.magnitude(), 0.0, atol=1e-9)
+
+
+def test_shapes_broadcast_and_state_from_error_inverts() -> None:
+    rng = np.random.default_rng(9)
+    r = _states(rng, 5)
+    x = _states(rng, 1)[0]
+    assert error_state(x, r[0]).shape == (12,)
+    np.testing.assert_allclose(
+        error_state(x, r), scipy_error_state(np.repeat(x[None], 5, axis=0), r), atol=1e-12
+    )
+    e = rng.normal(size=12) * 0.5
+    back = error_state(state_from_error(r[0], e), r[0])
+    np.testing.assert_allclose(back, e, atol=1e-12)
