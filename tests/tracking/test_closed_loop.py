@@ -295,3 +295,43 @@ def test_when_no_flown_plan_tried_is_robust_the_fastest_is_the_answer() -> None:
     fastest = plan_motion(plant, START, goal, Limits(2.5, 0.5), tracking=options, **kwargs)
     assert fastest.total_duration_s == plan.total_duration_s
     assert plan.reason.startswith(fastest.reason)
+
+
+def test_one_integrator_flies_references_with_their_own_times(torpedo_plan, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The closed loop integrates in the intervals' own time, so that references with as
+    many intervals share one integrator whatever their times.  The same reference slowed
+    down by a quarter (its times and gain times stretched) and a design with gain times
+    between the samples (intervals that are parts of sample intervals) are each flown as
+    the independent DOP853 flight of the law flies them: measured 7e-8 m to 1.7e-6 m
+    apart at the end (CVODES at rtol 1e-9, DOP853 at 1e-10)."""
+    import dataclasses
+
+    import tracking.closed_loop as closed_loop
+
+    monkeypatch.setattr(closed_loop, "_RUNS", type(closed_loop._RUNS)())
+    plant, plan = torpedo_plan
+    vehicle, actuators = plant.vehicle, plant.actuators
+    first = plan.tracking
+    ref = first.reference
+    slower = dataclasses.replace(
+        first,
+        reference=dataclasses.replace(ref, t_s=1.25 * ref.t_s, velocity=ref.velocity / 1.25),
+        t_s=1.25 * first.t_s,
+    )
+    between = design_tracking(plant, ref, gains_at_samples=False)
+    assert not np.all(np.isin(between.t_s, ref.t_s))  # some gain times between samples
+    for controller in (first, slower, between):
+        run = simulate_closed_loop(plant.dynamics, controller, ref.states[0])
+        assert run.success
+        final, _ = fly_closed_loop(
+            vehicle.metric,
+            vehicle.drag,
+            actuators.fields,
+            controller,
+            plan.start_pose,
+            settle_s=0.0,
+        )
+        gap = np.linalg.norm(run.states[-1, 0:3] - final[:3, 3])
+        assert gap < 1e-5
+    # the first two have the same intervals: one integrator (and one for the third)
+    assert len(closed_loop._RUNS) == 2
