@@ -36,14 +36,18 @@ from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.vehicle import remus100_paper, remus100_righting
 from ocp.driver import refine
-from ocp.options import RefineOptions, SolverName
+from ocp.options import MuStrategy, RefineOptions, SolverName
 from ocp.problem import Horizon, PathLimits, RefinementProblem
 
 INTERVALS = 50  # the library's default; --intervals changes it
 
 
 def _options(
-    solver: SolverName = "ipopt", scaling: int = 0, fallback: int | None = None
+    solver: SolverName = "ipopt",
+    scaling: int = 0,
+    fallback: int | None = None,
+    mu: MuStrategy = "adaptive",
+    fallback_mu: MuStrategy | None = None,
 ) -> RefineOptions:
     return RefineOptions(
         intervals=INTERVALS,
@@ -53,6 +57,8 @@ def _options(
         max_iterations=500,
         ipopt_mumps_scaling=scaling,
         ipopt_fallback_scaling=fallback,
+        ipopt_mu_strategy=mu,
+        ipopt_fallback_mu_strategy=fallback_mu,
     )
 
 
@@ -60,12 +66,16 @@ CONFIGURATIONS = {
     "ipopt": _options("ipopt", 0, fallback=77),
     "ipopt-0": _options("ipopt", 0),
     "ipopt-77": _options("ipopt", 77),
+    "ipopt-monotone": _options("ipopt", 0, mu="monotone"),
+    "ipopt-then-monotone": _options("ipopt", 0, fallback=77, fallback_mu="monotone"),
     "fatrop": _options("fatrop"),
 }
 LABELS = {
     "ipopt": "IPOPT, scaling 0, fallback 77 (default)",
     "ipopt-0": "IPOPT, MUMPS scaling none (0) only",
     "ipopt-77": "IPOPT, MUMPS scaling automatic (77) only",
+    "ipopt-monotone": "IPOPT, scaling 0, monotone barrier only",
+    "ipopt-then-monotone": "IPOPT, scaling 0, fallbacks 77 then monotone",
     "fatrop": "FATROP",
 }
 

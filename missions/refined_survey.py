@@ -175,15 +175,32 @@ class RefinedSurvey:
         }
 
 
-def congruence_key(plant: Plant, start: Array, goal: Array) -> bytes:
-    """What a turn's refinement depends on (see the module docstring), rounded to 1e-9:
-    the relative displacement, the current in the start's body frame and, with
-    restoring forces, the gravity direction in it."""
+# two turns whose congruence keys differ by no more than this (m, and entries of
+# rotation matrices, m/s of current, of a unit gravity vector) are one problem: the
+# rounding of the poses a survey computes (the GeoJSON example's turns on one side
+# differ by 3e-14 m), not a different turn
+CONGRUENCE_TOLERANCE = 1e-9
+
+
+def congruence_key(plant: Plant, start: Array, goal: Array) -> Array:
+    """What a turn's refinement depends on (see the module docstring): the relative
+    displacement (4x4, flattened), the current in the start's body frame and, with
+    restoring forces, the gravity direction in it; compared by :func:`congruent`."""
     R = start[:3, :3]
     parts = [se3_compose(se3_inverse(start), goal).ravel(), R.T @ plant.current_ned]
     if plant.vehicle.has_restoring_forces:
         parts.append(R.T @ np.array([0.0, 0.0, 1.0]))
-    return np.round(np.concatenate(parts), 9).tobytes()
+    return np.concatenate(parts)
+
+
+def congruent(key: Array, other: Array) -> bool:
+    """Whether two turns' :func:`congruence_key` agree to :data:`CONGRUENCE_TOLERANCE`.
+
+    A tolerance, not rounded keys: a key rounded to 1e-9 and compared as bytes told
+    ``-0.0`` from ``0.0`` (a rotation entry of -6e-18 against one of 0), and the
+    GeoJSON example's four congruent turns on one side were solved as two problems;
+    any rounding also splits values either side of its half-way points."""
+    return key.shape == other.shape and bool(np.max(np.abs(key - other)) <= CONGRUENCE_TOLERANCE)
 
 
 def move_trajectory(trajectory: Trajectory, motion: Array) -> Trajectory:
@@ -314,16 +331,16 @@ def refine_survey_turns(
         raise ModelError("refine.track", "a survey's refined turns are accepted in closed loop")
     t0 = time.perf_counter()
     turns_legs = [leg for leg in survey.legs if leg.kind == "turn"]
-    solved: dict[bytes, tuple[SurveyLeg, TurnStatus, str, RefinementResult | None]] = {}
+    solved: list[tuple[Array, tuple[SurveyLeg, TurnStatus, str, RefinementResult | None]]] = []
     out: list[TurnRefinement] = []
     for done, leg in enumerate(turns_legs, start=1):
         a, b = leg.plan.start_pose, leg.plan.goal_pose
         key = congruence_key(plant, a, b)
-        first = solved.get(key)
+        first = next((turn for k, turn in solved if congruent(k, key)), None)
         if first is None:
             started = time.perf_counter()
             status, reason, result = _solve_turn(plant, leg, options)
-            solved[key] = (leg, status, reason, result)
+            solved.append((key, (leg, status, reason, result)))
             out.append(
                 TurnRefinement(
                     leg.index, status, reason, result, None, time.perf_counter() - started
@@ -366,6 +383,7 @@ __all__ = [
     "TurnRefinement",
     "TurnRefinementOptions",
     "congruence_key",
+    "congruent",
     "move_trajectory",
     "refine_survey_turns",
 ]

@@ -188,8 +188,11 @@ MIN_AVERAGE_SPEED_MPS = 1e-3
 def _key(relative: Array, rotation: Array | None) -> bytes:
     # left-invariance: a plan depends on the relative displacement only, and so does its
     # simulation unless restoring forces or a current single out the start attitude
+    # (+ 0.0: the bytes of -0.0 are not those of 0.0, and the rounding of a survey's pose
+    # arithmetic gives either, -6e-18 here and 0 there: the GeoJSON example's congruent
+    # turns were planned twice)
     parts = [relative.ravel()] if rotation is None else [relative.ravel(), rotation.ravel()]
-    return np.round(np.concatenate(parts), 9).tobytes()
+    return (np.round(np.concatenate(parts), 9) + 0.0).tobytes()
 
 
 def _transect_plan(

@@ -48,9 +48,11 @@ def refine(
 
     The built NLP is taken from the per-process cache when its structure was seen
     before (``cache_hit``; ``build_time_s`` is then 0).  An IPOPT solve that ends at
-    its iteration limit or fails is repeated once with the other MUMPS scaling
-    (:attr:`RefineOptions.ipopt_fallback_scaling`), and the better result kept, with a
-    note."""
+    its iteration limit or fails is repeated from the same guess with the monotone
+    barrier update (:attr:`RefineOptions.ipopt_fallback_mu_strategy`) and, if that
+    does not solve either, with the other MUMPS scaling
+    (:attr:`RefineOptions.ipopt_fallback_scaling`); the best result is kept, with a
+    note for each."""
     options = options or RefineOptions()
     notes: list[str] = []
     nlp, hit = cached_nlp(problem, options)
@@ -73,29 +75,45 @@ def refine(
 
     raw, status = solve(options)
     construction_s, solve_time_s = raw.construction_s, raw.solve_time_s
-    fallback = options.ipopt_fallback_scaling
-    if (
-        options.solver == "ipopt"
-        and status in ("iteration_limit", "failed")
-        and fallback is not None
-        and fallback != options.ipopt_mumps_scaling
-    ):
-        used = options
-        options = replace(options, ipopt_mumps_scaling=fallback)
-        again, again_status = solve(options)
+    # the fallbacks, in order, each one change from the options asked for; the first
+    # that solves ends the chain.  The barrier update first: it rescued the GeoJSON
+    # survey's turn-around (500 iterations with either scaling; 128 monotone) and is
+    # the cheaper; scaling 77 can crawl (docs/ocp.md)
+    base = options
+    fallbacks: list[tuple[RefineOptions, str, str]] = []
+    barrier = base.ipopt_fallback_mu_strategy
+    if barrier is not None and barrier != base.ipopt_mu_strategy:
+        fallbacks.append(
+            (
+                replace(base, ipopt_mu_strategy=barrier),
+                f"the {base.ipopt_mu_strategy} barrier update",
+                f"the {barrier} one",
+            )
+        )
+    scaling = base.ipopt_fallback_scaling
+    if scaling is not None and scaling != base.ipopt_mumps_scaling:
+        fallbacks.append(
+            (
+                replace(base, ipopt_mumps_scaling=scaling),
+                f"MUMPS scaling {base.ipopt_mumps_scaling}",
+                f"scaling {scaling}",
+            )
+        )
+    for alternative, what, instead in fallbacks if base.solver == "ipopt" else []:
+        if status not in ("iteration_limit", "failed"):
+            break
+        again, again_status = solve(alternative)
         construction_s += again.construction_s
         solve_time_s += again.solve_time_s
         first = f"{status} ({raw.solver_status}) after {raw.iterations} iterations"
         if _rank(again_status, again.objective) < _rank(status, raw.objective):
             kept = f"kept the second: {again_status} after {again.iterations} iterations"
-            raw, status = again, again_status
+            raw, status, options = again, again_status, alternative
         else:
             kept = f"kept the first (the second: {again_status} after {again.iterations})"
-            options = used
         notes.append(
-            f"IPOPT with MUMPS scaling {used.ipopt_mumps_scaling} ended {first}; solved "
-            f"again from the same guess with scaling {fallback} and {kept} "
-            "(solve_time_s counts both)"
+            f"IPOPT with {what} ended {first}; solved again from the same guess with "
+            f"{instead} and {kept} (solve_time_s counts every solve)"
         )
     solver_hit = construction_s == 0.0
     build_time_s = (0.0 if hit else nlp.transcription_time_s) + construction_s

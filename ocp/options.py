@@ -11,6 +11,7 @@ from tracking import TrackingOptions
 
 SolverName = Literal["ipopt", "fatrop"]
 Scheme = Literal["radau", "legendre"]
+MuStrategy = Literal["adaptive", "monotone"]
 
 MUMPS_SCALINGS = (-2, -1, 0, 1, 3, 4, 7, 8, 77)  # IPOPT's accepted values of ICNTL(8)
 
@@ -62,6 +63,18 @@ class RefineOptions:
         for no second solve.  Neither scaling dominates: at N = 50 scaling 0 solved 35
         and 77 solved 32 of 36 random problems, at N = 100 0 solved 35 and 77 all 36,
         and each solved some the other did not.
+    ipopt_mu_strategy : {"adaptive", "monotone"}
+        IPOPT only: how the barrier parameter is updated (``mu_strategy``); adaptive by
+        default.
+    ipopt_fallback_mu_strategy : {"adaptive", "monotone"} or None
+        IPOPT only: when a solve ends at the iteration limit or fails, the first
+        fallback: the same solve from the same guess with this barrier update
+        (``"monotone"`` by default; ``None``: none), before the other scaling.  The
+        schema's GeoJSON survey's first turn-around, warm-started from its kinematic
+        plan, ran 500 iterations with the adaptive update under either scaling (25 s
+        each) and solved in 128 monotone; on the 36 random problems of
+        ``bench/bench_ocp_robustness.py`` monotone alone solved all 36 as the default
+        does (73.7 s against 86.5 s), some to other local optima.
     mu_init : float or None
         The barrier parameter either interior-point solver starts from (``mu_init`` of
         IPOPT and of FATROP); ``None`` keeps each solver's default (0.1).  A re-solve
@@ -95,6 +108,8 @@ class RefineOptions:
     objective_scale: float = 1.0
     ipopt_mumps_scaling: int = 0
     ipopt_fallback_scaling: int | None = 77
+    ipopt_mu_strategy: MuStrategy = "adaptive"
+    ipopt_fallback_mu_strategy: MuStrategy | None = "monotone"
     mu_init: float | None = None
     fatrop_free_dependent_goals: bool = True
 
@@ -121,6 +136,12 @@ class RefineOptions:
             self.ipopt_fallback_scaling not in MUMPS_SCALINGS
         ):
             raise ValueError(f"ipopt_fallback_scaling: must be None or one of {MUMPS_SCALINGS}")
+        for name in ("ipopt_mu_strategy", "ipopt_fallback_mu_strategy"):
+            value = getattr(self, name)
+            if value not in ("adaptive", "monotone") and not (
+                value is None and name == "ipopt_fallback_mu_strategy"
+            ):
+                raise ValueError(f"{name}: must be 'adaptive' or 'monotone'")
         if self.mu_init is not None and not (0 < self.mu_init < math.inf):
             raise ValueError("mu_init: must be None or a finite number > 0")
 
@@ -144,7 +165,7 @@ class RefineOptions:
                     "linear_solver": "mumps",
                     "mumps_pivot_order": 0,  # AMD: half the factorisation time of the default
                     "mumps_scaling": self.ipopt_mumps_scaling,
-                    "mu_strategy": "adaptive",
+                    "mu_strategy": self.ipopt_mu_strategy,
                     **barrier,
                 },
             }
@@ -161,4 +182,4 @@ class RefineOptions:
         }
 
 
-__all__ = ["MUMPS_SCALINGS", "RefineOptions", "Scheme", "SolverName"]
+__all__ = ["MUMPS_SCALINGS", "MuStrategy", "RefineOptions", "Scheme", "SolverName"]

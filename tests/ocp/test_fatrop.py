@@ -139,6 +139,7 @@ def test_an_ipopt_solve_that_stalls_is_repeated_with_the_other_scaling():
         max_iterations=60,
         ipopt_mumps_scaling=77,
         ipopt_fallback_scaling=0,
+        ipopt_fallback_mu_strategy=None,  # the scaling's fallback alone
     )
     result = refine(problem, options)
     assert result.status == "solved", result.notes
