@@ -5,21 +5,15 @@ On the ``k``-th interval ``[t_k, t_k+1]`` of the reference's samples the referen
 state and feedforward are the linear interpolations of samples ``k`` and ``k+1``
 (quaternion normalised), and ``K_k`` holds: exactly the law of
 :class:`tracking.lqr.TrackingController`.  One CVODES integrator over the grid of
-sample and gain times takes each interval's data (its sample interval's end points,
-the gain) as casadi's piecewise-constant integrator input, so the whole run is one
-call into compiled code.  It integrates in the intervals' own time, ``s = j + (t -
-t_j) / d_j`` on the ``j``-th, of length ``d_j`` (``dx/ds = d_j f``), so that its grid
-is ``0, 1, ..., n`` whatever the times are: one integrator, built once, flies every
-reference with ``n`` intervals (building one took 2.8 ms of the straight plan's 53 ms,
-for every plan, as each plan has its own times).  The local error CVODES controls is
-the same, on the same states: a step of ``ds`` is a step of ``d_j ds`` in time.  At
-every grid time, where the gain or the interpolation's slope changes, casadi stops
-CVODES exactly there (``CVodeSetStopTime``) and goes on with its history; it does not
-re-initialise it.  The step the right-hand side takes there then fails CVODES's error
-test or cuts its order: that, not the stop, is what the grid costs (on a toy
-oscillator with 200 intervals, ``bench/bench_flight_cost.py``: 176 steps with no
-change, 263 with a stop but the same right-hand side, 956 with a jump of 1e-6 in it at
-every interval, and 2200 if CVODES were re-initialised at each one).
+sample and gain times takes each interval's data (its sample interval's end points, the
+gain) as casadi's piecewise-constant integrator input, so the whole run is one call
+into compiled code.  At every grid time, where the gain or the interpolation's slope
+changes, casadi stops CVODES exactly there (``CVodeSetStopTime``) and goes on with its
+history; it does not re-initialise it.  The step the right-hand side takes there then
+fails CVODES's error test or cuts its order: that, not the stop, is what the grid
+costs (on a toy oscillator with 200 intervals, ``bench/bench_flight_cost.py``: 176
+steps with no change, 263 with a stop but the same right-hand side, 956 with a jump of
+1e-6 in it at every interval, and 2200 if CVODES were re-initialised at each one).
 The verification's cases fly the same law on several plants; :func:`simulate_flights`
 integrates them together, one state per plant stacked in one CVODES run, which shares
 the stops and the calls.
@@ -92,12 +86,9 @@ def _build_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
     n = len(models)
     m = models[0].actuators.size
     x = ca.SX.sym("x", STATE_SIZE * n)
-    s = ca.SX.sym("s")  # the intervals' time: s = j + (t - t_j) / d_j on the j-th
-    j = ca.SX.sym("j")
-    d = ca.SX.sym("d_j")  # the interval's length (s)
-    # the fraction of its sample interval [t_k, t_k+1] at time t: a + b (s - j)
-    a = ca.SX.sym("a_j")
-    b = ca.SX.sym("b_j")
+    t = ca.SX.sym("t")
+    tk = ca.SX.sym("t_k")
+    h = ca.SX.sym("h")
     xa = ca.SX.sym("x_k", STATE_SIZE)
     xb = ca.SX.sym("x_k1", STATE_SIZE)
     ua = ca.SX.sym("u_k", m)
@@ -105,7 +96,7 @@ def _build_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
     gain = ca.SX.sym("K", m, ERROR_SIZE)
     bound = ca.SX.sym("max_controls", m)
     current = ca.SX.sym("current_ned", 3 * n)
-    tau = a + b * (s - j)
+    tau = (t - tk) / h
     x_ref = (1 - tau) * xa + tau * xb
     u_ref = (1 - tau) * ua + tau * ub
     rates = []
@@ -114,11 +105,11 @@ def _build_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
         u = ca.fmin(ca.fmax(u_ref - gain @ error_state_casadi(xi, x_ref), -bound), bound)
         rates.append(model.function(xi, u, current[3 * i : 3 * (i + 1)]))
     return {
-        "t": s,
+        "t": t,
         "x": x,
         "p": ca.vertcat(bound, current),
-        "u": ca.vertcat(j, d, a, b, xa, xb, ua, ub, ca.vec(gain)),
-        "ode": d * ca.vertcat(*rates),  # dx/ds = d_j dx/dt
+        "u": ca.vertcat(tk, h, xa, xb, ua, ub, ca.vec(gain)),
+        "ode": ca.vertcat(*rates),
     }
 
 
@@ -133,18 +124,15 @@ def compile_right_hand_side(models: tuple[DynamicsModel, ...]) -> bool:
 
 
 def _run_function(
-    models: tuple[DynamicsModel, ...], intervals: int, rtol: float, atol: float
+    models: tuple[DynamicsModel, ...], times: tuple[float, ...], rtol: float, atol: float
 ) -> SerialIntegrator:
-    """CVODES over a reference of ``intervals`` intervals, in their own time ``s`` (from
-    0 to ``intervals``): ``x0`` (one state per plant, stacked) and the per-interval
-    inputs ``U`` (one column per interval ``j``: ``(j, d_j, a_j, b_j, x_k[13],
-    x_k1[13], u_k[m], u_k1[m], vec(K_j)[12 m])``, with ``d_j`` its length (s), ``k``
-    the sample interval holding it, ``a_j + b_j (s - j)`` the fraction of that one at
-    ``s``, and ``K_j`` the gain on it; piecewise constant, which is casadi's ``u`` input of an
-    integrator) and ``p = (max_controls[m], current_ned[3] per plant)``; states at the
-    ends of the intervals.  The integrator stops at every one (the gain and the
-    interpolation kink there) without leaving compiled code."""
-    key = (tuple(_content_key(mo.vehicle, mo.actuators) for mo in models), intervals, rtol, atol)
+    """CVODES over the whole reference: ``x0`` (one state per plant, stacked) and the
+    per-interval inputs ``U`` (one column per interval ``k``: ``(t_k, h_k, x_k[13],
+    x_k1[13], u_k[m], u_k1[m], vec(K_k)[12 m])``, piecewise constant, which is
+    casadi's ``u`` input of an integrator) and ``p = (max_controls[m], current_ned[3]
+    per plant)``; states at the grid times.  The integrator stops at every grid time
+    (the gain and the interpolation kink there) without leaving compiled code."""
+    key = (tuple(_content_key(mo.vehicle, mo.actuators) for mo in models), times, rtol, atol)
     with CASADI_BUILD_LOCK:
         run = _RUNS.get(key)
         # the compiled right-hand side where it is built (the same numbers, faster:
@@ -171,14 +159,7 @@ def _run_function(
         }
         dae = graph if compiled is None else compiled
         run = SerialIntegrator(
-            ca.integrator(
-                "closed_loop",
-                "cvodes",
-                dae,
-                0.0,
-                [float(j) for j in range(1, intervals + 1)],
-                options,
-            ),
+            ca.integrator("closed_loop", "cvodes", dae, times[0], list(times[1:]), options),
             compiled=compiled is not None,
         )
         _RUNS[key] = run
@@ -273,7 +254,7 @@ def _fly(
     # intervals: between consecutive sample or gain times; on each, the containing
     # sample interval's end points and the gain that holds
     times = np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
-    starts, lengths = times[:-1], np.diff(times)
+    starts = times[:-1]
     k = np.clip(np.searchsorted(t, starts, side="right") - 1, 0, len(t) - 2)
     g = controller.gain_index(starts)
     m = flights[0].model.actuators.size
@@ -285,10 +266,8 @@ def _fly(
     )
     U = np.concatenate(
         [
-            np.arange(n, dtype=float)[None, :],
-            lengths[None, :],
-            ((starts - t[k]) / (t[k + 1] - t[k]))[None, :],
-            (lengths / (t[k + 1] - t[k]))[None, :],
+            t[None, k],
+            (t[k + 1] - t[k])[None, :],
             states[k].T,
             states[k + 1].T,
             controls[k].T.reshape(m, n),
@@ -299,7 +278,7 @@ def _fly(
     currents = [np.asarray(f.current_ned, dtype=float).reshape(3) for f in flights]
     p = np.concatenate([bounds, *currents])
     models = tuple(f.model for f in flights)
-    run = _run_function(models, n, rtol, atol)
+    run = _run_function(models, tuple(float(v) for v in times), rtol, atol)
     try:
         out = np.asarray(run(x0=x_start, p=p, u=U)["xf"]).T
     except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)
