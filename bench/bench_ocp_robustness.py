@@ -1,7 +1,9 @@
-"""How often the refinement solves random problems, and how long it takes: IPOPT with
-two MUMPS scalings of its KKT matrix (``RefineOptions.ipopt_mumps_scaling``), each alone
-and as the default has them (scaling 0, then 77 when that solve stalls or fails:
-``ipopt_fallback_scaling``), and FATROP.
+"""How often the refinement solves random problems, and how long it takes: IPOPT as the
+default has it (the monotone barrier update, then the adaptive one and then MUMPS
+scaling 77 when a solve stalls or fails: ``ipopt_fallback_mu_strategy``,
+``ipopt_fallback_scaling``), as it was until 2026-12-17 (adaptive, then scaling 77),
+monotone alone, the adaptive update with either MUMPS scaling of its KKT matrix
+(``RefineOptions.ipopt_mumps_scaling``) alone, and FATROP.
 
 Each seed draws problems from the REMUS 100 in the paper's fluid or with C_G 2 cm below
 C_B, cycling through three actuator sets (surge and rudder, 20 N and 10 N; surge,
@@ -46,7 +48,7 @@ def _options(
     solver: SolverName = "ipopt",
     scaling: int = 0,
     fallback: int | None = None,
-    mu: MuStrategy = "adaptive",
+    mu: MuStrategy = "monotone",
     fallback_mu: MuStrategy | None = None,
 ) -> RefineOptions:
     return RefineOptions(
@@ -63,19 +65,19 @@ def _options(
 
 
 CONFIGURATIONS = {
-    "ipopt": _options("ipopt", 0, fallback=77),
-    "ipopt-0": _options("ipopt", 0),
-    "ipopt-77": _options("ipopt", 77),
-    "ipopt-monotone": _options("ipopt", 0, mu="monotone"),
-    "ipopt-then-monotone": _options("ipopt", 0, fallback=77, fallback_mu="monotone"),
+    "ipopt": _options("ipopt", 0, fallback=77, fallback_mu="adaptive"),
+    "ipopt-adaptive": _options("ipopt", 0, fallback=77, mu="adaptive"),
+    "ipopt-monotone": _options("ipopt", 0),
+    "ipopt-0": _options("ipopt", 0, mu="adaptive"),
+    "ipopt-77": _options("ipopt", 77, mu="adaptive"),
     "fatrop": _options("fatrop"),
 }
 LABELS = {
-    "ipopt": "IPOPT, scaling 0, fallback 77 (default)",
-    "ipopt-0": "IPOPT, MUMPS scaling none (0) only",
-    "ipopt-77": "IPOPT, MUMPS scaling automatic (77) only",
+    "ipopt": "IPOPT, monotone, fallbacks adaptive then 77 (default)",
+    "ipopt-adaptive": "IPOPT, adaptive, fallback 77 (until 2026-12-17)",
     "ipopt-monotone": "IPOPT, scaling 0, monotone barrier only",
-    "ipopt-then-monotone": "IPOPT, scaling 0, fallbacks 77 then monotone",
+    "ipopt-0": "IPOPT, adaptive, MUMPS scaling none (0) only",
+    "ipopt-77": "IPOPT, adaptive, MUMPS scaling automatic (77) only",
     "fatrop": "FATROP",
 }
 

@@ -48,7 +48,7 @@ def refine(
 
     The built NLP is taken from the per-process cache when its structure was seen
     before (``cache_hit``; ``build_time_s`` is then 0).  An IPOPT solve that ends at
-    its iteration limit or fails is repeated from the same guess with the monotone
+    its iteration limit or fails is repeated from the same guess with the other
     barrier update (:attr:`RefineOptions.ipopt_fallback_mu_strategy`) and, if that
     does not solve either, with the other MUMPS scaling
     (:attr:`RefineOptions.ipopt_fallback_scaling`); the best result is kept, with a
@@ -76,9 +76,9 @@ def refine(
     raw, status = solve(options)
     construction_s, solve_time_s = raw.construction_s, raw.solve_time_s
     # the fallbacks, in order, each one change from the options asked for; the first
-    # that solves ends the chain.  The barrier update first: it rescued the GeoJSON
-    # survey's turn-around (500 iterations with either scaling; 128 monotone) and is
-    # the cheaper; scaling 77 can crawl (docs/ocp.md)
+    # that solves ends the chain.  The other barrier update first: on the GeoJSON
+    # survey's turn-around the adaptive one ran out its 500 iterations with either
+    # scaling and the monotone one solved in 128; scaling 77 can crawl (docs/ocp.md)
     base = options
     fallbacks: list[tuple[RefineOptions, str, str]] = []
     barrier = base.ipopt_fallback_mu_strategy

@@ -64,17 +64,17 @@ class RefineOptions:
         and 77 solved 32 of 36 random problems, at N = 100 0 solved 35 and 77 all 36,
         and each solved some the other did not.
     ipopt_mu_strategy : {"adaptive", "monotone"}
-        IPOPT only: how the barrier parameter is updated (``mu_strategy``); adaptive by
-        default.
+        IPOPT only: how the barrier parameter is updated (``mu_strategy``); monotone by
+        default.  The schema's GeoJSON survey's first turn-around, warm-started from its
+        kinematic plan, ran 500 iterations with the adaptive update under either scaling
+        (25 s each) and solves in 128 monotone; on the 36 random problems of
+        ``bench/bench_ocp_robustness.py`` monotone solved all 36, as the adaptive update
+        with the scaling's fallback does, in 73.7 s against 86.5 s, some to other local
+        optima (docs/ocp.md).
     ipopt_fallback_mu_strategy : {"adaptive", "monotone"} or None
         IPOPT only: when a solve ends at the iteration limit or fails, the first
         fallback: the same solve from the same guess with this barrier update
-        (``"monotone"`` by default; ``None``: none), before the other scaling.  The
-        schema's GeoJSON survey's first turn-around, warm-started from its kinematic
-        plan, ran 500 iterations with the adaptive update under either scaling (25 s
-        each) and solved in 128 monotone; on the 36 random problems of
-        ``bench/bench_ocp_robustness.py`` monotone alone solved all 36 as the default
-        does (73.7 s against 86.5 s), some to other local optima.
+        (``"adaptive"`` by default; ``None``: none), before the other scaling.
     mu_init : float or None
         The barrier parameter either interior-point solver starts from (``mu_init`` of
         IPOPT and of FATROP); ``None`` keeps each solver's default (0.1).  A re-solve
@@ -108,8 +108,8 @@ class RefineOptions:
     objective_scale: float = 1.0
     ipopt_mumps_scaling: int = 0
     ipopt_fallback_scaling: int | None = 77
-    ipopt_mu_strategy: MuStrategy = "adaptive"
-    ipopt_fallback_mu_strategy: MuStrategy | None = "monotone"
+    ipopt_mu_strategy: MuStrategy = "monotone"
+    ipopt_fallback_mu_strategy: MuStrategy | None = "adaptive"
     mu_init: float | None = None
     fatrop_free_dependent_goals: bool = True
 

@@ -79,7 +79,7 @@ class RefineSolveSpec(RequestModel):
         gt=0,
         le=600,
         description="CPU-time limit (s) of each solve ('best' runs two, and an IPOPT solve "
-        "that stalls or fails is repeated with the monotone barrier update, then with "
+        "that stalls or fails is repeated with the adaptive barrier update, then with "
         "another MUMPS scaling): IPOPT's own "
         "max_cpu_time; for FATROP, which has none, the kernel stops the solver process once "
         "the solve has used it (rounded up to whole seconds); the job's own wall-clock limit "
