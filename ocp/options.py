@@ -69,8 +69,8 @@ class RefineOptions:
         kinematic plan, ran 500 iterations with the adaptive update under either scaling
         (25 s each) and solves in 128 monotone; on the 36 random problems of
         ``bench/bench_ocp_robustness.py`` monotone solved all 36, as the adaptive update
-        with the scaling's fallback does, in 73.7 s against 86.5 s, some to other local
-        optima (docs/ocp.md).
+        with the scaling's fallback does, in 2204 iterations against 2395 (73.7 s
+        against 86.5 s in the same run), some to other local optima (docs/ocp.md).
     ipopt_fallback_mu_strategy : {"adaptive", "monotone"} or None
         IPOPT only: when a solve ends at the iteration limit or fails, the first
         fallback: the same solve from the same guess with this barrier update
