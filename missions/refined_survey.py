@@ -87,6 +87,9 @@ class TurnRefinementOptions:
     max_speed_mps, max_angular_rate_radps : float
         The survey's limits: the first bounds the speed through the water along the
         refined turn, both set the duration guess of a turn with no kinematic plan.
+    control_margin : float
+        The share of each actuator bound kept for the feedback
+        (:class:`ocp.problem.PathLimits`).
     """
 
     refine: RefineOptions
@@ -95,6 +98,7 @@ class TurnRefinementOptions:
     warm_start: WarmStart = "plan"
     max_speed_mps: float = 2.0
     max_angular_rate_radps: float = 0.5
+    control_margin: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -271,7 +275,9 @@ def _solve_turn(
             goal=rest_state(b[:3, 3], rotation_to_quaternion(b[:3, :3])),
             horizon=_horizon(options, leg),
             objective=options.objective,
-            limits=PathLimits(max_speed_mps=options.max_speed_mps),
+            limits=PathLimits(
+                max_speed_mps=options.max_speed_mps, control_margin=options.control_margin
+            ),
         )
     except (ProblemError, ModelError) as exc:
         return "failed", f"no refinement problem: {exc.field}: {exc.reason}", None

@@ -36,6 +36,9 @@ RESIMULATION_NOTE_M = 0.1  # above this final miss, the result says why it may h
 # schema's refinement at 8 intervals is 1.5 cm off over one and still arrives within
 # 1.8 mm; the fuzzed roll swings at 0.45 m did not)
 COLLOCATION_NOTE_SHARE = 0.1
+# a closed loop that misses while saturated for more than this share of the time is
+# pointed to the control margin (the REMUS lane change at 1500 rpm: 61 %)
+SATURATION_NOTE_SHARE = 0.1
 
 
 def refine(
@@ -136,6 +139,14 @@ def refine(
             "at the initial guess (the inputs cannot move them to first order); they were "
             "solved as unbounded rows and are checked in max_violation"
         )
+    margin = problem.limits.control_margin
+    bounded = bool(np.any(np.isfinite(problem.actuators.max_controls)))
+    if margin > 0 and bounded:
+        notes.append(
+            f"the controls were planned within {1 - margin:.0%} of each bound "
+            f"(control_margin {margin:g}): the rest is kept for the feedback, and the "
+            "closed loop may use all of it"
+        )
     point = raw.guess
     grid = grid_trajectory(point)
     dense = dense_trajectory(point, nlp.collocation, options.sample_dt_s)
@@ -168,6 +179,14 @@ def refine(
         else:
             if not tracked.flown:
                 notes.append(f"tracking: {tracked.reason}")
+                saturated = tracked.cases[0].saturated_fraction
+                if bounded and saturated > SATURATION_NOTE_SHARE:
+                    notes.append(
+                        f"the nominal closed loop is saturated {saturated:.0%} of the time: "
+                        "a reference at its bounds leaves the feedback nothing on that side; "
+                        f"a larger control_margin (now {margin:g}) keeps a share of each "
+                        "bound for it"
+                    )
         allowed = COLLOCATION_NOTE_SHARE * options.tracking.verification.tolerance.position_m
         missed = tracked is None or not tracked.flown
         if missed and local is not None and local.position_m > allowed:  # NaN: not known

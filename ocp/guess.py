@@ -222,8 +222,10 @@ def initial_guess(
         )
         if problem.actuators.is_physical and warm_start.controls.shape[-1] != m:
             controls = np.tile(resting_controls(problem), (N, 1))  # another model's plan
-        bounds = np.asarray(problem.actuators.max_controls, float)
-        controls = np.clip(controls, -bounds, bounds)
+    # within the bounds the plan keeps to (a nominal propeller speed may lie above them
+    # when a margin is kept for the feedback)
+    bounds = problem.planning_bounds
+    controls = np.clip(controls, -bounds, bounds)
     states[0] = problem.start
     return InitialGuess(states, cstates.reshape(N, d, NX), controls, horizon)
 

@@ -443,7 +443,7 @@ class CollocationNLP:
         o.set_value(self.p_current, problem.current_ned)
         scale = self._scale = problem.control_scale
         o.set_value(self.p_control_scale, scale)
-        o.set_value(self.p_max_controls, np.minimum(problem.actuators.max_controls / scale, BIG))
+        o.set_value(self.p_max_controls, np.minimum(problem.planning_bounds / scale, BIG))
         given = problem.control_rates
         rates = [RATE_NONE] * self.m if given is None else given
         o.set_value(self.p_rates, np.minimum(np.asarray(rates, float) / scale, RATE_NONE))

@@ -117,11 +117,18 @@ class PathLimits:
     ``depth_band_m``: ``(z_min, z_max)`` bounds on the NED depth ``b_z`` (m); ``None``
     for none.  ``max_speed_mps``: bound on the speed through the water ``|nu|`` (m/s).
     ``max_control_rates``: ``|d sigma_a / dt| <= rate_a`` (units per s) between
-    consecutive intervals (controls are piecewise constant); ``None`` for none."""
+    consecutive intervals (controls are piecewise constant); ``None`` for none.
+    ``control_margin``: the fraction of each bound ``max_controls`` kept for the tracking
+    feedback: the refined controls satisfy ``|sigma_a| <= (1 - control_margin)
+    max_controls_a``, while the closed loop clips at ``max_controls`` itself.  An optimum
+    rides its bounds (the fins of an energy-optimal REMUS turn at their 20 deg stop for
+    most of it), and a reference at a bound leaves the feedback nothing on that side
+    (docs/ocp.md, *A margin for the feedback*)."""
 
     depth_band_m: tuple[float, float] | None = None
     max_speed_mps: float | None = None
     max_control_rates: tuple[float, ...] | None = None
+    control_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.depth_band_m is not None:
@@ -134,6 +141,8 @@ class PathLimits:
             rates = np.asarray(self.max_control_rates, dtype=float)
             if rates.ndim != 1 or np.any(np.isnan(rates)) or np.any(rates <= 0):
                 raise ProblemError("limits.max_control_rates", "must be positive numbers")
+        if not 0.0 <= self.control_margin < 1.0:
+            raise ProblemError("limits.control_margin", "must be in [0, 1)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,6 +215,14 @@ class RefinementProblem:
         """Per-input scale of the energy objective: the bound where finite, else 1."""
         bounds = np.asarray(self.actuators.max_controls, dtype=float)
         return np.where(np.isfinite(bounds), bounds, 1.0)
+
+    @property
+    def planning_bounds(self) -> Array:
+        """The bounds the refined controls keep to: ``(1 - limits.control_margin)
+        max_controls`` (``inf`` where unbounded); the closed loop clips at
+        ``max_controls``."""
+        bounds = np.asarray(self.actuators.max_controls, dtype=float)
+        return (1.0 - self.limits.control_margin) * bounds
 
     @property
     def control_rates(self) -> tuple[float, ...] | None:

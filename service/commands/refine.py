@@ -196,6 +196,7 @@ def refinement_problem(request: RefineRequest) -> RefinementSetup:
                 depth_band_m=band,
                 max_speed_mps=request.limits.max_speed_mps,
                 max_control_rates=None if rates is None else tuple(rates),
+                control_margin=spec.control_margin,
             ),
         )
         options = RefineOptions(
@@ -258,6 +259,36 @@ def _no_trim_reason(trim: Trim, rpm: float) -> str:
     return f"no level straight run at {rpm:g} rpm: {why} (left unbalanced: {named})"
 
 
+def _trim_beyond_margin(
+    trim: Trim, actuators: PhysicalActuatorSet, rpm: float, margin: float
+) -> str | None:
+    """Why the trim's commands lie beyond the bounds a plan keeps to (``(1 -
+    control_margin) max_controls``), or ``None``.  The ends of the refinement fly the
+    trim's commands, so there the feedback would have nothing left: a vehicle behind
+    the reference at the propeller's limit stays behind (docs/tracking.md, *The
+    physical REMUS 100*)."""
+    bounds = np.asarray(actuators.max_controls, dtype=float)
+    allowed = (1.0 - margin) * bounds
+    over = np.abs(trim.controls) > allowed * (1.0 + 1e-12)
+    if not np.any(over):
+        return None
+    a = int(np.argmax(over))
+    value = float(actuators.to_api(trim.controls)[a])
+    limit, full = (float(actuators.to_api(b)[a]) for b in (allowed, bounds))
+    unit = actuators.api_units[a] if actuators.api_units else ""
+    name = actuators.names[a]
+    needs = f"the trim at {rpm:g} rpm needs the {name} at {value:.4g} {unit}"
+    if margin == 0.0:
+        return f"{needs}, beyond its bound {full:.4g} {unit}"
+    return (
+        f"{needs}, beyond the {limit:.4g} {unit} a plan may use ({1 - margin:.0%} of its "
+        f"{full:.4g} {unit} bound with refine.control_margin {margin:g}, the rest kept for "
+        "the feedback): "
+        "a lower trim leaves the feedback its share; control_margin 0 plans on the whole "
+        "bound"
+    )
+
+
 def _trim_ends(
     request: RefineRequest, plant: Plant, g_start: Array, g_goal: Array
 ) -> tuple[Array, Array]:
@@ -275,6 +306,9 @@ def _trim_ends(
     trim = straight_run_trim(plant.dynamics, spec.trim_rpm / RPM_PER_RAD_S)
     if not trim.residual < 1e-8:
         raise DomainError("refine.trim_rpm", _no_trim_reason(trim, spec.trim_rpm))
+    beyond = _trim_beyond_margin(trim, actuators, spec.trim_rpm, spec.control_margin)
+    if beyond is not None:
+        raise DomainError("refine.trim_rpm", beyond)
     if float(np.linalg.norm(trim.state[7:10])) > request.limits.max_speed_mps:
         raise DomainError(
             "limits.max_speed_mps",

@@ -87,6 +87,15 @@ class RefineSolveSpec(RequestModel):
     )
     max_iterations: JsonInt = Field(500, ge=1, le=10000)
     tolerance: FiniteFloat = Field(1e-6, gt=0, lt=1)
+    control_margin: FiniteFloat = Field(
+        0.1,
+        ge=0,
+        le=0.9,
+        description="the share of each actuator bound kept for the tracking feedback: the "
+        "refined controls keep to (1 - control_margin) max_controls, and the closed loop "
+        "clips at max_controls; an optimum rides its bounds, and a reference at a bound "
+        "leaves the feedback nothing on that side (0: the whole bound for the plan)",
+    )
 
     def relation_problem(self) -> tuple[str, str] | None:
         """``(field, reason)`` of a relation between values that JSON Schema cannot state

@@ -17,7 +17,7 @@ from ocp.cache import cached_nlp, clear_cache
 from ocp.driver import refine
 from ocp.guess import initial_guess
 from ocp.options import RefineOptions
-from ocp.problem import Horizon, Objective, PathLimits, RefinementProblem
+from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.scheme import CollocationScheme
 from ocp.structure import structure_key
 
@@ -196,6 +196,37 @@ def test_time_optimal_double_integrator_is_bang_bang():
     u = result.controls_on_intervals[:, 0]
     np.testing.assert_allclose(u[:10], F, atol=1e-3)
     np.testing.assert_allclose(u[10:], -F, atol=1e-3)
+
+
+def test_control_margin_keeps_a_share_of_the_bound_for_the_feedback():
+    """With ``control_margin`` 0.25 the plan keeps to ``0.75 F``: the same bang-bang
+    optimum on the smaller bound, ``T* = 2 sqrt(L m1 / (0.75 F))``, while the tracking
+    feedback designed on it keeps the whole bound ``F`` (its clip)."""
+    L, F, margin = 20.0, 10.0, 0.25
+    problem = surge(
+        L,
+        Horizon(5.0, 60.0, guess_s=30.0),
+        bound=F,
+        drag=0.0,
+        objective=Objective("time"),
+        limits=PathLimits(control_margin=margin),
+    )
+    np.testing.assert_array_equal(problem.planning_bounds, [0.75 * F])
+    result = refine(problem, RefineOptions(intervals=20))
+    assert result.status == "solved"
+    assert result.horizon_s == pytest.approx(2 * np.sqrt(L * M1 / (0.75 * F)), rel=1e-4)
+    u = result.controls_on_intervals[:, 0]
+    np.testing.assert_allclose(u[:10], 0.75 * F, atol=1e-3)
+    np.testing.assert_allclose(u[10:], -0.75 * F, atol=1e-3)
+    assert result.tracking is not None
+    np.testing.assert_array_equal(result.tracking.max_controls, [F])
+    assert any("within 75% of each bound" in note for note in result.notes), result.notes
+
+
+@pytest.mark.parametrize("margin", [-0.1, 1.0, float("nan")])
+def test_control_margin_outside_zero_to_one_is_refused(margin: float) -> None:
+    with pytest.raises(ProblemError, match="must be in"):
+        PathLimits(control_margin=margin)
 
 
 def test_control_rate_bound_holds():

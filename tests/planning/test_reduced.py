@@ -104,7 +104,11 @@ def test_a_physical_refinement_starts_from_the_reduced_plan_and_says_why() -> No
     assert nominal[0] > 0 and np.all(nominal[1:] == 0)
     guess = initial_guess(problem, options, warm)
     assert guess.horizon_s == pytest.approx(30.0)  # not the plan's duration: scaled
-    np.testing.assert_allclose(guess.controls, np.tile(nominal, (options.intervals, 1)))
+    # within the plan's bounds: the nominal 1500 rpm is the propeller's limit, above the
+    # 1350 rpm (90 %) a plan may use under the default control_margin 0.1
+    expected = np.minimum(nominal, 0.9 * problem.actuators.max_controls)
+    assert expected[0] == pytest.approx(1350.0 * 2.0 * np.pi / 60.0)
+    np.testing.assert_allclose(guess.controls, np.tile(expected, (options.intervals, 1)))
     np.testing.assert_allclose(guess.states[-1, 0:3], [15.0, 10.0, 10.0], atol=1e-9)
 
 
@@ -113,7 +117,7 @@ def test_the_reduced_plan_reaches_the_response_notes_and_trim_ends_do_not_use_it
     out = run_refine(RefineRequest.model_validate(body))
     assert out.warm_started
     assert out.notes[0].startswith("initial guess: the reduced model's kinematic plan")
-    trim = _physical_body([0.0, 30.0, 10.0], 180, trim_rpm=1500, horizon_s=40.0)
+    trim = _physical_body([0.0, 30.0, 10.0], 180, trim_rpm=1250, horizon_s=40.0)
     _, _, warm, note = refinement_problem(RefineRequest.model_validate(trim))
     assert warm is None and note is not None and "forward-flight curve" in note
     no_rudder = _physical_body([15.0, 10.0, 10.0], 90, warm_start="best")

@@ -9,9 +9,10 @@ import copy
 from typing import Any
 
 import numpy as np
+import pytest
 from fastapi.testclient import TestClient
 
-from service.commands.refine import run_refine
+from service.commands.refine import refinement_problem, run_refine
 from service.schemas.plans import PlanRequest
 from service.schemas.refinements import RefineRequest
 
@@ -81,18 +82,37 @@ def test_refinement_from_trim_to_trim_reports_rpm_and_degrees() -> None:
         "start": {"position": [0.0, 0.0, 10.0], "euler_deg": [0, 0, 0]},
         "goal": {"position": [0.0, 30.0, 10.0], "euler_deg": [0, 0, 180]},
         "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 1.0},
-        "refine": {"intervals": 40, "horizon_s": 40.0, "trim_rpm": 1500, "warm_start": "none"},
+        "refine": {"intervals": 40, "horizon_s": 40.0, "trim_rpm": 1250, "warm_start": "none"},
     }
     out = run_refine(RefineRequest.model_validate(body))
     assert out.status == "solved", out.notes
     assert out.commands is not None
     assert out.commands.units == ["rpm", "deg", "deg"]
     commanded = np.array(out.commands.commanded)
-    assert np.all(commanded[:, 0] <= 1500 * (1 + 1e-6)) and np.all(commanded[:, 0] > 0)
-    assert np.all(np.abs(commanded[:, 1:]) <= 20 * (1 + 1e-6))
+    # within the plan's share of the bounds, 90 % of 1500 rpm and 20 deg (the default
+    # control_margin 0.1 keeps the rest for the feedback)
+    assert np.all(commanded[:, 0] <= 1350 * (1 + 1e-6)) and np.all(commanded[:, 0] > 0)
+    assert np.all(np.abs(commanded[:, 1:]) <= 18 * (1 + 1e-6))
     assert np.max(np.abs(commanded[:, 1])) > 10  # the rudder turns it (degrees, not rad)
     assert out.commands.effective == out.commands.commanded  # no lag is published
     assert np.min(np.array(out.grid.velocity)[:, 0]) > 0.5  # flown forward
+    # a trim at the propeller's limit would leave the feedback no thrust to add on the
+    # straight ends: under the default margin it is refused with the bound a plan may
+    # use; with control_margin 0 the request is taken
+    body["refine"]["trim_rpm"] = 1500
+    with pytest.raises(ValueError, match="trim_rpm") as refused:
+        refinement_problem(RefineRequest.model_validate(body))
+    assert "propeller at 1500 rpm, beyond the 1350 rpm a plan may use" in str(refused.value)
+    assert "control_margin 0.1" in str(refused.value)
+    whole = {**body, "refine": {**body["refine"], "control_margin": 0.0}}
+    problem, _, _, _ = refinement_problem(RefineRequest.model_validate(whole))
+    np.testing.assert_allclose(problem.planning_bounds, problem.actuators.max_controls)
+    # at 1030 rpm the level trim needs the stern planes beyond their 20 deg stop (-21.1
+    # deg): refused even with the whole bound (it used to be taken, and the ends flew
+    # commands the fins cannot give)
+    beyond = {**body, "refine": {**body["refine"], "trim_rpm": 1030, "control_margin": 0.0}}
+    with pytest.raises(ValueError, match="stern_planes at -2[12].[0-9]+ deg, beyond its bound 20"):
+        refinement_problem(RefineRequest.model_validate(beyond))
     # a trim the fins cannot hold is an answer with the reason, not a 500
     body["refine"]["trim_rpm"] = 600
     try:

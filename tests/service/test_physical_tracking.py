@@ -9,8 +9,9 @@ The checks, each against a truth the service does not compute:
 * a client that flies the API-unit law (its own error state, interpolation, clip and
   straight-run continuation after the end, DOP853, each command converted to SI by those
   factors before it meets the dynamics) gets the service's closed-loop flight;
-* the nominal closed loop ends within the tracking tolerance, saturating at the fin
-  limits (the refined turn holds the rudder at its 20 deg limit);
+* the nominal closed loop ends within the tracking tolerance, and with the default
+  ``refine.control_margin`` (0.1) it never saturates: the refined turn holds the rudder
+  at the plan's 18 deg (90 % of the 20 deg limit), and the feedback uses the rest;
 * ``gains.csv`` carries the same numbers with rpm and deg in its unit column.
 
 Why 1250 rpm and not the 1500 of ``tests/ocp/test_physical_refinement.py``: the preset's
@@ -109,10 +110,11 @@ def test_the_turnaround_is_flown_in_closed_loop_with_its_law_in_rpm_and_degrees(
     assert "tracking.units" in tracking["law"] and "straight line" in tracking["law"]
     # the bounds are the preset's limits as published, in API units (1500 rpm, 20 deg)
     np.testing.assert_allclose(tracking["max_controls"], [1500.0, 20.0, 20.0], rtol=1e-12)
-    # the feedforward in the same units: the refined rudder works at its 20 deg limit
+    # the feedforward in the same units: the refined rudder works at the plan's share of
+    # its limit, (1 - control_margin) 20 deg = 18 deg (the default margin 0.1)
     u_r = np.asarray(result["samples"]["controls"])
-    assert np.max(np.abs(u_r[:, 1])) == pytest.approx(20.0, abs=1e-5)
-    assert np.all(u_r[:, 0] > 500.0) and np.all(u_r[:, 0] <= 1500.0 * (1 + 1e-6))  # IPOPT: 1e-8
+    assert np.max(np.abs(u_r[:, 1])) == pytest.approx(18.0, abs=1e-5)
+    assert np.all(u_r[:, 0] > 500.0) and np.all(u_r[:, 0] <= 1350.0 * (1 + 1e-6))  # IPOPT: 1e-8
     np.testing.assert_allclose(
         result["grid"]["controls"], result["commands"]["commanded"], rtol=1e-12, atol=1e-12
     )
@@ -126,13 +128,15 @@ def test_the_turnaround_is_flown_in_closed_loop_with_its_law_in_rpm_and_degrees(
     closed = result["verification"]["closed_loop"]
     nominal = closed["cases"][0]
     assert nominal["name"] == "nominal" and closed["flown"], closed["reason"]
-    # within the service's tolerance (0.01 m, 0.1 deg): measured 0.0027 m, 0.027 deg
+    # within the service's tolerance (0.01 m, 0.1 deg): measured 0.0019 m, 0.023 deg
+    # (0.0027 m, 0.027 deg with control_margin 0)
     assert nominal["final_position_error_m"] <= closed["goal_tolerance_m"]
     assert nominal["final_attitude_error_rad"] <= closed["goal_tolerance_rad"]
-    # the closed loop saturates at the fin limit through the turn: measured 5.7 % of the
-    # time, a peak command at the bound
-    assert nominal["saturated_fraction"] > 0.01
-    assert nominal["peak_control_fraction"] == pytest.approx(1.0, abs=1e-9)
+    # the feedback has the margin to work in: the nominal closed loop never saturates
+    # (with control_margin 0 it did, 5.2 % of the time) and its peak command lies
+    # between the plan's share and the bound (measured 0.94 of it)
+    assert nominal["saturated_fraction"] == 0.0
+    assert 0.9 < nominal["peak_control_fraction"] < 1.0
     assert nominal["peak_rate_fraction"] is None  # the preset's fins have no rate limit
 
 
@@ -239,10 +243,10 @@ def test_a_client_flying_the_api_units_law_gets_the_services_flight(refined: Any
     miss = float(np.linalg.norm(final[:3] - goal))
     assert miss == pytest.approx(nominal["final_position_error_m"], abs=1e-6)  # 7e-8
     assert miss <= closed["goal_tolerance_m"]
-    # the client's commands in rpm and degrees stay within the published limits, and
-    # reach them: the fins saturate at 20 deg in the turn
+    # the client's commands in rpm and degrees stay within the published limits, and the
+    # feedback uses the margin the plan left it: beyond the plan's 18 deg, short of 20
     assert np.all(np.abs(flown[:, 1:]) <= 20.0) and np.all(flown[:, 0] <= 1500.0)
-    assert np.max(np.abs(flown[:, 1])) == pytest.approx(20.0, abs=1e-9)
+    assert 18.0 < np.max(np.abs(flown[:, 1:])) < 20.0
 
 
 def test_gains_csv_carries_the_api_units(refined: Any) -> None:
