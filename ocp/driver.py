@@ -147,6 +147,12 @@ def refine(
             f"(control_margin {margin:g}): the rest is kept for the feedback, and the "
             "closed loop may use all of it"
         )
+        if status == "infeasible":
+            notes.append(
+                f"infeasible within {1 - margin:.0%} of the bounds: a smaller "
+                "control_margin gives the plan more of them (0: all), and leaves the "
+                "feedback less"
+            )
     point = raw.guess
     grid = grid_trajectory(point)
     dense = dense_trajectory(point, nlp.collocation, options.sample_dt_s)

@@ -156,9 +156,16 @@ def refinement_error(result: JSON) -> JSON | None:
         "iteration_limit": "the solver reached its iteration limit before converging",
         "time_limit": "the solver reached its CPU-time limit before converging",
     }
-    detail = titles.get(status, "the solver failed")
+    detail = f"{titles.get(status, 'the solver failed')} (solver status: "
+    detail += f"{result.get('solver_status', '?')})"
+    field = "body.refine" if status != "infeasible" else None
+    # infeasible within the share of the bounds the plan may use: the margin is the
+    # limit to change (ocp.driver's note says so)
+    margin = [n for n in result.get("notes") or () if str(n).startswith("infeasible within")]
+    if status == "infeasible" and margin:
+        detail, field = f"{detail}: {margin[0]}", "body.refine.control_margin"
     return {
         "type": f"/problems/refinement-{status.replace('_', '-')}",
-        "detail": f"{detail} (solver status: {result.get('solver_status', '?')})",
-        "field": "body.refine" if status != "infeasible" else None,
+        "detail": detail,
+        "field": field,
     }

@@ -223,6 +223,19 @@ def test_control_margin_keeps_a_share_of_the_bound_for_the_feedback():
     assert any("within 75% of each bound" in note for note in result.notes), result.notes
 
 
+def test_a_problem_infeasible_only_within_the_margin_says_so():
+    """17 s lies between the least durations on the whole bound (15.9 s) and on 0.75 of
+    it (18.3 s): solved without the margin, infeasible with it, and the notes say which
+    knob frees it."""
+    horizon, F = Horizon.fixed(17.0), 10.0
+    whole = refine(surge(20.0, horizon, bound=F, drag=0.0), RefineOptions(intervals=20))
+    assert whole.status == "solved"
+    kept = surge(20.0, horizon, bound=F, drag=0.0, limits=PathLimits(control_margin=0.25))
+    result = refine(kept, RefineOptions(intervals=20))
+    assert result.status == "infeasible"
+    assert any("infeasible within 75% of the bounds" in note for note in result.notes)
+
+
 @pytest.mark.parametrize("margin", [-0.1, 1.0, float("nan")])
 def test_control_margin_outside_zero_to_one_is_refused(margin: float) -> None:
     with pytest.raises(ProblemError, match="must be in"):

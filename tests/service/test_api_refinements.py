@@ -205,3 +205,32 @@ def test_gains_csv_of_a_refinement_without_gains_says_why(client: TestClient) ->
     assert e.json()["field"] == "path.job_id"
     # the other exports are unaffected
     assert client.get(f"{r.headers['location']}/controls.csv").status_code == 200
+
+
+def test_a_refinement_infeasible_only_within_the_margin_names_the_margin() -> None:
+    """A 20 m surge on a 10 N coordinate input (m11 = 31.43 kg, no drag) needs at least
+    ``2 sqrt(L m11 / F)`` = 15.86 s on the whole bound and 16.72 s on the 9 N that the
+    default control_margin 0.1 leaves the plan: at 16.3 s it is infeasible with the
+    margin, and the job's error names the margin; with control_margin 0 it solves."""
+    from service.tasks import judge_result, run_refinement_task
+
+    body = {
+        "vehicle": "remus100-paper",
+        "actuators": {"coordinates": [1], "max_controls": [10.0]},
+        "fluid": "ideal",
+        "start": {"position": [0.0, 0.0, 10.0]},
+        "goal": {"position": [20.0, 0.0, 10.0]},
+        "limits": {"max_speed_mps": 5.0, "max_angular_rate_radps": 1.0},
+        "refine": {"intervals": 20, "horizon_s": 16.3, "warm_start": "none"},
+        "tracking": {"include_gains": False},
+    }
+    result = run_refinement_task(body)
+    assert result["status"] == "infeasible", result["notes"]
+    error = judge_result("refinement", result)
+    assert error is not None and error["type"] == "/problems/refinement-infeasible"
+    assert error["field"] == "body.refine.control_margin"
+    assert "infeasible within 90% of the bounds" in error["detail"]
+    body["refine"]["control_margin"] = 0.0
+    whole = run_refinement_task(body)
+    assert whole["status"] == "solved", whole["notes"]
+    assert judge_result("refinement", whole) is None
