@@ -136,13 +136,9 @@ class RefinementSetup(NamedTuple):
     warm_note: str | None
 
 
-def refinement_problem(request: RefineRequest) -> RefinementSetup:
-    """The library problem, options and warm start of a request (and why that warm
-    start); :class:`DomainError` naming the field for what the schema cannot check.
-
-    The plant's fluid is the request's: in the ideal fluid the refinement, its
-    re-simulation and its tracking all act on the vehicle without drag (and lift),
-    ``plant.model_vehicle`` (see :class:`ocp.problem.RefinementProblem`)."""
+def _request_plant(request: RefineRequest) -> tuple[Plant, Array, Array]:
+    """The request's plant and its start and goal poses (4x4); :class:`DomainError`
+    naming the field for what the schema cannot check."""
     vehicle = to_vehicle(request.vehicle)
     # the input fields depend on the metric only, the same in either fluid
     actuators = to_actuators(request.actuators, vehicle)
@@ -155,6 +151,31 @@ def refinement_problem(request: RefineRequest) -> RefinementSetup:
         plant = Plant(vehicle, actuators, request.fluid, np.asarray(current, dtype=float))
     except ModelError as exc:  # the current: named as the refinement's, as it always was
         raise DomainError(f"refine.{exc.field}", exc.reason) from exc
+    return plant, g_start, g_goal
+
+
+def check_trim(request: RefineRequest) -> None:
+    """:class:`DomainError` for a ``refine.trim_rpm`` that gives no trim the plan can
+    start and end on (none at that rpm, or one beyond the bounds a plan may use, or
+    faster than the speed limit): checked when the job is asked for, so that it is a
+    422 of the request, not a failed job (a trim is a least-squares solve of
+    milliseconds)."""
+    if request.refine.trim_rpm is None:
+        return
+    plant, g_start, g_goal = _request_plant(request)
+    _trim_ends(request, plant, g_start, g_goal)
+
+
+def refinement_problem(request: RefineRequest) -> RefinementSetup:
+    """The library problem, options and warm start of a request (and why that warm
+    start); :class:`DomainError` naming the field for what the schema cannot check.
+
+    The plant's fluid is the request's: in the ideal fluid the refinement, its
+    re-simulation and its tracking all act on the vehicle without drag (and lift),
+    ``plant.model_vehicle`` (see :class:`ocp.problem.RefinementProblem`)."""
+    plant, g_start, g_goal = _request_plant(request)
+    actuators = plant.actuators
+    spec = request.refine
     warm, warm_note = _warm_plan(request, plant)
     start_state = rest_state(g_start[:3, 3], rotation_to_quaternion(g_start[:3, :3]))
     goal_state = rest_state(g_goal[:3, 3], rotation_to_quaternion(g_goal[:3, :3]))

@@ -181,6 +181,10 @@ async def create_refinement(
     # The request is checked now, not in the job: a bad vehicle is a 422 here.
     vehicle = to_vehicle(body.vehicle)
     to_actuators(body.actuators, vehicle)
+    if body.refine.trim_rpm is not None:  # and a trim the plan cannot fly from
+        from service.commands.refine import check_trim
+
+        await run_in_threadpool(check_trim, body)
     counts = await run_in_threadpool(jobs.counts)
     if counts[QUEUED] + counts[RUNNING] >= settings.max_queued_jobs:
         raise TooManyJobs(

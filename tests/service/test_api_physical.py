@@ -74,6 +74,26 @@ def test_bad_physical_actuators_name_the_field(client: TestClient) -> None:
         assert word in r.text, (word, r.text)
 
 
+def test_a_trim_the_plan_cannot_fly_from_is_a_422_of_the_request(client: TestClient) -> None:
+    """The trim is solved when the job is asked for: a trim beyond the plan's bounds (or
+    none at that rpm) is refused then, naming refine.trim_rpm, and no job is stored."""
+    body = {
+        "vehicle": "remus100",
+        "actuators": {"preset": "remus100-fins"},
+        "start": {"position": [0.0, 0.0, 10.0]},
+        "goal": {"position": [0.0, 30.0, 10.0], "euler_deg": [0, 0, 180]},
+        "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 1.0},
+        "refine": {"trim_rpm": 1500},
+    }
+    for rpm, words in ((1500, "beyond the 1350 rpm a plan may use"), (600, "buoyancy")):
+        body["refine"]["trim_rpm"] = rpm
+        r = client.post("/v1/refinements", json=body)
+        assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, r.text
+        assert r.json()["type"] == "/problems/domain-error"
+        assert "refine.trim_rpm" in r.text and words in r.text, r.text
+    assert client.get("/v1/refinements").json() == []
+
+
 def test_refinement_from_trim_to_trim_reports_rpm_and_degrees() -> None:
     body = {
         "vehicle": "remus100",
