@@ -169,25 +169,20 @@ def test_list_of_jobs(finished: Any) -> None:
 def test_a_request_the_models_refuse_in_the_job_fails_it_as_a_domain_error(
     client: TestClient,
 ) -> None:
-    # the fins of the physical REMUS cannot hold its buoyancy on a level run at 600 rpm:
-    # found only in the job (the trim is solved there); the job's error is the problem
-    # the synchronous path answers, type and field included (it had neither a type nor
-    # the body's prefix)
-    body = {
-        "vehicle": "remus100",
-        "actuators": {"preset": "remus100-fins"},
-        "start": {"position": [0.0, 0.0, 10.0], "euler_deg": [0, 0, 0]},
-        "goal": {"position": [0.0, 30.0, 10.0], "euler_deg": [0, 0, 180]},
-        "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 1.0},
-        "refine": {"intervals": 10, "horizon_s": 40.0, "trim_rpm": 600, "warm_start": "none"},
-    }
+    # a time-optimal refinement over a fixed horizon: found only in the job (the
+    # problem is built there); the job's error is the problem the synchronous path
+    # answers, type and field included (it had neither a type nor the body's prefix).
+    # (A trim the fins cannot hold was the case here; the trim is now solved when the
+    # job is asked for, a 422: tests/service/test_api_physical.py.)
+    body = small_refinement()
+    body["refine"] = {**body["refine"], "objective": "time", "horizon_s": 40.0}
     r = client.post("/v1/refinements", json=body, params={"wait": 50})
     assert r.status_code == 202, r.text
     job = wait_for(client, r.headers["location"])
     assert job["state"] == "failed"
     assert job["error"]["type"] == "/problems/domain-error", job["error"]
-    assert job["error"]["field"] == "body.refine.trim_rpm"
-    assert "buoyancy" in job["error"]["detail"]
+    assert job["error"]["field"] == "body.refine.horizon_s"
+    assert "needs [min, max]" in job["error"]["detail"]
 
 
 def test_gains_csv_of_a_refinement_without_gains_says_why(client: TestClient) -> None:
