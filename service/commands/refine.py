@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import time
 from typing import Any, NamedTuple
 
@@ -49,6 +50,7 @@ from service.schemas.refinements import (
 from service.tracking_io import tracking_options, tracking_out
 
 Array = NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 MAX_SAMPLES = 5000
 
@@ -163,7 +165,12 @@ def check_trim(request: RefineRequest) -> None:
     if request.refine.trim_rpm is None:
         return
     plant, g_start, g_goal = _request_plant(request)
-    _trim_ends(request, plant, g_start, g_goal)
+    try:
+        _trim_ends(request, plant, g_start, g_goal)
+    except DomainError:
+        raise
+    except Exception:  # noqa: BLE001 - a pre-check: the job meets it again and fails with it
+        log.warning("trim check of a refinement request failed; left to the job", exc_info=True)
 
 
 def refinement_problem(request: RefineRequest) -> RefinementSetup:
