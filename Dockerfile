@@ -33,6 +33,10 @@ RUN groupadd --system --gid 10001 auvplan \
     && chown auvplan:auvplan /data
 
 WORKDIR /app
+# the locked runtime set first (exact versions, hash-checked; `make lock` refreshes it),
+# in a layer of its own that a source change does not rebuild
+COPY requirements/runtime.txt ./requirements/
+RUN pip install --no-cache-dir --require-hashes -r requirements/runtime.txt
 COPY pyproject.toml README.md ./
 COPY models ./models
 COPY tracking ./tracking
@@ -42,7 +46,7 @@ COPY missions ./missions
 COPY service ./service
 # the tracking kernels compiled at build time into a cache the service may rewrite
 # (numba recompiles where the CPU differs from the build machine's)
-RUN pip install --no-cache-dir . \
+RUN pip install --no-cache-dir --no-deps --no-build-isolation . \
     && python -c "import tracking.kernels as k; k.warm_up()" \
     && mkdir -p /app/.rhs-cache \
     && chown -R auvplan:auvplan /app/.numba-cache /app/.rhs-cache

@@ -70,6 +70,7 @@ from ocp.problem import ObjectiveKind, RefinementProblem
 from ocp.scheme import CollocationScheme
 
 Array = NDArray[np.float64]
+IndexArray = NDArray[np.intp]  # positions in the flat decision vector
 
 NX = STATE_SIZE
 BIG = 1e20  # "no bound" in a parameter (Opti takes finite values only) ...
@@ -313,7 +314,7 @@ class CollocationNLP:
 
     # -- layout ----------------------------------------------------------------
 
-    def _variable_layout(self) -> dict[str, Array]:
+    def _variable_layout(self) -> dict[str, IndexArray]:
         """Positions of each variable group in Opti's ``x`` (by evaluating the unpacking
         of ``x = 0, 1, 2, ...``): no hand-indexed lists."""
         N = self.intervals
@@ -330,7 +331,12 @@ class CollocationNLP:
         index = unpack(np.arange(self.opti.nx, dtype=float))
         if not isinstance(index, (list, tuple)):
             index = [index]
-        layout = {k: np.asarray(v, float).astype(int) for k, v in zip(groups, index, strict=True)}
+        # the unpacked positions come back as floats (casadi's DM); they are exact
+        # integers, and an index array must be one
+        layout = {
+            k: np.rint(np.asarray(v, float)).astype(np.intp)
+            for k, v in zip(groups, index, strict=True)
+        }
         assert layout["states"].shape == (NX, N + 1)
         return layout
 

@@ -99,8 +99,10 @@ def _shape_terms(profile: Profile) -> _ShapeTerms:
         c = np.zeros(n)
         c[: t.coef.size] = t.coef
         padded.append(c)
-    roots = d2.deriv().roots() if d2.deriv().degree() >= 1 else np.zeros(0)
-    real = roots[np.abs(roots.imag) < 1e-12].real
+    # roots() is real or complex by the polynomial; one complex array either way, so
+    # that the real roots kept are a float array
+    roots = np.asarray(d2.deriv().roots() if d2.deriv().degree() >= 1 else [], dtype=complex)
+    real: Array = roots[np.abs(roots.imag) < 1e-12].real.astype(np.float64)
     f2, f1_squared, f3, f1_squared_slope = padded
     inside = real[(real > 0.0) & (real < 1.0)]
     return _ShapeTerms(f2, f1_squared, f3, f1_squared_slope, terms[3].degree(), inside)
