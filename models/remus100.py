@@ -60,7 +60,13 @@ U, V, W, P, Q, R = range(6)  # indices of xi = (u, v, w, p, q, r)
 
 # --- mass, hydrostatics, inertia ---------------------------------------------------
 WEIGHT_N = 299.0
-BUOYANCY_N = 306.0
+# net buoyancy B - W (N, positive up): operators ballast the vehicle for each mission, so
+# it is a parameter of the preset (``remus100_vehicle(net_buoyancy_n=...)``); the default
+# is [S]'s 306 N - 299 N.  Prestero's stern-plane trials ran at +2.26 N (TRIAL_NET_BUOYANCY_N)
+DEFAULT_NET_BUOYANCY_N = 7.0
+TRIAL_NET_BUOYANCY_N = 2.26
+BUOYANCY_N = WEIGHT_N + DEFAULT_NET_BUOYANCY_N
+MAX_NET_BUOYANCY_N = 50.0  # a sixth of the weight: far beyond any REMUS 100 ballast
 ZG_M = 0.0196
 INERTIA_KGM2 = (0.177, 3.45, 3.45)
 # --- added mass (Prestero's derivatives, negative on the diagonal) ----------------
@@ -77,7 +83,10 @@ ADDED_MASS = {
     "M_wd": -1.93,
 }
 # --- quadratic drag: force = coefficient * x |x| ------------------------------------
-DRAG = {"X_uu": -1.62, "Y_vv": -131.0, "Z_ww": -131.0, "K_pp": -0.130, "M_qq": -188.0,
+# Y_vv = -1310 as [A] (Prestero's simulator, the one his sea trials were compared with)
+# and [H]: with it the model turns as the trials did (docs/remus100.md, Validation); [S]'s
+# -131 (sway and heave symmetric) turned 30 % too tightly.  Z_ww = -131 as [A] and [S].
+DRAG = {"X_uu": -1.62, "Y_vv": -1310.0, "Z_ww": -131.0, "K_pp": -0.130, "M_qq": -188.0,
         "N_rr": -94.0}  # fmt: skip
 CROSS_DRAG = {"Y_rr": 0.632, "Z_qq": -0.632, "M_ww": 3.18, "N_vv": -3.18}
 # --- the combined lift, Munk and added-mass coefficients (force = c * x_j x_k) ------
@@ -135,14 +144,16 @@ def lift_tensor() -> np.ndarray:
     return L
 
 
-def _coefficients() -> tuple[Coefficient, ...]:
+def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coefficient, ...]:
     out = [
         Coefficient("W", WEIGHT_N, "N", f"{A} (W = 2.99e2); {S} (mass 30.479 kg)"),
         Coefficient(
             "B",
-            BUOYANCY_N,
+            WEIGHT_N + net_buoyancy_n,
             "N",
-            f"{S} (306.0); [A] has 3.1e2 'incorrect', [H] W + 0.75 lbf = 302.3 (the DSTO trim)",
+            f"W + net_buoyancy_n ({net_buoyancy_n:g} N; default {DEFAULT_NET_BUOYANCY_N:g}: "
+            f"{S}'s 306.0); [A] has 3.1e2 'incorrect', [H] W + 0.75 lbf = 302.3 (the DSTO "
+            f"trim); Prestero's stern-plane trials +{TRIAL_NET_BUOYANCY_N:g} N",
         ),
         Coefficient("m", WEIGHT_N / GRAVITY_MPS2, "kg", f"W / g as {A}"),
         Coefficient("z_g", ZG_M, "m", f"{A}; {H}; {S} (C_G below C_B, origin at C_B)"),
@@ -167,11 +178,16 @@ def _coefficients() -> tuple[Coefficient, ...]:
         source = f"{A}; {H}"
         if name == "X_uu":
             source = f"{A}; {S} ([H] computes -2.94 from its own c_d = 0.2)"
-        if name in ("Y_vv", "Z_ww"):
+        if name == "Y_vv":
             source = (
-                f"{S} (-131.0 both); [A] Z_ww = -1.31e2 but Y_vv = -1.31e3, [H] -1310 both.  "
-                "-131 kept: sway and heave are symmetric, the cross-flow integral "
-                "0.5 rho c_dc d L (c_dc ~ 1.1) is ~ 130 kg/m, the paper's D_2 = D_3 = 131"
+                f"{A} (-1.31e3, the simulator Prestero compared with his sea trials); {H} "
+                f"(-1310); {S} has -131.  -1310 matches the trials' turn (about 9 deg/s at "
+                "4 deg of rudder, 1500 rpm; -131 gives 12); docs/remus100.md, Validation"
+            )
+        if name == "Z_ww":
+            source = (
+                f"{A}; {S} (-131.0); [H] -1310.  [A]'s value: the stern-plane trials are "
+                "matched with it (docs/remus100.md, Validation)"
             )
         out.append(Coefficient(name, value, drag_units[name], source))
     cross_units = {"Y_rr": "kg m/rad^2", "Z_qq": "kg m/rad^2", "M_ww": "kg", "N_vv": "kg"}
@@ -221,8 +237,22 @@ def _coefficients() -> tuple[Coefficient, ...]:
     return tuple(out)
 
 
-def remus100_vehicle() -> Vehicle:
-    """The physical REMUS 100 (``remus100``): see the module docstring for the sources."""
+def remus100_vehicle(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> Vehicle:
+    """The physical REMUS 100 (``remus100``): see the module docstring for the sources.
+
+    Parameters
+    ----------
+    net_buoyancy_n
+        Buoyancy minus weight (N, positive: the vehicle floats up), the mission's
+        ballast; the weight stays 299 N, the buoyancy is ``299 + net_buoyancy_n``.
+        ``ModelError`` on ``vehicle.parameters.net_buoyancy_n`` unless finite and within
+        +-50 N.
+    """
+    if not (np.isfinite(net_buoyancy_n) and abs(net_buoyancy_n) <= MAX_NET_BUOYANCY_N):
+        raise ModelError(
+            "vehicle.parameters.net_buoyancy_n",
+            f"must be a finite force within +-{MAX_NET_BUOYANCY_N:g} N (got {net_buoyancy_n!r})",
+        )
     metric = rigid_body_metric(
         WEIGHT_N / GRAVITY_MPS2, np.diag(INERTIA_KGM2), (0.0, 0.0, ZG_M), added_mass_matrix()
     )
@@ -238,12 +268,12 @@ def remus100_vehicle() -> Vehicle:
         metric=metric,
         drag=drag,
         weight_n=WEIGHT_N,
-        buoyancy_n=BUOYANCY_N,
+        buoyancy_n=WEIGHT_N + float(net_buoyancy_n),
         cg_m=np.array([0.0, 0.0, ZG_M]),
         cb_m=np.zeros(3),
         drag_coupling=coupling,
         lift=lift_tensor(),
-        coefficients=_coefficients(),
+        coefficients=_coefficients(float(net_buoyancy_n)),
     )
 
 

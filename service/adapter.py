@@ -31,6 +31,7 @@ from service.schemas.common import (
     PoseSpec,
     PresetActuators,
     VehicleParameters,
+    VehiclePresetWithParameters,
     VehicleSpec,
 )
 from service.schemas.decoupling import (
@@ -63,9 +64,20 @@ def to_vehicle(spec: VehicleSpec) -> Vehicle:
     try:
         if isinstance(spec, str):
             return vehicle_preset(spec)
+        if isinstance(spec, VehiclePresetWithParameters):
+            return _preset_with_parameters(spec)
         return _vehicle_from_parameters(spec)
     except ModelError as exc:
         raise _prefixed(exc, "vehicle") from exc
+
+
+def _preset_with_parameters(spec: VehiclePresetWithParameters) -> Vehicle:
+    parameters = spec.parameters.given()
+    if spec.preset == "remus100":
+        return remus.remus100_vehicle(**parameters)
+    if parameters:
+        raise ModelError("vehicle.parameters", f"the preset {spec.preset!r} takes no parameters")
+    return vehicle_preset(spec.preset)
 
 
 def _vehicle_from_parameters(p: VehicleParameters) -> Vehicle:

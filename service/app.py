@@ -54,6 +54,7 @@ ROUTERS = (
     "survey",
     "refinements",
     "exports",
+    "trims",
 )
 
 # Job kinds and the task each runs (service.tasks.JOB_TASKS, the registry).

@@ -166,6 +166,7 @@ def problem_response(
 UNION_TAGS = frozenset(
     {
         "VehiclePreset",
+        "VehiclePresetWithParameters",
         "VehicleParameters",
         "MetricDiagonal",
         "MetricMatrix",

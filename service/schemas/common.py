@@ -175,14 +175,46 @@ class VehicleParameters(RequestModel):
     )
 
 
+class VehiclePresetParameters(RequestModel):
+    """The preset's parameters (only ``remus100`` has any)."""
+
+    net_buoyancy_n: Annotated[float, _within(-50.0, 50.0)] | None = Field(
+        None,
+        description="remus100: buoyancy minus weight (N, positive floats up; default 7, "
+        "the mission's ballast; Prestero's stern-plane trials ran at 2.26)",
+    )
+
+    def given(self) -> dict[str, float]:
+        """The parameters the request sets."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
+class VehiclePresetWithParameters(RequestModel):
+    """A vehicle preset with parameters: ``{"preset": "remus100", "parameters":
+    {"net_buoyancy_n": 2.26}}``."""
+
+    preset: VehiclePreset
+    parameters: VehiclePresetParameters = Field(
+        default_factory=lambda: VehiclePresetParameters.model_validate({})
+    )
+
+
+def _vehicle_form(value: object) -> str:
+    if isinstance(value, str):
+        return "VehiclePreset"
+    if isinstance(value, dict) and "preset" in value:
+        return "VehiclePresetWithParameters"
+    return "VehicleParameters"
+
+
 VehicleSpec = Annotated[
     Annotated[VehiclePreset, Tag("VehiclePreset")]
+    | Annotated[VehiclePresetWithParameters, Tag("VehiclePresetWithParameters")]
     | Annotated[VehicleParameters, Tag("VehicleParameters")],
-    Discriminator(
-        lambda v: "VehiclePreset" if isinstance(v, str) else "VehicleParameters",
-    ),
+    Discriminator(_vehicle_form),
     Field(
-        description="a preset name (GET /v1/vehicles lists them) or the vehicle's parameters",
+        description="a preset name (GET /v1/vehicles lists them), a preset with its "
+        "parameters, or the vehicle's parameters",
         examples=["remus100-paper"],
     ),
 ]
