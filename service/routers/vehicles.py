@@ -101,18 +101,18 @@ def _envelope(
         preset = PresetActuators.model_validate({"preset": actuators})
     except ValueError as exc:
         raise DomainError("query.actuators", f"unknown actuator preset {actuators!r}") from exc
-    vehicle = to_vehicle(spec)
     try:
-        model = physical_model(vehicle, preset)
+        model = physical_model(to_vehicle(spec), preset)
     except DomainError as exc:
         field = {"vehicle": "path.name", "actuators": "query.actuators"}.get(exc.field, exc.field)
+        if field.startswith("vehicle.parameters"):
+            field = "query.net_buoyancy_n"
         raise DomainError(field, exc.reason) from exc
     assert isinstance(model.actuators, PhysicalActuatorSet)
     top = model.actuators.propellers[0].max_rpm * (1.0 - control_margin)
     rpms = np.arange(500.0, top + 1e-9, ENVELOPE_RPM_STEP)
     points = []
     for p in envelope(model, [float(r) for r in rpms], control_margin):
-        rates = [abs(t.turn_rate_rad_s) for t in (p.starboard, p.port) if t is not None]
         points.append(
             EnvelopePointOut(
                 rpm=p.rpm,
@@ -122,7 +122,12 @@ def _envelope(
                 level_status="trimmed" if p.level.status == "trimmed" else "infeasible",
                 least_radius_starboard_m=None if p.starboard is None else p.starboard.radius_m,
                 least_radius_port_m=None if p.port is None else p.port.radius_m,
-                max_turn_rate_deg_s=max(rates) * DEG_PER_RAD if rates else None,
+                max_turn_rate_starboard_deg_s=None
+                if p.starboard is None
+                else p.starboard.turn_rate_rad_s * DEG_PER_RAD,
+                max_turn_rate_port_deg_s=None
+                if p.port is None
+                else p.port.turn_rate_rad_s * DEG_PER_RAD,
                 max_dive_rate_mps=_finite(None if p.dive is None else p.dive.depth_rate_mps),
                 max_climb_rate_mps=_finite(None if p.climb is None else -p.climb.depth_rate_mps),
                 note=p.note,

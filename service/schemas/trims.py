@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field
 
 from service.schemas.common import (
     ActuatorSpec,
@@ -40,7 +40,8 @@ DepthRate = Annotated[float, Field(allow_inf_nan=False, ge=-10.0, le=10.0)]
 class TrimRequest(RequestModel):
     """One trim: the propeller's rpm, the turn (its rate or the rudder) and the depth
     rate.  Neither ``turn_rate_deg_s`` nor ``rudder_deg``: a straight run (a set
-    without a rudder turns where its trim does).  ``depth_rate_mps`` 0: level."""
+    without a rudder turns where its trim does); both: refused (422 naming
+    ``rudder_deg``).  ``depth_rate_mps`` 0: level."""
 
     vehicle: VehicleSpec = "remus100"
     actuators: ActuatorSpec
@@ -57,12 +58,6 @@ class TrimRequest(RequestModel):
     model_config = ConfigDict(
         extra="forbid", strict=True, json_schema_extra={"examples": [_EXAMPLE]}
     )
-
-    @model_validator(mode="after")
-    def _one_turn(self) -> TrimRequest:
-        if self.turn_rate_deg_s is not None and self.rudder_deg is not None:
-            raise ValueError("give turn_rate_deg_s or rudder_deg, not both")
-        return self
 
 
 class CommandOut(StrictModel):
@@ -106,7 +101,12 @@ class EnvelopePointOut(StrictModel):
     level_status: Literal["trimmed", "infeasible"]
     least_radius_starboard_m: float | None
     least_radius_port_m: float | None
-    max_turn_rate_deg_s: float | None = Field(description="the tighter side's rate (deg/s)")
+    max_turn_rate_starboard_deg_s: float | None = Field(
+        description="the fastest level turn to starboard (deg/s, positive)"
+    )
+    max_turn_rate_port_deg_s: float | None = Field(
+        description="the fastest level turn to port (deg/s, negative)"
+    )
     max_dive_rate_mps: float | None = Field(description="steepest straight dive (m/s, down)")
     max_climb_rate_mps: float | None = Field(description="steepest straight climb (m/s, up)")
     note: str = ""
