@@ -1,4 +1,8 @@
-"""Validation figures of the physical REMUS 100 for docs/remus100.md (issue 12, item 7).
+"""Validation figures of the physical REMUS 100 for docs/remus100.md (issues 12 and 25).
+
+- the sea trials (Prestero 2001, ch. 8, figures read off the thesis's plots, issue 25)
+  beside the model in the trials' conditions (1500 rpm, +2.26 N), and beside the model
+  with the old ``Y_vv = -131``;
 
 - the straight-run trim against rpm (speed, pitch, roll, stern-plane angle);
 - the steady level turn against the rudder angle at 1500 rpm (radius, yaw rate),
@@ -15,15 +19,19 @@ Run: ``.venv/bin/python bench/validate_remus100.py``.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import casadi as ca
 import numpy as np
 
 from models.actuators import torpedo_inputs
 from models.dynamics import STATE_SIZE, DynamicsModel, simulate
 from models.physical_actuators import RPM_PER_RAD_S
-from models.remus100 import remus100_actuators, remus100_vehicle
+from models.remus100 import TRIAL_NET_BUOYANCY_N, remus100_actuators, remus100_vehicle
 from models.se3 import quaternion_to_rotation
 from models.trim import Trim, straight_run_trim
+from models.trims import solve_trim
 from models.vehicle import remus100_paper, remus100_paper_inertia
 
 
@@ -78,7 +86,89 @@ def eigenvalues(model: DynamicsModel, x0: np.ndarray, sigma0: np.ndarray) -> np.
     return values[np.argsort(-values.real)]
 
 
+# Prestero (2001), ch. 8, read off the field-trial plots (issue 25)
+TRIALS = {
+    "level speed m/s": "1.54 (Table 8.1)",
+    "level roll deg": "-5.3",
+    "yaw rate deg/s": "9.0 and 9.3 (either way)",
+    "surge m/s": "1.38 to 1.40",
+    "sway m/s": "0.04 to 0.07",
+}
+TRIAL_PITCH = {-4.0: (1.0, 6.0, 15.5, 24.5), 8.0: (-2.3, -12.0, -26.0, -36.5)}
+
+
+def sea_trials() -> None:
+    """The model in the trials' conditions beside the trials' figures."""
+    print(f"sea trials at 1500 rpm, +{TRIAL_NET_BUOYANCY_N} N (trial | model | Y_vv=-131)")
+    models = []
+    for y_vv in (None, -131.0):
+        v = remus100_vehicle(TRIAL_NET_BUOYANCY_N)
+        if y_vv is not None:
+            drag = v.drag.copy()
+            drag[1] = -y_vv
+            v = dataclasses.replace(v, drag=drag)
+        models.append(DynamicsModel(v, remus100_actuators("remus100-fins", v)))
+    level = [solve_trim(m, 1500.0) for m in models]
+    print(f"  level speed m/s: {TRIALS['level speed m/s']} | "
+          + " | ".join(f"{np.linalg.norm(t.state[7:10]):.4f}" for t in level))  # fmt: skip
+    print(f"  level roll deg: {TRIALS['level roll deg']} | "
+          + " | ".join(f"{math.degrees(t.roll_rad):.2f}" for t in level))  # fmt: skip
+    for rudder in (-4.0, 4.0):
+        turns = [solve_trim(m, 1500.0, rudder_rad=math.radians(rudder)) for m in models]
+        for t in turns:
+            assert t.status == "trimmed", t.reason
+        print(f"  rudder {rudder:+.0f} deg: yaw rate deg/s {TRIALS['yaw rate deg/s']} | "
+              + " | ".join(f"{math.degrees(t.turn_rate_rad_s):+.2f}" for t in turns)
+              + f"; surge {TRIALS['surge m/s']} | "
+              + " | ".join(f"{t.state[7]:.3f}" for t in turns)
+              + f"; sway {TRIALS['sway m/s']} | "
+              + " | ".join(f"{t.state[8]:+.3f}" for t in turns)
+              + "; radius m " + " | ".join(f"{t.radius_m:.2f}" for t in turns)
+              + "; pitch deg " + " | ".join(f"{math.degrees(t.pitch_rad):+.2f}" for t in turns)
+              + "; stern deg " + " | ".join(f"{t.api_commands[2]:+.2f}" for t in turns)
+              )  # fmt: skip
+    model = models[0]
+    trim = level[0]
+    times = np.array([0.0, 1.0, 2.0, 3.0, 3.8])
+    for step_deg, trial in TRIAL_PITCH.items():
+        for mode in ("step from the trim", "absolute"):
+            commands = trim.controls.copy()
+            commands[2] = math.radians(step_deg) + (commands[2] if mode != "absolute" else 0.0)
+            sim = simulate(model, trim.state, lambda _t, c=commands: c, times)
+            pitch = [euler(x[3:7])[1] for x in sim.states[1:]]
+            print(f"  stern planes {step_deg:+.0f} deg ({mode}): pitch deg at 1, 2, 3, 3.8 s "
+                  f"trial {trial} | model {tuple(round(p, 1) for p in pitch)}")  # fmt: skip
+
+
+def trims_table() -> None:
+    """Trims of the default model (7 N) for the docs."""
+    v = remus100_vehicle()
+    model = DynamicsModel(v, remus100_actuators("remus100-fins", v))
+    print(
+        "trims at 7 N (rpm, request -> status, u v w, roll pitch, rpm rudder stern, rate, radius)"
+    )
+    cases = [
+        (1250, {}),
+        (1500, {}),
+        (1250, {"turn_rate_rad_s": math.radians(6.0)}),
+        (1250, {"rudder_rad": math.radians(-10.0)}),
+        (1250, {"depth_rate_mps": -0.5}),
+        (1250, {"depth_rate_mps": 0.1}),
+        (1300, {"turn_rate_rad_s": math.radians(-6.0), "depth_rate_mps": -0.2}),
+        (1500, {"turn_rate_rad_s": math.radians(16.0)}),
+    ]
+    for rpm, request in cases:
+        t = solve_trim(model, float(rpm), **request)
+        print(f"  {rpm} {request}: {t.status} {t.reason} u,v,w {np.round(t.state[7:10], 3)} "
+              f"roll,pitch {np.round(np.degrees(t.euler_rad[:2]), 2)} commands "
+              f"{np.round(t.api_commands, 2)} rate {math.degrees(t.turn_rate_rad_s):+.2f} "
+              f"radius {t.radius_m:.2f} residual {t.residual:.1e} "
+              f"max Re(eig) {t.eigenvalues[0].real:+.3f}")  # fmt: skip
+
+
 def main() -> None:
+    sea_trials()
+    trims_table()
     vehicle = remus100_vehicle()
     fins = remus100_actuators("remus100-fins", vehicle)
     model = DynamicsModel(vehicle, fins)
