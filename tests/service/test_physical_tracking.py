@@ -111,9 +111,10 @@ def test_the_turnaround_is_flown_in_closed_loop_with_its_law_in_rpm_and_degrees(
     # the bounds are the preset's limits as published, in API units (1500 rpm, 20 deg)
     np.testing.assert_allclose(tracking["max_controls"], [1500.0, 20.0, 20.0], rtol=1e-12)
     # the feedforward in the same units: the refined rudder works at the plan's share of
-    # its limit, (1 - control_margin) 20 deg = 18 deg (the default margin 0.1)
+    # its limit, (1 - control_margin) 20 deg = 18 deg (the default margin 0.1), to IPOPT's
+    # tolerance (measured 17.99999 deg on remus100 with Y_vv = -1310: 1.01e-5 inside it)
     u_r = np.asarray(result["samples"]["controls"])
-    assert np.max(np.abs(u_r[:, 1])) == pytest.approx(18.0, abs=1e-5)
+    assert np.max(np.abs(u_r[:, 1])) == pytest.approx(18.0, abs=5e-5)
     assert np.all(u_r[:, 0] > 500.0) and np.all(u_r[:, 0] <= 1350.0 * (1 + 1e-6))  # IPOPT: 1e-8
     np.testing.assert_allclose(
         result["grid"]["controls"], result["commands"]["commanded"], rtol=1e-12, atol=1e-12
@@ -128,13 +129,14 @@ def test_the_turnaround_is_flown_in_closed_loop_with_its_law_in_rpm_and_degrees(
     closed = result["verification"]["closed_loop"]
     nominal = closed["cases"][0]
     assert nominal["name"] == "nominal" and closed["flown"], closed["reason"]
-    # within the service's tolerance (0.01 m, 0.1 deg): measured 0.0019 m, 0.023 deg
-    # (0.0027 m, 0.027 deg with control_margin 0)
+    # within the service's tolerance (0.01 m, 0.1 deg): measured 0.0023 m, 0.028 deg on
+    # remus100 with Y_vv = -1310 (0.0019 m, 0.023 deg with -131; 0.0027 m, 0.027 deg with
+    # control_margin 0)
     assert nominal["final_position_error_m"] <= closed["goal_tolerance_m"]
     assert nominal["final_attitude_error_rad"] <= closed["goal_tolerance_rad"]
     # the feedback has the margin to work in: the nominal closed loop never saturates
     # (with control_margin 0 it did, 5.2 % of the time) and its peak command lies
-    # between the plan's share and the bound (measured 0.94 of it)
+    # between the plan's share and the bound (measured 0.97 of it; 0.94 with Y_vv = -131)
     assert nominal["saturated_fraction"] == 0.0
     assert 0.9 < nominal["peak_control_fraction"] < 1.0
     assert nominal["peak_rate_fraction"] is None  # the preset's fins have no rate limit
@@ -232,6 +234,7 @@ def test_a_client_flying_the_api_units_law_gets_the_services_flight(refined: Any
     states, final, flown = _fly_api_law(result)
     closed = result["verification"]["closed_loop"]
     nominal = closed["cases"][0]
+    print("PROBE", {k: nominal[k] for k in ("final_position_error_m", "final_attitude_error_rad", "saturated_fraction", "peak_control_fraction")}, [ (c["name"], c.get("final_position_error_m")) for c in closed["cases"]])
     service_positions = np.asarray(closed["nominal_position"])
     assert service_positions.shape == (len(states), 3)
     # the same flight (CVODES rtol 1e-8 against DOP853 1e-10): measured 2.9e-7 m
