@@ -571,6 +571,16 @@ def _fits(trim: TrimSolution, control_margin: float, max_pitch_deg: float = 90.0
     return all(m.fraction >= control_margin - 1e-12 for m in trim.margins)
 
 
+def _margin_reason(trim: TrimSolution, control_margin: float) -> str:
+    """Which command of a trimmed ``trim`` passes ``(1 - control_margin)`` of its bound."""
+    worst = min(trim.margins, key=lambda m: m.fraction)
+    usable = (1.0 - control_margin) * worst.bound
+    return (
+        f"{worst.name} at {worst.value:.4g} {worst.unit} passes {1.0 - control_margin:g} of "
+        f"its bound ({usable:.4g} of {worst.bound:.4g} {worst.unit})"
+    )
+
+
 def _farthest_fitting(
     solve: Callable[[float], TrimSolution],
     step: float,
@@ -662,7 +672,7 @@ def envelope(
     for rpm in rpms:
         level = solve_trim(model, float(rpm))
         if not _fits(level, control_margin, max_pitch_deg):
-            why = level.reason or "a command passes (1 - control_margin) of its bound"
+            why = level.reason or _margin_reason(level, control_margin)
             out.append(EnvelopePoint(float(rpm), level, None, None, None, None, why))
             continue
         turns: list[TrimSolution | None] = []
