@@ -17,7 +17,10 @@ here is taken from (and cross-checked between) these republications:
   enhancements on REMUS AUVs") and the fin limit.  Its hull model (Fossen's 1.6 m
   spheroid, Munk moments set to zero) is a different vehicle and is not used.
 
-Where the republications disagree the choice is stated beside the number.  The thesis's
+Where the republications disagree the choice is stated beside the number.  The set is
+[A]'s, the listing of the simulator Prestero compared with his sea trials: its
+``Y_vv = -1310`` (not [S]'s -131) makes the model turn as the trials did
+(``tests/models/test_remus100_trials.py``, docs/remus100.md, Validation).  The thesis's
 table numbers could not be checked, so the source given is the republication.
 
 Frames: body origin at the centre of buoyancy, x forward, y starboard, z down.  Signs are
@@ -186,8 +189,9 @@ def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coeff
             )
         if name == "Z_ww":
             source = (
-                f"{A}; {S} (-131.0); [H] -1310.  [A]'s value: the stern-plane trials are "
-                "matched with it (docs/remus100.md, Validation)"
+                f"{A}; {S} (-131.0); [H] -1310.  [A]'s value: with [H]'s the stern-plane "
+                "steps lag the sea trials further (pitch 17.3 and -21.8 deg at 3.8 s against "
+                "20.3 and -28.0 with -131; the trials 24.5 and -36.5)"
             )
         out.append(Coefficient(name, value, drag_units[name], source))
     cross_units = {"Y_rr": "kg m/rad^2", "Z_qq": "kg m/rad^2", "M_ww": "kg", "N_vv": "kg"}
@@ -232,7 +236,14 @@ def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coeff
         Coefficient("K_T(0.6632)", 0.1798, "1", M),
         Coefficient("K_Q(0)", 0.0700, "1", M),
         Coefficient("K_Q(0.6632)", 0.0312, "1", M),
-        Coefficient("delta_max", MAX_FIN_DEG, "deg", f"{M} (max_ui: rudder, stern plane)"),
+        Coefficient(
+            "delta_max",
+            MAX_FIN_DEG,
+            "deg",
+            f"{M} (max_ui: rudder, stern plane).  Prestero's trial vehicle stops its fins at "
+            "+-13.6 deg (stall near 12 deg); set max_deflection_deg 13.6 in a physical list "
+            "to fly it (docs/remus100.md, Fins)",
+        ),
     ]
     return tuple(out)
 
