@@ -374,7 +374,7 @@ def _solve(eq: _TrimEquations, z: Array, p: Array) -> Array:
     """Least squares from ``z`` and a Newton polish."""
     sol = least_squares(
         eq.f, z, jac=eq.j, args=(p,), method="lm" if eq.equations >= eq.size else "trf",
-        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000,
+        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200,
     )  # fmt: skip
     return _newton(eq, np.asarray(sol.x, dtype=float), p)
 
@@ -451,6 +451,7 @@ def solve_trim(
     rudder_rad: float | None = None,
     depth_rate_mps: float | None = None,
     stern_rad: float | None = None,
+    near: TrimSolution | None = None,
 ) -> TrimSolution:
     """The trim of ``model`` (physical actuators) at ``rpm`` (:mod:`models.trims`).
 
@@ -470,8 +471,11 @@ def solve_trim(
     depth_rate_mps
         NED down velocity (m/s, positive: diving), default 0 (level); or
     stern_rad
-        the stern planes' deflection (rad), held; the depth rate is then solved for (the
-        envelope's steepest climbs and dives).
+        the stern planes' deflection (rad), held; the depth rate is then solved for.
+    near
+        A trim of the same model close to the one asked for (a scan's previous step):
+        solved from it directly, without the continuation from the straight run; if
+        that fails, from the straight run as usual.
 
     Returns
     -------
@@ -504,7 +508,18 @@ def solve_trim(
         abs(omega) / actuators.propellers[0].nominal_rad_s, 0.05
     )
     straight = np.array([omega, 0.0, 0.0, 0.0, 0.0])
-    if rudder_given and layout.rudder is not None:
+    warm = None
+    if near is not None and near.state.shape == (STATE_SIZE,):
+        free_commands = [near.controls[i] for i in layout.free]
+        guess = np.r_[near.state[7:10], near.roll_rad, near.pitch_rad, near.turn_rate_rad_s,
+                      free_commands]  # fmt: skip
+        if guess.shape == (eq.size,):
+            warm = _solve(eq, guess, final)
+            if not np.max(np.abs(eq.f(warm, final))) <= RESIDUAL_TOLERANCE:
+                warm = None
+    if warm is not None:
+        z = warm
+    elif rudder_given and layout.rudder is not None:
         z = _rudder_branch(model, layout, stern_given, z, straight, final)
     else:
         z = _continue(eq, z, straight, final)
@@ -582,7 +597,7 @@ def _margin_reason(trim: TrimSolution, control_margin: float) -> str:
 
 
 def _farthest_fitting(
-    solve: Callable[[float], TrimSolution],
+    solve: Callable[[float, TrimSolution | None], TrimSolution],
     step: float,
     most: float,
     control_margin: float,
@@ -598,7 +613,7 @@ def _farthest_fitting(
     lo = 0.0
     a = step
     while a <= most + 1e-12:
-        trim = solve(a)
+        trim = solve(a, best)
         if not _fits(trim, control_margin, max_pitch_deg):
             break
         best, lo = trim, a
@@ -608,7 +623,7 @@ def _farthest_fitting(
     hi = lo + step
     for _ in range(halvings):
         mid = 0.5 * (lo + hi)
-        trim = solve(mid)
+        trim = solve(mid, best)
         if _fits(trim, control_margin, max_pitch_deg):
             best, lo = trim, mid
         else:
@@ -681,8 +696,15 @@ def envelope(
                 turns.append(None)
                 continue
 
-            def turn(rate: float, side: float = side, rpm: float = float(rpm)) -> TrimSolution:
-                return solve_trim(model, rpm, turn_rate_rad_s=side * rate)
+            def turn(
+                rate: float,
+                near: TrimSolution | None,
+                side: float = side,
+                rpm: float = float(rpm),
+                level: TrimSolution = level,
+            ) -> TrimSolution:
+                start = level if near is None else near
+                return solve_trim(model, rpm, turn_rate_rad_s=side * rate, near=start)
 
             turns.append(
                 _farthest_fitting(
@@ -695,8 +717,15 @@ def envelope(
                 steep.append(None)
                 continue
 
-            def slope(rate: float, side: float = side, rpm: float = float(rpm)) -> TrimSolution:
-                return solve_trim(model, rpm, depth_rate_mps=side * rate)
+            def slope(
+                rate: float,
+                near: TrimSolution | None,
+                side: float = side,
+                rpm: float = float(rpm),
+                level: TrimSolution = level,
+            ) -> TrimSolution:
+                start = level if near is None else near
+                return solve_trim(model, rpm, depth_rate_mps=side * rate, near=start)
 
             steep.append(
                 _farthest_fitting(
