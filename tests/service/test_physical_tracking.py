@@ -234,7 +234,6 @@ def test_a_client_flying_the_api_units_law_gets_the_services_flight(refined: Any
     states, final, flown = _fly_api_law(result)
     closed = result["verification"]["closed_loop"]
     nominal = closed["cases"][0]
-    print("PROBE", {k: nominal[k] for k in ("final_position_error_m", "final_attitude_error_rad", "saturated_fraction", "peak_control_fraction")}, [ (c["name"], c.get("final_position_error_m")) for c in closed["cases"]])
     service_positions = np.asarray(closed["nominal_position"])
     assert service_positions.shape == (len(states), 3)
     # the same flight (CVODES rtol 1e-8 against DOP853 1e-10): measured 2.9e-7 m
