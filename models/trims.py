@@ -188,6 +188,14 @@ class TrimSolution:
         return np.array([north, east, v[2] * t_s]), start_heading_rad + rate * t_s
 
 
+def state_at(trim: TrimSolution, t_s: float, position_m: Array, heading_rad: float) -> Array:
+    """The full state (13) at ``t_s`` of the trim's exact motion started at
+    ``position_m`` (NED, m) and heading ``heading_rad``: where a maneuver that joins or
+    leaves this trim starts or ends."""
+    offset, heading = trim.pose_at(t_s, heading_rad)
+    return placed(trim, np.asarray(position_m, dtype=float) + offset, heading)
+
+
 def placed(trim: TrimSolution, position_m: Array, heading_rad: float) -> Array:
     """The trim's state at ``position_m`` (NED, m) and heading ``heading_rad``: a trim too
     (the dynamics do not change under translation and yaw without current)."""
@@ -747,4 +755,5 @@ __all__ = [
     "TrimSolution",
     "placed",
     "solve_trim",
+    "state_at",
 ]

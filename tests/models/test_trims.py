@@ -40,7 +40,7 @@ from models.remus100 import (
     remus100_vehicle,
 )
 from models.se3 import quaternion_to_rotation
-from models.trims import envelope, placed, solve_trim
+from models.trims import envelope, placed, solve_trim, state_at
 from models.vehicle import ModelError
 from tests.oracles import fossen_restoring, kirchhoff_momentum_rate
 
@@ -150,6 +150,11 @@ def test_simulated_trim_keeps_its_velocity_and_flies_its_helix(
     assert drift < 1e-8, (name, drift)
     expected = np.array([origin + trim.pose_at(tk, heading)[0] for tk in t])
     assert np.max(np.linalg.norm(sim.states[:, :3] - expected, axis=1)) < 1e-7
+    # the whole state, attitude included, as state_at gives it (quaternions up to sign)
+    for tk, x in zip(t, sim.states, strict=True):
+        exact = state_at(trim, float(tk), origin, heading)
+        q = exact[3:7] * np.sign(exact[3:7] @ x[3:7])
+        assert np.max(np.abs(np.r_[exact[:3], q, exact[7:]] - x)) < 1e-7
     # the radius and rate the trim states, from the simulated path itself: the
     # horizontal path stays at one distance from the circle's centre
     if math.isfinite(trim.radius_m):
