@@ -274,6 +274,7 @@ class _TrimEquations:
         rate_given: bool,
         rudder_given: bool,
         stern_given: bool,
+        depth_given: bool,
     ):
         m = model.actuators.size
         self.size = 6 + len(layout.free)
@@ -294,7 +295,7 @@ class _TrimEquations:
         x = ca.vertcat(ca.SX.zeros(3), _quaternion_casadi(roll, pitch), nu, omega)
         rates = model.function(x, ca.vertcat(*commands), ca.DM.zeros(3))[7:13]
         equations = [rates]
-        if not stern_given:
+        if depth_given:
             equations.append((R @ nu)[2] - p[3])
         if rate_given:
             equations.append(rate - p[2])
@@ -319,17 +320,24 @@ _CACHED = 64
 
 
 def _equations(
-    model: DynamicsModel, layout: _Layout, rate_given: bool, rudder_given: bool, stern_given: bool
+    model: DynamicsModel,
+    layout: _Layout,
+    rate_given: bool,
+    rudder_given: bool,
+    stern_given: bool,
+    depth_given: bool,
 ) -> _TrimEquations:
     """:class:`_TrimEquations`, cached on the dynamics function (itself cached on the
     numbers it bakes in) and the layout: building one takes tens of milliseconds, an
     envelope solves hundreds of trims."""
     function = model.function
-    key = (id(function), layout, rate_given, rudder_given, stern_given)
+    key = (id(function), layout, rate_given, rudder_given, stern_given, depth_given)
     with CASADI_BUILD_LOCK:  # symbolic construction is not thread-safe
         found = _EQUATIONS.get(key)
         if found is None or found.function is not function:
-            found = _TrimEquations(model, layout, rate_given, rudder_given, stern_given)
+            found = _TrimEquations(
+                model, layout, rate_given, rudder_given, stern_given, depth_given
+            )
             _EQUATIONS[key] = found
             if len(_EQUATIONS) > _CACHED:
                 _EQUATIONS.popitem(last=False)
@@ -406,6 +414,7 @@ def _rudder_branch(
     model: DynamicsModel,
     layout: _Layout,
     stern_given: bool,
+    depth_given: bool,
     z: Array,
     straight: Array,
     final: Array,
@@ -420,7 +429,7 @@ def _rudder_branch(
     assert layout.rudder is not None
     free = _Layout(layout.propeller, layout.rudder, layout.stern,
                    tuple(sorted((*layout.free, layout.rudder))))  # fmt: skip
-    eq_rate = _equations(model, free, True, False, stern_given)
+    eq_rate = _equations(model, free, True, False, stern_given, depth_given)
     slot = 6 + free.free.index(layout.rudder)
     base = final.copy()
     base[1:3] = 0.0
@@ -477,7 +486,8 @@ def solve_trim(
         given: a straight run for a set with a rudder (turn rate 0), the turn rate
         solved for in a set without one.
     depth_rate_mps
-        NED down velocity (m/s, positive: diving), default 0 (level); or
+        NED down velocity (m/s, positive: diving), default 0 (level) for a set with
+        commanded stern planes, solved for in a set without them; or
     stern_rad
         the stern planes' deflection (rad), held; the depth rate is then solved for.
     near
@@ -504,7 +514,11 @@ def solve_trim(
     layout = _layout(actuators, rudder_given, stern_given)
     rate_given = turn_rate_rad_s is not None or (not rudder_given and layout.rudder is not None)
     target_rate = 0.0 if turn_rate_rad_s is None else float(turn_rate_rad_s)
-    eq = _equations(model, layout, rate_given, rudder_given, stern_given)
+    # the depth rate is an equation unless the stern planes are held, or the set has
+    # none to command and no depth rate is asked for (a jammed or removed pair: the
+    # vehicle climbs or dives where its trim does)
+    depth_given = not stern_given and (depth_rate_mps is not None or layout.stern is not None)
+    eq = _equations(model, layout, rate_given, rudder_given, stern_given, depth_given)
     omega = rpm / RPM_PER_RAD_S
     final = np.array(
         [omega, rudder_rad or 0.0, target_rate, depth_rate_mps or 0.0, stern_rad or 0.0]
@@ -528,7 +542,7 @@ def solve_trim(
     if warm is not None:
         z = warm
     elif rudder_given and layout.rudder is not None:
-        z = _rudder_branch(model, layout, stern_given, z, straight, final)
+        z = _rudder_branch(model, layout, stern_given, depth_given, z, straight, final)
     else:
         z = _continue(eq, z, straight, final)
     z = _newton(eq, z, final)
@@ -554,7 +568,7 @@ def solve_trim(
     if not np.all(np.isfinite(residuals)) or np.max(np.abs(residuals)) > RESIDUAL_TOLERANCE:
         left = np.where(np.isfinite(residuals), np.abs(residuals), np.inf)
         names = ["surge", "sway", "heave", "roll", "pitch", "yaw"]
-        names += [] if stern_given else ["depth rate"]
+        names += ["depth rate"] if depth_given else []
         names += ["turn rate"] if rate_given else []
         worst = int(np.argmax(left))
         reason = (

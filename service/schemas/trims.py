@@ -41,7 +41,8 @@ class TrimRequest(RequestModel):
     """One trim: the propeller's rpm, the turn (its rate or the rudder) and the depth
     rate.  Neither ``turn_rate_deg_s`` nor ``rudder_deg``: a straight run (a set
     without a rudder turns where its trim does); both: refused (422 naming
-    ``rudder_deg``).  ``depth_rate_mps`` 0: level."""
+    ``rudder_deg``).  No ``depth_rate_mps``: level (a set whose stern planes are jammed
+    or removed climbs or dives where its trim does)."""
 
     vehicle: VehicleSpec = "remus100"
     actuators: ActuatorSpec
@@ -53,7 +54,11 @@ class TrimRequest(RequestModel):
     rudder_deg: FinAngle | None = Field(
         None, description="the rudder's deflection (deg), held; the turn rate is solved for"
     )
-    depth_rate_mps: DepthRate = Field(0.0, description="NED down velocity (m/s, positive down)")
+    depth_rate_mps: DepthRate | None = Field(
+        None,
+        description="NED down velocity (m/s, positive down); default 0 (level), or solved "
+        "for where the stern planes are jammed or removed",
+    )
 
     model_config = ConfigDict(
         extra="forbid", strict=True, json_schema_extra={"examples": [_EXAMPLE]}

@@ -25,7 +25,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from models.dynamics import DynamicsModel, simulate
-from models.physical_actuators import DEG_PER_RAD, RPM_PER_RAD_S
+from models.physical_actuators import DEG_PER_RAD, RPM_PER_RAD_S, physical_actuator_set
 from models.remus100 import (
     ADDED_MASS,
     COMBINED,
@@ -36,8 +36,11 @@ from models.remus100 import (
     WEIGHT_N,
     ZG_M,
     nominal_speed_mps,
+    propeller,
     remus100_actuators,
     remus100_vehicle,
+    rudder,
+    stern_planes,
 )
 from models.se3 import quaternion_to_rotation
 from models.trims import envelope, placed, solve_trim, state_at
@@ -257,3 +260,26 @@ def test_envelope_entries_are_trims_within_the_margin() -> None:
     # the least radius: a slightly faster turn passes the margin (the scan's last step)
     faster = solve_trim(model(), 1300.0, turn_rate_rad_s=high.starboard.turn_rate_rad_s + 0.01)
     assert faster.status == "infeasible" or any(m.fraction < 0.1 for m in faster.margins)
+
+
+def test_jammed_stern_planes_trim_where_they_climb_or_dive() -> None:
+    """Stern planes jammed at -5 deg hold no level run: the depth rate is solved for
+    (measured 0.245 m/s down at 1400 rpm), and the trim is an exact motion."""
+    v = remus100_vehicle()
+    parts = [propeller(), stern_planes(jammed_deg=-5.0), rudder()]
+    m = DynamicsModel(v, physical_actuator_set(v, parts, reference_speed_mps=nominal_speed_mps()))
+    trim = solve_trim(m, 1400.0)
+    assert trim.status == "trimmed", trim.reason
+    assert abs(trim.depth_rate_mps) > 0.05
+    rpm, rudder_deg = trim.api_commands
+    rates = prestero_rates(7.0, trim.state, rpm, 0.0, 0.0)  # the jammed fin added below
+    fin = math.radians(-5.0) * trim.state[7] ** 2
+    wrench = np.zeros(6)
+    wrench[2], wrench[4] = FINS["Z_uuds"] * fin, FINS["M_uuds"] * fin
+    wrench[1] = FINS["Y_uudr"] * trim.state[7] ** 2 * rudder_deg / DEG_PER_RAD
+    wrench[5] = FINS["N_uudr"] * trim.state[7] ** 2 * rudder_deg / DEG_PER_RAD
+    G = v.metric
+    assert np.max(np.abs(rates + np.linalg.solve(G, wrench))) < 1e-9
+    # a level run asked of it is refused with the equation left
+    level = solve_trim(m, 1400.0, depth_rate_mps=0.0)
+    assert level.status == "infeasible" and "equation is left" in level.reason
