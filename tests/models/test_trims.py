@@ -222,6 +222,14 @@ def test_bad_requests_name_the_field() -> None:
     with pytest.raises(ModelError) as exc:
         solve_trim(model(preset="remus100-no-rudder"), 1200.0, rudder_rad=0.1)
     assert exc.value.field == "rudder_deg"
+    for bad in (float("nan"), 60.0, -50.5):
+        with pytest.raises(ModelError) as exc:
+            remus100_vehicle(bad)
+        assert exc.value.field == "vehicle.parameters.net_buoyancy_n"
+    # the ballast is the buoyancy less the 299 N weight, and its coefficient says so
+    v = remus100_vehicle(-3.0)
+    assert v.buoyancy_n == pytest.approx(296.0) and v.weight_n == 299.0
+    assert next(c for c in v.coefficients if c.symbol == "B").value == pytest.approx(296.0)
 
 
 def test_a_set_without_rudder_trims_where_it_turns() -> None:
