@@ -291,3 +291,37 @@ def test_jammed_stern_planes_trim_where_they_climb_or_dive() -> None:
     # a level run asked of it is refused with the equation left
     level = solve_trim(m, 1400.0, depth_rate_mps=0.0)
     assert level.status == "infeasible" and "equation is left" in level.reason
+
+
+@pytest.mark.parametrize(("name", "rpm", "request_"), CASES[:3], ids=[c[0] for c in CASES[:3]])
+def test_eigenvalues_from_finite_differences_of_the_independent_equations(
+    name: str, rpm: float, request_: dict[str, float]
+) -> None:
+    """The linearisation in the turning frame: central differences (step 1e-7) of
+    Prestero's equations written here, in (roll, pitch, xi), against the trim's
+    eigenvalues from the casadi Jacobian (measured agreement 3e-10 1/s on the turns, 9e-7
+    on the straight run, where p = q = r = 0 and a central difference of x|x| at 0 is
+    off by the step; asserted 1e-5 1/s)."""
+    from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
+
+    trim = solve_trim(model(), rpm, **request_)
+    rpm_, rudder, stern = trim.api_commands
+
+    def flow(s: np.ndarray) -> np.ndarray:
+        roll, pitch, xi = s[0], s[1], s[2:]
+        x = np.r_[np.zeros(3), rotation_to_quaternion(euler_zyx_to_rotation(roll, pitch, 0.0)), xi]
+        p, q, r = xi[3:]
+        euler_rates = [
+            p + (q * math.sin(roll) + r * math.cos(roll)) * math.tan(pitch),
+            q * math.cos(roll) - r * math.sin(roll),
+        ]
+        rates = prestero_rates(7.0, x, rpm_, rudder / DEG_PER_RAD, stern / DEG_PER_RAD)
+        return np.r_[euler_rates, rates]
+
+    s0 = np.r_[trim.roll_rad, trim.pitch_rad, trim.state[7:13]]
+    assert np.max(np.abs(flow(s0))) < 1e-9  # an equilibrium of the reduced flow too
+    h = 1e-7
+    A = np.column_stack([(flow(s0 + h * e) - flow(s0 - h * e)) / (2 * h) for e in np.eye(8)])
+    expected = np.sort_complex(np.linalg.eigvals(A))
+    got = np.sort_complex(trim.eigenvalues)
+    assert np.max(np.abs(got - expected)) < 1e-5, (got, expected)
