@@ -52,7 +52,10 @@ class TrimRequest(RequestModel):
         None, description="the turn rate about NED down (deg/s, positive to starboard)"
     )
     rudder_deg: FinAngle | None = Field(
-        None, description="the rudder's deflection (deg), held; the turn rate is solved for"
+        None,
+        description="the rudder's deflection (deg), held; the turn rate is solved for.  "
+        "Prestero's sign, as the actuator's command: negative turns to starboard "
+        "(N_uudr < 0)",
     )
     depth_rate_mps: DepthRate | None = Field(
         None,

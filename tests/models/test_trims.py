@@ -12,6 +12,9 @@
   and the position follows the stated line, circle or helix (measured 1e-10;
   asserted 1e-7 m) at the stated radius and turn rate.
 - An independent integration (scipy's solve_ivp, Radau) of a helix agrees.
+- The eigenvalues against central differences of the independent equations in
+  (roll, pitch, xi): 3e-10 1/s on turns, 9e-7 on the straight run (asserted 1e-5).
+- Stern planes jammed: the depth rate is solved for; the ballast parameter's bounds.
 - A command beyond its bound is ``infeasible`` naming it; a rudder given with a turn
   rate is refused.
 """
