@@ -1,8 +1,8 @@
 """The default ``remus100`` against Prestero's sea trials (thesis, 2001, ch. 8).
 
 The trial figures were read off the thesis's field-trial plots by an independent
-re-implementation (issue 25), so they are good to the plots' resolution: about 0.3
-deg/s of yaw rate, 0.02 m/s of speed, 1 deg of pitch.  The tolerances below are those
+re-implementation (issue 25), so they are good to the plots' resolution only, taken
+here as about 0.3 deg/s of yaw rate, 0.02 m/s of speed, 1 deg of pitch (an estimate).  The tolerances below are those
 plus the spread the trials themselves show (9.0 and 9.3 deg/s either way).  Each case
 runs in the trials' own conditions: 1500 rpm, +2.26 N of net buoyancy (the stern-plane
 trial's; the only ballast the thesis states).
