@@ -21,13 +21,16 @@ The family (:func:`solve_trim`):
 Unknowns ``z = (u, v, w, phi, theta, psi', free commands)``; equations the six velocity
 rates (m/s^2, rad/s^2), the depth rate (m/s) and, where the turn is given by its rate,
 that rate.  The propeller is held at the given rpm; a given rudder angle holds the
-rudder.  Solved by scipy's least squares (trust region, from the straight level run
-and by continuation along the request, so that a tight turn is reached from the
-straight run on the same branch) and polished by Newton's method on the exact casadi
-Jacobian, to ``1e-10`` in every equation.  Where there are more free commands than
-equations (thrusters beside the fins), the least-squares step picks the solution
-nearest the straight run; where there are fewer (no rudder and a given turn rate) a
-trim exists only where the residual vanishes.
+rudder.  Solved by scipy's least squares (Levenberg-Marquardt on the exact casadi
+Jacobian; a trust region where there are more unknowns than equations), from the
+straight level run by continuation along the request, and polished by Newton's
+method, to ``1e-10`` in every equation.  A held rudder is reached through the turns at
+given rates (:func:`_rudder_branch`: a small rudder holds up to three turns, the
+outermost is kept).  Where there are more free commands than equations (thrusters
+beside the fins), the least-squares step picks a solution near the straight run; where
+there are fewer (no rudder and a given turn rate) a trim exists only where the
+residual vanishes.  A set without commanded stern planes trims at the depth rate its
+trim has, unless one is asked for.
 
 A solution whose command lies beyond its bound is ``infeasible`` with the reason
 (which command, its value, its bound); one that does not converge too.
