@@ -2,10 +2,11 @@
 
 The trial figures were read off the thesis's field-trial plots by an independent
 re-implementation (issue 25), so they are good to the plots' resolution only, taken
-here as about 0.3 deg/s of yaw rate, 0.02 m/s of speed, 1 deg of pitch (an estimate).  The tolerances below are those
-plus the spread the trials themselves show (9.0 and 9.3 deg/s either way).  Each case
-runs in the trials' own conditions: 1500 rpm, +2.26 N of net buoyancy (the stern-plane
-trial's; the only ballast the thesis states).
+here as about 0.3 deg/s of yaw rate, 0.02 m/s of speed, 1 deg of pitch (an
+estimate).  The tolerances below are those plus the spread the trials themselves
+show (9.0 and 9.3 deg/s either way).  Each case runs in the trials' own conditions:
+1500 rpm, +2.26 N of net buoyancy (the stern-plane trial's; the only ballast the
+thesis states).
 
 - Level run (Table 8.1: 1.54 m/s; roll -5.3 deg at sea): the trim, 1.5385 m/s and
   -5.33 deg (tolerance 0.02 m/s, 0.5 deg).
