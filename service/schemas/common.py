@@ -200,9 +200,12 @@ class VehiclePresetWithParameters(RequestModel):
 
 
 def _vehicle_form(value: object) -> str:
+    # called on the request's JSON when validating and on the model when serialising
     if isinstance(value, str):
         return "VehiclePreset"
-    if isinstance(value, dict) and "preset" in value:
+    if isinstance(value, VehiclePresetWithParameters) or (
+        isinstance(value, dict) and "preset" in value
+    ):
         return "VehiclePresetWithParameters"
     return "VehicleParameters"
 

@@ -165,3 +165,20 @@ def test_envelope_refusals(client: TestClient) -> None:
     assert "control_margin" in problem_field(r)
     r = client.get("/v1/vehicles/remus100-paper/envelope", params={"net_buoyancy_n": 2})
     assert "query.net_buoyancy_n" in problem_field(r)
+
+
+def test_a_preset_with_parameters_round_trips_through_the_schema() -> None:
+    """The request is dumped to JSON for the solver processes and the caches: the vehicle's
+    preset form must serialise as itself (a callable discriminator sees the model then;
+    it used to be taken for VehicleParameters, with a serializer warning)."""
+    import warnings
+
+    from service.schemas.trims import TrimRequest
+
+    body_ = body(vehicle={"preset": "remus100", "parameters": {"net_buoyancy_n": 2.26}}, rpm=1200)
+    request = TrimRequest.model_validate(body_)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dumped = request.model_dump(mode="json")
+    assert dumped["vehicle"] == {"preset": "remus100", "parameters": {"net_buoyancy_n": 2.26}}
+    assert TrimRequest.model_validate(dumped) == request
