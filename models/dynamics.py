@@ -181,6 +181,12 @@ class DynamicsModel:
             object.__setattr__(self, "_function", function)  # frozen: a memo, not state
         return function
 
+    @property
+    def content_key(self) -> bytes:
+        """The numbers the dynamics function bakes in, as bytes: equal for equal
+        dynamics (a cache key for what is solved on them)."""
+        return _content_key(self.vehicle, self.actuators)
+
     def state_derivative(
         self, x: ArrayLike, sigma: ArrayLike, current_ned: ArrayLike = (0.0, 0.0, 0.0)
     ) -> Array:

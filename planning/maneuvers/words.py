@@ -1,0 +1,404 @@
+"""Words of trims and maneuvers whose displacements compose to a goal: the Dubins-like
+search of the physical planner (Frazzoli, Dahleh & Feron 2005, a maneuver automaton).
+
+Every word starts and ends on the ``straight`` trim.  A *turn block* ``X`` (``port`` or
+``starboard``) is the maneuver straight-to-``X``, the turn ``X`` held for ``tau`` s and
+the maneuver back: it turns by ``h_in + psi'_X tau + h_out``, where the two maneuvers
+alone already turn by ``h_in + h_out`` (some 35 deg at the REMUS 100's cruise), so a
+block cannot turn less.  A *depth block* (``dive`` or ``climb``) is the same with a
+straight dive or climb, its duration fixed by the depth to change.  The words, in the
+start's frame (``G``: the goal's planar pose relative to the start's):
+
+- ``S``: a straight run (and the depth block), when the goal lies on the line ahead;
+- ``S X S``: a straight run ``La``, a turn block, a straight run ``Lb``: the heading
+  fixes ``tau`` (one value per number of whole loops), the position ``La, Lb`` (a 2x2
+  linear system);
+- ``X S Y``: a turn block, a straight run ``L``, a turn block: the heading fixes
+  ``tau_2`` given ``tau_1``; ``tau_1`` is scanned and the cross-track residual's roots
+  refined (Brent), ``L`` is then the along-track distance.
+
+Each solution needs every duration ``>= 0``; the fastest is kept.  Goals too close for
+the turns are reached the longer way (the ``X S Y`` words with a whole extra loop), not
+refused.  A depth change smaller than one depth block's own (its two maneuvers change
+depth too) is made by a dive and a climb block together.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+
+from models.trims import TrimSolution
+from planning.maneuvers.library import ManeuverLibrary
+from planning.maneuvers.maneuver import Maneuver
+from planning.maneuvers.poses import IDENTITY, PlanarPose, wrap_angle
+
+Array = NDArray[np.float64]
+
+TURN_SIDES = ("port", "starboard", "gentle port", "gentle starboard")
+SCAN_POINTS = 721  # per scanned turn of one loop: 0.5 deg steps
+CROSS_TRACK_TOLERANCE_M = 1e-7  # a straight-ahead goal's lateral offset, for the ``S`` word
+EXTRA_LOOPS = 1  # whole loops a turn may add to its least turn (the longer way)
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One part of a word: a trim held for ``duration_s`` (``maneuver`` ``None``), or a
+    maneuver (its own duration)."""
+
+    trim_name: str
+    trim: TrimSolution
+    duration_s: float
+    maneuver: Maneuver | None = None
+
+    @property
+    def kind(self) -> str:
+        return "trim" if self.maneuver is None else "maneuver"
+
+    @property
+    def name(self) -> str:
+        return self.maneuver.name if self.maneuver is not None else self.trim_name
+
+    @property
+    def displacement(self) -> PlanarPose:
+        if self.maneuver is not None:
+            return self.maneuver.displacement
+        return trim_displacement(self.trim, self.duration_s)
+
+
+def trim_displacement(trim: TrimSolution, duration_s: float) -> PlanarPose:
+    """Where ``trim`` held for ``duration_s`` (s) from the origin heading north ends."""
+    position, heading = trim.pose_at(duration_s)
+    return PlanarPose(float(position[0]), float(position[1]), float(position[2]), heading)
+
+
+def compose_all(pieces: list[Piece] | tuple[Piece, ...]) -> PlanarPose:
+    pose = IDENTITY
+    for piece in pieces:
+        pose = pose.compose(piece.displacement)
+    return pose
+
+
+@dataclass(frozen=True)
+class Word:
+    """A solved word: its pieces in order, their total duration (s) and its label."""
+
+    label: str
+    pieces: tuple[Piece, ...]
+
+    @property
+    def duration_s(self) -> float:
+        return float(
+            sum(p.duration_s if p.maneuver is None else p.maneuver.duration_s for p in self.pieces)
+        )
+
+
+def _block(library: ManeuverLibrary, name: str, tau_s: float) -> list[Piece]:
+    """Straight-to-``name``, ``name`` held ``tau_s``, and back."""
+    trims = library.trims
+    return [
+        Piece("straight", trims["straight"], 0.0, library.maneuver("straight", name)),
+        Piece(name, trims[name], tau_s),
+        Piece("straight", trims["straight"], 0.0, library.maneuver(name, "straight")),
+    ]
+
+
+def _straight(library: ManeuverLibrary, duration_s: float) -> Piece:
+    return Piece("straight", library.trims["straight"], duration_s)
+
+
+def depth_blocks(library: ManeuverLibrary, depth_change_m: float) -> list[Piece] | None:
+    """Pieces that change the depth by ``depth_change_m`` (m, positive down) exactly;
+    ``[]`` for none, ``None`` when the library cannot (no dive or climb trim)."""
+    if abs(depth_change_m) < 1e-9:
+        return []
+    first, other = ("dive", "climb") if depth_change_m > 0 else ("climb", "dive")
+    if not library.has(first):
+        return None
+
+    def own(name: str) -> float:  # the depth its two maneuvers change alone
+        return compose_all(_block(library, name, 0.0)).down_m
+
+    rate = library.trims[first].depth_rate_mps
+    tau = (depth_change_m - own(first)) / rate
+    if tau >= 0.0:
+        return _block(library, first, tau)
+    # smaller than one block's own change: the other way first, then this way
+    if not library.has(other):
+        return None
+    back_rate = library.trims[other].depth_rate_mps
+    # own(first) + rate tau_1 + own(other) = depth_change with tau_1 >= 0: the other block
+    # at its least, this one to make up the rest
+    tau_first = (depth_change_m - own(first) - own(other)) / rate
+    if tau_first >= 0.0:
+        return _block(library, other, 0.0) + _block(library, first, tau_first)
+    tau_other = (depth_change_m - own(first) - own(other)) / back_rate
+    return _block(library, other, tau_other) + _block(library, first, 0.0)
+
+
+def _line_velocity(library: ManeuverLibrary) -> Array:
+    """The straight run's horizontal velocity at heading 0 (m/s, north and east)."""
+    return library.velocity_ned_mps("straight")[:2]
+
+
+def straight_word(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece]) -> Word | None:
+    """``S``: a straight run then the depth pieces, where the goal lies ahead on the
+    straight run's line with the heading the depth pieces end on."""
+    after = compose_all(depth)
+    if abs(wrap_angle(goal.heading_rad - after.heading_rad)) > 1e-9:
+        return None
+    v = _line_velocity(library)
+    rest = np.array([goal.north_m - after.north_m, goal.east_m - after.east_m])
+    speed = float(np.linalg.norm(v))
+    along = float(v @ rest) / speed
+    cross = float(v[0] * rest[1] - v[1] * rest[0]) / speed
+    if along < 0.0 or abs(cross) > CROSS_TRACK_TOLERANCE_M:
+        return None
+    return Word("S", (_straight(library, along / speed), *depth))
+
+
+def _loops(library: ManeuverLibrary, side: str) -> float:
+    """One whole loop of the turn ``side`` (s)."""
+    return 2.0 * math.pi / abs(library.trims[side].turn_rate_rad_s)
+
+
+def one_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece]) -> list[Word]:
+    """``S X S`` for each side: straight ``La``, the depth pieces, the turn block, straight
+    ``Lb``."""
+    words = []
+    v = _line_velocity(library)
+    for side in TURN_SIDES:
+        if not library.has(side):
+            continue
+        rate = library.trims[side].turn_rate_rad_s
+        fixed = compose_all(depth + _block(library, side, 0.0))
+        needed = wrap_angle(goal.heading_rad - fixed.heading_rad)
+        # rate tau = needed + 2 pi k, tau >= 0: the least and EXTRA_LOOPS more
+        least = (needed / rate) % _loops(library, side)
+        for loop in range(EXTRA_LOOPS + 1):
+            tau = least + loop * _loops(library, side)
+            middle = compose_all(depth + _block(library, side, tau))
+            c, s = math.cos(middle.heading_rad), math.sin(middle.heading_rad)
+            after_v = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+            A = np.column_stack([v, after_v])
+            rhs = np.array([goal.north_m - middle.north_m, goal.east_m - middle.east_m])
+            if abs(np.linalg.det(A)) < 1e-9 * float(v @ v):
+                continue  # parallel lines: the ``S`` and ``X S Y`` words cover it
+            la, lb = np.linalg.solve(A, rhs)
+            if la < 0.0 or lb < 0.0:
+                continue
+            pieces = (
+                _straight(library, la),
+                *depth,
+                *_block(library, side, tau),
+                _straight(library, lb),
+            )
+            words.append(Word(f"S {side} S", pieces))
+    return words
+
+
+def _poses(pose: PlanarPose, n: int) -> Array:
+    """``pose`` repeated as ``n`` rows ``(north, east, down, heading)``."""
+    return np.tile([pose.north_m, pose.east_m, pose.down_m, pose.heading_rad], (n, 1))
+
+
+def _compose_rows(a: Array, b: Array) -> Array:
+    """Row-wise :meth:`PlanarPose.compose` of ``(N, 4)`` poses."""
+    c, s = np.cos(a[:, 3]), np.sin(a[:, 3])
+    return np.column_stack(
+        [
+            a[:, 0] + c * b[:, 0] - s * b[:, 1],
+            a[:, 1] + s * b[:, 0] + c * b[:, 1],
+            a[:, 2] + b[:, 2],
+            a[:, 3] + b[:, 3],
+        ]
+    )
+
+
+def _arc_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
+    """:func:`trim_displacement` of trim ``name`` for each duration of ``tau`` (s), as
+    rows."""
+    v = library.velocity_ned_mps(name)
+    rate = library.trims[name].turn_rate_rad_s
+    a = rate * tau
+    if abs(rate) < 1e-15:
+        return np.column_stack([v[0] * tau, v[1] * tau, v[2] * tau, np.zeros_like(tau)])
+    north = (v[0] * np.sin(a) + v[1] * (np.cos(a) - 1.0)) / rate
+    east = (-v[0] * (np.cos(a) - 1.0) + v[1] * np.sin(a)) / rate
+    return np.column_stack([north, east, v[2] * tau, a])
+
+
+def _block_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
+    """The turn or depth block ``name`` held ``tau`` (s) each, as rows."""
+    n = len(tau)
+    into = _poses(library.maneuver("straight", name).displacement, n)
+    back = _poses(library.maneuver(name, "straight").displacement, n)
+    return _compose_rows(_compose_rows(into, _arc_rows(library, name, tau)), back)
+
+
+@dataclass(frozen=True)
+class _Pair:
+    """What the ``X S Y`` residual needs of a pair of sides, computed once."""
+
+    first: str
+    second: str
+    depth: PlanarPose  # the depth pieces' displacement
+    tail_heading_rad: float  # the second block's least turn (rad)
+
+
+def _residual(
+    library: ManeuverLibrary, goal: PlanarPose, pair: _Pair, k: int, tau1: Array
+) -> tuple[Array, Array, Array]:
+    """For ``X S Y`` at each ``tau1`` (s): the cross-track residual (m), the along-track
+    length (m) and ``tau2`` (s, from the heading; may be negative).
+
+    ``goal = head (x) line(L) (x) tail`` with ``head`` the first block and the depth
+    pieces: in ``head``'s end frame the goal less the tail is ``L v``, the straight run's
+    velocity times its duration, so its component across ``v`` must vanish."""
+    v = _line_velocity(library)
+    speed = float(np.linalg.norm(v))
+    r2 = library.trims[pair.second].turn_rate_rad_s
+    n = len(tau1)
+    head = _compose_rows(_block_rows(library, pair.first, tau1), _poses(pair.depth, n))
+    tau2 = (goal.heading_rad - head[:, 3] - pair.tail_heading_rad + 2.0 * math.pi * k) / r2
+    tail = _block_rows(library, pair.second, np.maximum(tau2, 0.0))
+    # head^-1 (x) goal, row by row
+    c, s = np.cos(head[:, 3]), np.sin(head[:, 3])
+    dn, de = goal.north_m - head[:, 0], goal.east_m - head[:, 1]
+    rest_n, rest_e = c * dn + s * de, -s * dn + c * de
+    rn, re = rest_n - tail[:, 0], rest_e - tail[:, 1]
+    along = (v[0] * rn + v[1] * re) / speed
+    cross = (v[0] * re - v[1] * rn) / speed
+    return cross, along, tau2
+
+
+def two_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece]) -> list[Word]:
+    """``X S Y`` for each pair of sides: the turn block ``X`` (``tau1`` scanned over
+    one loop and :data:`EXTRA_LOOPS` more), the depth pieces, a straight run, the turn
+    block ``Y``."""
+    words = []
+    v = _line_velocity(library)
+    speed = float(np.linalg.norm(v))
+    for first in TURN_SIDES:
+        for second in TURN_SIDES:
+            if not (library.has(first) and library.has(second)):
+                continue
+            span = (EXTRA_LOOPS + 1) * _loops(library, first)
+            taus = np.linspace(0.0, span, (EXTRA_LOOPS + 1) * SCAN_POINTS)
+            r2 = library.trims[second].turn_rate_rad_s
+            period2 = _loops(library, second)
+            pair = _Pair(
+                first,
+                second,
+                compose_all(depth),
+                float(_block_rows(library, second, np.zeros(1))[0, 3]),
+            )
+            # the whole turns k of the second block for which tau2 lies in
+            # [0, (EXTRA_LOOPS + 1) periods] somewhere over the scan
+            base = _residual(library, goal, pair, 0, taus)[2]
+            loop = 2.0 * math.pi / abs(r2)
+            k_lo = int(math.floor(-(base.max()) / loop)) - 1
+            k_hi = int(math.ceil(((EXTRA_LOOPS + 1) * period2 - base.min()) / loop)) + 1
+            for k in range(k_lo, k_hi + 1):
+                kk = k if r2 > 0 else -k
+                cross, _, tau2s = _residual(library, goal, pair, kk, taus)
+                valid = (tau2s >= 0.0) & (tau2s <= (EXTRA_LOOPS + 1) * period2)
+                change = valid[:-1] & valid[1:] & (np.sign(cross[:-1]) != np.sign(cross[1:]))
+                for i in np.flatnonzero(change):
+
+                    def f(t: float, kk: int = kk, pair: _Pair = pair) -> float:
+                        value = _residual(library, goal, pair, kk, np.array([t]))[0]
+                        return float(value[0])
+
+                    tau1 = float(
+                        brentq(f, taus[i], taus[i + 1], xtol=1e-13, rtol=1e-13, maxiter=200)
+                    )
+                    _, along_a, tau2_a = _residual(library, goal, pair, kk, np.array([tau1]))
+                    along, tau2 = float(along_a[0]), float(tau2_a[0])
+                    if along < 0.0 or tau2 < 0.0:
+                        continue
+                    pieces = (
+                        *_block(library, first, tau1),
+                        *depth,
+                        _straight(library, along / speed),
+                        *_block(library, second, tau2),
+                    )
+                    words.append(Word(f"{first} S {second}", pieces))
+    return words
+
+
+# the adjustment word's reach: a heading change, a sidestep and a depth change small
+# enough for one OCP maneuver of ADJUSTMENT_S from the straight run back onto it
+ADJUSTMENT_S = 20.0
+ADJUSTMENT_MAX_HEADING_RAD = math.radians(20.0)
+ADJUSTMENT_MAX_SIDESTEP_M = 3.0
+ADJUSTMENT_MAX_DEPTH_M = 1.0
+
+
+def adjustment_target(
+    library: ManeuverLibrary, goal: PlanarPose
+) -> tuple[float, PlanarPose] | None:
+    """For ``S A``: the straight run's duration ``La`` (s) and the displacement of the
+    adjustment ``A`` (:func:`.maneuver.solve_adjustment`) that ends on the goal, when the
+    goal lies near enough to the straight run's line ahead; else ``None``."""
+    v = _line_velocity(library)
+    speed = float(np.linalg.norm(v))
+    along = (v[0] * goal.north_m + v[1] * goal.east_m) / speed
+    cross = (v[0] * goal.east_m - v[1] * goal.north_m) / speed
+    reach = speed * ADJUSTMENT_S
+    if (
+        along < reach
+        or abs(cross) > ADJUSTMENT_MAX_SIDESTEP_M
+        or abs(wrap_angle(goal.heading_rad)) > ADJUSTMENT_MAX_HEADING_RAD
+        or abs(goal.down_m) > ADJUSTMENT_MAX_DEPTH_M
+    ):
+        return None
+    la = (along - reach) / speed
+    start = trim_displacement(library.trims["straight"], la)
+    return la, start.inverse().compose(goal)
+
+
+def adjustment_word(library: ManeuverLibrary, la_s: float, adjustment: Maneuver) -> Word:
+    """``S A``: the straight run for ``la_s`` then the solved adjustment."""
+    straight = library.trims["straight"]
+    return Word(
+        "S adjustment", (_straight(library, la_s), Piece("straight", straight, 0.0, adjustment))
+    )
+
+
+def solve_words(library: ManeuverLibrary, goal: PlanarPose) -> tuple[list[Word], str]:
+    """Every word found to ``goal`` (the planar pose relative to the start's), fastest
+    first, and why there is none when the list is empty."""
+    depth = depth_blocks(library, goal.down_m)
+    if depth is None:
+        side = "deeper" if goal.down_m > 0 else "shallower"
+        return [], (
+            f"the goal is {abs(goal.down_m):.3g} m {side} and the library has no "
+            f"{'dive' if goal.down_m > 0 else 'climb'} within the control margin at "
+            f"{library.options.cruise_rpm:g} rpm"
+        )
+    words: list[Word] = []
+    straight = straight_word(library, goal, depth)
+    if straight is not None:
+        words.append(straight)
+    words += one_turn_words(library, goal, depth)
+    words += two_turn_words(library, goal, depth)
+    words.sort(key=lambda w: w.duration_s)
+    return words, "" if words else "no word of trims and maneuvers reaches the goal"
+
+
+__all__ = [
+    "ADJUSTMENT_S",
+    "Piece",
+    "Word",
+    "adjustment_target",
+    "adjustment_word",
+    "compose_all",
+    "depth_blocks",
+    "solve_words",
+    "trim_displacement",
+]
