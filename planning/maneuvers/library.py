@@ -128,6 +128,18 @@ def library_trims(
     """The library's trims (:mod:`.library`), and notes on those left out."""
     model = plant.dynamics
     rpm = options.cruise_rpm
+    actuators = plant.actuators
+    propellers = getattr(actuators, "propellers", ())
+    if not propellers:
+        raise LibraryError("actuators", "a plan of trims needs a propeller")
+    usable = (1.0 - options.control_margin) * propellers[0].max_rpm
+    if rpm > usable * (1 + 1e-12):
+        raise LibraryError(
+            "cruise_rpm",
+            f"{rpm:g} rpm is beyond the {usable:g} rpm a plan may use (the propeller's "
+            f"{propellers[0].max_rpm:g} rpm less the control margin "
+            f"{options.control_margin:g} kept for the feedback)",
+        )
     straight = solve_trim(model, rpm)
     if straight.status != "trimmed":
         raise LibraryError("cruise_rpm", f"no level straight run: {straight.reason}")

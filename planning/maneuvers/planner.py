@@ -12,8 +12,10 @@ inside (rad/s, rad), as the actuator set's ``to_api`` gives them out in rpm and 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,6 +46,7 @@ from tracking import (
 )
 
 Array = NDArray[np.float64]
+PlanStatus = Literal["planned", "unflyable", "unreachable"]
 
 TRIM_SAMPLE_S = 0.05  # the trims' sampling: a 9 m turn's chord then sags 4e-5 m
 
@@ -74,6 +77,7 @@ class PlanPiece:
     turn_rate_rad_s: float
     depth_rate_mps: float
     commands: Array  # SI, the trim's constant commands (a maneuver's first)
+    radius_m: float = math.inf  # a turning trim's horizontal radius (m)
 
 
 @dataclass(frozen=True)
@@ -83,7 +87,7 @@ class PhysicalPlan:
     ``reason``; the ``word`` and its ``pieces``; the ``samples`` (the reference); the
     feedback and its flights; the ``library`` it came from and what it cost."""
 
-    status: str
+    status: PlanStatus
     reason: str
     start_pose: Array
     goal_pose: Array
@@ -143,11 +147,12 @@ def sample_word(word: Word, start: PlanarPose) -> tuple[Trajectory, tuple[PlanPi
             move = trim_displacement(piece.trim, piece.duration_s)
             commands = piece.trim.controls
             rate, depth_rate = piece.trim.turn_rate_rad_s, piece.trim.depth_rate_mps
+            radius = piece.trim.radius_m
         else:
             local = piece.maneuver.trajectory
             move = piece.maneuver.displacement
             commands = local.controls[0]
-            rate, depth_rate = float("nan"), float("nan")
+            rate, depth_rate, radius = float("nan"), float("nan"), math.inf
         placed_part = place_trajectory(local, at, t)
         duration = float(local.t_s[-1] - local.t_s[0])
         pieces.append(
@@ -160,6 +165,7 @@ def sample_word(word: Word, start: PlanarPose) -> tuple[Trajectory, tuple[PlanPi
                 rate,
                 depth_rate,
                 np.asarray(commands, dtype=float),
+                radius,
             )
         )
         parts.append(placed_part)
@@ -313,7 +319,7 @@ def plan_physical(
         )
         timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t2
         controller, tracked, failure = None, None, ""
-        status = "planned"
+        status: PlanStatus = "planned"
         duration = float(reference.t_s[-1])
         reason = f"{word.label}: {len(pieces)} trims and maneuvers, {duration:.6g} s"
         if options.verify:

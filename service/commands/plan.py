@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Trajectory, Verification
@@ -117,6 +118,8 @@ def plan_response(
         unreachable_directions=list(plan.unreachable_directions),
         missing_directions=rows(plan.missing_directions.T) if plan.missing_directions.size else [],
         closest=None if plan.closest_pose is None else pose_out(plan.closest_pose),
+        input_units=None,
+        word=None,
         elapsed_s=elapsed_s,
     )
 
@@ -125,7 +128,23 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
     """Serve a plan request; domain problems raise :class:`DomainError` naming the field."""
     t0 = time.perf_counter()
     vehicle = to_vehicle(request.vehicle)
-    actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
+    chosen = to_actuators(request.actuators, vehicle)
+    if isinstance(chosen, PhysicalActuatorSet):
+        # a propeller and fins: trims and maneuvers (planning.maneuvers), not kinematic
+        # motions (their fields vanish at rest)
+        from service.commands.physical_plan import run_physical_plan
+
+        return run_physical_plan(request, vehicle, chosen, max_samples=max_samples)
+    actuators = constant_fields(chosen, vehicle)
+    if request.cruise_rpm is not None:
+        raise DomainError(
+            "cruise_rpm", "only for physical actuators (a propeller and fins): kinematic "
+            "plans are rest to rest, time-scaled within limits"
+        )
+    if request.limits is None:
+        raise DomainError(
+            "limits", "required for a kinematic plan: max_speed_mps and max_angular_rate_radps"
+        )
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
     try:

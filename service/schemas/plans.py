@@ -8,7 +8,7 @@ local time ``t - t_start_s`` of their segment, in the actuators' units.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field
 
@@ -47,12 +47,12 @@ class LimitsSpec(RequestModel):
     max_angular_rate_radps: RateLimit = Field(description="bound on |Omega| (rad/s)")
 
 
-class PlanRequest(DecouplingRequest):
-    """A decoupling request plus the start, the goal, the limits and the sampling."""
+class PlanFields(DecouplingRequest):
+    """A decoupling request plus the start, the goal, the limits and the sampling (what
+    plans and refinements share)."""
 
     start: PoseSpec
     goal: PoseSpec
-    limits: LimitsSpec
     profile: Profile = Field("cubic", description="rest-to-rest time scaling of each segment")
     sample_dt_s: SampleStep | None = Field(
         None, description="step of the sampled trajectory (s); default 1/200 of the plan"
@@ -73,9 +73,40 @@ class PlanRequest(DecouplingRequest):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 
 
+class PlanRequest(PlanFields):
+    """A plan request: kinematic motions for the reduced models' actuator sets (with
+    ``limits``), trims and maneuvers for physical ones (``cruise_rpm``,
+    ``control_margin``)."""
+
+    limits: LimitsSpec | None = Field(
+        default=None,
+        description="kinematic limits: required for the reduced models' kinematic plans; "
+        "not used by a physical actuator set, whose speed and turns are its trims'",
+    )
+    cruise_rpm: float | None = Field(
+        default=None,
+        gt=0,
+        le=100000,
+        allow_inf_nan=False,
+        description="physical actuators only: the propeller speed of every trim of the plan "
+        "(rpm); default 1250, a level run whose commands keep the control margin",
+    )
+    control_margin: float = Field(
+        default=0.1,
+        ge=0,
+        le=0.9,
+        allow_inf_nan=False,
+        description="physical actuators only: the share of each command's bound the trims and "
+        "maneuvers leave to the feedback (as refine.control_margin)",
+    )
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
+
+
 class SegmentOut(StrictModel):
     """One kinematic motion ``g(t) = g_begin exp(s(t) extent field)``."""
 
+    kind: Literal["kinematic"] = "kinematic"
     field: Vector6 = Field(description="decoupling field V, unit norm, body velocity")
     extent: float = Field(description="L >= 0: the segment is exp(L V)")
     duration_s: float
@@ -92,6 +123,40 @@ class SegmentOut(StrictModel):
     decoupling_residual: float = Field(description="relative part of nabla~_V V outside span Y")
     description: str
     unusual: bool = Field(description="surge in reverse, or turning without surge")
+
+
+class PhysicalSegmentOut(StrictModel):
+    """One part of a physical vehicle's plan (``docs/remus100.md``, *Plans*): a trim held
+    (``kind: trim``: constant body velocity and commands, the pose on a line, circle or
+    helix) or a maneuver between two trims (``kind: maneuver``, solved once by the OCP and
+    placed here by symmetry)."""
+
+    kind: Literal["trim", "maneuver"]
+    name: str = Field(
+        description="the trim (straight, port, gentle starboard, dive, ...) or the maneuver "
+        "(straight to port, ...)"
+    )
+    t_start_s: float
+    t_end_s: float
+    duration_s: float
+    start_position: Vector3 = Field(description="NED (m) where the segment starts")
+    start_heading_deg: float = Field(description="heading where it starts (deg from north)")
+    turn_rate_deg_s: float | None = Field(
+        default=None, description="trim: about NED down (deg/s, positive to starboard)"
+    )
+    depth_rate_mps: float | None = Field(
+        default=None, description="trim: NED down (m/s, positive down)"
+    )
+    radius_m: float | None = Field(
+        default=None, description="trim: the turn's radius (m); null if straight"
+    )
+    commands: list[float] = Field(
+        description="trim: its constant commands; maneuver: its first; in the units of "
+        "input_units (rpm, deg)"
+    )
+
+
+PlanSegment = Annotated[SegmentOut | PhysicalSegmentOut, Field(discriminator="kind")]
 
 
 class SamplesOut(StrictModel):
@@ -138,8 +203,23 @@ class PlanResponse(StrictModel):
     )
     reason: str
     input_names: list[str]
-    input_fields: list[Vector6] = Field(description="one body-velocity 6-vector per input")
-    segments: list[SegmentOut]
+    input_fields: list[Vector6] = Field(
+        description="one body-velocity 6-vector per input; empty for physical actuators, whose "
+        "force depends on the state"
+    )
+    input_units: list[str] | None = Field(
+        default=None, description="physical actuators: the units of samples.controls, segments' "
+        "commands and tracking (rpm, deg)"
+    )
+    segments: list[PlanSegment] = Field(
+        description="kinematic motions (kind: kinematic) or, for physical actuators, trims and "
+        "maneuvers (kind: trim, maneuver)"
+    )
+    word: str | None = Field(
+        default=None,
+        description="physical actuators: the plan's word of trims and maneuvers (port S "
+        "gentle starboard, ...)",
+    )
     samples: SamplesOut = Field(description="the reference the tracking feedback holds")
     tracking: TrackingOut | None = Field(None, description="the feedback law along samples")
     verification: VerificationOut | None

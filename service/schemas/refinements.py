@@ -21,7 +21,7 @@ from service.schemas.common import (
     RequestModel,
     StrictModel,
 )
-from service.schemas.plans import PlanRequest, SamplesOut, VerificationOut
+from service.schemas.plans import LimitsSpec, PlanFields, SamplesOut, VerificationOut
 from service.schemas.tracking import TrackingOut
 
 _EXAMPLE: dict[str, Any] = {
@@ -152,11 +152,12 @@ class RefineOptionsSpec(RefineSolveSpec):
         return None
 
 
-class RefineRequest(PlanRequest):
+class RefineRequest(PlanFields):
     """A plan request plus refinement options.  ``limits.max_speed_mps`` bounds the
     speed through the water along the refined motion; the control bounds are the
     actuators' ``max_controls``."""
 
+    limits: LimitsSpec
     refine: RefineOptionsSpec = Field(default_factory=lambda: RefineOptionsSpec.model_validate({}))
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})

@@ -35,13 +35,20 @@ def test_plans_and_decoupling_refuse_physical_actuators_with_the_reason(
     ):
         body = plan_body(actuators)
         body["vehicle"] = "remus100-paper-inertia"
+        # plans with physical actuators are made of trims (planning.maneuvers); the
+        # reduced vehicle, with C_G at C_B and no lift, has no level straight run to make
+        # them from (nothing balances the propeller's roll torque): refused, with why
         r = client.post("/v1/plans", json=body)
         assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, r.text
-        assert "rest-to-rest" in r.text and "trim_rpm" in r.text
+        assert r.json()["type"] == "/problems/domain-error"
+        assert "cruise_rpm" in r.text or "actuators" in r.text, r.text
+        assert "no level straight run" in r.text or "no steady turn" in r.text, r.text
+        # the decoupling analysis has no trims: its refusal is as before
         r = client.post(
             "/v1/decoupling", json={"vehicle": "remus100-paper-inertia", "actuators": actuators}
         )
         assert r.status_code == 422, r.text
+        assert "rest-to-rest" in r.text and "trim_rpm" in r.text
     # the physical vehicle's lift is not in the decoupling analysis: refused, with why
     for path, body in (
         (
