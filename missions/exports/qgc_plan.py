@@ -21,7 +21,11 @@ params 5 and 6 the latitude and longitude (deg), param 7 the altitude relative t
 home position, which is the route's origin at the sea surface, so a depth ``d`` is the
 altitude ``-d`` (ArduSub's convention).  Where the planned speed changes by more than
 10 %, a ``MAV_CMD_DO_CHANGE_SPEED`` (178, ground speed) sets the mean planned speed of
-the stretches that follow.  Firmware ArduPilot (``MAV_AUTOPILOT_ARDUPILOTMEGA`` = 3),
+the stretches that follow.  It follows the waypoint the leg starts from: ArduPilot and
+PX4 run a DO command once the NAV command before it is reached, and QGroundControl's
+``SpeedSection`` folds it into the item before it (``SimpleMissionItem``), so the
+command after waypoint ``k`` is the speed of the leg from ``k`` to ``k + 1``.
+Firmware ArduPilot (``MAV_AUTOPILOT_ARDUPILOTMEGA`` = 3),
 vehicle ``MAV_TYPE_SUBMARINE`` (12).  In altitude mode the altitude above the sea floor
 becomes a depth (``seafloor depth - altitude``): ArduSub holds depths.
 """
@@ -55,26 +59,6 @@ def mission_plan(route: Route) -> dict[str, Any]:
     seq = 1
     commanded = math.nan
     for k, (lat, lon, depth) in enumerate(geo):
-        speed = float(route.speed_mps[k + 1]) if k + 1 < len(geo) else math.nan
-        if (
-            math.isfinite(speed)
-            and speed > 0
-            and not (
-                math.isfinite(commanded) and abs(speed - commanded) <= SPEED_CHANGE * commanded
-            )
-        ):
-            items.append(
-                {
-                    "type": "SimpleItem",
-                    "command": MAV_CMD_DO_CHANGE_SPEED,
-                    "frame": MAV_FRAME_MISSION,
-                    "params": [1, _round(speed, 3), -1, 0, 0, 0, 0],
-                    "autoContinue": True,
-                    "doJumpId": seq,
-                }
-            )
-            seq += 1
-            commanded = speed
         altitude = -float(depth)
         items.append(
             {
@@ -98,6 +82,30 @@ def mission_plan(route: Route) -> dict[str, Any]:
             }
         )
         seq += 1
+        # the speed of the leg from this waypoint to the next goes *after* it: a DO
+        # command belongs to the NAV item before it (ArduPilot and PX4 run it once that
+        # waypoint is reached; QGC's SpeedSection folds it into the item before it), so
+        # written before waypoint k it set the speed of the leg into k, one leg late
+        speed = float(route.speed_mps[k + 1]) if k + 1 < len(geo) else math.nan
+        if (
+            math.isfinite(speed)
+            and speed > 0
+            and not (
+                math.isfinite(commanded) and abs(speed - commanded) <= SPEED_CHANGE * commanded
+            )
+        ):
+            items.append(
+                {
+                    "type": "SimpleItem",
+                    "command": MAV_CMD_DO_CHANGE_SPEED,
+                    "frame": MAV_FRAME_MISSION,
+                    "params": [1, _round(speed, 3), -1, 0, 0, 0, 0],
+                    "autoContinue": True,
+                    "doJumpId": seq,
+                }
+            )
+            seq += 1
+            commanded = speed
     mean = route.mean_speed_mps
     return {
         "fileType": "Plan",

@@ -36,13 +36,13 @@ from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin
 from missions.lanes import plan_lanes
 from missions.route import Route, route_from_survey, route_from_table
-from missions.survey import plan_survey
+from missions.survey import Survey, plan_survey
 from models.actuators import coordinate_inputs, torpedo_inputs
 from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
 from planning.planner import Limits, plan_motion
-from tests.missions.test_lanes import ORIGIN, bay_and_island
+from tests.missions.test_lanes import ORIGIN, bay_and_island, lonlat_ring
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +75,29 @@ def survey_route() -> Route:
     lanes = plan_lanes(area, spacing_m=50.0, angle_deg=0.0, altitude_m=8.0, seafloor_depth_m=40.0)
     survey = plan_survey(Plant(vehicle, actuators, "viscous"), lanes, Limits(1.5, 0.3))
     return route_from_survey(survey, area.origin, spacing_m=10.0)
+
+
+# an L-shaped area (m, drawn north and east of ORIGIN), 400 m by 300 m
+L_SHAPE = [(0, 0), (0, 400), (100, 400), (100, 100), (300, 100), (300, 0), (0, 0)]
+
+
+@pytest.fixture(scope="module")
+def transect_survey() -> tuple[Survey, Route]:
+    """An L-shaped survey whose transects (1.6 m/s) are faster than its turns."""
+    vehicle = remus100_paper()
+    actuators = coordinate_inputs(vehicle, range(1, 7))
+    feature = {"type": "Polygon", "coordinates": [lonlat_ring(L_SHAPE)]}
+    area = area_from_geojson(feature, ORIGIN)
+    lanes = plan_lanes(area, spacing_m=50.0, angle_deg=90.0, depth_m=10.0)
+    survey = plan_survey(
+        Plant(vehicle, actuators, "viscous"), lanes, Limits(2.5, 0.5), average_speed_mps=1.6
+    )
+    return survey, route_from_survey(survey, area.origin, spacing_m=10.0)
+
+
+@pytest.fixture(scope="module")
+def l_survey_route(transect_survey: tuple[Survey, Route]) -> Route:
+    return transect_survey[1]
 
 
 ROUTES = ["plan_route", "survey_route"]
@@ -179,6 +202,75 @@ def test_qgc_items_survive_pymavlink_mission_handling(
     assert geodetic_errors_m(route, lat, lon) < 0.1
     assert np.allclose([w.z for w in points], -route.position_ned[:, 2], atol=1e-3)
     assert all(w.frame == mav.MAV_FRAME_GLOBAL_RELATIVE_ALT for w in points)
+
+
+# QGroundControl's association of a DO command with the mission: a DO item belongs to
+# the NAV item before it (ArduPilot and PX4 run it once that waypoint is reached, and
+# QGC's SpeedSection folds a DO_CHANGE_SPEED into the item before it), so the speed in
+# force on the leg from NAV item k to NAV item k+1 is the last DO_CHANGE_SPEED between
+# them, else the one in force before
+def commanded_leg_speeds(items: list[dict[str, Any]]) -> list[float]:
+    speeds: list[float] = []
+    current = math.nan
+    seen_nav = False
+    for item in items:
+        if item["command"] == mavutil.mavlink.MAV_CMD_NAV_WAYPOINT:
+            if seen_nav:
+                speeds.append(current)  # the leg into this waypoint
+            seen_nav = True
+        elif item["command"] == mavutil.mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            current = float(item["params"][1])
+    return speeds
+
+
+@pytest.mark.parametrize("which", [*ROUTES, "l_survey_route"])
+def test_qgc_speed_commands_apply_to_the_leg_they_are_planned_for(
+    which: str, request: pytest.FixtureRequest
+) -> None:
+    route: Route = request.getfixturevalue(which)
+    doc = json.loads(render(route, "mission.plan"))
+    commanded = np.array(commanded_leg_speeds(doc["mission"]["items"]))
+    # the plan's own mean speed of each leg: its length over the planned time
+    planned = np.linalg.norm(np.diff(route.position_ned, axis=0), axis=1) / np.diff(route.t_s)
+    assert len(commanded) == len(planned)
+    assert np.all(np.isfinite(commanded))  # the first leg already has its speed
+    # a command is written where the speed changes by more than 10 %
+    assert np.all(np.abs(commanded - planned) <= 0.10 * commanded + 1e-3), (
+        f"{int(np.sum(np.abs(commanded - planned) > 0.10 * commanded + 1e-3))} of "
+        f"{len(planned)} legs commanded another leg's speed"
+    )
+
+
+def test_survey_transects_are_commanded_their_planned_speed(
+    transect_survey: tuple[Survey, Route],
+) -> None:
+    survey, route = transect_survey
+    doc = json.loads(render(route, "mission.plan"))
+    commanded = commanded_leg_speeds(doc["mission"]["items"])
+    path = json.loads(render(route, "path.geojson"))["features"][0]
+    speeds_geojson = path["properties"]["speeds_mps"]
+    # the transects' speeds from the survey's legs (length over planned duration)
+    checked = 0
+    for leg in survey.legs:
+        if leg.kind != "transect":
+            continue
+        a = leg.plan.start_pose[:3, 3]
+        b = leg.plan.goal_pose[:3, 3]
+        speed = float(np.linalg.norm(b - a)) / leg.plan.total_duration_s
+        k = int(np.argmin(np.linalg.norm(route.position_ned - a, axis=1)))
+        assert np.linalg.norm(route.position_ned[k + 1] - b) < 1e-6  # a transect: two ends
+        assert commanded[k] == pytest.approx(speed, rel=1e-3)
+        # GeoJSON: the speed of the stretch leading to a vertex, so the lane's end
+        assert speeds_geojson[k + 1] == pytest.approx(speed, rel=1e-3)
+        checked += 1
+    assert checked == sum(leg.kind == "transect" for leg in survey.legs) >= 3
+    # MOOS and IMC take one speed: the waypoints' path length over the survey's duration
+    length = float(np.sum(np.linalg.norm(np.diff(route.position_ned, axis=0), axis=1)))
+    moos = re.search(r"\n\s*speed\s*=\s*(\S+)", render(route, "moos-waypoints.bhv"))
+    assert moos is not None
+    assert float(moos.group(1)) == pytest.approx(length / survey.total_duration_s, abs=1e-3)
+    imc = json.loads(render(route, "imc-plan.json"))["maneuvers"][0]["data"]
+    assert imc["speed"] == pytest.approx(length / survey.total_duration_s, abs=1e-3)
 
 
 # -- MOOS-IvP -------------------------------------------------------------------
