@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ValidationError
 
-from missions.exports.formats import FORMATS, WaypointFormat, waypoint_format
+from missions.exports.formats import FORMATS, ExportOptions, WaypointFormat, waypoint_format
+from missions.exports.moos_bhv import MOOS_GRIDS
 from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin
 from missions.route import (
@@ -170,7 +171,8 @@ def render_survey_task(
         max_legs=max_legs,
         refined=refined,
     )
-    return {"text": fmt.render(route), "media_type": fmt.media_type}
+    options = ExportOptions(moos_grid=export.get("moos_grid", "utm"))
+    return {"text": fmt.render(route, options), "media_type": fmt.media_type}
 
 
 # -- the CLI ---------------------------------------------------------------------
@@ -250,7 +252,7 @@ def _handle(args: argparse.Namespace) -> int:
         return _fail(dotted_path(e["loc"]) or "request", e["msg"])
     except DomainError as exc:
         return _fail(exc.field, exc.reason)
-    sys.stdout.write(fmt.render(route))
+    sys.stdout.write(fmt.render(route, ExportOptions(moos_grid=args.moos_grid)))
     return EXIT_OK
 
 
@@ -273,5 +275,12 @@ def register(subparsers: Any) -> None:
         type=float,
         default=DEFAULT_SPACING_M,
         help="largest distance between waypoints along the path (m)",
+    )
+    parser.add_argument(
+        "--moos-grid",
+        choices=MOOS_GRIDS,
+        default="utm",
+        help="moos-waypoints.bhv: the grid of its points, utm (default, MOOS-IvP's USE_UTM "
+        "build) or local (the tangent plane at the origin)",
     )
     parser.set_defaults(handler=_handle)

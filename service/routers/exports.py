@@ -23,7 +23,8 @@ from fastapi.responses import Response
 
 from missions.exports.csv_tables import controls_csv, gains_csv, samples_csv
 from missions.exports.figure import figure_png
-from missions.exports.formats import FORMATS, WaypointFormat
+from missions.exports.formats import FORMATS, ExportOptions, WaypointFormat
+from missions.exports.moos_bhv import MoosGrid
 from missions.exports.table import TrajectoryTable
 from missions.route import DEFAULT_SPACING_M
 from service.adapter import DomainError, to_actuators, to_vehicle
@@ -187,6 +188,16 @@ OptionalLongitude = Annotated[
 ]
 
 
+MoosGridQuery = Annotated[
+    MoosGrid,
+    Query(
+        description="moos-waypoints.bhv only: the grid of its points, 'utm' (default: UTM "
+        "offsets from the origin in its zone, as MOOS-IvP's default USE_UTM build converts) "
+        "or 'local' (the tangent plane at the origin); the other files ignore it",
+    ),
+]
+
+
 def waypoint_content(fmt: WaypointFormat) -> dict[int | str, dict[str, Any]]:
     structured = "json" in fmt.media_type or "yaml" in fmt.media_type
     schema: dict[str, Any] = {"type": "object"} if structured else {"type": "string"}
@@ -214,6 +225,7 @@ def _plan_export(fmt: WaypointFormat) -> None:
         longitude_deg: Longitude,
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
+        moos_grid: MoosGridQuery = "utm",
     ) -> Response:
         result = await compute_plan(body, solves, settings, metrics, cache)
         if result.get("status") == "unreachable":
@@ -222,7 +234,7 @@ def _plan_export(fmt: WaypointFormat) -> None:
         units = to_actuators(body.actuators, vehicle).units
         origin = geo_origin(latitude_deg, longitude_deg, altitude_m)
         route = route_of_result(result, units, origin, waypoint_spacing_m, "plan")
-        return waypoint_response(fmt, fmt.render(route))
+        return waypoint_response(fmt, fmt.render(route, ExportOptions(moos_grid=moos_grid)))
 
     router.post(
         f"/plans/{fmt.file_name}",
@@ -243,6 +255,7 @@ def _survey_export(fmt: WaypointFormat) -> None:
         longitude_deg: OptionalLongitude = None,
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
+        moos_grid: MoosGridQuery = "utm",
     ) -> Response:
         if body.refine_turns is not None:
             raise DomainError(
@@ -265,6 +278,7 @@ def _survey_export(fmt: WaypointFormat) -> None:
                     "longitude_deg": longitude_deg,
                     "surface_altitude_m": altitude_m,
                     "spacing_m": waypoint_spacing_m,
+                    "moos_grid": moos_grid,
                 },
             )
             status = "exported"

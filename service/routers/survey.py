@@ -34,6 +34,7 @@ from service.errors import (
 from service.jobs import QUEUED, RUNNING, Job, JobBackend
 from service.responses import SafeJSONResponse
 from service.routers.exports import (
+    MoosGridQuery,
     OptionalLatitude,
     OptionalLongitude,
     Spacing,
@@ -242,6 +243,7 @@ def _survey_job_export(fmt: WaypointFormat) -> None:
         longitude_deg: OptionalLongitude = None,
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
+        moos_grid: MoosGridQuery = "utm",
     ) -> Response:
         job = await run_in_threadpool(_job, jobs, job_id)
         if job.result is None or "legs" not in job.result:
@@ -262,6 +264,7 @@ def _survey_job_export(fmt: WaypointFormat) -> None:
                     "longitude_deg": longitude_deg,
                     "surface_altitude_m": altitude_m,
                     "spacing_m": waypoint_spacing_m,
+                    "moos_grid": moos_grid,
                 },
                 refined=job.result,
             )

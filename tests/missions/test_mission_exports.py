@@ -31,7 +31,7 @@ from pymavlink import mavutil, mavwp
 from scipy.spatial.transform import Rotation
 
 from missions.areas import area_from_geojson
-from missions.exports.formats import FORMATS
+from missions.exports.formats import FORMATS, ExportOptions
 from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin
 from missions.lanes import plan_lanes
@@ -276,10 +276,30 @@ def test_survey_transects_are_commanded_their_planned_speed(
 # -- MOOS-IvP -------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("which", ROUTES)
-def test_moos_block_points_and_origin(which: str, request: pytest.FixtureRequest) -> None:
-    route: Route = request.getfixturevalue(which)
-    text = render(route, "moos-waypoints.bhv")
+def utm_kruger(lat_deg: Any, lon_deg: Any, zone: int) -> tuple[Any, Any]:
+    """UTM easting and northing (m, northern false origin) by Krueger's series to third
+    order in the third flattening n (Karney 2011, eqs. 7-11; under a millimetre within a
+    zone): written out here, independent of PROJ."""
+    a, f, k0 = 6378137.0, 1 / 298.257223563, 0.9996
+    n = f / (2 - f)
+    big_a = a / (1 + n) * (1 + n**2 / 4 + n**4 / 64)
+    alpha = [n / 2 - 2 * n**2 / 3 + 5 * n**3 / 16, 13 * n**2 / 48 - 3 * n**3 / 5, 61 * n**3 / 240]
+    phi = np.radians(np.asarray(lat_deg, float))
+    dlam = np.radians(np.asarray(lon_deg, float) - (6 * zone - 183))
+    c = 2 * math.sqrt(n) / (1 + n)
+    t = np.sinh(np.arctanh(np.sin(phi)) - c * np.arctanh(c * np.sin(phi)))
+    xi = np.arctan2(t, np.cos(dlam))
+    eta = np.arctanh(np.sin(dlam) / np.sqrt(1 + t**2))
+    east = eta + sum(
+        al * np.cos(2 * j * xi) * np.sinh(2 * j * eta) for j, al in enumerate(alpha, 1)
+    )
+    north = xi + sum(
+        al * np.sin(2 * j * xi) * np.cosh(2 * j * eta) for j, al in enumerate(alpha, 1)
+    )
+    return 500_000.0 + k0 * big_a * east, k0 * big_a * north
+
+
+def moos_blocks(text: str) -> tuple[dict[str, str], dict[str, str]]:
     blocks = dict(re.findall(r"Behavior = (\w+)\s*\{(.*?)\}", text, flags=re.S))
     assert set(blocks) == {"BHV_Waypoint", "BHV_ConstantDepth"}
     fields = dict(
@@ -288,17 +308,71 @@ def test_moos_block_points_and_origin(which: str, request: pytest.FixtureRequest
             line.split("=", 1) for line in blocks["BHV_Waypoint"].splitlines() if "=" in line
         )
     )
-    assert {"name", "pwt", "speed", "points", "capture_radius"} <= set(fields)
-    xy = np.array([[float(c) for c in p.split(",")] for p in fields["points"].split(":")])
+    return blocks, fields
+
+
+def moos_origin(text: str) -> tuple[float, float]:
     lat0 = float(re.search(r"LatOrigin\s*=\s*(\S+)", text).group(1))  # type: ignore[union-attr]
     lon0 = float(re.search(r"LongOrigin\s*=\s*(\S+)", text).group(1))  # type: ignore[union-attr]
+    return lat0, lon0
+
+
+@pytest.mark.parametrize("which", [*ROUTES, "l_survey_route"])
+def test_moos_points_are_on_the_utm_grid_of_the_origin(
+    which: str, request: pytest.FixtureRequest
+) -> None:
+    route: Route = request.getfixturevalue(which)
+    text = render(route, "moos-waypoints.bhv")  # the default: UTM, as MOOS-IvP builds
+    blocks, fields = moos_blocks(text)
+    assert {"name", "pwt", "speed", "points", "capture_radius"} <= set(fields)
+    xy = np.array([[float(c) for c in p.split(",")] for p in fields["points"].split(":")])
+    lat0, lon0 = moos_origin(text)
     assert (lat0, lon0) == pytest.approx((route.origin.latitude_deg, route.origin.longitude_deg))
-    # x east, y north of the origin: back to latitude and longitude by pymap3d's ENU
-    lat, lon, _ = pymap3d.enu2geodetic(xy[:, 0], xy[:, 1], 0.0, lat0, lon0, 0.0)
-    assert geodetic_errors_m(route, lat, lon) < 0.02  # 1 cm rounding; 12 mm drop at 10 km
+    zone = int(math.floor((lon0 + 180) / 6)) + 1
+    assert f"grid: UTM zone {zone}N" in text
+    # LatLong2LocalUTM: the waypoint's UTM position less the origin's
+    geo = route.geodetic
+    e, n = utm_kruger(geo[:, 0], geo[:, 1], zone)
+    e0, n0 = utm_kruger(lat0, lon0, zone)
+    assert np.max(np.hypot(xy[:, 0] - (e - e0), xy[:, 1] - (n - n0))) < 0.05  # 5 mm rounding
+    # the tangent plane's (east, north) is not that grid (meridian convergence, scale)
+    off = np.hypot(xy[:, 0] - route.position_ned[:, 1], xy[:, 1] - route.position_ned[:, 0])
+    reach = np.max(np.hypot(route.position_ned[:, 0], route.position_ned[:, 1]))
+    assert np.max(off) > 0.01 * reach  # measured 1.4 % of the distance from the origin
     assert float(fields["speed"]) == pytest.approx(route.mean_speed_mps, abs=1e-3)
     depth = float(re.search(r"depth\s*=\s*(\S+)", blocks["BHV_ConstantDepth"]).group(1))  # type: ignore[union-attr]
     assert depth == pytest.approx(float(np.median(route.position_ned[:, 2])), abs=0.01)
+
+
+@pytest.mark.parametrize("which", ROUTES)
+def test_moos_local_grid_is_the_tangent_plane(which: str, request: pytest.FixtureRequest) -> None:
+    route: Route = request.getfixturevalue(which)
+    text = FORMATS["moos-waypoints.bhv"].render(route, ExportOptions(moos_grid="local"))
+    assert "grid: local tangent plane" in text
+    _, fields = moos_blocks(text)
+    xy = np.array([[float(c) for c in p.split(",")] for p in fields["points"].split(":")])
+    lat0, lon0 = moos_origin(text)
+    # x east, y north of the origin: back to latitude and longitude by pymap3d's ENU
+    lat, lon, _ = pymap3d.enu2geodetic(xy[:, 0], xy[:, 1], 0.0, lat0, lon0, 0.0)
+    assert geodetic_errors_m(route, lat, lon) < 0.02  # 1 cm rounding; 12 mm drop at 10 km
+
+
+def test_moos_utm_in_the_southern_hemisphere_and_near_a_zone_edge() -> None:
+    # the origin's zone is kept for every point, even past the zone's edge (as MOOS does)
+    for lat0, lon0 in ((-33.9, 18.4), (41.5, -72.01)):
+        position = np.array([[0.0, 0.0, 5.0], [800.0, -600.0, 5.0], [-500.0, 900.0, 5.0]])
+        t = np.array([0.0, 1000.0, 2000.0])
+        table = TrajectoryTable.from_lists(t, position, None, None, None, [])
+        route = route_from_table(table, GeoOrigin(lat0, lon0))
+        text = render(route, "moos-waypoints.bhv")
+        zone = int(math.floor((lon0 + 180) / 6)) + 1
+        assert f"UTM zone {zone}{'S' if lat0 < 0 else 'N'}" in text
+        _, fields = moos_blocks(text)
+        xy = np.array([[float(c) for c in p.split(",")] for p in fields["points"].split(":")])
+        geo = route.geodetic
+        e, n = utm_kruger(geo[:, 0], geo[:, 1], zone)
+        e0, n0 = utm_kruger(lat0, lon0, zone)
+        assert np.max(np.hypot(xy[:, 0] - (e - e0), xy[:, 1] - (n - n0))) < 0.05
 
 
 # -- IMC ------------------------------------------------------------------------

@@ -214,3 +214,32 @@ def test_cli_export(tmp_path: Path) -> None:
         [*cli, "gpx", str(plan_request)], capture_output=True, text=True, check=False
     )
     assert unknown.returncode == 2 and json.loads(unknown.stderr)["errors"][0]["field"] == "format"
+
+
+def test_moos_grid_query(client: TestClient, tmp_path: Path) -> None:
+    texts = {}
+    for grid in ("utm", "local"):
+        r = client.post(
+            "/v1/exports/surveys/moos-waypoints.bhv", json=geo_survey(), params={"moos_grid": grid}
+        )
+        assert r.status_code == 200, r.text
+        texts[grid] = r.text
+    default = client.post("/v1/exports/surveys/moos-waypoints.bhv", json=geo_survey())
+    assert default.text == texts["utm"] and "grid: UTM zone 19N" in texts["utm"]
+    assert "grid: local tangent plane" in texts["local"]
+    points = {
+        grid: [line for line in text.splitlines() if line.strip().startswith("points")][0]
+        for grid, text in texts.items()
+    }
+    assert points["utm"] != points["local"]
+    bad = client.post(
+        "/v1/exports/surveys/moos-waypoints.bhv", json=geo_survey(), params={"moos_grid": "mgrs"}
+    )
+    assert bad.status_code == 422 and bad.headers["content-type"] == PROBLEM
+    assert "query.moos_grid" in [e["path"] for e in bad.json()["errors"]], bad.json()
+    request = tmp_path / "survey.json"
+    request.write_text(json.dumps(geo_survey()))
+    cli = [sys.executable, "-m", "service.cli", "export", "moos", str(request)]
+    done = subprocess.run([*cli, "--moos-grid", "local"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == texts["local"]
