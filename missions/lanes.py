@@ -5,24 +5,32 @@ north towards east), or, if none is given, along the direction that needs the fe
 lanes: the area's width across the lanes is least along an edge of its convex hull
 (the rotating-calipers argument), so the hull's edge directions are the candidates.
 
-Across the lanes the area spans ``[v_min, v_max]``; ``n = ceil((v_max - v_min) /
-spacing)`` lane lines are spread evenly at ``offset = (v_max - v_min) / n <= spacing``,
-the first and last half an offset inside the edges, so no strip wider than the spacing
-is left between two lanes or between a lane and the edge.  Each line is clipped to the
-area with shapely; a line that crosses a concave area or a hole more than once gives
-several intervals.
+**Cells (boustrophedon decomposition).**  The area is cut across the lanes at the offset
+of every vertex (vertices within :data:`STEP_TOLERANCE_M` of one another count as one
+event): between two events each piece of the area is a trapezoid.  A cell is a run of
+trapezoids that join edge to edge, the top edge of one the bottom edge of the next; it
+ends where the sweep's intervals split or merge (a hole or a bay begins or ends:
+Choset's boustrophedon decomposition) and also where an interval's end jumps, at a
+step of the outline along the lanes (the inner corner of an L).  A cell is met by every
+lane line in one interval, so it is swept back and forth without leaving it; cells are
+monotone across the lanes, not always convex (cutting them further into convex pieces
+would add transits and no coverage).
 
-**Cells (boustrophedon decomposition).**  Concave areas and areas with holes are split
-into cells that every lane line meets in at most one interval (Choset's boustrophedon
-decomposition, computed on the lane lines): sweeping across the lanes, a cell goes on
-while its last interval overlaps exactly one interval of the next line and that
-interval overlaps no other cell; where intervals split (a hole or a bay begins) or
-merge (one ends), the cells end and new ones begin.  A cell is swept back and forth
-without leaving it; cells are monotone across the lanes, not always convex (cutting
-them further into convex pieces would add transits and no coverage).  Cells are
-flown one after the other, each entered at the end of its lanes nearest to where the
-last one ended; the first at the lane end nearest the requested entry corner of the
-area's bounding box.
+**Spacing.**  Across the lanes a cell spans ``[v_low, v_high]``; ``n = ceil((v_high -
+v_low) / spacing)`` lane lines are spread evenly at ``offset = (v_high - v_low) / n <=
+spacing``, the first and last half an offset inside the cell's edges, so no strip wider
+than the spacing is left between two lanes or between a lane and the cell's edge, and
+a cell's boundary never leaves its neighbour's side without a lane (one set of lines
+for the whole area, as before, left the lower arm of an L beyond the step up to a whole
+offset from any lane: 4.8 % of a 400 m by 300 m L at 30 m, 24.5 m off).  Each lane is
+the area's own interval on its line (clipped with shapely).  Where an edge of the area
+is slanted to the lanes, the band of a lane reaches past the lane's end along that
+edge: the points there are up to ``h / sin(angle)`` from the lane end (``h`` half the
+offset), the sliver the coverage figures in ``docs/missions.md`` measure.
+
+Cells are flown one after the other, each entered at the end of its lanes nearest to
+where the last one ended; the first at the lane end nearest the requested entry corner
+of the area's bounding box.
 
 Each lane is extended by ``turn_around_distance_m`` at both ends, a run-out past the
 edge in which the vehicle steadies before the turn (QGroundControl's turn-around
@@ -35,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import shapely
@@ -76,12 +84,13 @@ class LanePattern:
     area: Area
     angle_deg: float
     spacing_m: float
-    lane_offset_m: float
+    lane_offset_m: float  # the widest of the cells' offsets (m)
     turn_around_distance_m: float
     depth_m: float
     altitude_m: float | None
     lanes: tuple[Lane, ...]
     cells: int
+    cell_offsets_m: tuple[float, ...] = ()
 
     @property
     def lane_count(self) -> int:
@@ -150,40 +159,98 @@ def _intervals(frame: Polygon, v: float, umin: float, umax: float) -> list[tuple
     return sorted(out)
 
 
-def _overlap(a: tuple[float, float], b: tuple[float, float]) -> bool:
-    return min(a[1], b[1]) > max(a[0], b[0])
+# vertices whose offsets across the lanes differ by less than this (m) are taken as one
+# event of the sweep: an edge that rises less than 1 cm over its length runs along the
+# lanes (a step of the area's outline), as an edge drawn along a parallel of latitude
+# does to within millimetres in the tangent plane
+STEP_TOLERANCE_M = 0.01
 
 
-def _cells(
-    lines: list[tuple[float, list[tuple[float, float]]]],
-) -> list[list[tuple[float, tuple[float, float]]]]:
-    """Boustrophedon cells: lists of ``(v, interval)``, one interval per lane line."""
-    closed: list[list[tuple[float, tuple[float, float]]]] = []
-    open_: list[list[tuple[float, tuple[float, float]]]] = []
-    for v, intervals in lines:
-        links = {
-            (c, i)
-            for c, cell in enumerate(open_)
-            for i, interval in enumerate(intervals)
-            if _overlap(cell[-1][1], interval)
-        }
-        per_cell = {c: [i for cc, i in links if cc == c] for c in range(len(open_))}
-        per_interval = {i: [c for c, ii in links if ii == i] for i in range(len(intervals))}
-        still_open = []
-        continued = set()
-        for c, cell in enumerate(open_):
-            mine = per_cell[c]
-            if len(mine) == 1 and len(per_interval[mine[0]]) == 1:
-                cell.append((v, intervals[mine[0]]))
-                still_open.append(cell)
-                continued.add(mine[0])
+def _snap_across(frame: Polygon, tolerance: float) -> tuple[Polygon, list[float]]:
+    """The polygon with the ``v`` of its vertices snapped to clusters ``tolerance`` wide,
+    and the clusters' ``v`` in increasing order (the events of the sweep)."""
+    rings = [frame.exterior, *frame.interiors]
+    vs = np.sort(np.concatenate([np.asarray(r.coords)[:, 1] for r in rings]))
+    events: list[float] = []
+    group = [float(vs[0])]
+    for v in vs[1:]:
+        if float(v) - group[-1] <= tolerance:
+            group.append(float(v))
+        else:
+            events.append(float(np.mean(group)))
+            group = [float(v)]
+    events.append(float(np.mean(group)))
+    grid = np.asarray(events)
+
+    def snap(ring: Any) -> list[tuple[float, float]]:
+        xy = np.asarray(ring.coords)
+        k = np.clip(np.searchsorted(grid, xy[:, 1]), 1, len(grid) - 1) if len(grid) > 1 else 0
+        if len(grid) > 1:
+            lower, upper = grid[k - 1], grid[k]
+            v = np.where(np.abs(xy[:, 1] - lower) <= np.abs(xy[:, 1] - upper), lower, upper)
+        else:
+            v = np.full(len(xy), grid[0])
+        return [(float(u), float(w)) for u, w in zip(xy[:, 0], v, strict=True)]
+
+    snapped = Polygon(snap(frame.exterior), [snap(r) for r in frame.interiors])
+    if not snapped.is_valid or abs(snapped.area - frame.area) > 1e-3 * frame.area:
+        return frame, events  # snapping broke the outline: sweep the polygon as drawn
+    return snapped, events
+
+
+def _edge_interval(piece: Polygon, v: float, tolerance: float) -> tuple[float, float]:
+    """The ``u`` extent of the vertices of ``piece`` (a slab's trapezoid) on ``v``."""
+    xy = np.asarray(piece.exterior.coords)
+    on = np.abs(xy[:, 1] - v) <= tolerance
+    if not np.any(on):
+        return (math.nan, math.nan)
+    return (float(xy[on, 0].min()), float(xy[on, 0].max()))
+
+
+def _decompose(frame: Polygon) -> list[tuple[Polygon, float, float]]:
+    """Cells ``(polygon, v_low, v_high)`` in the lane frame: a cell of slabs whose
+    trapezoids join edge to edge, cut where the sweep's intervals split or merge (a
+    hole, a bay) *and* where an interval's end jumps (a step of the outline along the
+    lanes), so that each cell's lanes can be spread over its own extent across them."""
+    snapped, events = _snap_across(frame, STEP_TOLERANCE_M)
+    umin, _, umax, _ = snapped.bounds
+    eps = 1e-9 * max(1.0, umax - umin, events[-1] - events[0])
+    # the slabs between consecutive events hold no vertex inside: each of their pieces
+    # is a trapezoid, bottom edge on the lower event, top edge on the upper
+    slabs: list[list[tuple[Polygon, tuple[float, float], tuple[float, float]]]] = []
+    for lo, hi in zip(events[:-1], events[1:], strict=True):
+        cut = snapped.intersection(shapely.box(umin - 1.0, lo, umax + 1.0, hi))
+        pieces = [g for g in getattr(cut, "geoms", [cut]) if isinstance(g, Polygon) and g.area > 0]
+        slabs.append(
+            [
+                (g, _edge_interval(g, lo, 1e3 * eps), _edge_interval(g, hi, 1e3 * eps))
+                for g in pieces
+            ]
+        )
+    cells: list[tuple[list[Polygon], float, float]] = []
+    open_: dict[int, int] = {}  # piece of the previous slab -> its cell
+    for s, pieces in enumerate(slabs):
+        lo, hi = events[s], events[s + 1]
+        now: dict[int, int] = {}
+        previous = slabs[s - 1] if s > 0 else []
+        for j, (piece, bottom, _) in enumerate(pieces):
+            joined = [
+                i
+                for i, (_, _, top) in enumerate(previous)
+                if i in open_
+                and abs(top[0] - bottom[0]) <= 1e3 * eps
+                and abs(top[1] - bottom[1]) <= 1e3 * eps
+            ]
+            if len(joined) == 1:
+                c = open_.pop(joined[0])
+                members, low, _ = cells[c]
+                cells[c] = ([*members, piece], low, hi)
             else:
-                closed.append(cell)
-        for i, interval in enumerate(intervals):
-            if i not in continued:
-                still_open.append([(v, interval)])
-        open_ = still_open
-    return closed + open_
+                cells.append(([piece], lo, hi))
+                c = len(cells) - 1
+            now[j] = c
+        open_ = now
+    return [(shapely.union_all(members), low, high) for members, low, high in cells]
 
 
 def _sweep(
@@ -259,13 +326,40 @@ def plan_lanes(
             f"{f}.lane_spacing_m",
             f"{n} lanes exceed the limit of {max_lanes}: widen the spacing or split the area",
         )
-    offset = (vmax - vmin) / n
-    lines = [
-        (v, _intervals(frame, v, umin, umax)) for v in (vmin + (k + 0.5) * offset for k in range(n))
-    ]
-    cells = [c for c in _cells(lines) if c]
+    # each cell's lanes spread over its own extent across them, half an offset inside
+    # its edges: one set of lines for the whole area left the cell beyond a step (the
+    # lower arm of an L) up to a whole offset from its nearest lane
+    cells: list[list[tuple[float, tuple[float, float]]]] = []
+    offsets: list[float] = []
+    total = 0
+    for cell, low, high in sorted(_decompose(frame), key=lambda c: (c[1], c[0].bounds[0])):
+        count = max(1, math.ceil((high - low) / spacing_m - 1e-9))
+        total += count
+        if max_lanes is not None and total > max_lanes:
+            raise ModelError(
+                f"{f}.lane_spacing_m",
+                f"over {max_lanes} lanes (the limit) in the area's cells: widen the spacing "
+                "or split the area",
+            )
+        step = (high - low) / count
+        rows = []
+        for k in range(count):
+            v = low + (k + 0.5) * step
+            # the lane is the area's own interval on the line (the cell was found on the
+            # outline snapped by STEP_TOLERANCE_M), the one that overlaps the cell's
+            mine = _intervals(cell, v, umin, umax)
+            if not mine:
+                continue
+            a, b = mine[0][0], mine[-1][1]
+            found = [i for i in _intervals(frame, v, umin, umax) if min(i[1], b) - max(i[0], a) > 0]
+            if found:
+                rows.append((v, max(found, key=lambda i: min(i[1], b) - max(i[0], a))))
+        if rows:
+            cells.append(rows)
+            offsets.append(step)
     if not cells:
         raise ModelError(f"{f}.lane_spacing_m", "no lane crosses the area")
+    offset = max(offsets)
 
     # the entry point in the lane frame
     minx, miny, maxx, maxy = polygon.bounds
@@ -280,6 +374,7 @@ def plan_lanes(
         # without a corner, start the first cell's first lane at its low-u end
         here = np.array([cells[0][0][1][0], cells[0][0][0]])
     lanes: list[Lane] = []
+    flown: list[int] = []  # the cells in the order flown
     todo = list(range(len(cells)))
     while todo:
         best = None
@@ -293,6 +388,7 @@ def plan_lanes(
         assert best is not None
         _, c, sweep = best
         todo.remove(c)
+        flown.append(c)
         cell_index = len({lane.cell for lane in lanes})
         for (ua, va), (ub, vb) in sweep:
             lanes.append(
@@ -309,6 +405,7 @@ def plan_lanes(
         altitude_m=None if altitude_m is None else float(altitude_m),
         lanes=tuple(lanes),
         cells=len(cells),
+        cell_offsets_m=tuple(offsets[order] for order in flown),
     )
 
 

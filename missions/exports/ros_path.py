@@ -12,7 +12,6 @@ publishing).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -32,8 +31,10 @@ def _quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
 
 
 def _stamp(t: float) -> dict[str, int]:
-    sec = math.floor(t)
-    return {"sec": int(sec), "nanosec": int(round((t - sec) * 1e9)) % 1_000_000_000}
+    # whole nanoseconds first: rounding the fraction alone turned 399.99999999995 s
+    # into 399 s and 10^9 ns, wrapped to 399 s
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return {"sec": int(sec), "nanosec": int(nanosec)}
 
 
 def _flow(mapping: Mapping[str, object]) -> str:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import shapely
 from geographiclib.geodesic import Geodesic
 from shapely.geometry import LineString, Polygon
 
@@ -126,7 +127,9 @@ def test_concave_area_and_hole_split_into_boustrophedon_cells() -> None:
         # within a cell, each lane line meets the cell once, and neighbours overlap
         # along the lanes, so the back-and-forth sweep stays in the cell
         e = [lane.start[1] for lane in members]
-        assert np.all(np.abs(np.diff(e)) == pytest.approx(pattern.lane_offset_m))
+        offset = pattern.cell_offsets_m[members[0].cell]
+        assert offset <= pattern.lane_offset_m <= 20.0 + 1e-9
+        assert np.all(np.abs(np.diff(e)) == pytest.approx(offset))
         for a, b in zip(members, members[1:], strict=False):
             lo = max(min(a.start[0], a.end[0]), min(b.start[0], b.end[0]))
             hi = min(max(a.start[0], a.end[0]), max(b.start[0], b.end[0]))
@@ -281,3 +284,82 @@ def test_a_polygon_on_one_line_has_no_area() -> None:
         ],
     }
     assert area_from_geojson(corridor).polygon.area > 100.0
+
+
+# concave areas drawn in metres north and east of ORIGIN (sent as GeoJSON lon/lat)
+CONCAVE = {
+    "L": ([(0, 0), (0, 400), (100, 400), (100, 100), (300, 100), (300, 0), (0, 0)], []),
+    "U": (
+        [(0, 0), (0, 300), (250, 300), (250, 220), (60, 220), (60, 80), (250, 80), (250, 0),
+         (0, 0)],
+        [],
+    ),
+    "comb": (
+        [(0, 0), (0, 410), (200, 410), (200, 350), (60, 350), (60, 290), (200, 290),
+         (200, 230), (60, 230), (60, 170), (200, 170), (200, 110), (60, 110), (60, 50),
+         (200, 50), (200, 0), (0, 0)],
+        [],
+    ),
+    "hole": (
+        [(0, 0), (0, 400), (300, 400), (300, 0), (0, 0)],
+        [[(90, 120), (90, 260), (170, 260), (170, 120), (90, 120)]],
+    ),
+}  # fmt: skip
+
+
+def concave_area(name: str) -> Area:
+    outer, holes = CONCAVE[name]
+    rings = [lonlat_ring(outer), *(lonlat_ring(h) for h in holes)]
+    return area_from_geojson({"type": "Polygon", "coordinates": rings}, ORIGIN)
+
+
+def distance_to_lanes(polygon: Polygon, lanes: list[tuple[Any, Any]], step: float) -> Any:
+    """Distances (m) from the points of a ``step`` grid inside ``polygon`` to the nearest
+    lane segment, by the point-to-segment formula in numpy (not shapely's buffers)."""
+    minx, miny, maxx, maxy = polygon.bounds
+    xs, ys = np.meshgrid(
+        np.arange(minx + step / 2, maxx, step), np.arange(miny + step / 2, maxy, step)
+    )
+    inside = shapely.contains_xy(polygon, xs, ys)
+    px, py = xs[inside], ys[inside]
+    best = np.full(px.shape, np.inf)
+    for (ax, ay), (bx, by) in lanes:
+        dx, dy = bx - ax, by - ay
+        t = np.clip(((px - ax) * dx + (py - ay) * dy) / max(dx * dx + dy * dy, 1e-300), 0, 1)
+        best = np.minimum(best, np.hypot(px - (ax + t * dx), py - (ay + t * dy)))
+    return best
+
+
+@pytest.mark.parametrize("angle_deg", [None, 0.0, 90.0])
+@pytest.mark.parametrize("name", list(CONCAVE))
+def test_concave_areas_are_covered_within_half_a_spacing(
+    name: str, angle_deg: float | None
+) -> None:
+    # before the cells' own lane extents (one set of lines for the whole area), the L at
+    # 30 m lanes left 4.8 % of its area beyond half a spacing, 24.5 m from any lane; the
+    # U 0.74 %, the comb 0.45 %, the square with a hole 1.1 % (fewest-lanes angle)
+    area = concave_area(name)
+    spacing = 30.0
+    pattern = plan_lanes(area, spacing_m=spacing, angle_deg=angle_deg, depth_m=10.0)
+    d = distance_to_lanes(area.polygon, [(lane.start, lane.end) for lane in pattern.lanes], 1.0)
+    far = float(np.mean(d > spacing / 2 + 1e-6))
+    assert far < 1e-3, f"{100 * far:.2f} % of the area beyond half a spacing (max {d.max():.1f} m)"
+    assert float(d.max()) <= spacing / 2 + 1.0  # measured 14.5 m at most (grid points)
+    # the lanes stay inside the area, off the hole
+    assert area.polygon.buffer(1e-6).contains(lanes_geometry(pattern))
+    assert pattern.lane_offset_m <= spacing + 1e-9
+
+
+def test_a_step_of_the_outline_starts_a_cell_with_its_own_lanes() -> None:
+    # the issue's case: lanes east-west across an L whose lower arm ends at a step
+    area = concave_area("L")
+    pattern = plan_lanes(area, spacing_m=30.0, angle_deg=90.0, depth_m=10.0)
+    assert pattern.cells == 2
+    norths = sorted({round(lane.start[0], 6) for lane in pattern.lanes})
+    below = [n for n in norths if n < 100.0]
+    above = [n for n in norths if n > 100.0]
+    # each side of the step (north 100 m) has a lane within half an offset of it
+    assert 100.0 - max(below) <= pattern.lane_offset_m / 2 + 1e-6
+    assert min(above) - 100.0 <= pattern.lane_offset_m / 2 + 1e-6
+    wide = [lane for lane in pattern.lanes if lane.start[0] < 100.0]
+    assert all(lane.length_m == pytest.approx(400.0, abs=1e-6) for lane in wide)
