@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from missions.areas import area_from_corner, area_from_geojson
+from missions.areas import area_from_corner, area_from_geojson, area_from_kml, area_from_qgc_plan
 from missions.geodesy import GeoOrigin
 from missions.lanes import LanePattern, plan_lanes
 from missions.survey import Survey, SurveyArea, SurveyLeg, plan_survey
@@ -74,6 +74,14 @@ def survey_lanes(
             if a.kind == "geojson":
                 assert a.geojson is not None
                 area = area_from_geojson(a.geojson, given)
+                angle = a.lane_angle_deg
+            elif a.kind == "qgc_plan":
+                assert a.qgc_plan is not None
+                area = area_from_qgc_plan(a.qgc_plan, given)
+                angle = a.lane_angle_deg
+            elif a.kind == "kml":
+                assert a.kml is not None
+                area = area_from_kml(a.kml, given)
                 angle = a.lane_angle_deg
             else:
                 assert a.corner is not None and a.bearing_deg is not None

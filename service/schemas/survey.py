@@ -88,8 +88,13 @@ class GeoPoint(RequestModel):
 
 EntryCorner = Literal["north-west", "north-east", "south-west", "south-east"]
 
+# the forms drawn as a polygon in a tool's file (each alone, beside the lane options)
+_DRAWN = ("geojson", "qgc_plan", "kml")
+
 _GEO_ONLY = (
     "geojson",
+    "qgc_plan",
+    "kml",
     "corner",
     "bearing_deg",
     "origin",
@@ -117,6 +122,25 @@ def _form(given: list[str], absent: list[str], extra: dict[str, JsonValue] | Non
 _DEPTH_OR_ALTITUDE: dict[str, JsonValue] = {
     "oneOf": [_form(["depth_m"], ["altitude_m"]), _form(["altitude_m"], ["depth_m"])]
 }
+_DRAWN_FORMS: list[JsonValue] = [
+    {
+        "allOf": [
+            _form(
+                [drawn],
+                [
+                    *(d for d in _DRAWN if d != drawn),
+                    "corner",
+                    "origin_ned",
+                    "length_m",
+                    "width_m",
+                ],
+            ),
+            _form([], ["bearing_deg"]),
+            _DEPTH_OR_ALTITUDE,
+        ]
+    }
+    for drawn in _DRAWN
+]
 _AREA_SCHEMA: dict[str, JsonValue] = {
     "allOf": [
         {
@@ -132,18 +156,12 @@ _AREA_SCHEMA: dict[str, JsonValue] = {
                     list(_GEO_ONLY),
                     {"turn_around_distance_m": {"maximum": 0}},
                 ),
-                {
-                    "allOf": [
-                        _form(["geojson"], ["corner", "origin_ned", "length_m", "width_m"]),
-                        _form([], ["bearing_deg"]),
-                        _DEPTH_OR_ALTITUDE,
-                    ]
-                },
+                *_DRAWN_FORMS,
                 {
                     "allOf": [
                         _form(
                             ["corner", "bearing_deg", "length_m", "width_m"],
-                            ["geojson", "origin_ned"],
+                            [*_DRAWN, "origin_ned"],
                         ),
                         _DEPTH_OR_ALTITUDE,
                     ]
@@ -155,13 +173,18 @@ _AREA_SCHEMA: dict[str, JsonValue] = {
 
 
 class SurveyAreaSpec(RequestModel):
-    """The area, in one of three forms, and its lanes.
+    """The area, in one of five forms, and its lanes.
 
     - **Local rectangle**: lanes along ``heading_deg`` from ``origin_ned`` (the first
       lane's start, whose depth is the survey depth), stacked across ``width_m`` to
       ``side``; the first and last lanes on the edges.
     - **GeoJSON** (``geojson``): a ``Polygon`` or a ``Feature`` holding one, longitude
       and latitude (deg), holes allowed: the contents of an ``area.geojson`` file.
+    - **QGroundControl plan** (``qgc_plan``): a ``.plan`` file's JSON; the polygon of its
+      survey ``ComplexItem``, or its geofence inclusion polygon (exclusions inside it
+      are holes).
+    - **KML** (``kml``): a KML document's text (Google Earth); its one ``Polygon``, outer
+      and inner boundaries.
     - **IMC Rows rectangle** (``corner``, ``bearing_deg``, ``length_m``, ``width_m``,
       ``side``): from a latitude/longitude corner along a bearing.
 
@@ -188,14 +211,25 @@ class SurveyAreaSpec(RequestModel):
     geojson: dict[str, JsonValue] | None = Field(
         None, description="GeoJSON Polygon or Feature (lon, lat in deg; holes allowed)"
     )
+    qgc_plan: dict[str, JsonValue] | None = Field(
+        None,
+        description="a QGroundControl .plan file's JSON: the polygon of its survey item "
+        "(ComplexItem, complexItemType survey), or its geofence inclusion polygon",
+    )
+    kml: str | None = Field(
+        None,
+        max_length=5_000_000,
+        description="a KML document's text: its one Polygon (outerBoundaryIs, and "
+        "innerBoundaryIs rings as holes; lon,lat in deg)",
+    )
     corner: GeoPoint | None = Field(None, description="IMC Rows: the start corner")
     bearing_deg: AngleDeg | None = Field(
         None, description="IMC Rows: direction of the rows (deg from north to east)"
     )
     origin: GeoPoint | None = Field(
         None,
-        description="geodetic origin of the local NED frame (default: the GeoJSON outer "
-        "ring's first vertex, or the corner)",
+        description="geodetic origin of the local NED frame (default: the drawn polygon's "
+        "first vertex, or the corner)",
     )
     lane_angle_deg: AngleDeg | None = Field(
         None, description="bearing of the lanes (deg); default: fewest lanes (or the bearing)"
@@ -223,9 +257,13 @@ class SurveyAreaSpec(RequestModel):
     )
 
     @property
-    def kind(self) -> Literal["local", "geojson", "corner"]:
+    def kind(self) -> Literal["local", "geojson", "qgc_plan", "kml", "corner"]:
         if self.geojson is not None:
             return "geojson"
+        if self.qgc_plan is not None:
+            return "qgc_plan"
+        if self.kml is not None:
+            return "kml"
         if self.corner is not None:
             return "corner"
         return "local"
@@ -240,9 +278,15 @@ class SurveyAreaSpec(RequestModel):
             self.swath_width_m is not None or self.overlap is not None
         ):
             raise ValueError("give lane_spacing_m or swath_width_m and overlap, not both")
-        forms = [self.origin_ned is not None, self.geojson is not None, self.corner is not None]
+        forms = [
+            self.origin_ned is not None,
+            *(getattr(self, drawn) is not None for drawn in _DRAWN),
+            self.corner is not None,
+        ]
         if sum(forms) != 1:
-            raise ValueError("give one of origin_ned (local rectangle), geojson or corner")
+            raise ValueError(
+                "give one of origin_ned (local rectangle), geojson, qgc_plan, kml or corner"
+            )
         if self.kind == "local":
             given = [name for name in _GEO_ONLY if getattr(self, name) is not None]
             if self.turn_around_distance_m:
@@ -252,7 +296,7 @@ class SurveyAreaSpec(RequestModel):
             if self.length_m is None or self.width_m is None:
                 raise ValueError("a local rectangle needs length_m and width_m")
         else:
-            if self.kind == "geojson" and (
+            if self.kind in _DRAWN and (
                 self.length_m is not None
                 or self.width_m is not None
                 or self.bearing_deg is not None

@@ -243,3 +243,76 @@ def test_moos_grid_query(client: TestClient, tmp_path: Path) -> None:
     done = subprocess.run([*cli, "--moos-grid", "local"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stdout == texts["local"]
+
+
+def drawn_survey(**area: Any) -> dict[str, Any]:
+    body = geo_survey(**area)
+    body["area"].pop("geojson")
+    body["area"]["lane_spacing_m"] = 30.0
+    body["area"].pop("lane_angle_deg")
+    return body
+
+
+def test_a_survey_drawn_in_qgc_comes_back_as_a_plan_qgc_reads(client: TestClient) -> None:
+    from tests.missions.test_drawn_areas import qgc_survey_plan
+    from tests.missions.test_lanes import CONCAVE
+    from tests.missions.test_mission_exports import commanded_leg_speeds
+
+    body = drawn_survey(qgc_plan=qgc_survey_plan(CONCAVE["L"][0]))
+    r = client.post("/v1/exports/surveys/mission.plan", json=body)
+    assert r.status_code == 200, r.text
+    plan = r.json()
+    assert plan["fileType"] == "Plan" and plan["mission"]["version"] == 2
+    commanded = commanded_leg_speeds(plan["mission"]["items"])
+    # the same survey's GeoJSON: the mean planned speed of the stretch into each vertex
+    g = client.post("/v1/exports/surveys/path.geojson", json=body)
+    assert g.status_code == 200, g.text
+    speeds = g.json()["features"][0]["properties"]["speeds_mps"]
+    assert len(commanded) == len(speeds) - 1
+    for leg, speed in zip(commanded, speeds[1:], strict=True):
+        assert abs(leg - speed) <= 0.10 * leg + 1e-3  # QGC's rule: the command before it
+
+
+def test_a_survey_drawn_in_google_earth_comes_back_as_kml(client: TestClient) -> None:
+    from fastkml import kml as fastkml
+
+    from tests.missions.test_drawn_areas import google_earth_kml
+    from tests.missions.test_lanes import CONCAVE, lonlat_ring
+
+    body = drawn_survey(kml=google_earth_kml(lonlat_ring(CONCAVE["L"][0])))
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code == 200, r.text
+    assert r.json()["cells"] == 2  # the L's two arms
+    k = client.post("/v1/exports/surveys/path.kml", json=body)
+    assert k.status_code == 200, k.text
+    doc = fastkml.KML.from_string(k.text.encode())
+    path = next(iter(next(iter(doc.features)).features))
+    assert path.name == "path" and len(path.geometry.coords) > 10
+
+
+@pytest.mark.parametrize(
+    ("area", "field"),
+    [
+        ({"kml": "<kml><Document/></kml>"}, "body.area.kml"),
+        ({"kml": "<kml"}, "body.area.kml"),
+        ({"qgc_plan": {"fileType": "Plan", "mission": {"items": []}}}, "body.area.qgc_plan"),
+        (
+            {"qgc_plan": {"fileType": "Plan", "mission": {"items": [
+                {"type": "ComplexItem", "complexItemType": "survey", "polygon": [[1, 2]]}]}}},
+            "body.area.qgc_plan.mission.items[0].polygon",
+        ),
+    ],
+)  # fmt: skip
+def test_bad_drawn_areas_are_422_naming_the_field(
+    client: TestClient, area: dict[str, Any], field: str
+) -> None:
+    r = client.post("/v1/exports/surveys/mission.plan", json=drawn_survey(**area))
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, r.text
+    assert r.json()["field"] == field, r.json()
+
+
+def test_two_drawn_forms_at_once_are_a_schema_error(client: TestClient) -> None:
+    body = geo_survey(kml="<kml/>")
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
+    assert "body.area" in [e["path"] for e in r.json()["errors"]], r.json()

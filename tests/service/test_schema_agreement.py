@@ -32,6 +32,8 @@ AREA_PARTS: dict[str, Any] = {
     "swath_width_m": 20.0,
     "overlap": 0.1,
     "geojson": {"type": "Polygon", "coordinates": [[[0, 0], [0, 0.01], [0.01, 0.01], [0, 0]]]},
+    "qgc_plan": {"fileType": "Plan", "geoFence": {"polygons": []}},
+    "kml": "<kml/>",
     "corner": GEO,
     "origin": GEO,
     "bearing_deg": 10.0,
