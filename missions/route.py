@@ -42,6 +42,12 @@ Array = NDArray[np.float64]
 ZMode = Literal["depth", "altitude"]
 
 DEFAULT_SPACING_M = 10.0
+# the capture radius the waypoint exports give a follower (m): MOOS-IvP's
+# BHV_Waypoint capture_radius (its slip_radius four times it) and the QGC/ArduPilot
+# acceptance radius.  A waypoint closer than this to the one before it is reached as
+# soon as that one is, and a follower swings through a cluster of them (the connection
+# between two cells was 10 waypoints in a 10 m box): such waypoints are merged
+CAPTURE_RADIUS_M = 3.0
 # a waypoint within this distance (m) of the line through its neighbours adds nothing
 STRAIGHT_TOLERANCE_M = 1e-3
 # heading and direction of travel further apart than this count as "not along the path"
@@ -52,7 +58,8 @@ STILL_MPS = 1e-3
 
 @dataclass(frozen=True)
 class Route:
-    """Waypoints: ``position_ned (N, 3)`` (north, east, depth; m), planned time of
+    """Waypoints: ``position_ned (N, 3)`` (north, east, depth; m), no two consecutive ones
+    closer than ``capture_radius_m`` (the radius a follower is given), planned time of
     passage ``t_s (N,)``, mean planned speed from the previous waypoint ``speed_mps
     (N,)`` (0 at the first), ``altitude_m (N,)`` above the sea floor or ``None``,
     ``quaternion (N, 4)`` ``(w, x, y, z)`` body (FRD) to NED as planned there."""
@@ -65,6 +72,7 @@ class Route:
     speed_mps: Array
     altitude_m: Array | None
     spacing_m: float
+    capture_radius_m: float
     max_deviation_m: float
     off_axis_s: float
     notes: tuple[str, ...]
@@ -124,7 +132,7 @@ def _keep_in_stretch(position: Array, arc: Array, a: int, b: int, spacing: float
 
 def _keep_indices(
     position: Array, t_s: Array, breaks_s: tuple[float, ...], spacing: float
-) -> list[int]:
+) -> tuple[list[int], set[int]]:
     """Indices of the samples kept as waypoints: the ends, every break (segment or leg
     start), and within each stretch between them :func:`_keep_in_stretch`."""
     n = len(position)
@@ -134,7 +142,30 @@ def _keep_indices(
     keep: list[int] = [0]
     for a, b in zip(must[:-1], must[1:], strict=True):
         keep.extend(_keep_in_stretch(position, arc, a, b, spacing)[1:])
-    return keep
+    return keep, set(must)
+
+
+def _merge_within(
+    position: Array, keep: list[int], must: set[int], radius: float
+) -> tuple[list[int], int]:
+    """``keep`` without the waypoints closer than ``radius`` (m) to the last one kept, and
+    how many were left out.  The first and the last stay, and a break (a leg or segment
+    start, in ``must``) takes the place of an ordinary waypoint within the radius before
+    it, so that a lane's ends stay exact; of two breaks within the radius the first
+    stays.  A last waypoint within the radius takes the place of the one before it
+    (unless that one is the first)."""
+    out = [keep[0]]
+    for k in keep[1:]:
+        if float(np.linalg.norm(position[k] - position[out[-1]])) >= radius:
+            out.append(k)
+        elif k == keep[-1]:
+            if len(out) > 1:
+                out[-1] = k
+            else:
+                out.append(k)  # a route that ends where it starts keeps both
+        elif k in must and out[-1] not in must and len(out) > 1:
+            out[-1] = k
+    return out, len(keep) - len(out)
 
 
 def _off_axis_time(table: TrajectoryTable) -> float:
@@ -178,7 +209,11 @@ def route_from_table(
         raise ModelError("samples", "the trajectory has no samples")
     position = np.asarray(table.position, dtype=float)
     t_s = np.asarray(table.t_s, dtype=float)
-    keep = _keep_indices(position, t_s, table.breaks_s, spacing_m)
+    # a spacing finer than the capture radius asks for waypoints that close: the radius
+    # shrinks to half the spacing (and the MOOS capture radius with it)
+    capture = min(CAPTURE_RADIUS_M, 0.5 * spacing_m)
+    keep, must = _keep_indices(position, t_s, table.breaks_s, spacing_m)
+    keep, merged = _merge_within(position, keep, must, capture)
     points = position[keep]
     times = t_s[keep]
     deviation = 0.0
@@ -199,6 +234,11 @@ def route_from_table(
         f"boundary) is lost; each waypoint carries the mean planned speed of the stretch "
         f"leading to it where the format has a speed",
     ]
+    if merged:
+        notes.append(
+            f"{merged} waypoints within the capture radius ({capture:g} m) of the "
+            "waypoint before them merged into it (a follower reaches them together)"
+        )
     if off_axis > 0:
         notes.append(
             f"for {off_axis:.1f} s of the plan the bow does not point along the direction of "
@@ -214,6 +254,7 @@ def route_from_table(
         speed_mps=speed,
         altitude_m=None if altitude_m is None else np.asarray(altitude_m, float)[keep],
         spacing_m=float(spacing_m),
+        capture_radius_m=capture,
         max_deviation_m=deviation,
         off_axis_s=off_axis,
         notes=tuple(notes),

@@ -76,10 +76,13 @@ def _comment(text: str) -> str:
 
 
 def waypoint_behaviour(
-    route: Route, *, grid: MoosGrid = "utm", capture_radius_m: float = 3.0
+    route: Route, *, grid: MoosGrid = "utm", capture_radius_m: float | None = None
 ) -> str:
     """The behaviour blocks (text of a ``.bhv`` file); ``grid`` the local grid of the
-    points (see the module docstring)."""
+    points (see the module docstring); ``capture_radius_m`` by default the route's own
+    (the radius within which its waypoints were merged)."""
+    if capture_radius_m is None:
+        capture_radius_m = route.capture_radius_m
     north, east, depth = route.position_ned.T
     o = route.origin
     if grid == "utm":

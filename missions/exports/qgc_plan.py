@@ -67,7 +67,7 @@ def mission_plan(route: Route) -> dict[str, Any]:
                 "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
                 "params": [
                     0,
-                    ACCEPTANCE_RADIUS_M,
+                    min(ACCEPTANCE_RADIUS_M, route.capture_radius_m),
                     0,
                     None,
                     _round(lat, 9),

@@ -6,12 +6,19 @@ import math
 
 import numpy as np
 import pytest
+from shapely.geometry import LineString, Point
 
 from missions.areas import area_from_corner, area_from_geojson
+from missions.exports.moos_bhv import waypoint_behaviour
 from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin
 from missions.lanes import plan_lanes
-from missions.route import _segment_distances, route_from_survey, route_from_table
+from missions.route import (
+    CAPTURE_RADIUS_M,
+    _segment_distances,
+    route_from_survey,
+    route_from_table,
+)
 from missions.survey import plan_survey
 from models.actuators import coordinate_inputs
 from models.plant import Plant
@@ -154,3 +161,53 @@ def test_thousands_of_legs_within_the_response_bound() -> None:
     # measured 3071 bytes with each leg's closed-loop figures (1648 before them, issue 11):
     # the leg limit bounds a response near 12 MB
     assert per_leg < 4000
+
+
+def clustered_connection() -> TrajectoryTable:
+    """A 100 m run north, a connection of six short segments (1.2 m each, a zig-zag in a
+    3 m box: the shape of a sway-and-yaw connection between two cells), and a 100 m
+    run east; a break at every segment start, as a plan or survey gives."""
+    pieces = [np.column_stack([np.linspace(0, 100, 201), np.zeros(201)])]
+    corner = [(100.0, 0.0), (101.2, 0.0), (101.2, 1.2), (102.4, 1.2), (102.4, 2.4),
+              (103.0, 3.0)]  # fmt: skip
+    for a, b in zip(corner[:-1], corner[1:], strict=True):
+        pieces.append(
+            np.column_stack([np.linspace(a[0], b[0], 13), np.linspace(a[1], b[1], 13)])[1:]
+        )
+    pieces.append(np.column_stack([np.full(201, 103.0), np.linspace(3, 103, 201)])[1:])
+    breaks_at = np.cumsum([len(p) for p in pieces])[:-1]
+    xy = np.concatenate(pieces)
+    t = np.arange(len(xy), dtype=float)
+    position = np.column_stack([xy, np.full(len(xy), 10.0)])
+    return TrajectoryTable.from_lists(
+        t, position, None, None, None, [], breaks_s=tuple(float(t[k]) for k in breaks_at)
+    )
+
+
+def test_waypoints_within_the_capture_radius_are_merged() -> None:
+    table = clustered_connection()
+    route = route_from_table(table, GeoOrigin(41.5, -70.7), spacing_m=10.0)
+    step = np.linalg.norm(np.diff(route.position_ned, axis=0), axis=1)
+    # a follower reaches every waypoint in turn: none within the capture radius (3 m,
+    # the MOOS capture_radius written) of the one before (before: six, 1.2 m apart)
+    assert float(step.min()) >= CAPTURE_RADIUS_M
+    assert np.allclose(route.position_ned[0], table.position[0])
+    assert np.allclose(route.position_ned[-1], table.position[-1])
+    assert any("merged" in note for note in route.notes)
+    # the deviation it reports is the real one: every sample against the polyline
+    line = LineString(route.position_ned[:, :2])
+    worst = max(line.distance(Point(p)) for p in table.position[:, :2])
+    assert worst <= route.max_deviation_m + 1e-9
+    assert worst < 3.0  # the corner is cut by less than the capture radius
+    moos = waypoint_behaviour(route)
+    assert f"capture_radius = {CAPTURE_RADIUS_M:g}" in moos
+
+
+def test_a_route_that_ends_where_it_starts_keeps_both_ends() -> None:
+    t = np.linspace(0.0, 10.0, 11)
+    position = np.column_stack([np.sin(t / 10 * math.pi), np.zeros(11), np.full(11, 5.0)])
+    route = route_from_table(
+        TrajectoryTable.from_lists(t, position, None, None, None, []), GeoOrigin(41.5, -70.7)
+    )
+    assert len(route.t_s) == 2
+    assert route.t_s[0] == 0.0 and route.t_s[-1] == 10.0
