@@ -35,8 +35,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
+from shapely.geometry import Polygon
 
+from missions.lanes import LanePattern
 from missions.survey import Survey, SurveyLeg
 from models.dynamics import rest_state
 from models.plant import Plant
@@ -59,6 +62,9 @@ WarmStart = Literal["plan", "best", "none"]
 TurnStatus = Literal["refined", "kept", "failed"]
 SurveyRefinementStatus = Literal["refined", "partial", "failed", "no_turns"]
 
+# a refined turn further than this (m) outside the area buffered by its run-out, between
+# the collocation points where the keep-in holds, has left it
+KEEP_IN_TOLERANCE_M = 0.05
 # A turn's kinematic plan is too short a guide below this duration (s), and a survey
 # turn shorter than it is a degenerate one (lanes a few centimetres apart).
 MIN_HORIZON_S = 5.0
@@ -90,6 +96,9 @@ class TurnRefinementOptions:
     control_margin : float
         The share of each actuator bound kept for the feedback
         (:class:`ocp.problem.PathLimits`).
+    keep_in : bool
+        Keep each turn of a drawn area (a :class:`~missions.lanes.LanePattern`) inside
+        the area buffered by its run-out (:func:`turn_keep_in`).
     """
 
     refine: RefineOptions
@@ -99,6 +108,79 @@ class TurnRefinementOptions:
     max_speed_mps: float = 2.0
     max_angular_rate_radps: float = 0.5
     control_margin: float = 0.0
+    keep_in: bool = True
+
+
+@dataclass(frozen=True)
+class KeepIn:
+    """A turn's horizontal keep-in: the half-planes ``(a_north, a_east, b)`` of a box in
+    the turn's own frame (:func:`turn_keep_in`), the box relative to the turn's start
+    (what congruent turns must share), and the region it stands for (the area buffered
+    by the run-out, local NED ``(north, east)``, m)."""
+
+    rows: tuple[tuple[float, float, float], ...]
+    relative: Array
+    region: Polygon
+
+    def excursion_m(self, position: Array) -> float:
+        """How far the horizontal positions ``(N, >=2)`` (m) leave :attr:`region` (0
+        inside)."""
+        points = shapely.points(np.asarray(position, float)[:, :2])
+        return float(np.max(shapely.distance(self.region, points)))
+
+
+def turn_keep_in(survey: Survey, leg: SurveyLeg, region: Polygon | None = None) -> KeepIn | None:
+    """The keep-in box of a turn-around of a drawn area, ``None`` for a local rectangle
+    (which has no polygon).
+
+    In the frame of the turn's start (``u`` along the lane it leaves, ``v`` to
+    starboard): ``u <= u_max``, where ``u_max`` is the farther of the two lane ends (each
+    at the end of its run-out) plus however far the area buffered by the run-out
+    reaches beyond it across the strip between the two lanes (0 where the edge is
+    square to the lanes: the run-out's end is the region's edge); and ``v`` within the
+    two lanes widened by half the lane offset and the run-out on either side.  A box,
+    so convex: where the edge is slanted the region's edge between the lane ends is
+    not the box's, and the refined turn is checked against the region itself."""
+    area = survey.area
+    if not isinstance(area, LanePattern):
+        return None
+    r = area.turn_around_distance_m
+    if region is None:
+        region = area.area.polygon.buffer(r)
+    a, b = leg.plan.start_pose, leg.plan.goal_pose
+    heading = a[:2, 0] / max(float(np.linalg.norm(a[:2, 0])), 1e-12)
+    across = np.array([-heading[1], heading[0]])
+    pa, pb = a[:2, 3], b[:2, 3]
+    ua, ub = float(heading @ pa), float(heading @ pb)
+    va, vb = float(across @ pa), float(across @ pb)
+    lo, hi = min(va, vb), max(va, vb)
+    far = max(ua, ub)
+    minx, miny, maxx, maxy = region.bounds
+    reach = 2.0 * float(np.hypot(maxx - minx, maxy - miny)) + 1.0
+    corners = [(far, lo), (far + reach, lo), (far + reach, hi), (far, hi)]
+    if hi - lo < 1e-6:
+        corners = [
+            (far, lo - 1e-3),
+            (far + reach, lo - 1e-3),
+            (far + reach, hi + 1e-3),
+            (far, hi + 1e-3),
+        ]
+    strip = Polygon([tuple(u * heading + v * across) for u, v in corners])
+    outside = strip.difference(region)
+    if outside.is_empty:
+        extra = reach
+    else:
+        xy = shapely.get_coordinates(outside)
+        extra = max(0.0, float(np.min(xy @ heading)) - far)
+    u_max = far + extra
+    widen = 0.5 * area.lane_offset_m + r
+    rows = (
+        (float(heading[0]), float(heading[1]), u_max),
+        (float(across[0]), float(across[1]), hi + widen),
+        (float(-across[0]), float(-across[1]), -(lo - widen)),
+    )
+    relative = np.array([u_max - ua, hi + widen - va, va - (lo - widen)])
+    return KeepIn(rows, relative, region)
 
 
 @dataclass(frozen=True)
@@ -264,7 +346,7 @@ def _horizon(options: TurnRefinementOptions, leg: SurveyLeg) -> Horizon:
 
 
 def _solve_turn(
-    plant: Plant, leg: SurveyLeg, options: TurnRefinementOptions
+    plant: Plant, leg: SurveyLeg, options: TurnRefinementOptions, keep: KeepIn | None = None
 ) -> tuple[TurnStatus, str, RefinementResult | None]:
     plan = leg.plan
     a, b = plan.start_pose, plan.goal_pose
@@ -276,7 +358,9 @@ def _solve_turn(
             horizon=_horizon(options, leg),
             objective=options.objective,
             limits=PathLimits(
-                max_speed_mps=options.max_speed_mps, control_margin=options.control_margin
+                max_speed_mps=options.max_speed_mps,
+                control_margin=options.control_margin,
+                keep_in=None if keep is None else keep.rows,
             ),
         )
     except (ProblemError, ModelError) as exc:
@@ -294,7 +378,23 @@ def _solve_turn(
         result = refine(problem, solve, warm_start=warm)
     tracked = result.tracking_verification
     if result.status != "solved":
-        return "failed", f"the refinement ended {result.status} ({result.solver_status})", result
+        why = f"the refinement ended {result.status} ({result.solver_status})"
+        if keep is not None:
+            why += (
+                "; it was to keep within the area buffered by the run-out (u <= "
+                f"{keep.relative[0]:.3g} m past the turn's start along its lane): the turn "
+                "cannot keep in, or the solver did not find how"
+            )
+        return "failed", why, result
+    if keep is not None:
+        out = keep.excursion_m(result.dense.position)
+        if out > KEEP_IN_TOLERANCE_M:
+            return (
+                "failed",
+                f"solved, but the refined turn leaves the area buffered by the run-out by "
+                f"{out:.2g} m (its keep-in box is not the region there: a slanted edge)",
+                result,
+            )
     if tracked is None:
         return "failed", "the refinement has no closed-loop verification", result
     if not tracked.flown:
@@ -305,7 +405,19 @@ def _solve_turn(
         f"nominal closed loop ends {nominal.final_position_error_m:.2g} m from the goal"
     )
     kinematic = plan.tracking_verification
-    if tracked.robust is False and plan.planned and kinematic and kinematic.robust:
+    # a robust kinematic turn is kept over a fragile refinement only if it keeps in too:
+    # on the schema's GeoJSON survey the kinematic turns leave the area buffered by the
+    # run-out by 4.5 m, their refinements with the keep-in by nothing
+    kinematic_out = 0.0
+    if keep is not None and plan.segments and len(plan.samples.t_s) > 0:
+        kinematic_out = keep.excursion_m(plan.samples.position)
+    keeps_in = kinematic_out <= KEEP_IN_TOLERANCE_M
+    if not keeps_in:
+        solved += (
+            f"; it keeps within the area buffered by the run-out, which its kinematic turn "
+            f"leaves by {kinematic_out:.2g} m"
+        )
+    if tracked.robust is False and plan.planned and kinematic and kinematic.robust and keeps_in:
         # the refinement would trade a turn that holds under the model error and the
         # offset for one that does not (the schema's GeoJSON survey: a refined turn
         # 10.8 m off with the model error, its kinematic turn 0.45 m): keep the latter
@@ -339,13 +451,26 @@ def refine_survey_turns(
     turns_legs = [leg for leg in survey.legs if leg.kind == "turn"]
     solved: list[tuple[Array, tuple[SurveyLeg, TurnStatus, str, RefinementResult | None]]] = []
     out: list[TurnRefinement] = []
+    region = None
+    if options.keep_in and isinstance(survey.area, LanePattern):
+        region = survey.area.area.polygon.buffer(survey.area.turn_around_distance_m)
     for done, leg in enumerate(turns_legs, start=1):
         a, b = leg.plan.start_pose, leg.plan.goal_pose
+        keep = None if region is None else turn_keep_in(survey, leg, region)
         key = congruence_key(plant, a, b)
+        if keep is not None:  # congruent turns share their keep-in box too
+            key = np.concatenate([key, keep.relative])
         first = next((turn for k, turn in solved if congruent(k, key)), None)
         if first is None:
             started = time.perf_counter()
-            status, reason, result = _solve_turn(plant, leg, options)
+            status, reason, result = _solve_turn(plant, leg, options, keep)
+            if keep is not None and status == "failed" and leg.plan.segments:
+                out_m = keep.excursion_m(leg.plan.samples.position)
+                if out_m > KEEP_IN_TOLERANCE_M:
+                    reason += (
+                        f"; its kinematic turn, which the mission flies, leaves the area "
+                        f"buffered by the run-out by {out_m:.2g} m"
+                    )
             solved.append((key, (leg, status, reason, result)))
             out.append(
                 TurnRefinement(
@@ -385,6 +510,7 @@ def refine_survey_turns(
 
 
 __all__ = [
+    "KeepIn",
     "RefinedSurvey",
     "TurnRefinement",
     "TurnRefinementOptions",
@@ -392,4 +518,5 @@ __all__ = [
     "congruent",
     "move_trajectory",
     "refine_survey_turns",
+    "turn_keep_in",
 ]

@@ -40,6 +40,7 @@ def cached_nlp(problem: RefinementProblem, options: RefineOptions) -> tuple[Coll
         rate_limited=problem.has_rate_limits,
         depth_limited=problem.limits.depth_band_m is not None,
         speed_limited=problem.limits.max_speed_mps is not None,
+        keep_in_planes=0 if problem.limits.keep_in is None else len(problem.limits.keep_in),
     )
     with _cache_lock:
         _cache[key] = nlp

@@ -125,6 +125,7 @@ class CollocationNLP:
         rate_limited: bool,
         depth_limited: bool = False,
         speed_limited: bool = False,
+        keep_in_planes: int = 0,
     ) -> None:
         start_clock = time.perf_counter()
         self.intervals = N = intervals
@@ -155,6 +156,9 @@ class CollocationNLP:
         self.p_rates = opti.parameter(m)  # bounds on dw/dt
         self.p_depth = opti.parameter(2)  # (z_min, z_max)
         self.p_max_speed_sq = opti.parameter()
+        # keep-in half-planes (a_north, a_east, b), a_n x + a_e y <= b (limits.keep_in)
+        self.keep_in_planes = keep_in_planes
+        self.p_keep_in = opti.parameter(keep_in_planes, 3) if keep_in_planes else None
         self.p_weights = opti.parameter(2)  # (time, energy)
         self.p_objective_scale = opti.parameter()  # the solver sees scale * J
 
@@ -248,6 +252,10 @@ class CollocationNLP:
                 if speed_limited:
                     nu = point[7:10]
                     opti.subject_to(opti.bounded(-ca.inf, ca.dot(nu, nu), self.p_max_speed_sq))
+                if self.p_keep_in is not None:
+                    planes = self.p_keep_in
+                    reach = ca.mtimes(planes[:, 0:2], point[0:2]) - planes[:, 2]
+                    opti.subject_to(opti.bounded(-ca.inf, reach, 0))
             if k == N:
                 q = x[3:7]
                 qg = self.p_goal_quaternion
@@ -434,6 +442,8 @@ class CollocationNLP:
         o.set_value(self.p_rates, np.full(self.m, RATE_NONE))
         o.set_value(self.p_depth, [-BIG, BIG])
         o.set_value(self.p_max_speed_sq, BIG)
+        if self.p_keep_in is not None:
+            o.set_value(self.p_keep_in, np.tile([1.0, 0.0, BIG], (self.keep_in_planes, 1)))
         o.set_value(self.p_weights, [1.0, 1.0])
         o.set_value(self.p_objective_scale, 1.0)
 
@@ -457,6 +467,9 @@ class CollocationNLP:
         o.set_value(self.p_depth, np.clip(np.asarray(depth, float), -BIG, BIG))
         speed = lim.max_speed_mps
         o.set_value(self.p_max_speed_sq, BIG if speed is None or speed > 1e10 else speed**2)
+        if self.p_keep_in is not None:
+            assert lim.keep_in is not None and len(lim.keep_in) == self.keep_in_planes
+            o.set_value(self.p_keep_in, np.asarray(lim.keep_in, float))
         o.set_value(
             self.p_weights, [problem.objective.time_weight, problem.objective.energy_weight]
         )

@@ -123,14 +123,24 @@ class PathLimits:
     max_controls_a``, while the closed loop clips at ``max_controls`` itself.  An optimum
     rides its bounds (the fins of an energy-optimal REMUS turn at their 20 deg stop for
     most of it), and a reference at a bound leaves the feedback nothing on that side
-    (docs/ocp.md, *A margin for the feedback*)."""
+    (docs/ocp.md, *A margin for the feedback*).  ``keep_in``: a horizontal keep-in
+    region, a convex polygon as half-planes ``(a_north, a_east, b)``, each
+    ``a_north * b_x + a_east * b_y <= b`` (m, NED), enforced like the depth band; ``None``
+    for none (a survey turn keeps within the area buffered by its run-out)."""
 
     depth_band_m: tuple[float, float] | None = None
     max_speed_mps: float | None = None
     max_control_rates: tuple[float, ...] | None = None
     control_margin: float = 0.0
+    keep_in: tuple[tuple[float, float, float], ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.keep_in is not None:
+            rows = np.asarray(self.keep_in, dtype=float)
+            if rows.ndim != 2 or rows.shape[1] != 3 or len(rows) == 0:
+                raise ProblemError("limits.keep_in", "rows of (a_north, a_east, b)")
+            if not np.all(np.isfinite(rows)) or np.any(np.hypot(rows[:, 0], rows[:, 1]) == 0):
+                raise ProblemError("limits.keep_in", "finite half-planes with a normal")
         if self.depth_band_m is not None:
             lo, hi = self.depth_band_m
             if np.isnan(lo) or np.isnan(hi) or hi < lo:

@@ -61,6 +61,7 @@ def structure_key(problem: RefinementProblem, options: RefineOptions) -> tuple[H
         problem.has_rate_limits,
         problem.limits.depth_band_m is not None,
         problem.limits.max_speed_mps is not None,
+        0 if problem.limits.keep_in is None else len(problem.limits.keep_in),
     )
 
 
