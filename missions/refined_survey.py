@@ -481,6 +481,16 @@ def refine_survey_turns(
             original, status, reason, result = first
             motion = se3_compose(a, se3_inverse(original.plan.start_pose))
             moved = None if result is None else _moved_result(result, motion, original.index)
+            if keep is not None and moved is not None and status != "failed":
+                # the same box, but the region around this turn may differ (a slanted
+                # edge): the moved turn is checked against it too
+                out_m = keep.excursion_m(moved.dense.position)
+                if out_m > KEEP_IN_TOLERANCE_M:
+                    status = "failed"
+                    reason = (
+                        f"{reason}; moved here it leaves the area buffered by the run-out "
+                        f"by {out_m:.2g} m"
+                    )
             out.append(
                 TurnRefinement(
                     leg.index,

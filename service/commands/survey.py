@@ -192,6 +192,7 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
             max_speed_mps=request.limits.max_speed_mps,
             max_angular_rate_radps=request.limits.max_angular_rate_radps,
             control_margin=spec.control_margin,
+            keep_in=spec.keep_in,
         )
     except ProblemError as exc:
         raise DomainError(f"refine_turns.{exc.field}", exc.reason) from exc

@@ -325,6 +325,12 @@ class SurveyRefineSpec(RefineSolveSpec):
         "within [0.2, 2] times it otherwise), or for a turn with no kinematic plan twice the "
         "time to cover its distance and angle at the limits; at least 5 s",
     )
+    keep_in: bool = Field(
+        True,
+        description="drawn areas (geojson, qgc_plan, kml, corner): keep each refined turn "
+        "within the area buffered by turn_around_distance_m (a keep-in box in the turn's "
+        "frame in its OCP); a turn that cannot is reported with the reason",
+    )
     warm_start: Literal["plan", "best", "none"] = Field(
         "plan",
         description="'plan' (default): from the turn's kinematic plan (the straight line "
