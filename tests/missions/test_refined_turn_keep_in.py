@@ -92,3 +92,25 @@ def test_the_keep_in_can_be_turned_off(example: tuple[SurveyRequest, Survey, Pla
         if t.result is not None and t.result.dense is not None
     )
     assert worst > 1.0  # measured 3.35 m: what the keep-in prevents
+
+
+@pytest.mark.slow
+def test_the_issues_l_shaped_area_refines_every_turn_inside_the_buffer() -> None:
+    # issue 27: on an L (400 m by 300 m, 30 m lanes, 10 m run-outs) 3 of 10 turns failed
+    # to refine and the refined east-end turns swung 12.5 m past the edge, 2.5 m beyond
+    # the run-out; measured now: 10 of 10 refined in 5 solves (77 s), 0.4 mm at most
+    # outside the buffer (the kinematic turns: 4.5 m)
+    from tests.missions.test_lanes import CONCAVE, lonlat_ring
+
+    body = copy.deepcopy(SurveyRequest.model_config["json_schema_extra"]["examples"][1])
+    body["area"]["geojson"] = {"type": "Polygon", "coordinates": [lonlat_ring(CONCAVE["L"][0])]}
+    body["area"]["lane_spacing_m"] = 30.0
+    body["refine_turns"] = {"intervals": 40}
+    request = SurveyRequest.model_validate(body)
+    survey, plant, _ = build_survey(request)
+    refined = refine_survey_turns(survey, plant, turn_options(request))
+    assert len(refined.turns) == 10
+    for turn in refined.turns:
+        assert turn.refined, turn.reason
+        assert turn.result is not None
+        assert outside_m(survey, turn.result.dense.position) <= 0.05
