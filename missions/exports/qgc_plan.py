@@ -21,7 +21,11 @@ params 5 and 6 the latitude and longitude (deg), param 7 the altitude relative t
 home position, which is the route's origin at the sea surface, so a depth ``d`` is the
 altitude ``-d`` (ArduSub's convention).  Where the planned speed changes by more than
 10 %, a ``MAV_CMD_DO_CHANGE_SPEED`` (178, ground speed) sets the mean planned speed of
-the stretches that follow.  Firmware ArduPilot (``MAV_AUTOPILOT_ARDUPILOTMEGA`` = 3),
+the stretches that follow.  It follows the waypoint the leg starts from: ArduPilot and
+PX4 run a DO command once the NAV command before it is reached, and QGroundControl's
+``SpeedSection`` folds it into the item before it (``SimpleMissionItem``), so the
+command after waypoint ``k`` is the speed of the leg from ``k`` to ``k + 1``.
+Firmware ArduPilot (``MAV_AUTOPILOT_ARDUPILOTMEGA`` = 3),
 vehicle ``MAV_TYPE_SUBMARINE`` (12).  In altitude mode the altitude above the sea floor
 becomes a depth (``seafloor depth - altitude``): ArduSub holds depths.
 """
@@ -55,6 +59,33 @@ def mission_plan(route: Route) -> dict[str, Any]:
     seq = 1
     commanded = math.nan
     for k, (lat, lon, depth) in enumerate(geo):
+        altitude = -float(depth)
+        items.append(
+            {
+                "type": "SimpleItem",
+                "command": MAV_CMD_NAV_WAYPOINT,
+                "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                "params": [
+                    0,
+                    min(ACCEPTANCE_RADIUS_M, route.capture_radius_m),
+                    0,
+                    None,
+                    _round(lat, 9),
+                    _round(lon, 9),
+                    _round(altitude, 3),
+                ],
+                "autoContinue": True,
+                "doJumpId": seq,
+                "Altitude": _round(altitude, 3),
+                "AltitudeMode": ALTITUDE_MODE_RELATIVE,
+                "AMSLAltAboveTerrain": None,
+            }
+        )
+        seq += 1
+        # the speed of the leg from this waypoint to the next goes *after* it: a DO
+        # command belongs to the NAV item before it (ArduPilot and PX4 run it once that
+        # waypoint is reached; QGC's SpeedSection folds it into the item before it), so
+        # written before waypoint k it set the speed of the leg into k, one leg late
         speed = float(route.speed_mps[k + 1]) if k + 1 < len(geo) else math.nan
         if (
             math.isfinite(speed)
@@ -75,29 +106,6 @@ def mission_plan(route: Route) -> dict[str, Any]:
             )
             seq += 1
             commanded = speed
-        altitude = -float(depth)
-        items.append(
-            {
-                "type": "SimpleItem",
-                "command": MAV_CMD_NAV_WAYPOINT,
-                "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                "params": [
-                    0,
-                    ACCEPTANCE_RADIUS_M,
-                    0,
-                    None,
-                    _round(lat, 9),
-                    _round(lon, 9),
-                    _round(altitude, 3),
-                ],
-                "autoContinue": True,
-                "doJumpId": seq,
-                "Altitude": _round(altitude, 3),
-                "AltitudeMode": ALTITUDE_MODE_RELATIVE,
-                "AMSLAltAboveTerrain": None,
-            }
-        )
-        seq += 1
     mean = route.mean_speed_mps
     return {
         "fileType": "Plan",
