@@ -19,11 +19,11 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, quaternion_to_rotation, rotation_to_euler_zyx
 from models.trajectory import Trajectory
-from models.trims import placed
 from planning.maneuvers.library import LibraryOptions, ManeuverLibrary, maneuver_library
 from planning.maneuvers.maneuver import solve_adjustment
 from planning.maneuvers.poses import PlanarPose, place_trajectory
@@ -115,19 +115,29 @@ def planar(pose: ArrayLike) -> PlanarPose:
 
 def _trim_samples(piece: Piece, t0: float) -> Trajectory:
     """A trim held ``piece.duration_s``, sampled every :data:`TRIM_SAMPLE_S` (and at its
-    end), from the origin heading north: its exact helix."""
+    end), from the origin heading north: its exact helix (:meth:`TrimSolution.pose_at`,
+    here for all samples at once)."""
     n = max(1, int(np.ceil(piece.duration_s / TRIM_SAMPLE_S - 1e-9)))
     t = np.linspace(0.0, piece.duration_s, n + 1)
     trim = piece.trim
-    states = np.empty((len(t), 13))
-    for k, tk in enumerate(t):
-        position, heading = trim.pose_at(float(tk))
-        states[k] = placed(trim, position, heading)
+    v = trim.velocity_ned_mps
+    rate = trim.turn_rate_rad_s
+    heading = rate * t
+    if abs(rate) < 1e-15:
+        north, east = v[0] * t, v[1] * t
+    else:
+        north = (v[0] * np.sin(heading) + v[1] * (np.cos(heading) - 1.0)) / rate
+        east = (-v[0] * (np.cos(heading) - 1.0) + v[1] * np.sin(heading)) / rate
+    position = np.column_stack([north, east, v[2] * t]) + trim.state[0:3]
+    attitude = Rotation.from_euler("z", heading[:, None]) * Rotation.from_quat(
+        trim.state[3:7], scalar_first=True
+    )
+    quaternion = np.asarray(attitude.as_quat(canonical=True, scalar_first=True), dtype=float)
     return Trajectory(
         t_s=t + t0,
-        position=states[:, 0:3],
-        quaternion=states[:, 3:7],
-        velocity=states[:, 7:13],
+        position=position,
+        quaternion=quaternion,
+        velocity=np.tile(trim.state[7:13], (len(t), 1)),
         controls=np.tile(trim.controls, (len(t), 1)),
     )
 

@@ -40,7 +40,7 @@ from planning.maneuvers.poses import IDENTITY, PlanarPose, wrap_angle
 Array = NDArray[np.float64]
 
 TURN_SIDES = ("port", "starboard", "gentle port", "gentle starboard")
-SCAN_POINTS = 721  # per scanned turn of one loop: 0.5 deg steps
+SCAN_POINTS = 361  # per scanned turn of one loop: 1 deg steps (roots refined by Brent)
 CROSS_TRACK_TOLERANCE_M = 1e-7  # a straight-ahead goal's lateral offset, for the ``S`` word
 EXTRA_LOOPS = 1  # whole loops a turn may add to its least turn (the longer way)
 
