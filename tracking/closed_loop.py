@@ -251,13 +251,51 @@ def _fly(
             ClosedLoopRun(t, x_start[STATE_SIZE * i : STATE_SIZE * (i + 1)][None, :], True, "ok")
             for i in range(n_flights)
         ]
-    # intervals: between consecutive sample or gain times; on each, the containing
-    # sample interval's end points and the gain that holds
+    m = flights[0].model.actuators.size
+    times, U, bounds = flight_grid(controller, m)
+    currents = [np.asarray(f.current_ned, dtype=float).reshape(3) for f in flights]
+    p = np.concatenate([bounds, *currents])
+    models = tuple(f.model for f in flights)
+    run = _run_function(models, tuple(float(v) for v in times), rtol, atol)
+    try:
+        out = np.asarray(run(x0=x_start, p=p, u=U)["xf"]).T
+    except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)
+        flag = re.search(r'CVode returned "([^"]+)"', str(error))
+        why = flag.group(1) if flag else str(error).splitlines()[-1]
+        failed = ClosedLoopRun(t, np.full((len(t), STATE_SIZE), np.nan), False, f"CVODES: {why}")
+        return [failed] * n_flights
+    # the states at the sample times
+    x_all = np.vstack([x_start[None, :], out])[np.searchsorted(times, t)]
+    return [
+        sampled_run(t, x_all[:, STATE_SIZE * i : STATE_SIZE * (i + 1)].copy())
+        for i in range(n_flights)
+    ]
+
+
+def sampled_run(t: Array, states: Array) -> ClosedLoopRun:
+    """The run of the states ``(N, 13)`` flown to the sample times ``t``: quaternions
+    normalised (in place), or failed if a state is not finite."""
+    norms = np.linalg.norm(states[:, 3:7], axis=1, keepdims=True)
+    if not (np.all(np.isfinite(states)) and np.all(norms > 0.0)):
+        return ClosedLoopRun(t, states, False, "the closed-loop state became non-finite")
+    states[:, 3:7] /= norms
+    return ClosedLoopRun(t, states, True, "ok")
+
+
+def flight_grid(controller: TrackingController, m: int) -> tuple[Array, Array, Array]:
+    """The hold intervals of ``controller``'s law (``m`` inputs) and their data: the
+    grid ``times`` (s; the reference's sample times and the gain times within it), the
+    per-interval inputs ``U`` (one column per interval ``k``: ``(t_k, h_k, x_k[13],
+    x_k1[13], u_k[m], u_k1[m], vec(K_k)[12 m])``, the containing sample interval's
+    start and length, its end points and the gain that holds) and the bounds (``inf``
+    replaced by the largest float, which the clip leaves alone).  On each interval the
+    law is one smooth function of ``(t, x)``."""
+    ref = controller.reference
+    t = np.asarray(ref.t_s, dtype=float)
     times = np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
     starts = times[:-1]
     k = np.clip(np.searchsorted(t, starts, side="right") - 1, 0, len(t) - 2)
     g = controller.gain_index(starts)
-    m = flights[0].model.actuators.size
     n = len(starts)
     states, controls = ref.states, ref.controls
     K = np.asarray(controller.gains[g], dtype=float)  # (n, m, 12), column-major vec below
@@ -275,26 +313,4 @@ def _fly(
             K.transpose(0, 2, 1).reshape(n, ERROR_SIZE * m).T,
         ]
     )
-    currents = [np.asarray(f.current_ned, dtype=float).reshape(3) for f in flights]
-    p = np.concatenate([bounds, *currents])
-    models = tuple(f.model for f in flights)
-    run = _run_function(models, tuple(float(v) for v in times), rtol, atol)
-    try:
-        out = np.asarray(run(x0=x_start, p=p, u=U)["xf"]).T
-    except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)
-        flag = re.search(r'CVode returned "([^"]+)"', str(error))
-        why = flag.group(1) if flag else str(error).splitlines()[-1]
-        failed = ClosedLoopRun(t, np.full((len(t), STATE_SIZE), np.nan), False, f"CVODES: {why}")
-        return [failed] * n_flights
-    # the states at the sample times
-    x_all = np.vstack([x_start[None, :], out])[np.searchsorted(times, t)]
-    result = []
-    for i in range(n_flights):
-        xi = x_all[:, STATE_SIZE * i : STATE_SIZE * (i + 1)].copy()
-        norms = np.linalg.norm(xi[:, 3:7], axis=1, keepdims=True)
-        if not (np.all(np.isfinite(xi)) and np.all(norms > 0.0)):
-            result.append(ClosedLoopRun(t, xi, False, "the closed-loop state became non-finite"))
-            continue
-        xi[:, 3:7] /= norms
-        result.append(ClosedLoopRun(t, xi, True, "ok"))
-    return result
+    return times, U, np.asarray(bounds, dtype=float)

@@ -114,13 +114,14 @@ def _compile(source: str, digest: str, cc: str) -> None:
             _settled.notify_all()
 
 
-def compiled_dae(key: object, dae: dict[str, ca.SX], *, wait: bool = False) -> ca.Function | None:
-    """``dae`` (whose numbers ``key`` names) as a casadi DAE function (``t, x, z, p, u
-    -> ode, alg, quad, zero``) that calls the compiled library, or ``None`` until it is
-    compiled (in a thread, from the ``COMPILE_AFTER``-th call with ``key``, which
-    first looks for the library on disk; ``wait``: now), when compiling failed, or
-    without a compiler.  A new function each call, so that no two integrators share
-    one."""
+def compiled_library(
+    key: object, dae: dict[str, ca.SX], *, wait: bool = False
+) -> tuple[Path, str] | None:
+    """The shared library of ``dae`` (whose numbers ``key`` names) and its hash, or
+    ``None`` until it is compiled (in a thread, from the ``COMPILE_AFTER``-th call with
+    ``key``, which first looks for the library on disk; ``wait``: now), when compiling
+    failed, or without a compiler.  It exports casadi's C interface of the function
+    ``closed_loop_rhs`` (inputs ``t, x, p, u``, output ``ode``) and of its Jacobian."""
     cc = compiler()
     if cc is None:
         return None
@@ -166,14 +167,31 @@ def compiled_dae(key: object, dae: dict[str, ca.SX], *, wait: bool = False) -> c
             library = _built.get(digest)
         if library is None:
             return None
+    return library, digest
+
+
+def forget_library(digest: str) -> None:
+    """A library that does not load here (another machine's, a damaged file): not used
+    again by this process."""
+    with _lock:
+        _failed.add(digest)
+        _built.pop(digest, None)
+
+
+def compiled_dae(key: object, dae: dict[str, ca.SX], *, wait: bool = False) -> ca.Function | None:
+    """``dae`` as a casadi DAE function (``t, x, z, p, u -> ode, alg, quad, zero``) that
+    calls the compiled library of :func:`compiled_library` (or ``None`` as it says).  A
+    new function each call, so that no two integrators share one."""
+    found = compiled_library(key, dae, wait=wait)
+    if found is None:
+        return None
+    library, digest = found
     with CASADI_BUILD_LOCK:
         try:
             external = ca.external("closed_loop_rhs", str(library))
         except RuntimeError as error:  # not loadable here (another machine's library)
             log.warning("compiled right-hand side %s not loaded (%s)", library, error)
-            with _lock:
-                _failed.add(digest)
-                _built.pop(digest, None)
+            forget_library(digest)
             return None
         sym = {n: ca.MX.sym(n, dae[n].shape[0]) for n in _NAMES}
         ode = external(*(sym[n] for n in _NAMES))

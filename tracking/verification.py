@@ -1,7 +1,10 @@
 """Closed-loop verification of a reference with its feedback, nominally and under
 disturbances.
 
-Cases (CVODES runs of :func:`tracking.closed_loop.simulate_flights`, flown together):
+Cases (flown in one call of the compiled integrator,
+:func:`tracking.flight_integrator.fly_compiled`, where the plants' right-hand sides are
+compiled, else together in one CVODES run of
+:func:`tracking.closed_loop.simulate_flights`):
 
 * ``nominal``: the plant the reference was designed on, from the reference's start.
 * ``model_error``: drag ``+20 %`` and added mass ``-10 %`` (``VerificationOptions``
@@ -77,6 +80,13 @@ class VerificationOptions:
     # the steps, but a fully actuated plan in the ideal fluid (no drag to damp the
     # integration error) then ended 1.8e-4 m from an independent DOP853 flight
     rtol: float = 1e-8
+    # the compiled integrator (tracking.flight_integrator: Dormand-Prince 5(4) in numba
+    # over the compiled C right-hand side), where the plants' library is built; CVODES at
+    # ``rtol`` otherwise.  Its own tolerance: against an independent DOP853 flight (rtol
+    # 1e-10) the test plans' cases, reduced and physical, end within 1e-6 m
+    # (tests/tracking/test_flight_integrator.py)
+    compiled: bool = True
+    compiled_rtol: float = 3e-10
 
 
 @dataclass(frozen=True)
@@ -111,13 +121,16 @@ class CaseResult:
 @dataclass(frozen=True)
 class TrackingVerification:
     """All cases (``nominal`` first), whether the nominal one met ``tolerance``, and why
-    not; ``timings_s`` has ``design`` (set by the caller) and ``simulation``."""
+    not; ``timings_s`` has ``design`` (set by the caller) and ``simulation``;
+    ``integrator``: which flew them."""
 
     cases: tuple[CaseResult, ...]
     tolerance: TrackingTolerance
     flown: bool
     reason: str
     timings_s: dict[str, float]
+    # which flew the cases: "compiled" (tracking.flight_integrator) or "cvodes"
+    integrator: str = "cvodes"
 
     @property
     def nominal(self) -> CaseResult:
@@ -276,9 +289,19 @@ def verify_tracking(
         if unexpected_current_ned is not None and np.any(np.asarray(unexpected_current_ned)):
             c = current + np.asarray(unexpected_current_ned, dtype=float)
             flights.append(("current", Flight(nominal_model, x0, c)))
-    results = simulate_flights(
-        controller, [flight for _, flight in flights], rtol=opts.rtol, atol=opts.rtol
-    )
+    results = None
+    if opts.compiled:
+        # imported here: numba's load is paid by processes that fly, not by importers
+        from tracking.flight_integrator import fly_compiled
+
+        results = fly_compiled(
+            controller, [flight for _, flight in flights], rtol=opts.compiled_rtol
+        )
+    integrator = "cvodes" if results is None else "compiled"
+    if results is None:
+        results = simulate_flights(
+            controller, [flight for _, flight in flights], rtol=opts.rtol, atol=opts.rtol
+        )
     runs = [(name, run) for (name, _), run in zip(flights, results, strict=True)]
     rates = None if max_rates is None else np.asarray(max_rates, dtype=float)
     cases = tuple(
@@ -316,7 +339,7 @@ def verify_tracking(
         fragility = _fragility(cases[1:])
         if fragility:
             reason += f"; {fragility}"
-    return TrackingVerification(cases, tol, flown, reason, {"simulation": elapsed})
+    return TrackingVerification(cases, tol, flown, reason, {"simulation": elapsed}, integrator)
 
 
 # a disturbed case that ends farther than this from the goal (m), or whose flight fails,

@@ -1,0 +1,409 @@
+"""Closed-loop flights in compiled code: an embedded Runge-Kutta pair (Dormand and
+Prince's 5(4), FSAL, error per step) in numba, stepping the closed loop hold interval
+by hold interval, its right-hand side the C that casadi generates for
+:func:`tracking.closed_loop._closed_loop_dae` (:mod:`tracking.compiled_rhs`), called
+through a function pointer without leaving machine code.
+
+Why this and not CVODES.  The law ``u = clip(u_r - K e, -max_controls,
+max_controls)`` has a kink or a jump at every sample and gain time (the interpolation's
+slope, the gain), and is one smooth function of ``(t, x)`` in between (the clip apart,
+which the error control meets like any other loss of smoothness).  CVODES, a multistep
+method, carries its history across those times and pays for it in failed error tests
+and cut orders (489 of the straight plan's 1820 steps); a one-step method has no
+history to lose: each interval starts afresh from its first stage, with the step size
+the last interval ended on.  The intervals are short against the vehicle's time
+constants (0.075 s samples against seconds), so most take one or two steps of seven
+right-hand sides (six with the first stage shared).
+
+Each case (plant, start, current) is flown alone with its own steps and error control,
+all cases of a plan in one call; a case that blows up fails alone.  The error norm is
+the root mean square over the 13 states of the local error over ``atol + rtol |x|``,
+as CVODES's; the state's quaternion is integrated as it is and normalised at the
+samples (:func:`tracking.closed_loop.sampled_run`), as CVODES's flight does.
+
+Where there is no C compiler (or the plants' library is not built yet: it is compiled
+in the background from a set's third flight), :func:`fly_compiled` answers ``None`` and
+the verification flies CVODES as before (:func:`tracking.closed_loop.simulate_flights`).
+
+The function pointer is called through a numba intrinsic (a cast of the address to
+casadi's ``int f(const double**, double**, long long*, double*, int)``), so that the
+compiled integrator is one machine-code function for every library (numba caches it on
+disk, ``cache=True``) rather than one compiled per library with the address inside.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import cast
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+from numpy.typing import NDArray
+
+from models.dynamics import CASADI_BUILD_LOCK, STATE_SIZE, DynamicsModel, _content_key
+from tracking.closed_loop import (
+    ClosedLoopRun,
+    Flight,
+    _closed_loop_dae,
+    flight_grid,
+    sampled_run,
+)
+from tracking.compiled_rhs import compiled_library, forget_library
+from tracking.lqr import TrackingController
+
+Array = NDArray[np.float64]
+
+# steps (accepted or rejected) allowed per hold interval: a tracked flight takes one to
+# a few; thousands mean the closed loop is blowing up (CVODES's MAX_STEPS likewise)
+MAX_STEPS = 2_000
+# the rtol of the verification's compiled flights (atol the same): against an
+# independent DOP853 flight at rtol 1e-10, the test plans end within 1e-6 m (measured in
+# tests/tracking/test_flight_integrator.py)
+RTOL = 3e-10
+
+OK, TOO_MUCH_WORK, NOT_FINITE, STEP_UNDERFLOW, RHS_FAILED = 0, 1, 2, 3, 4
+_MESSAGES = {
+    TOO_MUCH_WORK: f"compiled flight: more than {MAX_STEPS} steps in a hold interval "
+    "(the closed loop is blowing up)",
+    NOT_FINITE: "the closed-loop state became non-finite",
+    STEP_UNDERFLOW: "compiled flight: the step size fell below the time's resolution",
+    RHS_FAILED: "compiled flight: the right-hand side failed",
+}
+
+
+@intrinsic
+def _call_casadi(typingctx, fn, arg, res, iw, w):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``fn(arg, res, iw, w, 0)`` for a casadi-generated C function at address ``fn``
+    (the other arguments: addresses of its argument and result pointer arrays and of
+    its integer and real work)."""
+    if not all(isinstance(a, types.Integer) for a in (fn, arg, res, iw, w)):
+        return None
+    signature = types.int32(fn, arg, res, iw, w)
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        pointer = ir.IntType(8).as_pointer()
+        function = ir.FunctionType(ir.IntType(32), [pointer] * 4 + [ir.IntType(32)])
+        callee = builder.inttoptr(args[0], function.as_pointer())
+        cast = [builder.inttoptr(a, pointer) for a in args[1:]]
+        return builder.call(callee, [*cast, ir.Constant(ir.IntType(32), 0)])
+
+    return signature, codegen
+
+
+# what the compiled code calls it as (an intrinsic's Python signature has the typing
+# context first, which mypy would otherwise read as an argument)
+_call = cast(Callable[[int, int, int, int, int], int], _call_casadi)
+
+# Dormand and Prince's 5(4) pair (Hairer, Norsett and Wanner, Solving ODEs I, table 5.2)
+_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
+_A = np.zeros((7, 6))
+_A[1, :1] = [1 / 5]
+_A[2, :2] = [3 / 40, 9 / 40]
+_A[3, :3] = [44 / 45, -56 / 15, 32 / 9]
+_A[4, :4] = [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729]
+_A[5, :5] = [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]
+_A[6, :6] = [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
+# the fifth-order weights less the fourth-order ones: the local error estimate
+_E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+
+
+@numba.njit(cache=True, nogil=True)
+def _rhs(
+    fn: int,
+    argv: NDArray[np.intp],
+    resv: NDArray[np.intp],
+    iw: NDArray[np.int64],
+    w: Array,
+    t_in: Array,
+    x_in: Array,
+    out: Array,
+    t: float,
+    x: Array,
+    k: Array,
+) -> bool:  # pragma: no cover - compiled
+    t_in[0] = t
+    x_in[:] = x
+    flag = _call(fn, argv.ctypes.data, resv.ctypes.data, iw.ctypes.data, w.ctypes.data)
+    k[:] = out
+    return flag == 0
+
+
+@numba.njit(cache=True, nogil=True)
+def fly_intervals(
+    functions: NDArray[np.intp],
+    sizes: NDArray[np.int64],
+    times: Array,
+    data: Array,
+    params: Array,
+    x0: Array,
+    rtol: float,
+    atol: float,
+    c: Array,
+    a: Array,
+    e: Array,
+    max_steps: int,
+) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover - compiled
+    """Fly each of ``F`` cases over the hold intervals ``[times[j], times[j+1]]`` (s).
+
+    ``functions (F,)``: the address of each case's casadi function ``(t, x[13], p, u)
+    -> xdot[13]``; ``sizes (F, 4)``: its work sizes (``sz_arg, sz_res, sz_iw, sz_w``);
+    ``data (n, nu)``: interval ``j``'s input ``u`` (C order, one row an interval);
+    ``params (F, np)``: each case's ``p``; ``x0 (F, 13)``: the start states; ``c, a,
+    e``: the pair's nodes, stage matrix (its last row the fifth-order weights) and error
+    weights.  Returns the states ``(F, n + 1, 13)`` at the grid times (``nan`` after a
+    failure), each case's status (``OK`` or the failure) and its accepted and rejected
+    steps ``(F, 2)``."""
+    F = x0.shape[0]
+    n = times.shape[0] - 1
+    S = x0.shape[1]
+    out_states = np.full((F, n + 1, S), np.nan)
+    status = np.zeros(F, dtype=np.int64)
+    counts = np.zeros((F, 2), dtype=np.int64)
+    K = np.empty((7, S))
+    y = np.empty(S)
+    y_stage = np.empty(S)
+    y_new = np.empty(S)
+    t_in = np.empty(1)
+    x_in = np.empty(S)
+    res = np.empty(S)
+    u_in = np.empty(data.shape[1])
+    for f in range(F):
+        fn = functions[f]
+        argv = np.zeros(max(sizes[f, 0], 4), dtype=np.intp)
+        resv = np.zeros(max(sizes[f, 1], 1), dtype=np.intp)
+        iw = np.zeros(max(sizes[f, 2], 1), dtype=np.int64)
+        w = np.zeros(max(sizes[f, 3], 1))
+        p_in = params[f].copy()
+        argv[0] = t_in.ctypes.data
+        argv[1] = x_in.ctypes.data
+        argv[2] = p_in.ctypes.data
+        argv[3] = u_in.ctypes.data
+        resv[0] = res.ctypes.data
+        y[:] = x0[f]
+        out_states[f, 0] = y
+        h_next = times[n] - times[0]  # the first interval cuts it; its error test too
+        failed = OK
+        for j in range(n):
+            t = times[j]
+            t_end = times[j + 1]
+            u_in[:] = data[j]
+            # the law changes at the interval's start: its first stage afresh
+            if not _rhs(fn, argv, resv, iw, w, t_in, x_in, res, t, y, K[0]):
+                failed = RHS_FAILED
+                break
+            tries = 0
+            while t < t_end:
+                tries += 1
+                if tries > max_steps:
+                    failed = TOO_MUCH_WORK
+                    break
+                last = h_next >= t_end - t
+                h = t_end - t if last else h_next
+                if h <= 1e-15 * max(1.0, abs(t)) and not last:
+                    failed = STEP_UNDERFLOW
+                    break
+                ok = True
+                for s in range(1, 7):
+                    for i in range(S):
+                        acc = 0.0
+                        for r in range(s):
+                            acc += a[s, r] * K[r, i]
+                        y_stage[i] = y[i] + h * acc
+                    if s == 6:
+                        y_new[:] = y_stage
+                    if not _rhs(
+                        fn, argv, resv, iw, w, t_in, x_in, res, t + c[s] * h, y_stage, K[s]
+                    ):
+                        ok = False
+                        break
+                err = 0.0
+                if ok:
+                    for i in range(S):
+                        local = 0.0
+                        for r in range(7):
+                            local += e[r] * K[r, i]
+                        scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+                        err += (h * local / scale) ** 2
+                    err = np.sqrt(err / S)
+                if not (ok and np.isfinite(err)):
+                    # a stage left the domain (or the numbers): a much shorter step
+                    counts[f, 1] += 1
+                    h_next = 0.2 * h
+                    continue
+                if err <= 1.0:
+                    counts[f, 0] += 1
+                    t = t_end if last else t + h
+                    y[:] = y_new
+                    K[0] = K[6]  # first same as last
+                    factor = 0.9 * err**-0.2 if err > 0.0 else 10.0
+                    grown = h * min(10.0, max(0.2, factor))
+                    # a last step cut short to the interval's end says little of the
+                    # step the next interval can take: keep the proposal it cut
+                    h_next = grown
+                else:
+                    counts[f, 1] += 1
+                    h_next = h * max(0.2, 0.9 * err**-0.2)
+            if failed != OK:
+                break
+            for i in range(S):
+                if not np.isfinite(y[i]):
+                    failed = NOT_FINITE
+            if failed != OK:
+                break
+            out_states[f, j + 1] = y
+        if failed != OK:
+            status[f] = failed
+            out_states[f, :, :] = np.nan
+    return out_states, status, counts
+
+
+class _Library:
+    """A compiled right-hand side loaded by ctypes: its function's address and work
+    sizes.  The handle stays loaded as long as the process (libraries are few)."""
+
+    def __init__(self, path: Path) -> None:
+        self.handle = ctypes.CDLL(str(path))
+        function = self.handle.closed_loop_rhs
+        self.address = int(ctypes.cast(function, ctypes.c_void_p).value or 0)
+        work = self.handle.closed_loop_rhs_work
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work.restype = ctypes.c_int
+        if work(*(ctypes.byref(v) for v in sizes)) != 0 or not self.address:
+            raise OSError(f"{path}: no closed_loop_rhs in it")
+        self.sizes = [int(v.value) for v in sizes]
+        # the generated code's real type is casadi_real (double), its integer type
+        # casadi_int, long long by default: the source says so, checked once here
+        self.path = path
+
+
+_libraries: dict[str, _Library] = {}
+_libraries_lock = threading.Lock()
+
+
+def _library(model: DynamicsModel, *, wait: bool) -> _Library | None:
+    """The compiled single-plant right-hand side of ``model`` (the graph CVODES flies
+    a single flight on), or ``None`` (not compiled yet, no compiler, not loadable)."""
+    key = (_content_key(model.vehicle, model.actuators),)
+    with CASADI_BUILD_LOCK:
+        graph = _closed_loop_dae((model,))
+    found = compiled_library(key, graph, wait=wait)
+    if found is None:
+        return None
+    path, digest = found
+    with _libraries_lock:
+        library = _libraries.get(digest)
+        if library is None:
+            try:
+                library = _libraries[digest] = _Library(path)
+            except (OSError, AttributeError):
+                forget_library(digest)
+                return None
+    return library
+
+
+def compile_flights(models: Sequence[DynamicsModel]) -> bool:
+    """Compile (or load) each plant's right-hand side now: whether all are ready."""
+    return all(_library(model, wait=True) is not None for model in models)
+
+
+def fly_compiled(
+    controller: TrackingController,
+    flights: Sequence[Flight],
+    *,
+    rtol: float = RTOL,
+    atol: float | None = None,
+    wait: bool = False,
+) -> list[ClosedLoopRun] | None:
+    """Fly ``controller`` on each of ``flights`` with the compiled integrator: the
+    states at the reference's sample times, as :func:`tracking.closed_loop.
+    simulate_flights` gives them, or ``None`` where a plant's right-hand side is not
+    compiled (``wait``: compile it now rather than in the background)."""
+    flights = tuple(flights)
+    if not flights:
+        return []
+    ref = controller.reference
+    t = np.asarray(ref.t_s, dtype=float)
+    if len(t) < 2:
+        return [
+            sampled_run(t, np.asarray(f.x0, dtype=float).reshape(1, STATE_SIZE).copy())
+            for f in flights
+        ]
+    # one library per distinct plant (each counts once toward its compilation)
+    by_plant: dict[object, _Library] = {}
+    for flight in flights:
+        key = _content_key(flight.model.vehicle, flight.model.actuators)
+        if key not in by_plant:
+            library = _library(flight.model, wait=wait)
+            if library is None:
+                return None
+            by_plant[key] = library
+    libraries = [by_plant[_content_key(f.model.vehicle, f.model.actuators)] for f in flights]
+    m = flights[0].model.actuators.size
+    times, U, bounds = flight_grid(controller, m)
+    functions = np.array([lib.address for lib in libraries], dtype=np.intp)
+    sizes = np.array([lib.sizes for lib in libraries], dtype=np.int64)
+    params = np.array(
+        [
+            np.concatenate([bounds, np.asarray(f.current_ned, dtype=float).reshape(3)])
+            for f in flights
+        ]
+    )
+    x0 = np.array([np.asarray(f.x0, dtype=float).reshape(STATE_SIZE) for f in flights])
+    states, status, _ = fly_intervals(
+        functions,
+        sizes,
+        times,
+        np.ascontiguousarray(U.T),
+        params,
+        x0,
+        float(rtol),
+        float(rtol if atol is None else atol),
+        _C,
+        _A,
+        _E,
+        MAX_STEPS,
+    )
+    at_samples = np.searchsorted(times, t)
+    runs = []
+    for i in range(len(flights)):
+        if status[i] != OK:
+            nan = np.full((len(t), STATE_SIZE), np.nan)
+            runs.append(ClosedLoopRun(t, nan, False, _MESSAGES[int(status[i])]))
+        else:
+            runs.append(sampled_run(t, states[i, at_samples].copy()))
+    return runs
+
+
+def flight_steps(
+    controller: TrackingController, flights: Sequence[Flight], rtol: float = RTOL
+) -> NDArray[np.int64]:
+    """Accepted and rejected steps ``(F, 2)`` of each compiled flight (for the
+    benchmarks); the libraries must be built (:func:`compile_flights`)."""
+    libraries = [_library(f.model, wait=True) for f in flights]
+    if any(lib is None for lib in libraries):
+        raise RuntimeError("no compiled right-hand side")
+    m = flights[0].model.actuators.size
+    times, U, bounds = flight_grid(controller, m)
+    params = np.array([np.concatenate([bounds, np.asarray(f.current_ned, float)]) for f in flights])
+    x0 = np.array([np.asarray(f.x0, dtype=float) for f in flights])
+    _, _, counts = fly_intervals(
+        np.array([lib.address for lib in libraries if lib], dtype=np.intp),
+        np.array([lib.sizes for lib in libraries if lib], dtype=np.int64),
+        times,
+        np.ascontiguousarray(U.T),
+        params,
+        x0,
+        rtol,
+        rtol,
+        _C,
+        _A,
+        _E,
+        MAX_STEPS,
+    )
+    return np.asarray(counts)
