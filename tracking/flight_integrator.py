@@ -37,7 +37,7 @@ import ctypes
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import numba
 import numpy as np
@@ -65,7 +65,8 @@ MAX_STEPS = 2_000
 # the rtol of the verification's compiled flights (atol the same): against an
 # independent DOP853 flight at rtol 1e-10, the test plans end within 1e-6 m (measured in
 # tests/tracking/test_flight_integrator.py)
-RTOL = 3e-10
+RTOL = 1e-9
+METHOD = "dop853"
 
 OK, TOO_MUCH_WORK, NOT_FINITE, STEP_UNDERFLOW, RHS_FAILED = 0, 1, 2, 3, 4
 _MESSAGES = {
@@ -78,7 +79,9 @@ _MESSAGES = {
 
 
 @intrinsic
-def _call_casadi(typingctx, fn, arg, res, iw, w):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _call_casadi(
+    typingctx: Any, fn: Any, arg: Any, res: Any, iw: Any, w: Any
+) -> Any:  # pragma: no cover - compiled
     """``fn(arg, res, iw, w, 0)`` for a casadi-generated C function at address ``fn``
     (the other arguments: addresses of its argument and result pointer arrays and of
     its integer and real work)."""
@@ -86,7 +89,7 @@ def _call_casadi(typingctx, fn, arg, res, iw, w):  # type: ignore[no-untyped-def
         return None
     signature = types.int32(fn, arg, res, iw, w)
 
-    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
         pointer = ir.IntType(8).as_pointer()
         function = ir.FunctionType(ir.IntType(32), [pointer] * 4 + [ir.IntType(32)])
         callee = builder.inttoptr(args[0], function.as_pointer())
@@ -100,17 +103,50 @@ def _call_casadi(typingctx, fn, arg, res, iw, w):  # type: ignore[no-untyped-def
 # context first, which mypy would otherwise read as an argument)
 _call = cast(Callable[[int, int, int, int, int], int], _call_casadi)
 
-# Dormand and Prince's 5(4) pair (Hairer, Norsett and Wanner, Solving ODEs I, table 5.2)
-_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
-_A = np.zeros((7, 6))
-_A[1, :1] = [1 / 5]
-_A[2, :2] = [3 / 40, 9 / 40]
-_A[3, :3] = [44 / 45, -56 / 15, 32 / 9]
-_A[4, :4] = [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729]
-_A[5, :5] = [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]
-_A[6, :6] = [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
-# the fifth-order weights less the fourth-order ones: the local error estimate
-_E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+
+class _Pair:
+    """An explicit embedded Runge-Kutta pair in first-same-as-last form: ``c (s,)`` and
+    ``a (s, s - 1)``, whose last row is the weights of the solution (so the last stage
+    is the right-hand side at the step's end, the next step's first); the error
+    weights ``e (s,)`` (and ``e3``, the second estimate of Dormand and Prince's 8(5,3),
+    zero for a plain pair); the step control's exponent (one over the estimate's order
+    plus one)."""
+
+    def __init__(self, c: Array, a: Array, e: Array, e3: Array | None, exponent: float) -> None:
+        self.c, self.a, self.e = c, a, e
+        self.e3 = np.zeros_like(e) if e3 is None else e3
+        self.combined = e3 is not None
+        self.exponent = exponent
+
+
+def _dopri5() -> _Pair:
+    """Dormand and Prince's 5(4) (Hairer, Norsett and Wanner, Solving ODEs I, II.5)."""
+    c = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
+    a = np.zeros((7, 6))
+    a[1, :1] = [1 / 5]
+    a[2, :2] = [3 / 40, 9 / 40]
+    a[3, :3] = [44 / 45, -56 / 15, 32 / 9]
+    a[4, :4] = [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729]
+    a[5, :5] = [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]
+    a[6, :6] = [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
+    # the fifth-order weights less the fourth-order ones
+    e = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+    return _Pair(c, a, e, None, 1 / 5)
+
+
+def _dop853() -> _Pair:
+    """Dormand and Prince's 8(5,3), the coefficients as scipy's DOP853 holds them."""
+    from scipy.integrate._ivp import dop853_coefficients as d
+
+    stages = d.N_STAGES  # 12, and the solution's end as the 13th
+    c = np.append(d.C[:stages], 1.0)
+    a = np.zeros((stages + 1, stages))
+    a[:stages, :stages] = d.A[:stages, :stages]
+    a[stages] = d.B
+    return _Pair(c, a, np.asarray(d.E5), np.asarray(d.E3), 1 / 8)
+
+
+PAIRS = {"dopri5": _dopri5(), "dop853": _dop853()}
 
 
 @numba.njit(cache=True, nogil=True)
@@ -147,6 +183,10 @@ def fly_intervals(
     c: Array,
     a: Array,
     e: Array,
+    e3: Array,
+    combined: bool,
+    exponent: float,
+    gain_start: int,
     max_steps: int,
 ) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover - compiled
     """Fly each of ``F`` cases over the hold intervals ``[times[j], times[j+1]]`` (s).
@@ -155,17 +195,18 @@ def fly_intervals(
     -> xdot[13]``; ``sizes (F, 4)``: its work sizes (``sz_arg, sz_res, sz_iw, sz_w``);
     ``data (n, nu)``: interval ``j``'s input ``u`` (C order, one row an interval);
     ``params (F, np)``: each case's ``p``; ``x0 (F, 13)``: the start states; ``c, a,
-    e``: the pair's nodes, stage matrix (its last row the fifth-order weights) and error
-    weights.  Returns the states ``(F, n + 1, 13)`` at the grid times (``nan`` after a
-    failure), each case's status (``OK`` or the failure) and its accepted and rejected
-    steps ``(F, 2)``."""
+    e, e3, combined, exponent``: the pair (:class:`_Pair`); ``gain_start``: where the
+    gain begins in a row of ``data``.  Returns the states ``(F, n + 1, 13)`` at the grid
+    times (``nan`` after a failure), each case's status (``OK`` or the failure) and its
+    accepted and rejected steps in each interval ``(F, n, 2)``."""
     F = x0.shape[0]
     n = times.shape[0] - 1
     S = x0.shape[1]
     out_states = np.full((F, n + 1, S), np.nan)
     status = np.zeros(F, dtype=np.int64)
-    counts = np.zeros((F, 2), dtype=np.int64)
-    K = np.empty((7, S))
+    counts = np.zeros((F, n, 2), dtype=np.int64)
+    stages = a.shape[0]
+    K = np.empty((stages, S))
     y = np.empty(S)
     y_stage = np.empty(S)
     y_new = np.empty(S)
@@ -188,15 +229,32 @@ def fly_intervals(
         y[:] = x0[f]
         out_states[f, 0] = y
         h_next = times[n] - times[0]  # the first interval cuts it; its error test too
+        h_first = h_next
         failed = OK
         for j in range(n):
             t = times[j]
             t_end = times[j + 1]
+            # the first stage afresh where the gain changes; where it does not, the
+            # law is continuous to the last bit (the interpolation at tau = 1 of one
+            # sample interval is the next one's at tau = 0: (1 - 1) x_k + 1 x_k1 =
+            # x_k1), and the last stage of the previous interval is this one's first
+            fresh = j == 0
+            if not fresh:
+                for i in range(gain_start, data.shape[1]):
+                    if data[j, i] != data[j - 1, i]:
+                        fresh = True
+                        break
             u_in[:] = data[j]
-            # the law changes at the interval's start: its first stage afresh
-            if not _rhs(fn, argv, resv, iw, w, t_in, x_in, res, t, y, K[0]):
+            if fresh and not _rhs(fn, argv, resv, iw, w, t_in, x_in, res, t, y, K[0]):
                 failed = RHS_FAILED
                 break
+            # just after a change of the law the local error is larger than at the end
+            # of the interval before (measured on the schema's plan: the first step at
+            # the proposal carried over failed its test, err 2 to 4, in every interval),
+            # so a law's first step is the one proposed after the last law's first step
+            if fresh and j > 0:
+                h_next = min(h_next, h_first)
+            first = fresh
             tries = 0
             while t < t_end:
                 tries += 1
@@ -209,13 +267,13 @@ def fly_intervals(
                     failed = STEP_UNDERFLOW
                     break
                 ok = True
-                for s in range(1, 7):
+                for s in range(1, stages):
                     for i in range(S):
                         acc = 0.0
                         for r in range(s):
                             acc += a[s, r] * K[r, i]
                         y_stage[i] = y[i] + h * acc
-                    if s == 6:
+                    if s == stages - 1:
                         y_new[:] = y_stage
                     if not _rhs(
                         fn, argv, resv, iw, w, t_in, x_in, res, t + c[s] * h, y_stage, K[s]
@@ -224,31 +282,44 @@ def fly_intervals(
                         break
                 err = 0.0
                 if ok:
+                    err3 = 0.0
                     for i in range(S):
                         local = 0.0
-                        for r in range(7):
+                        local3 = 0.0
+                        for r in range(stages):
                             local += e[r] * K[r, i]
+                            local3 += e3[r] * K[r, i]
                         scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
-                        err += (h * local / scale) ** 2
-                    err = np.sqrt(err / S)
+                        err += (local / scale) ** 2
+                        err3 += (local3 / scale) ** 2
+                    if not combined:
+                        err = abs(h) * np.sqrt(err / S)
+                    elif err > 0.0 or err3 > 0.0:
+                        # Hairer's estimate for 8(5,3): the fifth-order error, damped
+                        # where the third-order one says the step is far from the
+                        # asymptotic regime (as scipy's DOP853 computes it)
+                        err = abs(h) * err / np.sqrt((err + 0.01 * err3) * S)
                 if not (ok and np.isfinite(err)):
                     # a stage left the domain (or the numbers): a much shorter step
-                    counts[f, 1] += 1
+                    counts[f, j, 1] += 1
                     h_next = 0.2 * h
                     continue
                 if err <= 1.0:
-                    counts[f, 0] += 1
+                    counts[f, j, 0] += 1
                     t = t_end if last else t + h
                     y[:] = y_new
-                    K[0] = K[6]  # first same as last
-                    factor = 0.9 * err**-0.2 if err > 0.0 else 10.0
+                    K[0] = K[stages - 1]  # first same as last
+                    factor = 0.9 * err**-exponent if err > 0.0 else 10.0
                     grown = h * min(10.0, max(0.2, factor))
                     # a last step cut short to the interval's end says little of the
-                    # step the next interval can take: keep the proposal it cut
-                    h_next = grown
+                    # steps that follow: not grown from it
+                    h_next = max(grown, h_next) if h < h_next else grown
+                    if first:
+                        h_first = h_next
+                        first = False
                 else:
-                    counts[f, 1] += 1
-                    h_next = h * max(0.2, 0.9 * err**-0.2)
+                    counts[f, j, 1] += 1
+                    h_next = h * max(0.2, 0.9 * err**-exponent)
             if failed != OK:
                 break
             for i in range(S):
@@ -261,6 +332,12 @@ def fly_intervals(
             status[f] = failed
             out_states[f, :, :] = np.nan
     return out_states, status, counts
+
+
+def _gain_start(m: int) -> int:
+    """Where the gain begins in an interval's data of :func:`flight_grid` (``m``
+    inputs): after ``t_k, h_k``, two states and two feedforwards."""
+    return 2 + 2 * STATE_SIZE + 2 * m
 
 
 class _Library:
@@ -319,11 +396,14 @@ def fly_compiled(
     rtol: float = RTOL,
     atol: float | None = None,
     wait: bool = False,
+    method: str = METHOD,
 ) -> list[ClosedLoopRun] | None:
-    """Fly ``controller`` on each of ``flights`` with the compiled integrator: the
-    states at the reference's sample times, as :func:`tracking.closed_loop.
-    simulate_flights` gives them, or ``None`` where a plant's right-hand side is not
-    compiled (``wait``: compile it now rather than in the background)."""
+    """Fly ``controller`` on each of ``flights`` with the compiled integrator (the pair
+    ``method`` of :data:`PAIRS`): the states at the reference's sample times, as
+    :func:`tracking.closed_loop.simulate_flights` gives them, or ``None`` where a
+    plant's right-hand side is not compiled (``wait``: compile it now rather than in
+    the background)."""
+    pair = PAIRS[method]
     flights = tuple(flights)
     if not flights:
         return []
@@ -364,9 +444,13 @@ def fly_compiled(
         x0,
         float(rtol),
         float(rtol if atol is None else atol),
-        _C,
-        _A,
-        _E,
+        pair.c,
+        pair.a,
+        pair.e,
+        pair.e3,
+        pair.combined,
+        pair.exponent,
+        _gain_start(m),
         MAX_STEPS,
     )
     at_samples = np.searchsorted(times, t)
@@ -381,10 +465,15 @@ def fly_compiled(
 
 
 def flight_steps(
-    controller: TrackingController, flights: Sequence[Flight], rtol: float = RTOL
+    controller: TrackingController,
+    flights: Sequence[Flight],
+    rtol: float = RTOL,
+    method: str = METHOD,
 ) -> NDArray[np.int64]:
-    """Accepted and rejected steps ``(F, 2)`` of each compiled flight (for the
-    benchmarks); the libraries must be built (:func:`compile_flights`)."""
+    """Accepted and rejected steps ``(F, n, 2)`` of each compiled flight in each
+    interval (for the benchmarks); the libraries must be built
+    (:func:`compile_flights`)."""
+    pair = PAIRS[method]
     libraries = [_library(f.model, wait=True) for f in flights]
     if any(lib is None for lib in libraries):
         raise RuntimeError("no compiled right-hand side")
@@ -401,9 +490,13 @@ def flight_steps(
         x0,
         rtol,
         rtol,
-        _C,
-        _A,
-        _E,
+        pair.c,
+        pair.a,
+        pair.e,
+        pair.e3,
+        pair.combined,
+        pair.exponent,
+        _gain_start(m),
         MAX_STEPS,
     )
     return np.asarray(counts)

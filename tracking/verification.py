@@ -86,7 +86,7 @@ class VerificationOptions:
     # 1e-10) the test plans' cases, reduced and physical, end within 1e-6 m
     # (tests/tracking/test_flight_integrator.py)
     compiled: bool = True
-    compiled_rtol: float = 3e-10
+    compiled_rtol: float = 1e-9
 
 
 @dataclass(frozen=True)
