@@ -15,6 +15,9 @@ asserts.
    time (``time.process_time``) per plan, median of ``--plans`` plans, the compiled
    flights against today's CVODES path (the compiled integrator made unavailable).
    Target: under 12 ms of CPU.
+3. The 6250 s transect of the paper's survey designed and flown (all cases): the peak of
+   traced allocations (tracemalloc) of the design and of the flights, compiled and
+   CVODES, and the process's peak RSS.  Target: under 150 MB.
 
 Run: ``.venv/bin/python bench/bench_compiled_flights.py [--repeats 10] [--plans 40]``.
 """
@@ -148,6 +151,64 @@ def part2(plans: int) -> None:
     print(f"   CVODES (today):   {1e3 * v:6.2f} ms CPU; ratio {c / v:.2f}")
 
 
+def part3() -> None:
+    """The 6250 s transect of the paper's survey (its first leg): designed (the sweep in
+    chunks, tracking.lqr.DESIGN_CHUNK) and flown (every case, the compiled flights and
+    then CVODES), the peak of traced allocations of each and the process's peak RSS."""
+    import resource
+    import tracemalloc
+
+    from missions.survey import paper_mission
+    from models.actuators import torpedo_inputs
+    from models.dynamics import DynamicsModel
+    from models.plant import Plant
+    from models.vehicle import remus100_paper
+    from tracking.lqr import design_tracking
+
+    leg = paper_mission().legs[0].plan
+    vehicle = remus100_paper()
+    plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"))
+    wrong = verification.perturbed_vehicle(vehicle, 1.2, 0.9)
+    assert flight_integrator.compile_flights(
+        [plant.dynamics, DynamicsModel(wrong, plant.actuators)]
+    )
+    print(f"3. the {leg.samples.t_s[-1]:.0f} s transect, {len(leg.samples.t_s)} samples")
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    controller = design_tracking(plant, leg.samples)
+    t1 = time.perf_counter()
+    design_peak = tracemalloc.get_traced_memory()[1] / 2**20
+    rows = []
+    for label, options in (
+        ("compiled", verification.VerificationOptions()),
+        ("CVODES", verification.VerificationOptions(compiled=False)),
+    ):
+        tracemalloc.reset_peak()
+        t2 = time.perf_counter()
+        checked = verification.verify_tracking(plant, controller, leg.goal_pose, options)
+        rows.append(
+            (label, time.perf_counter() - t2, tracemalloc.get_traced_memory()[1] / 2**20, checked)
+        )
+    tracemalloc.stop()
+    rss_after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(
+        f"   design: {t1 - t0:.2f} s, peak {design_peak:.1f} MiB traced "
+        f"({len(controller.t_s)} gain times)"
+    )
+    for label, elapsed, peak, checked in rows:
+        ends = ", ".join(f"{c.name} {c.final_position_error_m:.2e} m" for c in checked.cases)
+        print(
+            f"   flights ({label}, {checked.integrator}): {elapsed:.3f} s, peak {peak:.1f} "
+            f"MiB traced; {ends}"
+        )
+    print(
+        f"   peak RSS {rss_after:.0f} MiB (before the design: {rss_before:.0f} MiB, the "
+        f"interpreter, numpy, casadi, numba and the mission); target: designed and flown "
+        f"under 150 MB"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=10)
@@ -155,6 +216,7 @@ def main() -> None:
     args = parser.parse_args()
     part1(args.repeats)
     part2(args.plans)
+    part3()
 
 
 if __name__ == "__main__":

@@ -500,3 +500,29 @@ def flight_steps(
         MAX_STEPS,
     )
     return np.asarray(counts)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the integrator, flying no case: called by
+    :func:`tracking.kernels.warm_up` (the container image's build), so that a first
+    request does not wait for numba."""
+    nu = _gain_start(1) + 12
+    for pair in PAIRS.values():
+        fly_intervals(
+            np.zeros(0, dtype=np.intp),
+            np.zeros((0, 4), dtype=np.int64),
+            np.array([0.0, 1.0]),
+            np.zeros((1, nu)),
+            np.zeros((0, 4)),
+            np.zeros((0, STATE_SIZE)),
+            1e-9,
+            1e-9,
+            pair.c,
+            pair.a,
+            pair.e,
+            pair.e3,
+            pair.combined,
+            pair.exponent,
+            _gain_start(1),
+            MAX_STEPS,
+        )

@@ -264,3 +264,7 @@ def warm_up() -> None:
     Phi, Gamma = zero_order_hold_compiled(A, B, h)
     riccati_sweep_compiled(Phi, Gamma, h, np.eye(n), np.ones(m), np.eye(n))
     compress_gains_compiled(np.ones((2, 3)), 0.02)
+    # the compiled closed-loop flights' integrator too (about 7 s to compile, once)
+    from tracking.flight_integrator import warm_up as warm_up_flights
+
+    warm_up_flights()

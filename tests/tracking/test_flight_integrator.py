@@ -25,7 +25,7 @@ from models.vehicle import remus100_paper
 from planning.planner import Limits, plan_motion
 from tests.oracles import fly_closed_loop
 from tracking.closed_loop import Flight, simulate_flights
-from tracking.errors import state_from_error
+from tracking.errors import error_state, state_from_error
 from tracking.flight_integrator import compile_flights, fly_compiled
 from tracking.lqr import TrackingController
 from tracking.verification import VerificationOptions, _with_settling, perturbed_vehicle
@@ -64,8 +64,6 @@ def dop853_flight(controller: TrackingController, flight: Flight, rtol: float = 
         # the law of the interval that holds at its middle: the gain and the sample
         # interval on [a, b), so its end point gets the interval's own limits
         x_ref, u_ref = controller.reference_at(min(max(tau, a), b))
-        from tracking.errors import error_state
-
         e = error_state(x, x_ref)
         u = np.clip(
             u_ref - controller.gain_at(mid) @ e, -controller.max_controls, controller.max_controls
@@ -218,3 +216,16 @@ def test_the_verification_flies_compiled_and_cvodes_on_request(reduced: Any) -> 
         # CVODES stacked at rtol 1e-8 against the compiled flights at 1e-9
         assert a.final_position_error_m == pytest.approx(b.final_position_error_m, abs=1e-4)
         assert a.max_deviation_m == pytest.approx(b.max_deviation_m, abs=1e-4)
+
+
+def test_without_a_compiler_the_verification_flies_cvodes(
+    reduced: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tracking.verification import verify_tracking
+
+    plant, controller = reduced
+    goal = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, np.pi), [20.0, 10.0, 10.0])
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    assert fly_compiled(controller, cases(plant, controller, np.zeros(3)), wait=True) is None
+    checked = verify_tracking(plant, controller, goal, VerificationOptions())
+    assert checked.integrator == "cvodes" and checked.flown, checked.reason
