@@ -15,9 +15,10 @@ asserts.
    time (``time.process_time``) per plan, median of ``--plans`` plans, the compiled
    flights against today's CVODES path (the compiled integrator made unavailable).
    Target: under 12 ms of CPU.
-3. The 6250 s transect of the paper's survey designed and flown (all cases): the peak of
-   traced allocations (tracemalloc) of the design and of the flights, compiled and
-   CVODES, and the process's peak RSS.  Target: under 150 MB.
+3. The 6250 s transect of the paper's survey designed and flown (all cases), as planned
+   and resampled every 0.075 s: the peak of traced allocations (tracemalloc) of the
+   design and of the flights, compiled and CVODES, and the process's peak RSS.  Target:
+   under 150 MB.
 
 Run: ``.venv/bin/python bench/bench_compiled_flights.py [--repeats 10] [--plans 40]``.
 """
@@ -119,7 +120,10 @@ def flights_row(label: str, body: dict[str, Any], repeats: int) -> None:
 
 
 def part1(repeats: int) -> None:
-    print("1. verification flights: compiled (DOP 5(4), numba) against CVODES (stacked)")
+    print(
+        f"1. verification flights: compiled ({flight_integrator.METHOD}, numba) "
+        "against CVODES (stacked)"
+    )
     flights_row("straight plan", distinct(plan_body("straight"), 7), repeats)
     flights_row("3-segment plan", plan_body("schema"), repeats)
 
@@ -152,9 +156,12 @@ def part2(plans: int) -> None:
 
 
 def part3() -> None:
-    """The 6250 s transect of the paper's survey (its first leg): designed (the sweep in
-    chunks, tracking.lqr.DESIGN_CHUNK) and flown (every case, the compiled flights and
-    then CVODES), the peak of traced allocations of each and the process's peak RSS."""
+    """The 6250 s transect of the paper's survey (its first leg), as planned (201
+    samples) and resampled every 0.075 s (83 335 samples, the sampling of a short plan:
+    the flights' grid and results then grow with the duration): designed (the sweep in
+    chunks, tracking.lqr.DESIGN_CHUNK) and flown (every case; the compiled flights in
+    chunks of FLIGHT_CHUNK intervals, then CVODES), the peak of traced allocations of
+    each and the process's peak RSS."""
     import resource
     import tracemalloc
 
@@ -162,8 +169,9 @@ def part3() -> None:
     from models.actuators import torpedo_inputs
     from models.dynamics import DynamicsModel
     from models.plant import Plant
+    from models.trajectory import Trajectory
     from models.vehicle import remus100_paper
-    from tracking.lqr import design_tracking
+    from tracking.lqr import design_tracking, interpolate_reference
 
     leg = paper_mission().legs[0].plan
     vehicle = remus100_paper()
@@ -172,40 +180,43 @@ def part3() -> None:
     assert flight_integrator.compile_flights(
         [plant.dynamics, DynamicsModel(wrong, plant.actuators)]
     )
-    print(f"3. the {leg.samples.t_s[-1]:.0f} s transect, {len(leg.samples.t_s)} samples")
+    planned = leg.samples
+    t = np.append(np.arange(0.0, planned.t_s[-1], 0.075), planned.t_s[-1])
+    x, u = interpolate_reference(planned, t)
+    dense = Trajectory(t, x[:, 0:3], x[:, 3:7], x[:, 7:13], u)
     rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    tracemalloc.start()
-    t0 = time.perf_counter()
-    controller = design_tracking(plant, leg.samples)
-    t1 = time.perf_counter()
-    design_peak = tracemalloc.get_traced_memory()[1] / 2**20
-    rows = []
-    for label, options in (
-        ("compiled", verification.VerificationOptions()),
-        ("CVODES", verification.VerificationOptions(compiled=False)),
-    ):
-        tracemalloc.reset_peak()
-        t2 = time.perf_counter()
-        checked = verification.verify_tracking(plant, controller, leg.goal_pose, options)
-        rows.append(
-            (label, time.perf_counter() - t2, tracemalloc.get_traced_memory()[1] / 2**20, checked)
+    print(f"3. the {planned.t_s[-1]:.0f} s transect designed and flown")
+    for samples in (planned, dense):
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        controller = design_tracking(plant, samples)
+        t1 = time.perf_counter()
+        design_peak = tracemalloc.get_traced_memory()[1] / 2**20
+        print(
+            f"   {len(samples.t_s)} samples: design {t1 - t0:.2f} s, peak "
+            f"{design_peak:.1f} MiB traced ({len(controller.t_s)} gain times)"
         )
-    tracemalloc.stop()
+        for label, options in (
+            ("compiled", verification.VerificationOptions()),
+            ("CVODES", verification.VerificationOptions(compiled=False)),
+        ):
+            tracemalloc.reset_peak()
+            t2 = time.perf_counter()
+            checked = verification.verify_tracking(plant, controller, leg.goal_pose, options)
+            elapsed = time.perf_counter() - t2
+            peak = tracemalloc.get_traced_memory()[1] / 2**20
+            ends = ", ".join(f"{c.name} {c.final_position_error_m:.2e} m" for c in checked.cases)
+            print(
+                f"     flights ({label}, flown by {checked.integrator}): {elapsed:.3f} s, "
+                f"peak {peak:.1f} MiB traced; {ends}"
+            )
+        tracemalloc.stop()
+        del controller, checked
     rss_after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(
-        f"   design: {t1 - t0:.2f} s, peak {design_peak:.1f} MiB traced "
-        f"({len(controller.t_s)} gain times)"
-    )
-    for label, elapsed, peak, checked in rows:
-        ends = ", ".join(f"{c.name} {c.final_position_error_m:.2e} m" for c in checked.cases)
-        print(
-            f"   flights ({label}, {checked.integrator}): {elapsed:.3f} s, peak {peak:.1f} "
-            f"MiB traced; {ends}"
-        )
-    print(
-        f"   peak RSS {rss_after:.0f} MiB (before the design: {rss_before:.0f} MiB, the "
-        f"interpreter, numpy, casadi, numba and the mission); target: designed and flown "
-        f"under 150 MB"
+        f"   peak RSS {rss_after:.0f} MiB, {rss_after - rss_before:.0f} MiB more than before "
+        f"the designs ({rss_before:.0f} MiB: the interpreter, numpy, casadi, numba, the "
+        f"mission); target: designed and flown under 150 MB"
     )
 
 

@@ -284,33 +284,55 @@ def sampled_run(t: Array, states: Array) -> ClosedLoopRun:
 
 def flight_grid(controller: TrackingController, m: int) -> tuple[Array, Array, Array]:
     """The hold intervals of ``controller``'s law (``m`` inputs) and their data: the
-    grid ``times`` (s; the reference's sample times and the gain times within it), the
-    per-interval inputs ``U`` (one column per interval ``k``: ``(t_k, h_k, x_k[13],
-    x_k1[13], u_k[m], u_k1[m], vec(K_k)[12 m])``, the containing sample interval's
-    start and length, its end points and the gain that holds) and the bounds (``inf``
-    replaced by the largest float, which the clip leaves alone).  On each interval the
-    law is one smooth function of ``(t, x)``."""
+    grid ``times`` (:func:`flight_times`), the per-interval inputs ``U`` of all its
+    intervals (:func:`interval_data`) and the bounds (``inf`` replaced by the largest
+    float, which the clip leaves alone).  On each interval the law is one smooth
+    function of ``(t, x)``."""
+    times = flight_times(controller)
+    U, bounds = interval_data(controller, times, m, 0, len(times) - 1)
+    return times, U, bounds
+
+
+def flight_times(controller: TrackingController) -> Array:
+    """The grid of the law's hold intervals (s): the reference's sample times and the
+    gain times within it."""
+    t = np.asarray(controller.reference.t_s, dtype=float)
+    return np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
+
+
+def interval_data(
+    controller: TrackingController, times: Array, m: int, lo: int, hi: int
+) -> tuple[Array, Array]:
+    """The inputs ``U`` of the hold intervals ``lo`` to ``hi - 1`` of ``times``, one
+    column per interval ``j``: ``(t_k, h_k, x_k[13], x_k1[13], u_k[m], u_k1[m],
+    vec(K_j)[12 m])``, the containing sample interval's start and length (s), its end
+    points and the gain that holds; and the bounds (``inf`` replaced by the largest
+    float).  A range of them, so that a long flight need not hold all at once."""
     ref = controller.reference
     t = np.asarray(ref.t_s, dtype=float)
-    times = np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
-    starts = times[:-1]
+    starts = times[lo:hi]
     k = np.clip(np.searchsorted(t, starts, side="right") - 1, 0, len(t) - 2)
     g = controller.gain_index(starts)
     n = len(starts)
-    states, controls = ref.states, ref.controls
+    controls = ref.controls
     K = np.asarray(controller.gains[g], dtype=float)  # (n, m, 12), column-major vec below
     bounds = np.where(
         np.isfinite(controller.max_controls), controller.max_controls, np.finfo(float).max
     )
+
+    def states(rows: NDArray[np.intp]) -> Array:
+        # the rows wanted only: Trajectory.states stacks every sample anew
+        return np.hstack([ref.position[rows], ref.quaternion[rows], ref.velocity[rows]])
+
     U = np.concatenate(
         [
             t[None, k],
             (t[k + 1] - t[k])[None, :],
-            states[k].T,
-            states[k + 1].T,
+            states(k).T,
+            states(k + 1).T,
             controls[k].T.reshape(m, n),
             controls[k + 1].T.reshape(m, n),
             K.transpose(0, 2, 1).reshape(n, ERROR_SIZE * m).T,
         ]
     )
-    return times, U, np.asarray(bounds, dtype=float)
+    return U, np.asarray(bounds, dtype=float)

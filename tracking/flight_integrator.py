@@ -52,6 +52,8 @@ from tracking.closed_loop import (
     Flight,
     _closed_loop_dae,
     flight_grid,
+    flight_times,
+    interval_data,
     sampled_run,
 )
 from tracking.compiled_rhs import compiled_library, forget_library
@@ -67,6 +69,9 @@ MAX_STEPS = 2_000
 # tests/tracking/test_flight_integrator.py)
 RTOL = 1e-9
 METHOD = "dop853"
+# hold intervals flown per call: their data (8 (28 + 14 m) bytes each) and the states at
+# the grid times are held for one chunk at a time
+FLIGHT_CHUNK = 4096
 
 OK, TOO_MUCH_WORK, NOT_FINITE, STEP_UNDERFLOW, RHS_FAILED = 0, 1, 2, 3, 4
 _MESSAGES = {
@@ -177,7 +182,11 @@ def fly_intervals(
     times: Array,
     data: Array,
     params: Array,
-    x0: Array,
+    y_io: Array,
+    k_io: Array,
+    carry: Array,
+    status: NDArray[np.int64],
+    first_interval: int,
     rtol: float,
     atol: float,
     c: Array,
@@ -188,22 +197,26 @@ def fly_intervals(
     exponent: float,
     gain_start: int,
     max_steps: int,
-) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover - compiled
-    """Fly each of ``F`` cases over the hold intervals ``[times[j], times[j+1]]`` (s).
+) -> tuple[Array, NDArray[np.int64]]:  # pragma: no cover - compiled
+    """Fly each of ``F`` cases over the hold intervals ``[times[j], times[j+1]]`` (s),
+    ``j`` from ``first_interval`` (0, or 1 to go on from a previous call whose last
+    interval is this one's first, given for its data only).
 
     ``functions (F,)``: the address of each case's casadi function ``(t, x[13], p, u)
     -> xdot[13]``; ``sizes (F, 4)``: its work sizes (``sz_arg, sz_res, sz_iw, sz_w``);
     ``data (n, nu)``: interval ``j``'s input ``u`` (C order, one row an interval);
-    ``params (F, np)``: each case's ``p``; ``x0 (F, 13)``: the start states; ``c, a,
-    e, e3, combined, exponent``: the pair (:class:`_Pair`); ``gain_start``: where the
-    gain begins in a row of ``data``.  Returns the states ``(F, n + 1, 13)`` at the grid
-    times (``nan`` after a failure), each case's status (``OK`` or the failure) and its
-    accepted and rejected steps in each interval ``(F, n, 2)``."""
-    F = x0.shape[0]
+    ``params (F, np)``: each case's ``p``.  Carried from call to call, in and out:
+    ``y_io (F, 13)`` the states at ``times[first_interval]``, ``k_io (F, 13)`` the
+    right-hand sides there (read when going on), ``carry (F, 2)`` the proposed step
+    and the proposed first step of a law (0: none yet), ``status (F,)`` ``OK`` or the
+    failure (a failed case is not flown on).  ``c, a, e, e3, combined, exponent``: the
+    pair (:class:`_Pair`); ``gain_start``: where the gain begins in a row of ``data``.
+    Returns the states ``(F, n + 1, 13)`` at the grid times (``nan`` where not flown)
+    and the accepted and rejected steps in each interval ``(F, n, 2)``."""
+    F = y_io.shape[0]
     n = times.shape[0] - 1
-    S = x0.shape[1]
+    S = y_io.shape[1]
     out_states = np.full((F, n + 1, S), np.nan)
-    status = np.zeros(F, dtype=np.int64)
     counts = np.zeros((F, n, 2), dtype=np.int64)
     stages = a.shape[0]
     K = np.empty((stages, S))
@@ -215,6 +228,8 @@ def fly_intervals(
     res = np.empty(S)
     u_in = np.empty(data.shape[1])
     for f in range(F):
+        if status[f] != OK:
+            continue
         fn = functions[f]
         argv = np.zeros(max(sizes[f, 0], 4), dtype=np.intp)
         resv = np.zeros(max(sizes[f, 1], 1), dtype=np.intp)
@@ -226,12 +241,16 @@ def fly_intervals(
         argv[2] = p_in.ctypes.data
         argv[3] = u_in.ctypes.data
         resv[0] = res.ctypes.data
-        y[:] = x0[f]
-        out_states[f, 0] = y
-        h_next = times[n] - times[0]  # the first interval cuts it; its error test too
-        h_first = h_next
+        y[:] = y_io[f]
+        out_states[f, first_interval] = y
+        K[0] = k_io[f]
+        h_next = carry[f, 0]
+        h_first = carry[f, 1]
+        if h_next <= 0.0:  # the start: the first interval cuts it, its error test too
+            h_next = times[n] - times[0]
+            h_first = h_next
         failed = OK
-        for j in range(n):
+        for j in range(first_interval, n):
             t = times[j]
             t_end = times[j + 1]
             # the first stage afresh where the gain changes; where it does not, the
@@ -331,7 +350,12 @@ def fly_intervals(
         if failed != OK:
             status[f] = failed
             out_states[f, :, :] = np.nan
-    return out_states, status, counts
+        else:
+            y_io[f] = y
+            k_io[f] = K[0]
+            carry[f, 0] = h_next
+            carry[f, 1] = h_first
+    return out_states, counts
 
 
 def _gain_start(m: int) -> int:
@@ -425,42 +449,62 @@ def fly_compiled(
             by_plant[key] = library
     libraries = [by_plant[_content_key(f.model.vehicle, f.model.actuators)] for f in flights]
     m = flights[0].model.actuators.size
-    times, U, bounds = flight_grid(controller, m)
+    times = flight_times(controller)
+    n = len(times) - 1
+    F = len(flights)
     functions = np.array([lib.address for lib in libraries], dtype=np.intp)
     sizes = np.array([lib.sizes for lib in libraries], dtype=np.int64)
+    _, bounds = interval_data(controller, times, m, 0, 0)
     params = np.array(
         [
             np.concatenate([bounds, np.asarray(f.current_ned, dtype=float).reshape(3)])
             for f in flights
         ]
     )
-    x0 = np.array([np.asarray(f.x0, dtype=float).reshape(STATE_SIZE) for f in flights])
-    states, status, _ = fly_intervals(
-        functions,
-        sizes,
-        times,
-        np.ascontiguousarray(U.T),
-        params,
-        x0,
-        float(rtol),
-        float(rtol if atol is None else atol),
-        pair.c,
-        pair.a,
-        pair.e,
-        pair.e3,
-        pair.combined,
-        pair.exponent,
-        _gain_start(m),
-        MAX_STEPS,
-    )
-    at_samples = np.searchsorted(times, t)
+    y = np.array([np.asarray(f.x0, dtype=float).reshape(STATE_SIZE) for f in flights])
+    k = np.zeros_like(y)
+    carry = np.zeros((F, 2))
+    status = np.zeros(F, dtype=np.int64)
+    at_samples = np.searchsorted(times, t)  # where each sample is on the grid
+    sampled = np.empty((F, len(t), STATE_SIZE))
+    sampled[:, 0] = y
+    # the grid in chunks of FLIGHT_CHUNK intervals: the intervals' data and the states
+    # at the grid times are held for one chunk at a time, whatever the duration
+    for lo in range(0, n, FLIGHT_CHUNK):
+        hi = min(n, lo + FLIGHT_CHUNK)
+        first = 0 if lo == 0 else 1  # going on: the previous interval's data too
+        U, _ = interval_data(controller, times, m, lo - first, hi)
+        states, _ = fly_intervals(
+            functions,
+            sizes,
+            times[lo - first : hi + 1],
+            np.ascontiguousarray(U.T),
+            params,
+            y,
+            k,
+            carry,
+            status,
+            first,
+            float(rtol),
+            float(rtol if atol is None else atol),
+            pair.c,
+            pair.a,
+            pair.e,
+            pair.e3,
+            pair.combined,
+            pair.exponent,
+            _gain_start(m),
+            MAX_STEPS,
+        )
+        inside = (at_samples > lo) & (at_samples <= hi)
+        sampled[:, inside] = states[:, at_samples[inside] - (lo - first)]
     runs = []
-    for i in range(len(flights)):
+    for i in range(F):
         if status[i] != OK:
             nan = np.full((len(t), STATE_SIZE), np.nan)
             runs.append(ClosedLoopRun(t, nan, False, _MESSAGES[int(status[i])]))
         else:
-            runs.append(sampled_run(t, states[i, at_samples].copy()))
+            runs.append(sampled_run(t, sampled[i]))  # views of one array, no copies
     return runs
 
 
@@ -480,14 +524,18 @@ def flight_steps(
     m = flights[0].model.actuators.size
     times, U, bounds = flight_grid(controller, m)
     params = np.array([np.concatenate([bounds, np.asarray(f.current_ned, float)]) for f in flights])
-    x0 = np.array([np.asarray(f.x0, dtype=float) for f in flights])
-    _, _, counts = fly_intervals(
+    y = np.array([np.asarray(f.x0, dtype=float) for f in flights])
+    _, counts = fly_intervals(
         np.array([lib.address for lib in libraries if lib], dtype=np.intp),
         np.array([lib.sizes for lib in libraries if lib], dtype=np.int64),
         times,
         np.ascontiguousarray(U.T),
         params,
-        x0,
+        y,
+        np.zeros_like(y),
+        np.zeros((len(flights), 2)),
+        np.zeros(len(flights), dtype=np.int64),
+        0,
         rtol,
         rtol,
         pair.c,
@@ -515,6 +563,10 @@ def warm_up() -> None:
             np.zeros((1, nu)),
             np.zeros((0, 4)),
             np.zeros((0, STATE_SIZE)),
+            np.zeros((0, STATE_SIZE)),
+            np.zeros((0, 2)),
+            np.zeros(0, dtype=np.int64),
+            0,
             1e-9,
             1e-9,
             pair.c,

@@ -229,3 +229,24 @@ def test_without_a_compiler_the_verification_flies_cvodes(
     assert fly_compiled(controller, cases(plant, controller, np.zeros(3)), wait=True) is None
     checked = verify_tracking(plant, controller, goal, VerificationOptions())
     assert checked.integrator == "cvodes" and checked.flown, checked.reason
+
+
+def test_a_flight_in_chunks_is_the_flight_in_one_piece(
+    reduced: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the chunks carry the state, the last right-hand side and the step proposals
+    # across: the same steps, the same numbers to the bit
+    import tracking.flight_integrator as flight_integrator
+
+    plant, controller = reduced
+    settled = _with_settling(controller, 2.0)
+    flights = cases(plant, settled, [0.1, 0.05, 0.0])
+    whole = fly_compiled(settled, flights, wait=True)
+    n = len(flight_integrator.flight_times(settled)) - 1
+    assert n > 100  # dozens of chunks of 7, and a short last one
+    monkeypatch.setattr(flight_integrator, "FLIGHT_CHUNK", 7)
+    chunked = fly_compiled(settled, flights)
+    assert whole is not None and chunked is not None
+    for a, b in zip(whole, chunked, strict=True):
+        assert a.success and b.success
+        np.testing.assert_array_equal(a.states, b.states)
