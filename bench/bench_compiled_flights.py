@@ -17,8 +17,8 @@ asserts.
    Target: under 12 ms of CPU.
 3. The 6250 s transect of the paper's survey designed and flown (all cases), as planned
    and resampled every 0.075 s: the peak of traced allocations (tracemalloc) of the
-   design and of the flights, compiled and CVODES, and the process's peak RSS.  Target:
-   under 150 MB.
+   design and of the flights, compiled and CVODES, and the peak RSS each adds (each in
+   a process of its own).  Target: under 150 MB.
 
 Run: ``.venv/bin/python bench/bench_compiled_flights.py [--repeats 10] [--plans 40]``.
 """
@@ -160,8 +160,21 @@ def part3() -> None:
     samples) and resampled every 0.075 s (83 335 samples, the sampling of a short plan:
     the flights' grid and results then grow with the duration): designed (the sweep in
     chunks, tracking.lqr.DESIGN_CHUNK) and flown (every case; the compiled flights in
-    chunks of FLIGHT_CHUNK intervals, then CVODES), the peak of traced allocations of
-    each and the process's peak RSS."""
+    chunks of FLIGHT_CHUNK intervals, or CVODES), each in a process of its own, so that
+    its peak RSS is its own."""
+    import subprocess
+
+    print("3. the 6250 s transect designed and flown, each in a fresh process")
+    for sampling in ("planned", "dense"):
+        for flights in ("compiled", "cvodes"):
+            command = [sys.executable, __file__, "--transect", sampling, "--flights", flights]
+            out = subprocess.run(command, capture_output=True, text=True, check=True)
+            print(out.stdout.rstrip())
+    print("   target: designed and flown under 150 MB")
+
+
+def transect(sampling: str, flights: str) -> None:
+    """One row of part 3, in this process."""
     import resource
     import tracemalloc
 
@@ -180,43 +193,31 @@ def part3() -> None:
     assert flight_integrator.compile_flights(
         [plant.dynamics, DynamicsModel(wrong, plant.actuators)]
     )
-    planned = leg.samples
-    t = np.append(np.arange(0.0, planned.t_s[-1], 0.075), planned.t_s[-1])
-    x, u = interpolate_reference(planned, t)
-    dense = Trajectory(t, x[:, 0:3], x[:, 3:7], x[:, 7:13], u)
+    flight_integrator.warm_up()
+    samples = leg.samples
+    if sampling == "dense":
+        t = np.append(np.arange(0.0, samples.t_s[-1], 0.075), samples.t_s[-1])
+        x, u = interpolate_reference(samples, t)
+        samples = Trajectory(t, x[:, 0:3], x[:, 3:7], x[:, 7:13], u)
+    options = verification.VerificationOptions(compiled=flights == "compiled")
     rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"3. the {planned.t_s[-1]:.0f} s transect designed and flown")
-    for samples in (planned, dense):
-        tracemalloc.start()
-        t0 = time.perf_counter()
-        controller = design_tracking(plant, samples)
-        t1 = time.perf_counter()
-        design_peak = tracemalloc.get_traced_memory()[1] / 2**20
-        print(
-            f"   {len(samples.t_s)} samples: design {t1 - t0:.2f} s, peak "
-            f"{design_peak:.1f} MiB traced ({len(controller.t_s)} gain times)"
-        )
-        for label, options in (
-            ("compiled", verification.VerificationOptions()),
-            ("CVODES", verification.VerificationOptions(compiled=False)),
-        ):
-            tracemalloc.reset_peak()
-            t2 = time.perf_counter()
-            checked = verification.verify_tracking(plant, controller, leg.goal_pose, options)
-            elapsed = time.perf_counter() - t2
-            peak = tracemalloc.get_traced_memory()[1] / 2**20
-            ends = ", ".join(f"{c.name} {c.final_position_error_m:.2e} m" for c in checked.cases)
-            print(
-                f"     flights ({label}, flown by {checked.integrator}): {elapsed:.3f} s, "
-                f"peak {peak:.1f} MiB traced; {ends}"
-            )
-        tracemalloc.stop()
-        del controller, checked
-    rss_after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    controller = design_tracking(plant, samples)
+    t1 = time.perf_counter()
+    design_peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.reset_peak()
+    checked = verification.verify_tracking(plant, controller, leg.goal_pose, options)
+    t2 = time.perf_counter()
+    flight_peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    ends = ", ".join(f"{c.name} {c.final_position_error_m:.2e} m" for c in checked.cases)
     print(
-        f"   peak RSS {rss_after:.0f} MiB, {rss_after - rss_before:.0f} MiB more than before "
-        f"the designs ({rss_before:.0f} MiB: the interpreter, numpy, casadi, numba, the "
-        f"mission); target: designed and flown under 150 MB"
+        f"   {len(samples.t_s)} samples, flown by {checked.integrator}: design {t1 - t0:.2f} s "
+        f"(peak {design_peak:.1f} MiB traced, {len(controller.t_s)} gain times), flights "
+        f"{t2 - t1:.2f} s (peak {flight_peak:.1f} MiB traced); peak RSS {rss - rss_before:.0f} "
+        f"MiB above the {rss_before:.0f} MiB before the design; {ends}"
     )
 
 
@@ -224,7 +225,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--plans", type=int, default=40)
+    parser.add_argument("--transect", choices=("planned", "dense"))
+    parser.add_argument("--flights", choices=("compiled", "cvodes"), default="compiled")
     args = parser.parse_args()
+    if args.transect:
+        transect(args.transect, args.flights)
+        return
     part1(args.repeats)
     part2(args.plans)
     part3()
