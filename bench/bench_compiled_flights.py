@@ -7,7 +7,7 @@ asserts.
    (nominal, model error, offset) and of the schema's 3-segment plan, flown by the
    compiled integrator (its default rtol, each case alone, one call) and by CVODES as
    the verification flies it (stacked, rtol 1e-8, on the compiled right-hand side):
-   best wall time of ``--repeats``, steps, and each one's largest distance (m) from an
+   least CPU time of ``--repeats``, steps, and each one's largest distance (m) from an
    independent DOP853 flight (rtol 1e-10) of the numpy law
    (``tests/tracking/test_flight_integrator.py``).
 2. A distinct straight plan in process (``service.tasks.run_plan_task``: search,
@@ -74,11 +74,13 @@ def captured(body: dict[str, Any]) -> tuple[Any, list[Any]]:
 
 
 def best_of(repeats: int, run: Any) -> tuple[float, Any]:
+    """The least CPU time (s) of ``repeats`` calls (CPU, not wall: the machine's two
+    cores are shared, and a wall clock measures the neighbours too) and the result."""
     best, out = float("inf"), None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         out = run()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best, out
 
 
@@ -111,9 +113,9 @@ def flights_row(label: str, body: dict[str, Any], repeats: int) -> None:
     m = flights[0].model.actuators.size
     intervals = len(flight_integrator.flight_grid(controller, m)[0]) - 1
     print(f"   {label}: {len(flights)} cases, {intervals} hold intervals")
-    print(f"     CVODES rtol {CVODES_RTOL:g}: {1e3 * t_cv:6.2f} ms; from DOP853 (m): {gap(cv)}")
+    print(f"     CVODES rtol {CVODES_RTOL:g}: {1e3 * t_cv:6.2f} ms CPU; from DOP853 (m): {gap(cv)}")
     print(
-        f"     compiled rtol {COMPILED_RTOL:g}: {1e3 * t_c:6.2f} ms "
+        f"     compiled rtol {COMPILED_RTOL:g}: {1e3 * t_c:6.2f} ms CPU "
         f"(ratio {t_c / t_cv:.2f} of CVODES); steps accepted/rejected per case "
         f"{steps.sum(axis=1).tolist()}; from DOP853 (m): {gap(co)}"
     )
