@@ -267,13 +267,16 @@ def fly_intervals(
             if fresh and not _rhs(fn, argv, resv, iw, w, t_in, x_in, res, t, y, K[0]):
                 failed = RHS_FAILED
                 break
-            # just after a change of the law the local error is larger than at the end
-            # of the interval before (measured on the schema's plan: the first step at
-            # the proposal carried over failed its test, err 2 to 4, in every interval),
-            # so a law's first step is the one proposed after the last law's first step
-            if fresh and j > 0:
+            # just after a sample or gain time the local error is larger than at the
+            # end of the interval before: the kink of the interpolation or the gain's
+            # step sets off the closed loop's fast modes, which die out within the
+            # interval (measured on the schema's plan: the first step at the proposal
+            # carried over failed its test, err 2 to 4, in every interval, the steps
+            # then growing through it).  So an interval's first step is at most the
+            # one proposed after the previous interval's first step
+            if j > 0:  # (j is 1 or more in a chunk that goes on)
                 h_next = min(h_next, h_first)
-            first = fresh
+            first = True
             tries = 0
             while t < t_end:
                 tries += 1
