@@ -1,8 +1,9 @@
-"""Closed-loop flights in compiled code: an embedded Runge-Kutta pair (Dormand and
-Prince's 5(4), FSAL, error per step) in numba, stepping the closed loop hold interval
-by hold interval, its right-hand side the C that casadi generates for
-:func:`tracking.closed_loop._closed_loop_dae` (:mod:`tracking.compiled_rhs`), called
-through a function pointer without leaving machine code.
+"""Closed-loop flights in compiled code: an embedded Runge-Kutta pair with error control
+(Dormand and Prince's 8(5,3) by default, their 5(4) beside it; first stage same as
+last) in numba, stepping the closed loop hold interval by hold interval, its right-hand
+side the C that casadi generates for :func:`tracking.closed_loop._closed_loop_dae`
+(:mod:`tracking.compiled_rhs`), called through a function pointer without leaving
+machine code.
 
 Why this and not CVODES.  The law ``u = clip(u_r - K e, -max_controls,
 max_controls)`` has a kink or a jump at every sample and gain time (the interpolation's
@@ -10,20 +11,26 @@ slope, the gain), and is one smooth function of ``(t, x)`` in between (the clip 
 which the error control meets like any other loss of smoothness).  CVODES, a multistep
 method, carries its history across those times and pays for it in failed error tests
 and cut orders (489 of the straight plan's 1820 steps); a one-step method has no
-history to lose: each interval starts afresh from its first stage, with the step size
-the last interval ended on.  The intervals are short against the vehicle's time
-constants (0.075 s samples against seconds), so most take one or two steps of seven
-right-hand sides (six with the first stage shared).
+history to lose: each interval starts from its own first stage (shared with the last
+stage before where the gain does not change: the law is continuous to the bit there).
+The kink or the step sets off the closed loop's fast modes, so an interval's first step
+is at most the one proposed after the previous interval's first step, and the steps
+grow through the interval.  On the straight plan one step of DOP853 covers each hold
+interval.
 
 Each case (plant, start, current) is flown alone with its own steps and error control,
 all cases of a plan in one call; a case that blows up fails alone.  The error norm is
 the root mean square over the 13 states of the local error over ``atol + rtol |x|``,
-as CVODES's; the state's quaternion is integrated as it is and normalised at the
-samples (:func:`tracking.closed_loop.sampled_run`), as CVODES's flight does.
+as CVODES's (and, for 8(5,3), Hairer's combination of its two estimates, as scipy's
+DOP853); the state's quaternion is integrated as it is and normalised at the samples
+(:func:`tracking.closed_loop.sampled_run`), as CVODES's flight does.  The grid is flown
+``FLIGHT_CHUNK`` intervals at a time, carrying the state, the last stage and the step
+proposals across, so that the memory of a flight is its result's whatever its length.
 
 Where there is no C compiler (or the plants' library is not built yet: it is compiled
-in the background from a set's third flight), :func:`fly_compiled` answers ``None`` and
-the verification flies CVODES as before (:func:`tracking.closed_loop.simulate_flights`).
+in the background from a plant's third flight), :func:`fly_compiled` answers ``None``
+and the verification flies CVODES as before
+(:func:`tracking.closed_loop.simulate_flights`).
 
 The function pointer is called through a numba intrinsic (a cast of the address to
 casadi's ``int f(const double**, double**, long long*, double*, int)``), so that the
