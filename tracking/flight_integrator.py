@@ -388,8 +388,12 @@ class _Library:
         if work(*(ctypes.byref(v) for v in sizes)) != 0 or not self.address:
             raise OSError(f"{path}: no closed_loop_rhs in it")
         self.sizes = [int(v.value) for v in sizes]
-        # the generated code's real type is casadi_real (double), its integer type
-        # casadi_int, long long by default: the source says so, checked once here
+        # the intrinsic calls it with doubles and 8-byte integers (casadi_real and
+        # casadi_int, double and long long by default): the library says which
+        int_size = self.handle.closed_loop_rhs_casadi_int_size
+        real_size = self.handle.closed_loop_rhs_casadi_real_size
+        if (int_size(), real_size()) != (8, 8):
+            raise OSError(f"{path}: casadi_int or casadi_real is not 8 bytes")
         self.path = path
 
 
