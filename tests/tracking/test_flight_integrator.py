@@ -250,3 +250,27 @@ def test_a_flight_in_chunks_is_the_flight_in_one_piece(
     for a, b in zip(whole, chunked, strict=True):
         assert a.success and b.success
         np.testing.assert_array_equal(a.states, b.states)
+
+
+def test_a_library_that_does_not_load_is_flown_by_cvodes(
+    reduced: Any, monkeypatch: pytest.MonkeyPatch, tmp_path: Any
+) -> None:
+    # a cache shared with a machine of another kind: the file is there, but not a
+    # library this process can load
+    import tracking.flight_integrator as flight_integrator
+    from tests.tracking.test_compiled_rhs import _fresh
+    from tracking.closed_loop import _closed_loop_dae
+    from tracking.verification import verify_tracking
+
+    plant, controller = reduced
+    monkeypatch.setenv("AUVPLAN_RHS_CACHE_DIR", str(tmp_path))
+    _fresh(monkeypatch)
+    monkeypatch.setattr(flight_integrator, "_libraries", {})
+    _, digest = compiled_rhs._generate(_closed_loop_dae((plant.dynamics,)))
+    (tmp_path / f"closed_loop_rhs_{digest}.so").write_bytes(b"not a shared object")
+    flights = cases(plant, controller, np.zeros(3))[:1]
+    assert fly_compiled(controller, flights, wait=True) is None
+    goal = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, np.pi), [20.0, 10.0, 10.0])
+    options = VerificationOptions(disturbances=False)
+    checked = verify_tracking(plant, controller, goal, options)
+    assert checked.integrator == "cvodes" and checked.flown, checked.reason
