@@ -251,30 +251,8 @@ def _fly(
             ClosedLoopRun(t, x_start[STATE_SIZE * i : STATE_SIZE * (i + 1)][None, :], True, "ok")
             for i in range(n_flights)
         ]
-    # intervals: between consecutive sample or gain times; on each, the containing
-    # sample interval's end points and the gain that holds
-    times = np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
-    starts = times[:-1]
-    k = np.clip(np.searchsorted(t, starts, side="right") - 1, 0, len(t) - 2)
-    g = controller.gain_index(starts)
     m = flights[0].model.actuators.size
-    n = len(starts)
-    states, controls = ref.states, ref.controls
-    K = np.asarray(controller.gains[g], dtype=float)  # (n, m, 12), column-major vec below
-    bounds = np.where(
-        np.isfinite(controller.max_controls), controller.max_controls, np.finfo(float).max
-    )
-    U = np.concatenate(
-        [
-            t[None, k],
-            (t[k + 1] - t[k])[None, :],
-            states[k].T,
-            states[k + 1].T,
-            controls[k].T.reshape(m, n),
-            controls[k + 1].T.reshape(m, n),
-            K.transpose(0, 2, 1).reshape(n, ERROR_SIZE * m).T,
-        ]
-    )
+    times, U, bounds = flight_grid(controller, m)
     currents = [np.asarray(f.current_ned, dtype=float).reshape(3) for f in flights]
     p = np.concatenate([bounds, *currents])
     models = tuple(f.model for f in flights)
@@ -288,13 +266,73 @@ def _fly(
         return [failed] * n_flights
     # the states at the sample times
     x_all = np.vstack([x_start[None, :], out])[np.searchsorted(times, t)]
-    result = []
-    for i in range(n_flights):
-        xi = x_all[:, STATE_SIZE * i : STATE_SIZE * (i + 1)].copy()
-        norms = np.linalg.norm(xi[:, 3:7], axis=1, keepdims=True)
-        if not (np.all(np.isfinite(xi)) and np.all(norms > 0.0)):
-            result.append(ClosedLoopRun(t, xi, False, "the closed-loop state became non-finite"))
-            continue
-        xi[:, 3:7] /= norms
-        result.append(ClosedLoopRun(t, xi, True, "ok"))
-    return result
+    return [
+        sampled_run(t, x_all[:, STATE_SIZE * i : STATE_SIZE * (i + 1)].copy())
+        for i in range(n_flights)
+    ]
+
+
+def sampled_run(t: Array, states: Array) -> ClosedLoopRun:
+    """The run of the states ``(N, 13)`` flown to the sample times ``t``: quaternions
+    normalised (in place), or failed if a state is not finite."""
+    norms = np.linalg.norm(states[:, 3:7], axis=1, keepdims=True)
+    if not (np.all(np.isfinite(states)) and np.all(norms > 0.0)):
+        return ClosedLoopRun(t, states, False, "the closed-loop state became non-finite")
+    states[:, 3:7] /= norms
+    return ClosedLoopRun(t, states, True, "ok")
+
+
+def flight_grid(controller: TrackingController, m: int) -> tuple[Array, Array, Array]:
+    """The hold intervals of ``controller``'s law (``m`` inputs) and their data: the
+    grid ``times`` (:func:`flight_times`), the per-interval inputs ``U`` of all its
+    intervals (:func:`interval_data`) and the bounds (``inf`` replaced by the largest
+    float, which the clip leaves alone).  On each interval the law is one smooth
+    function of ``(t, x)``."""
+    times = flight_times(controller)
+    U, bounds = interval_data(controller, times, m, 0, len(times) - 1)
+    return times, U, bounds
+
+
+def flight_times(controller: TrackingController) -> Array:
+    """The grid of the law's hold intervals (s): the reference's sample times and the
+    gain times within it."""
+    t = np.asarray(controller.reference.t_s, dtype=float)
+    return np.union1d(t, controller.t_s[(controller.t_s > t[0]) & (controller.t_s < t[-1])])
+
+
+def interval_data(
+    controller: TrackingController, times: Array, m: int, lo: int, hi: int
+) -> tuple[Array, Array]:
+    """The inputs ``U`` of the hold intervals ``lo`` to ``hi - 1`` of ``times``, one
+    column per interval ``j``: ``(t_k, h_k, x_k[13], x_k1[13], u_k[m], u_k1[m],
+    vec(K_j)[12 m])``, the containing sample interval's start and length (s), its end
+    points and the gain that holds; and the bounds (``inf`` replaced by the largest
+    float).  A range of them, so that a long flight need not hold all at once."""
+    ref = controller.reference
+    t = np.asarray(ref.t_s, dtype=float)
+    starts = times[lo:hi]
+    k = np.clip(np.searchsorted(t, starts, side="right") - 1, 0, len(t) - 2)
+    g = controller.gain_index(starts)
+    n = len(starts)
+    controls = ref.controls
+    K = np.asarray(controller.gains[g], dtype=float)  # (n, m, 12), column-major vec below
+    bounds = np.where(
+        np.isfinite(controller.max_controls), controller.max_controls, np.finfo(float).max
+    )
+
+    def states(rows: NDArray[np.intp]) -> Array:
+        # the rows wanted only: Trajectory.states stacks every sample anew
+        return np.hstack([ref.position[rows], ref.quaternion[rows], ref.velocity[rows]])
+
+    U = np.concatenate(
+        [
+            t[None, k],
+            (t[k + 1] - t[k])[None, :],
+            states(k).T,
+            states(k + 1).T,
+            controls[k].T.reshape(m, n),
+            controls[k + 1].T.reshape(m, n),
+            K.transpose(0, 2, 1).reshape(n, ERROR_SIZE * m).T,
+        ]
+    )
+    return U, np.asarray(bounds, dtype=float)

@@ -1,0 +1,594 @@
+"""Closed-loop flights in compiled code: an embedded Runge-Kutta pair with error control
+(Dormand and Prince's 8(5,3) by default, their 5(4) beside it; first stage same as
+last) in numba, stepping the closed loop hold interval by hold interval, its right-hand
+side the C that casadi generates for :func:`tracking.closed_loop._closed_loop_dae`
+(:mod:`tracking.compiled_rhs`), called through a function pointer without leaving
+machine code.
+
+Why this and not CVODES.  The law ``u = clip(u_r - K e, -max_controls,
+max_controls)`` has a kink or a jump at every sample and gain time (the interpolation's
+slope, the gain), and is one smooth function of ``(t, x)`` in between (the clip apart,
+which the error control meets like any other loss of smoothness).  CVODES, a multistep
+method, carries its history across those times and pays for it in failed error tests
+and cut orders (489 of the straight plan's 1820 steps); a one-step method has no
+history to lose: each interval starts from its own first stage (shared with the last
+stage before where the gain does not change: the law is continuous to the bit there).
+The kink or the step sets off the closed loop's fast modes, so an interval's first step
+is at most the one proposed after the previous interval's first step, and the steps
+grow through the interval.  On the straight plan one step of DOP853 covers each hold
+interval.
+
+Each case (plant, start, current) is flown alone with its own steps and error control,
+all cases of a plan in one call; a case that blows up fails alone.  The error norm is
+the root mean square over the 13 states of the local error over ``atol + rtol |x|``,
+as CVODES's (and, for 8(5,3), Hairer's combination of its two estimates, as scipy's
+DOP853); the state's quaternion is integrated as it is and normalised at the samples
+(:func:`tracking.closed_loop.sampled_run`), as CVODES's flight does.  The grid is flown
+``FLIGHT_CHUNK`` intervals at a time, carrying the state, the last stage and the step
+proposals across, so that the memory of a flight is its result's whatever its length.
+
+Where there is no C compiler (or the plants' library is not built yet: it is compiled
+in the background from a plant's third flight), :func:`fly_compiled` answers ``None``
+and the verification flies CVODES as before
+(:func:`tracking.closed_loop.simulate_flights`).
+
+The function pointer is called through a numba intrinsic (a cast of the address to
+casadi's ``int f(const double**, double**, long long*, double*, int)``), so that the
+compiled integrator is one machine-code function for every library (numba caches it on
+disk, ``cache=True``) rather than one compiled per library with the address inside.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, cast
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+from numpy.typing import NDArray
+
+from models.dynamics import CASADI_BUILD_LOCK, STATE_SIZE, DynamicsModel, _content_key
+from tracking.closed_loop import (
+    ClosedLoopRun,
+    Flight,
+    _closed_loop_dae,
+    flight_grid,
+    flight_times,
+    interval_data,
+    sampled_run,
+)
+from tracking.compiled_rhs import compiled_library, forget_library
+from tracking.lqr import TrackingController
+
+Array = NDArray[np.float64]
+
+# steps (accepted or rejected) allowed per hold interval: a tracked flight takes one to
+# a few; thousands mean the closed loop is blowing up (CVODES's MAX_STEPS likewise)
+MAX_STEPS = 2_000
+# the rtol of the verification's compiled flights (atol the same): against an
+# independent DOP853 flight at rtol 1e-10, the test plans end within 1e-6 m (measured in
+# tests/tracking/test_flight_integrator.py)
+RTOL = 1e-9
+METHOD = "dop853"
+# hold intervals flown per call: their data (8 (28 + 14 m) bytes each) and the states at
+# the grid times are held for one chunk at a time
+FLIGHT_CHUNK = 4096
+
+OK, TOO_MUCH_WORK, NOT_FINITE, STEP_UNDERFLOW, RHS_FAILED = 0, 1, 2, 3, 4
+_MESSAGES = {
+    TOO_MUCH_WORK: f"compiled flight: more than {MAX_STEPS} steps in a hold interval "
+    "(the closed loop is blowing up)",
+    NOT_FINITE: "the closed-loop state became non-finite",
+    STEP_UNDERFLOW: "compiled flight: the step size fell below the time's resolution",
+    RHS_FAILED: "compiled flight: the right-hand side failed",
+}
+
+
+@intrinsic
+def _call_casadi(
+    typingctx: Any, fn: Any, arg: Any, res: Any, iw: Any, w: Any
+) -> Any:  # pragma: no cover - compiled
+    """``fn(arg, res, iw, w, 0)`` for a casadi-generated C function at address ``fn``
+    (the other arguments: addresses of its argument and result pointer arrays and of
+    its integer and real work)."""
+    if not all(isinstance(a, types.Integer) for a in (fn, arg, res, iw, w)):
+        return None
+    signature = types.int32(fn, arg, res, iw, w)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        pointer = ir.IntType(8).as_pointer()
+        function = ir.FunctionType(ir.IntType(32), [pointer] * 4 + [ir.IntType(32)])
+        callee = builder.inttoptr(args[0], function.as_pointer())
+        cast = [builder.inttoptr(a, pointer) for a in args[1:]]
+        return builder.call(callee, [*cast, ir.Constant(ir.IntType(32), 0)])
+
+    return signature, codegen
+
+
+# what the compiled code calls it as (an intrinsic's Python signature has the typing
+# context first, which mypy would otherwise read as an argument)
+_call = cast(Callable[[int, int, int, int, int], int], _call_casadi)
+
+
+class _Pair:
+    """An explicit embedded Runge-Kutta pair in first-same-as-last form: ``c (s,)`` and
+    ``a (s, s - 1)``, whose last row is the weights of the solution (so the last stage
+    is the right-hand side at the step's end, the next step's first); the error
+    weights ``e (s,)`` (and ``e3``, the second estimate of Dormand and Prince's 8(5,3),
+    zero for a plain pair); the step control's exponent (one over the estimate's order
+    plus one)."""
+
+    def __init__(self, c: Array, a: Array, e: Array, e3: Array | None, exponent: float) -> None:
+        self.c, self.a, self.e = c, a, e
+        self.e3 = np.zeros_like(e) if e3 is None else e3
+        self.combined = e3 is not None
+        self.exponent = exponent
+
+
+def _dopri5() -> _Pair:
+    """Dormand and Prince's 5(4) (Hairer, Norsett and Wanner, Solving ODEs I, II.5)."""
+    c = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
+    a = np.zeros((7, 6))
+    a[1, :1] = [1 / 5]
+    a[2, :2] = [3 / 40, 9 / 40]
+    a[3, :3] = [44 / 45, -56 / 15, 32 / 9]
+    a[4, :4] = [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729]
+    a[5, :5] = [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]
+    a[6, :6] = [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
+    # the fifth-order weights less the fourth-order ones
+    e = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+    return _Pair(c, a, e, None, 1 / 5)
+
+
+def _dop853() -> _Pair:
+    """Dormand and Prince's 8(5,3), the coefficients as scipy's DOP853 holds them."""
+    from scipy.integrate._ivp import dop853_coefficients as d
+
+    stages = d.N_STAGES  # 12, and the solution's end as the 13th
+    c = np.append(d.C[:stages], 1.0)
+    a = np.zeros((stages + 1, stages))
+    a[:stages, :stages] = d.A[:stages, :stages]
+    a[stages] = d.B
+    return _Pair(c, a, np.asarray(d.E5), np.asarray(d.E3), 1 / 8)
+
+
+PAIRS = {"dopri5": _dopri5(), "dop853": _dop853()}
+
+
+@numba.njit(cache=True, nogil=True)
+def _rhs(
+    fn: int,
+    argv: NDArray[np.intp],
+    resv: NDArray[np.intp],
+    iw: NDArray[np.int64],
+    w: Array,
+    t_in: Array,
+    x_in: Array,
+    out: Array,
+    t: float,
+    x: Array,
+    k: Array,
+) -> bool:  # pragma: no cover - compiled
+    t_in[0] = t
+    x_in[:] = x
+    flag = _call(fn, argv.ctypes.data, resv.ctypes.data, iw.ctypes.data, w.ctypes.data)
+    k[:] = out
+    return flag == 0
+
+
+@numba.njit(cache=True, nogil=True)
+def fly_intervals(
+    functions: NDArray[np.intp],
+    sizes: NDArray[np.int64],
+    times: Array,
+    data: Array,
+    params: Array,
+    y_io: Array,
+    k_io: Array,
+    carry: Array,
+    status: NDArray[np.int64],
+    first_interval: int,
+    rtol: float,
+    atol: float,
+    c: Array,
+    a: Array,
+    e: Array,
+    e3: Array,
+    combined: bool,
+    exponent: float,
+    gain_start: int,
+    max_steps: int,
+) -> tuple[Array, NDArray[np.int64]]:  # pragma: no cover - compiled
+    """Fly each of ``F`` cases over the hold intervals ``[times[j], times[j+1]]`` (s),
+    ``j`` from ``first_interval`` (0, or 1 to go on from a previous call whose last
+    interval is this one's first, given for its data only).
+
+    ``functions (F,)``: the address of each case's casadi function ``(t, x[13], p, u)
+    -> xdot[13]``; ``sizes (F, 4)``: its work sizes (``sz_arg, sz_res, sz_iw, sz_w``);
+    ``data (n, nu)``: interval ``j``'s input ``u`` (C order, one row an interval);
+    ``params (F, np)``: each case's ``p``.  Carried from call to call, in and out:
+    ``y_io (F, 13)`` the states at ``times[first_interval]``, ``k_io (F, 13)`` the
+    right-hand sides there (read when going on), ``carry (F, 2)`` the proposed step
+    and the proposed first step of a law (0: none yet), ``status (F,)`` ``OK`` or the
+    failure (a failed case is not flown on).  ``c, a, e, e3, combined, exponent``: the
+    pair (:class:`_Pair`); ``gain_start``: where the gain begins in a row of ``data``.
+    Returns the states ``(F, n + 1, 13)`` at the grid times (``nan`` where not flown)
+    and the accepted and rejected steps in each interval ``(F, n, 2)``."""
+    F = y_io.shape[0]
+    n = times.shape[0] - 1
+    S = y_io.shape[1]
+    out_states = np.full((F, n + 1, S), np.nan)
+    counts = np.zeros((F, n, 2), dtype=np.int64)
+    stages = a.shape[0]
+    K = np.empty((stages, S))
+    y = np.empty(S)
+    y_stage = np.empty(S)
+    y_new = np.empty(S)
+    t_in = np.empty(1)
+    x_in = np.empty(S)
+    res = np.empty(S)
+    u_in = np.empty(data.shape[1])
+    for f in range(F):
+        if status[f] != OK:
+            continue
+        fn = functions[f]
+        argv = np.zeros(max(sizes[f, 0], 4), dtype=np.intp)
+        resv = np.zeros(max(sizes[f, 1], 1), dtype=np.intp)
+        iw = np.zeros(max(sizes[f, 2], 1), dtype=np.int64)
+        w = np.zeros(max(sizes[f, 3], 1))
+        p_in = params[f].copy()
+        argv[0] = t_in.ctypes.data
+        argv[1] = x_in.ctypes.data
+        argv[2] = p_in.ctypes.data
+        argv[3] = u_in.ctypes.data
+        resv[0] = res.ctypes.data
+        y[:] = y_io[f]
+        out_states[f, first_interval] = y
+        K[0] = k_io[f]
+        h_next = carry[f, 0]
+        h_first = carry[f, 1]
+        if h_next <= 0.0:  # the start: the first interval cuts it, its error test too
+            h_next = times[n] - times[0]
+            h_first = h_next
+        failed = OK
+        for j in range(first_interval, n):
+            t = times[j]
+            t_end = times[j + 1]
+            # the first stage afresh where the gain changes; where it does not, the
+            # law is continuous to the last bit (the interpolation at tau = 1 of one
+            # sample interval is the next one's at tau = 0: (1 - 1) x_k + 1 x_k1 =
+            # x_k1), and the last stage of the previous interval is this one's first
+            fresh = j == 0
+            if not fresh:
+                for i in range(gain_start, data.shape[1]):
+                    if data[j, i] != data[j - 1, i]:
+                        fresh = True
+                        break
+            u_in[:] = data[j]
+            if fresh and not _rhs(fn, argv, resv, iw, w, t_in, x_in, res, t, y, K[0]):
+                failed = RHS_FAILED
+                break
+            # just after a sample or gain time the local error is larger than at the
+            # end of the interval before: the kink of the interpolation or the gain's
+            # step sets off the closed loop's fast modes, which die out within the
+            # interval (measured on the schema's plan: the first step at the proposal
+            # carried over failed its test, err 2 to 4, in every interval, the steps
+            # then growing through it).  So an interval's first step is at most the
+            # one proposed after the previous interval's first step
+            if j > 0:  # (j is 1 or more in a chunk that goes on)
+                h_next = min(h_next, h_first)
+            first = True
+            tries = 0
+            while t < t_end:
+                tries += 1
+                if tries > max_steps:
+                    failed = TOO_MUCH_WORK
+                    break
+                last = h_next >= t_end - t
+                h = t_end - t if last else h_next
+                if h <= 1e-15 * max(1.0, abs(t)) and not last:
+                    failed = STEP_UNDERFLOW
+                    break
+                ok = True
+                for s in range(1, stages):
+                    for i in range(S):
+                        acc = 0.0
+                        for r in range(s):
+                            acc += a[s, r] * K[r, i]
+                        y_stage[i] = y[i] + h * acc
+                    if s == stages - 1:
+                        y_new[:] = y_stage
+                    if not _rhs(
+                        fn, argv, resv, iw, w, t_in, x_in, res, t + c[s] * h, y_stage, K[s]
+                    ):
+                        ok = False
+                        break
+                err = 0.0
+                if ok:
+                    err3 = 0.0
+                    for i in range(S):
+                        local = 0.0
+                        local3 = 0.0
+                        for r in range(stages):
+                            local += e[r] * K[r, i]
+                            local3 += e3[r] * K[r, i]
+                        scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+                        err += (local / scale) ** 2
+                        err3 += (local3 / scale) ** 2
+                    if not combined:
+                        err = abs(h) * np.sqrt(err / S)
+                    elif err > 0.0 or err3 > 0.0:
+                        # Hairer's estimate for 8(5,3): the fifth-order error, damped
+                        # where the third-order one says the step is far from the
+                        # asymptotic regime (as scipy's DOP853 computes it)
+                        err = abs(h) * err / np.sqrt((err + 0.01 * err3) * S)
+                if not (ok and np.isfinite(err)):
+                    # a stage left the domain (or the numbers): a much shorter step
+                    counts[f, j, 1] += 1
+                    h_next = 0.2 * h
+                    continue
+                if err <= 1.0:
+                    counts[f, j, 0] += 1
+                    t = t_end if last else t + h
+                    y[:] = y_new
+                    K[0] = K[stages - 1]  # first same as last
+                    factor = 0.9 * err**-exponent if err > 0.0 else 10.0
+                    grown = h * min(10.0, max(0.2, factor))
+                    # a last step cut short to the interval's end says little of the
+                    # steps that follow: not grown from it
+                    h_next = max(grown, h_next) if h < h_next else grown
+                    if first:
+                        h_first = h_next
+                        first = False
+                else:
+                    counts[f, j, 1] += 1
+                    h_next = h * max(0.2, 0.9 * err**-exponent)
+            if failed != OK:
+                break
+            for i in range(S):
+                if not np.isfinite(y[i]):
+                    failed = NOT_FINITE
+            if failed != OK:
+                break
+            out_states[f, j + 1] = y
+        if failed != OK:
+            status[f] = failed
+            out_states[f, :, :] = np.nan
+        else:
+            y_io[f] = y
+            k_io[f] = K[0]
+            carry[f, 0] = h_next
+            carry[f, 1] = h_first
+    return out_states, counts
+
+
+def _gain_start(m: int) -> int:
+    """Where the gain begins in an interval's data of :func:`flight_grid` (``m``
+    inputs): after ``t_k, h_k``, two states and two feedforwards."""
+    return 2 + 2 * STATE_SIZE + 2 * m
+
+
+class _Library:
+    """A compiled right-hand side loaded by ctypes: its function's address and work
+    sizes.  The handle stays loaded as long as the process (libraries are few)."""
+
+    def __init__(self, path: Path) -> None:
+        self.handle = ctypes.CDLL(str(path))
+        function = self.handle.closed_loop_rhs
+        self.address = int(ctypes.cast(function, ctypes.c_void_p).value or 0)
+        work = self.handle.closed_loop_rhs_work
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work.restype = ctypes.c_int
+        if work(*(ctypes.byref(v) for v in sizes)) != 0 or not self.address:
+            raise OSError(f"{path}: no closed_loop_rhs in it")
+        self.sizes = [int(v.value) for v in sizes]
+        # the intrinsic calls it with doubles and 8-byte integers (casadi_real and
+        # casadi_int, double and long long by default): the library says which
+        int_size = self.handle.closed_loop_rhs_casadi_int_size
+        real_size = self.handle.closed_loop_rhs_casadi_real_size
+        if (int_size(), real_size()) != (8, 8):
+            raise OSError(f"{path}: casadi_int or casadi_real is not 8 bytes")
+        self.path = path
+
+
+_libraries: dict[str, _Library] = {}
+_libraries_lock = threading.Lock()
+
+
+def _library(model: DynamicsModel, *, wait: bool) -> _Library | None:
+    """The compiled single-plant right-hand side of ``model`` (the graph CVODES flies
+    a single flight on), or ``None`` (not compiled yet, no compiler, not loadable)."""
+    key = (_content_key(model.vehicle, model.actuators),)
+    with CASADI_BUILD_LOCK:
+        graph = _closed_loop_dae((model,))
+    found = compiled_library(key, graph, wait=wait)
+    if found is None:
+        return None
+    path, digest = found
+    with _libraries_lock:
+        library = _libraries.get(digest)
+        if library is None:
+            try:
+                library = _libraries[digest] = _Library(path)
+            except (OSError, AttributeError):
+                forget_library(digest)
+                return None
+    return library
+
+
+def compile_flights(models: Sequence[DynamicsModel]) -> bool:
+    """Compile (or load) each plant's right-hand side now: whether all are ready."""
+    return all(_library(model, wait=True) is not None for model in models)
+
+
+def fly_compiled(
+    controller: TrackingController,
+    flights: Sequence[Flight],
+    *,
+    rtol: float = RTOL,
+    atol: float | None = None,
+    wait: bool = False,
+    method: str = METHOD,
+) -> list[ClosedLoopRun] | None:
+    """Fly ``controller`` on each of ``flights`` with the compiled integrator (the pair
+    ``method`` of :data:`PAIRS`): the states at the reference's sample times, as
+    :func:`tracking.closed_loop.simulate_flights` gives them, or ``None`` where a
+    plant's right-hand side is not compiled (``wait``: compile it now rather than in
+    the background)."""
+    pair = PAIRS[method]
+    flights = tuple(flights)
+    if not flights:
+        return []
+    ref = controller.reference
+    t = np.asarray(ref.t_s, dtype=float)
+    if len(t) < 2:
+        return [
+            sampled_run(t, np.asarray(f.x0, dtype=float).reshape(1, STATE_SIZE).copy())
+            for f in flights
+        ]
+    # one library per distinct plant (each counts once toward its compilation)
+    by_plant: dict[object, _Library] = {}
+    for flight in flights:
+        key = _content_key(flight.model.vehicle, flight.model.actuators)
+        if key not in by_plant:
+            library = _library(flight.model, wait=wait)
+            if library is None:
+                return None
+            by_plant[key] = library
+    libraries = [by_plant[_content_key(f.model.vehicle, f.model.actuators)] for f in flights]
+    m = flights[0].model.actuators.size
+    times = flight_times(controller)
+    n = len(times) - 1
+    F = len(flights)
+    functions = np.array([lib.address for lib in libraries], dtype=np.intp)
+    sizes = np.array([lib.sizes for lib in libraries], dtype=np.int64)
+    _, bounds = interval_data(controller, times, m, 0, 0)
+    params = np.array(
+        [
+            np.concatenate([bounds, np.asarray(f.current_ned, dtype=float).reshape(3)])
+            for f in flights
+        ]
+    )
+    y = np.array([np.asarray(f.x0, dtype=float).reshape(STATE_SIZE) for f in flights])
+    k = np.zeros_like(y)
+    carry = np.zeros((F, 2))
+    status = np.zeros(F, dtype=np.int64)
+    at_samples = np.searchsorted(times, t)  # where each sample is on the grid
+    sampled = np.empty((F, len(t), STATE_SIZE))
+    sampled[:, 0] = y
+    # the grid in chunks of FLIGHT_CHUNK intervals: the intervals' data and the states
+    # at the grid times are held for one chunk at a time, whatever the duration
+    for lo in range(0, n, FLIGHT_CHUNK):
+        hi = min(n, lo + FLIGHT_CHUNK)
+        first = 0 if lo == 0 else 1  # going on: the previous interval's data too
+        U, _ = interval_data(controller, times, m, lo - first, hi)
+        states, _ = fly_intervals(
+            functions,
+            sizes,
+            times[lo - first : hi + 1],
+            np.ascontiguousarray(U.T),
+            params,
+            y,
+            k,
+            carry,
+            status,
+            first,
+            float(rtol),
+            float(rtol if atol is None else atol),
+            pair.c,
+            pair.a,
+            pair.e,
+            pair.e3,
+            pair.combined,
+            pair.exponent,
+            _gain_start(m),
+            MAX_STEPS,
+        )
+        inside = (at_samples > lo) & (at_samples <= hi)
+        sampled[:, inside] = states[:, at_samples[inside] - (lo - first)]
+    runs = []
+    for i in range(F):
+        if status[i] != OK:
+            nan = np.full((len(t), STATE_SIZE), np.nan)
+            runs.append(ClosedLoopRun(t, nan, False, _MESSAGES[int(status[i])]))
+        else:
+            runs.append(sampled_run(t, sampled[i]))  # views of one array, no copies
+    return runs
+
+
+def flight_steps(
+    controller: TrackingController,
+    flights: Sequence[Flight],
+    rtol: float = RTOL,
+    method: str = METHOD,
+) -> NDArray[np.int64]:
+    """Accepted and rejected steps ``(F, n, 2)`` of each compiled flight in each
+    interval (for the benchmarks); the libraries must be built
+    (:func:`compile_flights`)."""
+    pair = PAIRS[method]
+    libraries = [_library(f.model, wait=True) for f in flights]
+    if any(lib is None for lib in libraries):
+        raise RuntimeError("no compiled right-hand side")
+    m = flights[0].model.actuators.size
+    times, U, bounds = flight_grid(controller, m)
+    params = np.array([np.concatenate([bounds, np.asarray(f.current_ned, float)]) for f in flights])
+    y = np.array([np.asarray(f.x0, dtype=float) for f in flights])
+    _, counts = fly_intervals(
+        np.array([lib.address for lib in libraries if lib], dtype=np.intp),
+        np.array([lib.sizes for lib in libraries if lib], dtype=np.int64),
+        times,
+        np.ascontiguousarray(U.T),
+        params,
+        y,
+        np.zeros_like(y),
+        np.zeros((len(flights), 2)),
+        np.zeros(len(flights), dtype=np.int64),
+        0,
+        rtol,
+        rtol,
+        pair.c,
+        pair.a,
+        pair.e,
+        pair.e3,
+        pair.combined,
+        pair.exponent,
+        _gain_start(m),
+        MAX_STEPS,
+    )
+    return np.asarray(counts)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the integrator, flying no case: called by
+    :func:`tracking.kernels.warm_up` (the container image's build), so that a first
+    request does not wait for numba."""
+    nu = _gain_start(1) + 12
+    for pair in PAIRS.values():
+        fly_intervals(
+            np.zeros(0, dtype=np.intp),
+            np.zeros((0, 4), dtype=np.int64),
+            np.array([0.0, 1.0]),
+            np.zeros((1, nu)),
+            np.zeros((0, 4)),
+            np.zeros((0, STATE_SIZE)),
+            np.zeros((0, STATE_SIZE)),
+            np.zeros((0, 2)),
+            np.zeros(0, dtype=np.int64),
+            0,
+            1e-9,
+            1e-9,
+            pair.c,
+            pair.a,
+            pair.e,
+            pair.e3,
+            pair.combined,
+            pair.exponent,
+            _gain_start(1),
+            MAX_STEPS,
+        )
