@@ -41,7 +41,7 @@ from models.trims import TrimSolution, envelope, solve_trim
 from planning.maneuvers.maneuver import Maneuver, ManeuverSpec, solve_maneuver
 from planning.maneuvers.poses import PlanarPose
 
-LIBRARY_FORMAT = 2  # bump when what is stored changes: old files are then ignored
+LIBRARY_FORMAT = 3  # bump when what is stored changes: old files are then ignored
 _MEMORY: OrderedDict[str, ManeuverLibrary] = OrderedDict()
 _MEMORY_SIZE = 8
 _LOCK = threading.Lock()
@@ -62,17 +62,23 @@ class LibraryOptions:
     """``cruise_rpm``: the propeller speed of every trim (rpm); ``control_margin``: the
     share of each bound the trims and maneuvers leave to the feedback;
     ``turn_fraction`` and ``depth_rate_fraction``: of the fastest turn and the steepest
-    climb or dive within that margin; ``maneuver_s`` the duration of each maneuver (s);
-    ``intervals`` its collocation intervals."""
+    climb or dive within that margin (the depth rate at most ``max_depth_rate_mps``);
+    ``maneuver_s`` the duration of each turn's maneuvers and ``depth_maneuver_s`` of
+    each climb's and dive's (s; into a 0.25 m/s climb no maneuver of 6 or 10 s was
+    feasible under the margin, into a 0.15 m/s one in 10 s, not in 6: the stern planes
+    hold the straight run at -13.2 deg of their 18); ``intervals_per_s`` their
+    collocation intervals per second (a straight-to-dive maneuver of 10 s on 30
+    intervals flew open loop 0.10 m off its path, on 50 it flies 1e-5 m off)."""
 
     cruise_rpm: float = 1250.0
     control_margin: float = 0.1
     turn_fraction: float = 0.6
     gentle_turn_fraction: float = 0.2
     depth_rate_fraction: float = 0.6
-    max_depth_rate_mps: float = 0.25
+    max_depth_rate_mps: float = 0.15
     maneuver_s: float = 6.0
-    intervals: int = 30
+    depth_maneuver_s: float = 10.0
+    intervals_per_s: float = 5.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cruise_rpm) and self.cruise_rpm > 0):
@@ -82,8 +88,9 @@ class LibraryOptions:
         for name in ("turn_fraction", "gentle_turn_fraction", "depth_rate_fraction"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise LibraryError(name, "must be in (0, 1]")
-        if not self.maneuver_s > 0:
-            raise LibraryError("maneuver_s", "must be > 0")
+        for name in ("maneuver_s", "depth_maneuver_s", "max_depth_rate_mps", "intervals_per_s"):
+            if not getattr(self, name) > 0:
+                raise LibraryError(name, "must be > 0")
 
 
 @dataclass
@@ -270,6 +277,7 @@ def _specs(
         if name == "straight":
             continue
         level = name not in ("climb", "dive")
+        duration = options.maneuver_s if level else options.depth_maneuver_s
         for a, b, key in (
             (straight, trim, ("straight", name)),
             (trim, straight, (name, "straight")),
@@ -282,9 +290,9 @@ def _specs(
                         label,
                         a,
                         b,
-                        options.maneuver_s,
+                        duration,
                         options.control_margin,
-                        options.intervals,
+                        max(4, math.ceil(options.intervals_per_s * duration - 1e-9)),
                         level=level,
                     ),
                 )

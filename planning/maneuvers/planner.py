@@ -225,6 +225,9 @@ def _verify(
 # an adjustment is solved (an OCP, a second or two) only where every word of the library
 # takes this much longer than the straight run along the goal's distance would
 ADJUSTMENT_WORTH = 1.3
+# the adjustment's collocation intervals over its 20 s: 2 a second (its OCP warm in 0.5 s;
+# the feedback holds what the collocation leaves, 1e-4 m at the goal measured)
+ADJUSTMENT_INTERVALS = 40
 
 
 def _with_adjustment(
@@ -254,7 +257,7 @@ def _with_adjustment(
         displacement,
         ADJUSTMENT_S,
         options.control_margin,
-        options.intervals,
+        ADJUSTMENT_INTERVALS,
     )
     timings["adjustment"] = time.perf_counter() - t0
     if not adjustment.solved:

@@ -26,11 +26,11 @@ depth too) is made by a dive and a climb block together.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 
 from models.trims import TrimSolution
 from planning.maneuvers.library import ManeuverLibrary
@@ -276,6 +276,32 @@ def _residual(
     return cross, along, tau2
 
 
+def _roots(
+    f: Callable[[Array], Array], a: Array, b: Array, fa: Array, fb: Array, iterations: int = 40
+) -> Array:
+    """The roots of ``f`` in each bracket ``[a_i, b_i]`` (``f(a_i)``, ``f(b_i)`` of opposite
+    signs), all at once: the Illinois variant of false position (superlinear, never
+    leaves its bracket), to ``1e-12`` of the bracket's width."""
+    a, b, fa, fb = (np.array(x, dtype=float) for x in (a, b, fa, fb))
+    side = np.zeros(a.shape, dtype=np.intp)
+    width = np.abs(b - a)
+    c = 0.5 * (a + b)
+    for _ in range(iterations):
+        denominator = fb - fa
+        c = np.where(
+            denominator != 0.0, b - fb * (b - a) / np.where(denominator != 0.0, denominator, 1.0), c
+        )
+        fc = f(c)
+        left = np.sign(fc) == np.sign(fa)
+        # the end kept twice in a row has its value halved (Illinois)
+        a, fa = np.where(left, c, a), np.where(left, fc, np.where(side == -1, 0.5 * fa, fa))
+        b, fb = np.where(left, b, c), np.where(left, np.where(side == 1, 0.5 * fb, fb), fc)
+        side = np.where(left, 1, -1)
+        if np.all((np.abs(fc) < 1e-12) | (np.abs(b - a) < 1e-12 * width)):
+            break
+    return c
+
+
 def two_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece]) -> list[Word]:
     """``X S Y`` for each pair of sides: the turn block ``X`` (``tau1`` scanned over
     one loop and :data:`EXTRA_LOOPS` more), the depth pieces, a straight run, the turn
@@ -305,27 +331,35 @@ def two_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece
             k_hi = int(math.ceil(((EXTRA_LOOPS + 1) * period2 - base.min()) / loop)) + 1
             for k in range(k_lo, k_hi + 1):
                 kk = k if r2 > 0 else -k
-                cross, _, tau2s = _residual(library, goal, pair, kk, taus)
+                cross, along_s, tau2s = _residual(library, goal, pair, kk, taus)
                 valid = (tau2s >= 0.0) & (tau2s <= (EXTRA_LOOPS + 1) * period2)
                 change = valid[:-1] & valid[1:] & (np.sign(cross[:-1]) != np.sign(cross[1:]))
-                for i in np.flatnonzero(change):
+                # a root whose straight run would go backwards is no word: skip the bracket
+                # when both its ends say so by more than a metre
+                change &= np.maximum(along_s[:-1], along_s[1:]) > -1.0
+                brackets = np.flatnonzero(change)
+                if not brackets.size:
+                    continue
 
-                    def f(t: float, kk: int = kk, pair: _Pair = pair) -> float:
-                        value = _residual(library, goal, pair, kk, np.array([t]))[0]
-                        return float(value[0])
+                def cross_at(t: Array, kk: int = kk, pair: _Pair = pair) -> Array:
+                    return _residual(library, goal, pair, kk, t)[0]
 
-                    tau1 = float(
-                        brentq(f, taus[i], taus[i + 1], xtol=1e-13, rtol=1e-13, maxiter=200)
-                    )
-                    _, along_a, tau2_a = _residual(library, goal, pair, kk, np.array([tau1]))
-                    along, tau2 = float(along_a[0]), float(tau2_a[0])
+                roots = _roots(
+                    cross_at,
+                    taus[brackets],
+                    taus[brackets + 1],
+                    cross[brackets],
+                    cross[brackets + 1],
+                )
+                _, along_r, tau2_r = _residual(library, goal, pair, kk, roots)
+                for tau1, along, tau2 in zip(roots, along_r, tau2_r, strict=True):
                     if along < 0.0 or tau2 < 0.0:
                         continue
                     pieces = (
-                        *_block(library, first, tau1),
+                        *_block(library, first, float(tau1)),
                         *depth,
-                        _straight(library, along / speed),
-                        *_block(library, second, tau2),
+                        _straight(library, float(along) / speed),
+                        *_block(library, second, float(tau2)),
                     )
                     words.append(Word(f"{first} S {second}", pieces))
     return words

@@ -2,8 +2,8 @@
 
 - a maneuver is a motion of the full dynamics: its piecewise-constant commands, flown
   open loop by scipy's DOP853 on the dynamics function from its first state, follow it
-  over its 6 s (measured 2.1e-5 m at most, asserted 2e-4), anywhere it is placed (the
-  symmetry that lets one maneuver serve every place);
+  over its 6 s (turns: measured 5.2e-6 m at most) or 10 s (climbs and dives: 3.2e-4 m),
+  anywhere it is placed (the symmetry that lets one maneuver serve every place);
 - it starts on its first trim and ends on its second placed at its displacement;
 - a word's displacements compose to the goal, by a composition written here with 4x4
   matrices (not the planner's planar poses);
@@ -63,9 +63,11 @@ def library(plant, cache_dir):
 
 
 def test_the_library_holds_the_trims_and_their_maneuvers(library):
-    # at 1250 rpm under the 0.1 margin: both turns, hard and gentle, and the dive; the
-    # climb's way in is not solved (its trim pitches 9 deg nose up at 0.25 m/s)
-    for name in ("straight", "port", "starboard", "gentle port", "gentle starboard", "dive"):
+    # at 1250 rpm under the 0.1 margin: both turns, hard and gentle, the dive (0.6 of
+    # the steepest, 0.079 m/s: a positively buoyant vehicle dives little) and the climb
+    # (0.15 m/s, the cap)
+    names = ("straight", "port", "starboard", "gentle port", "gentle starboard", "dive", "climb")
+    for name in names:
         assert library.has(name), (name, library.notes)
     for trim in library.trims.values():
         assert trim.status == "trimmed" and trim.residual < 1e-10
@@ -74,7 +76,8 @@ def test_the_library_holds_the_trims_and_their_maneuvers(library):
     assert port.turn_rate_rad_s < 0 < starboard.turn_rate_rad_s  # about NED down
     gentle = library.trims["gentle port"].turn_rate_rad_s
     assert gentle == pytest.approx(port.turn_rate_rad_s / 3, rel=1e-9)  # 0.2 against 0.6
-    assert len(library.maneuvers) >= 10
+    assert library.trims["climb"].depth_rate_mps == pytest.approx(-0.15, abs=1e-12)
+    assert len(library.maneuvers) == 12 and not library.notes
 
 
 def test_maneuvers_are_motions_of_the_dynamics_anywhere(plant, library):
@@ -113,7 +116,11 @@ def test_maneuvers_are_motions_of_the_dynamics_anywhere(plant, library):
             )
             assert flight.success
             deviation = np.max(np.linalg.norm(flight.y[:3].T - moved.position, axis=1))
-            assert deviation < 2e-4, (start_name, end_name, deviation)  # measured <= 2.1e-5
+            # measured: the 6 s turn maneuvers at most 5.2e-6 m, the 10 s climbs and dives
+            # 3.2e-4 m (an open-loop flight of an unstable straight run magnifies the
+            # collocation's 1e-6 over 10 s); allowed 10 times each
+            allowed = 5e-5 if man.duration_s < 8.0 else 3e-3
+            assert deviation < allowed, (start_name, end_name, deviation)
             checked += 1
     assert checked >= 20
 
