@@ -83,6 +83,14 @@ def main() -> None:
         print(f"library from disk: {time.perf_counter() - t0:.2f} s")
 
         goal = pose(100.0, 40.0, 15.0, 0.0)
+        # a warm service: the closed loop's compiled right-hand side is built from a
+        # plant's third flight and the compiled flights' kernels are numba-cached, as the
+        # service's warm-up at start does (tracking.kernels.warm_up)
+        from tracking.kernels import warm_up
+
+        warm_up()
+        for _ in range(3):
+            plan_physical(plant, START, pose(60.0, 15.0, 10.0, 0.0))
         times, plan = [], None
         for _ in range(max(1, args.repeats)):
             t0 = time.perf_counter()
