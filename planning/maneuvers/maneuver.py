@@ -148,6 +148,53 @@ def blended_displacement(spec: ManeuverSpec, steps: int = 2000) -> PlanarPose:
     )
 
 
+def _solved(
+    name: str,
+    start: TrimSolution,
+    end: TrimSolution,
+    displacement: PlanarPose,
+    problem: RefinementProblem,
+    intervals: int,
+    warm_start: Trajectory | None,
+    started_s: float,
+) -> Maneuver:
+    """The OCP of ``problem`` (energy, fixed horizon, from trim to placed trim) solved
+    and its result as a :class:`Maneuver`."""
+    options = RefineOptions(intervals=intervals, track=False, sample_dt_s=GUESS_SAMPLE_S)
+    result = refine(problem, options, warm_start=warm_start)
+    trajectory = result.dense
+    last = trajectory.states[-1].copy()
+    goal = problem.goal
+    if float(np.dot(last[3:7], goal[3:7])) < 0.0:  # the same rotation
+        last[3:7] = -last[3:7]
+    return Maneuver(
+        name=name,
+        start=start,
+        end=end,
+        trajectory=trajectory,
+        displacement=displacement,
+        status=result.status,
+        objective=float(result.objective),
+        iterations=int(result.iterations),
+        solve_time_s=time.perf_counter() - started_s,
+        end_error=float(np.max(np.abs(last - goal))),
+    )
+
+
+def _problem(
+    plant: Plant, start: TrimSolution, goal: Array, duration_s: float, control_margin: float
+) -> RefinementProblem:
+    still = plant.with_current(np.zeros(3)) if plant.has_current else plant
+    return RefinementProblem(
+        still,
+        start.state,
+        goal,
+        Horizon.fixed(duration_s),
+        Objective("energy"),
+        PathLimits(control_margin=control_margin),
+    )
+
+
 def solve_maneuver(plant: Plant, spec: ManeuverSpec) -> Maneuver:
     """The maneuver of ``spec`` on ``plant`` (still water: a current is not a symmetry
     of a maneuver's timing, the tracking feedback handles it)."""
@@ -156,32 +203,9 @@ def solve_maneuver(plant: Plant, spec: ManeuverSpec) -> Maneuver:
     guess = blended_flight(still, spec)
     displacement = blended_displacement(spec)
     goal = placed(spec.end, displacement.position, displacement.heading_rad)
-    problem = RefinementProblem(
-        still,
-        spec.start.state,
-        goal,
-        Horizon.fixed(spec.duration_s),
-        Objective("energy"),
-        PathLimits(control_margin=spec.control_margin),
-    )
-    options = RefineOptions(intervals=spec.intervals, track=False, sample_dt_s=GUESS_SAMPLE_S)
-    result = refine(problem, options, warm_start=guess)
-    trajectory = result.dense
-    last = trajectory.states[-1].copy()
-    if float(np.dot(last[3:7], goal[3:7])) < 0.0:  # the same rotation
-        last[3:7] = -last[3:7]
-    end_error = float(np.max(np.abs(last - goal)))
-    return Maneuver(
-        name=spec.name,
-        start=spec.start,
-        end=spec.end,
-        trajectory=trajectory,
-        displacement=displacement,
-        status=result.status,
-        objective=float(result.objective),
-        iterations=int(result.iterations),
-        solve_time_s=time.perf_counter() - t0,
-        end_error=end_error,
+    problem = _problem(still, spec.start, goal, spec.duration_s, spec.control_margin)
+    return _solved(
+        spec.name, spec.start, spec.end, displacement, problem, spec.intervals, guess, t0
     )
 
 
@@ -199,33 +223,10 @@ def solve_adjustment(
     when asked for (not kept in the library: its displacement is the request's), from the
     forward-flight curve between the two placed trims (``ocp.guess``)."""
     t0 = time.perf_counter()
-    still = plant.with_current(np.zeros(3)) if plant.has_current else plant
     goal = placed(straight, displacement.position + straight.state[0:3], displacement.heading_rad)
-    problem = RefinementProblem(
-        still,
-        straight.state,
-        goal,
-        Horizon.fixed(duration_s),
-        Objective("energy"),
-        PathLimits(control_margin=control_margin),
-    )
-    options = RefineOptions(intervals=intervals, track=False, sample_dt_s=GUESS_SAMPLE_S)
-    result = refine(problem, options)
-    trajectory = result.dense
-    last = trajectory.states[-1].copy()
-    if float(np.dot(last[3:7], goal[3:7])) < 0.0:
-        last[3:7] = -last[3:7]
-    return Maneuver(
-        name="straight adjustment",
-        start=straight,
-        end=straight,
-        trajectory=trajectory,
-        displacement=displacement,
-        status=result.status,
-        objective=float(result.objective),
-        iterations=int(result.iterations),
-        solve_time_s=time.perf_counter() - t0,
-        end_error=float(np.max(np.abs(last - goal))),
+    problem = _problem(plant, straight, goal, duration_s, control_margin)
+    return _solved(
+        "straight adjustment", straight, straight, displacement, problem, intervals, None, t0
     )
 
 

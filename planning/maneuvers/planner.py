@@ -15,7 +15,6 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +35,7 @@ from planning.maneuvers.words import (
     solve_words,
     trim_displacement,
 )
+from planning.planner import Status
 from tracking import (
     TrackingController,
     TrackingDesignError,
@@ -46,7 +46,6 @@ from tracking import (
 )
 
 Array = NDArray[np.float64]
-PlanStatus = Literal["planned", "unflyable", "unreachable"]
 
 TRIM_SAMPLE_S = 0.05  # the trims' sampling: a 9 m turn's chord then sags 4e-5 m
 
@@ -87,7 +86,7 @@ class PhysicalPlan:
     ``reason``; the ``word`` and its ``pieces``; the ``samples`` (the reference); the
     feedback and its flights; the ``library`` it came from and what it cost."""
 
-    status: PlanStatus
+    status: Status
     reason: str
     start_pose: Array
     goal_pose: Array
@@ -332,7 +331,7 @@ def plan_physical(
         )
         timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t2
         controller, tracked, failure = None, None, ""
-        status: PlanStatus = "planned"
+        status: Status = "planned"
         duration = float(reference.t_s[-1])
         reason = f"{word.label}: {len(pieces)} trims and maneuvers, {duration:.6g} s"
         if options.verify:
