@@ -8,8 +8,10 @@ middleware belong to it, so tests run several side by side.  Serve it with
 
 from __future__ import annotations
 
+import asyncio
 import importlib
 import logging
+import time
 from collections.abc import AsyncIterator, Mapping
 from contextlib import asynccontextmanager
 from importlib.resources import files
@@ -20,16 +22,18 @@ from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
+from service.auth import ApiKeyMiddleware, ApiKeys
 from service.backends import create_backend
 from service.cache import ResultCache
 from service.errors import install_error_handlers
 from service.jobs import Job, JobStore
 from service.metrics import Metrics
 from service.observability import BodyLimitMiddleware, RequestContextMiddleware
-from service.pool import SolvePool
+from service.pool import SOLVES, SolvePool
 from service.responses import SafeJSONResponse
 from service.settings import Settings, get_settings
 from service.tasks import job_tasks, judge_result
+from service.warm import WARM_UP, WARM_UP_TASK, warm_up_task
 
 logger = logging.getLogger("service.app")
 
@@ -94,6 +98,27 @@ def _install_offline_docs(app: FastAPI) -> None:
         )
 
 
+async def warm_up_solves(solves: SolvePool) -> dict[str, Any]:
+    """Each plan process (or this process, with none) does its warm-up
+    (:mod:`service.warm`): one request per process, all at once, so each takes one."""
+    if solves.workers == 0:
+        return await asyncio.to_thread(warm_up_task, {})
+    runs = [solves.run(WARM_UP, {}, timeout_s=600.0) for _ in range(solves.workers)]
+    done = await asyncio.gather(*runs, return_exceptions=True)
+    failed = [repr(r) for r in done if isinstance(r, BaseException)]
+    if failed:  # a cold process still serves; its first request pays
+        logger.warning("plan process not warmed", extra={"errors": "; ".join(failed)})
+    return next((r for r in done if isinstance(r, dict)), {})
+
+
+async def _wait_warm(manager: Any) -> None:
+    """Until the job engine's processes are warm (the embedded engine's), 10 min at most."""
+    warmed = getattr(manager, "warmed", None)
+    deadline = time.monotonic() + 600.0
+    while warmed is not None and not warmed() and time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+
+
 def create_app(
     settings: Settings | None = None, *, tasks: Mapping[str, str] | None = None
 ) -> FastAPI:
@@ -102,6 +127,7 @@ def create_app(
     settings = settings if settings is not None else get_settings()
     metrics = Metrics()
     kinds = dict(job_tasks(settings.extra_job_tasks) if tasks is None else tasks)
+    keys = ApiKeys.from_settings(settings)  # a bad keys file stops the start here
 
     def observe_job(job: Job, seconds: float) -> None:
         status = job.state
@@ -118,10 +144,33 @@ def create_app(
         store = JobStore(current.db_path)
         manager = create_backend(current, store, kinds, on_finished=observe_job, judge=judge_job)
         manager.start()
-        solves = SolvePool(current.plan_workers)
+        solves = SolvePool(current.plan_workers, {**SOLVES, WARM_UP: WARM_UP_TASK})
         solves.start()
+        if current.warm_up:
+            # before the lifespan yields, uvicorn does not listen: no request (and no
+            # readiness probe) is answered before the processes are warm
+            started = time.perf_counter()
+            warmed = await warm_up_solves(solves)
+            await _wait_warm(manager)
+            logger.info(
+                "solver processes warmed",
+                extra={
+                    "seconds": round(time.perf_counter() - started, 3),
+                    **{k: round(float(v), 3) for k, v in warmed.items() if k != "again"},
+                },
+            )
         app.state.jobs = manager
         app.state.solves = solves
+        if keys.enabled:
+            logger.info(
+                "API keys required",
+                extra={"keys": len(keys.digests), "max_jobs_per_key": current.max_jobs_per_key},
+            )
+        else:
+            logger.warning(
+                "no API keys configured: anyone who reaches the port may use the service "
+                "and read or cancel every job (set AUVPLAN_API_KEYS or AUVPLAN_API_KEYS_FILE)"
+            )
         logger.info(
             "service started",
             extra={
@@ -160,5 +209,7 @@ def create_app(
     _install_offline_docs(app)
     # Outermost first: the request id must exist before the body limit answers.
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    # the key before the body is read; after the request id, which its 401 carries
+    app.add_middleware(ApiKeyMiddleware, keys=keys)
     app.add_middleware(RequestContextMiddleware, metrics=metrics)
     return app

@@ -1,4 +1,5 @@
-"""Request dependencies (``Annotated`` aliases): settings and the job backend."""
+"""Request dependencies (``Annotated`` aliases): settings, the job backend, and the
+owner of the request (the digest of its API key, :mod:`service.auth`)."""
 
 from __future__ import annotations
 
@@ -46,3 +47,13 @@ def get_plan_cache(request: Request) -> ResultCache:
 
 
 PlanCacheDep = Annotated[ResultCache, Depends(get_plan_cache)]
+
+
+def get_owner(request: Request) -> str | None:
+    """The SHA-256 digest of the request's API key (set by
+    :class:`service.auth.ApiKeyMiddleware`), or None when no keys are configured."""
+    owner = getattr(request.state, "owner", None)
+    return owner if isinstance(owner, str) else None
+
+
+OwnerDep = Annotated[str | None, Depends(get_owner)]

@@ -39,10 +39,17 @@ class ServiceError(Exception):
     title = "Unprocessable request"
     type = "/problems/domain-error"
 
-    def __init__(self, detail: str, field: str | None = None, status: int | None = None) -> None:
+    def __init__(
+        self,
+        detail: str,
+        field: str | None = None,
+        status: int | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> None:
         super().__init__(detail)
         self.detail = detail
         self.field = field
+        self.headers = headers  # of the answer (``Retry-After`` of a 429)
         if status is not None:
             self.status = status
 
@@ -238,7 +245,13 @@ async def _validation_handler(request: Request, exc: Exception) -> JSONResponse:
 async def _service_error_handler(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, ServiceError)
     return problem_response(
-        request, exc.status, exc.title, exc.detail, type_=exc.type, field=exc.field
+        request,
+        exc.status,
+        exc.title,
+        exc.detail,
+        type_=exc.type,
+        field=exc.field,
+        headers=exc.headers,
     )
 
 

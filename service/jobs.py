@@ -47,7 +47,8 @@ JSON = dict[str, Any]
 class Job:
     """One row of the store.  ``error`` is ``{"type": str, "detail": str, "field": str |
     None}``; ``worker`` names where the latest run ran (engine-specific, for operators);
-    ``dispatched_at`` is when the job was handed to its engine's queue."""
+    ``dispatched_at`` is when the job was handed to its engine's queue; ``owner`` is the
+    SHA-256 hex digest of the API key that created it (None without keys), never the key."""
 
     id: str
     kind: str
@@ -62,6 +63,7 @@ class Job:
     worker: str | None = None
     dispatched_at: float | None = None
     progress: JSON | None = None
+    owner: str | None = None
 
     @property
     def finished(self) -> bool:
@@ -86,12 +88,15 @@ CREATE TABLE IF NOT EXISTS jobs (
     finished_at REAL,
     worker TEXT,
     dispatched_at REAL,
-    progress TEXT
+    progress TEXT,
+    owner TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_state ON jobs (state, created_at);
 """
+# (the owner index is created after the added columns: an older store gains owner first)
+_OWNER_INDEX = "CREATE INDEX IF NOT EXISTS jobs_owner ON jobs (owner, state)"
 # Columns added since the first release, for stores created before them.
-_ADDED_COLUMNS = {"worker": "TEXT", "dispatched_at": "REAL", "progress": "TEXT"}
+_ADDED_COLUMNS = {"worker": "TEXT", "dispatched_at": "REAL", "progress": "TEXT", "owner": "TEXT"}
 
 
 def _loads(text: str | None) -> JSON | None:
@@ -120,6 +125,7 @@ class JobStore:
         for column, sql_type in _ADDED_COLUMNS.items():
             if column not in present:
                 self._db.execute(f"ALTER TABLE jobs ADD COLUMN {column} {sql_type}")
+        self._db.execute(_OWNER_INDEX)
 
     @contextmanager
     def _cursor(self, *, durable: bool = True) -> Iterator[sqlite3.Cursor]:
@@ -157,19 +163,22 @@ class JobStore:
             worker=row[10],
             dispatched_at=row[11],
             progress=_loads(row[12]),
+            owner=row[13],
         )
 
     _COLUMNS = (
         "id, kind, state, request, result, error, attempts, created_at, started_at, finished_at, "
-        "worker, dispatched_at, progress"
+        "worker, dispatched_at, progress, owner"
     )
 
-    def create(self, kind: str, request: JSON) -> Job:
+    def create(self, kind: str, request: JSON, owner: str | None = None) -> Job:
+        """A new queued job of ``owner`` (an API key's digest, or None), committed."""
         job_id = uuid.uuid4().hex
         with self._cursor() as cur:
             cur.execute(
-                "INSERT INTO jobs (id, kind, state, request, created_at) VALUES (?, ?, ?, ?, ?)",
-                (job_id, kind, QUEUED, json.dumps(request), time.time()),
+                "INSERT INTO jobs (id, kind, state, request, created_at, owner) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                (job_id, kind, QUEUED, json.dumps(request), time.time(), owner),
             )
         job = self.get(job_id)
         assert job is not None
@@ -202,10 +211,15 @@ class JobStore:
             rows = cur.fetchall()
         return [self._row(r) for r in rows]
 
-    def recent(self, kind: str, state: str | None = None, limit: int = 50) -> list[Job]:
-        """The latest jobs of ``kind`` (newest first), of one state if given."""
+    def recent(
+        self, kind: str, state: str | None = None, limit: int = 50, owner: str | None = None
+    ) -> list[Job]:
+        """The latest jobs of ``kind`` (newest first), of one state and one owner if given."""
         query = f"SELECT {self._COLUMNS} FROM jobs WHERE kind = ?"
         args: list[Any] = [kind]
+        if owner is not None:
+            query += " AND owner = ?"
+            args.append(owner)
         if state is not None:
             query += " AND state = ?"
             args.append(state)
@@ -215,6 +229,15 @@ class JobStore:
             cur.execute(query, args)
             rows = cur.fetchall()
         return [self._row(r) for r in rows]
+
+    def active(self, owner: str) -> int:
+        """Jobs of ``owner`` queued or running (any kind): what its quota counts."""
+        with self._cursor() as cur:
+            cur.execute(
+                "SELECT COUNT(*) FROM jobs WHERE owner = ? AND state IN (?, ?)",
+                (owner, QUEUED, RUNNING),
+            )
+            return int(cur.fetchone()[0])
 
     def counts(self) -> dict[str, int]:
         with self._cursor() as cur:
@@ -419,20 +442,27 @@ class JobBackend:
 
     # -- requests ------------------------------------------------------------
 
-    def submit(self, kind: str, request: JSON) -> Job:
-        """Record a job (committed before this returns) and hand it to the engine."""
+    def submit(self, kind: str, request: JSON, owner: str | None = None) -> Job:
+        """Record a job of ``owner`` (an API key's digest, or None; committed before this
+        returns) and hand it to the engine."""
         if kind not in self.tasks:
             raise KeyError(kind)
-        job = self.store.create(kind, request)
+        job = self.store.create(kind, request, owner)
         self._dispatch(job)
         return job
 
     def get(self, job_id: str) -> Job | None:
         return self.store.get(job_id)
 
-    def list(self, kind: str, state: str | None = None, limit: int = 50) -> list[Job]:
-        """The latest jobs of ``kind``, newest first."""
-        return self.store.recent(kind, state, limit)
+    def list(
+        self, kind: str, state: str | None = None, limit: int = 50, owner: str | None = None
+    ) -> list[Job]:
+        """The latest jobs of ``kind``, newest first; only ``owner``'s if given."""
+        return self.store.recent(kind, state, limit, owner)
+
+    def active(self, owner: str) -> int:
+        """Jobs of ``owner`` queued or running."""
+        return self.store.active(owner)
 
     def counts(self) -> dict[str, int]:
         """Jobs in the record by state."""

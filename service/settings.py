@@ -11,7 +11,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -38,6 +38,11 @@ class Settings(BaseSettings):
     )
     plan_cache_size: int = Field(
         default=256, ge=0, description="plans kept for repeated requests (0: none)"
+    )
+    warm_up: bool = Field(
+        default=True,
+        description="compile the kernels and solve the example plan in each solver process "
+        "before /readyz says ready (service/warm.py), so that no request pays for it",
     )
     sync_time_limit_s: float = Field(
         default=60.0, gt=0, description="limit of a synchronous solve (plan, survey)"
@@ -85,6 +90,24 @@ class Settings(BaseSettings):
         default=30.0, gt=0, description="finished jobs are deleted at start-up after this"
     )
     max_queued_jobs: int = Field(default=100, ge=1, description="jobs queued or running at once")
+
+    # -- keys (service/auth.py) -------------------------------------------------
+    api_keys: SecretStr | None = Field(
+        default=None,
+        description="API keys, comma-separated (Authorization: Bearer KEY); none: no checks",
+    )
+    api_keys_file: Path | None = Field(
+        default=None, description="a file of API keys' SHA-256 hex digests, one a line"
+    )
+    max_jobs_per_key: int = Field(
+        default=20, ge=1, description="jobs one key may have queued or running at once"
+    )
+    metrics_need_key: bool = Field(
+        default=True, description="with keys configured, /metrics needs one too"
+    )
+    retry_after_s: int = Field(
+        default=10, ge=1, description="Retry-After of a 429 (too many jobs queued)"
+    )
 
     # -- request limits ------------------------------------------------------
     max_body_bytes: int = Field(default=1_000_000, ge=1024)

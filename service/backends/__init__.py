@@ -48,4 +48,10 @@ def create_backend(
         )
     from service.backends.embedded import EmbeddedBackend
 
-    return EmbeddedBackend(store, tasks, workers=settings.workers, **common)  # type: ignore[arg-type]
+    return EmbeddedBackend(
+        store,
+        tasks,
+        workers=settings.workers,
+        warm_up=settings.warm_up,
+        **common,  # type: ignore[arg-type]
+    )

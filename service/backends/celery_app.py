@@ -28,12 +28,14 @@ Faults, and the settings that meet them:
   limit): Redis gives a message back only after it, which is the last resort for a
   vanished worker.  The API notices sooner: workers keep a heartbeat key with a
   lease (:mod:`service.backends.celery_worker`) and note which worker holds each job
-  (its *owner* key); a job whose owner's heartbeat lapsed is sent again
-  (:mod:`service.backends.celery`).
+  (its *owner* key, with the worker's start id); a job whose owner's heartbeat
+  lapsed, or whose owner's name now beats with another start id (the worker was
+  restarted under the same name), is sent again (:mod:`service.backends.celery_backend`).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from typing import Any
@@ -54,6 +56,43 @@ TASK_NAME = "auvplan.run_job"
 KEY_PREFIX = "auvplan:"
 # How long the bookkeeping keys of a job (owner, runs, cancelled) live in Redis.
 JOB_KEYS_TTL_S = 7 * 86400
+
+
+# This process's worker start: a random id drawn once per start of a worker's main
+# process (and inherited by its forked pool processes).  A worker restarted under the
+# same name (a container's pid 1 on the same hostname) is a new start: the jobs its
+# previous start held are lost, although the name's heartbeat is alive again.
+_start_id: str | None = None
+
+
+def set_worker_start_id(start_id: str) -> None:
+    """Record this worker's start id (the worker command, before the pool forks)."""
+    global _start_id
+    _start_id = start_id
+
+
+def worker_start_id() -> str | None:
+    """This worker's start id (None outside a worker)."""
+    return _start_id
+
+
+def owner_value(nodename: str, start_id: str | None) -> str:
+    """The value of a job's owner key: the worker's name and its start."""
+    return json.dumps({"worker": nodename, "start": start_id})
+
+
+def parse_owner(raw: bytes | str) -> tuple[str, str | None]:
+    """An owner key's value to ``(nodename, start id)``; a bare name (written before
+    start ids) has no start."""
+    text = raw.decode() if isinstance(raw, bytes) else raw
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return text, None
+    if not isinstance(value, dict) or not isinstance(value.get("worker"), str):
+        return text, None
+    start = value.get("start")
+    return value["worker"], start if isinstance(start, str) else None
 
 
 def worker_key(nodename: str) -> str:
@@ -179,7 +218,7 @@ def run_job(
     where = f"{nodename} pid {os.getpid()}"
     pipe = redis_client(app.result_url).pipeline(transaction=False)  # one round trip
     pipe.exists(cancelled_key(job_id))
-    pipe.set(owner_key(job_id), nodename, ex=JOB_KEYS_TTL_S)
+    pipe.set(owner_key(job_id), owner_value(nodename, worker_start_id()), ex=JOB_KEYS_TTL_S)
     pipe.incr(runs_key(job_id))
     pipe.expire(runs_key(job_id), JOB_KEYS_TTL_S)
     cancelled, _, runs, _ = pipe.execute()

@@ -12,13 +12,17 @@ limit, a revoke.
 A worker that vanished (killed, its machine off, its network cut) stops renewing its
 heartbeat key; once that key has lapsed (``lease_s``), every unfinished job whose
 owner it was is sent again (while the job has attempts left), long before Redis's
-visibility timeout would give the message back.  A job committed but never sent
-(the API died in between) is sent by the next start.  Duplicates that this may
-create are harmless: a run that finds its job ended does nothing.
+visibility timeout would give the message back.  A worker restarted under the same
+name renews the same key, but with another start id than the one its jobs' owner
+keys carry: those jobs belonged to the previous start, and are sent again at once.
+A job committed but never sent (the API died in between) is sent by the next start.
+Duplicates that this may create are harmless: a run that finds its job ended does
+nothing.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 import time
@@ -34,6 +38,7 @@ from service.backends.celery_app import (
     cancelled_key,
     make_celery,
     owner_key,
+    parse_owner,
     redis_client,
     worker_key,
 )
@@ -53,6 +58,18 @@ logger = logging.getLogger("service.jobs")
 
 # A job committed this long ago and still not sent is sent by the monitor.
 UNSENT_GRACE_S = 5.0
+
+
+def _beat_start(beat: bytes | None) -> str | None:
+    """The start id in a heartbeat's value (None if absent or unreadable)."""
+    if beat is None:
+        return None
+    try:
+        value = json.loads(beat)
+    except ValueError:
+        return None
+    start = value.get("start") if isinstance(value, dict) else None
+    return start if isinstance(start, str) else None
 
 
 class CeleryBackend(JobBackend):
@@ -103,7 +120,8 @@ class CeleryBackend(JobBackend):
         self._reachable = False
         self._workers_alive = 0
         self._last_census = 0.0
-        self.redispatched: list[tuple[str, str, float]] = []  # (job, lost worker, when)
+        # (job, lost worker, when, why: "lapsed" heartbeat or "restarted" worker)
+        self.redispatched: list[tuple[str, str, float, str]] = []
 
     # -- engine --------------------------------------------------------------
 
@@ -247,7 +265,7 @@ class CeleryBackend(JobBackend):
         backend = self.app.backend
         metas = backend.mget([backend.get_key_for_task(j.id) for j in sent])
         owners = self._redis.mget([owner_key(j.id) for j in sent])
-        lost_candidates: dict[str, list[Job]] = {}
+        lost_candidates: dict[str, list[tuple[Job, str | None]]] = {}
         for job, raw, owner in zip(sent, metas, owners, strict=True):
             meta = backend.decode_result(raw) if raw else None
             status = meta["status"] if meta else "PENDING"
@@ -270,28 +288,40 @@ class CeleryBackend(JobBackend):
                 self._finish(job.id, CANCELLED, error={**CANCELLED_ERROR, "field": None})
                 continue
             if owner is not None:
-                lost_candidates.setdefault(owner.decode(), []).append(job)
+                nodename, start = parse_owner(owner)
+                lost_candidates.setdefault(nodename, []).append((job, start))
         if not lost_candidates:
             return
         nodenames = list(lost_candidates)
         beats = self._redis.mget([worker_key(n) for n in nodenames])
         for nodename, beat in zip(nodenames, beats, strict=True):
-            if beat is None:
-                for job in lost_candidates[nodename]:
-                    self._lost(job, nodename)
+            alive_start = _beat_start(beat)
+            for job, start in lost_candidates[nodename]:
+                if beat is None:
+                    self._lost(job, nodename, "lapsed")
+                elif start is not None and alive_start != start:
+                    # the name beats again, but from another start: the one that held
+                    # the job is gone (a restarted container keeps its name)
+                    self._lost(job, nodename, "restarted")
 
-    def _lost(self, job: Job, nodename: str) -> None:
-        """``job``'s owner ``nodename`` has no heartbeat: send the job again."""
+    def _lost(self, job: Job, nodename: str, reason: str = "lapsed") -> None:
+        """``job``'s owner ``nodename`` has no heartbeat (``reason`` ``"lapsed"``) or was
+        restarted since it took the job (``"restarted"``): send the job again."""
         current = self.store.get(job.id)  # with its request, to send it again
         if current is None or current.finished:
             return
         self._redis.delete(owner_key(job.id))
-        why = f"its worker {nodename} stopped answering (no heartbeat for {self.lease_s:g} s)"
+        if reason == "restarted":
+            why = f"its worker {nodename} restarted while it held the job"
+        else:
+            why = f"its worker {nodename} stopped answering (no heartbeat for {self.lease_s:g} s)"
         if current.attempts > 0 and not self._interrupted(current, why):
             return
         self.store.requeue(job.id)
-        logger.warning("job sent again", extra={"job": job.id, "lost_worker": nodename})
-        self.redispatched.append((job.id, nodename, time.time()))
+        logger.warning(
+            "job sent again", extra={"job": job.id, "lost_worker": nodename, "why": reason}
+        )
+        self.redispatched.append((job.id, nodename, time.time(), reason))
         self._send(current)
 
     def _record_envelope(self, job: Job, envelope: Any) -> None:

@@ -10,6 +10,10 @@ A run that ends without an outcome (the server died under it, its solver process
 died) is run again while the job has attempts left, else the job fails with the
 reason; a process ended by the kernel's CPU-time limit (a FATROP solve past
 ``max_cpu_s``, :mod:`service.cpu_budget`) fails its job with the time-limit problem.
+
+With ``warm_up``, each solver process loads (or compiles) the tracking kernels before
+it takes its first job (:mod:`service.warm`), and :meth:`EmbeddedBackend.ready` is
+false until all have.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from service.jobs import (
     time_limit_error,
 )
 from service.solver_processes import PROGRESS, Slot
+from service.warm import WARM_UP, WARM_UP_KERNELS_TASK
 
 logger = logging.getLogger("service.jobs")
 
@@ -50,10 +55,18 @@ class EmbeddedBackend(JobBackend):
     name = "embedded"
 
     def __init__(
-        self, store: JobStore, tasks: Mapping[str, str], *, workers: int = 2, **options: Any
+        self,
+        store: JobStore,
+        tasks: Mapping[str, str],
+        *,
+        workers: int = 2,
+        warm_up: bool = False,
+        **options: Any,
     ) -> None:
         super().__init__(store, tasks, **options)
         self.workers = workers
+        self.warm_up = warm_up
+        self._warmed = 0
         self._queue: queue.Queue[str | None] = queue.Queue()
         self._cancel_requested: set[str] = set()
         self._threads: list[threading.Thread] = []
@@ -64,8 +77,11 @@ class EmbeddedBackend(JobBackend):
 
     def _start_engine(self) -> None:
         self._stopping.clear()
+        self._warmed = 0
+        # the warm-up is a task of the processes, never a job kind a client may submit
+        slot_tasks = {**self.tasks, WARM_UP: WARM_UP_KERNELS_TASK} if self.warm_up else self.tasks
         for k in range(self.workers):
-            slot = Slot(self.tasks)
+            slot = Slot(slot_tasks)
             self._slots.append(slot)
             thread = threading.Thread(
                 target=self._dispatcher, args=(slot,), daemon=True, name=f"auvplan-jobs-{k}"
@@ -104,7 +120,30 @@ class EmbeddedBackend(JobBackend):
         return sum(1 for s in self._slots if s.alive())
 
     def ready(self) -> bool:
-        return self.started and self.alive_workers() == self.workers
+        warm = not self.warm_up or self.warmed()
+        return self.started and warm and self.alive_workers() == self.workers
+
+    def warmed(self) -> bool:
+        """Every solver process has done its warm-up (or given up on it)."""
+        with self._lock:
+            return self._warmed >= self.workers
+
+    def _warm(self, slot: Slot) -> None:
+        """The slot's process loads the kernels before its first job (a failure is
+        logged: the first job then pays for it)."""
+        try:
+            self._prepare(slot)
+            assert slot.conn is not None
+            slot.conn.send((WARM_UP, {}, {}))
+            if slot.conn.poll(600.0):
+                outcome, payload = slot.conn.recv()
+                if outcome != "ok":
+                    logger.warning("solver process not warmed", extra={"outcome": outcome})
+        except Exception:  # noqa: BLE001 - a cold process still serves jobs
+            logger.warning("solver process not warmed", exc_info=True)
+        finally:
+            with self._lock:
+                self._warmed += 1
 
     # -- dispatchers ---------------------------------------------------------
 
@@ -113,6 +152,8 @@ class EmbeddedBackend(JobBackend):
             return job_id in self._cancel_requested
 
     def _dispatcher(self, slot: Slot) -> None:
+        if self.warm_up:
+            self._warm(slot)
         while not self._stopping.is_set():
             job_id = self._queue.get()
             if job_id is None:

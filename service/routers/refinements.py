@@ -28,8 +28,9 @@ from missions.exports.table import TrajectoryTable
 from missions.route import DEFAULT_SPACING_M, route_from_table
 from models.vehicle import ModelError
 from service.adapter import DomainError, check_refine_options, to_actuators, to_vehicle
+from service.auth import check_quota, visible
 from service.commands.export import geo_origin
-from service.deps import JobsDep, SettingsDep
+from service.deps import JobsDep, OwnerDep, SettingsDep
 from service.errors import (
     NOT_FOUND_RESPONSES,
     PROBLEM_RESPONSES,
@@ -37,9 +38,8 @@ from service.errors import (
     LimitExceeded,
     NotFound,
     Problem,
-    TooManyJobs,
 )
-from service.jobs import QUEUED, RUNNING, Job, JobBackend
+from service.jobs import Job, JobBackend
 from service.responses import SafeJSONResponse
 from service.routers.exports import (
     CSV,
@@ -160,9 +160,11 @@ def job_response(job: Job, status_code: int = 200, **headers: str) -> Response:
     return SafeJSONResponse(job_json(job), status_code=status_code, headers=headers or None)
 
 
-def _job(jobs: JobBackend, job_id: str) -> Job:
+def _job(jobs: JobBackend, job_id: str, owner: str | None) -> Job:
+    """The refinement job ``job_id`` if ``owner`` may see it (another key's job is
+    not found, as one that does not exist: its id says nothing)."""
     job = jobs.get(job_id)
-    if job is None or job.kind != KIND:
+    if job is None or job.kind != KIND or not visible(job, owner):
         raise NotFound(f"no refinement job {job_id!r}", field="path.job_id")
     return job
 
@@ -175,7 +177,7 @@ def _job(jobs: JobBackend, job_id: str) -> Job:
     responses={**_CREATED, **_BUSY},
 )
 async def create_refinement(
-    body: RefineRequest, jobs: JobsDep, settings: SettingsDep, wait: Wait = 0.0
+    body: RefineRequest, jobs: JobsDep, settings: SettingsDep, owner: OwnerDep, wait: Wait = 0.0
 ) -> Response:
     check_limits(body, settings)
     # The request is checked now, not in the job: a bad vehicle is a 422 here.
@@ -185,13 +187,8 @@ async def create_refinement(
         from service.commands.refine import check_trim
 
         await run_in_threadpool(check_trim, body)
-    counts = await run_in_threadpool(jobs.counts)
-    if counts[QUEUED] + counts[RUNNING] >= settings.max_queued_jobs:
-        raise TooManyJobs(
-            f"{counts[QUEUED] + counts[RUNNING]} jobs are queued or running "
-            f"(limit {settings.max_queued_jobs}); retry later"
-        )
-    job = await run_in_threadpool(jobs.submit, KIND, body.model_dump(mode="json"))
+    await run_in_threadpool(check_quota, jobs, settings, owner)
+    job = await run_in_threadpool(jobs.submit, KIND, body.model_dump(mode="json"), owner)
     if wait > 0:
         job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
     return job_response(job, 202, location=job_url(job.id))
@@ -204,10 +201,11 @@ async def create_refinement(
 )
 async def list_refinements(
     jobs: JobsDep,
+    owner: OwnerDep,
     state: Annotated[JobState | None, Query(description="only jobs in this state")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> Response:
-    found = await run_in_threadpool(jobs.list, KIND, state, limit)
+    found = await run_in_threadpool(jobs.list, KIND, state, limit, owner)
     out = []
     for job in found:
         full = job_json(job)
@@ -222,9 +220,9 @@ async def list_refinements(
     responses=NOT_FOUND_RESPONSES,
 )
 async def get_refinement(
-    job_id: JobId, jobs: JobsDep, settings: SettingsDep, wait: Wait = 0.0
+    job_id: JobId, jobs: JobsDep, settings: SettingsDep, owner: OwnerDep, wait: Wait = 0.0
 ) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id)
+    job = await run_in_threadpool(_job, jobs, job_id, owner)
     if wait > 0 and not job.finished:
         job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
     return job_response(job)
@@ -236,8 +234,8 @@ async def get_refinement(
     summary="Cancel a queued or running refinement job",
     responses={**NOT_FOUND_RESPONSES, **_CONFLICT},
 )
-async def cancel_refinement(job_id: JobId, jobs: JobsDep) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id)
+async def cancel_refinement(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
+    job = await run_in_threadpool(_job, jobs, job_id, owner)
     if job.finished:
         raise Conflict(f"the job has already ended ({job.state})", field="path.job_id")
     cancelled = await run_in_threadpool(jobs.cancel, job.id)
@@ -260,8 +258,8 @@ def _result_table(job: Job) -> TrajectoryTable:
     return TrajectoryTable.from_result(result, units, title)
 
 
-async def _finished_table(jobs: JobBackend, job_id: str) -> TrajectoryTable:
-    job = await run_in_threadpool(_job, jobs, job_id)
+async def _finished_table(jobs: JobBackend, job_id: str, owner: str | None) -> TrajectoryTable:
+    job = await run_in_threadpool(_job, jobs, job_id, owner)
     return await run_in_threadpool(_result_table, job)
 
 
@@ -274,8 +272,8 @@ _EXPORT: dict[int | str, dict[str, Any]] = {**NOT_FOUND_RESPONSES, **_CONFLICT}
     summary="The refined controls against time, as CSV",
     responses={**_EXPORT, **content(CSV, "t_s and one column per control")},
 )
-async def refinement_controls_csv(job_id: JobId, jobs: JobsDep) -> Response:
-    table = await _finished_table(jobs, job_id)
+async def refinement_controls_csv(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
+    table = await _finished_table(jobs, job_id, owner)
     return Response(controls_csv(table), media_type=CSV)
 
 
@@ -288,8 +286,8 @@ async def refinement_controls_csv(job_id: JobId, jobs: JobsDep) -> Response:
         **content(CSV, "t_s, input, unit and the 12 gains on the error state"),
     },
 )
-async def refinement_gains_csv(job_id: JobId, jobs: JobsDep) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id)
+async def refinement_gains_csv(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
+    job = await run_in_threadpool(_job, jobs, job_id, owner)
     table = await run_in_threadpool(_result_table, job)
     if table.gains is None:
         # a file of headers only would look like a law without feedback
@@ -309,8 +307,8 @@ async def refinement_gains_csv(job_id: JobId, jobs: JobsDep) -> Response:
     summary="The refined trajectory's samples, as CSV",
     responses={**_EXPORT, **content(CSV, "one row per sample")},
 )
-async def refinement_samples_csv(job_id: JobId, jobs: JobsDep) -> Response:
-    table = await _finished_table(jobs, job_id)
+async def refinement_samples_csv(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
+    table = await _finished_table(jobs, job_id, owner)
     return Response(samples_csv(table), media_type=CSV)
 
 
@@ -320,8 +318,8 @@ async def refinement_samples_csv(job_id: JobId, jobs: JobsDep) -> Response:
     summary="A figure of the refined motion: path from above, from the side, controls",
     responses={**_EXPORT, **content(PNG, "PNG image")},
 )
-async def refinement_figure_png(job_id: JobId, jobs: JobsDep) -> Response:
-    table = await _finished_table(jobs, job_id)
+async def refinement_figure_png(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
+    table = await _finished_table(jobs, job_id, owner)
     return Response(await run_in_threadpool(figure_png, table), media_type=PNG)
 
 
@@ -329,12 +327,13 @@ def _refinement_export(fmt: WaypointFormat) -> None:
     async def export(
         job_id: JobId,
         jobs: JobsDep,
+        owner: OwnerDep,
         latitude_deg: Latitude,
         longitude_deg: Longitude,
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
     ) -> Response:
-        table = await _finished_table(jobs, job_id)
+        table = await _finished_table(jobs, job_id, owner)
         origin = geo_origin(latitude_deg, longitude_deg, altitude_m)
         try:
             route = route_from_table(table, origin, spacing_m=waypoint_spacing_m, name="refinement")

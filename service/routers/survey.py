@@ -21,17 +21,17 @@ from fastapi.responses import Response
 
 from missions.exports.formats import FORMATS, WaypointFormat
 from missions.route import DEFAULT_SPACING_M
+from service.auth import check_quota, visible
 from service.commands.survey import survey_lanes, turn_options
-from service.deps import JobsDep, MetricsDep, SettingsDep, SolvesDep
+from service.deps import JobsDep, MetricsDep, OwnerDep, SettingsDep, SolvesDep
 from service.errors import (
     NOT_FOUND_RESPONSES,
     PROBLEM_RESPONSES,
     Conflict,
     LimitExceeded,
     NotFound,
-    TooManyJobs,
 )
-from service.jobs import QUEUED, RUNNING, Job, JobBackend
+from service.jobs import Job, JobBackend
 from service.responses import SafeJSONResponse
 from service.routers.exports import (
     OptionalLatitude,
@@ -142,10 +142,11 @@ async def create_survey(
     jobs: JobsDep,
     settings: SettingsDep,
     metrics: MetricsDep,
+    owner: OwnerDep,
     wait: Wait = 0.0,
 ) -> Response:
     if body.refine_turns is not None:
-        return await _submit(body, jobs, settings, wait)
+        return await _submit(body, jobs, settings, owner, wait)
     started = time.perf_counter()
     status = "failed"
     try:
@@ -162,24 +163,20 @@ async def create_survey(
 
 
 async def _submit(
-    body: SurveyRequest, jobs: JobBackend, settings: Settings, wait: float
+    body: SurveyRequest, jobs: JobBackend, settings: Settings, owner: str | None, wait: float
 ) -> Response:
     await run_in_threadpool(check_refined_survey, body, settings)
-    counts = await run_in_threadpool(jobs.counts)
-    if counts[QUEUED] + counts[RUNNING] >= settings.max_queued_jobs:
-        raise TooManyJobs(
-            f"{counts[QUEUED] + counts[RUNNING]} jobs are queued or running "
-            f"(limit {settings.max_queued_jobs}); retry later"
-        )
-    job = await run_in_threadpool(jobs.submit, KIND, body.model_dump(mode="json"))
+    await run_in_threadpool(check_quota, jobs, settings, owner)
+    job = await run_in_threadpool(jobs.submit, KIND, body.model_dump(mode="json"), owner)
     if wait > 0:
         job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
     return job_response(job, 202, location=job_url(job.id))
 
 
-def _job(jobs: JobBackend, job_id: str) -> Job:
+def _job(jobs: JobBackend, job_id: str, owner: str | None) -> Job:
+    """The survey job ``job_id`` if ``owner`` may see it (another key's: not found)."""
     job = jobs.get(job_id)
-    if job is None or job.kind != KIND:
+    if job is None or job.kind != KIND or not visible(job, owner):
         raise NotFound(f"no survey job {job_id!r}", field="path.job_id")
     return job
 
@@ -191,10 +188,11 @@ def _job(jobs: JobBackend, job_id: str) -> Job:
 )
 async def list_survey_jobs(
     jobs: JobsDep,
+    owner: OwnerDep,
     state: Annotated[JobState | None, Query(description="only jobs in this state")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> Response:
-    found = await run_in_threadpool(jobs.list, KIND, state, limit)
+    found = await run_in_threadpool(jobs.list, KIND, state, limit, owner)
     out = []
     for job in found:
         full = job_json(job, job_url(job.id))
@@ -209,9 +207,9 @@ async def list_survey_jobs(
     responses=NOT_FOUND_RESPONSES,
 )
 async def get_survey_job(
-    job_id: JobId, jobs: JobsDep, settings: SettingsDep, wait: Wait = 0.0
+    job_id: JobId, jobs: JobsDep, settings: SettingsDep, owner: OwnerDep, wait: Wait = 0.0
 ) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id)
+    job = await run_in_threadpool(_job, jobs, job_id, owner)
     if wait > 0 and not job.finished:
         job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
     return job_response(job)
@@ -223,8 +221,8 @@ async def get_survey_job(
     summary="Cancel a queued or running refined-survey job",
     responses={**NOT_FOUND_RESPONSES, **_CONFLICT},
 )
-async def cancel_survey_job(job_id: JobId, jobs: JobsDep) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id)
+async def cancel_survey_job(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
+    job = await run_in_threadpool(_job, jobs, job_id, owner)
     if job.finished:
         raise Conflict(f"the job has already ended ({job.state})", field="path.job_id")
     cancelled = await run_in_threadpool(jobs.cancel, job.id)
@@ -235,6 +233,7 @@ def _survey_job_export(fmt: WaypointFormat) -> None:
     async def export(
         job_id: JobId,
         jobs: JobsDep,
+        owner: OwnerDep,
         solves: SolvesDep,
         settings: SettingsDep,
         metrics: MetricsDep,
@@ -243,7 +242,7 @@ def _survey_job_export(fmt: WaypointFormat) -> None:
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
     ) -> Response:
-        job = await run_in_threadpool(_job, jobs, job_id)
+        job = await run_in_threadpool(_job, jobs, job_id, owner)
         if job.result is None or "legs" not in job.result:
             raise Conflict(f"the job has no result to export ({job.state})", field="path.job_id")
         request = dict(job.request)

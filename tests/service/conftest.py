@@ -18,6 +18,7 @@ def settings(tmp_path: Path) -> Settings:
         db_path=tmp_path / "jobs.sqlite3",
         workers=1,
         plan_workers=0,  # plans in the test process's threads: no start-up per test
+        warm_up=False,  # no warm-up per app (tests/service/test_warm_start.py tests it)
         job_time_limit_s=60.0,
         log_json=True,
     )
