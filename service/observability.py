@@ -52,17 +52,26 @@ class JsonFormatter(logging.Formatter):
         return json.dumps(entry)
 
 
+SERVER_LOGGERS = ("service", "uvicorn", "uvicorn.error")
+# A Celery worker's: its own, the broker client's, and the root (anything else).
+WORKER_LOGGERS = ("service", "celery", "kombu", "amqp", "")
+
+
 def configure_logging(
-    level: str = "info", json_lines: bool = True, stream: TextIO | None = None
+    level: str = "info",
+    json_lines: bool = True,
+    stream: TextIO | None = None,
+    names: tuple[str, ...] = SERVER_LOGGERS,
 ) -> None:
-    """Route the service's and uvicorn's loggers to ``stream`` (stderr), JSON lines by
-    default, each line with the request id of the request it belongs to."""
+    """Route the loggers ``names`` (the service's and uvicorn's; ``""`` is the root) to
+    ``stream`` (stderr), JSON lines by default, each line with the request id of the
+    request it belongs to."""
     handler = logging.StreamHandler(stream or sys.stderr)
     if json_lines:
         handler.setFormatter(JsonFormatter())
     else:
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s %(message)s"))
-    for name in ("service", "uvicorn", "uvicorn.error"):
+    for name in names:
         log = logging.getLogger(name)
         log.handlers = [handler]
         log.setLevel(level.upper())

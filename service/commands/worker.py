@@ -59,10 +59,16 @@ def check(broker_url: str, result_url: str | None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    import logging
+
+    from celery.signals import setup_logging
+
     from service.backends.celery_app import make_celery
     from service.backends.celery_worker import default_nodename, install_worker_hooks
+    from service.observability import WORKER_LOGGERS, configure_logging
     from service.settings import get_settings
     from service.tasks import job_tasks
+    from service.warm import warm_up_kernels_task
 
     settings = get_settings()
     broker_url = args.broker_url or settings.broker_url
@@ -84,14 +90,32 @@ def run(args: argparse.Namespace) -> int:
     )
     install_worker_hooks(app, lease_s=settings.worker_lease_s, concurrency=concurrency)
     level = (args.log_level or settings.log_level).upper()
-    app.worker_main(
-        argv=[
-            "worker",
-            f"--concurrency={concurrency}",
-            f"--hostname={args.name or default_nodename()}",
-            f"--loglevel={level}",
-            "--pool=prefork",
-            "--without-gossip",  # no worker events are used; heartbeats are in Redis
-        ]
-    )
+
+    # Celery configures no logging when a receiver of setup_logging exists: the worker
+    # logs as the API does (JSON lines with AUVPLAN_LOG_JSON, the default), Celery's
+    # and kombu's records included; the pool processes inherit the handler (fork).
+    @setup_logging.connect(weak=False)
+    def _logging(**_: Any) -> None:
+        configure_logging(level, settings.log_json, names=WORKER_LOGGERS)
+
+    configure_logging(level, settings.log_json, names=WORKER_LOGGERS)
+    logging.captureWarnings(True)  # Celery's warnings too (as records of py.warnings)
+    # the kernels compiled (or loaded from numba's cache) in the main process, before
+    # the pool forks: every pool process starts with them (service/warm.py)
+    if settings.warm_up:
+        warmed = warm_up_kernels_task({})
+        logging.getLogger("service.worker").info(
+            "kernels warmed", extra={"seconds": round(warmed["kernels_s"], 3)}
+        )
+    argv = [
+        "worker",
+        f"--concurrency={concurrency}",
+        f"--hostname={args.name or default_nodename()}",
+        f"--loglevel={level}",
+        "--pool=prefork",
+        "--without-gossip",  # no worker events are used; heartbeats are in Redis
+    ]
+    if settings.log_json:  # (an option of celery's command, before the sub-command)
+        argv.insert(0, "--quiet")  # no banner: every line of the log is a JSON object
+    app.worker_main(argv=argv)
     return 0
