@@ -1,9 +1,18 @@
 # auvplan past one machine: the API, Redis (Celery's broker and result backend) and
-# workers, all but Redis built from the Dockerfile beside this file (one image: the
-# second build is all cache hits).
+# workers.  One image, built once from the Dockerfile beside this file, runs the API
+# and every worker (compose builds nothing, so it cannot build two tags):
 #
-#   docker compose up -d --build            # the API on :8000, Redis, 2 workers
+#   docker build -t auvplan:local .         # AUVPLAN_IMAGE names another tag
+#   docker compose up -d                    # the API on 127.0.0.1:8000, Redis, 2 workers
 #   docker compose up -d --scale worker=6   # 6 workers (on this host)
+#
+# The API is published on the loopback only; to open it to the network, say so:
+#   AUVPLAN_PUBLISH_HOST=0.0.0.0 docker compose up -d   (AUVPLAN_PUBLISH_PORT: 8000)
+# and set API keys (docs/deployment.md): every endpoint but /healthz, /readyz and the
+# docs then needs `Authorization: Bearer KEY`, and each key sees only its own jobs:
+#   AUVPLAN_API_KEYS=key-one,key-two docker compose up -d
+# or a file of SHA-256 digests, one a line (`printf %s KEY | sha256sum`), mounted in
+# the api service and named by AUVPLAN_API_KEYS_FILE (see the commented lines below).
 #
 # Workers on other machines run the same image with `auvplan worker` and
 # AUVPLAN_BROKER_URL pointing at this Redis (docs/jobs.md).  The API must stay one
@@ -23,21 +32,27 @@ name: auvplan
 
 services:
   api:
-    build: .
+    image: ${AUVPLAN_IMAGE:-auvplan:local}
     depends_on:
       redis:
         condition: service_healthy
     volumes:
       - jobs-data:/data
+      # - ./api-keys.sha256:/run/secrets/api-keys.sha256:ro
     environment:
       <<: *auvplan-env
       AUVPLAN_PLAN_WORKERS: "2"
+      AUVPLAN_API_KEYS: ${AUVPLAN_API_KEYS:-}
+      # AUVPLAN_API_KEYS_FILE: /run/secrets/api-keys.sha256
+      AUVPLAN_MAX_JOBS_PER_KEY: ${AUVPLAN_MAX_JOBS_PER_KEY:-20}
     ports:
-      - '0.0.0.0:8000:8000'
+      - target: 8000
+        host_ip: ${AUVPLAN_PUBLISH_HOST:-127.0.0.1}
+        published: ${AUVPLAN_PUBLISH_PORT:-8000}
     command: ["auvplan", "serve"]
     restart: unless-stopped
     healthcheck:
-      # ready: the job table answers and Redis is reachable
+      # ready: the job table answers, Redis is reachable, the solver processes are warm
       test:
         - CMD
         - python
@@ -46,7 +61,10 @@ services:
       interval: 30s
       timeout: 5s
       retries: 3
-      start_period: 20s
+      start_period: 120s
+      # probed every second until healthy: "healthy" follows readiness within a second
+      start_interval: 1s
+    pull_policy: never
 
   redis:
     image: redis:7.2-alpine
@@ -61,9 +79,11 @@ services:
       timeout: 3s
       retries: 5
       start_period: 5s
+      start_interval: 1s
 
   worker:
-    build: .
+    # the api service's image, never pulled
+    image: ${AUVPLAN_IMAGE:-auvplan:local}
     depends_on:
       redis:
         condition: service_healthy
@@ -77,9 +97,11 @@ services:
       interval: 30s
       timeout: 10s
       retries: 3
-      start_period: 30s
+      start_period: 60s
+      start_interval: 2s
     deploy:
       replicas: 2
+    pull_policy: never
     # a warm shutdown waits for the running job; past this it is killed and the job
     # runs again elsewhere (acks late)
     stop_grace_period: 60s

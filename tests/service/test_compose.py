@@ -1,7 +1,8 @@
 """``compose.yaml`` against the Compose specification's JSON schema (the copy that the
 ``check-jsonschema`` package vendors: no network), and what the deployment needs of
 it: the API, Redis and workers from one image, each with a health check, and one set
-of job settings shared by the API and the workers."""
+of job settings shared by the API and the workers, the API on the loopback unless told
+otherwise."""
 
 from __future__ import annotations
 
@@ -49,7 +50,11 @@ def test_api_redis_and_workers_from_one_image_with_health_checks(compose: dict[s
     services = compose["services"]
     assert set(services) == {"api", "redis", "worker"}
     api, worker, redis = services["api"], services["worker"], services["redis"]
-    assert api["build"] == worker["build"] == "."  # one Dockerfile, one image
+    # one image (docker build -t auvplan:local .), run by the API and the workers alike:
+    # compose builds nothing, so it cannot make two tags of it
+    assert "build" not in api and "build" not in worker
+    assert api["image"] == worker["image"] == "${AUVPLAN_IMAGE:-auvplan:local}"
+    assert api["pull_policy"] == worker["pull_policy"] == "never"
     assert (REPO / "Dockerfile").is_file()
     for name, service in services.items():
         assert service["healthcheck"]["test"][0] == "CMD", name
@@ -64,3 +69,19 @@ def test_api_redis_and_workers_from_one_image_with_health_checks(compose: dict[s
         assert env["AUVPLAN_JOB_TIME_LIMIT_S"] == api["environment"]["AUVPLAN_JOB_TIME_LIMIT_S"]
         assert service["depends_on"]["redis"]["condition"] == "service_healthy"
     assert "--appendonly" in redis["command"]  # queued jobs survive a restart of Redis
+
+
+def test_the_api_is_published_on_the_loopback_unless_told_otherwise(
+    compose: dict[str, Any],
+) -> None:
+    api = compose["services"]["api"]
+    (port,) = api["ports"]
+    assert port == {
+        "target": 8000,
+        "host_ip": "${AUVPLAN_PUBLISH_HOST:-127.0.0.1}",
+        "published": "${AUVPLAN_PUBLISH_PORT:-8000}",
+    }
+    # keys come from the environment of `docker compose` (none: the service runs open
+    # and says so in its log)
+    assert api["environment"]["AUVPLAN_API_KEYS"] == "${AUVPLAN_API_KEYS:-}"
+    assert api["healthcheck"]["start_interval"] == "1s"
