@@ -92,3 +92,10 @@ lint-compose: $(STAMP)
 	else echo "lint-compose: npm not found, dclint skipped (the schema check ran)"; fi
 
 test: lint-compose
+
+# The image end to end with a Docker engine (CI has none): build, start with a key, wait
+# for healthy, a plan and a refinement, restart, the job read back, the uid checked.
+# BASE_IMAGE=TAG builds on another base (deploy/base-image.sh makes a local stand-in).
+.PHONY: container-test
+container-test:
+	python3 deploy/container_test.py $(if $(BASE_IMAGE),--base-image $(BASE_IMAGE))

@@ -1,0 +1,31 @@
+#!/bin/sh
+# A local stand-in for the Dockerfile's base image, where no image registry is
+# reachable: Debian bookworm (Python 3.11, as python:3.11-slim is) from a Debian
+# mirror by debootstrap, with `python` and `pip` on PATH from a virtual environment
+# (/usr/local/python; Debian's own Python refuses pip installs outside one, PEP 668).
+#
+#   sudo deploy/base-image.sh [TAG]     # TAG defaults to python:3.11-slim
+#
+# It is tagged with the official image's name, so the Dockerfile builds unchanged; or
+# give another TAG and build with `--build-arg BASE_IMAGE=TAG`.  Needs root, docker and
+# debootstrap (apt-get install -y debootstrap docker.io).  A real python:3.11-slim
+# differs in details (CPython built from source in /usr/local, pip newer): the image is
+# a stand-in for testing the recipe, not the one to ship.
+set -eu
+TAG=${1:-python:3.11-slim}
+MIRROR=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
+ROOT=$(mktemp -d /var/tmp/auvplan-base.XXXXXX)
+trap 'rm -rf "$ROOT"' EXIT
+
+debootstrap --variant=minbase --include=python3,python3-venv,ca-certificates \
+    bookworm "$ROOT" "$MIRROR"
+chroot "$ROOT" python3 -m venv /usr/local/python
+chroot "$ROOT" sh -c 'for tool in python python3 pip pip3; do
+    ln -sf /usr/local/python/bin/$tool /usr/local/bin/$tool; done'
+chroot "$ROOT" sh -c 'apt-get clean && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin'
+tar -C "$ROOT" -c . | docker import \
+    --change 'ENV PATH=/usr/local/bin:/usr/local/sbin:/usr/sbin:/usr/bin:/sbin:/bin' \
+    --change 'ENV LANG=C.UTF-8' \
+    --change 'CMD ["python3"]' \
+    - "$TAG"
+docker run --rm "$TAG" python -c "import sys; print('stand-in', sys.version)"
