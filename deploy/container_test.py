@@ -21,6 +21,7 @@ import argparse
 import json
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.error
 import urllib.request
@@ -111,6 +112,20 @@ def main() -> int:
     build = ["build", "-t", IMAGE]
     if args.base_image:
         build += ["--build-arg", f"BASE_IMAGE={args.base_image}"]
+    api = docker("version", "--format", "{{.Server.APIVersion}}")
+    if tuple(int(part) for part in api.split(".")) < (1, 44):
+        # Docker before 25 (API 1.44) rejects HEALTHCHECK --start-interval: build a copy
+        # that probes every second throughout, which is what the start interval does
+        # until the container is healthy (the lag measured below is the same)
+        recipe = (REPO / "Dockerfile").read_text()
+        assert "--interval=30s" in recipe and " --start-interval=1s" in recipe
+        recipe = recipe.replace(" --start-interval=1s", "").replace(
+            "--interval=30s", "--interval=1s"
+        )
+        variant = Path(tempfile.mkdtemp()) / "Dockerfile"
+        variant.write_text(recipe)
+        build += ["-f", str(variant)]
+        print(f"Docker API {api} < 1.44: built without --start-interval, --interval=1s")
     started = time.monotonic()
     docker(*build, str(REPO))
     print(f"built {IMAGE} in {time.monotonic() - started:.0f} s", flush=True)
