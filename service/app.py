@@ -119,6 +119,26 @@ async def _wait_warm(manager: Any) -> None:
         await asyncio.sleep(0.05)
 
 
+def _install_bearer_scheme(app: FastAPI, keys: ApiKeys) -> None:
+    """With keys, the OpenAPI document declares the bearer scheme on every operation
+    (and none on the public ones), so that the docs' "Authorize" sends the key.  The
+    document is made now, once the routes are in (FastAPI serves a set
+    ``openapi_schema`` as it is)."""
+    schema = app.openapi()
+    schema.setdefault("components", {})["securitySchemes"] = {
+        "apiKey": {
+            "type": "http",
+            "scheme": "bearer",
+            "description": "an API key: `Authorization: Bearer KEY`",
+        }
+    }
+    for path, operations in schema.get("paths", {}).items():
+        for operation in operations.values():
+            if isinstance(operation, dict):
+                operation["security"] = [] if keys.is_public(path) else [{"apiKey": []}]
+    app.openapi_schema = schema
+
+
 def create_app(
     settings: Settings | None = None, *, tasks: Mapping[str, str] | None = None
 ) -> FastAPI:
@@ -207,6 +227,8 @@ def create_app(
     for router in available_routers():
         app.include_router(router)
     _install_offline_docs(app)
+    if keys.enabled:
+        _install_bearer_scheme(app, keys)
     # Outermost first: the request id must exist before the body limit answers.
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     # the key before the body is read; after the request id, which its 401 carries

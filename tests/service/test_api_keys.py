@@ -200,3 +200,21 @@ def test_without_keys_every_job_is_everyones_and_the_start_says_so(
         assert client.delete(f"/v1/refinements/{job_id}").json()["state"] == "cancelled"
     app_logger.removeHandler(caplog.handler)
     assert any("no API keys configured" in r.getMessage() for r in caplog.records)
+
+
+def test_the_openapi_document_declares_the_bearer_scheme_only_with_keys(
+    keyed: TestClient, tmp_path: Path
+) -> None:
+    schema = keyed.get("/openapi.json").json()
+    assert schema["components"]["securitySchemes"]["apiKey"] == {
+        "type": "http",
+        "scheme": "bearer",
+        "description": "an API key: `Authorization: Bearer KEY`",
+    }
+    assert schema["paths"]["/v1/refinements"]["post"]["security"] == [{"apiKey": []}]
+    assert schema["paths"]["/healthz"]["get"]["security"] == []
+    open_settings = keyed_settings(tmp_path / "open", api_keys=None)
+    with TestClient(create_app(open_settings, tasks=HOLD_TASKS)) as client:
+        plain = client.get("/openapi.json").json()
+    assert "securitySchemes" not in plain.get("components", {})
+    assert "security" not in plain["paths"]["/v1/refinements"]["post"]
