@@ -100,15 +100,30 @@ def _install_offline_docs(app: FastAPI) -> None:
 
 async def warm_up_solves(solves: SolvePool) -> dict[str, Any]:
     """Each plan process (or this process, with none) does its warm-up
-    (:mod:`service.warm`): one request per process, all at once, so each takes one."""
+    (:mod:`service.warm`): one process first, which compiles the kernels into numba's
+    cache, then the others at once, which load them (concurrent requests take distinct
+    free processes; a process asked twice answers the second at once, and is counted
+    by its pid).  The first process's figures."""
     if solves.workers == 0:
         return await asyncio.to_thread(warm_up_task, {})
-    runs = [solves.run(WARM_UP, {}, timeout_s=600.0) for _ in range(solves.workers)]
-    done = await asyncio.gather(*runs, return_exceptions=True)
-    failed = [repr(r) for r in done if isinstance(r, BaseException)]
-    if failed:  # a cold process still serves; its first request pays
-        logger.warning("plan process not warmed", extra={"errors": "; ".join(failed)})
-    return next((r for r in done if isinstance(r, dict)), {})
+    try:
+        first = await solves.run(WARM_UP, {}, timeout_s=600.0)
+    except Exception as exc:  # noqa: BLE001 - a cold process still serves; its first request pays
+        logger.warning("plan process not warmed", extra={"error": repr(exc)})
+        return {}
+    pids = {first.get("pid")}
+    for _ in range(solves.workers):  # (a few rounds at most: each warms the free ones)
+        missing = solves.workers - len(pids)
+        if missing <= 0:
+            break
+        runs = [solves.run(WARM_UP, {}, timeout_s=600.0) for _ in range(missing)]
+        done = await asyncio.gather(*runs, return_exceptions=True)
+        failed = [repr(r) for r in done if isinstance(r, BaseException)]
+        if failed:
+            logger.warning("plan process not warmed", extra={"error": "; ".join(failed)})
+            break
+        pids |= {r.get("pid") for r in done if isinstance(r, dict)}
+    return first
 
 
 async def _wait_warm(manager: Any) -> None:
@@ -163,20 +178,24 @@ def create_app(
         current = app.dependency_overrides.get(get_settings, get_settings)()
         store = JobStore(current.db_path)
         manager = create_backend(current, store, kinds, on_finished=observe_job, judge=judge_job)
-        manager.start()
         solves = SolvePool(current.plan_workers, {**SOLVES, WARM_UP: WARM_UP_TASK})
         solves.start()
+        started = time.perf_counter()
+        warmed: dict[str, Any] = {}
         if current.warm_up:
             # before the lifespan yields, uvicorn does not listen: no request (and no
-            # readiness probe) is answered before the processes are warm
-            started = time.perf_counter()
+            # readiness probe) is answered before the processes are warm.  The plan
+            # processes first (one compiles into numba's cache, the others load it),
+            # then the job engine's, which load it too
             warmed = await warm_up_solves(solves)
+        manager.start()
+        if current.warm_up:
             await _wait_warm(manager)
             logger.info(
                 "solver processes warmed",
                 extra={
                     "seconds": round(time.perf_counter() - started, 3),
-                    **{k: round(float(v), 3) for k, v in warmed.items() if k != "again"},
+                    **{k: round(float(v), 3) for k, v in warmed.items() if k.endswith("_s")},
                 },
             )
         app.state.jobs = manager

@@ -19,6 +19,7 @@ objects in ``AUVPLAN_RHS_CACHE_DIR``.
 from __future__ import annotations
 
 import copy
+import os
 import time
 from typing import Any
 
@@ -54,5 +55,5 @@ def warm_up_task(request: JSON) -> JSON:
     example = copy.deepcopy(PlanRequest.model_json_schema()["examples"][0])
     started = time.perf_counter()
     run_plan_task(PlanRequest.model_validate(example).model_dump(mode="json"))
-    _done = {**out, "plan_s": time.perf_counter() - started}
+    _done = {**out, "plan_s": time.perf_counter() - started, "pid": os.getpid()}
     return dict(_done)
