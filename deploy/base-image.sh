@@ -1,8 +1,9 @@
 #!/bin/sh
 # A local stand-in for the Dockerfile's base image, where no image registry is
 # reachable: Debian bookworm (Python 3.11, as python:3.11-slim is) from a Debian
-# mirror by debootstrap, with `python` and `pip` on PATH from a virtual environment
-# (/usr/local/python; Debian's own Python refuses pip installs outside one, PEP 668).
+# mirror by debootstrap, with `python` and `pip` first on PATH from a virtual
+# environment (/usr/local/python/bin; Debian's own Python refuses pip installs outside
+# one, PEP 668; a symlink to the venv's python would not find its pyvenv.cfg).
 #
 #   sudo deploy/base-image.sh [TAG]     # TAG defaults to python:3.11-slim
 #
@@ -28,11 +29,9 @@ if [ -n "${EXTRA_CA_DIR:-}" ]; then
     chroot "$ROOT" update-ca-certificates
 fi
 chroot "$ROOT" python3 -m venv /usr/local/python
-chroot "$ROOT" sh -c 'for tool in python python3 pip pip3; do
-    ln -sf /usr/local/python/bin/$tool /usr/local/bin/$tool; done'
 chroot "$ROOT" sh -c 'apt-get clean && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin'
 tar -C "$ROOT" -c . | docker import \
-    --change 'ENV PATH=/usr/local/bin:/usr/local/sbin:/usr/sbin:/usr/bin:/sbin:/bin' \
+    --change 'ENV PATH=/usr/local/python/bin:/usr/local/bin:/usr/local/sbin:/usr/sbin:/usr/bin:/sbin:/bin' \
     --change 'ENV LANG=C.UTF-8' \
     --change 'ENV PIP_CERT=/etc/ssl/certs/ca-certificates.crt' \
     --change 'CMD ["python3"]' \

@@ -39,7 +39,9 @@ UID = "10001"
 def docker(*args: str, check: bool = True) -> str:
     out = subprocess.run(["docker", *args], capture_output=True, text=True, check=False)
     if check and out.returncode != 0:
-        raise SystemExit(f"docker {' '.join(args)} failed:\n{out.stderr[-3000:]}")
+        raise SystemExit(
+            f"docker {' '.join(args)} failed:\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
+        )
     return out.stdout.strip()
 
 

@@ -6,7 +6,10 @@ Each option defaults to the settings (environment ``AUVPLAN_HOST``, ``AUVPLAN_PO
 job table must have a single owner).  Jobs run in ``--workers`` solver processes of
 this machine (``--jobs-backend embedded``, the default), or on Celery workers that
 reach the Redis at ``--broker-url`` (``--jobs-backend celery``; start them with
-``auvplan worker``).
+``auvplan worker``).  ``AUVPLAN_API_KEYS`` or ``AUVPLAN_API_KEYS_FILE`` make every
+endpoint but the probes and the docs need a key, and give each key its own jobs
+(:mod:`service.auth`); without them the service is open, and says so in its log.  The
+solver processes are warmed before the port opens (:mod:`service.warm`).
 """
 
 from __future__ import annotations
