@@ -157,9 +157,9 @@ def main() -> int:
     )
     try:
         ready_s = wait_ready(args.port)
-        healthy_s = wait_healthy()
-        print(f"ready after {ready_s:.1f} s, healthy after {healthy_s:.1f} s", flush=True)
-        check(healthy_s - ready_s < 5.0, f"healthy {healthy_s - ready_s:.1f} s after ready")
+        lag_s = wait_healthy()  # counted from the first 200 of /readyz
+        print(f"ready {ready_s:.1f} s after the start, healthy {lag_s:.1f} s later", flush=True)
+        check(lag_s < 5.0, f"healthy {lag_s:.1f} s after ready")
         uid = docker("exec", NAME, "id", "-u")
         check(uid == UID, f"runs as uid {uid}")
         top = docker("top", NAME, "-o", "uid,pid,cmd")
@@ -188,9 +188,13 @@ def main() -> int:
 
         docker("restart", NAME)
         restarted = time.monotonic()
-        wait_ready(args.port)
-        healthy_again = wait_healthy()
-        print(f"restarted: healthy after {healthy_again:.1f} s", flush=True)
+        ready_again = wait_ready(args.port)
+        lag_again = wait_healthy()
+        print(
+            f"restarted: ready {ready_again:.1f} s after the restart, healthy {lag_again:.1f} s "
+            "later",
+            flush=True,
+        )
         status, _, again, _ = request(args.port, "GET", url)
         check(status == 200 and again["state"] == "succeeded", "the job after a restart")
         check(again["result"] == job["result"], "its result unchanged")
