@@ -37,7 +37,14 @@ class LiveServer:
         self.db_path = db_path
         self.workers = workers
         self.port = port or free_port()
-        self.env = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
+        # no warm-up unless a test asks (test_warm_start.py): a fresh clone's first server
+        # would compile the kernels before it answers, close to the start's timeout
+        self.env = {
+            "AUVPLAN_WARM_UP": "false",
+            **os.environ,
+            "PYTHONPATH": str(REPO),
+            **(env or {}),
+        }
         self.log_path = log_path or db_path.with_suffix(".log")
         self.process: subprocess.Popen[bytes] | None = None
 
