@@ -16,10 +16,29 @@ from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
 from planning.planner import Limits, plan_motion
+from tests.ci import in_ci
 from tracking.closed_loop import Flight, compile_right_hand_side, simulate_flights
 from tracking.errors import state_from_error
 from tracking.lqr import design_tracking
 from tracking.verification import perturbed_vehicle
+
+NO_COMPILER = (
+    "no C compiler on this machine ($CC, else cc; AUVPLAN_COMPILE_RHS=0 also turns it off; "
+    ".ci/run installs Debian's gcc)"
+)
+
+
+@pytest.fixture
+def c_compiler() -> str:
+    """The C compiler the compiled right-hand side uses.  Without one the test skips,
+    except under CI (``CI=true``), where .ci/run installs gcc: there it fails, so that CI
+    cannot go green with the compiled path untested."""
+    cc = compiled_rhs.compiler()
+    if cc is None:
+        if in_ci():
+            pytest.fail(f"{NO_COMPILER}; CI=true, so the compiled right-hand side may not skip")
+        pytest.skip(NO_COMPILER)
+    return cc
 
 
 def _fresh(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -33,7 +52,7 @@ def _fresh(monkeypatch: pytest.MonkeyPatch) -> None:
         compiled_rhs._settled.wait_for(lambda: not compiled_rhs._pending, timeout=180)
 
 
-@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.usefixtures("c_compiler")
 def test_compiled_flights_are_the_virtual_machine_flights_bit_for_bit(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
@@ -93,7 +112,7 @@ def test_without_a_compiler_the_flights_fly_on_the_virtual_machine(
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.usefixtures("c_compiler")
 def test_a_library_that_does_not_load_is_flown_on_the_virtual_machine(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
@@ -114,7 +133,7 @@ def test_a_library_that_does_not_load_is_flown_on_the_virtual_machine(
     assert plan.planned, plan.reason
 
 
-@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.usefixtures("c_compiler")
 def test_a_set_of_plants_flown_once_or_twice_is_not_compiled(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
@@ -136,7 +155,7 @@ def test_a_set_of_plants_flown_once_or_twice_is_not_compiled(
     assert compiled_rhs.compiled_dae(key, graph) is not None
 
 
-@pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.usefixtures("c_compiler")
 def test_a_flight_repeated_moves_to_the_compiled_function_once_it_is_built(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
