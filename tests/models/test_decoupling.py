@@ -61,6 +61,9 @@ def assert_exact(
     result: DecouplingResult,
     rng: np.random.Generator,
 ) -> None:
+    # a case with no family would check nothing here: every caller's set has one
+    # (measured: 1 to 61 families); sets with none are test_no_field_where_none_is_reported's
+    assert result.families, "no decoupling family to check"
     for family in result.families:
         assert family.members.shape[0] >= 1, family.description
         for V in family.members:
@@ -83,6 +86,9 @@ def assert_complete(
     rng: np.random.Generator,
 ) -> int:
     zeros = decoupling_zeros(vehicle, actuators.fields, fluid, rng)
+    # a search that finds nothing checks nothing (measured: all 20 starts converge to a
+    # zero on every set given here)
+    assert zeros, "the independent search found no decoupling field to check"
     for V in zeros:
         assert any(f.contains(V, tol=1e-6) for f in result.families), (
             V,
@@ -116,8 +122,8 @@ def test_torpedo_sets_exact_and_complete(preset: str, fluid: str) -> None:
     assert found > 0  # the search does find the decoupling fields (it is not vacuous)
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_random_thrusters_on_a_full_metric(seed: int) -> None:
+def random_thrusters(seed: int) -> tuple[Vehicle, act.ActuatorSet, np.random.Generator]:
+    """A full metric and 2 to 5 random thrusters (the count drawn from the seed)."""
     rng = np.random.default_rng(100 + seed)
     G = random_spd(rng, condition=20.0)
     v = Vehicle("full", 20.0, G, rng.uniform(0.5, 5.0, 6), 196.2, 196.2)
@@ -126,11 +132,52 @@ def test_random_thrusters_on_a_full_metric(seed: int) -> None:
         act.Thruster(f"t{k}", tuple(rng.uniform(-1, 1, 3)), tuple(rng.standard_normal(3)))
         for k in range(count)
     ]
-    actuators = act.from_thrusters(v, thrusters)
+    return v, act.from_thrusters(v, thrusters), rng
+
+
+# Seeds whose sets have 4 or 5 thrusters: 6 - m quadratic equations in m unknowns leave
+# a cone of decoupling fields (measured: 1 cone ideal, 24 to 61 viscous).  With 2 or 3
+# (seeds 1, 4, 7) there is generically none: that case is checked apart, so that no
+# parametrised case passes with nothing to check.
+@pytest.mark.parametrize("seed", [0, 2, 3, 5, 6, 8])
+def test_random_thrusters_on_a_full_metric(seed: int) -> None:
+    v, actuators, rng = random_thrusters(seed)
+    assert actuators.size >= 4
     for fluid in ("ideal", "viscous"):
         result = analyse_decoupling(v, actuators, fluid)
         assert_exact(v, actuators, fluid, result, rng)
-        assert_complete(v, actuators, fluid, result, rng)
+        assert assert_complete(v, actuators, fluid, result, rng) > 0
+
+
+@pytest.mark.parametrize("seed", [1, 4, 7])
+def test_no_field_where_none_is_reported(seed: int) -> None:
+    # 2 or 3 random thrusters: no family reported, and the independent search, from 20
+    # starts, stays well away from a zero: its least residual (the part of nabla~_V V
+    # outside span Y and |y|^2 - 1, scaled) measured 5.9e-4 to 1.6e-2, where a zero is
+    # below 1e-12
+    v, actuators, rng = random_thrusters(seed)
+    assert actuators.size <= 3
+    q, _ = np.linalg.qr(actuators.fields, mode="complete")
+    span, comp = q[:, : actuators.size], q[:, actuators.size :]
+    scale = np.linalg.norm(v.metric, 2) * np.linalg.norm(v.metric_inverse, 2)
+    for fluid in ("ideal", "viscous"):
+        assert not analyse_decoupling(v, actuators, fluid).families
+        drag = None if fluid == "ideal" else v.drag
+
+        def residual(y: np.ndarray, drag: np.ndarray | None = drag) -> np.ndarray:
+            V = span @ y
+            outside = comp.T @ connection_with_drag(v.metric, drag, V) / scale
+            return np.concatenate([outside, [y @ y - 1.0]])
+
+        best = np.inf
+        for _ in range(SEARCH_STARTS):
+            y0 = rng.standard_normal(actuators.size)
+            sol = least_squares(
+                residual, y0 / np.linalg.norm(y0), xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                max_nfev=400,
+            )  # fmt: skip
+            best = min(best, float(np.linalg.norm(sol.fun)))
+        assert best > 1e-4, (seed, fluid, best)
 
 
 def test_sectors_on_extreme_thrusters_exact_and_complete() -> None:

@@ -142,7 +142,9 @@ def test_energy_is_conserved_with_restoring_forces_and_no_drag() -> None:
         return float(0.5 * xi @ G @ xi + potential)
 
     energies = [energy(s) for s in sim.states]
-    assert np.allclose(energies, energies[0], atol=1e-7 * abs(energies[0]) + 1e-8)
+    # DOP853 at rtol 1e-10 over 5 s: measured relative drift 5.8e-11 (E = -1.63 J);
+    # bound 10x that
+    np.testing.assert_allclose(energies, energies[0], rtol=0, atol=6e-10 * abs(energies[0]))
 
 
 def test_fast_evaluator_is_the_dynamics_function() -> None:

@@ -19,6 +19,7 @@ from ocp.guess import initial_guess
 from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.scheme import CollocationScheme
+from ocp.solution import RefinementResult
 from ocp.structure import structure_key
 
 LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
@@ -249,7 +250,9 @@ def test_control_rate_bound_holds():
     assert limited.status == "solved"
     h = limited.horizon_s / 20
     rates = np.abs(np.diff(limited.controls_on_intervals[:, 0])) / h
-    assert rates.max() <= 2.0 + 1e-6
+    # and it is active, not only respected (a bound applied tighter would pass "<="):
+    # measured 2 + 4.2e-9
+    assert rates.max() == pytest.approx(2.0, abs=5e-8)
     assert np.abs(np.diff(free.controls_on_intervals[:, 0])).max() / h > 2.0  # it was active
     assert limited.objective > free.objective
 
@@ -259,7 +262,8 @@ def test_speed_limit_holds():
     assert np.abs(free.grid.velocity[:, 0]).max() > 1.3
     limited = refine(surge(limits=PathLimits(max_speed_mps=1.3)), RefineOptions(intervals=20))
     assert limited.status == "solved"
-    assert np.abs(limited.grid.velocity[:, 0]).max() <= 1.3 + 1e-6
+    # at the limit, not below it (measured 1.3 + 1.5e-9)
+    assert np.abs(limited.grid.velocity[:, 0]).max() == pytest.approx(1.3, abs=2e-8)
 
 
 def test_depth_band_holds():
@@ -274,8 +278,33 @@ def test_depth_band_holds():
     )
     result = refine(problem, RefineOptions(intervals=30))
     assert result.status == "solved"
-    assert result.grid.position[:, 2].max() <= 15.0 + 1e-6
+    # unbounded, the same descent overshoots to 15.065 m: the band's floor is active
+    # (measured 15 + 1.4e-7)
+    assert result.grid.position[:, 2].max() == pytest.approx(15.0, abs=2e-6)
     assert result.final_position_error_m < 2.5e-3  # re-simulated: measured 2.2e-4 m
+
+
+def test_depth_band_top_is_active() -> None:
+    # the mirror: a climb from 15 m to 10 m overshoots to 9.93 m unbounded; in the band
+    # [10, 16] it rides the band's top (measured 10 - 9.5e-8)
+    vehicle = remus100_righting()
+    actuators = coordinate_inputs(vehicle, [1, 5, 6], max_controls=[20.0, 10.0, 10.0])
+
+    def climb(band: tuple[float, float] | None) -> RefinementResult:
+        problem = RefinementProblem(
+            Plant(vehicle, actuators),
+            rest_state([0, 0, 15], LEVEL),
+            rest_state([15, 0, 10], LEVEL),
+            Horizon.fixed(30.0),
+            limits=PathLimits(depth_band_m=band),
+        )
+        return refine(problem, RefineOptions(intervals=30))
+
+    free, banded = climb(None), climb((10.0, 16.0))
+    assert free.status == banded.status == "solved"
+    assert free.grid.position[:, 2].min() < 10.0 - 0.05
+    assert banded.grid.position[:, 2].min() == pytest.approx(10.0, abs=1e-6)
+    assert banded.final_position_error_m < 2.5e-3  # re-simulated: measured 2.2e-4 m
 
 
 # --- solvers and statuses ----------------------------------------------------------------------

@@ -135,8 +135,9 @@ def check_plan(  # type: ignore[no-untyped-def]
     final, xi = fly_closed_loop(vehicle.metric, D, actuators.fields, plan.tracking, plan.start_pose)
     dp, da = se3_distance(final, goal)
     assert dp < tol.position_m and da < tol.attitude_rad
-    # the two integrations agree (measured 1e-8 to 1e-6 m: CVODES runs at rtol 1e-8)
-    assert abs(dp - nominal.final_position_error_m) < 1e-4
+    # the two integrations agree (CVODES runs at rtol 1e-8): measured 0 to 3.6e-6 m over
+    # this file's plans (2026-12-22), bound 10x that
+    assert abs(dp - nominal.final_position_error_m) < 4e-5
     assert np.linalg.norm(xi) < 1e-2
     # speed and rate limits hold at every sample
     v = plan.samples.velocity

@@ -82,8 +82,9 @@ def test_refined_turnarounds_are_flown(spacing_m: float, horizon_s: float, inter
     assert result.status == "solved", result.solver_status
     verification = result.tracking_verification
     assert verification is not None and verification.flown, verification
-    # measured 1e-4 to 7e-4 m (open loop: 4e-4, 22, 54 and 90 m)
-    assert verification.nominal.final_position_error_m < 0.1
+    # measured 5.6e-5, 8.2e-5, 4.8e-4 and 7.0e-4 m (2026-12-22; open loop: 1.1e-3, 23, 54
+    # and 90 m); bound 10x the largest
+    assert verification.nominal.final_position_error_m < 7e-3
     assert verification.nominal.saturated_fraction == 0.0
 
 

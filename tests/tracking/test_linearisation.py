@@ -92,12 +92,13 @@ def test_zero_order_hold_is_the_matrix_exponential() -> None:
     h = np.array([1e-9, 0.01, 0.05, 0.1, 0.5, 1.0, 2.0])
     Phi, Gamma = zero_order_hold(A, B, h)
     # the compiled kernel (each step its own scaling) and the batched numpy form (one
-    # scaling for all): the same polynomial, to rounding (measured 1e-14 to 9e-14)
+    # scaling for all): the same polynomial, to rounding (measured at most 9.5e-14 of
+    # the largest entry of Phi, 2.7e-14 of Gamma's); bound 1e-12, about 10x
     Phi_np, Gamma_np = zero_order_hold_numpy(A, B, h)
     for k in range(len(h)):
-        np.testing.assert_allclose(Phi[k], Phi_np[k], rtol=0, atol=1e-10 * np.abs(Phi_np[k]).max())
+        np.testing.assert_allclose(Phi[k], Phi_np[k], rtol=0, atol=1e-12 * np.abs(Phi_np[k]).max())
         np.testing.assert_allclose(
-            Gamma[k], Gamma_np[k], rtol=0, atol=1e-10 * np.abs(Gamma_np[k]).max()
+            Gamma[k], Gamma_np[k], rtol=0, atol=1e-12 * np.abs(Gamma_np[k]).max()
         )
     for k in range(len(h)):
         M = np.zeros((14, 14))

@@ -54,9 +54,10 @@ def test_long_horizon_gain_converges_to_the_dare_gain() -> None:
     )
     P = solve_discrete_are(Phi, Gamma, np.diag(Q * H), np.diag(R * H))
     K = np.linalg.solve(np.diag(R * H) + Gamma.T @ P @ Gamma, Gamma.T @ P @ Phi)
-    # the recursion converges geometrically: measured 1e-13 relative after 2000 steps
-    np.testing.assert_allclose(gains[0], K, rtol=1e-8, atol=1e-8 * np.abs(K).max())
-    np.testing.assert_allclose(P0, P, rtol=1e-8, atol=1e-8 * np.abs(P).max())
+    # the recursion converges geometrically: measured after 2000 steps 3.6e-14 of the
+    # largest gain and 9.5e-15 of the largest cost-to-go entry; bounds about 10x that
+    np.testing.assert_allclose(gains[0], K, rtol=0, atol=4e-13 * np.abs(K).max())
+    np.testing.assert_allclose(P0, P, rtol=0, atol=1e-13 * np.abs(P).max())
     # and the doubling algorithm (1024 steps) gives the same cost-to-go
     np.testing.assert_allclose(
         hold_cost(Phi, Gamma, Q * H, R * H), P, rtol=1e-7, atol=1e-7 * np.abs(P).max()
