@@ -322,6 +322,23 @@ def test_torpedo_surge_rudder_straight_goal_is_one_surge(remus: Vehicle) -> None
     assert plan.total_duration_s == pytest.approx(1.5 * 30.0 / LIMITS.max_speed_mps, rel=1e-9)
 
 
+def test_a_turn_on_the_spot_rides_the_angular_rate_limit(remus: Vehicle) -> None:
+    # surge, pitch and yaw: a pure yaw of 1 rad is one segment whose least duration is
+    # set by the rate limit (cubic peak 1.5 angle / T = Omega_max), and the samples'
+    # peak rate is that limit (a bound applied tighter or looser moves both)
+    actuators = torpedo_inputs(remus, "torpedo-surge-pitch-yaw")
+    goal = START @ se3_exp([0, 0, 0, 0, 0, 1.0])
+    plan = plan_motion(Plant(remus, actuators, "viscous"), START, goal, LIMITS)
+    assert plan.status == "planned", plan.reason
+    assert len(plan.segments) == 1 and plan.segments[0].binding_limit == "max_angular_rate"
+    least = 1.5 * 1.0 / LIMITS.max_angular_rate_radps
+    assert plan.total_duration_s == pytest.approx(least, rel=1e-9)
+    rates = np.linalg.norm(plan.samples.velocity[:, 3:], axis=1)
+    # a sample falls on the peak at mid-segment (measured 0.5 - 5e-13 over 201 samples)
+    assert rates.max() == pytest.approx(LIMITS.max_angular_rate_radps, rel=1e-11)
+    assert np.linalg.norm(plan.samples.velocity[:, :3], axis=1).max() < 1e-9
+
+
 def test_unreachable_depth_and_pitch_with_surge_and_rudder(remus: Vehicle) -> None:
     actuators = torpedo_inputs(remus, "torpedo-surge-rudder")
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
