@@ -92,3 +92,10 @@ lint-compose: $(STAMP)
 	else echo "lint-compose: npm not found, dclint skipped (the schema check ran)"; fi
 
 test: lint-compose
+
+# A mutation run over the science modules (bench/mutation_run.py: one careless edit at a
+# time, each module's fast tests; about 20 minutes on 2 cores).  Not part of `make test`;
+# docs/testing.md holds its last result.
+.PHONY: mutation
+mutation: $(STAMP)
+	$(BIN)/python bench/mutation_run.py $(MUTATE)

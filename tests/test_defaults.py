@@ -16,6 +16,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import planning.planner as planner
+from missions.survey import SurveyArea
 from models.actuators import torpedo_inputs
 from models.physical_actuators import DEG_PER_RAD, RPM_PER_RAD_S
 from models.plant import Plant
@@ -28,10 +29,11 @@ from planning.planner import Limits, assemble_plan
 from planning.timescaling import peak_rate
 from service.adapter import to_pose
 from service.commands.refine import refinement_problem
+from service.commands.survey import survey_lanes
 from service.schemas.common import PoseSpec
 from service.schemas.plans import PlanRequest
 from service.schemas.refinements import RefineOptionsSpec, RefineRequest
-from service.schemas.survey import SurveyRefineSpec
+from service.schemas.survey import SurveyRefineSpec, SurveyRequest
 from service.schemas.tracking import TrackingSpec, TrackingWeightsSpec
 from service.settings import Settings
 from service.tracking_io import tracking_options
@@ -285,3 +287,25 @@ def test_the_service_limits_are_the_documented_ones() -> None:
     s = Settings()
     assert (s.max_intervals, s.max_horizon_s, s.max_samples) == (200, 3600.0, 5000)
     assert (s.max_survey_legs, s.max_body_bytes, s.max_queued_jobs) == (4001, 1_000_000, 100)
+
+
+def test_a_survey_heading_in_degrees_runs_the_lanes_that_way() -> None:
+    # area.heading_deg, "from north to east": 90 deg runs the first lane due east
+    # (NED: +y), and the next lane lies to starboard of it (south, -x)
+    body = {
+        "actuators": {"preset": "torpedo-surge-rudder"},
+        "area": {
+            "origin_ned": [0.0, 0.0, 10.0],
+            "heading_deg": 90.0,
+            "length_m": 40.0,
+            "width_m": 20.0,
+            "lane_spacing_m": 20.0,
+        },
+        "limits": {"max_speed_mps": 2.0, "max_angular_rate_radps": 0.5},
+    }
+    lanes, origin = survey_lanes(SurveyRequest.model_validate(body))
+    assert origin is None and isinstance(lanes, SurveyArea)
+    assert lanes.heading_rad == pytest.approx(math.pi / 2, rel=1e-15)
+    (a0, b0), (a1, _) = lanes.lane_poses()[:2]
+    np.testing.assert_allclose(b0[:3, 3] - a0[:3, 3], [0.0, 40.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(a1[:3, 3] - a0[:3, 3], [-20.0, 40.0, 0.0], atol=1e-12)
