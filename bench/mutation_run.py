@@ -2,12 +2,12 @@
 
 Each mutant is one careless edit made by ``ast`` in a copy of the project: an arithmetic
 operator swapped (``+``/``-``, ``*``/``/``, ``**`` to ``*``), a sign dropped (unary
-minus), a comparison shifted (``<``/``<=``, ``>``/``>=``, ``==``/``!=``), ``and``/``or``
+minus), a comparison inverted (``<``/``>=``, ``>``/``<=``, ``==``/``!=``), ``and``/``or``
 swapped, or a number changed (an integer ``n`` to ``n + 1``, a float ``x`` to ``2 x``,
-0.0 to 1.0).  Only function bodies are mutated, and not their docstrings, ``raise``
-and ``assert`` statements, strings, indices, slices or keyword arguments (array
-plumbing: a changed index fails on a shape at once): what is left is the arithmetic and
-the logic.
+0.0 to 1.0; not the rounding thresholds below 1e-6).  Only function bodies are
+mutated, and not their docstrings, ``raise`` and ``assert`` statements, strings,
+indices, slices or keyword arguments (array plumbing: a changed index fails on a shape
+at once): what is left is the arithmetic and the logic.
 For every mutant the module's chosen tests run (``pytest -x``, one process, in the
 copy); a mutant is *killed* when they fail (or run past the time limit), and
 *survives* when they pass.  The kill rate and each survivor (file, line, the edit) are
@@ -46,11 +46,11 @@ REPO = Path(__file__).resolve().parent.parent
 # The modules and the fast tests that are to catch their mutants (each set runs in 1 to
 # 7 s on the shared 2-core machine, start-up included).
 MODULES: dict[str, list[str]] = {
-    "models/se3.py": ["tests/models/test_se3.py"],
-    "models/connection.py": ["tests/models/test_connection.py"],
     "planning/timescaling.py": ["tests/planning/test_timescaling.py"],
     "tracking/errors.py": ["tests/tracking/test_errors.py"],
     "models/remus100.py": ["tests/models/test_remus100_forces.py"],
+    "models/connection.py": ["tests/models/test_connection.py"],
+    "models/se3.py": ["tests/models/test_se3.py"],
 }
 TIME_LIMIT_S = 120.0  # per mutant: far beyond a passing run, so a hang counts as killed
 
@@ -61,14 +61,21 @@ _SWAP_BINOPS: dict[type[ast.operator], type[ast.operator]] = {
     ast.Div: ast.Mult,
     ast.Pow: ast.Mult,
 }
+# A comparison is inverted (``<`` to ``>=``): a rule turned around.  Its boundary
+# shifted (``<`` to ``<=``) is, on continuous floats, the same rule but at exact
+# equality, an equivalent mutant nearly always (the first run's 9 boundary survivors
+# in planning/timescaling.py were all equivalent).
 _SWAP_COMPARE: dict[type[ast.cmpop], type[ast.cmpop]] = {
-    ast.Lt: ast.LtE,
-    ast.LtE: ast.Lt,
-    ast.Gt: ast.GtE,
-    ast.GtE: ast.Gt,
+    ast.Lt: ast.GtE,
+    ast.LtE: ast.Gt,
+    ast.Gt: ast.LtE,
+    ast.GtE: ast.Lt,
     ast.Eq: ast.NotEq,
     ast.NotEq: ast.Eq,
 }
+# Numbers below this size are rounding thresholds (1e-9 on an imaginary part, a
+# 1 + 1e-12 margin): doubled, they are the same test nearly always.
+SMALLEST_MUTATED = 1e-6
 
 
 @dataclass(frozen=True)
@@ -142,7 +149,11 @@ def _edits(node: ast.AST) -> Iterator[tuple[str, ast.AST]]:
         new = copy.copy(node)
         new.op = ast.Or() if isinstance(node.op, ast.And) else ast.And()
         yield f"{type(node.op).__name__} -> {type(new.op).__name__}", new
-    elif isinstance(node, ast.Constant) and type(node.value) in (int, float):
+    elif (
+        isinstance(node, ast.Constant)
+        and type(node.value) in (int, float)
+        and (node.value == 0 or abs(node.value) >= SMALLEST_MUTATED)
+    ):
         value = node.value
         if isinstance(value, int):
             changed: int | float = value + 1
@@ -220,7 +231,12 @@ def _run_tests(workdir: Path, tests: list[str]) -> tuple[bool, float, str]:
     return result.returncode == 0, time.perf_counter() - started, lines[-1] if lines else ""
 
 
-def run(paths: list[str]) -> list[Outcome]:
+def _write(path: Path, outcomes: list[Outcome]) -> None:
+    rows = [{**asdict(o.mutant), **asdict(o)} for o in outcomes]
+    path.write_text(json.dumps(rows, indent=1, default=str))
+
+
+def run(paths: list[str], json_path: Path | None = None) -> list[Outcome]:
     outcomes = []
     with tempfile.TemporaryDirectory(prefix="auvplan-mutation-") as tmp:
         workdir = Path(tmp)
@@ -238,6 +254,8 @@ def run(paths: list[str]) -> list[Outcome]:
                     passed, seconds, last = _run_tests(workdir, tests)
                     outcome = Outcome(mutant, not passed, seconds, last)
                     outcomes.append(outcome)
+                    if json_path is not None:  # as it goes: a stopped run keeps its part
+                        _write(json_path, outcomes)
                     verdict = "killed  " if outcome.killed else "SURVIVED"
                     print(
                         f"  {verdict} {path}:{mutant.line} {mutant.description} "
@@ -265,7 +283,7 @@ def main() -> None:
                 print(f"{path}:{mutant.line} {mutant.description}")
         return
     started = time.perf_counter()
-    outcomes = run(paths)
+    outcomes = run(paths, args.json)
     killed = sum(o.killed for o in outcomes)
     total = len(outcomes)
     print(f"\n{killed} of {total} mutants killed ({100 * killed / max(total, 1):.1f} %) "
@@ -280,9 +298,7 @@ def main() -> None:
         for o in survivors:
             print(f"  {o.mutant.path}:{o.mutant.line} {o.mutant.description}")
     if args.json:
-        args.json.write_text(
-            json.dumps([{**asdict(o.mutant), **asdict(o)} for o in outcomes], indent=1, default=str)
-        )
+        _write(args.json, outcomes)
 
 
 if __name__ == "__main__":

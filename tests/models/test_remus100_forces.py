@@ -38,7 +38,7 @@ from scipy.spatial.transform import Rotation
 
 import models.remus100 as remus
 from models.dynamics import DynamicsModel
-from models.vehicle import GRAVITY_MPS2, Vehicle
+from models.vehicle import GRAVITY_MPS2, ModelError, Vehicle
 
 # The chosen state: every velocity component non-zero (u > 0, as Prestero's u^2 fin
 # terms assume), a banked, pitched, turned attitude, and commands off zero.
@@ -325,3 +325,71 @@ def test_the_propeller_at_prestero_s_operating_point() -> None:
     # thrust and torque grow with n^2
     twice = float(p.thrust(2 * omega, 2 * u0)) / float(p.thrust(omega, u0))
     assert twice == pytest.approx(4.0, rel=1e-12)
+
+
+def test_the_presets_fins_are_prestero_s() -> None:
+    # remus100-no-rudder: the propeller and the stern planes, commanded; no sway or yaw
+    # force from any command.  remus100-rudder-jammed: the rudder held at 5 deg, a
+    # constant Prestero fin force Y_uudr u^2 delta_r (and N_uudr) with no command
+    v = remus.remus100_vehicle()
+    no_rudder = remus.remus100_actuators("remus100-no-rudder", v)
+    assert no_rudder.names == ("propeller", "stern_planes")
+    jammed = remus.remus100_actuators("remus100-rudder-jammed", v)
+    assert jammed.names == ("propeller", "stern_planes")  # the jammed rudder is no command
+    assert [part.name for part in jammed.parts] == ["propeller", "rudder", "stern_planes"]
+    x = state()
+    for actuators, sigma, rudder_deg in [
+        (no_rudder, np.array([commands()[0], commands()[2]]), 0.0),
+        (jammed, np.array([commands()[0], commands()[2]]), 5.0),
+    ]:
+        model = DynamicsModel(v, actuators)
+        xi_dot = model.state_derivative(x, sigma)[7:]
+        off = model.state_derivative(x, np.array([commands()[0], 0.0]))[7:]
+        fins = v.metric @ (xi_dot - off)  # the stern planes' share
+        close(fins, fin_terms(XI, 0.0, STERN_DEG))
+        free = DynamicsModel(v, remus.remus100_actuators("remus100-fins", v))
+        unjammed = free.state_derivative(x, np.array([commands()[0], 0.0, 0.0]))[7:]
+        if rudder_deg:  # the jammed rudder's force, against the same state with none
+            close(v.metric @ (off - unjammed), fin_terms(XI, rudder_deg, 0.0))
+        else:
+            np.testing.assert_allclose(v.metric @ (off - unjammed), 0.0, atol=1e-12)
+
+
+def test_the_published_table_is_what_the_model_flies() -> None:
+    # the coefficient table the service lists (GET /v1/vehicles) against the numbers
+    # the dynamics use: the mass, the metric's inertia, the drag, the propeller's
+    # diameter, wake, K_T and K_Q lines, the fins' limit; and the sources named where
+    # the republications disagree
+    v = remus.remus100_vehicle()
+    table = {c.symbol: c for c in v.coefficients}
+    p, fin = remus.propeller(), remus.rudder()
+    assert table["m"].value == pytest.approx(v.mass_kg, rel=1e-15)
+    assert table["m"].value == pytest.approx(remus.WEIGHT_N / GRAVITY_MPS2, rel=1e-15)
+    np.testing.assert_allclose(
+        [table[s].value for s in ("I_xx", "I_yy", "I_zz")], remus.INERTIA_KGM2, rtol=1e-15
+    )
+    np.testing.assert_allclose(
+        [-table[s].value for s in ("X_uu", "Y_vv", "Z_ww", "K_pp", "M_qq", "N_rr")],
+        v.drag,
+        rtol=1e-15,
+    )
+    assert table["D_prop"].value == p.diameter_m
+    assert table["1 - w"].value == pytest.approx(1.0 - p.wake_fraction, rel=1e-15)
+    assert table["K_T(0)"].value == p.kt[0] and table["K_Q(0)"].value == p.kq[0]
+    J = 0.6632
+    assert table["K_T(0.6632)"].value == pytest.approx(p.kt[0] + p.kt[1] * J, rel=1e-12)
+    assert table["K_Q(0.6632)"].value == pytest.approx(p.kq[0] + p.kq[1] * J, rel=1e-12)
+    assert table["delta_max"].value == fin.max_deflection_deg
+    assert table["X_prop"].value == p.nominal_thrust_n
+    assert table["K_prop"].value == -p.nominal_torque_nm
+    assert "-0.0141" in table["K_pd"].source and "c_d = 0.2" in table["X_uu"].source
+
+
+@pytest.mark.parametrize("angle", [20.5, -25.0, float("nan")])
+def test_a_jammed_rudder_beyond_its_stop_is_refused_naming_the_parameter(angle: float) -> None:
+    # within +-20 deg (the fins' stop, delta_max), as the preset's parameter says
+    with pytest.raises(ModelError) as refused:
+        remus.remus100_actuators("remus100-rudder-jammed", rudder_jammed_deg=angle)
+    assert refused.value.field == "actuators.parameters.rudder_jammed_deg"
+    at_the_stop = remus.remus100_actuators("remus100-rudder-jammed", rudder_jammed_deg=-20.0)
+    assert [p.jammed_deg for p in at_the_stop.jammed] == [-20.0]

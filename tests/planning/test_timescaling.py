@@ -122,3 +122,51 @@ def test_batched_durations_equal_the_one_segment_durations() -> None:
         assert durations[n] == pytest.approx(one[0], rel=1e-14)
         assert bindings[n] == one[1]
     assert set(bindings) <= {"max_speed", "max_angular_rate", "max_controls[0]"}
+
+
+@pytest.mark.parametrize("profile", ["cubic", "quintic"])
+def test_control_shapes_are_bullo_and_lewis_controls(profile: str) -> None:
+    # sigma = s'' alpha + s'^2 beta on a unit duration, the profile's derivatives
+    # written out by hand: cubic f' = 6 t (1 - t), f'' = 6 - 12 t; quintic
+    # f' = 30 t^2 (1 - t)^2, f'' = 60 t - 180 t^2 + 120 t^3.  Their peaks alone cannot
+    # tell p(t) from -p(1 - t) (f'' is odd about 1/2, f'^2 even): the values can
+    t = np.linspace(0.0, 1.0, 11)
+    if profile == "cubic":
+        d1, d2 = 6 * t * (1 - t), 6 - 12 * t
+    else:
+        d1, d2 = 30 * t**2 * (1 - t) ** 2, 60 * t - 180 * t**2 + 120 * t**3
+    alpha, beta = np.array([2.0, -0.5]), np.array([0.7, 3.0])
+    shapes = control_shape(profile, alpha, beta)  # type: ignore[arg-type]
+    for k in range(2):
+        expected = d2 * alpha[k] + d1**2 * beta[k]
+        np.testing.assert_allclose(shapes[k](t), expected, rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize("profile", ["cubic", "quintic"])
+def test_scaling_is_held_outside_the_segment(profile: str) -> None:
+    # "clipped outside": before the start at rest at 0, after the end at rest at 1
+    s, ds, _ = scaling(profile, 4.0, np.array([-3.0, 0.0, 4.0, 9.0]))  # type: ignore[arg-type]
+    np.testing.assert_allclose(s, [0.0, 0.0, 1.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(ds, 0.0, atol=1e-15)
+
+
+def test_least_durations_keep_every_bound_without_tolerance() -> None:
+    # the durations are rounded up (1 + 1e-12), so that the limits hold exactly, not
+    # to a tolerance: the peak speed, rate and controls at the returned durations are
+    # at or below the bounds in floating point, and within 2e-12 of the binding one
+    rng = np.random.default_rng(8)
+    xis = rng.standard_normal((30, 6))
+    alpha, beta = rng.standard_normal((30, 2)), rng.standard_normal((30, 2))
+    bounds = np.array([1.0, 1.0])
+    durations, bindings = minimum_durations(
+        "cubic", xis, alpha, beta, max_speed_mps=1.0, max_angular_rate_radps=1.5,
+        max_controls=bounds,
+    )  # fmt: skip
+    speed = 1.5 * np.linalg.norm(xis[:, :3], axis=1) / durations
+    rate = 1.5 * np.linalg.norm(xis[:, 3:], axis=1) / durations
+    controls = control_shape_abs_max("cubic", alpha, beta) / durations[:, None] ** 2
+    ratios = np.column_stack([speed / 1.0, rate / 1.5, controls / bounds])
+    assert np.all(ratios <= 1.0), ratios.max()
+    assert np.all(ratios.max(axis=1) > 1.0 - 3e-12)
+    # every kind of limit binds somewhere in this set (measured 15, 2, 6 and 7 of 30)
+    assert set(bindings) == {"max_speed", "max_angular_rate", "max_controls[0]", "max_controls[1]"}

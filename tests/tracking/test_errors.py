@@ -67,3 +67,41 @@ def test_shapes_broadcast_and_state_from_error_inverts() -> None:
     e = rng.normal(size=12) * 0.5
     back = error_state(state_from_error(r[0], e), r[0])
     np.testing.assert_allclose(back, e, atol=1e-12)
+
+
+def test_the_symbolic_error_state_is_the_numpy_one() -> None:
+    # the closed loop's feedback evaluates error_state_casadi: on random states (the
+    # quaternions not normalised, either sign, attitude errors up to near pi) it gives
+    # what the numpy form (itself checked against scipy above) gives
+    import casadi as ca
+
+    from tracking.errors import error_state_casadi
+
+    x, r = ca.SX.sym("x", 13), ca.SX.sym("r", 13)
+    f = ca.Function("e", [x, r], [error_state_casadi(x, r)])
+    rng = np.random.default_rng(12)
+    xs, rs = _states(rng, 200), _states(rng, 200)
+    xs[::2, 3:7] *= -1.0
+    mine = np.array([np.asarray(f(a, b)).ravel() for a, b in zip(xs, rs, strict=True)])
+    np.testing.assert_allclose(mine, error_state(xs, rs), rtol=0, atol=1e-12)
+    # and at zero error, where the rotation vector's ratio is its limit 1 / w, not 0 / 0
+    np.testing.assert_allclose(np.asarray(f(rs[0], rs[0])).ravel(), 0.0, atol=1e-15)
+
+
+def test_state_from_error_builds_the_state_scipy_builds() -> None:
+    # p = p_r + R_r e_p, R = R_r exp(e_R) (its quaternion in the reference's hemisphere),
+    # xi = xi_r + e_xi: a 13-state, built independently with scipy
+    rng = np.random.default_rng(13)
+    for k in range(20):
+        r = _states(rng, 1)[0]
+        r[3:7] /= np.linalg.norm(r[3:7])
+        e = rng.normal(size=12) * np.array([3, 3, 3, 0.9, 0.9, 0.9, 1, 1, 1, 1, 1, 1])
+        x = state_from_error(r, e)
+        assert x.shape == (13,)
+        R_ref = Rotation.from_quat(r[3:7], scalar_first=True)
+        np.testing.assert_allclose(x[0:3], r[0:3] + R_ref.apply(e[0:3]), rtol=0, atol=1e-12)
+        q = (R_ref * Rotation.from_rotvec(e[3:6])).as_quat(scalar_first=True)
+        q = q if q @ r[3:7] >= 0 else -q
+        np.testing.assert_allclose(x[3:7], q, rtol=0, atol=1e-14)
+        assert x[3:7] @ r[3:7] >= 0, k
+        np.testing.assert_allclose(x[7:13], r[7:13] + e[6:12], rtol=0, atol=1e-14)
