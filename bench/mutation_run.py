@@ -44,12 +44,13 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 
 # The modules and the fast tests that are to catch their mutants (each set runs in 1 to
-# 7 s on the shared 2-core machine, start-up included).
+# 15 s on the shared 2-core machine, start-up included; the paper's tables, with sympy,
+# are the slowest).
 MODULES: dict[str, list[str]] = {
     "planning/timescaling.py": ["tests/planning/test_timescaling.py"],
     "tracking/errors.py": ["tests/tracking/test_errors.py"],
     "models/remus100.py": ["tests/models/test_remus100_forces.py"],
-    "models/connection.py": ["tests/models/test_connection.py"],
+    "models/connection.py": ["tests/models/test_connection.py", "tests/reference/test_tables.py"],
     "models/se3.py": ["tests/models/test_se3.py"],
 }
 TIME_LIMIT_S = 120.0  # per mutant: far beyond a passing run, so a hang counts as killed

@@ -102,3 +102,14 @@ def test_numeric_table_is_the_symbolic_table_evaluated() -> None:
     for (i, j), entry in con.symbolic_christoffel_table().items():
         numeric = np.array([float(sp.N(e.subs(values))) for e in entry])
         assert np.allclose(table[i - 1, j - 1], numeric, atol=1e-12)
+
+
+def test_stacks_of_fields_are_each_field_s_product(rng: np.random.Generator) -> None:
+    # the planner and the search evaluate the connection on stacks (N, 6): each row is
+    # that row's Kirchhoff rate (N = 4, not 6, so that a transposed solve cannot pass)
+    G = random_spd(rng, condition=30.0)
+    V = rng.standard_normal((4, 6))
+    stacked = con.geodesic_acceleration(G, V)
+    assert stacked.shape == (4, 6)
+    for row, v in zip(stacked, V, strict=True):
+        np.testing.assert_allclose(row, -kirchhoff_velocity_rate(G, v), rtol=1e-10, atol=1e-12)

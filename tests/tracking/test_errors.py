@@ -105,3 +105,38 @@ def test_state_from_error_builds_the_state_scipy_builds() -> None:
         np.testing.assert_allclose(x[3:7], q, rtol=0, atol=1e-14)
         assert x[3:7] @ r[3:7] >= 0, k
         np.testing.assert_allclose(x[7:13], r[7:13] + e[6:12], rtol=0, atol=1e-14)
+
+
+def test_state_from_error_keeps_the_reference_hemisphere_past_pi() -> None:
+    # beyond pi the rotation vector is outside the inverse's domain, but the quaternion
+    # still lies in the reference's hemisphere (q . q_r >= 0), as the code says: scipy's
+    # product alone gives the other one there (measured: q . q_r = cos(angle / 2) < 0)
+    rng = np.random.default_rng(14)
+    for _ in range(10):
+        r = _states(rng, 1)[0]
+        r[3:7] /= np.linalg.norm(r[3:7])
+        axis = rng.normal(size=3)
+        e = np.zeros(12)
+        e[3:6] = 4.0 * axis / np.linalg.norm(axis)  # 4 rad
+        x = state_from_error(r, e)
+        assert x[3:7] @ r[3:7] > 0.0
+        expected = Rotation.from_quat(r[3:7], scalar_first=True) * Rotation.from_rotvec(e[3:6])
+        same = Rotation.from_quat(x[3:7], scalar_first=True) * expected.inv()
+        assert same.magnitude() < 1e-12
+
+
+def test_the_symbolic_rotation_vector_of_the_identity_is_zero() -> None:
+    # at v = 0 the ratio angle / |v| is its limit 2 / w (not 0 / 0): for the identity
+    # and a scaled identity, exactly zero
+    import casadi as ca
+
+    from tracking.errors import rotation_vector_casadi
+
+    q = ca.SX.sym("q", 4)
+    f = ca.Function("r", [q], [rotation_vector_casadi(q)])
+    for w in (1.0, 2.0, -0.5):
+        np.testing.assert_array_equal(np.asarray(f([w, 0.0, 0.0, 0.0])).ravel(), 0.0)
+    # and a quarter turn about z, of either sign and any scale: (0, 0, pi/2)
+    for s in (1.0, -3.0):
+        q_z = s * np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])
+        np.testing.assert_allclose(np.asarray(f(q_z)).ravel(), [0, 0, np.pi / 2], atol=1e-15)
