@@ -105,7 +105,8 @@ def test_numeric_table_is_the_symbolic_table_evaluated() -> None:
 
 
 def test_stacks_of_fields_are_each_field_s_product(rng: np.random.Generator) -> None:
-    # the planner and the search evaluate the connection on stacks (N, 6): each row is
+    # the planner evaluates the connection on stacks (N, 6) (its batched control
+    # factors, planning/controls.py): each row is
     # that row's Kirchhoff rate (N = 4, not 6, so that a transposed solve cannot pass)
     G = random_spd(rng, condition=30.0)
     V = rng.standard_normal((4, 6))
