@@ -138,3 +138,63 @@ def test_so3_exp_and_log_agree_with_scipy_including_near_pi(rng: np.random.Gener
     for k in range(0, 200, 17):  # single matrices take the same path as stacks
         assert np.allclose(se3.so3_log(ours[k]), logs[k], atol=1e-12)
     assert np.allclose(se3.so3_exp(logs), ours, atol=1e-12)
+
+
+def _expm_se3(xi: np.ndarray) -> np.ndarray:
+    # an independent exponential: scipy's Pade expm of the 4x4 matrix se3_hat(xi)
+    from scipy.linalg import expm
+
+    return np.asarray(expm(se3.se3_hat(xi)))
+
+
+@pytest.mark.parametrize("angle", [0.0, 3e-5, 9.9e-5, 1.01e-4, 3e-4, 0.7, 2.9])
+def test_exp_and_log_on_both_sides_of_the_series_threshold(angle: float) -> None:
+    # below 1e-4 rad the Rodrigues coefficients are series: against scipy's expm and
+    # rotations and the round trip, with a long translation (1000 m) that magnifies any
+    # error of a coefficient; measured 2.3e-13 m (expm, round trip) and 4.4e-16 (the
+    # rotation), bounds about 10x
+    rng = np.random.default_rng(int(angle * 1e6) + 3)
+    axis = rng.normal(size=3)
+    nu = rng.normal(size=3)
+    xi = np.concatenate([1000.0 * nu / np.linalg.norm(nu), angle * axis / np.linalg.norm(axis)])
+    g = se3.se3_exp(xi)
+    np.testing.assert_allclose(g, _expm_se3(xi), rtol=0, atol=3e-12)
+    from scipy.spatial.transform import Rotation
+
+    np.testing.assert_allclose(
+        g[:3, :3], Rotation.from_rotvec(xi[3:]).as_matrix(), rtol=0, atol=4e-15
+    )
+    np.testing.assert_allclose(se3.se3_log(g), xi, rtol=0, atol=3e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 5e-5, 2e-4, 1.0, 3.0, 6.0])
+def test_left_jacobian_is_the_mean_rotation_and_its_inverse_inverts_it(angle: float) -> None:
+    # V(w) = int_0^1 exp(s hat(w)) ds (the translation of exp along a unit nu), by
+    # Gauss-Legendre quadrature of scipy's rotations; and V^-1 V = I (|w| < 2 pi):
+    # measured 2.6e-15 and 1.4e-15, bounds about 10x
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(int(angle * 1e5) + 1)
+    axis = rng.normal(size=3)
+    w = angle * axis / np.linalg.norm(axis)
+    s, weights = np.polynomial.legendre.leggauss(30)
+    s, weights = 0.5 * (s + 1.0), 0.5 * weights
+    mean = np.einsum("k,kij->ij", weights, Rotation.from_rotvec(s[:, None] * w).as_matrix())
+    V = se3.so3_left_jacobian(w)
+    np.testing.assert_allclose(V, mean, rtol=0, atol=3e-14)
+    np.testing.assert_allclose(se3.so3_left_jacobian_inverse(w) @ V, np.eye(3), atol=1.5e-14)
+
+
+def test_log_near_pi_keeps_the_axis_sign_and_small_angles_their_accuracy() -> None:
+    # the axis from the symmetric part near pi (cos < -0.99), with the skew part's sign;
+    # away from pi (and at small angles, where the symmetric part loses its accuracy)
+    # the skew part: both against scipy's rotation vectors (measured 1.5e-16 of the
+    # angle, or of 1e-3 rad below it; bound 1.5e-15)
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(21)
+    for angle in (1e-7, 1e-3, 0.5, 2.9, 3.0, 3.1, np.pi - 1e-4):
+        axis = rng.normal(size=3)
+        w = angle * axis / np.linalg.norm(axis)
+        R = Rotation.from_rotvec(w).as_matrix()
+        np.testing.assert_allclose(se3.so3_log(R), w, rtol=0, atol=1.5e-15 * max(angle, 1e-3))
