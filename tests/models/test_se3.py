@@ -198,3 +198,26 @@ def test_log_near_pi_keeps_the_axis_sign_and_small_angles_their_accuracy() -> No
         w = angle * axis / np.linalg.norm(axis)
         R = Rotation.from_rotvec(w).as_matrix()
         np.testing.assert_allclose(se3.so3_log(R), w, rtol=0, atol=1.5e-15 * max(angle, 1e-3))
+
+
+def test_distance_is_the_position_gap_and_the_relative_angle() -> None:
+    # se3_distance: |p1 - p2| (m) and the angle of R1^T R2 (rad), both from scratch
+    rng = np.random.default_rng(22)
+    from scipy.spatial.transform import Rotation
+
+    for _ in range(10):
+        r1, r2 = Rotation.random(random_state=rng), Rotation.random(random_state=rng)
+        p1, p2 = rng.normal(size=3) * 10, rng.normal(size=3) * 10
+        g1 = se3.se3_from_parts(r1.as_matrix(), p1)
+        g2 = se3.se3_from_parts(r2.as_matrix(), p2)
+        dp, da = se3.se3_distance(g1, g2)
+        assert dp == pytest.approx(float(np.sqrt(np.sum((p1 - p2) ** 2))), rel=1e-14)
+        assert da == pytest.approx((r1.inv() * r2).magnitude(), abs=1e-12)
+
+
+def test_a_quaternion_off_unit_norm_by_more_than_1e_6_is_refused() -> None:
+    # quaternion_to_rotation's documented tolerance: unit norm to 1e-6
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    se3.quaternion_to_rotation(q * (1 + 0.9e-6))
+    with pytest.raises(ValueError, match="unit norm"):
+        se3.quaternion_to_rotation(q * (1 + 1.5e-6))
