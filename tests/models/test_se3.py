@@ -193,7 +193,7 @@ def test_log_near_pi_keeps_the_axis_sign_and_small_angles_their_accuracy() -> No
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(21)
-    for angle in (1e-7, 1e-3, 0.5, 2.9, 3.0, 3.1, np.pi - 1e-4):
+    for angle in (1e-7, 9e-5, 1e-3, 0.5, 2.9, 3.0, 3.1, np.pi - 1e-4):
         axis = rng.normal(size=3)
         w = angle * axis / np.linalg.norm(axis)
         R = Rotation.from_rotvec(w).as_matrix()
