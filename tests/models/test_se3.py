@@ -221,3 +221,11 @@ def test_a_quaternion_off_unit_norm_by_more_than_1e_6_is_refused() -> None:
     se3.quaternion_to_rotation(q * (1 + 0.9e-6))
     with pytest.raises(ValueError, match="unit norm"):
         se3.quaternion_to_rotation(q * (1 + 1.5e-6))
+
+
+def test_inverse_of_a_stack_is_each_pose_s_inverse(rng: np.random.Generator) -> None:
+    # se3_inverse takes stacks of poses (..., 4, 4): each is the matrix inverse
+    stack = np.array([random_pose(rng) for _ in range(3)])
+    inverses = se3.se3_inverse(stack)
+    for g, g_inv in zip(stack, inverses, strict=True):
+        np.testing.assert_allclose(g_inv, np.linalg.inv(g), rtol=0, atol=1e-13)
