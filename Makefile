@@ -99,3 +99,10 @@ test: lint-compose
 .PHONY: container-test
 container-test:
 	python3 deploy/container_test.py $(if $(BASE_IMAGE),--base-image $(BASE_IMAGE))
+
+# A mutation run over the science modules (bench/mutation_run.py: one careless edit at a
+# time, each module's fast tests; about 20 minutes on 2 cores).  Not part of `make test`;
+# docs/testing.md holds its last result.
+.PHONY: mutation
+mutation: $(STAMP)
+	$(BIN)/python bench/mutation_run.py $(MUTATE)

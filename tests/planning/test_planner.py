@@ -135,8 +135,9 @@ def check_plan(  # type: ignore[no-untyped-def]
     final, xi = fly_closed_loop(vehicle.metric, D, actuators.fields, plan.tracking, plan.start_pose)
     dp, da = se3_distance(final, goal)
     assert dp < tol.position_m and da < tol.attitude_rad
-    # the two integrations agree (measured 1e-8 to 1e-6 m: CVODES runs at rtol 1e-8)
-    assert abs(dp - nominal.final_position_error_m) < 1e-4
+    # the two integrations agree (CVODES runs at rtol 1e-8): measured 0 to 3.6e-6 m over
+    # this file's plans (2026-12-22), bound 10x that
+    assert abs(dp - nominal.final_position_error_m) < 4e-5
     assert np.linalg.norm(xi) < 1e-2
     # speed and rate limits hold at every sample
     v = plan.samples.velocity
@@ -319,6 +320,23 @@ def test_torpedo_surge_rudder_straight_goal_is_one_surge(remus: Vehicle) -> None
     check_plan(remus, actuators, "viscous", plan, goal)
     # least duration under the speed limit: cubic peak 1.5 L / T = v_max
     assert plan.total_duration_s == pytest.approx(1.5 * 30.0 / LIMITS.max_speed_mps, rel=1e-9)
+
+
+def test_a_turn_on_the_spot_rides_the_angular_rate_limit(remus: Vehicle) -> None:
+    # surge, pitch and yaw: a pure yaw of 1 rad is one segment whose least duration is
+    # set by the rate limit (cubic peak 1.5 angle / T = Omega_max), and the samples'
+    # peak rate is that limit (a bound applied tighter or looser moves both)
+    actuators = torpedo_inputs(remus, "torpedo-surge-pitch-yaw")
+    goal = START @ se3_exp([0, 0, 0, 0, 0, 1.0])
+    plan = plan_motion(Plant(remus, actuators, "viscous"), START, goal, LIMITS)
+    assert plan.status == "planned", plan.reason
+    assert len(plan.segments) == 1 and plan.segments[0].binding_limit == "max_angular_rate"
+    least = 1.5 * 1.0 / LIMITS.max_angular_rate_radps
+    assert plan.total_duration_s == pytest.approx(least, rel=1e-9)
+    rates = np.linalg.norm(plan.samples.velocity[:, 3:], axis=1)
+    # a sample falls on the peak at mid-segment (measured 0.5 - 5e-13 over 201 samples)
+    assert rates.max() == pytest.approx(LIMITS.max_angular_rate_radps, rel=1e-11)
+    assert np.linalg.norm(plan.samples.velocity[:, :3], axis=1).max() < 1e-9
 
 
 def test_unreachable_depth_and_pitch_with_surge_and_rudder(remus: Vehicle) -> None:
