@@ -51,7 +51,7 @@ def test_round_trip_to_a_millimetre_over_10_km(origin: GeoOrigin) -> None:
         WGS84.Inverse(la, lo, b[0], b[1])["s12"] for la, lo, b in zip(lat, lon, back, strict=True)
     ]
     # the issue asks for 1 mm; measured under 2e-9 m (pymap3d's closed forms, 3 fixed-point steps)
-    assert max(errors) < 1e-6
+    assert max(errors) < 2e-8
     assert np.array_equal(back[:, 2], depth)  # depth is carried, not converted
     # and the other way round, NED -> geodetic -> NED
     again = geodetic_to_ned(back[:, 0], back[:, 1], back[:, 2], origin)

@@ -311,4 +311,4 @@ def test_a_refined_survey_runs_on_the_celery_workers(cluster: Cluster, tmp_path:
         assert summary["refined_legs"] == [1, 3, 5]
         for leg in job["result"]["legs"][1::2]:
             nominal = leg["verification"]["closed_loop"]["cases"][0]
-            assert nominal["final_position_error_m"] < 0.01  # measured 3e-5 and 2.5e-4 m
+            assert nominal["final_position_error_m"] < 3e-3  # measured 3e-5 and 2.5e-4 m

@@ -66,8 +66,8 @@ def test_cvodes_flight_agrees_with_an_independent_flight(torpedo_plan) -> None: 
     )
     dp, da = se3_distance(final, plan.goal_pose)
     # both integrate the same law, to rtol 1e-8 and 1e-10: measured 1e-7 m apart
-    assert dp == pytest.approx(nominal.final_position_error_m, abs=1e-5)
-    assert da == pytest.approx(nominal.final_attitude_error_rad, abs=1e-5)
+    assert dp == pytest.approx(nominal.final_position_error_m, abs=1e-6)
+    assert da == pytest.approx(nominal.final_attitude_error_rad, abs=1e-6)
 
 
 def test_saturation_is_reported_and_gentle_weights_saturate_less() -> None:
@@ -135,7 +135,9 @@ def test_the_law_in_other_units_gives_the_same_commands_scaled(torpedo_plan) -> 
         x = state_from_error(x_ref, rng.normal(scale=[2, 2, 2, 0.3, 0.3, 0.3, 1, 1, 1, 1, 1, 1]))
         u = controller.command(float(t), x)
         saturated += int(np.any(np.abs(u) >= controller.max_controls))
-        np.testing.assert_allclose(scaled.command(float(t), x), s * u, rtol=1e-14, atol=0)
+        # a positive scaling commutes with the clip, to rounding: 1.5e-15 measured on three
+        # plans; 1e-14 failed on rounding when another plan was chosen
+        np.testing.assert_allclose(scaled.command(float(t), x), s * u, rtol=2e-14, atol=0)
     assert saturated > 5  # the clip was exercised (measured: all 25)
     with pytest.raises(ValueError):
         controller.in_units([1.0, -1.0])
