@@ -56,6 +56,8 @@ from ocp.driver import refine, refine_from_both
 from ocp.options import RefineOptions
 from ocp.problem import Horizon, Objective, PathLimits, ProblemError, RefinementProblem
 from ocp.solution import RefinementResult
+from planning.maneuvers.planner import PhysicalPlan
+from planning.planner import Plan
 
 Array = NDArray[np.float64]
 WarmStart = Literal["plan", "best", "none"]
@@ -326,13 +328,19 @@ def _moved_result(result: RefinementResult, motion: Array, solved_for: int) -> R
     )
 
 
+def _has_motions(plan: Plan | PhysicalPlan) -> bool:
+    """Whether ``plan`` is a kinematic plan with motions (a physical vehicle's survey
+    is not refined here: its turns are trims and maneuvers already)."""
+    return isinstance(plan, Plan) and bool(plan.segments)
+
+
 def _horizon(options: TurnRefinementOptions, leg: SurveyLeg) -> Horizon:
     plan = leg.plan
     if options.horizon_s is not None:
         if isinstance(options.horizon_s, tuple):
             return Horizon(options.horizon_s[0], options.horizon_s[1])
         return Horizon.fixed(float(options.horizon_s))
-    if plan.segments and plan.total_duration_s > 0:
+    if _has_motions(plan) and plan.total_duration_s > 0:
         nominal = float(plan.total_duration_s)
     else:
         distance, angle = se3_distance(plan.start_pose, plan.goal_pose)
@@ -365,7 +373,7 @@ def _solve_turn(
         )
     except (ProblemError, ModelError) as exc:
         return "failed", f"no refinement problem: {exc.field}: {exc.reason}", None
-    warm = plan.samples if plan.segments and len(plan.samples.t_s) > 1 else None
+    warm = plan.samples if _has_motions(plan) and len(plan.samples.t_s) > 1 else None
     if options.warm_start == "none":
         warm = None
     solve = options.refine
@@ -409,7 +417,7 @@ def _solve_turn(
     # on the schema's GeoJSON survey the kinematic turns leave the area buffered by the
     # run-out by 4.5 m, their refinements with the keep-in by nothing
     kinematic_out = 0.0
-    if keep is not None and plan.segments and len(plan.samples.t_s) > 0:
+    if keep is not None and _has_motions(plan) and len(plan.samples.t_s) > 0:
         kinematic_out = keep.excursion_m(plan.samples.position)
     keeps_in = kinematic_out <= KEEP_IN_TOLERANCE_M
     if not keeps_in:
@@ -464,7 +472,7 @@ def refine_survey_turns(
         if first is None:
             started = time.perf_counter()
             status, reason, result = _solve_turn(plant, leg, options, keep)
-            if keep is not None and status == "failed" and leg.plan.segments:
+            if keep is not None and status == "failed" and _has_motions(leg.plan):
                 out_m = keep.excursion_m(leg.plan.samples.position)
                 if out_m > KEEP_IN_TOLERANCE_M:
                     reason += (

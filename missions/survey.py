@@ -43,6 +43,7 @@ from models.decoupling import analyse_decoupling, check_candidate
 from models.plant import Fluid, Plant
 from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
 from models.vehicle import ModelError, remus100_paper
+from planning.maneuvers.planner import PhysicalPlan
 from planning.planner import Limits, Plan, assemble_plan, plan_motion
 from planning.timescaling import Profile
 from tracking import TrackingOptions
@@ -158,7 +159,7 @@ class SurveyLeg:
 
     index: int
     kind: Literal["transect", "turn"]
-    plan: Plan
+    plan: Plan | PhysicalPlan  # a physical vehicle's: trims and maneuvers
     t_start_s: float
     needs_refinement: bool
     note: str

@@ -238,8 +238,8 @@ def _with_adjustment(
 ) -> list[Word]:
     """``words`` with the ``S adjustment`` word first, where the goal lies near the line
     ahead (:func:`.words.adjustment_target`) and the library's words go a long way round
-    (a goal 100 m dead ahead: the straight run drifts 0.24 deg off its heading, and the
-    fastest word of turn blocks took 197 s, two loops, against 84 s)."""
+    (a goal 100 m dead ahead: the straight run drifts 0.011 deg off its heading, 1.9 cm
+    in 100 m, and the fastest word of turn blocks took 197 s, two loops, against 84 s)."""
     target = adjustment_target(library, relative)
     if target is None:
         return words

@@ -18,8 +18,10 @@ from missions.geodesy import GeoOrigin
 from missions.lanes import LanePattern, plan_lanes
 from missions.survey import Survey, SurveyArea, SurveyLeg, plan_survey
 from models.actuators import ActuatorSet
+from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
-from models.vehicle import ModelError
+from models.vehicle import ModelError, Vehicle
+from planning.maneuvers.planner import PhysicalPlan
 from planning.planner import Limits
 from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
@@ -126,7 +128,11 @@ def build_survey(
     """The planned survey of a request, its plant (vehicle, actuators, fluid and
     current) and its geodetic origin."""
     vehicle = to_vehicle(request.vehicle)
-    actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
+    chosen = to_actuators(request.actuators, vehicle)
+    if isinstance(chosen, PhysicalActuatorSet):
+        return _physical_survey(request, vehicle, chosen, max_legs)
+    actuators = constant_fields(chosen, vehicle)
+    limits = kinematic_limits(request)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     try:
         plant = Plant(
@@ -135,12 +141,60 @@ def build_survey(
         survey = plan_survey(
             plant,
             lanes,
-            Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
+            limits,
             profile=request.profile,
             average_speed_mps=request.average_speed_mps,
             turn_segment_budget=request.turn_segment_budget,
             tracking=tracking_options(request.tracking),
         )
+    except ModelError as exc:
+        raise DomainError(exc.field, exc.reason) from exc
+    return survey, plant, origin
+
+
+def kinematic_limits(request: SurveyRequest) -> Limits:
+    """The request's kinematic limits; :class:`DomainError` on ``cruise_rpm`` (physical
+    actuators only) or a missing ``limits``."""
+    if request.cruise_rpm is not None:
+        raise DomainError(
+            "cruise_rpm", "only for physical actuators (a propeller and fins): kinematic "
+            "surveys are rest to rest, time-scaled within limits"
+        )
+    if request.limits is None:
+        raise DomainError(
+            "limits", "required for a kinematic survey: max_speed_mps and max_angular_rate_radps"
+        )
+    return Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
+
+
+def _physical_survey(
+    request: SurveyRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet, max_legs: int | None
+) -> tuple[Survey, Plant, GeoOrigin | None]:
+    """A physical vehicle's survey: lanes on its cruise trim, turns of trims and
+    maneuvers (:mod:`missions.physical_survey`)."""
+    from missions.physical_survey import plan_physical_survey
+    from planning.maneuvers.library import LibraryError, LibraryOptions
+    from planning.maneuvers.planner import PhysicalPlanOptions
+    from service.commands.physical_plan import DEFAULT_CRUISE_RPM
+
+    if request.refine_turns is not None:
+        raise DomainError(
+            "refine_turns", "a physical vehicle's turns are trims and maneuvers solved by the "
+            "OCP already; refining them again is not built (plan the survey without it)"
+        )
+    lanes, origin = survey_lanes(request, max_legs=max_legs)
+    rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
+    try:
+        plant = Plant(
+            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
+        )
+        options = PhysicalPlanOptions(
+            library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
+            tracking=tracking_options(request.tracking),
+        )
+        survey = plan_physical_survey(plant, lanes, options)
+    except LibraryError as exc:
+        raise DomainError(exc.field, exc.reason) from exc
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc
     return survey, plant, origin
@@ -166,6 +220,13 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
 
     spec = request.refine_turns
     assert spec is not None
+    vehicle = to_vehicle(request.vehicle)
+    if isinstance(to_actuators(request.actuators, vehicle), PhysicalActuatorSet):
+        raise DomainError(
+            "refine_turns", "a physical vehicle's turns are trims and maneuvers solved by the "
+            "OCP already; refining them again is not built (plan the survey without it)"
+        )
+    limits = kinematic_limits(request)
     problem = spec.relation_problem()
     if problem is not None:
         raise DomainError(problem[0].replace("refine.", "refine_turns.", 1), problem[1])
@@ -189,8 +250,8 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
             objective=Objective(spec.objective, time_weight=spec.time_weight),
             horizon_s=horizon,
             warm_start=spec.warm_start,
-            max_speed_mps=request.limits.max_speed_mps,
-            max_angular_rate_radps=request.limits.max_angular_rate_radps,
+            max_speed_mps=limits.max_speed_mps,
+            max_angular_rate_radps=limits.max_angular_rate_radps,
             control_margin=spec.control_margin,
             keep_in=spec.keep_in,
         )
@@ -221,8 +282,45 @@ def run_refined_survey(
     return survey_response(request, survey, plant.actuators, origin, refined, t0)
 
 
-def _leg_out(leg: SurveyLeg, gains: bool, t_start_s: float) -> SurveyLegOut:
+def _physical_leg_out(
+    leg: SurveyLeg, plan: PhysicalPlan, actuators: ActuatorSet, gains: bool, t_start_s: float
+) -> SurveyLegOut:
+    """A physical vehicle's leg: its trims and maneuvers, feedforward and gains in the
+    actuators' API units (rpm, degrees)."""
+    from service.commands.physical_plan import physical_plan_response
+
+    assert isinstance(actuators, PhysicalActuatorSet)
+    out = physical_plan_response(plan, actuators, 0.0, include_gains=gains)
+    per_internal = np.asarray(actuators.api_per_internal, dtype=float)
+    controller = None if plan.tracking is None else plan.tracking.in_units(per_internal)
+    return SurveyLegOut(
+        index=leg.index,
+        kind=leg.kind,
+        status=plan.status,
+        reason=plan.reason,
+        needs_refinement=leg.needs_refinement,
+        note=leg.note,
+        t_start_s=t_start_s,
+        duration_s=plan.total_duration_s,
+        start=pose_out(plan.start_pose),
+        goal=pose_out(plan.goal_pose),
+        segments=out.segments,
+        verification=verification_out(
+            None, plan.tracking_verification, controller, positions=gains
+        ),
+        samples=out.samples if gains else None,
+        tracking=out.tracking if gains else None,
+        refinement=None,
+    )
+
+
+def _leg_out(
+    leg: SurveyLeg, gains: bool, t_start_s: float, actuators: ActuatorSet | None = None
+) -> SurveyLegOut:
     p = leg.plan
+    if isinstance(p, PhysicalPlan):
+        assert actuators is not None
+        return _physical_leg_out(leg, p, actuators, gains, t_start_s)
     v = p.verification
     return SurveyLegOut(
         index=leg.index,
@@ -323,7 +421,7 @@ def survey_response(
     for leg in survey.legs:
         turn = None if refined is None else refined.turn(leg.index)
         if refined is None:
-            out.append(_leg_out(leg, gains, leg.t_start_s))
+            out.append(_leg_out(leg, gains, leg.t_start_s, actuators))
         elif turn is None:
             out.append(_leg_out(leg, gains, refined.t_start_s[leg.index]))
         else:

@@ -22,10 +22,10 @@ from service.schemas.common import (
 from service.schemas.decoupling import DecouplingRequest
 from service.schemas.plans import (
     LimitsSpec,
+    PlanSegment,
     PoseOut,
     Profile,
     SamplesOut,
-    SegmentOut,
     VerificationOut,
 )
 from service.schemas.refinements import HorizonSpec, RefineSolveSpec
@@ -343,7 +343,27 @@ class SurveyRequest(DecouplingRequest):
     """A decoupling request plus the area, the limits and the transect speed."""
 
     area: SurveyAreaSpec
-    limits: LimitsSpec
+    limits: LimitsSpec | None = Field(
+        default=None,
+        description="kinematic limits: required for the reduced models' kinematic surveys; "
+        "not used by a physical actuator set (lanes on its cruise trim)",
+    )
+    cruise_rpm: float | None = Field(
+        default=None,
+        gt=0,
+        le=100000,
+        allow_inf_nan=False,
+        description="physical actuators only: the propeller speed of the lanes and turns "
+        "(rpm); default 1250",
+    )
+    control_margin: float = Field(
+        default=0.1,
+        ge=0,
+        le=0.9,
+        allow_inf_nan=False,
+        description="physical actuators only: the share of each command's bound the trims and "
+        "maneuvers leave to the feedback",
+    )
     profile: Profile = "cubic"
     average_speed_mps: FiniteFloat | None = Field(
         None, ge=1e-3, description="transect duration = length / speed (never below the least)"
@@ -432,7 +452,10 @@ class SurveyLegOut(StrictModel):
     duration_s: float
     start: PoseOut
     goal: PoseOut
-    segments: list[SegmentOut] = Field(description="segment times are from the leg's start")
+    segments: list[PlanSegment] = Field(
+        description="segment times are from the leg's start: kinematic motions, or a physical "
+        "vehicle's trims and maneuvers"
+    )
     verification: VerificationOut | None
     samples: SamplesOut | None = Field(
         None,

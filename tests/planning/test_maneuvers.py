@@ -227,8 +227,8 @@ def test_a_plan_flies_with_its_own_gains_in_an_independent_closed_loop(plant, li
 
 
 def test_a_goal_dead_ahead_takes_the_straight_run_and_an_adjustment(plant, library):
-    # the straight run drifts 0.24 deg off its heading (the propeller's torque rolls it),
-    # so the line ahead misses (100, 0) by 0.4 m: an adjustment maneuver ends there, no loop
+    # the straight run drifts 0.011 deg off its heading (the propeller's torque rolls it),
+    # so the line ahead misses (100, 0) by 1.9 cm: an adjustment maneuver ends there, no loop
     plan = plan_physical(plant, START, pose(100.0, 0.0, 10.0, 0.0))
     assert plan.planned, plan.reason
     assert plan.word == "S adjustment"

@@ -87,3 +87,32 @@ def test_physical_plan_refusals_name_their_field(client: TestClient) -> None:
         problem = r.json()
         assert problem["type"] == type_, (field, problem)
         assert field in r.text and words in r.text, (field, r.text)
+
+
+def test_a_physical_survey_over_http_and_its_mission_file(client: TestClient) -> None:
+    body = {
+        "vehicle": "remus100",
+        "actuators": {"preset": "remus100-fins"},
+        "area": {"origin_ned": [0.0, 0.0, 10.0], "heading_deg": 0.0, "length_m": 120.0,
+                 "width_m": 60.0, "lane_spacing_m": 30.0},
+    }  # fmt: skip
+    r = client.post("/v1/missions/survey", json=body)
+    assert r.status_code == 200, r.text
+    survey = r.json()
+    assert survey["lane_count"] == 3 and len(survey["legs"]) == 5
+    assert survey["needs_refinement"] == [] and survey["not_robust"] == []
+    kinds = {s["kind"] for leg in survey["legs"] for s in leg["segments"]}
+    assert kinds == {"trim", "maneuver"}
+    r = client.post(
+        "/v1/exports/surveys/mission.plan?latitude_deg=41.52&longitude_deg=-70.67", json=body
+    )
+    assert r.status_code == 200, r.text
+    assert r.json()["fileType"] == "Plan"
+    # refine_turns is refused for a physical vehicle, naming it
+    refined = dict(body, refine_turns={})
+    r = client.post("/v1/missions/survey", json=refined)
+    assert r.status_code == 422 and "refine_turns" in r.text, r.text
+    # limits are a kinematic survey's
+    kinematic = dict(body, vehicle="remus100-paper", actuators={"preset": "torpedo-surge-rudder"})
+    r = client.post("/v1/missions/survey", json=kinematic)
+    assert r.status_code == 422 and "limits" in r.text, r.text
