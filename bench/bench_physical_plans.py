@@ -9,7 +9,9 @@ In one process, on ``remus100`` with ``remus100-fins`` at 1250 rpm (control marg
    flown in closed loop (median of ``--repeats``), against the trim-to-trim refinement
    of the same transition as ``POST /v1/refinements`` runs it (``refine.trim_rpm``
    1250, N = 60, its horizon the planner's duration): the ratio (target >= 50);
-4. a few more goals, each a plan's time and word.
+4. a few more goals, each a plan's time and word;
+5. the 100-lane, 10 km rectangle (30 m apart) surveyed on the physical vehicle, every
+   leg flown in closed loop (congruent legs once): seconds (target under 10).
 
 No timed assertion; run: ``.venv/bin/python bench/bench_physical_plans.py [--repeats R]``.
 """
@@ -122,6 +124,28 @@ def main() -> None:
                 f"  goal {goal_spec}: {time.perf_counter() - t0:.3f} s, {p.status}, "
                 f"{p.word}, {p.total_duration_s:.1f} s"
             )
+        survey_seconds(plant)
+
+
+def survey_seconds(plant: Plant) -> None:
+    from missions.physical_survey import plan_physical_survey
+    from missions.survey import SurveyArea
+
+    for lanes, length in ((10, 1000.0), (100, 10_000.0)):
+        area = SurveyArea((0.0, 0.0, 10.0), 0.0, length, 30.0 * (lanes - 1), 30.0)
+        t0 = time.perf_counter()
+        survey = plan_physical_survey(plant, area)
+        elapsed = time.perf_counter() - t0
+        flown = sum(1 for leg in survey.legs if leg.plan.planned)
+        print(
+            f"survey {lanes} lanes of {length:g} m: {elapsed:.2f} s, {flown} of "
+            f"{len(survey.legs)} legs planned and flown ({survey.notes[0].split('; ')[-1]})"
+            + (
+                ""
+                if lanes < 100
+                else f" (target under 10 s: {'met' if elapsed < 10 else 'NOT met'})"
+            )
+        )
 
 
 if __name__ == "__main__":

@@ -48,6 +48,7 @@ from tracking import (
 Array = NDArray[np.float64]
 
 TRIM_SAMPLE_S = 0.05  # the trims' sampling: a 9 m turn's chord then sags 4e-5 m
+STRAIGHT_SAMPLE_S = 1.0  # a straight run's (exact at any spacing; the design refines it)
 
 
 @dataclass(frozen=True)
@@ -116,9 +117,14 @@ def _trim_samples(piece: Piece, t0: float) -> Trajectory:
     """A trim held ``piece.duration_s``, sampled every :data:`TRIM_SAMPLE_S` (and at its
     end), from the origin heading north: its exact helix (:meth:`TrimSolution.pose_at`,
     here for all samples at once)."""
-    n = max(1, int(np.ceil(piece.duration_s / TRIM_SAMPLE_S - 1e-9)))
-    t = np.linspace(0.0, piece.duration_s, n + 1)
     trim = piece.trim
+    straight = abs(trim.turn_rate_rad_s) < 1e-15
+    # a straight trim's position is linear in time and its attitude constant: the
+    # reference's linear interpolation is exact at any spacing (a 10 km lane is then
+    # 8400 samples, not 168 000)
+    step = STRAIGHT_SAMPLE_S if straight else TRIM_SAMPLE_S
+    n = max(1, int(np.ceil(piece.duration_s / step - 1e-9)))
+    t = np.linspace(0.0, piece.duration_s, n + 1)
     v = trim.velocity_ned_mps
     rate = trim.turn_rate_rad_s
     heading = rate * t
