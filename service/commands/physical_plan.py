@@ -24,6 +24,7 @@ from planning.maneuvers.planner import (
 from service.adapter import DomainError, to_pose
 from service.commands.plan import samples_out, verification_out
 from service.schemas.plans import PhysicalSegmentOut, PlanRequest, PlanResponse
+from service.schemas.survey import SurveyRequest
 from service.tracking_io import tracking_options, tracking_out
 
 DEFAULT_CRUISE_RPM = 1250.0
@@ -87,14 +88,29 @@ def physical_plan_response(
     )
 
 
-def run_physical_plan(
-    request: PlanRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet, *, max_samples: int
-) -> PlanResponse:
-    """Serve a plan request for physical actuators; :class:`DomainError` names the field
-    where no plan can be made (no trim at the cruise rpm, no turn within the margin)."""
-    t0 = time.perf_counter()
-    start = to_pose(request.start, "start")
-    goal = to_pose(request.goal, "goal")
+# the refusal of refine_turns for a physical vehicle's survey (its pre-check and its run)
+REFINE_TURNS_REFUSAL = (
+    "refine_turns",
+    "a physical vehicle's turns are trims and maneuvers solved by the OCP already; refining "
+    "them again is not built (plan the survey without it)",
+)
+
+
+def no_cruise_for_kinematic(cruise_rpm: float | None, what: str) -> None:
+    """:class:`DomainError` on ``cruise_rpm`` given for a kinematic ``what`` (plan,
+    survey)."""
+    if cruise_rpm is not None:
+        raise DomainError(
+            "cruise_rpm", f"only for physical actuators (a propeller and fins): kinematic "
+            f"{what}s are rest to rest, time-scaled within limits"
+        )
+
+
+def physical_plant_options(
+    request: PlanRequest | SurveyRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet
+) -> tuple[Plant, PhysicalPlanOptions]:
+    """The plant (its current from the request) and the planner's options (cruise,
+    margin, tracking) of a physical plan or survey request."""
     rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
     try:
         plant = Plant(
@@ -104,6 +120,23 @@ def run_physical_plan(
             library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
             tracking=tracking_options(request.tracking),
         )
+    except LibraryError as exc:
+        raise DomainError(exc.field, exc.reason) from exc
+    except ModelError as exc:
+        raise DomainError(exc.field, exc.reason) from exc
+    return plant, options
+
+
+def run_physical_plan(
+    request: PlanRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet, *, max_samples: int
+) -> PlanResponse:
+    """Serve a plan request for physical actuators; :class:`DomainError` names the field
+    where no plan can be made (no trim at the cruise rpm, no turn within the margin)."""
+    t0 = time.perf_counter()
+    start = to_pose(request.start, "start")
+    goal = to_pose(request.goal, "goal")
+    plant, options = physical_plant_options(request, vehicle, actuators)
+    try:
         plan = plan_physical(plant, start, goal, options)
     except LibraryError as exc:
         raise DomainError(exc.field, exc.reason) from exc

@@ -136,11 +136,9 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
 
         return run_physical_plan(request, vehicle, chosen, max_samples=max_samples)
     actuators = constant_fields(chosen, vehicle)
-    if request.cruise_rpm is not None:
-        raise DomainError(
-            "cruise_rpm", "only for physical actuators (a propeller and fins): kinematic "
-            "plans are rest to rest, time-scaled within limits"
-        )
+    from service.commands.physical_plan import no_cruise_for_kinematic
+
+    no_cruise_for_kinematic(request.cruise_rpm, "plan")
     if request.limits is None:
         raise DomainError(
             "limits", "required for a kinematic plan: max_speed_mps and max_angular_rate_radps"

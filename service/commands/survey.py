@@ -25,6 +25,11 @@ from planning.maneuvers.planner import PhysicalPlan
 from planning.planner import Limits
 from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
+from service.commands.physical_plan import (
+    REFINE_TURNS_REFUSAL,
+    no_cruise_for_kinematic,
+    physical_plant_options,
+)
 from service.commands.plan import pose_out, samples_out, segment_out, verification_out
 from service.schemas.survey import (
     GeoPoint,
@@ -155,11 +160,7 @@ def build_survey(
 def kinematic_limits(request: SurveyRequest) -> Limits:
     """The request's kinematic limits; :class:`DomainError` on ``cruise_rpm`` (physical
     actuators only) or a missing ``limits``."""
-    if request.cruise_rpm is not None:
-        raise DomainError(
-            "cruise_rpm", "only for physical actuators (a propeller and fins): kinematic "
-            "surveys are rest to rest, time-scaled within limits"
-        )
+    no_cruise_for_kinematic(request.cruise_rpm, "survey")
     if request.limits is None:
         raise DomainError(
             "limits", "required for a kinematic survey: max_speed_mps and max_angular_rate_radps"
@@ -173,25 +174,13 @@ def _physical_survey(
     """A physical vehicle's survey: lanes on its cruise trim, turns of trims and
     maneuvers (:mod:`missions.physical_survey`)."""
     from missions.physical_survey import plan_physical_survey
-    from planning.maneuvers.library import LibraryError, LibraryOptions
-    from planning.maneuvers.planner import PhysicalPlanOptions
-    from service.commands.physical_plan import DEFAULT_CRUISE_RPM
+    from planning.maneuvers.library import LibraryError
 
     if request.refine_turns is not None:
-        raise DomainError(
-            "refine_turns", "a physical vehicle's turns are trims and maneuvers solved by the "
-            "OCP already; refining them again is not built (plan the survey without it)"
-        )
+        raise DomainError(*REFINE_TURNS_REFUSAL)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
-    rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
+    plant, options = physical_plant_options(request, vehicle, actuators)
     try:
-        plant = Plant(
-            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
-        )
-        options = PhysicalPlanOptions(
-            library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
-            tracking=tracking_options(request.tracking),
-        )
         survey = plan_physical_survey(plant, lanes, options)
     except LibraryError as exc:
         raise DomainError(exc.field, exc.reason) from exc
@@ -222,10 +211,7 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
     assert spec is not None
     vehicle = to_vehicle(request.vehicle)
     if isinstance(to_actuators(request.actuators, vehicle), PhysicalActuatorSet):
-        raise DomainError(
-            "refine_turns", "a physical vehicle's turns are trims and maneuvers solved by the "
-            "OCP already; refining them again is not built (plan the survey without it)"
-        )
+        raise DomainError(*REFINE_TURNS_REFUSAL)
     limits = kinematic_limits(request)
     problem = spec.relation_problem()
     if problem is not None:

@@ -73,32 +73,44 @@ class PlanFields(DecouplingRequest):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 
 
-class PlanRequest(PlanFields):
-    """A plan request: kinematic motions for the reduced models' actuator sets (with
-    ``limits``), trims and maneuvers for physical ones (``cruise_rpm``,
-    ``control_margin``)."""
-
-    limits: LimitsSpec | None = Field(
-        default=None,
-        description="kinematic limits: required for the reduced models' kinematic plans; "
-        "not used by a physical actuator set, whose speed and turns are its trims'",
-    )
-    cruise_rpm: float | None = Field(
-        default=None,
+# what a physical actuator set's plans and surveys take instead of kinematic limits
+OptionalLimits = Annotated[
+    LimitsSpec | None,
+    Field(
+        description="kinematic limits: required for the reduced models' kinematic plans and "
+        "surveys; not used by a physical actuator set, whose speed and turns are its trims'"
+    ),
+]
+CruiseRpm = Annotated[
+    float | None,
+    Field(
         gt=0,
         le=100000,
         allow_inf_nan=False,
-        description="physical actuators only: the propeller speed of every trim of the plan "
-        "(rpm); default 1250, a level run whose commands keep the control margin",
-    )
-    control_margin: float = Field(
-        default=0.1,
+        description="physical actuators only: the propeller speed of every trim (rpm); default "
+        "1250, a level run whose commands keep the control margin",
+    ),
+]
+ControlMargin = Annotated[
+    float,
+    Field(
         ge=0,
         le=0.9,
         allow_inf_nan=False,
         description="physical actuators only: the share of each command's bound the trims and "
         "maneuvers leave to the feedback (as refine.control_margin)",
-    )
+    ),
+]
+
+
+class PlanRequest(PlanFields):
+    """A plan request: kinematic motions for the reduced models' actuator sets (with
+    ``limits``), trims and maneuvers for physical ones (``cruise_rpm``,
+    ``control_margin``)."""
+
+    limits: OptionalLimits = None
+    cruise_rpm: CruiseRpm = None
+    control_margin: ControlMargin = 0.1
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [_EXAMPLE]})
 

@@ -21,7 +21,9 @@ from service.schemas.common import (
 )
 from service.schemas.decoupling import DecouplingRequest
 from service.schemas.plans import (
-    LimitsSpec,
+    ControlMargin,
+    CruiseRpm,
+    OptionalLimits,
     PlanSegment,
     PoseOut,
     Profile,
@@ -343,27 +345,9 @@ class SurveyRequest(DecouplingRequest):
     """A decoupling request plus the area, the limits and the transect speed."""
 
     area: SurveyAreaSpec
-    limits: LimitsSpec | None = Field(
-        default=None,
-        description="kinematic limits: required for the reduced models' kinematic surveys; "
-        "not used by a physical actuator set (lanes on its cruise trim)",
-    )
-    cruise_rpm: float | None = Field(
-        default=None,
-        gt=0,
-        le=100000,
-        allow_inf_nan=False,
-        description="physical actuators only: the propeller speed of the lanes and turns "
-        "(rpm); default 1250",
-    )
-    control_margin: float = Field(
-        default=0.1,
-        ge=0,
-        le=0.9,
-        allow_inf_nan=False,
-        description="physical actuators only: the share of each command's bound the trims and "
-        "maneuvers leave to the feedback",
-    )
+    limits: OptionalLimits = None
+    cruise_rpm: CruiseRpm = None
+    control_margin: ControlMargin = 0.1
     profile: Profile = "cubic"
     average_speed_mps: FiniteFloat | None = Field(
         None, ge=1e-3, description="transect duration = length / speed (never below the least)"
