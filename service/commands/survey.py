@@ -279,35 +279,22 @@ def _physical_leg_out(
     out = physical_plan_response(plan, actuators, 0.0, include_gains=gains)
     per_internal = np.asarray(actuators.api_per_internal, dtype=float)
     controller = None if plan.tracking is None else plan.tracking.in_units(per_internal)
-    return SurveyLegOut(
-        index=leg.index,
-        kind=leg.kind,
-        status=plan.status,
-        reason=plan.reason,
-        needs_refinement=leg.needs_refinement,
-        note=leg.note,
-        t_start_s=t_start_s,
-        duration_s=plan.total_duration_s,
-        start=pose_out(plan.start_pose),
-        goal=pose_out(plan.goal_pose),
+    return _leg(
+        leg,
+        t_start_s,
         segments=out.segments,
         verification=verification_out(
             None, plan.tracking_verification, controller, positions=gains
         ),
         samples=out.samples if gains else None,
         tracking=out.tracking if gains else None,
-        refinement=None,
     )
 
 
-def _leg_out(
-    leg: SurveyLeg, gains: bool, t_start_s: float, actuators: ActuatorSet | None = None
-) -> SurveyLegOut:
+def _leg(leg: SurveyLeg, t_start_s: float, **parts: Any) -> SurveyLegOut:
+    """The parts every leg has, from its plan, and ``parts`` (segments, verification,
+    samples, tracking) as the plan's kind gives them."""
     p = leg.plan
-    if isinstance(p, PhysicalPlan):
-        assert actuators is not None
-        return _physical_leg_out(leg, p, actuators, gains, t_start_s)
-    v = p.verification
     return SurveyLegOut(
         index=leg.index,
         kind=leg.kind,
@@ -319,11 +306,27 @@ def _leg_out(
         duration_s=p.total_duration_s,
         start=pose_out(p.start_pose),
         goal=pose_out(p.goal_pose),
+        refinement=None,
+        **parts,
+    )
+
+
+def _leg_out(
+    leg: SurveyLeg, gains: bool, t_start_s: float, actuators: ActuatorSet | None = None
+) -> SurveyLegOut:
+    p = leg.plan
+    if isinstance(p, PhysicalPlan):
+        assert actuators is not None
+        return _physical_leg_out(leg, p, actuators, gains, t_start_s)
+    return _leg(
+        leg,
+        t_start_s,
         segments=[segment_out(s) for s in p.segments],
-        verification=verification_out(v, p.tracking_verification, p.tracking, positions=gains),
+        verification=verification_out(
+            p.verification, p.tracking_verification, p.tracking, positions=gains
+        ),
         samples=samples_out(p.samples) if gains else None,
         tracking=tracking_out(p.tracking, True) if gains else None,
-        refinement=None,
     )
 
 
