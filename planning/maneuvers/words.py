@@ -4,9 +4,10 @@ search of the physical planner (Frazzoli, Dahleh & Feron 2005, a maneuver automa
 Every word starts and ends on the ``straight`` trim.  A *turn block* ``X`` (``port`` or
 ``starboard``) is the maneuver straight-to-``X``, the turn ``X`` held for ``tau`` s and
 the maneuver back: it turns by ``h_in + psi'_X tau + h_out``, where the two maneuvers
-alone already turn by ``h_in + h_out`` (some 35 deg at the REMUS 100's cruise), so a
-block cannot turn less.  A *depth block* (``dive`` or ``climb``) is the same with a
-straight dive or climb, its duration fixed by the depth to change.  The words, in the
+alone already turn by ``h_in + h_out`` (37 deg for the hard turns at the REMUS 100's
+cruise, 12 deg for the gentle ones), so a block cannot turn less.  A *depth block*
+(``dive`` or ``climb``) is the same with a straight dive or climb, its duration fixed
+by the depth to change.  The words, in the
 start's frame (``G``: the goal's planar pose relative to the start's):
 
 - ``S``: a straight run (and the depth block), when the goal lies on the line ahead;
@@ -15,7 +16,7 @@ start's frame (``G``: the goal's planar pose relative to the start's):
   linear system);
 - ``X S Y``: a turn block, a straight run ``L``, a turn block: the heading fixes
   ``tau_2`` given ``tau_1``; ``tau_1`` is scanned and the cross-track residual's roots
-  refined (Brent), ``L`` is then the along-track distance.
+  refined (false position, all brackets at once), ``L`` is then the along-track distance.
 
 Each solution needs every duration ``>= 0``; the fastest is kept.  Goals too close for
 the turns are reached the longer way (the ``X S Y`` words with a whole extra loop), not
@@ -40,7 +41,7 @@ from planning.maneuvers.poses import IDENTITY, PlanarPose, wrap_angle
 Array = NDArray[np.float64]
 
 TURN_SIDES = ("port", "starboard", "gentle port", "gentle starboard")
-SCAN_POINTS = 361  # per scanned turn of one loop: 1 deg steps (roots refined by Brent)
+SCAN_POINTS = 361  # per scanned turn of one loop: 1 deg steps (roots refined after)
 CROSS_TRACK_TOLERANCE_M = 1e-7  # a straight-ahead goal's lateral offset, for the ``S`` word
 EXTRA_LOOPS = 1  # whole loops a turn may add to its least turn (the longer way)
 

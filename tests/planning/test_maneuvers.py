@@ -146,6 +146,8 @@ def _compose_4x4(start: np.ndarray, word) -> np.ndarray:
     [
         (60.0, 15.0, 10.0, 0.0),  # a lane change
         (100.0, 40.0, 15.0, 0.0),  # aside and 5 m deeper: a dive in the word
+        (80.0, 30.0, 10.3, 0.0),  # 0.3 m deeper, less than a dive block's own: climb, dive
+        (80.0, -30.0, 6.0, 90.0),  # 4 m shallower: a climb
         (30.0, 0.0, 10.0, 180.0),  # a turn-around 30 m across
         (10.0, 10.0, 10.0, 180.0),  # too close for the turns: the longer way
         (-40.0, 20.0, 10.0, -90.0),  # behind
@@ -248,3 +250,13 @@ def test_no_library_where_the_cruise_cannot_be_held(plant, cache_dir):
             pose(60, 0, 10, 0),
             PhysicalPlanOptions(library=LibraryOptions(cruise_rpm=600.0)),
         )
+
+
+def test_a_small_depth_change_takes_a_climb_and_a_dive(library):
+    # a dive block alone changes the depth by its two maneuvers' own (measured 0.79 m):
+    # 0.3 m deeper is then a climb block at its least and a dive block making up the rest
+    words, _ = solve_words(library, PlanarPose(80.0, 30.0, 0.3, 0.0))
+    names = {piece.trim_name for piece in words[0].pieces}
+    assert {"climb", "dive"} <= names
+    reached = _compose_4x4(np.eye(4), words[0])
+    assert abs(reached[2, 3] - 0.3) < 1e-9
