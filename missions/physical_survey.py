@@ -106,7 +106,10 @@ def plan_physical_survey(
 
     def leg(kind: Literal["transect", "turn"], a: Array, b: Array) -> None:
         nonlocal t
-        key = (kind, _key(a, b))
+        # with a current, a leg's "current" case depends on its heading too: congruent
+        # only at the same heading (the kinematic survey does the same)
+        heading = round(planar(a).heading_rad, 6) + 0.0 if plant.has_current else 0.0
+        key = (kind, (*_key(a, b), heading))
         known = cache.get(key) if reuse_congruent else None
         plan = plan_physical(plant, a, b, options) if known is None else _moved(known, a, b)
         cache.setdefault(key, plan)
