@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from missions.survey import SurveyArea, paper_mission, plan_survey  # noqa: E402
+from missions.survey import SurveyArea, SurveyOptions, paper_mission, plan_survey  # noqa: E402
 from models.actuators import coordinate_inputs, torpedo_inputs  # noqa: E402
 from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
@@ -102,7 +102,10 @@ def main() -> None:
     def lanes(n: int, reuse: bool) -> Callable[[], object]:
         area = SurveyArea((0.0, 0.0, 5.0), 0.0, 60.0, 10.0 * (n - 1), lane_spacing_m=10.0)
         return lambda: plan_survey(
-            Plant(vehicle, full, "viscous"), area, Limits(1.0, 0.3), reuse_congruent=reuse
+            Plant(vehicle, full, "viscous"),
+            area,
+            Limits(1.0, 0.3),
+            SurveyOptions(reuse_congruent=reuse),
         )
 
     for reuse in (True, False):

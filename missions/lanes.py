@@ -57,6 +57,7 @@ from models.vehicle import ModelError
 
 Array = NDArray[np.float64]
 EntryCorner = Literal["north-west", "north-east", "south-west", "south-east"]
+Row = tuple[float, tuple[float, float]]  # a lane line's v and its interval (u_a, u_b)
 # lanes shorter than this (m) are left out: a line grazing a vertex
 MIN_LANE_M = 1e-3
 # more lanes than any survey could fly: a bound that keeps the lane count an integer
@@ -104,6 +105,14 @@ class LanePattern:
             f"{self.angle_deg:.2f} deg, {self.lane_offset_m:g} m apart, in {self.cells} "
             f"cell{'s' if self.cells != 1 else ''}, run-out {self.turn_around_distance_m:g} m"
         )
+
+    @property
+    def keep_in_region(self) -> Polygon:
+        """The area buffered by the run-out (local NED ``(north, east)``, m): where the
+        survey's turn-arounds keep (``missions.survey``, ``missions.refined_survey``)."""
+        region = self.area.polygon.buffer(self.turn_around_distance_m)
+        assert isinstance(region, Polygon)
+        return region
 
     def lane_poses(self) -> list[tuple[Array, Array]]:
         """``(start, end)`` 4x4 configurations of each lane with its run-outs, heading
@@ -254,7 +263,7 @@ def _decompose(frame: Polygon) -> list[tuple[Polygon, float, float]]:
 
 
 def _sweep(
-    cell: list[tuple[float, tuple[float, float]]], reverse_order: bool, first_forward: bool
+    cell: list[Row], reverse_order: bool, first_forward: bool
 ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
     """The lanes of a cell as ``((u, v) start, (u, v) end)``, back and forth."""
     rows = cell[::-1] if reverse_order else cell
@@ -265,53 +274,89 @@ def _sweep(
     return out
 
 
-def plan_lanes(
-    area: Area,
-    *,
-    spacing_m: float,
-    angle_deg: float | None = None,
-    turn_around_distance_m: float = 0.0,
-    entry_corner: EntryCorner | None = None,
-    depth_m: float | None = None,
-    altitude_m: float | None = None,
-    seafloor_depth_m: float | None = None,
-    max_lanes: int | None = None,
-) -> LanePattern:
-    """The lanes of ``area`` (see the module docstring); lengths in m, angles in deg.
+@dataclass(frozen=True)
+class LaneOptions:
+    """How to lay the lanes of an area (see the module docstring).
 
-    Give ``depth_m``, or ``altitude_m`` and ``seafloor_depth_m``.  ``max_lanes`` bounds
-    the number of lanes before any is clipped (the caller's bound on the work)."""
+    Attributes
+    ----------
+    spacing_m : float
+        The largest distance between neighbouring lanes (m).
+    angle_deg : float or None
+        The lanes' bearing (deg, from north towards east); ``None``: the fewest lanes.
+    turn_around_distance_m : float
+        The run-out past the area's edge at both ends of every lane (m).
+    entry_corner : {"north-west", "north-east", "south-west", "south-east"} or None
+        The corner of the area's bounding box nearest to the first lane's start.
+    depth_m : float or None
+        The lanes' depth (m, down); or ``altitude_m`` (m above the sea floor) with
+        ``seafloor_depth_m`` (m, a constant depth: the only sea floor accepted).
+    max_lanes : int or None
+        A bound on the number of lanes before any is clipped (the caller's bound on
+        the work).
+    """
+
+    spacing_m: float
+    angle_deg: float | None = None
+    turn_around_distance_m: float = 0.0
+    entry_corner: EntryCorner | None = None
+    depth_m: float | None = None
+    altitude_m: float | None = None
+    seafloor_depth_m: float | None = None
+    max_lanes: int | None = None
+
+
+def _lane_depth(field: str, options: LaneOptions) -> float:
+    """The lanes' depth (m) from ``depth_m``, or ``altitude_m`` over ``seafloor_depth_m``."""
+    depth_m, altitude_m, seafloor_depth_m = (
+        options.depth_m,
+        options.altitude_m,
+        options.seafloor_depth_m,
+    )
+    if altitude_m is None:
+        if depth_m is None or not math.isfinite(depth_m) or depth_m < 0:
+            raise ModelError(
+                f"{field}.depth_m", "give the lane depth (m, at least 0) or altitude_m"
+            )
+        if seafloor_depth_m is not None:
+            raise ModelError(f"{field}.seafloor_depth_m", "only with altitude_m (altitude mode)")
+        return float(depth_m)
+    if depth_m is not None:
+        raise ModelError(f"{field}.depth_m", "give depth_m or altitude_m, not both")
+    if not math.isfinite(altitude_m) or altitude_m <= 0:
+        raise ModelError(f"{field}.altitude_m", "must be a positive finite number")
+    if seafloor_depth_m is None or not math.isfinite(seafloor_depth_m):
+        raise ModelError(
+            f"{field}.seafloor_depth_m",
+            "altitude mode needs the sea floor: a constant depth (m) is accepted",
+        )
+    depth = float(seafloor_depth_m) - float(altitude_m)
+    if depth < 0:
+        raise ModelError(f"{field}.altitude_m", "puts the lanes above the sea surface")
+    return depth
+
+
+def plan_lanes(area: Area, options: LaneOptions) -> LanePattern:
+    """The lanes of ``area`` laid as ``options`` say (see the module docstring); lengths
+    in m, angles in deg."""
     f = area.field
+    spacing_m, turn_around_distance_m = options.spacing_m, options.turn_around_distance_m
     if not math.isfinite(spacing_m) or spacing_m <= 0:
         raise ModelError(f"{f}.lane_spacing_m", "must be a positive finite number")
     if not math.isfinite(turn_around_distance_m) or turn_around_distance_m < 0:
         raise ModelError(f"{f}.turn_around_distance_m", "must be a finite number, at least 0")
-    if altitude_m is None:
-        if depth_m is None or not math.isfinite(depth_m) or depth_m < 0:
-            raise ModelError(f"{f}.depth_m", "give the lane depth (m, at least 0) or altitude_m")
-        if seafloor_depth_m is not None:
-            raise ModelError(f"{f}.seafloor_depth_m", "only with altitude_m (altitude mode)")
-        depth = float(depth_m)
-    else:
-        if depth_m is not None:
-            raise ModelError(f"{f}.depth_m", "give depth_m or altitude_m, not both")
-        if not math.isfinite(altitude_m) or altitude_m <= 0:
-            raise ModelError(f"{f}.altitude_m", "must be a positive finite number")
-        if seafloor_depth_m is None or not math.isfinite(seafloor_depth_m):
-            raise ModelError(
-                f"{f}.seafloor_depth_m",
-                "altitude mode needs the sea floor: a constant depth (m) is accepted",
-            )
-        depth = float(seafloor_depth_m) - float(altitude_m)
-        if depth < 0:
-            raise ModelError(f"{f}.altitude_m", "puts the lanes above the sea surface")
-    if angle_deg is not None and not math.isfinite(angle_deg):
+    depth = _lane_depth(f, options)
+    if options.angle_deg is not None and not math.isfinite(options.angle_deg):
         raise ModelError(f"{f}.lane_angle_deg", "must be finite")
     polygon = area.polygon
-    angle = fewest_lanes_angle_deg(polygon) if angle_deg is None else float(angle_deg) % 360.0
+    angle = (
+        fewest_lanes_angle_deg(polygon)
+        if options.angle_deg is None
+        else float(options.angle_deg) % 360.0
+    )
     rad = math.radians(angle)
     frame = _to_lane_frame(polygon, rad)
-    umin, vmin, umax, vmax = frame.bounds
+    _, vmin, _, vmax = frame.bounds
     ratio = (vmax - vmin) / spacing_m
     if not math.isfinite(ratio) or ratio > MAX_COUNTABLE_LANES:
         # a spacing of 5e-324 m (schema-valid) made the ratio infinite, whose ceiling
@@ -321,15 +366,38 @@ def plan_lanes(
             f"too small for the area: over {MAX_COUNTABLE_LANES:.0e} lanes",
         )
     n = max(1, math.ceil(ratio - 1e-9))
-    if max_lanes is not None and n > max_lanes:
+    if options.max_lanes is not None and n > options.max_lanes:
         raise ModelError(
             f"{f}.lane_spacing_m",
-            f"{n} lanes exceed the limit of {max_lanes}: widen the spacing or split the area",
+            f"{n} lanes exceed the limit of {options.max_lanes}: widen the spacing or split "
+            "the area",
         )
-    # each cell's lanes spread over its own extent across them, half an offset inside
-    # its edges: one set of lines for the whole area left the cell beyond a step (the
-    # lower arm of an L) up to a whole offset from its nearest lane
-    cells: list[list[tuple[float, tuple[float, float]]]] = []
+    cells, offsets = _cell_rows(frame, spacing_m, options.max_lanes, f)
+    lanes, flown = _fly_cells(cells, polygon, rad, options.entry_corner)
+    return LanePattern(
+        area=area,
+        angle_deg=angle,
+        spacing_m=float(spacing_m),
+        lane_offset_m=max(offsets),
+        turn_around_distance_m=float(turn_around_distance_m),
+        depth_m=depth,
+        altitude_m=None if options.altitude_m is None else float(options.altitude_m),
+        lanes=tuple(lanes),
+        cells=len(cells),
+        cell_offsets_m=tuple(offsets[order] for order in flown),
+    )
+
+
+def _cell_rows(
+    frame: Polygon, spacing_m: float, max_lanes: int | None, field: str
+) -> tuple[list[list[Row]], list[float]]:
+    """The lane lines of each cell (in the lane frame) and each cell's offset (m).
+
+    Each cell's lanes are spread over its own extent across them, half an offset inside
+    its edges: one set of lines for the whole area left the cell beyond a step (the
+    lower arm of an L) up to a whole offset from its nearest lane."""
+    umin, _, umax, _ = frame.bounds
+    cells: list[list[Row]] = []
     offsets: list[float] = []
     total = 0
     for cell, low, high in sorted(_decompose(frame), key=lambda c: (c[1], c[0].bounds[0])):
@@ -337,7 +405,7 @@ def plan_lanes(
         total += count
         if max_lanes is not None and total > max_lanes:
             raise ModelError(
-                f"{f}.lane_spacing_m",
+                f"{field}.lane_spacing_m",
                 f"over {max_lanes} lanes (the limit) in the area's cells: widen the spacing "
                 "or split the area",
             )
@@ -358,10 +426,16 @@ def plan_lanes(
             cells.append(rows)
             offsets.append(step)
     if not cells:
-        raise ModelError(f"{f}.lane_spacing_m", "no lane crosses the area")
-    offset = max(offsets)
+        raise ModelError(f"{field}.lane_spacing_m", "no lane crosses the area")
+    return cells, offsets
 
-    # the entry point in the lane frame
+
+def _fly_cells(
+    cells: list[list[Row]], polygon: Polygon, rad: float, entry_corner: EntryCorner | None
+) -> tuple[list[Lane], list[int]]:
+    """The lanes in the order flown (NED), and the cells' indices in that order: each
+    cell entered at the lane end nearest to where the last one ended, the first at the
+    one nearest the entry corner (or the first cell's low-u end)."""
     minx, miny, maxx, maxy = polygon.bounds
     corner_ne = {
         "north-west": (maxx, miny),
@@ -371,10 +445,9 @@ def plan_lanes(
     }[entry_corner or "south-west"]
     here = np.array(_to_lane_frame_point(corner_ne, rad))
     if entry_corner is None:
-        # without a corner, start the first cell's first lane at its low-u end
         here = np.array([cells[0][0][1][0], cells[0][0][0]])
     lanes: list[Lane] = []
-    flown: list[int] = []  # the cells in the order flown
+    flown: list[int] = []
     todo = list(range(len(cells)))
     while todo:
         best = None
@@ -389,24 +462,13 @@ def plan_lanes(
         _, c, sweep = best
         todo.remove(c)
         flown.append(c)
-        cell_index = len({lane.cell for lane in lanes})
+        cell_index = len(flown) - 1
         for (ua, va), (ub, vb) in sweep:
             lanes.append(
                 Lane(_from_lane_frame(ua, va, rad), _from_lane_frame(ub, vb, rad), cell_index)
             )
         here = np.array(sweep[-1][1])
-    return LanePattern(
-        area=area,
-        angle_deg=angle,
-        spacing_m=float(spacing_m),
-        lane_offset_m=offset,
-        turn_around_distance_m=float(turn_around_distance_m),
-        depth_m=depth,
-        altitude_m=None if altitude_m is None else float(altitude_m),
-        lanes=tuple(lanes),
-        cells=len(cells),
-        cell_offsets_m=tuple(offsets[order] for order in flown),
-    )
+    return lanes, flown
 
 
 def _to_lane_frame_point(p: tuple[float, float], angle_rad: float) -> tuple[float, float]:

@@ -148,7 +148,7 @@ def turn_keep_in(survey: Survey, leg: SurveyLeg, region: Polygon | None = None) 
         return None
     r = area.turn_around_distance_m
     if region is None:
-        region = area.area.polygon.buffer(r)
+        region = area.keep_in_region
     a, b = leg.plan.start_pose, leg.plan.goal_pose
     heading = a[:2, 0] / max(float(np.linalg.norm(a[:2, 0])), 1e-12)
     across = np.array([-heading[1], heading[0]])
@@ -461,7 +461,7 @@ def refine_survey_turns(
     out: list[TurnRefinement] = []
     region = None
     if options.keep_in and isinstance(survey.area, LanePattern):
-        region = survey.area.area.polygon.buffer(survey.area.turn_around_distance_m)
+        region = survey.area.keep_in_region
     for done, leg in enumerate(turns_legs, start=1):
         a, b = leg.plan.start_pose, leg.plan.goal_pose
         keep = None if region is None else turn_keep_in(survey, leg, region)

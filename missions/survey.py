@@ -32,9 +32,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from missions.lanes import MAX_COUNTABLE_LANES, LanePattern
@@ -50,6 +51,7 @@ from tracking import TrackingOptions
 
 Array = NDArray[np.float64]
 Side = Literal["starboard", "port"]
+LegKind = Literal["transect", "turn"]
 
 # The paper's Section 6 mission: two 10 km transects at an average 1.6 m/s (6250 s
 # legs) joined by a 30 s turn along V2 = 10 T5 = (0.2, 0.1, 0, 0, 0, -1).
@@ -229,83 +231,185 @@ def _transect_plan(
     return plan_motion(plant, start, end, limits, profile=profile, tracking=tracking)
 
 
+@dataclass(frozen=True)
+class SurveyOptions:
+    """How the legs of a survey are planned.
+
+    Attributes
+    ----------
+    profile : {"cubic", ...}
+        The time scaling of every motion (:mod:`planning.timescaling`).
+    average_speed_mps : float or None
+        Each transect lasts ``length / speed`` (s; never below the least duration under
+        the limits); ``None``: the least duration.
+    turn_segment_budget : int
+        At most this many kinematic motions in a turn-around.
+    tracking : TrackingOptions or None
+        The feedback designed along every leg and its closed-loop checks.
+    seed : int
+        The planner's seed (its random restarts).
+    reuse_congruent : bool
+        Plan and simulate congruent legs once (see the module docstring); ``False``
+        plans every leg afresh (benchmarks use it to check the cost per leg).
+    keep_turns_in : bool
+        On a drawn area (a :class:`~missions.lanes.LanePattern`), pull each turn-around
+        back into the run-out until it keeps within the area buffered by the run-out
+        (:func:`_turns_kept_in`), the run-out shortened at that end by as much.
+    """
+
+    profile: Profile = "cubic"
+    average_speed_mps: float | None = None
+    turn_segment_budget: int = 5
+    tracking: TrackingOptions | None = None
+    seed: int = 0
+    reuse_congruent: bool = True
+    keep_turns_in: bool = True
+
+
+class _LegPlanner:
+    """Plans legs, each distinct relative displacement once (the cache)."""
+
+    def __init__(self, plant: Plant, limits: Limits, options: SurveyOptions) -> None:
+        self.plant, self.limits, self.options = plant, limits, options
+        self.attitude_matters = plant.vehicle.has_restoring_forces or plant.has_current
+        self.cache: dict[tuple[str, bytes], Plan] = {}
+
+    def plan(self, kind: LegKind, a: Array, b: Array) -> Plan:
+        o = self.options
+        relative = se3_compose(se3_inverse(a), b)
+        key = (kind, _key(relative, a[:3, :3] if self.attitude_matters else None))
+        cached = self.cache.get(key) if o.reuse_congruent else None
+        if cached is not None:
+            return _moved(self.plant, cached, a, b, self.limits, o.profile)
+        if kind == "transect":
+            plan = _transect_plan(
+                self.plant, a, b, self.limits, o.profile, o.average_speed_mps, o.tracking
+            )
+        else:
+            plan = plan_motion(
+                self.plant,
+                a,
+                b,
+                self.limits,
+                profile=o.profile,
+                segment_budget=o.turn_segment_budget,
+                tracking=o.tracking,
+                seed=o.seed,
+            )
+        self.cache[key] = plan
+        return plan
+
+
+# a turn further than this (m) outside the area buffered by the run-out has left it
+# (the refined turns' tolerance, missions.refined_survey.KEEP_IN_TOLERANCE_M)
+TURN_KEEP_IN_TOLERANCE_M = 0.05
+
+
+def _excursion_m(region: Any, position: Array) -> float:
+    """How far the horizontal positions ``(N, >=2)`` (m) leave ``region`` (0 inside)."""
+    points = shapely.points(np.asarray(position, float)[:, :2])
+    return float(np.max(shapely.distance(region, points)))
+
+
+def _turns_kept_in(
+    area: LanePattern, lanes: list[tuple[Array, Array]], planner: _LegPlanner
+) -> tuple[list[tuple[Array, Array]], list[str]]:
+    """The lane poses with each turn-around between antiparallel lanes moved back along
+    the lane it leaves until its kinematic plan keeps within the area buffered by the
+    run-out, and notes for people.
+
+    A turn starts at the end of its lane's run-out, which is the buffered area's edge:
+    the kinematic turn of the schema's GeoJSON example swung 4.5 m past it, and its
+    refinement under the keep-in, left no room ahead, backed round in reverse and was
+    not flown (12.4 m off).  Moving the turn's start and goal by the same vector keeps
+    their relative displacement, so the turn is the same plan, moved, and the two
+    run-outs at that end are shortened by as much: by at most the run-out, so a lane
+    never ends inside the area.  A turn that needs more says so, with the run-out that
+    would keep it in."""
+    region = area.keep_in_region
+    r = area.turn_around_distance_m
+    out = [list(pair) for pair in lanes]
+    moved, leaving = [], []
+    for k in range(len(lanes) - 1):
+        end, start = out[k][1], out[k + 1][0]
+        heading = end[:3, 0] / max(float(np.linalg.norm(end[:3, 0])), 1e-12)
+        if float(heading @ start[:3, 0]) > 0.0:
+            continue  # between cells, lanes the same way: moving it would leave the lane
+        plan = planner.plan("turn", end, start)
+        if not plan.segments or len(plan.samples.t_s) == 0:
+            continue
+        position = plan.samples.position
+        shift = 0.0
+        for _ in range(6):  # the excursion shrinks by its own size along a square edge
+            off = _excursion_m(region, position - shift * heading)
+            if off <= TURN_KEEP_IN_TOLERANCE_M or shift >= r:
+                break
+            shift = min(r, shift + off)
+        off = _excursion_m(region, position - shift * heading)
+        if shift > 0.0:
+            out[k][1] = _translated(end, -shift * heading)
+            out[k + 1][0] = _translated(start, -shift * heading)
+            moved.append(shift)
+        if off > TURN_KEEP_IN_TOLERANCE_M:
+            leaving.append((k, off, shift))
+    notes = []
+    if moved:
+        notes.append(
+            f"{len(moved)} turn-around(s) begun {min(moved):.2g} to {max(moved):.2g} m before "
+            f"the end of the {r:g} m run-out, so that they keep within the area buffered by "
+            "it (the run-outs at those ends shortened by as much)"
+        )
+    if leaving:
+        worst = max(off for _, off, _ in leaving)
+        notes.append(
+            f"the turn-arounds after lanes {[k for k, _, _ in leaving]} leave the area "
+            f"buffered by the {r:g} m run-out, by up to {worst:.2g} m (begun as early as "
+            f"the run-out allows); a run-out of about {r + worst:.3g} m keeps them in where "
+            "the edge is square to the lanes"
+        )
+    return [(a, b) for a, b in out], notes
+
+
+def _translated(pose: Array, offset: Array) -> Array:
+    out = np.array(pose, dtype=float)
+    out[:3, 3] = out[:3, 3] + offset
+    return out
+
+
 def plan_survey(
     plant: Plant,
     area: SurveyArea | LanePattern,
     limits: Limits,
-    *,
-    profile: Profile = "cubic",
-    average_speed_mps: float | None = None,
-    turn_segment_budget: int = 5,
-    tracking: TrackingOptions | None = None,
-    seed: int = 0,
-    reuse_congruent: bool = True,
+    options: SurveyOptions | None = None,
 ) -> Survey:
     """Plan a lawnmower survey of ``area`` (transects and turn-arounds, at rest between)
-    for ``plant`` (vehicle, actuators, fluid and current, as :func:`plan_motion` takes it).
-
-    ``average_speed_mps`` sets the duration of each transect to ``length / speed``
-    (never below the least duration under ``limits``).  Turn-arounds use at most
-    ``turn_segment_budget`` kinematic motions.  Each distinct leg is simulated on the
-    full dynamics once (see the module docstring); ``reuse_congruent=False`` plans and
-    simulates every leg afresh (benchmarks use it to check the cost per leg)."""
-    if average_speed_mps is not None and (
-        not math.isfinite(average_speed_mps) or average_speed_mps < MIN_AVERAGE_SPEED_MPS
-    ):
+    for ``plant`` (vehicle, actuators, fluid and current, as :func:`plan_motion` takes it)
+    under ``limits``, as ``options`` say (:class:`SurveyOptions`).  Each distinct leg is
+    simulated on the full dynamics once (see the module docstring)."""
+    options = options or SurveyOptions()
+    speed = options.average_speed_mps
+    if speed is not None and (not math.isfinite(speed) or speed < MIN_AVERAGE_SPEED_MPS):
         raise ModelError(
             "average_speed_mps", f"must be a finite number of at least {MIN_AVERAGE_SPEED_MPS} m/s"
         )
+    planner = _LegPlanner(plant, limits, options)
     lanes = area.lane_poses()
-    attitude_matters = plant.vehicle.has_restoring_forces or plant.has_current
-    cache: dict[tuple[str, bytes], Plan] = {}
+    kept_in: list[str] = []
+    if options.keep_turns_in and isinstance(area, LanePattern) and len(lanes) > 1:
+        lanes, kept_in = _turns_kept_in(area, lanes, planner)
     legs: list[SurveyLeg] = []
     t = 0.0
-
-    def leg(kind: Literal["transect", "turn"], a: Array, b: Array) -> None:
-        nonlocal t
-        key = (kind, _key(se3_compose(se3_inverse(a), b), a[:3, :3] if attitude_matters else None))
-        cached = cache.get(key) if reuse_congruent else None
-        if cached is None:
-            if kind == "transect":
-                plan = _transect_plan(plant, a, b, limits, profile, average_speed_mps, tracking)
-            else:
-                plan = plan_motion(
-                    plant,
-                    a,
-                    b,
-                    limits,
-                    profile=profile,
-                    segment_budget=turn_segment_budget,
-                    tracking=tracking,
-                    seed=seed,
-                )
-            cache[key] = plan
-        else:
-            plan = _moved(plant, cached, a, b, limits, profile)
-        needs = not plan.planned
-        odd = "; ".join(s.description for s in plan.segments if s.unusual)
-        if needs and plan.segments:
-            note = (
-                "needs OCP refinement: an exact kinematic plan exists"
-                + (f" (with unusual motions: {odd})" if odd else "")
-                + f" but {plan.reason}"
-            )
-        elif needs:
-            note = f"needs OCP refinement: {plan.reason}"
-        elif odd:
-            note = f"exact, with unusual motions: {odd}"
-        else:
-            note = "exact"
-        legs.append(SurveyLeg(len(legs), kind, plan, t, needs, note))
-        t += plan.total_duration_s
-
     for k, (a, b) in enumerate(lanes):
-        leg("transect", a, b)
+        pairs: list[tuple[LegKind, Array, Array]] = [("transect", a, b)]
         if k + 1 < len(lanes):
-            leg("turn", b, lanes[k + 1][0])
-
+            pairs.append(("turn", b, lanes[k + 1][0]))
+        for kind, start, goal in pairs:
+            plan = planner.plan(kind, start, goal)
+            needs = not plan.planned
+            legs.append(SurveyLeg(len(legs), kind, plan, t, needs, _leg_note(plan)))
+            t += plan.total_duration_s
     refinement = tuple(g.index for g in legs if g.needs_refinement)
-    notes = [f"{area.summary}, {len(legs)} legs in the {plant.fluid} fluid"]
+    notes = [f"{area.summary}, {len(legs)} legs in the {plant.fluid} fluid", *kept_in]
     if refinement:
         notes.append(
             f"legs {list(refinement)} have no verified kinematic plan and need the OCP "
@@ -313,6 +417,21 @@ def plan_survey(
             "(it is exact on paper but fails in simulation) and zero where none does"
         )
     return Survey(area, plant.fluid, tuple(legs), t, refinement, tuple(notes))
+
+
+def _leg_note(plan: Plan) -> str:
+    """A leg's note: exact, or what it needs."""
+    needs = not plan.planned
+    odd = "; ".join(s.description for s in plan.segments if s.unusual)
+    if needs and plan.segments:
+        return (
+            "needs OCP refinement: an exact kinematic plan exists"
+            + (f" (with unusual motions: {odd})" if odd else "")
+            + f" but {plan.reason}"
+        )
+    if needs:
+        return f"needs OCP refinement: {plan.reason}"
+    return f"exact, with unusual motions: {odd}" if odd else "exact"
 
 
 def _moved(
@@ -384,6 +503,5 @@ def paper_mission(
         Plant(vehicle, actuators, fluid),
         paper_mission_area(lane_spacing_m),
         limits or Limits(max_speed_mps=2.5, max_angular_rate_radps=0.5),
-        profile=profile,
-        average_speed_mps=PAPER_AVERAGE_SPEED_MPS,
+        SurveyOptions(profile=profile, average_speed_mps=PAPER_AVERAGE_SPEED_MPS),
     )

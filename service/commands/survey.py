@@ -15,8 +15,8 @@ import numpy as np
 
 from missions.areas import area_from_corner, area_from_geojson, area_from_kml, area_from_qgc_plan
 from missions.geodesy import GeoOrigin
-from missions.lanes import LanePattern, plan_lanes
-from missions.survey import Survey, SurveyArea, SurveyLeg, plan_survey
+from missions.lanes import LaneOptions, LanePattern, plan_lanes
+from missions.survey import Survey, SurveyArea, SurveyLeg, SurveyOptions, plan_survey
 from models.actuators import ActuatorSet
 from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
@@ -106,14 +106,16 @@ def survey_lanes(
                 angle = a.bearing_deg if a.lane_angle_deg is None else a.lane_angle_deg
             lanes = plan_lanes(
                 area,
-                spacing_m=spacing,
-                angle_deg=angle,
-                turn_around_distance_m=a.turn_around_distance_m,
-                entry_corner=a.entry_corner,
-                depth_m=a.depth_m,
-                altitude_m=a.altitude_m,
-                seafloor_depth_m=a.seafloor_depth_m,
-                max_lanes=max_lanes,
+                LaneOptions(
+                    spacing_m=spacing,
+                    angle_deg=angle,
+                    turn_around_distance_m=a.turn_around_distance_m,
+                    entry_corner=a.entry_corner,
+                    depth_m=a.depth_m,
+                    altitude_m=a.altitude_m,
+                    seafloor_depth_m=a.seafloor_depth_m,
+                    max_lanes=max_lanes,
+                ),
             )
             origin = area.origin
     except ModelError as exc:
@@ -147,10 +149,12 @@ def build_survey(
             plant,
             lanes,
             limits,
-            profile=request.profile,
-            average_speed_mps=request.average_speed_mps,
-            turn_segment_budget=request.turn_segment_budget,
-            tracking=tracking_options(request.tracking),
+            SurveyOptions(
+                profile=request.profile,
+                average_speed_mps=request.average_speed_mps,
+                turn_segment_budget=request.turn_segment_budget,
+                tracking=tracking_options(request.tracking),
+            ),
         )
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc

@@ -17,7 +17,7 @@ from fastkml.features import Placemark
 from pygeoif.geometry import Polygon as GeoPolygon
 
 from missions.areas import area_from_geojson, area_from_kml, area_from_qgc_plan
-from missions.lanes import plan_lanes
+from missions.lanes import LaneOptions, plan_lanes
 from models.vehicle import ModelError
 from tests.missions.test_lanes import CONCAVE, ORIGIN, lonlat_ring
 
@@ -67,8 +67,8 @@ def geojson_area(name: str) -> Any:
 
 
 def same_lanes(a: Any, b: Any) -> None:
-    pa = plan_lanes(a, spacing_m=30.0, depth_m=10.0)
-    pb = plan_lanes(b, spacing_m=30.0, depth_m=10.0)
+    pa = plan_lanes(a, LaneOptions(spacing_m=30.0, depth_m=10.0))
+    pb = plan_lanes(b, LaneOptions(spacing_m=30.0, depth_m=10.0))
     assert pa.lane_count == pb.lane_count and pa.cells == pb.cells
     for la, lb in zip(pa.lanes, pb.lanes, strict=True):
         assert la.start == pytest.approx(lb.start, abs=1e-6)

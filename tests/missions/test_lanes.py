@@ -17,7 +17,7 @@ from shapely.geometry import LineString, Polygon
 
 from missions.areas import Area, area_from_corner, area_from_geojson
 from missions.geodesy import GeoOrigin, ned_to_geodetic
-from missions.lanes import fewest_lanes_angle_deg, lanes_geometry, plan_lanes
+from missions.lanes import LaneOptions, fewest_lanes_angle_deg, lanes_geometry, plan_lanes
 from models.vehicle import ModelError
 
 ORIGIN = GeoOrigin(41.52, -70.67)
@@ -86,7 +86,7 @@ def gaps_across(area: Polygon, lanes: list[LineString], angle_deg: float, spacin
 def test_polygon_lanes_lie_inside_and_leave_no_gap_wider_than_the_spacing() -> None:
     area = area_from_geojson(bay_and_island(), ORIGIN)
     spacing = 20.0
-    pattern = plan_lanes(area, spacing_m=spacing, angle_deg=0.0, depth_m=15.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=spacing, angle_deg=0.0, depth_m=15.0))
     lanes = [LineString([lane.start, lane.end]) for lane in pattern.lanes]
     union = lanes_geometry(pattern)
     assert area.polygon.buffer(1e-6).contains(union)  # inside the area, off the island
@@ -104,7 +104,7 @@ def test_polygon_lanes_lie_inside_and_leave_no_gap_wider_than_the_spacing() -> N
 @pytest.mark.parametrize("angle_deg", [0.0, 33.0, 90.0, 147.5])
 def test_lanes_cover_at_any_angle(angle_deg: float) -> None:
     area = area_from_geojson(bay_and_island(), ORIGIN)
-    pattern = plan_lanes(area, spacing_m=25.0, angle_deg=angle_deg, depth_m=5.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=25.0, angle_deg=angle_deg, depth_m=5.0))
     lanes = [LineString([lane.start, lane.end]) for lane in pattern.lanes]
     for lane in pattern.lanes:  # every lane runs along the angle
         d = np.subtract(lane.end, lane.start)
@@ -115,7 +115,7 @@ def test_lanes_cover_at_any_angle(angle_deg: float) -> None:
 
 def test_concave_area_and_hole_split_into_boustrophedon_cells() -> None:
     area = area_from_geojson(bay_and_island(), ORIGIN)
-    pattern = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=15.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=20.0, angle_deg=0.0, depth_m=15.0))
     # lanes north-south: west of the island, the island's column, east of it to the
     # bay, then the two arms of the U and the part beyond the bay
     assert pattern.cells >= 4
@@ -143,10 +143,10 @@ def test_fewest_lanes_angle_beats_every_other_angle() -> None:
     strip = area_from_corner(41.5, -70.7, 30.0, 3000.0, 200.0)
     angle = fewest_lanes_angle_deg(strip.polygon)
     assert angle == pytest.approx(30.0, abs=1e-6)
-    best = plan_lanes(strip, spacing_m=20.0, depth_m=10.0)
+    best = plan_lanes(strip, LaneOptions(spacing_m=20.0, depth_m=10.0))
     assert best.lane_count == 10  # 200 m / 20 m
     for trial in np.arange(0.0, 180.0, 7.5):
-        other = plan_lanes(strip, spacing_m=20.0, angle_deg=float(trial), depth_m=10.0)
+        other = plan_lanes(strip, LaneOptions(spacing_m=20.0, angle_deg=float(trial), depth_m=10.0))
         assert other.lane_count >= best.lane_count
     # the bay's narrowest direction is east-west (400 m against 600 m)
     bay = area_from_geojson(bay_and_island(), ORIGIN)
@@ -165,21 +165,23 @@ def test_imc_rows_rectangle_matches_geodesics() -> None:
         # the tangent plane is 0.1 mm short of the geodesic at 2 km (s^3 / 6 R^2)
         d = min(wgs.Inverse(lat, lon, a, b)["s12"] for a, b in found)
         assert d < 1e-3  # measured 3e-5 m
-    pattern = plan_lanes(area, spacing_m=50.0, angle_deg=30.0, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=50.0, angle_deg=30.0, depth_m=10.0))
     assert pattern.lane_count == 10 and pattern.cells == 1
     assert all(lane.length_m == pytest.approx(2000.0) for lane in pattern.lanes)
 
 
 def test_a_2_km_square_at_20_m_has_100_lanes_199_legs() -> None:
     area = area_from_corner(41.5, -70.7, 0.0, 2000.0, 2000.0)
-    pattern = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=20.0, angle_deg=0.0, depth_m=10.0))
     assert pattern.lane_count == 100 and 2 * pattern.lane_count - 1 == 199
 
 
 @pytest.mark.parametrize("corner", ["north-west", "north-east", "south-west", "south-east"])
 def test_entry_corner(corner: str) -> None:
     area = area_from_corner(41.5, -70.7, 0.0, 1000.0, 600.0)  # north 0..1000, east 0..600
-    pattern = plan_lanes(area, spacing_m=50.0, angle_deg=0.0, depth_m=10.0, entry_corner=corner)  # type: ignore[arg-type]
+    pattern = plan_lanes(
+        area, LaneOptions(spacing_m=50.0, angle_deg=0.0, depth_m=10.0, entry_corner=corner)
+    )  # type: ignore[arg-type]
     target = {
         "north-west": (1000, 0),
         "north-east": (1000, 600),
@@ -195,11 +197,13 @@ def test_turn_around_run_out_and_altitude_mode() -> None:
     area = area_from_corner(41.5, -70.7, 0.0, 500.0, 100.0)
     pattern = plan_lanes(
         area,
-        spacing_m=50.0,
-        angle_deg=0.0,
-        turn_around_distance_m=15.0,
-        altitude_m=5.0,
-        seafloor_depth_m=40.0,
+        LaneOptions(
+            spacing_m=50.0,
+            angle_deg=0.0,
+            turn_around_distance_m=15.0,
+            altitude_m=5.0,
+            seafloor_depth_m=40.0,
+        ),
     )
     assert pattern.depth_m == 35.0
     for lane, (a, b) in zip(pattern.lanes, pattern.lane_poses(), strict=True):
@@ -227,7 +231,7 @@ def test_turn_around_run_out_and_altitude_mode() -> None:
 def test_bad_lane_options_name_the_field(kwargs: dict[str, Any], field: str) -> None:
     area = Area(Polygon([(0, 0), (0, 100), (100, 100), (100, 0)]), ORIGIN)
     with pytest.raises(ModelError) as err:
-        plan_lanes(area, **kwargs)
+        plan_lanes(area, LaneOptions(**kwargs))
     assert err.value.field == field
 
 
@@ -340,7 +344,7 @@ def test_concave_areas_are_covered_within_half_a_spacing(
     # U 0.74 %, the comb 0.45 %, the square with a hole 1.1 % (fewest-lanes angle)
     area = concave_area(name)
     spacing = 30.0
-    pattern = plan_lanes(area, spacing_m=spacing, angle_deg=angle_deg, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=spacing, angle_deg=angle_deg, depth_m=10.0))
     d = distance_to_lanes(area.polygon, [(lane.start, lane.end) for lane in pattern.lanes], 1.0)
     far = float(np.mean(d > spacing / 2 + 1e-6))
     assert far < 1e-3, f"{100 * far:.2f} % of the area beyond half a spacing (max {d.max():.1f} m)"
@@ -353,7 +357,7 @@ def test_concave_areas_are_covered_within_half_a_spacing(
 def test_a_step_of_the_outline_starts_a_cell_with_its_own_lanes() -> None:
     # the case: lanes east-west across an L whose lower arm ends at a step
     area = concave_area("L")
-    pattern = plan_lanes(area, spacing_m=30.0, angle_deg=90.0, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=30.0, angle_deg=90.0, depth_m=10.0))
     assert pattern.cells == 2
     norths = sorted({round(lane.start[0], 6) for lane in pattern.lanes})
     below = [n for n in norths if n < 100.0]

@@ -34,9 +34,9 @@ from missions.areas import area_from_geojson
 from missions.exports.formats import FORMATS, ExportOptions
 from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin
-from missions.lanes import plan_lanes
+from missions.lanes import LaneOptions, plan_lanes
 from missions.route import Route, route_from_survey, route_from_table
-from missions.survey import Survey, plan_survey
+from missions.survey import Survey, SurveyOptions, plan_survey
 from models.actuators import coordinate_inputs, torpedo_inputs
 from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
@@ -72,7 +72,9 @@ def survey_route() -> Route:
     vehicle = remus100_paper()
     actuators = coordinate_inputs(vehicle, range(1, 7))  # fully actuated: every leg exact
     area = area_from_geojson(bay_and_island(), ORIGIN)
-    lanes = plan_lanes(area, spacing_m=50.0, angle_deg=0.0, altitude_m=8.0, seafloor_depth_m=40.0)
+    lanes = plan_lanes(
+        area, LaneOptions(spacing_m=50.0, angle_deg=0.0, altitude_m=8.0, seafloor_depth_m=40.0)
+    )
     survey = plan_survey(Plant(vehicle, actuators, "viscous"), lanes, Limits(1.5, 0.3))
     return route_from_survey(survey, area.origin, spacing_m=10.0)
 
@@ -88,9 +90,12 @@ def transect_survey() -> tuple[Survey, Route]:
     actuators = coordinate_inputs(vehicle, range(1, 7))
     feature = {"type": "Polygon", "coordinates": [lonlat_ring(L_SHAPE)]}
     area = area_from_geojson(feature, ORIGIN)
-    lanes = plan_lanes(area, spacing_m=50.0, angle_deg=90.0, depth_m=10.0)
+    lanes = plan_lanes(area, LaneOptions(spacing_m=50.0, angle_deg=90.0, depth_m=10.0))
     survey = plan_survey(
-        Plant(vehicle, actuators, "viscous"), lanes, Limits(2.5, 0.5), average_speed_mps=1.6
+        Plant(vehicle, actuators, "viscous"),
+        lanes,
+        Limits(2.5, 0.5),
+        SurveyOptions(average_speed_mps=1.6),
     )
     return survey, route_from_survey(survey, area.origin, spacing_m=10.0)
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import shapely
 
+from missions.lanes import LanePattern
 from missions.refined_survey import refine_survey_turns, turn_keep_in
 from missions.survey import Survey
 from models.plant import Plant
@@ -39,6 +40,17 @@ def example() -> tuple[SurveyRequest, Survey, Plant]:
     return request, survey, plant
 
 
+def room_ahead_m(survey: Survey, pose: np.ndarray) -> float:
+    """How far (m) the buffered area reaches ahead of ``pose`` along its heading: the
+    length of the ray from the pose inside the region (shapely's intersection)."""
+    area = survey.area
+    assert isinstance(area, LanePattern)
+    region = area.area.polygon.buffer(area.turn_around_distance_m)
+    p, h = pose[:2, 3], pose[:2, 0] / np.linalg.norm(pose[:2, 0])
+    ray = shapely.LineString([tuple(p), tuple(p + 1e4 * h)])
+    return float(region.intersection(ray).length)
+
+
 def test_the_keep_in_box_holds_both_ends_of_every_turn(
     example: tuple[SurveyRequest, Survey, Plant],
 ) -> None:
@@ -51,35 +63,40 @@ def test_the_keep_in_box_holds_both_ends_of_every_turn(
         rows = np.asarray(keep.rows)
         for pose in (leg.plan.start_pose, leg.plan.goal_pose):
             assert np.all(rows[:, :2] @ pose[:2, 3] - rows[:, 2] <= 1e-6)
-        # the rectangle's edges are square to the lanes: the run-out's end is the
-        # region's edge, and the box reaches no further along the lane (to 1 mm: the
-        # edges drawn in lat/lon are off square by 0.4 mm in the tangent plane)
-        assert keep.relative[0] == pytest.approx(0.0, abs=1e-3)
+        # the rectangle's edges are square to the lanes: the box reaches along the lane
+        # to the region's edge, the room the turn was left ahead of its start (to 1 mm:
+        # the edges drawn in lat/lon are off square by 0.4 mm in the tangent plane)
+        assert keep.relative[0] == pytest.approx(
+            room_ahead_m(survey, leg.plan.start_pose), abs=1e-3
+        )
 
 
-def test_refined_turns_stay_inside_the_area_buffered_by_the_run_out(
+def test_every_turn_keeps_inside_the_area_buffered_by_the_run_out(
     example: tuple[SurveyRequest, Survey, Plant],
 ) -> None:
+    """Issue 27: every turn refines or is kept as a robust kinematic turn, and none, as
+    the mission flies it, leaves the buffer.  Before, the turns began at the run-out's
+    end, the buffer's edge: the kinematic turns swung 4.47 m past it, and the four
+    south-to-north refinements, left no room ahead, backed round in reverse, were not
+    flown (12.4 m off) and fell back to those kinematic turns."""
     request, survey, plant = example
-    # without the keep-in (as before) the refined turns at one end leave the region by
-    # 3.35 m and the kinematic turns by 4.47 m (measured)
+    for leg in survey.legs:
+        if leg.kind == "turn":
+            # begun inside the run-out: the kinematic turn keeps in (measured 0.00 m,
+            # begun 4.47 m before the run-out's end)
+            assert outside_m(survey, leg.plan.samples.position) <= 0.05
+            assert 0.0 < room_ahead_m(survey, leg.plan.start_pose) < 10.0
     refined = refine_survey_turns(survey, plant, turn_options(request))
     assert refined.solves == 2
-    inside = 0
     for turn in refined.turns:
         leg = survey.legs[turn.leg_index]
-        kinematic_out = outside_m(survey, leg.plan.samples.position)
-        if turn.refined:
-            assert turn.result is not None
-            assert outside_m(survey, turn.result.dense.position) <= 0.05
-            inside += 1
-        else:
-            # a turn that is not refined says why, and that its kinematic turn leaves
-            assert turn.status == "failed" and turn.reason
-            if kinematic_out > 0.05:
-                assert "leaves the area buffered by the run-out" in turn.reason
-    assert inside >= 4  # measured: the four south-to-north turns (the others: the
-    # refinement stays in but its closed loop does not fly it: 12.4 m off)
+        assert turn.status in ("refined", "kept"), turn.reason
+        flown = turn.result.dense.position if turn.refined else leg.plan.samples.position
+        assert turn.result is not None
+        assert outside_m(survey, flown) <= 0.05
+        if turn.status == "kept":  # a robust kinematic turn, kept over a fragile one
+            assert leg.plan.tracking_verification.robust is True
+    assert sum(t.refined for t in refined.turns) >= 4  # measured: the four north turns
 
 
 def test_the_keep_in_can_be_turned_off(example: tuple[SurveyRequest, Survey, Plant]) -> None:

@@ -5,7 +5,7 @@ accepted, with those words, where the kinematic turn is not robust either."""
 from __future__ import annotations
 
 from missions.refined_survey import TurnRefinementOptions, refine_survey_turns
-from missions.survey import Survey, SurveyArea, plan_survey
+from missions.survey import Survey, SurveyArea, SurveyOptions, plan_survey
 from models.actuators import torpedo_inputs
 from models.plant import Plant
 from models.vehicle import remus100_paper
@@ -28,7 +28,9 @@ def _survey(prefer_robust: bool) -> tuple[Plant, Survey]:
         (0.0, 0.0, 10.0), 0.0, 100.0, SPACING_M, lane_spacing_m=SPACING_M, side="port"
     )
     tracking = TrackingOptions(prefer_robust=prefer_robust)
-    return plant, plan_survey(plant, area, LIMITS, tracking=tracking, average_speed_mps=1.6)
+    return plant, plan_survey(
+        plant, area, LIMITS, SurveyOptions(tracking=tracking, average_speed_mps=1.6)
+    )
 
 
 def test_a_robust_kinematic_turn_is_kept_over_a_refinement_that_is_not() -> None:

@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
+import shapely
 from shapely.geometry import LineString, Point
 
 from missions.areas import area_from_corner, area_from_geojson
 from missions.exports.moos_bhv import waypoint_behaviour
 from missions.exports.table import TrajectoryTable
 from missions.geodesy import GeoOrigin
-from missions.lanes import plan_lanes
+from missions.lanes import LaneOptions, plan_lanes
 from missions.route import (
     CAPTURE_RADIUS_M,
     _segment_distances,
@@ -100,7 +102,7 @@ def test_polygon_survey_legs_follow_the_lanes_and_reuse_congruent_plans() -> Non
     actuators = coordinate_inputs(vehicle, range(1, 7))
     area = area_from_geojson(bay_and_island(), ORIGIN)
     lanes = plan_lanes(
-        area, spacing_m=40.0, angle_deg=0.0, depth_m=20.0, turn_around_distance_m=10.0
+        area, LaneOptions(spacing_m=40.0, angle_deg=0.0, depth_m=20.0, turn_around_distance_m=10.0)
     )
     survey = plan_survey(Plant(vehicle, actuators, "viscous"), lanes, Limits(1.5, 0.3))
     # (turns of 40 m are exact but open-loop unstable: they are flagged for the OCP)
@@ -109,9 +111,20 @@ def test_polygon_survey_legs_follow_the_lanes_and_reuse_congruent_plans() -> Non
         assert leg.kind == "transect"
         start, end = leg.plan.start_pose[:3, 3], leg.plan.goal_pose[:3, 3]
         d = np.subtract(lane.end, lane.start) / lane.length_m
-        assert np.allclose(start[:2], np.array(lane.start) - 10.0 * d)
-        assert np.allclose(end[:2], np.array(lane.end) + 10.0 * d)
+        # on the lane's line, from its run-out's start to its run-out's end, less what a
+        # turn-around begun early (to keep within the buffered area) takes of the run-out
+        for p, q, sign in ((start, lane.start, -1.0), (end, lane.end, 1.0)):
+            along = float((p[:2] - np.array(q)) @ d) * sign
+            assert np.linalg.norm(p[:2] - np.array(q) - sign * along * d) < 1e-6
+            assert -1e-6 <= along <= 10.0 + 1e-6
         assert start[2] == end[2] == 20.0
+    region = area.polygon.buffer(10.0)
+    note = next((n for n in survey.notes if "leave the area buffered" in n), "[]")
+    named = {int(k) for k in re.findall(r"\d+", note[note.index("[") : note.index("]")])}
+    for k, leg in enumerate(survey.legs[1::2]):
+        position = leg.plan.samples.position[:, :2]
+        out = float(np.max(shapely.distance(region, shapely.points(position))))
+        assert out <= 0.05 or k in named, (k, out)  # a turn leaving the buffer is named
     route = route_from_survey(survey, area.origin, spacing_m=10.0)
     # every lane end is a waypoint (legs start and end at waypoints)
     for leg in survey.legs:
@@ -123,7 +136,7 @@ def test_2_km_survey_of_199_legs_plans_a_handful() -> None:
     vehicle = remus100_paper()
     actuators = coordinate_inputs(vehicle, range(1, 7))
     area = area_from_corner(41.5, -70.7, 0.0, 2000.0, 2000.0)
-    lanes = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=10.0)
+    lanes = plan_lanes(area, LaneOptions(spacing_m=20.0, angle_deg=0.0, depth_m=10.0))
     survey = plan_survey(Plant(vehicle, actuators, "viscous"), lanes, Limits(1.5, 0.3))
     assert len(survey.legs) == 199
     # congruent legs planned once: one transect, one turn each way

@@ -13,6 +13,7 @@ from missions.survey import (
     PAPER_TURN_FIELD,
     Survey,
     SurveyArea,
+    SurveyOptions,
     paper_mission,
     plan_survey,
 )
@@ -185,6 +186,6 @@ def test_average_speed_must_give_a_finite_duration(speed: float) -> None:
             Plant(v, coordinate_inputs(v, range(1, 7)), "viscous"),
             area,
             Limits(1.0, 0.3),
-            average_speed_mps=speed,
+            SurveyOptions(average_speed_mps=speed),
         )
     assert info.value.field == "average_speed_mps"
