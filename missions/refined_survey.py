@@ -356,6 +356,7 @@ def _horizon(options: TurnRefinementOptions, leg: SurveyLeg) -> Horizon:
 def _solve_turn(
     plant: Plant, leg: SurveyLeg, options: TurnRefinementOptions, keep: KeepIn | None = None
 ) -> tuple[TurnStatus, str, RefinementResult | None]:
+    """Refine one turn-around and judge it (:func:`_judge`)."""
     plan = leg.plan
     a, b = plan.start_pose, plan.goal_pose
     try:
@@ -384,6 +385,16 @@ def _solve_turn(
         result = refine_from_both(problem, solve, warm)
     else:
         result = refine(problem, solve, warm_start=warm)
+    status, reason = _judge(result, plan, keep)
+    return status, reason, result
+
+
+def _judge(
+    result: RefinementResult, plan: Plan | PhysicalPlan, keep: KeepIn | None
+) -> tuple[TurnStatus, str]:
+    """Whether a turn's refinement replaces its kinematic turn (``refined``), is passed
+    over for it (``kept``: a robust kinematic turn that keeps in, against a fragile
+    refinement), or ``failed``, with the reason."""
     tracked = result.tracking_verification
     if result.status != "solved":
         why = f"the refinement ended {result.status} ({result.solver_status})"
@@ -393,7 +404,7 @@ def _solve_turn(
                 f"{keep.relative[0]:.3g} m past the turn's start along its lane): the turn "
                 "cannot keep in, or the solver did not find how"
             )
-        return "failed", why, result
+        return "failed", why
     if keep is not None:
         out = keep.excursion_m(result.dense.position)
         if out > KEEP_IN_TOLERANCE_M:
@@ -401,21 +412,19 @@ def _solve_turn(
                 "failed",
                 f"solved, but the refined turn leaves the area buffered by the run-out by "
                 f"{out:.2g} m (its keep-in box is not the region there: a slanted edge)",
-                result,
             )
     if tracked is None:
-        return "failed", "the refinement has no closed-loop verification", result
+        return "failed", "the refinement has no closed-loop verification"
     if not tracked.flown:
-        return "failed", f"solved, but the closed loop does not fly it: {tracked.reason}", result
-    nominal = tracked.nominal
+        return "failed", f"solved, but the closed loop does not fly it: {tracked.reason}"
     solved = (
         f"solved in {result.iterations} iterations (objective {result.objective:.4g}); the "
-        f"nominal closed loop ends {nominal.final_position_error_m:.2g} m from the goal"
+        f"nominal closed loop ends {tracked.nominal.final_position_error_m:.2g} m from the goal"
     )
     kinematic = plan.tracking_verification
-    # a robust kinematic turn is kept over a fragile refinement only if it keeps in too:
-    # on the schema's GeoJSON survey the kinematic turns leave the area buffered by the
-    # run-out by 4.5 m, their refinements with the keep-in by nothing
+    # a robust kinematic turn is kept over a fragile refinement only if it keeps in too
+    # (a turn begun at the run-out's end swung 4.5 m past it on the schema's GeoJSON
+    # survey: missions.survey now begins it inside the run-out)
     kinematic_out = 0.0
     if keep is not None and _has_motions(plan) and len(plan.samples.t_s) > 0:
         kinematic_out = keep.excursion_m(plan.samples.position)
@@ -433,11 +442,50 @@ def _solve_turn(
             "kept",
             f"{solved}, but it is {tracked.fragility}, where the kinematic turn holds "
             "under every disturbed case: the kinematic turn is kept",
-            result,
         )
     if tracked.robust is False:
         solved += f"; {tracked.fragility}"
-    return "refined", solved, result
+    return "refined", solved
+
+
+Solved = tuple[SurveyLeg, TurnStatus, str, RefinementResult | None]
+
+
+def _fresh_turn(
+    plant: Plant, leg: SurveyLeg, options: TurnRefinementOptions, keep: KeepIn | None
+) -> tuple[Solved, TurnRefinement]:
+    """A turn solved for itself, its reason saying how far the kinematic turn the mission
+    then flies leaves the buffered area."""
+    started = time.perf_counter()
+    status, reason, result = _solve_turn(plant, leg, options, keep)
+    if keep is not None and status == "failed" and _has_motions(leg.plan):
+        out_m = keep.excursion_m(leg.plan.samples.position)
+        if out_m > KEEP_IN_TOLERANCE_M:
+            reason += (
+                f"; its kinematic turn, which the mission flies, leaves the area "
+                f"buffered by the run-out by {out_m:.2g} m"
+            )
+    turn = TurnRefinement(leg.index, status, reason, result, None, time.perf_counter() - started)
+    return (leg, status, reason, result), turn
+
+
+def _reused_turn(leg: SurveyLeg, first: Solved, keep: KeepIn | None) -> TurnRefinement:
+    """A turn congruent to one solved before: that refinement moved onto this turn, and
+    checked against the region around it (which a slanted edge may change)."""
+    original, status, reason, result = first
+    a = leg.plan.start_pose
+    motion = se3_compose(a, se3_inverse(original.plan.start_pose))
+    moved = None if result is None else _moved_result(result, motion, original.index)
+    if keep is not None and moved is not None and status != "failed":
+        out_m = keep.excursion_m(moved.dense.position)
+        if out_m > KEEP_IN_TOLERANCE_M:
+            status = "failed"
+            reason = (
+                f"{reason}; moved here it leaves the area buffered by the run-out by {out_m:.2g} m"
+            )
+    return TurnRefinement(
+        leg.index, status, f"{reason} (as leg {original.index})", moved, original.index, 0.0
+    )
 
 
 def refine_survey_turns(
@@ -457,66 +505,31 @@ def refine_survey_turns(
         raise ModelError("refine.track", "a survey's refined turns are accepted in closed loop")
     t0 = time.perf_counter()
     turns_legs = [leg for leg in survey.legs if leg.kind == "turn"]
-    solved: list[tuple[Array, tuple[SurveyLeg, TurnStatus, str, RefinementResult | None]]] = []
+    solved: list[tuple[Array, Solved]] = []
     out: list[TurnRefinement] = []
     region = None
     if options.keep_in and isinstance(survey.area, LanePattern):
         region = survey.area.keep_in_region
     for done, leg in enumerate(turns_legs, start=1):
-        a, b = leg.plan.start_pose, leg.plan.goal_pose
         keep = None if region is None else turn_keep_in(survey, leg, region)
-        key = congruence_key(plant, a, b)
+        key = congruence_key(plant, leg.plan.start_pose, leg.plan.goal_pose)
         if keep is not None:  # congruent turns share their keep-in box too
             key = np.concatenate([key, keep.relative])
         first = next((turn for k, turn in solved if congruent(k, key)), None)
         if first is None:
-            started = time.perf_counter()
-            status, reason, result = _solve_turn(plant, leg, options, keep)
-            if keep is not None and status == "failed" and _has_motions(leg.plan):
-                out_m = keep.excursion_m(leg.plan.samples.position)
-                if out_m > KEEP_IN_TOLERANCE_M:
-                    reason += (
-                        f"; its kinematic turn, which the mission flies, leaves the area "
-                        f"buffered by the run-out by {out_m:.2g} m"
-                    )
-            solved.append((key, (leg, status, reason, result)))
-            out.append(
-                TurnRefinement(
-                    leg.index, status, reason, result, None, time.perf_counter() - started
-                )
-            )
+            record, turn = _fresh_turn(plant, leg, options, keep)
+            solved.append((key, record))
         else:
-            original, status, reason, result = first
-            motion = se3_compose(a, se3_inverse(original.plan.start_pose))
-            moved = None if result is None else _moved_result(result, motion, original.index)
-            if keep is not None and moved is not None and status != "failed":
-                # the same box, but the region around this turn may differ (a slanted
-                # edge): the moved turn is checked against it too
-                out_m = keep.excursion_m(moved.dense.position)
-                if out_m > KEEP_IN_TOLERANCE_M:
-                    status = "failed"
-                    reason = (
-                        f"{reason}; moved here it leaves the area buffered by the run-out "
-                        f"by {out_m:.2g} m"
-                    )
-            out.append(
-                TurnRefinement(
-                    leg.index,
-                    status,
-                    f"{reason} (as leg {original.index})",
-                    moved,
-                    original.index,
-                    0.0,
-                )
-            )
+            turn = _reused_turn(leg, first, keep)
+        out.append(turn)
         if on_progress is not None:
             on_progress(done, len(turns_legs))
     by_leg = {t.leg_index: t for t in out}
     starts, t = [], 0.0
     for leg in survey.legs:
         starts.append(t)
-        turn = by_leg.get(leg.index)
-        t += turn.duration_s if turn is not None and turn.refined else leg.plan.total_duration_s
+        mine = by_leg.get(leg.index)
+        t += mine.duration_s if mine is not None and mine.refined else leg.plan.total_duration_s
     return RefinedSurvey(
         survey=survey,
         turns=tuple(out),
