@@ -108,9 +108,22 @@ class LanePattern:
 
     @property
     def keep_in_region(self) -> Polygon:
-        """The area buffered by the run-out (local NED ``(north, east)``, m): where the
-        survey's turn-arounds keep (``missions.survey``, ``missions.refined_survey``)."""
-        region = self.area.polygon.buffer(self.turn_around_distance_m)
+        """The area with the lanes stretched past its slanted edges, buffered by the
+        run-out (local NED ``(north, east)``, m): where the survey's turn-arounds keep
+        (``missions.survey``, ``missions.refined_survey``).  Between two neighbouring
+        lanes of a cell one of which ends outside the area, the trapezoid they span
+        joins the area (the strip the vehicle sweeps there)."""
+        polygon = self.area.polygon
+        pieces = [polygon]
+        for one, two in zip(self.lanes[:-1], self.lanes[1:], strict=True):
+            ends = shapely.points([one.start, one.end, two.start, two.end])
+            if one.cell == two.cell and float(np.max(shapely.distance(polygon, ends))) > 0:
+                pieces.append(
+                    shapely.MultiPoint([one.start, one.end, two.start, two.end]).convex_hull
+                )
+        # 64 segments a quarter circle: a round corner's chords sag 3 mm inside the
+        # circle (16, shapely's default, 48 mm: most of the keep-in's 5 cm tolerance)
+        region = shapely.union_all(pieces).buffer(self.turn_around_distance_m, quad_segs=64)
         assert isinstance(region, Polygon)
         return region
 
@@ -294,6 +307,11 @@ class LaneOptions:
     max_lanes : int or None
         A bound on the number of lanes before any is clipped (the caller's bound on
         the work).
+    stretch_lanes : bool
+        Stretch each lane along a slanted edge to the ends of its band
+        (:func:`_band_interval`: every point within half a spacing of a lane, lane ends
+        outside the drawn area by up to ``h cot(angle)``); ``False``: every lane ends
+        at the area's edge, and slivers along slanted edges stay beyond half a spacing.
     """
 
     spacing_m: float
@@ -304,6 +322,7 @@ class LaneOptions:
     altitude_m: float | None = None
     seafloor_depth_m: float | None = None
     max_lanes: int | None = None
+    stretch_lanes: bool = True
 
 
 def _lane_depth(field: str, options: LaneOptions) -> float:
@@ -372,7 +391,7 @@ def plan_lanes(area: Area, options: LaneOptions) -> LanePattern:
             f"{n} lanes exceed the limit of {options.max_lanes}: widen the spacing or split "
             "the area",
         )
-    cells, offsets = _cell_rows(frame, spacing_m, options.max_lanes, f)
+    cells, offsets = _cell_rows(frame, spacing_m, options, f)
     lanes, flown = _fly_cells(cells, polygon, rad, options.entry_corner)
     return LanePattern(
         area=area,
@@ -389,7 +408,7 @@ def plan_lanes(area: Area, options: LaneOptions) -> LanePattern:
 
 
 def _cell_rows(
-    frame: Polygon, spacing_m: float, max_lanes: int | None, field: str
+    frame: Polygon, spacing_m: float, options: LaneOptions, field: str
 ) -> tuple[list[list[Row]], list[float]]:
     """The lane lines of each cell (in the lane frame) and each cell's offset (m).
 
@@ -397,6 +416,7 @@ def _cell_rows(
     its edges: one set of lines for the whole area left the cell beyond a step (the
     lower arm of an L) up to a whole offset from its nearest lane."""
     umin, _, umax, _ = frame.bounds
+    max_lanes = options.max_lanes
     cells: list[list[Row]] = []
     offsets: list[float] = []
     total = 0
@@ -421,13 +441,65 @@ def _cell_rows(
             a, b = mine[0][0], mine[-1][1]
             found = [i for i in _intervals(frame, v, umin, umax) if min(i[1], b) - max(i[0], a) > 0]
             if found:
-                rows.append((v, max(found, key=lambda i: min(i[1], b) - max(i[0], a))))
+                own = max(found, key=lambda i: min(i[1], b) - max(i[0], a))
+                if options.stretch_lanes:
+                    own = _band_interval(frame, cell, own, v, (low, high, step))
+                rows.append((v, own))
         if rows:
             cells.append(rows)
             offsets.append(step)
     if not cells:
         raise ModelError(f"{field}.lane_spacing_m", "no lane crosses the area")
     return cells, offsets
+
+
+def _band_interval(
+    frame: Polygon,
+    cell: Polygon,
+    own: tuple[float, float],
+    v: float,
+    extent: tuple[float, float, float],
+) -> tuple[float, float]:
+    """The lane on line ``v`` stretched along it to the ends of its band (the strip of
+    the cell within half an offset of the line), but never into a hole.
+
+    Where an edge is slanted to the lanes, the band reaches past the area's own interval
+    on the line by up to ``h cot(angle)`` (``h`` half the offset), and the points there
+    were up to ``h / sin(angle)`` from the lane's end: at 20 deg, 0.6 to 1.9 % of the
+    concave test areas beyond half a spacing.  Reaching the band's ends puts every
+    point of the band within ``h`` of the lane, at the price of lane ends outside the
+    drawn area over a slanted outer edge (as the run-outs are).  Not into a hole (an
+    island): there the lane stops at the hole's edge.  Stretches under
+    :data:`STEP_TOLERANCE_M` are left out (an edge drawn square in latitude and
+    longitude is off square by a fraction of a millimetre in the tangent plane)."""
+    low, high, step = extent
+    band = shapely.box(
+        frame.bounds[0] - 1.0,
+        max(low, v - 0.5 * step),
+        frame.bounds[2] + 1.0,
+        min(high, v + 0.5 * step),
+    )
+    piece = cell.intersection(band)
+    if piece.is_empty:
+        return own
+    a, b = own
+    reach_a, _, reach_b, _ = piece.bounds
+    holes = [Polygon(ring) for ring in frame.interiors]
+    if reach_b - b > STEP_TOLERANCE_M:
+        stretch = LineString([(b, v), (reach_b, v)])
+        for hole in holes:
+            met = stretch.intersection(hole)
+            if not met.is_empty:
+                reach_b = min(reach_b, met.bounds[0])
+        b = max(b, reach_b)
+    if a - reach_a > STEP_TOLERANCE_M:
+        stretch = LineString([(reach_a, v), (a, v)])
+        for hole in holes:
+            met = stretch.intersection(hole)
+            if not met.is_empty:
+                reach_a = max(reach_a, met.bounds[2])
+        a = min(a, reach_a)
+    return (a, b)
 
 
 def _fly_cells(

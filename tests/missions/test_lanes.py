@@ -6,6 +6,7 @@ brute-force search over lane angles for the fewest lanes."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -367,3 +368,61 @@ def test_a_step_of_the_outline_starts_a_cell_with_its_own_lanes() -> None:
     assert min(above) - 100.0 <= pattern.lane_offset_m / 2 + 1e-6
     wide = [lane for lane in pattern.lanes if lane.start[0] < 100.0]
     assert all(lane.length_m == pytest.approx(400.0, abs=1e-6) for lane in wide)
+
+
+@pytest.mark.parametrize("angle_deg", [20.0, 55.0])
+@pytest.mark.parametrize("name", list(CONCAVE))
+def test_lanes_slanted_to_the_edges_cover_within_half_a_spacing(
+    name: str, angle_deg: float
+) -> None:
+    # issue 27: with the lanes at 20 deg to the edges, the band of a lane reached past
+    # its end along a slanted edge, and 0.6 % (the square with a hole) to 1.9 % (the L)
+    # of the area was beyond half a spacing (farthest 20-22 m); the lanes now reach the
+    # ends of their bands (measured: 0.00 % on the L, U and comb, farthest 15.0 m)
+    area = concave_area(name)
+    spacing = 30.0
+    pattern = plan_lanes(area, LaneOptions(spacing_m=spacing, angle_deg=angle_deg, depth_m=10.0))
+    d = distance_to_lanes(area.polygon, [(lane.start, lane.end) for lane in pattern.lanes], 1.0)
+    far = float(np.mean(d > spacing / 2 + 1e-6))
+    holes = [Polygon(ring) for ring in area.polygon.interiors]
+    # beside an island's slanted edges a lane stops at the edge, and a sliver stays
+    # (measured 0.13 % at 20 deg, 0.20 % at 55 deg)
+    assert far < (3e-3 if holes else 1e-3), f"{100 * far:.2f} % beyond half a spacing"
+    if not holes:
+        assert float(d.max()) <= spacing / 2 + 1.0
+    lanes = lanes_geometry(pattern)
+    for hole in holes:  # never into the island
+        assert lanes.intersection(hole.buffer(-1e-6)).length == 0.0
+    # a lane reaches past the area by at most h cot(angle to the edge it crosses) at
+    # each end (h half the offset; the edges run north and east)
+    h = pattern.lane_offset_m / 2
+    slant = math.radians(min(angle_deg % 90.0, 90.0 - angle_deg % 90.0))
+    for lane in pattern.lanes:
+        outside = LineString([lane.start, lane.end]).difference(area.polygon).length
+        assert outside <= 2 * h / math.tan(slant) + 1e-6
+
+
+def test_the_keep_in_region_holds_every_lane_and_its_run_outs() -> None:
+    area = concave_area("L")
+    options = LaneOptions(spacing_m=30.0, angle_deg=20.0, depth_m=10.0, turn_around_distance_m=10.0)
+    pattern = plan_lanes(area, options)
+    region = pattern.keep_in_region
+    for a, b in pattern.lane_poses():
+        run = LineString([tuple(a[:2, 3]), tuple(b[:2, 3])])
+        # (the run-out's end is on the buffer's round corner, whose chords sag 3 mm)
+        assert region.buffer(0.005).contains(run)
+    # and it is the drawn area buffered by the run-out where the lanes stay inside
+    square = plan_lanes(area, dataclasses.replace(options, angle_deg=0.0))
+    exact = area.polygon.buffer(10.0, quad_segs=1024)  # round corners to 0.01 mm
+    assert square.keep_in_region.hausdorff_distance(exact) < 0.005
+
+
+def test_lanes_kept_inside_the_area_leave_the_slanted_edges_slivers() -> None:
+    # stretch_lanes=False: every lane ends at the area's edge, as before (measured on
+    # the L at 20 deg: 1.87 % beyond half a spacing, farthest 21.9 m)
+    area = concave_area("L")
+    options = LaneOptions(spacing_m=30.0, angle_deg=20.0, depth_m=10.0, stretch_lanes=False)
+    pattern = plan_lanes(area, options)
+    assert area.polygon.buffer(1e-6).contains(lanes_geometry(pattern))
+    d = distance_to_lanes(area.polygon, [(lane.start, lane.end) for lane in pattern.lanes], 1.0)
+    assert float(np.mean(d > 15.0 + 1e-6)) > 0.01
