@@ -82,21 +82,129 @@ def _placed_pose(pose: Array, motion: PlanarPose) -> Array:
     return out
 
 
+def _block(first: int, size: int, mirrored: bool) -> list[int]:
+    """One block of the skip-lane order: lanes ``first .. first + size - 1`` (across)
+    flown in pairs half the block apart (a racetrack).  ``mirrored``: the upper half
+    first, turning the other way, so that the block after a block starts more than half
+    a block from where the last ended."""
+    half = size // 2 if mirrored else (size + 1) // 2
+    lower, upper = list(range(first, first + half)), list(range(first + half, first + size))
+    if mirrored:
+        lower, upper = upper, lower  # the bigger half (odd sizes) first and last
+    out: list[int] = []
+    for k, lane in enumerate(lower):  # lower has the one more lane of an odd block
+        out += [lane] if k >= len(upper) else [lane, upper[k]]
+    return out
+
+
+def skip_lane_order(count: int, min_span: int) -> list[int]:
+    """The order in which to fly ``count`` neighbouring lanes (their indices across) so
+    that consecutive lanes are at least ``min_span`` lanes apart: the order survey
+    planners use for vehicles whose turn is wider than the lane spacing.
+
+    Blocks of ``2 (min_span + 1)`` lanes, each flown as a racetrack (lane ``i``, then
+    ``i + min_span + 1`` back, then ``i + 1``: every turn-around of the block spans
+    ``min_span`` or ``min_span + 1`` lanes, all to one side), the blocks alternately
+    mirrored (turning to the other side), so that the step from one block to the next
+    spans ``min_span + 2`` lanes; the remainder joins the last block (a wider
+    racetrack).  With fewer lanes than a block, one racetrack of them all: its
+    turn-arounds span about half of them, the most this order gives.  ``min_span <=
+    1``: the lanes in order."""
+    if min_span <= 1 or count < 3:
+        return list(range(count))
+    size = 2 * (min_span + 1)
+    sizes = [size] * (count // size)
+    if count % size:
+        if sizes:
+            sizes[-1] += count % size
+        else:
+            sizes = [count]
+    order: list[int] = []
+    for b, n in enumerate(sizes):
+        order += _block(len(order), n, mirrored=b % 2 == 1)
+    return order
+
+
+def _reversed(a: Array, b: Array) -> tuple[Array, Array]:
+    """The lane ``a -> b`` (4x4 poses) flown the other way."""
+    flip = euler_zyx_to_rotation(0.0, 0.0, math.pi)
+    out = []
+    for pose in (b, a):
+        g = np.array(pose, dtype=float)
+        g[:3, :3] = flip @ g[:3, :3]
+        out.append(g)
+    return out[0], out[1]
+
+
+def _lane_groups(area: SurveyArea | LanePattern) -> list[list[int]]:
+    """The indices of the lanes flown one after the other across one cell (a local
+    rectangle is one cell)."""
+    if not isinstance(area, LanePattern):
+        return [list(range(area.lane_count))]
+    groups: list[list[int]] = []
+    for k, lane in enumerate(area.lanes):
+        if groups and area.lanes[groups[-1][-1]].cell == lane.cell:
+            groups[-1].append(k)
+        else:
+            groups.append([k])
+    return groups
+
+
+def ordered_lanes(
+    area: SurveyArea | LanePattern, turn_diameter_m: float
+) -> tuple[list[tuple[Array, Array]], int]:
+    """The lane poses (with run-outs) in the order flown: in each cell, the skip-lane
+    order (:func:`skip_lane_order`) for a turn-around that spans at least
+    ``turn_diameter_m`` (m), each lane's direction alternating along the new order; and
+    the least number of lanes a turn-around of the skip-lane order spans (0 where every
+    cell is flown neighbour after neighbour)."""
+    poses = area.lane_poses()
+    out: list[tuple[Array, Array]] = []
+    least = 0
+    for group in _lane_groups(area):
+        if len(group) < 2:
+            out += [poses[k] for k in group]
+            continue
+        a0, b0 = poses[group[0]]
+        heading = (b0[:3, 3] - a0[:3, 3]) / max(float(np.linalg.norm(b0[:3, 3] - a0[:3, 3])), 1e-12)
+        across = [float(np.cross(heading, poses[k][0][:3, 3] - a0[:3, 3])[2]) for k in group]
+        offset = float(np.min(np.abs(np.diff(across))))
+        span = max(1, math.ceil(turn_diameter_m / max(offset, 1e-9) - 1e-9))
+        order = skip_lane_order(len(group), span)
+        if order != list(range(len(group))):
+            spans = [abs(i - j) for i, j in zip(order[:-1], order[1:], strict=True)]
+            least = min(spans) if least == 0 else min(least, *spans)
+        for position, j in enumerate(order):
+            a, b = poses[group[j]]
+            # lanes alternate in the cell's own order; along the new one too
+            out.append(_reversed(a, b) if (position - j) % 2 else (a, b))
+    return out, least
+
+
 def plan_physical_survey(
     plant: Plant,
     area: SurveyArea | LanePattern,
     options: PhysicalPlanOptions | None = None,
     *,
     reuse_congruent: bool = True,
+    skip_lanes: bool = True,
 ) -> Survey:
     """The survey of ``area`` on ``plant`` (physical actuators) at the options' cruise
     (:mod:`missions.physical_survey`).  A leg the planner cannot reach or fly is flagged
-    ``needs_refinement`` with its reason, and the survey goes on from the next lane."""
+    ``needs_refinement`` with its reason, and the survey goes on from the next lane.
+
+    ``skip_lanes``: where the lanes are closer than the library's turn diameter (twice
+    the radius of its tighter turning trim), fly them in the skip-lane order
+    (:func:`ordered_lanes`), so that each turn-around spans at least that diameter
+    (turn, run, turn) instead of looping; ``False``: neighbour after neighbour."""
     options = options or PhysicalPlanOptions()
     library = maneuver_library(plant, options.library)
     velocity = library.velocity_ned_mps("straight")
     drift = math.atan2(float(velocity[1]), float(velocity[0]))
-    lanes = [(_course_pose(a, drift), _course_pose(b, drift)) for a, b in area.lane_poses()]
+    radii = [library.trims[s].radius_m for s in ("port", "starboard") if s in library.trims]
+    diameter = 2.0 * min(radii)
+    poses, span = ordered_lanes(area, diameter if skip_lanes else 0.0)
+    lanes = [(_course_pose(a, drift), _course_pose(b, drift)) for a, b in poses]
     cache: dict[tuple[str, tuple[float, ...]], PhysicalPlan] = {}
     legs: list[SurveyLeg] = []
     t = 0.0
@@ -126,9 +234,15 @@ def plan_physical_survey(
         f"{math.degrees(drift):.3g} deg off the lane (its drift), so that its course is the "
         f"lane; {len(cache)} distinct legs planned and flown"
     ]
+    if span:
+        notes.append(
+            f"lanes flown in the skip-lane order (racetracks: a lane, the one half a block "
+            f"across and back), every turn-around spanning at least {span} lane offsets: the "
+            f"turn's diameter, {diameter:.3g} m, is wider than the lane offset"
+        )
     if refinement:
         notes.append(f"legs {list(refinement)} are not flown: each says why")
     return Survey(area, plant.fluid, tuple(legs), t, refinement, tuple(notes))
 
 
-__all__ = ["plan_physical_survey"]
+__all__ = ["ordered_lanes", "plan_physical_survey", "skip_lane_order"]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from missions.physical_survey import plan_physical_survey
+from missions.physical_survey import plan_physical_survey, skip_lane_order
 from missions.survey import SurveyArea
 from models.plant import Plant
 from models.remus100 import remus100_actuators, remus100_vehicle
@@ -81,7 +81,7 @@ def test_a_leg_placed_by_symmetry_flies_with_its_gains(plant):
 
 def test_lanes_closer_than_the_turn_take_the_longer_way(plant):
     # 10 m apart, the hard turn's diameter about 20 m: turns with a loop, all flown
-    survey = plan_physical_survey(plant, area(10.0))
+    survey = plan_physical_survey(plant, area(10.0), skip_lanes=False)
     assert not survey.needs_refinement
     turns = [leg for leg in survey.legs if leg.kind == "turn"]
     wide = plan_physical_survey(plant, area(30.0))
@@ -89,3 +89,66 @@ def test_lanes_closer_than_the_turn_take_the_longer_way(plant):
     assert min(t.plan.total_duration_s for t in turns) > max(
         t.plan.total_duration_s for t in wide_turns
     )
+
+
+@pytest.mark.parametrize("count", range(1, 40))
+@pytest.mark.parametrize("min_span", [1, 2, 3, 5])
+def test_the_skip_lane_order_flies_every_lane_once_and_spans_the_turn(
+    count: int, min_span: int
+) -> None:
+    order = skip_lane_order(count, min_span)
+    assert sorted(order) == list(range(count))  # every lane, once
+    steps = [abs(a - b) for a, b in zip(order[:-1], order[1:], strict=True)]
+    if count >= 2 * (min_span + 1):  # a block or more: every turn spans min_span lanes
+        assert min(steps) >= min_span
+    if min_span <= 1:
+        assert order == list(range(count))
+
+
+def _turned_deg(leg) -> float:
+    from models.se3 import quaternion_to_rotation, rotation_to_euler_zyx
+
+    q = leg.plan.samples.quaternion
+    yaw = np.unwrap([rotation_to_euler_zyx(quaternion_to_rotation(x))[2] for x in q])
+    return math.degrees(abs(float(yaw[-1] - yaw[0])))
+
+
+def test_lanes_closer_than_the_turn_are_flown_in_the_skip_lane_order(plant):
+    """12 lanes 10 m apart, the turn's diameter 20.3 m: neighbour after neighbour, each
+    turn-around loops (540 deg of heading); in the skip-lane order each one turns 180 deg
+    (turn, run, turn) and the survey is shorter (measured 2210 s against 2627 s, 2619 m
+    against 3073 m of path)."""
+    wide = SurveyArea((0.0, 0.0, 10.0), math.radians(30.0), 150.0, 110.0, 10.0)
+    looping = plan_physical_survey(plant, wide, skip_lanes=False)
+    skipping = plan_physical_survey(plant, wide)
+    assert not looping.needs_refinement and not skipping.needs_refinement
+    turns = [leg for leg in skipping.legs if leg.kind == "turn"]
+    loops = [leg for leg in looping.legs if leg.kind == "turn"]
+    assert all(abs(_turned_deg(leg) - 180.0) < 1.0 for leg in turns)
+    assert all(_turned_deg(leg) > 360.0 for leg in loops)
+    assert skipping.total_duration_s < 0.9 * looping.total_duration_s
+
+    def path_m(survey) -> float:
+        return sum(
+            float(np.sum(np.linalg.norm(np.diff(leg.plan.samples.position, axis=0), axis=1)))
+            for leg in survey.legs
+        )
+
+    assert path_m(skipping) < 0.9 * path_m(looping)
+    # the same lanes, each flown once, each transect on its lane's line (either way)
+    lines = {frozenset(map(tuple, np.round([a[:2, 3], b[:2, 3]], 6))) for a, b in wide.lane_poses()}
+    flown = [leg for leg in skipping.legs if leg.kind == "transect"]
+    assert len(flown) == len(lines) == 12
+    for leg in flown:
+        assert leg.plan.word == "S"
+        ends = frozenset(
+            map(tuple, np.round([leg.plan.start_pose[:2, 3], leg.plan.goal_pose[:2, 3]], 6))
+        )
+        assert ends in lines
+        lines.discard(ends)
+    # every turn spans at least the diameter, and every leg joins the next
+    for before, after in zip(skipping.legs[:-1], skipping.legs[1:], strict=True):
+        gap = before.plan.samples.states[-1][0:3] - after.plan.samples.states[0][0:3]
+        assert np.linalg.norm(gap) < 1e-6
+    for leg in turns:
+        assert np.linalg.norm(leg.plan.goal_pose[:2, 3] - leg.plan.start_pose[:2, 3]) > 20.3
