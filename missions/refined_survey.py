@@ -70,6 +70,8 @@ KEEP_IN_TOLERANCE_M = 0.05
 # A turn's kinematic plan is too short a guide below this duration (s), and a survey
 # turn shorter than it is a degenerate one (lanes a few centimetres apart).
 MIN_HORIZON_S = 5.0
+# the duration guess of a turn with neither a plan nor a speed limit: this speed (m/s)
+DEFAULT_GUESS_SPEED_MPS = 2.0
 # at most this many samples in a refined turn's reference (its dense trajectory)
 MAX_TURN_SAMPLES = 5000
 
@@ -94,7 +96,8 @@ class TurnRefinementOptions:
         the straight line.
     max_speed_mps, max_angular_rate_radps : float
         The survey's limits: the first bounds the speed through the water along the
-        refined turn, both set the duration guess of a turn with no kinematic plan.
+        refined turn (``None``: unbounded, as a physical vehicle's survey, whose cruise
+        sets its speed), both set the duration guess of a turn with no kinematic plan.
     control_margin : float
         The share of each actuator bound kept for the feedback
         (:class:`ocp.problem.PathLimits`).
@@ -107,7 +110,7 @@ class TurnRefinementOptions:
     objective: Objective = dataclasses.field(default_factory=Objective)
     horizon_s: float | tuple[float, float] | None = None
     warm_start: WarmStart = "plan"
-    max_speed_mps: float = 2.0
+    max_speed_mps: float | None = 2.0
     max_angular_rate_radps: float = 0.5
     control_margin: float = 0.0
     keep_in: bool = True
@@ -329,9 +332,26 @@ def _moved_result(result: RefinementResult, motion: Array, solved_for: int) -> R
 
 
 def _has_motions(plan: Plan | PhysicalPlan) -> bool:
-    """Whether ``plan`` is a kinematic plan with motions (a physical vehicle's survey
-    is not refined here: its turns are trims and maneuvers already)."""
+    """Whether ``plan`` has a reference to warm-start from and to fly: a kinematic plan
+    with motions, or a physical vehicle's word of trims and maneuvers."""
+    if isinstance(plan, PhysicalPlan):
+        return len(plan.samples.t_s) > 1
     return isinstance(plan, Plan) and bool(plan.segments)
+
+
+def _turn_ends(plan: Plan | PhysicalPlan) -> tuple[Array, Array]:
+    """The refinement's start and goal states (13): at rest in the water at the turn's
+    poses for a kinematic survey (its legs are rest to rest); on the cruise trim for a
+    physical vehicle's, its reference's own first and last states (the library turn
+    starts on the lane's trim and ends exactly on the next lane's)."""
+    if isinstance(plan, PhysicalPlan):
+        states = plan.samples.states
+        return np.array(states[0], dtype=float), np.array(states[-1], dtype=float)
+    a, b = plan.start_pose, plan.goal_pose
+    return (
+        rest_state(a[:3, 3], rotation_to_quaternion(a[:3, :3])),
+        rest_state(b[:3, 3], rotation_to_quaternion(b[:3, :3])),
+    )
 
 
 def _horizon(options: TurnRefinementOptions, leg: SurveyLeg) -> Horizon:
@@ -344,9 +364,8 @@ def _horizon(options: TurnRefinementOptions, leg: SurveyLeg) -> Horizon:
         nominal = float(plan.total_duration_s)
     else:
         distance, angle = se3_distance(plan.start_pose, plan.goal_pose)
-        nominal = 2.0 * max(
-            distance / options.max_speed_mps, angle / options.max_angular_rate_radps
-        )
+        speed = options.max_speed_mps or DEFAULT_GUESS_SPEED_MPS
+        nominal = 2.0 * max(distance / speed, angle / options.max_angular_rate_radps)
     nominal = max(nominal, MIN_HORIZON_S)
     if options.objective.kind == "energy":
         return Horizon.fixed(nominal)
@@ -358,12 +377,12 @@ def _solve_turn(
 ) -> tuple[TurnStatus, str, RefinementResult | None]:
     """Refine one turn-around and judge it (:func:`_judge`)."""
     plan = leg.plan
-    a, b = plan.start_pose, plan.goal_pose
+    start, goal = _turn_ends(plan)
     try:
         problem = RefinementProblem(
             plant=plant,
-            start=rest_state(a[:3, 3], rotation_to_quaternion(a[:3, :3])),
-            goal=rest_state(b[:3, 3], rotation_to_quaternion(b[:3, :3])),
+            start=start,
+            goal=goal,
             horizon=_horizon(options, leg),
             objective=options.objective,
             limits=PathLimits(

@@ -88,14 +88,6 @@ def physical_plan_response(
     )
 
 
-# the refusal of refine_turns for a physical vehicle's survey (its pre-check and its run)
-REFINE_TURNS_REFUSAL = (
-    "refine_turns",
-    "a physical vehicle's turns are trims and maneuvers solved by the OCP already; refining "
-    "them again is not built (plan the survey without it)",
-)
-
-
 def no_cruise_for_kinematic(cruise_rpm: float | None, what: str) -> None:
     """:class:`DomainError` on ``cruise_rpm`` given for a kinematic ``what`` (plan,
     survey)."""

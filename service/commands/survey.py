@@ -7,6 +7,7 @@ router calls it too).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 from typing import TYPE_CHECKING, Any
@@ -25,11 +26,7 @@ from planning.maneuvers.planner import PhysicalPlan
 from planning.planner import Limits
 from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
-from service.commands.physical_plan import (
-    REFINE_TURNS_REFUSAL,
-    no_cruise_for_kinematic,
-    physical_plant_options,
-)
+from service.commands.physical_plan import no_cruise_for_kinematic, physical_plant_options
 from service.commands.plan import pose_out, samples_out, segment_out, verification_out
 from service.schemas.survey import (
     GeoPoint,
@@ -180,8 +177,6 @@ def _physical_survey(
     from missions.physical_survey import plan_physical_survey
     from planning.maneuvers.library import LibraryError
 
-    if request.refine_turns is not None:
-        raise DomainError(*REFINE_TURNS_REFUSAL)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     plant, options = physical_plant_options(request, vehicle, actuators)
     try:
@@ -215,8 +210,15 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
     assert spec is not None
     vehicle = to_vehicle(request.vehicle)
     if isinstance(to_actuators(request.actuators, vehicle), PhysicalActuatorSet):
-        raise DomainError(*REFINE_TURNS_REFUSAL)
-    limits = kinematic_limits(request)
+        # a physical vehicle's survey flies at its cruise trim: no kinematic limits (its
+        # turns are refined from trim to trim at the speed the dynamics give; the rate
+        # is the library's default, for the duration guess of a turn without a plan,
+        # which a physical survey's turns always have)
+        max_speed: float | None = None
+        max_rate = TurnRefinementOptions.max_angular_rate_radps
+    else:
+        limits = kinematic_limits(request)
+        max_speed, max_rate = limits.max_speed_mps, limits.max_angular_rate_radps
     problem = spec.relation_problem()
     if problem is not None:
         raise DomainError(problem[0].replace("refine.", "refine_turns.", 1), problem[1])
@@ -240,8 +242,8 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
             objective=Objective(spec.objective, time_weight=spec.time_weight),
             horizon_s=horizon,
             warm_start=spec.warm_start,
-            max_speed_mps=limits.max_speed_mps,
-            max_angular_rate_radps=limits.max_angular_rate_radps,
+            max_speed_mps=max_speed,
+            max_angular_rate_radps=max_rate,
             control_margin=spec.control_margin,
             keep_in=spec.keep_in,
         )
@@ -357,11 +359,12 @@ def _turn_refinement_out(turn: TurnRefinement) -> TurnRefinementOut:
 
 
 def _refined_leg_out(
-    leg: SurveyLeg, turn: TurnRefinement, gains: bool, t_start_s: float
+    leg: SurveyLeg, turn: TurnRefinement, gains: bool, t_start_s: float, actuators: ActuatorSet
 ) -> SurveyLegOut:
     """A turn-around leg of a refined survey: the refined turn where it was refined, the
-    kinematic leg with the refinement's reason where not."""
-    out = _leg_out(leg, gains, t_start_s)
+    kinematic leg with the refinement's reason where not.  A physical set's refined
+    turn in its API units (rpm, degrees: the feedforward and the gains alike)."""
+    out = _leg_out(leg, gains, t_start_s, actuators)
     refinement = _turn_refinement_out(turn)
     r = turn.result
     if not turn.refined or r is None:
@@ -373,6 +376,12 @@ def _refined_leg_out(
             }
         )
     v = r.verification if r.verification is not None and r.verification.success else None
+    dense, controller, units = r.dense, r.tracking, None
+    if isinstance(actuators, PhysicalActuatorSet):
+        scale = np.asarray(actuators.api_per_internal, dtype=float)
+        dense = dataclasses.replace(dense, controls=dense.controls * scale)
+        controller = None if controller is None else controller.in_units(scale)
+        units = list(actuators.api_units)
     return out.model_copy(
         update={
             "status": "refined",
@@ -383,10 +392,10 @@ def _refined_leg_out(
             "duration_s": float(r.horizon_s),
             "segments": [],
             "verification": verification_out(
-                v, r.tracking_verification, r.tracking, positions=False
+                v, r.tracking_verification, controller, positions=False
             ),
-            "samples": samples_out(r.dense),
-            "tracking": tracking_out(r.tracking, gains),
+            "samples": samples_out(dense),
+            "tracking": tracking_out(controller, gains, units),
             "refinement": refinement,
         }
     )
@@ -416,9 +425,11 @@ def survey_response(
         if refined is None:
             out.append(_leg_out(leg, gains, leg.t_start_s, actuators))
         elif turn is None:
-            out.append(_leg_out(leg, gains, refined.t_start_s[leg.index]))
+            out.append(_leg_out(leg, gains, refined.t_start_s[leg.index], actuators))
         else:
-            out.append(_refined_leg_out(leg, turn, gains, refined.t_start_s[leg.index]))
+            out.append(
+                _refined_leg_out(leg, turn, gains, refined.t_start_s[leg.index], actuators)
+            )
     pattern = area if isinstance(area, LanePattern) else None
     needs = list(survey.needs_refinement) if refined is None else list(refined.not_flown)
     notes = list(survey.notes)

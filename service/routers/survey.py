@@ -123,10 +123,13 @@ def check_refined_survey(body: SurveyRequest, settings: Settings) -> None:
             f"a horizon of {longest:g} s exceeds the limit of {settings.max_horizon_s:g} s",
             "body.refine_turns.horizon_s",
         )
+    from models.physical_actuators import PhysicalActuatorSet
     from service.adapter import constant_fields, to_actuators, to_vehicle
 
     vehicle = to_vehicle(body.vehicle)
-    constant_fields(to_actuators(body.actuators, vehicle), vehicle)
+    chosen = to_actuators(body.actuators, vehicle)
+    if not isinstance(chosen, PhysicalActuatorSet):  # a physical set is planned as it is
+        constant_fields(chosen, vehicle)
     survey_lanes(body, max_legs=settings.max_survey_legs)
 
 

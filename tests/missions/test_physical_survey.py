@@ -152,3 +152,50 @@ def test_lanes_closer_than_the_turn_are_flown_in_the_skip_lane_order(plant):
         assert np.linalg.norm(gap) < 1e-6
     for leg in turns:
         assert np.linalg.norm(leg.plan.goal_pose[:2, 3] - leg.plan.start_pose[:2, 3]) > 20.3
+
+
+def test_refined_turns_of_a_physical_survey_fly_from_trim_to_trim(plant):
+    """Issue 25 item 6: ``refine_turns`` on the physical vehicle (refused before): each
+    turn-around solved by the OCP from the lane's trim to the next lane's, warm-started
+    from the library's turn, congruent turns solved once; a refined turn placed by
+    symmetry flies with its gains in an independent closed loop (DOP853, the law in
+    numpy)."""
+    from missions.refined_survey import TurnRefinementOptions, refine_survey_turns
+    from ocp.options import RefineOptions
+
+    survey = plan_physical_survey(plant, area(30.0))
+    options = TurnRefinementOptions(
+        RefineOptions(intervals=40, sample_dt_s=0.1), max_speed_mps=None, control_margin=0.1
+    )
+    refined = refine_survey_turns(survey, plant, options)
+    assert refined.solves == 2  # the two mirror images (measured: all 3 refined, 4 s)
+    assert refined.status in ("refined", "partial") and not refined.not_flown
+    for turn in refined.turns:
+        leg = survey.legs[turn.leg_index]
+        assert turn.status in ("refined", "kept"), turn.reason
+        assert turn.result is not None and turn.result.warm_started
+        if not turn.refined:
+            continue
+        ref, kin = turn.result.dense.states, leg.plan.samples.states
+        # from the lane's trim exactly, onto the next lane's trim (the OCP's goal)
+        assert np.max(np.abs(ref[0] - kin[0])) < 1e-9
+        assert np.linalg.norm(ref[-1][0:3] - kin[-1][0:3]) < 1e-3
+        assert np.max(np.abs(ref[-1][7:13] - kin[-1][7:13])) < 1e-3
+    moved = refined.turn(5)
+    assert moved is not None and moved.solved_for == 1 and moved.refined
+    assert moved.result is not None and moved.result.tracking is not None
+    tracking = moved.result.tracking
+    t_end = float(tracking.reference.t_s[-1])
+    x = _fly(plant, tracking, t_end + 2.0)
+    goal = tracking.reference.states[-1]
+    from scipy.spatial.transform import Rotation
+
+    run_on = Rotation.from_quat(goal[3:7], scalar_first=True).apply(goal[7:10]) * 2.0
+    miss = float(np.linalg.norm(x[0:3] - (goal[0:3] + run_on)))
+    assert miss < 0.01, miss
+    # the mission's time counts the refined turns' durations
+    total = 0.0
+    for leg in survey.legs:
+        turn = refined.turn(leg.index)
+        total += turn.duration_s if turn is not None and turn.refined else leg.plan.total_duration_s
+    assert refined.total_duration_s == pytest.approx(total)

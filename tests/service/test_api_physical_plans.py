@@ -108,10 +108,32 @@ def test_a_physical_survey_over_http_and_its_mission_file(client: TestClient) ->
     )
     assert r.status_code == 200, r.text
     assert r.json()["fileType"] == "Plan"
-    # refine_turns is refused for a physical vehicle, naming it
-    refined = dict(body, refine_turns={})
-    r = client.post("/v1/missions/survey", json=refined)
-    assert r.status_code == 422 and "refine_turns" in r.text, r.text
+    # refine_turns works on it as on the reduced models (it was refused, 422): each
+    # turn-around refined from the lane's trim to the next lane's, warm-started from the
+    # library's turn, in rpm and degrees like the rest of the survey
+    refined = dict(body, refine_turns={"intervals": 40})
+    r = client.post("/v1/missions/survey", json=refined, params={"wait": 120})
+    assert r.status_code == 202, r.text
+    job = client.get(r.headers["location"], params={"wait": 120}).json()
+    assert job["state"] == "succeeded", job
+    result = job["result"]
+    assert result["refinement"]["status"] in ("refined", "partial"), result["refinement"]
+    assert result["refinement"]["failed_legs"] == []
+    assert result["needs_refinement"] == []
+    for leg in result["legs"][1::2]:
+        assert leg["refinement"]["status"] in ("refined", "kept"), leg["refinement"]
+        if leg["status"] == "refined":
+            cases = {c["name"]: c for c in leg["verification"]["closed_loop"]["cases"]}
+            assert cases["nominal"]["final_position_error_m"] < 0.01
+            assert leg["tracking"]["units"] == ["rpm", "deg", "deg"]
+            rpm = np.asarray(leg["samples"]["controls"])[:, 0]
+            assert 900.0 < rpm.min() and rpm.max() < 1500.0  # about the 1250 rpm cruise
+    r = client.get(
+        f"{r.headers['location']}/mission.plan",
+        params={"latitude_deg": 41.52, "longitude_deg": -70.67},
+    )
+    assert r.status_code == 200, r.text
+    assert r.json()["fileType"] == "Plan"
     # limits are a kinematic survey's
     kinematic = dict(body, vehicle="remus100-paper", actuators={"preset": "torpedo-surge-rudder"})
     r = client.post("/v1/missions/survey", json=kinematic)
