@@ -115,8 +115,9 @@ def test_the_keep_in_can_be_turned_off(example: tuple[SurveyRequest, Survey, Pla
 def test_the_issues_l_shaped_area_refines_every_turn_inside_the_buffer() -> None:
     # issue 27: on an L (400 m by 300 m, 30 m lanes, 10 m run-outs) 3 of 10 turns failed
     # to refine and the refined east-end turns swung 12.5 m past the edge, 2.5 m beyond
-    # the run-out; measured now: 10 of 10 refined in 5 solves (77 s), 0.4 mm at most
-    # outside the buffer (the kinematic turns: 4.5 m)
+    # the run-out; measured now: 10 of 10 refined in 5 solves (19 s), 2.2 mm at most
+    # outside the buffer; the kinematic turns, begun inside the run-out, inside it too
+    # (they left it by 4.5 m when begun at the run-out's end)
     from tests.missions.test_lanes import CONCAVE, lonlat_ring
 
     body = copy.deepcopy(SurveyRequest.model_config["json_schema_extra"]["examples"][1])
@@ -125,6 +126,9 @@ def test_the_issues_l_shaped_area_refines_every_turn_inside_the_buffer() -> None
     body["refine_turns"] = {"intervals": 40}
     request = SurveyRequest.model_validate(body)
     survey, plant, _ = build_survey(request)
+    for leg in survey.legs:
+        if leg.kind == "turn":
+            assert outside_m(survey, leg.plan.samples.position) <= 0.05
     refined = refine_survey_turns(survey, plant, turn_options(request))
     assert len(refined.turns) == 10
     for turn in refined.turns:
