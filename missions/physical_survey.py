@@ -107,12 +107,14 @@ def skip_lane_order(count: int, min_span: int) -> list[int]:
     ``min_span`` or ``min_span + 1`` lanes, all to one side), the blocks alternately
     mirrored (turning to the other side), so that the step from one block to the next
     spans ``min_span + 2`` lanes; the remainder joins the last block (a wider
-    racetrack).  With fewer lanes than a block, one racetrack of them all: its
-    turn-arounds span about half of them, the most this order gives.  ``min_span <=
-    1``: the lanes in order."""
+    racetrack).  With fewer lanes than a block, an order found by search
+    (:func:`_searched_order`), or, where there is none, the lanes in order (their turns
+    loop).  ``min_span <= 1``: the lanes in order."""
     if min_span <= 1 or count < 3:
         return list(range(count))
     size = 2 * (min_span + 1)
+    if count < size:
+        return _searched_order(count, min_span) or list(range(count))
     sizes = [size] * (count // size)
     if count % size:
         if sizes:
@@ -123,6 +125,40 @@ def skip_lane_order(count: int, min_span: int) -> list[int]:
     for b, n in enumerate(sizes):
         order += _block(len(order), n, mirrored=b % 2 == 1)
     return order
+
+
+# the depth-first search of an order of fewer lanes than a block gives up after this
+# many steps (an order exists or not within a few dozen for the counts it is asked of)
+MAX_ORDER_SEARCH_STEPS = 20_000
+
+
+def _searched_order(count: int, min_span: int) -> list[int] | None:
+    """An order of ``count`` lanes (fewer than a block) in which consecutive lanes are at
+    least ``min_span`` apart, the shortest steps tried first (depth first from lane 0);
+    ``None`` when there is none (4 lanes and a span of 3: only lanes 0 and 3 are far
+    enough apart) or the search gives up."""
+    order, used, steps = [0], {0}, 0
+
+    def extend() -> bool:
+        nonlocal steps
+        if len(order) == count:
+            return True
+        last = order[-1]
+        for lane in sorted(range(count), key=lambda j: abs(j - last)):
+            steps += 1
+            if steps > MAX_ORDER_SEARCH_STEPS:
+                return False
+            if lane in used or abs(lane - last) < min_span:
+                continue
+            order.append(lane)
+            used.add(lane)
+            if extend():
+                return True
+            order.pop()
+            used.discard(lane)
+        return False
+
+    return order if extend() else None
 
 
 def _reversed(a: Array, b: Array) -> tuple[Array, Array]:

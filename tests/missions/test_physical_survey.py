@@ -101,6 +101,12 @@ def test_the_skip_lane_order_flies_every_lane_once_and_spans_the_turn(
     steps = [abs(a - b) for a, b in zip(order[:-1], order[1:], strict=True)]
     if count >= 2 * (min_span + 1):  # a block or more: every turn spans min_span lanes
         assert min(steps) >= min_span
+    elif order != list(range(count)):  # fewer: one found by search spans it too
+        assert min(steps) >= min_span
+    if count == 5 and min_span == 2:  # 0, 2, 4, 1, 3 (found by hand)
+        assert min(steps) >= 2
+    if count == 4 and min_span == 3:  # none exists: only lanes 0 and 3 are 3 apart
+        assert order == [0, 1, 2, 3]
     if min_span <= 1:
         assert order == list(range(count))
 
