@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from missions.lanes import LanePattern
-from missions.survey import Survey, SurveyArea, SurveyLeg
+from missions.survey import Survey, SurveyArea, SurveyLeg, turns_kept_in
 from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, rotation_to_euler_zyx
 from planning.maneuvers.library import maneuver_library
@@ -224,6 +224,7 @@ def plan_physical_survey(
     *,
     reuse_congruent: bool = True,
     skip_lanes: bool = True,
+    keep_turns_in: bool = True,
 ) -> Survey:
     """The survey of ``area`` on ``plant`` (physical actuators) at the options' cruise
     (:mod:`missions.physical_survey`).  A leg the planner cannot reach or fly is flagged
@@ -232,7 +233,9 @@ def plan_physical_survey(
     ``skip_lanes``: where the lanes are closer than the library's turn diameter (twice
     the radius of its tighter turning trim), fly them in the skip-lane order
     (:func:`ordered_lanes`), so that each turn-around spans at least that diameter
-    (turn, run, turn) instead of looping; ``False``: neighbour after neighbour."""
+    (turn, run, turn) instead of looping; ``False``: neighbour after neighbour.
+    ``keep_turns_in``: on a drawn area, each turn-around begun inside the run-out until
+    it keeps within the area buffered by it (:func:`missions.survey.turns_kept_in`)."""
     options = options or PhysicalPlanOptions()
     library = maneuver_library(plant, options.library)
     velocity = library.velocity_ned_mps("straight")
@@ -242,11 +245,8 @@ def plan_physical_survey(
     poses, span = ordered_lanes(area, diameter if skip_lanes else 0.0)
     lanes = [(_course_pose(a, drift), _course_pose(b, drift)) for a, b in poses]
     cache: dict[tuple[str, tuple[float, ...]], PhysicalPlan] = {}
-    legs: list[SurveyLeg] = []
-    t = 0.0
 
-    def leg(kind: Literal["transect", "turn"], a: Array, b: Array) -> None:
-        nonlocal t
+    def plan_leg(kind: Literal["transect", "turn"], a: Array, b: Array) -> PhysicalPlan:
         # with a current, a leg's "current" case depends on its heading too: congruent
         # only at the same heading (the kinematic survey does the same)
         heading = round(planar(a).heading_rad, 6) + 0.0 if plant.has_current else 0.0
@@ -254,21 +254,32 @@ def plan_physical_survey(
         known = cache.get(key) if reuse_congruent else None
         plan = plan_physical(plant, a, b, options) if known is None else _moved(known, a, b)
         cache.setdefault(key, plan)
-        needs = not plan.planned
-        note = f"needs OCP refinement: {plan.reason}" if needs else f"{plan.word}"
-        legs.append(SurveyLeg(len(legs), kind, plan, t, needs, note))
-        t += plan.total_duration_s
+        return plan
 
+    kept_in: list[str] = []
+    if keep_turns_in and isinstance(area, LanePattern) and len(lanes) > 1:
+        # as the kinematic survey's: each turn begun inside the run-out until it keeps
+        # within the area buffered by it (a translation: the same plan, moved)
+        lanes, kept_in = turns_kept_in(area, lanes, lambda a, b: plan_leg("turn", a, b))
+    legs: list[SurveyLeg] = []
+    t = 0.0
     for k, (a, b) in enumerate(lanes):
-        leg("transect", a, b)
+        pairs: list[tuple[Literal["transect", "turn"], Array, Array]] = [("transect", a, b)]
         if k + 1 < len(lanes):
-            leg("turn", b, lanes[k + 1][0])
+            pairs.append(("turn", b, lanes[k + 1][0]))
+        for kind, start, goal in pairs:
+            plan = plan_leg(kind, start, goal)
+            needs = not plan.planned
+            note = f"needs OCP refinement: {plan.reason}" if needs else f"{plan.word}"
+            legs.append(SurveyLeg(len(legs), kind, plan, t, needs, note))
+            t += plan.total_duration_s
     refinement = tuple(g.index for g in legs if g.needs_refinement)
     notes = [
         f"{area.summary}, {len(legs)} legs on the {plant.actuators.names} at "
         f"{options.library.cruise_rpm:g} rpm: lanes flown with the straight run's heading "
         f"{math.degrees(drift):.3g} deg off the lane (its drift), so that its course is the "
-        f"lane; {len(cache)} distinct legs planned and flown"
+        f"lane; {len(cache)} distinct legs planned and flown",
+        *kept_in,
     ]
     if span:
         notes.append(

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -254,7 +255,7 @@ class SurveyOptions:
     keep_turns_in : bool
         On a drawn area (a :class:`~missions.lanes.LanePattern`), pull each turn-around
         back into the run-out until it keeps within the area buffered by the run-out
-        (:func:`_turns_kept_in`), the run-out shortened at that end by as much.
+        (:func:`turns_kept_in`), the run-out shortened at that end by as much.
     """
 
     profile: Profile = "cubic"
@@ -311,8 +312,10 @@ def _excursion_m(region: Any, position: Array) -> float:
     return float(np.max(shapely.distance(region, points)))
 
 
-def _turns_kept_in(
-    area: LanePattern, lanes: list[tuple[Array, Array]], planner: _LegPlanner
+def turns_kept_in(
+    area: LanePattern,
+    lanes: list[tuple[Array, Array]],
+    plan_turn: Callable[[Array, Array], Plan | PhysicalPlan],
 ) -> tuple[list[tuple[Array, Array]], list[str]]:
     """The lane poses with each turn-around between antiparallel lanes moved back along
     the lane it leaves until its kinematic plan keeps within the area buffered by the
@@ -332,11 +335,14 @@ def _turns_kept_in(
     moved, leaving = [], []
     for k in range(len(lanes) - 1):
         end, start = out[k][1], out[k + 1][0]
-        heading = end[:3, 0] / max(float(np.linalg.norm(end[:3, 0])), 1e-12)
-        if float(heading @ start[:3, 0]) > 0.0:
+        # along the lane's own line (a physical vehicle's pose heads off it by its drift)
+        line = out[k][1][:3, 3] - out[k][0][:3, 3]
+        heading = line / max(float(np.linalg.norm(line)), 1e-12)
+        after = out[k + 1][1][:3, 3] - out[k + 1][0][:3, 3]
+        if float(heading @ after) > 0.0:
             continue  # between cells, lanes the same way: moving it would leave the lane
-        plan = planner.plan("turn", end, start)
-        if not plan.segments or len(plan.samples.t_s) == 0:
+        plan = plan_turn(end, start)
+        if (isinstance(plan, Plan) and not plan.segments) or len(plan.samples.t_s) == 0:
             continue
         position = plan.samples.position
         shift = 0.0
@@ -396,7 +402,7 @@ def plan_survey(
     lanes = area.lane_poses()
     kept_in: list[str] = []
     if options.keep_turns_in and isinstance(area, LanePattern) and len(lanes) > 1:
-        lanes, kept_in = _turns_kept_in(area, lanes, planner)
+        lanes, kept_in = turns_kept_in(area, lanes, lambda a, b: planner.plan("turn", a, b))
     legs: list[SurveyLeg] = []
     t = 0.0
     for k, (a, b) in enumerate(lanes):

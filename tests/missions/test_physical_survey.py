@@ -205,3 +205,42 @@ def test_refined_turns_of_a_physical_survey_fly_from_trim_to_trim(plant):
         turn = refined.turn(leg.index)
         total += turn.duration_s if turn is not None and turn.refined else leg.plan.total_duration_s
     assert refined.total_duration_s == pytest.approx(total)
+
+
+def test_a_drawn_areas_physical_turns_refine_inside_the_run_out_buffer():
+    """The schema's GeoJSON survey on ``remus100``: the library's turns need 14.5 m past
+    the area's edge, the run-out is 10 m, so begun at the lane's end (the whole run-out
+    used) they still leave the buffer by 4.1 and 4.5 m, which the notes say with the
+    run-out that would keep them in; refined with the keep-in every turn stays inside
+    (measured: 8 of 8 refined in 2 solves, at most 8.8 mm outside, nominal closed loop
+    0.5 mm).  Truth: shapely's distance from every sample to the buffered polygon."""
+    import copy
+
+    import shapely
+
+    from missions.refined_survey import refine_survey_turns
+    from service.commands.survey import build_survey, turn_options
+    from service.schemas.survey import SurveyRequest
+
+    body = copy.deepcopy(SurveyRequest.model_config["json_schema_extra"]["examples"][1])
+    body.update(vehicle="remus100", actuators={"preset": "remus100-fins"})
+    body.pop("limits", None)
+    body.pop("average_speed_mps", None)
+    body["refine_turns"] = {"intervals": 40}
+    request = SurveyRequest.model_validate(body)
+    survey, plant, _ = build_survey(request)
+    region = survey.area.area.polygon.buffer(10.0, quad_segs=256)
+
+    def outside(position: np.ndarray) -> float:
+        return float(np.max(shapely.distance(region, shapely.points(position[:, :2]))))
+
+    turns = [leg for leg in survey.legs if leg.kind == "turn"]
+    assert all(outside(leg.plan.samples.position) > 1.0 for leg in turns)
+    assert any("a run-out of about 14.5 m keeps them in" in note for note in survey.notes)
+    refined = refine_survey_turns(survey, plant, turn_options(request))
+    assert refined.solves == 2 and refined.status == "refined"
+    for turn in refined.turns:
+        assert turn.refined and turn.result is not None, turn.reason
+        assert outside(turn.result.dense.position) <= 0.05
+        tracked = turn.result.tracking_verification
+        assert tracked is not None and tracked.nominal.final_position_error_m < 0.01
