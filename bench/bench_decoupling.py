@@ -17,6 +17,7 @@ import time
 
 from models import actuators as act
 from models.decoupling import analyse_decoupling, clear_cache
+from models.plant import Plant
 from models.vehicle import diagonal_vehicle, remus100_paper
 
 TARGET_S = 0.100
@@ -60,9 +61,10 @@ def main() -> None:
     ratios = []
     for name, vehicle, actuators in cases:
         for fluid in ("ideal", "viscous"):
+            plant = Plant(vehicle, actuators, fluid)
 
-            def call(v=vehicle, a=actuators, f=fluid):  # type: ignore[no-untyped-def]
-                return analyse_decoupling(v, a, f)
+            def call(p=plant):  # type: ignore[no-untyped-def]
+                return analyse_decoupling(p)
 
             cold = median_time(call, args.repeats, cold=True)
             cached = median_time(call, args.repeats, cold=False)

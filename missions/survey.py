@@ -208,10 +208,9 @@ def _transect_plan(
     relative = se3_compose(se3_inverse(start), end)
     xi = np.zeros(6)
     xi[0] = float(np.linalg.norm(relative[:3, 3]))
-    model = (plant.vehicle, plant.actuators, plant.fluid)
-    analysis = analyse_decoupling(*model)
+    analysis = analyse_decoupling(plant)
     for idx, family in enumerate(analysis.families):
-        if family.contains(xi) and check_candidate(*model, xi).decoupling:
+        if family.contains(xi) and check_candidate(plant, xi).decoupling:
             wanted = None if average_speed_mps is None else xi[0] / average_speed_mps
             return assemble_plan(
                 plant,
@@ -337,7 +336,7 @@ def _moved(
         limits=limits,
         profile=profile,
         family_indices=[s.family_index for s in plan.segments],
-        families=analyse_decoupling(plant.vehicle, plant.actuators, plant.fluid).families,
+        families=analyse_decoupling(plant).families,
         durations_s=[s.duration_s for s in plan.segments],
         verify=False,
         missing_directions=plan.missing_directions,

@@ -48,8 +48,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import linalg
 from scipy.optimize import least_squares, linprog
 
-from models.actuators import COORDINATE_NAMES, ActuatorSet
+from models.actuators import COORDINATE_NAMES
 from models.connection import connection_with_drag, levi_civita
+from models.plant import Plant
 from models.se3 import lie_bracket
 from models.vehicle import ModelError, Vehicle
 
@@ -224,19 +225,28 @@ def relative_decoupling_residual(
     return float(np.linalg.norm(complement.T @ acc)) / scale, acc
 
 
-def check_candidate(
-    vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid, v: ArrayLike
-) -> CandidateCheck:
-    """Is ``v`` in ``span Y``, is it decoupling, and by how much does it miss."""
+def check_candidate(plant: Plant, v: ArrayLike) -> CandidateCheck:
+    """Is ``v`` in ``span Y``, is it decoupling, and by how much does it miss.
+
+    Parameters
+    ----------
+    plant : Plant
+        The vehicle, its actuators (``Y``, body-velocity coordinates) and the fluid;
+        the current does not enter (it only adds to the position rate).
+    v : (6,) array_like
+        The candidate field in body-velocity coordinates ``(u, v, w, p, q, r)``
+        (m/s, rad/s per unit of the motion's parameter).
+    """
     V = np.asarray(v, dtype=float).reshape(-1)
     if V.shape != (6,) or not np.all(np.isfinite(V)):
         raise ModelError("candidate", "must be a finite 6-vector")
     n = float(np.linalg.norm(V))
     if n == 0.0:
         raise ModelError("candidate", "is a field of zeros")
-    span, _ = _span_basis(actuators.fields)
+    fields = plant.actuators.fields
+    span, _ = _span_basis(fields)
     span_residual = float(np.linalg.norm(V - span @ (span.T @ V))) / n
-    residual, acc = relative_decoupling_residual(vehicle, actuators.fields, fluid, V)
+    residual, acc = relative_decoupling_residual(plant.vehicle, fields, plant.fluid, V)
     in_span = span_residual <= SPAN_TOLERANCE
     return CandidateCheck(
         in_span=in_span,
@@ -599,9 +609,10 @@ def _single_quadric_sampler(q: Array) -> Callable[[Array], Array | None]:
     return sample
 
 
-def _analyse(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> DecouplingResult:
+def _analyse(plant: Plant) -> DecouplingResult:
     start = time.perf_counter()
-    fields = actuators.fields
+    vehicle, fluid = plant.vehicle, plant.fluid
+    fields = plant.actuators.fields
     m = fields.shape[1]
     drag = _drag(vehicle, fluid)
     rng = np.random.default_rng(20081)
@@ -786,18 +797,32 @@ _CACHE: OrderedDict[tuple[bytes, bytes, bytes, str], DecouplingResult] = Ordered
 _CACHE_SIZE = 256
 
 
-def analyse_decoupling(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> DecouplingResult:
-    """All decoupling families of ``actuators`` on ``vehicle`` in ``fluid``.
+def analyse_decoupling(plant: Plant) -> DecouplingResult:
+    """All decoupling families of the plant's actuators on its vehicle in its fluid.
+
+    Parameters
+    ----------
+    plant : Plant
+        The vehicle (metric ``G`` and drag ``D``), the actuators' input fields ``Y``
+        (body-velocity coordinates) and the fluid (the vehicle's drag acts only in
+        the viscous fluid).  The current does not enter: it only adds to the
+        position rate, never to the connection.
 
     Results are cached (least recently used) on the numbers that decide them: the
-    metric, the drag and the input fields."""
+    metric, the drag, the input fields and the fluid."""
+    vehicle, fluid = plant.vehicle, plant.fluid
     _drag(vehicle, fluid)
-    key = (vehicle.metric.tobytes(), vehicle.drag.tobytes(), actuators.fields.tobytes(), fluid)
+    key = (
+        vehicle.metric.tobytes(),
+        vehicle.drag.tobytes(),
+        plant.actuators.fields.tobytes(),
+        fluid,
+    )
     hit = _CACHE.get(key)
     if hit is not None:
         _CACHE.move_to_end(key)
         return hit
-    result = _analyse(vehicle, actuators, fluid)
+    result = _analyse(plant)
     _CACHE[key] = result
     if len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)

@@ -230,7 +230,7 @@ def _members_verified(
             continue
         if not families[idx].contains(xi):
             return False
-        if not check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi).decoupling:
+        if not check_candidate(plant, xi).decoupling:
             return False
     return True
 
@@ -289,7 +289,7 @@ def _segments(
             # a longer duration asked for (a survey's average speed); never a shorter one
             duration, binding = float(wanted), "requested"
         extent = float(np.linalg.norm(xi))
-        check = check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi)
+        check = check_candidate(plant, xi)
         text, unusual = describe_motion(xi)
         out.append(
             PlanSegment(
@@ -695,7 +695,7 @@ def plan_motion(
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     actuators = plant.actuators
-    analysis = analyse_decoupling(plant.vehicle, actuators, plant.fluid)
+    analysis = analyse_decoupling(plant)
     families = list(analysis.families)
     timings["analysis"] = time.perf_counter() - t0
 

@@ -15,6 +15,7 @@ from models import actuators as act
 from models import remus100 as remus
 from models.decoupling import analyse_decoupling, check_candidate
 from models.physical_actuators import PhysicalActuator, physical_actuator_set
+from models.plant import Plant
 from models.se3 import (
     euler_zyx_to_rotation,
     normalize_quaternion,
@@ -247,7 +248,8 @@ def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
     """Serve a decoupling request."""
     vehicle = to_vehicle(request.vehicle)
     actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
-    result = analyse_decoupling(vehicle, actuators, request.fluid)
+    plant = Plant(vehicle, actuators, request.fluid)
+    result = analyse_decoupling(plant)
     families = [
         FamilyOut(
             kind=f.kind,
@@ -263,7 +265,7 @@ def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
     candidates = []
     for k, candidate in enumerate(request.candidates):
         try:
-            check = check_candidate(vehicle, actuators, request.fluid, np.asarray(candidate))
+            check = check_candidate(plant, np.asarray(candidate))
         except ModelError as exc:
             raise DomainError(f"candidates[{k}]", exc.reason) from exc
         candidates.append(

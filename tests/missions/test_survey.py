@@ -103,7 +103,7 @@ def test_paper_turn_is_not_decoupling_in_either_fluid() -> None:
     # u : v : r = cos a / m1 : sin a / m2 : -d sin a / j3); with the preset's angle it
     # leaves span Y by 0.5 %, and nabla~_V V leaves span Y in both fluids
     for fluid in ("viscous", "ideal"):
-        check = check_candidate(vehicle, actuators, fluid, np.array(PAPER_TURN_FIELD))
+        check = check_candidate(Plant(vehicle, actuators, fluid), np.array(PAPER_TURN_FIELD))
         assert not check.decoupling
         assert check.span_residual > 1e-3
         assert check.residual > 1e-5

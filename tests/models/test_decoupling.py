@@ -17,6 +17,7 @@ from scipy.optimize import least_squares
 from models import actuators as act
 from models.connection import connection_with_drag
 from models.decoupling import DecouplingResult, analyse_decoupling, check_candidate
+from models.plant import Plant
 from models.vehicle import Vehicle, diagonal_vehicle, remus100_paper
 from tests.oracles import random_spd
 
@@ -67,15 +68,17 @@ def assert_exact(
     for family in result.families:
         assert family.members.shape[0] >= 1, family.description
         for V in family.members:
-            check = check_candidate(vehicle, actuators, fluid, V)  # type: ignore[arg-type]
+            check = check_candidate(Plant(vehicle, actuators, fluid), V)  # type: ignore[arg-type]
             assert check.decoupling, (family.description, check.residual)
             assert family.contains(V)
         if family.kind == "subspace":
             for _ in range(5):  # every combination, with either sign
                 V = family.basis @ rng.standard_normal(family.dimension)
-                assert check_candidate(vehicle, actuators, fluid, V).decoupling  # type: ignore[arg-type]
+                assert check_candidate(Plant(vehicle, actuators, fluid), V).decoupling  # type: ignore[arg-type]
         if family.kind == "ray" and fluid == "viscous":
-            assert not check_candidate(vehicle, actuators, fluid, -family.basis[:, 0]).decoupling  # type: ignore[arg-type]
+            assert not check_candidate(
+                Plant(vehicle, actuators, fluid), -family.basis[:, 0]
+            ).decoupling  # type: ignore[arg-type]
 
 
 def assert_complete(
@@ -105,7 +108,7 @@ def test_coordinate_subsets_exact_and_complete(subset: tuple[int, ...]) -> None:
     rng = np.random.default_rng(sum(10**k * i for k, i in enumerate(subset)))
     actuators = act.coordinate_inputs(UNIQUE, subset)
     for fluid in ("ideal", "viscous"):
-        result = analyse_decoupling(UNIQUE, actuators, fluid)
+        result = analyse_decoupling(Plant(UNIQUE, actuators, fluid))
         assert_exact(UNIQUE, actuators, fluid, result, rng)
         assert_complete(UNIQUE, actuators, fluid, result, rng)
 
@@ -116,7 +119,7 @@ def test_torpedo_sets_exact_and_complete(preset: str, fluid: str) -> None:
     rng = np.random.default_rng(1)
     v = remus100_paper()
     actuators = act.torpedo_inputs(v, preset)
-    result = analyse_decoupling(v, actuators, fluid)  # type: ignore[arg-type]
+    result = analyse_decoupling(Plant(v, actuators, fluid))  # type: ignore[arg-type]
     assert_exact(v, actuators, fluid, result, rng)
     found = assert_complete(v, actuators, fluid, result, rng)
     assert found > 0  # the search does find the decoupling fields (it is not vacuous)
@@ -144,7 +147,7 @@ def test_random_thrusters_on_a_full_metric(seed: int) -> None:
     v, actuators, rng = random_thrusters(seed)
     assert actuators.size >= 4
     for fluid in ("ideal", "viscous"):
-        result = analyse_decoupling(v, actuators, fluid)
+        result = analyse_decoupling(Plant(v, actuators, fluid))
         assert_exact(v, actuators, fluid, result, rng)
         assert assert_complete(v, actuators, fluid, result, rng) > 0
 
@@ -161,7 +164,7 @@ def test_no_field_where_none_is_reported(seed: int) -> None:
     span, comp = q[:, : actuators.size], q[:, actuators.size :]
     scale = np.linalg.norm(v.metric, 2) * np.linalg.norm(v.metric_inverse, 2)
     for fluid in ("ideal", "viscous"):
-        assert not analyse_decoupling(v, actuators, fluid).families
+        assert not analyse_decoupling(Plant(v, actuators, fluid)).families
         drag = None if fluid == "ideal" else v.drag
 
         def residual(y: np.ndarray, drag: np.ndarray | None = drag) -> np.ndarray:
@@ -195,7 +198,7 @@ def test_sectors_on_extreme_thrusters_exact_and_complete() -> None:
         ),
     ]
     actuators = act.from_thrusters(v, thrusters)
-    result = analyse_decoupling(v, actuators, "viscous")
+    result = analyse_decoupling(Plant(v, actuators, "viscous"))
     assert any(f.kind == "ray" and f.sign_conditions for f in result.families)
     assert_exact(v, actuators, "viscous", result, rng)
     assert_complete(v, actuators, "viscous", result, rng)
@@ -203,7 +206,7 @@ def test_sectors_on_extreme_thrusters_exact_and_complete() -> None:
 
 def test_six_inputs_everything_decouples() -> None:
     v = remus100_paper()
-    result = analyse_decoupling(v, act.coordinate_inputs(v, range(1, 7)), "viscous")
+    result = analyse_decoupling(Plant(v, act.coordinate_inputs(v, range(1, 7)), "viscous"))
     assert result.fully_actuated and result.kinematically_controllable
     assert [f.kind for f in result.families] == ["subspace"] and result.families[0].dimension == 6
 
@@ -212,7 +215,7 @@ def test_quadric_cone_of_five_inputs_is_reported_with_its_equation() -> None:
     # I_1..I_5: the only condition is the yaw component of nabla_V V,
     # (m2 - m1) V1 V2 + (j2 - j1) V4 V5 = 0 (paper eq. 9), in velocity components V_i
     actuators = act.coordinate_inputs(UNIQUE, [1, 2, 3, 4, 5])
-    result = analyse_decoupling(UNIQUE, actuators, "ideal")
+    result = analyse_decoupling(Plant(UNIQUE, actuators, "ideal"))
     (cone,) = result.families
     assert cone.kind == "cone" and cone.dimension == 5 and len(cone.equations) == 1
     m1, m2, _, j1, j2, _ = np.diag(UNIQUE.metric)
@@ -229,11 +232,11 @@ def test_quadric_cone_of_five_inputs_is_reported_with_its_equation() -> None:
 def test_candidate_check_reports_span_and_residual() -> None:
     v = remus100_paper()
     actuators = act.torpedo_inputs(v, "torpedo-surge-rudder")
-    surge = check_candidate(v, actuators, "viscous", [1, 0, 0, 0, 0, 0])
+    surge = check_candidate(Plant(v, actuators, "viscous"), [1, 0, 0, 0, 0, 0])
     assert surge.in_span and surge.decoupling and surge.residual == 0.0
-    t5 = check_candidate(v, actuators, "viscous", actuators.fields[:, 1])
+    t5 = check_candidate(Plant(v, actuators, "viscous"), actuators.fields[:, 1])
     assert t5.in_span and not t5.decoupling and t5.residual > 1e-3
-    off = check_candidate(v, actuators, "viscous", [0, 0, 1, 0, 0, 0])
+    off = check_candidate(Plant(v, actuators, "viscous"), [0, 0, 1, 0, 0, 0])
     assert not off.in_span and np.isclose(off.span_residual, 1.0)
 
 
@@ -241,4 +244,6 @@ def test_cached_call_returns_the_same_result() -> None:
     v = remus100_paper()
     a1 = act.torpedo_inputs(v, "torpedo-surge-rudder")
     a2 = act.torpedo_inputs(remus100_paper(), "torpedo-surge-rudder")
-    assert analyse_decoupling(v, a1, "viscous") is analyse_decoupling(v, a2, "viscous")
+    assert analyse_decoupling(Plant(v, a1, "viscous")) is analyse_decoupling(
+        Plant(v, a2, "viscous")
+    )

@@ -21,7 +21,7 @@ ACTUATORS = act.torpedo_inputs(VEHICLE, "torpedo-surge-rudder")  # paper T1, T5
 
 @pytest.fixture(scope="module")
 def families() -> tuple[DecouplingFamily, ...]:
-    found = analyse_decoupling(VEHICLE, ACTUATORS, "viscous").families
+    found = analyse_decoupling(Plant(VEHICLE, ACTUATORS, "viscous")).families
     # surge (a subspace) and the two turning rays of the paper's survey vehicle
     assert sorted(f.kind for f in found) == ["ray", "ray", "subspace"]
     return tuple(found)
@@ -52,7 +52,7 @@ def test_a_displacement_outside_its_family_is_dropped(
     assert not verified(families, -turn, (ray,))  # the ray's negative half
     # a surge displacement assigned to a turning ray: decoupling, but not that family
     surge = families[index_of(families, "subspace")].basis[:, 0]
-    assert check_candidate(VEHICLE, ACTUATORS, "viscous", surge).decoupling
+    assert check_candidate(Plant(VEHICLE, ACTUATORS, "viscous"), surge).decoupling
     assert not verified(families, surge, (ray,))
 
 
@@ -65,7 +65,7 @@ def test_a_family_member_that_is_not_decoupling_is_dropped(
     too_wide = DecouplingFamily("subspace", basis, (), (), np.zeros((0, 6)))
     rudder = ACTUATORS.fields[:, 1]
     assert too_wide.contains(rudder)
-    check = check_candidate(VEHICLE, ACTUATORS, "viscous", rudder)
+    check = check_candidate(Plant(VEHICLE, ACTUATORS, "viscous"), rudder)
     assert check.in_span and not check.decoupling
     wide = (*families, too_wide)
     assert not verified(wide, rudder, (len(wide) - 1,))

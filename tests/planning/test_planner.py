@@ -146,7 +146,7 @@ def check_plan(  # type: ignore[no-untyped-def]
 
 
 def reachable_goal(vehicle: Vehicle, actuators: ActuatorSet, fluid: str, rng, k: int = 3):  # type: ignore[no-untyped-def]
-    analysis = analyse_decoupling(vehicle, actuators, fluid)  # type: ignore[arg-type]
+    analysis = analyse_decoupling(Plant(vehicle, actuators, fluid))  # type: ignore[arg-type]
     g = START.copy()
     for _ in range(k):
         family = analysis.families[rng.integers(len(analysis.families))]
@@ -171,7 +171,7 @@ def _controllable_subsets(vehicle: Vehicle, fluid: str) -> list[tuple[int, ...]]
     for m in range(3, 6):
         for sub in itertools.combinations(range(1, 7), m):
             if analyse_decoupling(
-                vehicle, coordinate_inputs(vehicle, sub), fluid
+                Plant(vehicle, coordinate_inputs(vehicle, sub), fluid)
             ).kinematically_controllable:  # type: ignore[arg-type]
                 out.append(sub)
     return out
@@ -186,7 +186,7 @@ def test_proposition_7_subsets_between_reachable_goals(
     remus: Vehicle, subset: tuple[int, ...], fluid: str
 ) -> None:
     actuators = coordinate_inputs(remus, subset)
-    assert analyse_decoupling(remus, actuators, fluid).kinematically_controllable  # type: ignore[arg-type]
+    assert analyse_decoupling(Plant(remus, actuators, fluid)).kinematically_controllable  # type: ignore[arg-type]
     rng = np.random.default_rng(sum(subset))
     goal = reachable_goal(remus, actuators, fluid, rng)
     plan = plan_motion(Plant(remus, actuators, fluid), START, goal, LIMITS)  # type: ignore[arg-type]
@@ -405,7 +405,7 @@ def test_bad_limits_and_profile_are_errors() -> None:
 
 def test_samples_follow_the_plan(remus: Vehicle) -> None:
     actuators = coordinate_inputs(remus, (3, 4, 6))
-    families = analyse_decoupling(remus, actuators, "viscous").families
+    families = analyse_decoupling(Plant(remus, actuators, "viscous")).families
     goal = START @ se3_exp(1.5 * families[0].members[0]) @ se3_exp(1.0 * families[1].members[0])
     # pitch has no input: an error the interpolated reference leaves in it at the end
     # cannot be undone at rest, so the samples must be fine (0.25 s ended 0.2 deg off)

@@ -19,6 +19,7 @@ import pytest
 
 from models import actuators as act
 from models.decoupling import analyse_decoupling, check_candidate
+from models.plant import Plant
 from models.vehicle import Vehicle, diagonal_vehicle
 from tests.reference.paper_claims import all_subsets, paper_families
 
@@ -59,11 +60,11 @@ def disagreements(
     for claim in claims:
         idx = [i - 1 for i in sorted(claim)]
         members = [Ginv[:, idx] @ rng.standard_normal(len(idx)) for _ in range(5)]
-        checks = [check_candidate(vehicle, actuators, "ideal", V) for V in members]
+        checks = [check_candidate(Plant(vehicle, actuators, "ideal"), V) for V in members]
         if not all(c.decoupling for c in checks):
             assert max(c.residual for c in checks) > 1e-3  # clearly false, not rounding
             false.append(set(claim))
-    result = analyse_decoupling(vehicle, actuators, "ideal")
+    result = analyse_decoupling(Plant(vehicle, actuators, "ideal"))
     omitted = any(
         not any(np.all(np.abs(np.delete(V, [i - 1 for i in c])) < 1e-9) for c in claims)
         for f in result.families
@@ -87,7 +88,7 @@ def test_omitted_planes_of_two_translations_two_rotations() -> None:
     for t in np.array([1.0, -1.0]) * np.sqrt((m1 - m2) * m1 / ((j2 - j1) * m2)):
         for a, b in ((1.0, 0.3), (-0.2, 1.1)):
             V = a * (e[0] + t * e[3]) + b * (e[1] + m2 / m1 * t * e[4])
-            assert check_candidate(UNIQUE, actuators, "ideal", V).decoupling
+            assert check_candidate(Plant(UNIQUE, actuators, "ideal"), V).decoupling
 
 
 @pytest.mark.parametrize(
