@@ -10,7 +10,7 @@ from collections.abc import Hashable
 from ocp.nlp import CollocationNLP
 from ocp.options import RefineOptions
 from ocp.problem import RefinementProblem
-from ocp.structure import structure_key
+from ocp.structure import NLPStructure, structure_key
 
 CACHE_SIZE = 16
 _cache: OrderedDict[tuple[Hashable, ...], CollocationNLP] = OrderedDict()
@@ -30,18 +30,7 @@ def cached_nlp(problem: RefinementProblem, options: RefineOptions) -> tuple[Coll
         if nlp is not None:
             _cache.move_to_end(key)
             return nlp, True
-    nlp = CollocationNLP(
-        problem.dynamics,
-        intervals=options.intervals,
-        degree=options.degree,
-        scheme=options.scheme,
-        objective_kind=problem.objective.kind,
-        free_horizon=not problem.horizon.is_fixed,
-        rate_limited=problem.has_rate_limits,
-        depth_limited=problem.limits.depth_band_m is not None,
-        speed_limited=problem.limits.max_speed_mps is not None,
-        keep_in_planes=0 if problem.limits.keep_in is None else len(problem.limits.keep_in),
-    )
+    nlp = CollocationNLP(problem.dynamics, NLPStructure.of(problem, options))
     with _cache_lock:
         _cache[key] = nlp
         while len(_cache) > CACHE_SIZE:

@@ -65,9 +65,10 @@ from models.dynamics import STATE_SIZE, DynamicsModel
 from ocp.fatrop_guard import fatrop_guard
 from ocp.goal_reduction import GoalReduction, zero_rows
 from ocp.guess import InitialGuess
-from ocp.options import RefineOptions, Scheme
-from ocp.problem import ObjectiveKind, RefinementProblem
+from ocp.options import RefineOptions
+from ocp.problem import RefinementProblem
 from ocp.scheme import CollocationScheme
+from ocp.structure import NLPStructure
 
 Array = NDArray[np.float64]
 IndexArray = NDArray[np.intp]  # positions in the flat decision vector
@@ -111,37 +112,45 @@ class CollocationNLP:
     """One built NLP: an Opti problem of a fixed structure with its solver.
 
     ``model`` is the problem's ``plant.dynamics``: its function is the one the
-    collocation equations call, its actuators set the controls."""
+    collocation equations call, its actuators set the controls.  ``structure`` says
+    what else fixes the NLP's shape (:class:`ocp.structure.NLPStructure`).
 
-    def __init__(
-        self,
-        model: DynamicsModel,
-        *,
-        intervals: int,
-        degree: int,
-        scheme: Scheme,
-        objective_kind: ObjectiveKind,
-        free_horizon: bool,
-        rate_limited: bool,
-        depth_limited: bool = False,
-        speed_limited: bool = False,
-        keep_in_planes: int = 0,
-    ) -> None:
+    The transcription is built in steps, as rockit's ``DirectCollocation`` is
+    (``add_variables``, ``add_constraints``, ...), each one method:
+    :meth:`_add_parameters` (everything a request may change without a rebuild),
+    :meth:`_add_variables` (stage by stage, the FATROP ordering),
+    :meth:`_add_stage_function` (one collocation interval, mapped over the N),
+    :meth:`_add_constraints` (stage by stage: gap closing, then path constraints, the
+    goal last), :meth:`_add_objective` and :meth:`_bake` (the NLP as Opti baked it and
+    the layout of its variable vector).  The order of the steps, and of the calls
+    inside each, is the order of ``p``, ``x`` and ``g``: it is part of the NLP."""
+
+    def __init__(self, model: DynamicsModel, structure: NLPStructure) -> None:
         start_clock = time.perf_counter()
-        self.intervals = N = intervals
-        self.collocation = coll = CollocationScheme.build(degree, scheme)
-        self.free_horizon = free_horizon
-        self.rate_limited = rate_limited
-        self.objective_kind = objective_kind
-        actuators = model.actuators
-        self.m = m = actuators.size
-        d = degree
-        dynamics = model.function
-        opti = self.opti = ca.Opti()
+        self.structure = structure
+        self.intervals = structure.intervals
+        self.collocation = CollocationScheme.build(structure.degree, structure.scheme)
+        self.free_horizon = structure.free_horizon
+        self.rate_limited = structure.rate_limited
+        self.objective_kind = structure.objective_kind
+        self.keep_in_planes = structure.keep_in_planes
+        self.m = model.actuators.size
+        self.opti = ca.Opti()
+        self._add_parameters()
+        self._add_variables()
+        self._add_stage_function(model.function)
+        self._add_constraints()
+        self._add_objective(model.actuators)
+        self._bake()
+        self.transcription_time_s = time.perf_counter() - start_clock
+        self.solvers: dict[str, tuple[ca.Function, float]] = {}
+        self.lock = threading.Lock()
 
-        # ---------------------------------------------------------------------
-        # Parameters: everything a request may change without a rebuild
-        # ---------------------------------------------------------------------
+    # -- the transcription, step by step -----------------------------------------
+
+    def _add_parameters(self) -> None:
+        """Opti parameters: everything a request may change without a rebuild."""
+        opti, m = self.opti, self.m
         self.p_start = opti.parameter(NX)
         self.p_goal_position = opti.parameter(3)
         self.p_goal_quaternion = opti.parameter(4)
@@ -157,14 +166,16 @@ class CollocationNLP:
         self.p_depth = opti.parameter(2)  # (z_min, z_max)
         self.p_max_speed_sq = opti.parameter()
         # keep-in half-planes (a_north, a_east, b), a_n x + a_e y <= b (limits.keep_in)
-        self.keep_in_planes = keep_in_planes
-        self.p_keep_in = opti.parameter(keep_in_planes, 3) if keep_in_planes else None
+        planes = self.keep_in_planes
+        self.p_keep_in = opti.parameter(planes, 3) if planes else None
         self.p_weights = opti.parameter(2)  # (time, energy)
         self.p_objective_scale = opti.parameter()  # the solver sees scale * J
 
-        # ---------------------------------------------------------------------
-        # Variables, declared stage by stage (FATROP ordering)
-        # ---------------------------------------------------------------------
+    def _add_variables(self) -> None:
+        """Decision variables, declared stage by stage (the FATROP ordering): ``x_k``,
+        ``T_k`` (free horizon), the previous controls (rate bounds), then ``u_k`` and
+        the collocation states of interval k."""
+        opti, N, m, d = self.opti, self.intervals, self.m, self.collocation.degree
         self.X: list[ca.MX] = []  # grid states
         self.T: list[ca.MX] = []  # horizon copies (free horizon)
         self.U_prev: list[ca.MX] = []  # previous scaled controls (rate bounds)
@@ -172,17 +183,19 @@ class CollocationNLP:
         self.XC: list[ca.MX] = []  # (13, d) collocation states
         for k in range(N + 1):
             self.X.append(opti.variable(NX))
-            if free_horizon:
+            if self.free_horizon:
                 self.T.append(opti.variable())
-            if rate_limited:
+            if self.rate_limited:
                 self.U_prev.append(opti.variable(m))
             if k < N:
                 self.U.append(opti.variable(m))
                 self.XC.append(opti.variable(NX, d))
 
-        # ---------------------------------------------------------------------
-        # One stage as a function, mapped over the N stages
-        # ---------------------------------------------------------------------
+    def _add_stage_function(self, dynamics: ca.Function) -> None:
+        """One collocation interval as a function of ``(x, xc, u, h, current)``,
+        mapped over the N intervals: its collocation residuals and end state."""
+        N, m, coll = self.intervals, self.m, self.collocation
+        d = coll.degree
         xs = ca.SX.sym("x", NX)
         xcs = ca.SX.sym("xc", NX, d)
         us = ca.SX.sym("u", m)
@@ -201,96 +214,124 @@ class CollocationNLP:
             ["x", "xc", "u", "h", "current_ned"],
             ["residual", "x_end"],
         )
-        horizon = ca.hcat(self.T[:N]) if free_horizon else self.p_horizon[0]
+        horizon = ca.hcat(self.T[:N]) if self.free_horizon else self.p_horizon[0]
         steps = horizon / N
+        # the fixed horizon's one step expression, shared by every use (rates, objective)
+        self._fixed_step = None if self.free_horizon else steps
         self._stage = stage
         self._stage_inputs = (
             ca.hcat(self.X[:N]),
             ca.hcat(self.XC),
             ca.repmat(self.p_control_scale, 1, N) * ca.hcat(self.U),
-            steps if free_horizon else ca.repmat(steps, 1, N),
+            steps if self.free_horizon else ca.repmat(steps, 1, N),
             ca.repmat(self.p_current, 1, N),
         )
-        residual_all, x_end_all = stage.map(N)(*self._stage_inputs)
+        self._residual_all, self._x_end_all = stage.map(N)(*self._stage_inputs)
 
-        # ---------------------------------------------------------------------
-        # Constraints, stage by stage: gap closing first, then path constraints
-        # ---------------------------------------------------------------------
-        path_points = list(range(d - 1 if coll.ends_on_point else d))  # x_k+1 is a node
+    def _step(self, k: int) -> ca.MX:
+        """The length of interval k (s)."""
+        return self.T[k] / self.intervals if self._fixed_step is None else self._fixed_step
+
+    def _add_constraints(self) -> None:
+        """Constraints stage by stage: gap closing first, then that stage's path
+        constraints (start conditions, collocation equations, control and rate bounds,
+        depth, speed and keep-in), the goal conditions last (the last rows of ``g``)."""
+        N = self.intervals
         for k in range(N + 1):
             if k < N:
-                gap = [self.X[k + 1] - x_end_all[:, k]]
-                if free_horizon:
-                    gap.append(self.T[k + 1] - self.T[k])
-                if rate_limited:
-                    gap.append(self.U_prev[k + 1] - self.U[k])
-                opti.subject_to(ca.vertcat(*gap) == 0)
-            x = self.X[k]
+                self._add_gap_closing(k)
             if k == 0:
-                opti.subject_to(x - self.p_start == 0)
-                if free_horizon:
-                    opti.subject_to(opti.bounded(self.p_horizon[0], self.T[0], self.p_horizon[1]))
-                if rate_limited:
-                    opti.subject_to(self.U_prev[0] - self.U[0] == 0)
+                self._add_start_conditions()
             if k < N:
-                u = self.U[k]
-                opti.subject_to(residual_all[:, k] == 0)
-                opti.subject_to(opti.bounded(-self.p_max_controls, u, self.p_max_controls))
-                if rate_limited and k > 0:
-                    h_k = self.T[k] / N if free_horizon else steps
-                    opti.subject_to(
-                        opti.bounded(-ca.inf, u - self.U_prev[k] - self.p_rates * h_k, 0)
-                    )
-                    opti.subject_to(
-                        opti.bounded(-ca.inf, self.U_prev[k] - u - self.p_rates * h_k, 0)
-                    )
-            # depth and speed at the node and at the interior collocation points
-            samples = [x] + ([self.XC[k][:, j] for j in path_points] if k < N else [])
-            for point in samples if k > 0 else samples[1:]:
-                if depth_limited:
-                    opti.subject_to(opti.bounded(self.p_depth[0], point[2], self.p_depth[1]))
-                if speed_limited:
-                    nu = point[7:10]
-                    opti.subject_to(opti.bounded(-ca.inf, ca.dot(nu, nu), self.p_max_speed_sq))
-                if self.p_keep_in is not None:
-                    planes = self.p_keep_in
-                    reach = ca.mtimes(planes[:, 0:2], point[0:2]) - planes[:, 2]
-                    opti.subject_to(opti.bounded(-ca.inf, reach, 0))
-            if k == N:
-                q = x[3:7]
-                qg = self.p_goal_quaternion
-                vector_error = qg[0] * q[1:4] - q[0] * qg[1:4] - ca.cross(qg[1:4], q[1:4])
-                self._goal_residual = ca.vertcat(
-                    x[0:3] - self.p_goal_position, vector_error, x[7:13] - self.p_goal_velocity
-                )
-                opti.subject_to(self._goal_residual == 0)
+                self._add_interval_constraints(k)
+            self._add_path_constraints(k)
+        self._add_goal_conditions()
 
-        # ---------------------------------------------------------------------
-        # Objective
-        # ---------------------------------------------------------------------
+    def _add_gap_closing(self, k: int) -> None:
+        """``s_k+1 = F(s_k, u_k, X_k)``: the state, the horizon copy, the previous control."""
+        gap = [self.X[k + 1] - self._x_end_all[:, k]]
+        if self.free_horizon:
+            gap.append(self.T[k + 1] - self.T[k])
+        if self.rate_limited:
+            gap.append(self.U_prev[k + 1] - self.U[k])
+        self.opti.subject_to(ca.vertcat(*gap) == 0)
+
+    def _add_start_conditions(self) -> None:
+        opti = self.opti
+        opti.subject_to(self.X[0] - self.p_start == 0)
+        if self.free_horizon:
+            opti.subject_to(opti.bounded(self.p_horizon[0], self.T[0], self.p_horizon[1]))
+        if self.rate_limited:
+            opti.subject_to(self.U_prev[0] - self.U[0] == 0)
+
+    def _add_interval_constraints(self, k: int) -> None:
+        """Interval k's collocation equations, control bounds and rate bounds."""
+        opti, u = self.opti, self.U[k]
+        opti.subject_to(self._residual_all[:, k] == 0)
+        opti.subject_to(opti.bounded(-self.p_max_controls, u, self.p_max_controls))
+        if self.rate_limited and k > 0:
+            h_k = self._step(k)
+            opti.subject_to(opti.bounded(-ca.inf, u - self.U_prev[k] - self.p_rates * h_k, 0))
+            opti.subject_to(opti.bounded(-ca.inf, self.U_prev[k] - u - self.p_rates * h_k, 0))
+
+    def _add_path_constraints(self, k: int) -> None:
+        """Depth, speed and keep-in at node k (not the start, which is given) and at
+        interval k's interior collocation points (the end point is node k+1's)."""
+        structure, opti = self.structure, self.opti
+        d = self.collocation.degree
+        path_points = range(d - 1 if self.collocation.ends_on_point else d)
+        x = self.X[k]
+        samples = [x] + ([self.XC[k][:, j] for j in path_points] if k < self.intervals else [])
+        for point in samples if k > 0 else samples[1:]:
+            if structure.depth_limited:
+                opti.subject_to(opti.bounded(self.p_depth[0], point[2], self.p_depth[1]))
+            if structure.speed_limited:
+                nu = point[7:10]
+                opti.subject_to(opti.bounded(-ca.inf, ca.dot(nu, nu), self.p_max_speed_sq))
+            if self.p_keep_in is not None:
+                planes = self.p_keep_in
+                reach = ca.mtimes(planes[:, 0:2], point[0:2]) - planes[:, 2]
+                opti.subject_to(opti.bounded(-ca.inf, reach, 0))
+
+    def _add_goal_conditions(self) -> None:
+        """Position, ``vec(q_goal^* (x) q_N)`` (either sign of ``q_N``) and body
+        velocity at the last node: :data:`GOAL_ROWS` equations."""
+        x = self.X[self.intervals]
+        q = x[3:7]
+        qg = self.p_goal_quaternion
+        vector_error = qg[0] * q[1:4] - q[0] * qg[1:4] - ca.cross(qg[1:4], q[1:4])
+        self._goal_residual = ca.vertcat(
+            x[0:3] - self.p_goal_position, vector_error, x[7:13] - self.p_goal_velocity
+        )
+        self.opti.subject_to(self._goal_residual == 0)
+
+    def _add_objective(self, actuators: ActuatorSet) -> None:
+        """Energy (shaft power and fin effort for physical actuators with a propeller,
+        else ``|w|^2``), time, or their weighted sum; the solver sees it scaled."""
         energy = 0
         power = _power_function(actuators)
         fin_mask = [float(unit == "rad") for unit in actuators.units]
-        for k in range(N):
-            h_k = self.T[k] / N if free_horizon else steps
+        for k in range(self.intervals):
+            h_k = self._step(k)
             if power is None:
                 energy = energy + h_k * ca.sumsqr(self.U[k])
             else:  # shaft power at the interval's start state, in nominal units
                 sigma_k = self.p_control_scale * self.U[k]
                 effort = ca.sumsqr(ca.DM(fin_mask) * self.U[k])
                 energy = energy + h_k * (power(self.X[k][7:13], sigma_k) + FIN_EFFORT * effort)
-        total_time = self.T[0] if free_horizon else self.p_horizon[0]
-        if objective_kind == "energy":
+        total_time = self.T[0] if self.free_horizon else self.p_horizon[0]
+        if self.objective_kind == "energy":
             self.objective = energy
-        elif objective_kind == "time":
+        elif self.objective_kind == "time":
             self.objective = total_time
         else:
             self.objective = self.p_weights[0] * total_time + self.p_weights[1] * energy
-        opti.minimize(self.p_objective_scale * self.objective)
+        self.opti.minimize(self.p_objective_scale * self.objective)
 
-        # ---------------------------------------------------------------------
-        # The NLP as Opti baked it, and the layout of its variable vector
-        # ---------------------------------------------------------------------
+    def _bake(self) -> None:
+        """The NLP as Opti baked it, its bounds, which rows are equations, where the
+        goal rows are, the goal-row reduction and the layout of its variable vector."""
+        opti = self.opti
         self._set_neutral_values()
         opti.advanced.bake()
         self.nlp = {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}
@@ -304,21 +345,18 @@ class CollocationNLP:
         assert all(self.equality[i] for i in self.goal_rows)
         # the goal-row reduction (FATROP), its stage Jacobians built on first use
         self._reduction = GoalReduction(
-            stage,
+            self._stage,
             self._stage_inputs,
             self._goal_residual,
-            self.X[N],
+            self.X[self.intervals],
             self.nlp["x"],
             self.nlp["p"],
             self.p_control_scale,
-            intervals=N,
-            free_horizon=free_horizon,
+            intervals=self.intervals,
+            free_horizon=self.free_horizon,
         )
         self.construction_s = 0.0  # lazily built parts (those Jacobians), counted as build
         self._layout = self._variable_layout()
-        self.transcription_time_s = time.perf_counter() - start_clock
-        self.solvers: dict[str, tuple[ca.Function, float]] = {}
-        self.lock = threading.Lock()
 
     # -- layout ----------------------------------------------------------------
 
