@@ -6,21 +6,26 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from models.dynamics import state_pose
-from models.trajectory import Trajectory
+from models.trajectory import Trajectory, Verification
 from ocp.cache import cached_nlp
 from ocp.fatrop_guard import fatrop_guard
-from ocp.guess import initial_guess
-from ocp.nlp import GOAL_ROW_NAMES, RawSolution
+from ocp.guess import InitialGuess, initial_guess
+from ocp.nlp import GOAL_ROW_NAMES, CollocationNLP, RawSolution
 from ocp.options import RefineOptions
 from ocp.problem import RefinementProblem
 from ocp.sampling import dense_trajectory, grid_trajectory
 from ocp.solution import RefinementResult, RefinementStatus, classify_status
-from ocp.verification import collocation_error, quaternion_norm_error, resimulate
+from ocp.verification import (
+    CollocationError,
+    collocation_error,
+    quaternion_norm_error,
+    resimulate,
+)
 from tracking import (
     TrackingController,
     TrackingDesignError,
@@ -55,34 +60,92 @@ def refine(
     barrier update (:attr:`RefineOptions.ipopt_fallback_mu_strategy`) and, if that
     does not solve either, with the other MUMPS scaling
     (:attr:`RefineOptions.ipopt_fallback_scaling`); the best result is kept, with a
-    note for each."""
+    note for each.
+
+    The steps: the solve and its fallbacks (:func:`_solve_with_fallbacks`), the notes
+    on the solver and the control margin, then the checks of the point found
+    (:func:`_check_point`: open-loop re-simulation, the collocation's own error, the
+    tracking feedback and its closed-loop flights)."""
     options = options or RefineOptions()
-    notes: list[str] = []
     nlp, hit = cached_nlp(problem, options)
     guess = initial_guess(problem, options, warm_start)
+    solved = _solve_with_fallbacks(nlp, problem, guess, options)
+    raw, status, options = solved.raw, solved.status, solved.options
+    notes = [*solved.notes, *_solver_notes(options, raw), *_margin_notes(problem, status)]
+    solver_hit = solved.construction_s == 0.0
+    build_time_s = (0.0 if hit else nlp.transcription_time_s) + solved.construction_s
+    point = raw.guess
+    dense = dense_trajectory(point, nlp.collocation, options.sample_dt_s)
+    checks = _check_point(problem, point, dense, status, options)
+    notes += checks.notes
+    finite = _finite(point)
+    return RefinementResult(
+        status=status,
+        solver_status=raw.solver_status,
+        solver=options.solver,
+        solver_options=options.solver_settings(),
+        objective=raw.objective,
+        iterations=raw.iterations,
+        build_time_s=build_time_s,
+        solve_time_s=solved.solve_time_s,
+        cache_hit=hit and solver_hit,
+        max_violation=raw.max_violation,
+        horizon_s=point.horizon_s,
+        grid=grid_trajectory(point),
+        dense=dense,
+        verification=checks.verification,
+        max_quaternion_norm_error=quaternion_norm_error(point) if finite else float("nan"),
+        collocation_error=checks.collocation_error,
+        warm_started=warm_start is not None,
+        intervals=options.intervals,
+        degree=options.degree,
+        scheme=options.scheme,
+        notes=tuple(notes),
+        tracking=checks.controller,
+        tracking_verification=checks.tracked,
+    )
 
-    def solve(opts: RefineOptions) -> tuple[RawSolution, RefinementStatus]:
-        with nlp.lock:
-            raw = nlp.solve(problem, guess, opts)
-        status = classify_status(
-            opts.solver,
-            raw.solver_status,
-            raw.max_violation,
-            opts.violation_tolerance,
-            iterations=raw.iterations,
-            max_iterations=opts.max_iterations,
-            elapsed_s=raw.solve_time_s,
-            max_cpu_s=opts.max_cpu_s,
-        )
-        return raw, status
 
-    raw, status = solve(options)
-    construction_s, solve_time_s = raw.construction_s, raw.solve_time_s
-    # the fallbacks, in order, each one change from the options asked for; the first
-    # that solves ends the chain.  The other barrier update first: on the GeoJSON
-    # survey's turn-around the adaptive one ran out its 500 iterations with either
-    # scaling and the monotone one solved in 128; scaling 77 can crawl (docs/ocp.md)
-    base = options
+@dataclass(frozen=True)
+class _Solved:
+    """The kept solve of :func:`_solve_with_fallbacks`: the raw solution, its status,
+    the options it was solved with, the construction and solve times of every solve
+    (s), and a note per fallback tried."""
+
+    raw: RawSolution
+    status: RefinementStatus
+    options: RefineOptions
+    construction_s: float
+    solve_time_s: float
+    notes: tuple[str, ...]
+
+
+def _solve_once(
+    nlp: CollocationNLP, problem: RefinementProblem, guess: InitialGuess, opts: RefineOptions
+) -> tuple[RawSolution, RefinementStatus]:
+    with nlp.lock:
+        raw = nlp.solve(problem, guess, opts)
+    status = classify_status(
+        opts.solver,
+        raw.solver_status,
+        raw.max_violation,
+        opts.violation_tolerance,
+        iterations=raw.iterations,
+        max_iterations=opts.max_iterations,
+        elapsed_s=raw.solve_time_s,
+        max_cpu_s=opts.max_cpu_s,
+    )
+    return raw, status
+
+
+def _fallbacks(base: RefineOptions) -> list[tuple[RefineOptions, str, str]]:
+    """IPOPT's fallbacks, in order, each one change from the options asked for, with
+    what it changes from and to (in words).  The other barrier update first: on the
+    GeoJSON survey's turn-around the adaptive one ran out its 500 iterations with
+    either scaling and the monotone one solved in 128; scaling 77 can crawl
+    (docs/ocp.md).  None for FATROP."""
+    if base.solver != "ipopt":
+        return []
     fallbacks: list[tuple[RefineOptions, str, str]] = []
     barrier = base.ipopt_fallback_mu_strategy
     if barrier is not None and barrier != base.ipopt_mu_strategy:
@@ -102,10 +165,21 @@ def refine(
                 f"scaling {scaling}",
             )
         )
-    for alternative, what, instead in fallbacks if base.solver == "ipopt" else []:
+    return fallbacks
+
+
+def _solve_with_fallbacks(
+    nlp: CollocationNLP, problem: RefinementProblem, guess: InitialGuess, options: RefineOptions
+) -> _Solved:
+    """Solve, then (IPOPT) the fallbacks in order until one solves; the better of each
+    pair is kept (:func:`_rank`), and the times count every solve."""
+    raw, status = _solve_once(nlp, problem, guess, options)
+    construction_s, solve_time_s = raw.construction_s, raw.solve_time_s
+    notes: list[str] = []
+    for alternative, what, instead in _fallbacks(options):
         if status not in ("iteration_limit", "failed"):
             break
-        again, again_status = solve(alternative)
+        again, again_status = _solve_once(nlp, problem, guess, alternative)
         construction_s += again.construction_s
         solve_time_s += again.solve_time_s
         first = f"{status} ({raw.solver_status}) after {raw.iterations} iterations"
@@ -118,8 +192,12 @@ def refine(
             f"IPOPT with {what} ended {first}; solved again from the same guess with "
             f"{instead} and {kept} (solve_time_s counts every solve)"
         )
-    solver_hit = construction_s == 0.0
-    build_time_s = (0.0 if hit else nlp.transcription_time_s) + construction_s
+    return _Solved(raw, status, options, construction_s, solve_time_s, tuple(notes))
+
+
+def _solver_notes(options: RefineOptions, raw: RawSolution) -> list[str]:
+    """What bounded a FATROP solve's time, and the goal rows it saw unbounded."""
+    notes = []
     if options.solver == "fatrop" and fatrop_guard() is None:
         notes.append(
             f"max_cpu_s ({options.max_cpu_s:g} s) does not bound a FATROP solve: FATROP has no "
@@ -139,98 +217,119 @@ def refine(
             "at the initial guess (the inputs cannot move them to first order); they were "
             "solved as unbounded rows and are checked in max_violation"
         )
+    return notes
+
+
+def _margin_notes(problem: RefinementProblem, status: RefinementStatus) -> list[str]:
+    """The share of each bound kept for the feedback, and what to change when the
+    problem is infeasible within it."""
     margin = problem.limits.control_margin
-    bounded = bool(np.any(np.isfinite(problem.actuators.max_controls)))
-    if margin > 0 and bounded:
+    if not (margin > 0 and _bounded(problem)):
+        return []
+    notes = [
+        f"the controls were planned within {1 - margin:.0%} of each bound "
+        f"(control_margin {margin:g}): the rest is kept for the feedback, and the "
+        "closed loop may use all of it"
+    ]
+    if status == "infeasible":
         notes.append(
-            f"the controls were planned within {1 - margin:.0%} of each bound "
-            f"(control_margin {margin:g}): the rest is kept for the feedback, and the "
-            "closed loop may use all of it"
+            f"infeasible within {1 - margin:.0%} of the bounds: a smaller "
+            "control_margin gives the plan more of them (0: all), and leaves the "
+            "feedback less"
         )
-        if status == "infeasible":
-            notes.append(
-                f"infeasible within {1 - margin:.0%} of the bounds: a smaller "
-                "control_margin gives the plan more of them (0: all), and leaves the "
-                "feedback less"
-            )
-    point = raw.guess
-    grid = grid_trajectory(point)
-    dense = dense_trajectory(point, nlp.collocation, options.sample_dt_s)
-    verification = None
-    finite = all(
-        np.all(np.isfinite(a)) for a in (point.states, point.collocation_states, point.controls)
+    return notes
+
+
+def _bounded(problem: RefinementProblem) -> bool:
+    return bool(np.any(np.isfinite(problem.actuators.max_controls)))
+
+
+def _finite(point: InitialGuess) -> bool:
+    return all(
+        bool(np.all(np.isfinite(a)))
+        for a in (point.states, point.collocation_states, point.controls)
     )
-    if options.verify and finite and status != "infeasible":
-        verification = resimulate(problem, point)
-        miss = verification.final_position_error_m
-        if not miss <= RESIMULATION_NOTE_M:
-            notes.append(
-                f"the open-loop re-simulation ends {miss:.3g} m from the goal: straight runs "
-                "of a torpedo are open-loop unstable (Munk moment), so any error of the "
-                "open-loop controls, of the collocation or of rounding, grows exponentially "
-                "with the distance run; more intervals help on short runs only, long ones "
-                "need feedback (docs/ocp.md)"
-            )
-    elif not finite:
-        notes.append("the solver returned non-finite values; no re-simulation")
-    local = None
-    if options.verify and finite and status != "infeasible":
-        local = collocation_error(problem, point)
+
+
+@dataclass(frozen=True)
+class _Checks:
+    """What :func:`_check_point` found: the open-loop re-simulation, the collocation's
+    own error, the tracking feedback and its flights (each ``None`` when not run), and
+    the notes explaining a miss."""
+
+    verification: Verification | None = None
+    collocation_error: CollocationError | None = None
+    controller: TrackingController | None = None
+    tracked: TrackingVerification | None = None
+    notes: tuple[str, ...] = ()
+
+
+def _check_point(
+    problem: RefinementProblem,
+    point: InitialGuess,
+    dense: Trajectory,
+    status: RefinementStatus,
+    options: RefineOptions,
+) -> _Checks:
+    """The checks of a finite, not infeasible point (when ``options.verify``): the
+    open-loop re-simulation, the collocation's own error over each interval and (when
+    ``options.track``) the tracking feedback's closed-loop flights, with notes on why
+    a flight may miss."""
+    finite = _finite(point)
+    if not finite:
+        return _Checks(notes=("the solver returned non-finite values; no re-simulation",))
+    if not options.verify or status == "infeasible":
+        return _Checks()
+    notes: list[str] = []
+    verification = resimulate(problem, point)
+    miss = verification.final_position_error_m
+    if not miss <= RESIMULATION_NOTE_M:
+        notes.append(
+            f"the open-loop re-simulation ends {miss:.3g} m from the goal: straight runs "
+            "of a torpedo are open-loop unstable (Munk moment), so any error of the "
+            "open-loop controls, of the collocation or of rounding, grows exponentially "
+            "with the distance run; more intervals help on short runs only, long ones "
+            "need feedback (docs/ocp.md)"
+        )
+    local = collocation_error(problem, point)
+    if not options.track:
+        return _Checks(verification, local, notes=tuple(notes))
     controller, tracked = None, None
-    if options.verify and options.track and finite and status != "infeasible":
-        try:
-            controller, tracked = track_refinement(problem, dense, options)
-        except TrackingDesignError as error:
-            notes.append(f"tracking: no feedback could be designed: {error.reason}")
-        else:
-            if not tracked.flown:
-                notes.append(f"tracking: {tracked.reason}")
-                saturated = tracked.cases[0].saturated_fraction
-                if bounded and saturated > SATURATION_NOTE_SHARE:
-                    notes.append(
-                        f"the nominal closed loop is saturated {saturated:.0%} of the time: "
-                        "a reference at its bounds leaves the feedback nothing on that side; "
-                        f"a larger control_margin (now {margin:g}) keeps a share of each "
-                        "bound for it"
-                    )
-        allowed = COLLOCATION_NOTE_SHARE * options.tracking.verification.tolerance.position_m
-        missed = tracked is None or not tracked.flown
-        if missed and local is not None and local.position_m > allowed:  # NaN: not known
-            notes.append(
-                f"the collocation's own error over one interval reaches "
-                f"{local.position_m:.3g} m (interval {local.interval} of "
-                f"{len(point.controls)}, from {local.at_s:.3g} s) and "
-                f"{np.degrees(local.attitude_rad):.3g} deg (the full dynamics integrated "
-                "from each interval's start state with its controls): the grid is too "
-                "coarse for this motion (the reference the feedback holds is off the dynamics "
-                "by that much); more intervals resolve it"
-            )
-    q_error = quaternion_norm_error(point) if finite else float("nan")
-    return RefinementResult(
-        status=status,
-        solver_status=raw.solver_status,
-        solver=options.solver,
-        solver_options=options.solver_settings(),
-        objective=raw.objective,
-        iterations=raw.iterations,
-        build_time_s=build_time_s,
-        solve_time_s=solve_time_s,
-        cache_hit=hit and solver_hit,
-        max_violation=raw.max_violation,
-        horizon_s=point.horizon_s,
-        grid=grid,
-        dense=dense,
-        verification=verification,
-        max_quaternion_norm_error=q_error,
-        collocation_error=local,
-        warm_started=warm_start is not None,
-        intervals=options.intervals,
-        degree=options.degree,
-        scheme=options.scheme,
-        notes=tuple(notes),
-        tracking=controller,
-        tracking_verification=tracked,
-    )
+    try:
+        controller, tracked = track_refinement(problem, dense, options)
+    except TrackingDesignError as error:
+        notes.append(f"tracking: no feedback could be designed: {error.reason}")
+    else:
+        notes += _tracking_notes(problem, tracked)
+    allowed = COLLOCATION_NOTE_SHARE * options.tracking.verification.tolerance.position_m
+    missed = tracked is None or not tracked.flown
+    if missed and local.position_m > allowed:  # NaN: not known
+        notes.append(
+            f"the collocation's own error over one interval reaches "
+            f"{local.position_m:.3g} m (interval {local.interval} of "
+            f"{len(point.controls)}, from {local.at_s:.3g} s) and "
+            f"{np.degrees(local.attitude_rad):.3g} deg (the full dynamics integrated "
+            "from each interval's start state with its controls): the grid is too "
+            "coarse for this motion (the reference the feedback holds is off the dynamics "
+            "by that much); more intervals resolve it"
+        )
+    return _Checks(verification, local, controller, tracked, tuple(notes))
+
+
+def _tracking_notes(problem: RefinementProblem, tracked: TrackingVerification) -> list[str]:
+    """Why the closed loop missed, and whether saturation points to the control margin."""
+    if tracked.flown:
+        return []
+    notes = [f"tracking: {tracked.reason}"]
+    saturated = tracked.cases[0].saturated_fraction
+    if _bounded(problem) and saturated > SATURATION_NOTE_SHARE:
+        notes.append(
+            f"the nominal closed loop is saturated {saturated:.0%} of the time: "
+            "a reference at its bounds leaves the feedback nothing on that side; "
+            f"a larger control_margin (now {problem.limits.control_margin:g}) keeps a "
+            "share of each bound for it"
+        )
+    return notes
 
 
 def track_refinement(

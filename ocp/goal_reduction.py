@@ -50,8 +50,11 @@ class GoalReduction:
         Its inputs over all N stages, as expressions of the NLP's ``x`` and ``p``.
     goal_residual, final_state : casadi.MX
         The goal conditions and the grid state ``x_N`` they are imposed on.
-    nlp_x, nlp_p, control_scale : casadi.MX
-        The NLP's variable and parameter vectors, and the controls' scale (a parameter).
+    nlp : dict of casadi.MX
+        The NLP as Opti baked it; its variable and parameter vectors ``"x"`` and
+        ``"p"`` are the arguments of the reduction.
+    control_scale : casadi.MX
+        The controls' scale (a parameter).
     intervals, free_horizon
         N, and whether ``T_0`` is a variable (its column then comes last).
     """
@@ -62,8 +65,7 @@ class GoalReduction:
         stage_inputs: tuple[Any, ...],
         goal_residual: ca.MX,
         final_state: ca.MX,
-        nlp_x: ca.MX,
-        nlp_p: ca.MX,
+        nlp: dict[str, ca.MX],
         control_scale: ca.MX,
         *,
         intervals: int,
@@ -73,7 +75,7 @@ class GoalReduction:
         self._stage_inputs = stage_inputs
         self._goal_residual = goal_residual
         self._final_state = final_state
-        self._nlp_x, self._nlp_p = nlp_x, nlp_p
+        self._nlp_x, self._nlp_p = nlp["x"], nlp["p"]
         self._control_scale = control_scale
         self.intervals = intervals
         self.free_horizon = free_horizon
