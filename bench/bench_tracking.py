@@ -33,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from models.actuators import torpedo_inputs  # noqa: E402
-from models.dynamics import simulate_piecewise_polynomial  # noqa: E402
+from models.dynamics import IntegrationOptions, simulate_piecewise_polynomial  # noqa: E402
 from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
@@ -91,8 +91,7 @@ def main() -> None:
             plan.samples.states[0],
             plan.controls.breakpoints,
             plan.controls.coefficients,
-            rtol=1e-12,
-            atol=1e-12,
+            options=IntegrationOptions(rtol=1e-12, atol=1e-12),
         )
         t2 = time.perf_counter()
         controller = design_tracking(plant, plan.samples)

@@ -292,6 +292,25 @@ POINTS_PER_SEGMENT = 64  # output points per segment of simulate_piecewise_polyn
 MAX_STEPS = 5_000
 
 
+@dataclass(frozen=True)
+class IntegrationOptions:
+    """How :func:`simulate_piecewise_polynomial` integrates and what it returns.
+
+    Attributes
+    ----------
+    rtol, atol : float
+        CVODES's relative and absolute tolerances (``atol`` in the state's own units:
+        m, quaternion, m/s, rad/s).
+    points_per_segment : int
+        Output states per segment, evenly spaced in time, its end included (1: the
+        segments' ends only).
+    """
+
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    points_per_segment: int = POINTS_PER_SEGMENT
+
+
 class SerialIntegrator:
     """A casadi integrator that one thread at a time evaluates.
 
@@ -439,23 +458,24 @@ def simulate_piecewise_polynomial(
     coefficients: Sequence[ArrayLike],
     *,
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
-    points_per_segment: int = POINTS_PER_SEGMENT,
     gravity: GravityFeedforward | None = None,
+    options: IntegrationOptions | None = None,
 ) -> SimulationResult:
     """Integrate the dynamics from ``x0`` under piecewise-polynomial controls: on
     ``[breakpoints[k], breakpoints[k+1]]`` (s) control ``a`` (in its actuator's units) is
     ``sum_j coefficients[k][a, j] (t - breakpoints[k])^j`` (the form of
     ``planning.controls.PiecewisePolynomial``), plus ``gravity``'s term where given
     (one set of its parameters per segment), with a constant current ``current_ned``
-    (m/s, NED).
+    (m/s, NED).  ``options`` (:class:`IntegrationOptions`) sets the tolerances and the
+    output points; ``None``: its defaults.
 
     CVODES (sundials, as casadi ships it) integrates each segment in compiled code, about
     fifty times faster than :func:`simulate` with its Python right-hand side, and
     restarts at every breakpoint (where the controls may kink).  The states come at
     ``breakpoints[0]`` and at ``points_per_segment`` evenly spaced times in each segment
     (its end included)."""
+    options = options or IntegrationOptions()
+    points_per_segment = options.points_per_segment
     breaks = np.asarray(breakpoints, dtype=float)
     c = np.asarray(current_ned, dtype=float).reshape(3)
     x = np.asarray(x0, dtype=float).reshape(STATE_SIZE).copy()
@@ -469,7 +489,12 @@ def simulate_piecewise_polynomial(
             continue
         grid = breaks[k] + T * np.arange(1, points_per_segment + 1) / points_per_segment
         integrator = _segment_integrator(
-            model, C.shape[1] - 1, rtol, atol, points_per_segment, gravity is not None
+            model,
+            C.shape[1] - 1,
+            options.rtol,
+            options.atol,
+            points_per_segment,
+            gravity is not None,
         )
         p = np.concatenate([[T], C.T.reshape(-1), c])
         if gravity is not None:

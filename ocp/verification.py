@@ -8,13 +8,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.dynamics import STATE_SIZE, simulate_piecewise_polynomial, state_pose
+from models.dynamics import (
+    STATE_SIZE,
+    IntegrationOptions,
+    simulate_piecewise_polynomial,
+    state_pose,
+)
 from models.se3 import se3_distance
 from models.trajectory import Verification, compare_with_plan
 from ocp.guess import InitialGuess
 from ocp.problem import RefinementProblem
 
 NX = STATE_SIZE
+# CVODES at rtol 1e-12, the state at each interval's end only
+SEGMENT_ENDS = IntegrationOptions(rtol=1e-12, atol=1e-12, points_per_segment=1)
 
 
 def resimulate(problem: RefinementProblem, point: InitialGuess) -> Verification:
@@ -34,9 +41,7 @@ def resimulate(problem: RefinementProblem, point: InitialGuess) -> Verification:
         breakpoints,
         [np.asarray(u, dtype=float).reshape(-1, 1) for u in point.controls],
         current_ned=problem.current_ned,
-        rtol=1e-12,
-        atol=1e-12,
-        points_per_segment=1,
+        options=SEGMENT_ENDS,
     )
     planned = np.asarray(point.states[:, 0:3], dtype=float).copy()
     planned[0] = problem.start[0:3]
@@ -84,9 +89,7 @@ def collocation_error(problem: RefinementProblem, point: InitialGuess) -> Colloc
             [0.0, h],
             [np.asarray(point.controls[k], dtype=float).reshape(-1, 1)],
             current_ned=problem.current_ned,
-            rtol=1e-12,
-            atol=1e-12,
-            points_per_segment=1,
+            options=SEGMENT_ENDS,
         )
         if sim.success and np.all(np.isfinite(sim.states)):
             end = state_pose(states[k + 1])

@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from models.actuators import COORDINATE_NAMES
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
-from models.dynamics import rest_state, simulate_piecewise_polynomial
+from models.dynamics import IntegrationOptions, rest_state, simulate_piecewise_polynomial
 from models.plant import Plant
 from models.se3 import (
     rotation_to_quaternion,
@@ -429,9 +429,8 @@ def _open_loop_replay(
         controls.breakpoints,
         controls.coefficients,
         current_ned=plant.current_ned,
-        rtol=SCREEN_RTOL,
-        atol=SCREEN_RTOL,
         gravity=gravity,
+        options=IntegrationOptions(rtol=SCREEN_RTOL, atol=SCREEN_RTOL),
     )
     return compare_with_plan(sim, _poses_at(segments, start, sim.t_s)[0][:, :3, 3], goal)
 

@@ -13,7 +13,13 @@ from scipy.integrate import solve_ivp
 
 from models.actuators import coordinate_inputs, from_fields
 from models.connection import connection_with_drag
-from models.dynamics import DynamicsModel, rest_state, simulate, simulate_piecewise_polynomial
+from models.dynamics import (
+    DynamicsModel,
+    IntegrationOptions,
+    rest_state,
+    simulate,
+    simulate_piecewise_polynomial,
+)
 from models.se3 import quaternion_to_rotation, rotation_to_quaternion, so3_exp
 from models.vehicle import Vehicle, remus100_paper, vehicle_preset
 from tests.oracles import kirchhoff_velocity_rate, random_spd
@@ -174,7 +180,12 @@ def test_cvodes_piecewise_polynomial_simulation_is_kirchhoff_with_drag_and_curre
     q0 = rotation_to_quaternion(so3_exp([0.1, -0.2, 0.5]))
     x0 = np.concatenate([[1.0, 2.0, 3.0], q0, np.zeros(6)])
     sim = simulate_piecewise_polynomial(
-        model, x0, breaks, coefficients, current_ned=current, rtol=1e-12, atol=1e-12
+        model,
+        x0,
+        breaks,
+        coefficients,
+        current_ned=current,
+        options=IntegrationOptions(rtol=1e-12, atol=1e-12),
     )
     assert sim.success
     assert sim.t_s.size == 1 + 3 * 64 and sim.t_s[0] == 0.0

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models.dynamics import DynamicsModel, simulate_piecewise_polynomial
+from models.dynamics import DynamicsModel, IntegrationOptions, simulate_piecewise_polynomial
 from models.physical_actuators import RPM_PER_RAD_S, physical_actuator_set
 from models.plant import Plant
 from models.remus100 import nominal_speed_mps, propeller, remus100_vehicle, rudder, stern_planes
@@ -60,7 +60,7 @@ def test_the_turnaround_is_flown_forward_with_the_fins() -> None:
     breaks = result.horizon_s * np.arange(51) / 50
     sim = simulate_piecewise_polynomial(
         model, problem.start, breaks, [u.reshape(-1, 1) for u in sigma],
-        rtol=1e-12, atol=1e-12, points_per_segment=1,
+        options=IntegrationOptions(rtol=1e-12, atol=1e-12, points_per_segment=1),
     )  # fmt: skip
     half = breaks <= 20.0
     miss = np.linalg.norm(sim.states[half, :3] - result.grid.position[half], axis=1)
