@@ -148,7 +148,23 @@ def lift_tensor() -> np.ndarray:
 
 
 def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coefficient, ...]:
-    out = [
+    """The published coefficient table with its sources, force group by force group:
+    weight, buoyancy and inertia; added mass; drag and cross drag; body lift (the
+    combined coefficients); fin lift; the propeller and the fins' limit."""
+    return (
+        *_rigid_body_coefficients(net_buoyancy_n),
+        *_added_mass_coefficients(),
+        *_drag_coefficients(),
+        *_body_lift_coefficients(),
+        *_fin_lift_coefficients(),
+        *_actuator_coefficients(),
+    )
+
+
+def _rigid_body_coefficients(net_buoyancy_n: float) -> list[Coefficient]:
+    """Weight, buoyancy (the weight plus the mission's net buoyancy, N), mass, the
+    centre of gravity's offset and the inertia about the centre of buoyancy."""
+    return [
         Coefficient("W", WEIGHT_N, "N", f"{A} (W = 2.99e2); {S} (mass 30.479 kg)"),
         Coefficient(
             "B",
@@ -164,6 +180,10 @@ def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coeff
         Coefficient("I_yy", INERTIA_KGM2[1], "kg m^2", f"{A}; {H}; {S}"),
         Coefficient("I_zz", INERTIA_KGM2[2], "kg m^2", f"{A}; {H}; {S}"),
     ]
+
+
+def _added_mass_coefficients() -> list[Coefficient]:
+    out = []
     added_units = {"X_ud": "kg", "Y_vd": "kg", "Z_wd": "kg", "K_pd": "kg m^2", "M_qd": "kg m^2",
                    "N_rd": "kg m^2", "Y_rd": "kg m", "N_vd": "kg m", "Z_qd": "kg m",
                    "M_wd": "kg m"}  # fmt: skip
@@ -175,6 +195,12 @@ def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coeff
                 "published M_rp = 4.86 = K_pd - N_rd implies (1 % off with -0.0704)"
             )
         out.append(Coefficient(name, value, added_units[name], source))
+    return out
+
+
+def _drag_coefficients() -> list[Coefficient]:
+    """Quadratic drag (axial, cross-flow, rotational) and the cross-drag terms."""
+    out = []
     drag_units = {"X_uu": "kg/m", "Y_vv": "kg/m", "Z_ww": "kg/m", "K_pp": "kg m^2/rad^2",
                   "M_qq": "kg m^2/rad^2", "N_rr": "kg m^2/rad^2"}  # fmt: skip
     for name, value in DRAG.items():
@@ -197,6 +223,12 @@ def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coeff
     cross_units = {"Y_rr": "kg m/rad^2", "Z_qq": "kg m/rad^2", "M_ww": "kg", "N_vv": "kg"}
     for name, value in CROSS_DRAG.items():
         out.append(Coefficient(name, value, cross_units[name], f"{A}; {H}"))
+    return out
+
+
+def _body_lift_coefficients() -> list[Coefficient]:
+    """The combined coefficients (body lift plus the Munk moment's added-mass part)."""
+    out = []
     parts = kirchhoff_parts()
     combined_units = {"Y_uv": "kg/m", "Y_ur": "kg/rad", "Z_uw": "kg/m", "Z_uq": "kg/rad",
                       "M_uw": "kg", "M_uq": "kg m/rad", "N_uv": "kg",
@@ -211,11 +243,21 @@ def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coeff
                 f"metric, the lift tensor holds {value - parts[name]:+.4g})",
             )
         )
+    return out
+
+
+def _fin_lift_coefficients() -> list[Coefficient]:
+    out = []
     fin_units = {"Y_uudr": "kg/(m rad)", "N_uudr": "kg/rad", "Z_uuds": "kg/(m rad)",
                  "M_uuds": "kg/rad"}  # fmt: skip
     for name, value in FINS.items():
         out.append(Coefficient(name, value, fin_units[name], f"{A}; {H}"))
-    out += [
+    return out
+
+
+def _actuator_coefficients() -> list[Coefficient]:
+    """The propeller at its operating point and the fins' deflection limit."""
+    return [
         Coefficient(
             "X_prop",
             PROPELLER["X_prop"],
@@ -245,7 +287,6 @@ def _coefficients(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> tuple[Coeff
             "to fly it (docs/remus100.md, Fins)",
         ),
     ]
-    return tuple(out)
 
 
 def remus100_vehicle(net_buoyancy_n: float = DEFAULT_NET_BUOYANCY_N) -> Vehicle:
