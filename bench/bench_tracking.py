@@ -37,7 +37,7 @@ from models.dynamics import IntegrationOptions, simulate_piecewise_polynomial  #
 from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
-from planning.planner import Limits, plan_motion  # noqa: E402
+from planning.planner import Limits, Plan, plan_motion  # noqa: E402
 from tracking import VerificationOptions, design_tracking, verify_tracking  # noqa: E402
 
 TARGET_RATIO = 2.0
@@ -76,13 +76,19 @@ def main() -> None:
     actuators = torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20.0, 10.0])
     plant = Plant(vehicle, actuators)
     start, goal = pose(0, 0, 10, 0), pose(20, 10, 10, 180)
+    plan = plan_with_tracking(plant, start, goal, args.repeats)
+    slow, designs = gain_design(plant, start, goal, args.repeats)
+    gain_compression(plant, plan, slow, designs)
+    transect_memory()
+
+
+def plan_with_tracking(plant: Plant, start: np.ndarray, goal: np.ndarray, repeats: int) -> Plan:
+    """1. The 3-segment plan: before tracking against with it; the last plan."""
     limits = Limits(2.0, 0.5)
     nominal_only = VerificationOptions(disturbances=False)
-
-    # 1. the 3-segment plan: before tracking against with it
     plan_motion(plant, start, goal, limits)  # warm the caches
     before, after = [], []
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         t0 = time.perf_counter()
         plan = plan_motion(plant, start, goal, limits, verify=False)
         t1 = time.perf_counter()
@@ -101,12 +107,18 @@ def main() -> None:
         before.append(search + (t2 - t1))
         after.append(search + (t3 - t2))
     ratio = best(after) / best(before)
-    print(f"1. schema's 3-segment plan (best of {args.repeats})")
+    print(f"1. schema's 3-segment plan (best of {repeats})")
     print(f"   search + open-loop check (before):      {1e3 * best(before):8.1f} ms")
     print(f"   search + gains + nominal closed loop:   {1e3 * best(after):8.1f} ms")
     print(f"   ratio {ratio:.2f} (target <= {TARGET_RATIO:g}); flown: {check.flown}")
+    return plan
 
-    # 2. gain design for a 90 s reference at 0.05 s
+
+def gain_design(
+    plant: Plant, start: np.ndarray, goal: np.ndarray, repeats: int
+) -> tuple[Plan, list[float]]:
+    """2. The gain design for a 90 s reference at 0.05 s against a plain numpy Riccati
+    loop; the slow plan and the design times (s)."""
     slow = plan_motion(
         plant,
         start,
@@ -120,14 +132,14 @@ def main() -> None:
     designs, baselines = [], []
     rng = np.random.default_rng(0)
     steps = len(reference.t_s) - 1
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         baselines.append(plain_riccati(steps, rng))
         t0 = time.perf_counter()
-        controller = design_tracking(plant, reference)
+        design_tracking(plant, reference)
         designs.append(time.perf_counter() - t0)
     print(
         f"2. gain design, {reference.t_s[-1]:.1f} s reference, {steps} steps of 0.05 s "
-        f"(best of {args.repeats})"
+        f"(best of {repeats})"
     )
     print(f"   plain numpy Riccati loop (baseline):    {1e3 * best(baselines):8.1f} ms")
     print(f"   design (linearisation, ZOH, sweep):     {1e3 * best(designs):8.1f} ms")
@@ -141,8 +153,14 @@ def main() -> None:
         f"{'met' if scaled < TARGET_DESIGN_MS else 'missed'} (here, absolute: "
         f"{1e3 * best(designs):.1f} ms)"
     )
+    return slow, designs
 
-    # 3. gain compression: gain times and accuracy
+
+def gain_compression(plant: Plant, plan: Plan, slow: Plan, designs: list[float]) -> None:
+    """3. Gain times kept against the closed loop's accuracy, on the slow reference and
+    on the 3-segment plan's samples."""
+    nominal_only = VerificationOptions(disturbances=False)
+    reference = slow.samples
     print("3. gain times kept against closed-loop accuracy (nominal, after settling)")
     for change in (0.02, 0.0):
         c = design_tracking(plant, reference, gain_change=change)
@@ -170,7 +188,6 @@ def main() -> None:
             f"{off.max_deviation_m:.2e} m; nominal flight {1e3 * flight:.1f} ms"
         )
     print(f"   (timings spread: design {statistics.pstdev(designs) * 1e3:.1f} ms)")
-    transect_memory()
 
 
 def transect_memory() -> None:

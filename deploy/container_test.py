@@ -104,16 +104,12 @@ def check(condition: bool, what: str) -> None:
         raise SystemExit(1)
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base-image", help="BASE_IMAGE build argument")
-    parser.add_argument("--port", type=int, default=18000)
-    parser.add_argument("--keep", action="store_true", help="leave the container running")
-    args = parser.parse_args()
-
+def build_image(base_image: str | None) -> None:
+    """Build the image (on Docker before 25 from a copy of the Dockerfile without
+    ``--start-interval``), print its size, and check that no source tree is in it."""
     build = ["build", "-t", IMAGE]
-    if args.base_image:
-        build += ["--build-arg", f"BASE_IMAGE={args.base_image}"]
+    if base_image:
+        build += ["--build-arg", f"BASE_IMAGE={base_image}"]
     api = docker("version", "--format", "{{.Server.APIVersion}}")
     if tuple(int(part) for part in api.split(".")) < (1, 44):
         # Docker before 25 (API 1.44) rejects HEALTHCHECK --start-interval: build a copy
@@ -136,6 +132,9 @@ def main() -> int:
     sources = docker("run", "--rm", IMAGE, "sh", "-c", "ls -d /app /src 2>/dev/null || true")
     check(sources == "", "no copy of the source tree in the image (/app, /src)")
 
+
+def start_container(port: int) -> None:
+    """A fresh container on a fresh volume, with the key, one worker of each kind."""
     docker("rm", "-f", NAME, check=False)
     docker("volume", "rm", VOLUME, check=False)
     docker(
@@ -144,7 +143,7 @@ def main() -> int:
         "--name",
         NAME,
         "-p",
-        f"127.0.0.1:{args.port}:8000",
+        f"127.0.0.1:{port}:8000",
         "-v",
         f"{VOLUME}:/data",
         "-e",
@@ -155,57 +154,87 @@ def main() -> int:
         "AUVPLAN_WORKERS=1",
         IMAGE,
     )
+
+
+def check_started(port: int) -> None:
+    """Ready, then healthy soon after; every process as uid 10001; no key, 401."""
+    ready_s = wait_ready(port)
+    lag_s = wait_healthy()  # counted from the first 200 of /readyz
+    print(f"ready {ready_s:.1f} s after the start, healthy {lag_s:.1f} s later", flush=True)
+    check(lag_s < 5.0, f"healthy {lag_s:.1f} s after ready")
+    uid = docker("exec", NAME, "id", "-u")
+    check(uid == UID, f"runs as uid {uid}")
+    top = docker("top", NAME, "-o", "uid,pid,cmd")
+    check(all(line.split()[0] == UID for line in top.splitlines()[1:]), "every process")
+    status, headers, body, _ = request(port, "GET", "/v1/refinements", key=None)
+    check(status == 401 and "Bearer" in headers.get("www-authenticate", ""), "no key: 401")
+
+
+def plan_twice(port: int) -> Any:
+    """Two plans (goals apart, so not from the plan cache), their latencies printed;
+    the request, for a plan after the restart."""
+    plan = example("service.schemas.plans", "PlanRequest")
+    times = []
+    for k in range(2):
+        plan["goal"]["position"][0] += 1.0 + k  # not served from the plan cache
+        status, _, body, elapsed = request(port, "POST", "/v1/plans", plan)
+        check(status == 200, f"plan {k + 1}: {status}")
+        times.append(elapsed)
+    print(f"first plan {times[0]:.2f} s, second plan {times[1]:.2f} s", flush=True)
+    return plan
+
+
+def refinement_job(port: int) -> tuple[str | None, Any]:
+    """A refinement job, followed until it ends: its URL and the finished job."""
+    refine = example("service.schemas.refinements", "RefineRequest")
+    status, headers, job, _ = request(port, "POST", "/v1/refinements?wait=60", refine)
+    check(status == 202, f"refinement: {status}")
+    url = headers.get("location") or headers.get("Location")
+    deadline = time.monotonic() + 300
+    while job["state"] in ("queued", "running") and time.monotonic() < deadline:
+        job = request(port, "GET", f"{url}?wait=30")[2]
+    check(job["state"] == "succeeded", f"refinement job {job['id']}: {job['state']}")
+    return url, job
+
+
+def check_restart(port: int, url: str | None, job: Any, plan: Any) -> None:
+    """Restart the container: the job is still there with the same result, the uid the
+    same, and a plan is a cold process's first again."""
+    docker("restart", NAME)
+    restarted = time.monotonic()
+    ready_again = wait_ready(port)
+    lag_again = wait_healthy()
+    print(
+        f"restarted: ready {ready_again:.1f} s after the restart, healthy {lag_again:.1f} s later",
+        flush=True,
+    )
+    status, _, again, _ = request(port, "GET", str(url))
+    check(status == 200 and again["state"] == "succeeded", "the job after a restart")
+    check(again["result"] == job["result"], "its result unchanged")
+    check(docker("exec", NAME, "id", "-u") == UID, "uid after the restart")
+    status, _, _, after_s = request(port, "POST", "/v1/plans", plan)
+    check(status == 200, "a plan after the restart")
+    print(
+        f"after the restart: first plan {after_s:.2f} s "
+        f"({time.monotonic() - restarted:.0f} s after the restart)",
+        flush=True,
+    )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base-image", help="BASE_IMAGE build argument")
+    parser.add_argument("--port", type=int, default=18000)
+    parser.add_argument("--keep", action="store_true", help="leave the container running")
+    args = parser.parse_args()
+
+    build_image(args.base_image)
+    start_container(args.port)
     try:
-        ready_s = wait_ready(args.port)
-        lag_s = wait_healthy()  # counted from the first 200 of /readyz
-        print(f"ready {ready_s:.1f} s after the start, healthy {lag_s:.1f} s later", flush=True)
-        check(lag_s < 5.0, f"healthy {lag_s:.1f} s after ready")
-        uid = docker("exec", NAME, "id", "-u")
-        check(uid == UID, f"runs as uid {uid}")
-        top = docker("top", NAME, "-o", "uid,pid,cmd")
-        check(all(line.split()[0] == UID for line in top.splitlines()[1:]), "every process")
-
-        status, headers, body, _ = request(args.port, "GET", "/v1/refinements", key=None)
-        check(status == 401 and "Bearer" in headers.get("www-authenticate", ""), "no key: 401")
-
-        plan = example("service.schemas.plans", "PlanRequest")
-        times = []
-        for k in range(2):
-            plan["goal"]["position"][0] += 1.0 + k  # not served from the plan cache
-            status, _, body, elapsed = request(args.port, "POST", "/v1/plans", plan)
-            check(status == 200, f"plan {k + 1}: {status}")
-            times.append(elapsed)
-        print(f"first plan {times[0]:.2f} s, second plan {times[1]:.2f} s", flush=True)
-
-        refine = example("service.schemas.refinements", "RefineRequest")
-        status, headers, job, _ = request(args.port, "POST", "/v1/refinements?wait=60", refine)
-        check(status == 202, f"refinement: {status}")
-        url = headers.get("location") or headers.get("Location")
-        deadline = time.monotonic() + 300
-        while job["state"] in ("queued", "running") and time.monotonic() < deadline:
-            job = request(args.port, "GET", f"{url}?wait=30")[2]
-        check(job["state"] == "succeeded", f"refinement job {job['id']}: {job['state']}")
-
-        docker("restart", NAME)
-        restarted = time.monotonic()
-        ready_again = wait_ready(args.port)
-        lag_again = wait_healthy()
-        print(
-            f"restarted: ready {ready_again:.1f} s after the restart, healthy {lag_again:.1f} s "
-            "later",
-            flush=True,
-        )
-        status, _, again, _ = request(args.port, "GET", url)
-        check(status == 200 and again["state"] == "succeeded", "the job after a restart")
-        check(again["result"] == job["result"], "its result unchanged")
-        check(docker("exec", NAME, "id", "-u") == UID, "uid after the restart")
-        status, _, _, after_s = request(args.port, "POST", "/v1/plans", plan)
-        check(status == 200, "a plan after the restart")
-        print(
-            f"after the restart: first plan {after_s:.2f} s "
-            f"({time.monotonic() - restarted:.0f} s after the restart)",
-            flush=True,
-        )
+        check_started(args.port)
+        plan = plan_twice(args.port)
+        url, job = refinement_job(args.port)
+        check_restart(args.port, url, job, plan)
     finally:
         if not args.keep:
             docker("rm", "-f", NAME, check=False)
