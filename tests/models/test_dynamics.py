@@ -229,6 +229,40 @@ def test_cvodes_piecewise_polynomial_simulation_is_kirchhoff_with_drag_and_curre
     assert np.abs(sim.states[-1, 7:]).max() > 0.1  # the controls did move it
 
 
+def test_integration_options_set_the_output_grid_not_the_motion() -> None:
+    """``IntegrationOptions.points_per_segment`` = 1 returns the states at the
+    breakpoints only, and they are those of the default 64-point grid there (both
+    CVODES at rtol 1e-12: agree to 1e-8 in m, m/s and quaternion entries); a loose
+    tolerance (rtol 1e-3) moves them by more than the tight one's error."""
+    model = full_model(remus100_paper())
+    rng = np.random.default_rng(11)
+    breaks = np.array([0.0, 3.0, 7.0])
+    coefficients = [rng.standard_normal((6, 3)) * [5.0, 1.0, 0.2] for _ in range(2)]
+    x0 = rest_state([0.0, 0.0, 5.0], [1.0, 0.0, 0.0, 0.0])
+    tight = IntegrationOptions(rtol=1e-12, atol=1e-12)
+    fine = simulate_piecewise_polynomial(model, x0, breaks, coefficients, options=tight)
+    ends = simulate_piecewise_polynomial(
+        model,
+        x0,
+        breaks,
+        coefficients,
+        options=IntegrationOptions(rtol=1e-12, atol=1e-12, points_per_segment=1),
+    )
+    loose = simulate_piecewise_polynomial(
+        model,
+        x0,
+        breaks,
+        coefficients,
+        options=IntegrationOptions(rtol=1e-3, atol=1e-3, points_per_segment=1),
+    )
+    assert fine.success and ends.success and loose.success
+    np.testing.assert_array_equal(ends.t_s, breaks)
+    at_breaks = fine.states[np.isin(fine.t_s, breaks)]
+    assert at_breaks.shape == ends.states.shape == (3, 13)
+    np.testing.assert_allclose(ends.states, at_breaks, rtol=0, atol=1e-8)
+    assert np.abs(loose.states - at_breaks).max() > 1e-6
+
+
 def test_cvodes_blow_up_is_a_failed_result_not_an_exception() -> None:
     model = full_model(remus100_paper())
     huge = [np.full((6, 2), 1e12)]
