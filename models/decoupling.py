@@ -211,14 +211,15 @@ def _residual_scale(vehicle: Vehicle, drag: Array | None, v: Array) -> float:
     return float(scale)
 
 
-def relative_decoupling_residual(
-    vehicle: Vehicle, fields: Array, fluid: Fluid, v: ArrayLike
-) -> tuple[float, Array]:
-    """``(|A^T nabla~_V V| / scale, nabla~_V V)`` with ``A`` the complement of ``span Y``."""
+def relative_decoupling_residual(plant: Plant, v: ArrayLike) -> tuple[float, Array]:
+    """``(|A^T nabla~_V V| / scale, nabla~_V V)`` with ``A`` the complement of ``span Y``
+    (the plant's input fields), ``V = v`` in body-velocity coordinates and the scale of
+    :func:`_residual_scale`; ``nabla~_V V`` in m/s^2 and rad/s^2 per unit speed^2."""
     V = np.asarray(v, dtype=float)
-    drag = _drag(vehicle, fluid)
+    vehicle = plant.vehicle
+    drag = _drag(vehicle, plant.fluid)
     acc = connection_with_drag(vehicle.metric, drag, V)
-    _, complement = _span_basis(fields)
+    _, complement = _span_basis(plant.actuators.fields)
     scale = _residual_scale(vehicle, drag, V)
     if scale == 0.0 or complement.shape[1] == 0:
         return 0.0, acc
@@ -246,7 +247,7 @@ def check_candidate(plant: Plant, v: ArrayLike) -> CandidateCheck:
     fields = plant.actuators.fields
     span, _ = _span_basis(fields)
     span_residual = float(np.linalg.norm(V - span @ (span.T @ V))) / n
-    residual, acc = relative_decoupling_residual(plant.vehicle, fields, plant.fluid, V)
+    residual, acc = relative_decoupling_residual(plant, V)
     in_span = span_residual <= SPAN_TOLERANCE
     return CandidateCheck(
         in_span=in_span,
@@ -623,7 +624,7 @@ def _analyse(plant: Plant) -> DecouplingResult:
         for y in y_members:
             v = system.span @ y
             v = v / np.linalg.norm(v)
-            residual, _ = relative_decoupling_residual(vehicle, fields, fluid, v)
+            residual, _ = relative_decoupling_residual(plant, v)
             if residual <= DECOUPLING_TOLERANCE:
                 out.append(v)
         return np.array(out).reshape(-1, 6)
