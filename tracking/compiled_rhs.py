@@ -10,10 +10,13 @@ straight plan's verification took 14 ms against 33 ms.
 The code generator writes the same operations in the same order, and the compiler is
 told not to contract or reorder floating-point arithmetic (``-ffp-contract=off``, no
 ``-ffast-math``), so the compiled function gives the virtual machine's numbers: the
-flights agree bit for bit (a test).  Which one runs is therefore a matter of speed,
-never of results, and the compilation can run in the background: a flight asks for
-the compiled function and gets ``None`` until it is built, and flies on the virtual
-machine meanwhile.
+right-hand sides agree bit for bit (a test).  The compilation can run in the
+background: a flight asks for the compiled function and gets ``None`` until it is
+built, and flies on the virtual machine (CVODES) meanwhile.  Once it is built the
+closed loop is flown by the compiled integrator (:mod:`tracking.flight_integrator`),
+another integrator: a plan's closed-loop figures then differ from the earlier ones at
+the integrators' accuracy (1e-7 m or better against a DOP853 reference; 2.6e-9 m
+measured on a fully actuated plan), never more.
 
 Compiled libraries are kept on disk, named by a hash of the generated source and the
 compiler's flags, in ``AUVPLAN_RHS_CACHE_DIR`` (default ``~/.cache/auvplan/rhs``), so

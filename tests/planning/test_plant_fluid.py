@@ -21,6 +21,12 @@ from planning.planner import Limits, Plan, plan_motion
 
 START = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
 TOLERANCE = 1e-12  # measured: bit-for-bit equal (0.0) on this machine
+# The nominal closed loop's figures (the last two) are flown by the compiled integrator
+# once a plant's library is built and by CVODES before (tracking/compiled_rhs.py): the two
+# plans' plants may be flown by different integrators when an earlier test has built
+# one plant's library.  Measured: 2.6e-9 m apart then (0.0 when both fly the same way);
+# the flights agree with a DOP853 reference to 1e-7 m or better.
+FLOWN_TOLERANCE = 1e-7
 
 
 def _figures(plan: Plan) -> list[float]:
@@ -65,7 +71,10 @@ def test_an_ideal_fluid_plant_plans_as_the_drag_free_vehicle_in_the_viscous_flui
     explicit = plan_motion(Plant(drag_free, actuators, "viscous"), START, goal, limits)
     assert ideal.status == explicit.status == "planned", (ideal.reason, explicit.reason)
     assert len(ideal.segments) == len(explicit.segments)
-    np.testing.assert_allclose(_figures(ideal), _figures(explicit), rtol=0, atol=TOLERANCE)
+    planned, flown = slice(0, 6), slice(6, None)
+    a, b = np.asarray(_figures(ideal)), np.asarray(_figures(explicit))
+    np.testing.assert_allclose(a[planned], b[planned], rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(a[flown], b[flown], rtol=0, atol=FLOWN_TOLERANCE)
     scale = np.abs(explicit.samples.controls).max()
     np.testing.assert_allclose(
         ideal.samples.controls, explicit.samples.controls, rtol=0, atol=TOLERANCE * scale
