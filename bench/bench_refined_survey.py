@@ -11,7 +11,9 @@ request, measured in the same process; no timed asserts.  Run with
   and the cost should hardly grow;
 - the first refined survey of a process, which builds the NLPs (casadi's transcription
   and IPOPT's set-up), against the later ones, which take them from the cache (a job's
-  solver process keeps its cache between jobs).
+  solver process keeps its cache between jobs);
+- the schema's GeoJSON survey on the physical REMUS 100 (``remus100-fins``, 8 turns, 2
+  solves from trim to trim under the keep-in) against its survey of library turns.
 """
 
 from __future__ import annotations
@@ -68,6 +70,36 @@ def main() -> None:
             f"synchronous survey {sync:.3f} s, refined {refined:.2f} s, "
             f"ratio {refined / sync:.1f}; status {out.refinement.status}"
         )
+    physical_ratio()
+
+
+def physical_request(refined: bool) -> SurveyRequest:
+    """The schema's GeoJSON survey (9 lanes, 8 turns) on the physical REMUS 100."""
+    import copy
+
+    body = copy.deepcopy(SurveyRequest.model_config["json_schema_extra"]["examples"][1])
+    body.update(vehicle="remus100", actuators={"preset": "remus100-fins"})
+    body.pop("limits", None)
+    body.pop("average_speed_mps", None)
+    body["tracking"] = {"include_gains": False}
+    if refined:
+        body["refine_turns"] = {"intervals": 40}
+    return SurveyRequest.model_validate(body)
+
+
+def physical_ratio() -> None:
+    """The physical vehicle's refined survey against its survey of library turns (one
+    run each: the library is built or loaded by the first)."""
+    run_survey(physical_request(False))  # the maneuver library, built or loaded
+    sync = timed(lambda: run_survey(physical_request(False)), 1)
+    refined = timed(lambda: run_refined_survey(physical_request(True)), 1)
+    out = run_refined_survey(physical_request(True))
+    assert out.refinement is not None
+    print(
+        f"remus100 GeoJSON survey ({out.refinement.turns} turns, {out.refinement.solves} "
+        f"solves, keep-in): library turns {sync:.2f} s, refined {refined:.2f} s, ratio "
+        f"{refined / sync:.1f}; status {out.refinement.status}"
+    )
 
 
 if __name__ == "__main__":
