@@ -135,3 +135,41 @@ def test_the_issues_l_shaped_area_refines_every_turn_inside_the_buffer() -> None
         assert turn.refined, turn.reason
         assert turn.result is not None
         assert outside_m(survey, turn.result.dense.position) <= 0.05
+
+
+def test_a_turn_begun_at_the_buffers_edge_backs_round_and_is_not_flown(
+    example: tuple[SurveyRequest, Survey, Plant],
+) -> None:
+    """Why the four turns failed before: begun at the run-out's end, the buffer's edge,
+    the keep-in leaves no room ahead, and the OCP's turn backs round in reverse (surge
+    down to -1.9 m/s, measured), which the closed loop does not fly (12.4 m off).
+    Begun inside the run-out, the same turn is flown forward and arrives."""
+    from missions.refined_survey import _solve_turn
+    from missions.survey import SurveyOptions, plan_survey
+    from planning.planner import Limits
+    from service.tracking_io import tracking_options
+
+    request, survey, plant = example
+    options = turn_options(request)
+    assert request.limits is not None
+    at_edge = plan_survey(
+        plant,
+        survey.area,
+        Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
+        SurveyOptions(
+            average_speed_mps=request.average_speed_mps,
+            tracking=tracking_options(request.tracking),
+            keep_turns_in=False,
+        ),
+    )
+    for label, planned in (("at the edge", at_edge), ("inside", survey)):
+        leg = planned.legs[1]
+        keep = turn_keep_in(planned, leg)
+        status, reason, result = _solve_turn(plant, leg, options, keep)
+        assert result is not None and result.status == "solved", reason
+        surge = result.dense.states[:, 7]
+        if label == "at the edge":
+            assert keep is not None and keep.relative[0] < 1e-2  # no room ahead
+            assert surge.min() < -1.0 and status == "failed", (surge.min(), reason)
+        else:
+            assert status == "refined", reason
