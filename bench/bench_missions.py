@@ -25,8 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from missions.exports.formats import FORMATS  # noqa: E402
 from missions.route import route_from_survey  # noqa: E402
-from service.commands.survey import build_survey, run_survey  # noqa: E402
 from service.schemas.survey import SurveyRequest  # noqa: E402
+from service.usecases.survey import build_survey  # noqa: E402
+from service.usecases.survey import run as run_survey  # noqa: E402
 
 
 def request(spacing_m: float) -> SurveyRequest:

@@ -45,8 +45,8 @@ def pose(north: float, east: float, down: float, heading_deg: float) -> np.ndarr
 
 def refinement_seconds(duration_s: float) -> tuple[float, str]:
     """The trim-to-trim refinement of the transition (the service's command)."""
-    from service.commands.refine import run_refine
     from service.schemas.refinements import RefineRequest
+    from service.usecases.refinement import run as run_refine
 
     body = {
         "vehicle": "remus100",

@@ -24,8 +24,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from service.commands.survey import run_refined_survey, run_survey  # noqa: E402
 from service.schemas.survey import SurveyRequest  # noqa: E402
+from service.usecases.survey import run as run_survey  # noqa: E402
+from service.usecases.survey import run_refined as run_refined_survey  # noqa: E402
 from tests.service.test_refined_survey import survey_body  # noqa: E402
 
 

@@ -61,7 +61,7 @@ ROUTERS = (
     "trims",
 )
 
-# Job kinds and the task each runs (service.tasks.JOB_TASKS, the registry).
+# Job kinds and the task each runs (service.tasks.JOB_TASKS, read off the registry).
 TASKS: dict[str, str] = job_tasks()
 
 

@@ -1,8 +1,10 @@
-"""Request dependencies (``Annotated`` aliases): settings, the job backend, and the
-owner of the request (the digest of its API key, :mod:`service.auth`)."""
+"""Request dependencies (``Annotated`` aliases): settings, the job backend, the solver
+pool, metrics and plan cache (together: :data:`ServicesDep`), and the owner of the
+request (the digest of its API key, :mod:`service.auth`)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
@@ -57,3 +59,23 @@ def get_owner(request: Request) -> str | None:
 
 
 OwnerDep = Annotated[str | None, Depends(get_owner)]
+
+
+@dataclass(frozen=True)
+class Services:
+    """What a synchronous route needs of the app: the solver pool, the settings, the
+    metrics and the plan cache (one dependency, :data:`ServicesDep`)."""
+
+    solves: SolvePool
+    settings: Settings
+    metrics: Metrics
+    cache: ResultCache
+
+
+def get_services(
+    solves: SolvesDep, settings: SettingsDep, metrics: MetricsDep, cache: PlanCacheDep
+) -> Services:
+    return Services(solves, settings, metrics, cache)
+
+
+ServicesDep = Annotated[Services, Depends(get_services)]

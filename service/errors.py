@@ -313,7 +313,7 @@ async def _unexpected_handler(request: Request, exc: Exception) -> JSONResponse:
 def domain_error_types() -> tuple[type[Exception], ...]:
     """``ModelError``, the solver processes' ``DomainFailure`` and the adapter's
     ``DomainError``."""
-    from service.adapter import DomainError  # the adapter imports the models: keep it lazy
+    from service.usecases.convert import DomainError  # the adapter imports the models: keep it lazy
 
     return (ModelError, DomainFailure, DomainError)
 

@@ -24,18 +24,16 @@ from typing import Any
 from starlette.concurrency import run_in_threadpool
 
 from service.errors import DomainFailure, LimitExceeded, ServiceError, TooManyJobs
+from service.registry import solver_kinds
 from service.solver_processes import Slot, execute
 
 logger = logging.getLogger("service.pool")
 
 JSON = dict[str, Any]
 
-# Solve functions by name, "module:function", each JSON -> JSON.
-SOLVES: dict[str, str] = {
-    "plan": "service.tasks:run_plan_task",
-    "survey": "service.tasks:run_survey_task",
-    "decoupling": "service.tasks:run_decoupling_task",
-}
+# Solve functions by name, "module:function", each JSON -> JSON: the sync kinds of the
+# registry (service.registry.KINDS).
+SOLVES: dict[str, str] = solver_kinds()
 
 
 class SolveFailed(ServiceError):

@@ -27,16 +27,16 @@ from ocp.options import RefineOptions
 from ocp.problem import PathLimits
 from planning.planner import Limits, assemble_plan
 from planning.timescaling import peak_rate
-from service.adapter import to_pose
-from service.commands.refine import refinement_problem
-from service.commands.survey import survey_lanes
 from service.schemas.common import PoseSpec
 from service.schemas.plans import PlanRequest
 from service.schemas.refinements import RefineOptionsSpec, RefineRequest
 from service.schemas.survey import SurveyRefineSpec, SurveyRequest
 from service.schemas.tracking import TrackingSpec, TrackingWeightsSpec
 from service.settings import Settings
-from service.tracking_io import tracking_options
+from service.usecases.convert import to_pose
+from service.usecases.refinement import refinement_problem
+from service.usecases.survey import survey_lanes
+from service.usecases.tracking_io import tracking_options
 from tracking import TrackingOptions, TrackingTolerance, TrackingWeights, VerificationOptions
 from tracking.verification import FRAGILE_M
 

@@ -14,8 +14,8 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from service.adapter import DomainError
 from service.errors import dotted_path
+from service.usecases.convert import DomainError
 
 Request = TypeVar("Request", bound=BaseModel)
 

@@ -10,10 +10,10 @@ from fastapi import APIRouter, Query
 from models import actuators as act
 from models import remus100 as remus
 from models.vehicle import VEHICLE_PRESETS
-from service.adapter import to_actuators, to_vehicle
 from service.errors import NOT_FOUND_RESPONSES, NotFound
 from service.schemas.common import ActuatorSpec, CoordinateActuators, PresetActuators
 from service.schemas.presets import ActuatorSetOut, InputOut
+from service.usecases.convert import to_actuators, to_vehicle
 
 router = APIRouter(prefix="/v1/actuator-sets", tags=["presets"])
 

@@ -6,9 +6,9 @@ import numpy as np
 from fastapi import APIRouter
 
 from models.connection import christoffel_table, drag_tensor, input_covariant_table
-from service.adapter import to_actuators, to_vehicle
 from service.errors import PROBLEM_RESPONSES
 from service.schemas.presets import ConnectionRequest, ConnectionResponse, TableEntry
+from service.usecases.convert import to_actuators, to_vehicle
 
 router = APIRouter(prefix="/v1/connection", tags=["analysis"], responses=PROBLEM_RESPONSES)
 

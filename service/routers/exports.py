@@ -14,8 +14,8 @@ request; the origin is the area's, or the query's for a local rectangle), with
 
 from __future__ import annotations
 
-import time
-from typing import Annotated, Any
+from collections.abc import Callable
+from typing import Annotated, Any, NamedTuple
 
 from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
@@ -27,13 +27,15 @@ from missions.exports.formats import FORMATS, ExportOptions, WaypointFormat
 from missions.exports.moos_bhv import MoosGrid
 from missions.exports.table import TrajectoryTable
 from missions.route import DEFAULT_SPACING_M
-from service.adapter import DomainError, to_actuators, to_vehicle
-from service.commands.export import geo_origin, route_of_result, survey_origin
-from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
+from service.deps import Services, ServicesDep
 from service.errors import PROBLEM_RESPONSES
+from service.registry import FileResponse
 from service.routers.plans import compute_plan, unreachable
 from service.schemas.plans import PlanRequest
 from service.schemas.survey import SurveyRequest
+from service.solve import solve
+from service.usecases.convert import DomainError, to_plant
+from service.usecases.exports import geo_origin, route_of_result, survey_origin
 
 router = APIRouter(prefix="/v1/exports", tags=["exports"], responses=PROBLEM_RESPONSES)
 
@@ -59,113 +61,101 @@ Altitude = Annotated[
 
 
 async def _plan_table(
-    body: PlanRequest,
-    http_request: Request,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    cache: PlanCacheDep,
+    body: PlanRequest, http_request: Request, services: Services
 ) -> TrajectoryTable | Response:
-    result = await compute_plan(body, solves, settings, metrics, cache)
-    if result.get("status") in ("unreachable", "unflyable"):
-        return unreachable(http_request, result)
-    vehicle = to_vehicle(body.vehicle)
-    units = to_actuators(body.actuators, vehicle).units
-    return TrajectoryTable.from_result(result, units, f"{vehicle.name}: kinematic plan")
+    """The plan's table, or the 422 problem of a plan that is not ``planned``."""
+    plan = await compute_plan(body, services)
+    if plan.model.status != "planned":
+        return unreachable(http_request, plan)
+    plant = to_plant(body)
+    title = f"{plant.vehicle.name}: kinematic plan"
+    return TrajectoryTable.from_result(plan.json, plant.actuators.units, title)
 
 
 def _filename(name: str) -> dict[str, str]:
     return {"content-disposition": f'inline; filename="{name}"'}
 
 
-@router.post(
-    "/plans/controls.csv",
-    response_class=Response,
-    summary="A plan's controls against time, as CSV",
-    responses=content(CSV, "t_s and one column per control (name_unit)"),
-)
-async def plan_controls_csv(
-    body: PlanRequest,
-    http_request: Request,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    cache: PlanCacheDep,
-) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
-    if isinstance(table, Response):
-        return table
-    return Response(controls_csv(table), media_type=CSV, headers=_filename("controls.csv"))
+class _PlanFile(NamedTuple):
+    """One of a plan's tables or figures: its path under ``/v1/exports/plans/``, the
+    route's name, summary and 200 answer, the file name it is served as, and how it is
+    written (in a thread: a figure takes a second)."""
+
+    path: str
+    name: str
+    summary: str
+    media_type: str
+    description: str
+    file_name: str
+    render: Callable[[TrajectoryTable], str | bytes]
 
 
-@router.post(
-    "/plans/gains.csv",
-    response_class=Response,
-    summary="A plan's tracking gains, as CSV",
-    responses=content(
+_PLAN_FILES = (
+    _PlanFile(
+        "controls.csv",
+        "plan_controls_csv",
+        "A plan's controls against time, as CSV",
+        CSV,
+        "t_s and one column per control (name_unit)",
+        "controls.csv",
+        controls_csv,
+    ),
+    _PlanFile(
+        "gains.csv",
+        "plan_gains_csv",
+        "A plan's tracking gains, as CSV",
         CSV,
         "t_s, input, unit and the 12 gains on the error state (input units per error unit); "
         "a row's gain holds until the next row's t_s; the gains are made whatever "
         "tracking.include_gains says",
+        "gains.csv",
+        gains_csv,
+    ),
+    _PlanFile(
+        "samples.csv",
+        "plan_samples_csv",
+        "A plan's samples (time, pose, Euler angles, velocity, controls), as CSV",
+        CSV,
+        "one row per sample",
+        "samples.csv",
+        samples_csv,
+    ),
+    _PlanFile(
+        "figure.png",
+        "plan_figure_png",
+        "A figure of a plan: path from above and from the side, each control in time",
+        PNG,
+        "PNG image",
+        "plan.png",
+        figure_png,
     ),
 )
-async def plan_gains_csv(
-    body: PlanRequest,
-    http_request: Request,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    cache: PlanCacheDep,
-) -> Response:
-    # the file is the request for the gains: made with them whatever the body's
-    # tracking.include_gains says (false gave a file of headers only)
-    tracking = body.tracking.model_copy(update={"include_gains": True})
-    body = body.model_copy(update={"tracking": tracking})
-    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
-    if isinstance(table, Response):
-        return table
-    return Response(gains_csv(table), media_type=CSV, headers=_filename("gains.csv"))
 
 
-@router.post(
-    "/plans/samples.csv",
-    response_class=Response,
-    summary="A plan's samples (time, pose, Euler angles, velocity, controls), as CSV",
-    responses=content(CSV, "one row per sample"),
-)
-async def plan_samples_csv(
-    body: PlanRequest,
-    http_request: Request,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    cache: PlanCacheDep,
-) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
-    if isinstance(table, Response):
-        return table
-    return Response(samples_csv(table), media_type=CSV, headers=_filename("samples.csv"))
+def _plan_file(spec: _PlanFile) -> None:
+    async def export(body: PlanRequest, http_request: Request, services: ServicesDep) -> Response:
+        if spec.render is gains_csv:
+            # the file is the request for the gains: made with them whatever the body's
+            # tracking.include_gains says (false gave a file of headers only)
+            tracking = body.tracking.model_copy(update={"include_gains": True})
+            body = body.model_copy(update={"tracking": tracking})
+        table = await _plan_table(body, http_request, services)
+        if isinstance(table, Response):
+            return table
+        data = await run_in_threadpool(spec.render, table)
+        return Response(data, media_type=spec.media_type, headers=_filename(spec.file_name))
+
+    router.post(
+        f"/plans/{spec.path}",
+        response_class=Response,
+        summary=spec.summary,
+        responses=content(spec.media_type, spec.description),
+        name=spec.name,
+    )(export)
 
 
-@router.post(
-    "/plans/figure.png",
-    response_class=Response,
-    summary="A figure of a plan: path from above and from the side, each control in time",
-    responses=content(PNG, "PNG image"),
-)
-async def plan_figure_png(
-    body: PlanRequest,
-    http_request: Request,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    cache: PlanCacheDep,
-) -> Response:
-    table = await _plan_table(body, http_request, solves, settings, metrics, cache)
-    if isinstance(table, Response):
-        return table
-    png = await run_in_threadpool(figure_png, table)
-    return Response(png, media_type=PNG, headers=_filename("plan.png"))
+for _file in _PLAN_FILES:
+    _plan_file(_file)
 
 
 Spacing = Annotated[
@@ -217,23 +207,19 @@ def _plan_export(fmt: WaypointFormat) -> None:
     async def export(
         body: PlanRequest,
         http_request: Request,
-        solves: SolvesDep,
-        settings: SettingsDep,
-        metrics: MetricsDep,
-        cache: PlanCacheDep,
+        services: ServicesDep,
         latitude_deg: Latitude,
         longitude_deg: Longitude,
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
         moos_grid: MoosGridQuery = "utm",
     ) -> Response:
-        result = await compute_plan(body, solves, settings, metrics, cache)
-        if result.get("status") == "unreachable":
-            return unreachable(http_request, result)
-        vehicle = to_vehicle(body.vehicle)
-        units = to_actuators(body.actuators, vehicle).units
+        plan = await compute_plan(body, services)
+        if plan.model.status == "unreachable":  # an unflyable plan's path is still a path
+            return unreachable(http_request, plan)
+        units = to_plant(body).actuators.units
         origin = geo_origin(latitude_deg, longitude_deg, altitude_m)
-        route = route_of_result(result, units, origin, waypoint_spacing_m, "plan")
+        route = route_of_result(plan.json, units, origin, waypoint_spacing_m, "plan")
         return waypoint_response(fmt, fmt.render(route, ExportOptions(moos_grid=moos_grid)))
 
     router.post(
@@ -248,9 +234,7 @@ def _plan_export(fmt: WaypointFormat) -> None:
 def _survey_export(fmt: WaypointFormat) -> None:
     async def export(
         body: SurveyRequest,
-        solves: SolvesDep,
-        settings: SettingsDep,
-        metrics: MetricsDep,
+        services: ServicesDep,
         latitude_deg: OptionalLatitude = None,
         longitude_deg: OptionalLongitude = None,
         altitude_m: SurfaceAltitude = 0.0,
@@ -264,27 +248,24 @@ def _survey_export(fmt: WaypointFormat) -> None:
                 f"/v1/missions/survey/jobs/{{id}}/{fmt.file_name} once it has ended",
             )
         survey_origin(body, latitude_deg, longitude_deg, altitude_m)
-        started = time.perf_counter()
-        status = "failed"
-        try:
-            out = await solves.run(
-                "survey",
-                body.model_dump(mode="json"),
-                timeout_s=settings.sync_time_limit_s,
-                max_legs=settings.max_survey_legs,
-                export={
-                    "file_name": fmt.file_name,
-                    "latitude_deg": latitude_deg,
-                    "longitude_deg": longitude_deg,
-                    "surface_altitude_m": altitude_m,
-                    "spacing_m": waypoint_spacing_m,
-                    "moos_grid": moos_grid,
-                },
-            )
-            status = "exported"
-        finally:
-            metrics.observe_solve("survey", status, time.perf_counter() - started)
-        return waypoint_response(fmt, str(out["text"]))
+        out = await solve(
+            services,
+            "survey_export",
+            FileResponse,
+            body,
+            outcome=lambda _: "exported",
+            metric="survey",
+            max_legs=services.settings.max_survey_legs,
+            export={
+                "file_name": fmt.file_name,
+                "latitude_deg": latitude_deg,
+                "longitude_deg": longitude_deg,
+                "surface_altitude_m": altitude_m,
+                "spacing_m": waypoint_spacing_m,
+                "moos_grid": moos_grid,
+            },
+        )
+        return waypoint_response(fmt, out.model.text)
 
     router.post(
         f"/surveys/{fmt.file_name}",

@@ -11,46 +11,30 @@ figures under ``plan``.
 
 from __future__ import annotations
 
-import time
-from typing import Any
-
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
-from service.cache import request_key
-from service.deps import MetricsDep, PlanCacheDep, SettingsDep, SolvesDep
+from service.deps import Services, ServicesDep
 from service.errors import PROBLEM_RESPONSES, problem_response
 from service.responses import SafeJSONResponse
 from service.schemas.plans import PlanRequest, PlanResponse
+from service.solve import Solved, solve
 
 router = APIRouter(prefix="/v1/plans", tags=["plans"], responses=PROBLEM_RESPONSES)
 
 
-async def compute_plan(
-    request: PlanRequest,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    cache: PlanCacheDep,
-) -> dict[str, Any]:
-    """The plan as JSON (``status`` planned or unreachable); metrics recorded."""
-    started = time.perf_counter()
-    body = request.model_dump(mode="json")
-    key = request_key(body, settings.max_samples)
-    cached = cache.get(key)
-    if cached is not None:  # the planner is seeded: the same request, the same plan
-        metrics.observe_solve("plan", "cached", time.perf_counter() - started)
-        return cached
-    status = "failed"
-    try:
-        result = await solves.run(
-            "plan", body, timeout_s=settings.sync_time_limit_s, max_samples=settings.max_samples
-        )
-        status = str(result.get("status", "planned"))
-        cache.put(key, result)
-        return result
-    finally:
-        metrics.observe_solve("plan", status, time.perf_counter() - started)
+async def compute_plan(request: PlanRequest, services: Services) -> Solved[PlanResponse]:
+    """The plan (``status`` planned, unreachable or unflyable); metrics recorded; a
+    request seen before answered from the plan cache."""
+    return await solve(
+        services,
+        "plan",
+        PlanResponse,
+        request,
+        outcome=lambda plan: plan.status,
+        cached=True,
+        max_samples=services.settings.max_samples,
+    )
 
 
 # status -> (title, detail when the plan gives no reason, problem type, field)
@@ -70,20 +54,18 @@ _NOT_PLANNED = {
 }
 
 
-def unreachable(http_request: Request, result: dict[str, Any]) -> Response:
+def unreachable(http_request: Request, plan: Solved[PlanResponse]) -> Response:
     """The 422 problem of a plan that is not ``planned``: an unreachable goal, or an
     exact plan that even the closed loop cannot fly (``unflyable``)."""
-    title, default, type_, field = _NOT_PLANNED.get(
-        str(result.get("status")), _NOT_PLANNED["unreachable"]
-    )
+    title, default, type_, field = _NOT_PLANNED[plan.model.status]
     return problem_response(
         http_request,
         422,
         title,
-        str(result.get("reason") or default),
+        plan.model.reason or default,
         type_=type_,
         field=field,
-        extensions={"plan": result},
+        extensions={"plan": plan.json},
     )
 
 
@@ -97,15 +79,8 @@ def unreachable(http_request: Request, result: dict[str, Any]) -> Response:
     "(nominal, model error, initial offset, current).  An unreachable goal, or an exact "
     "plan the closed loop cannot fly, is answered 422 with the diagnosis.",
 )
-async def create_plan(
-    body: PlanRequest,
-    http_request: Request,
-    solves: SolvesDep,
-    settings: SettingsDep,
-    metrics: MetricsDep,
-    cache: PlanCacheDep,
-) -> Response:
-    result = await compute_plan(body, solves, settings, metrics, cache)
-    if result.get("status") in ("unreachable", "unflyable"):
-        return unreachable(http_request, result)
-    return SafeJSONResponse(result)
+async def create_plan(body: PlanRequest, http_request: Request, services: ServicesDep) -> Response:
+    plan = await compute_plan(body, services)
+    if plan.model.status != "planned":
+        return unreachable(http_request, plan)
+    return SafeJSONResponse(plan.json)

@@ -14,10 +14,9 @@ finished result.
 
 from __future__ import annotations
 
-from datetime import datetime
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import APIRouter, Path, Query
+from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
@@ -27,20 +26,8 @@ from missions.exports.formats import FORMATS, WaypointFormat
 from missions.exports.table import TrajectoryTable
 from missions.route import DEFAULT_SPACING_M, route_from_table
 from models.vehicle import ModelError
-from service.adapter import DomainError, check_refine_options, to_actuators, to_vehicle
-from service.auth import check_quota, visible
-from service.commands.export import geo_origin
-from service.deps import JobsDep, OwnerDep, SettingsDep
-from service.errors import (
-    NOT_FOUND_RESPONSES,
-    PROBLEM_RESPONSES,
-    Conflict,
-    LimitExceeded,
-    NotFound,
-    Problem,
-)
-from service.jobs import Job, JobBackend
-from service.responses import SafeJSONResponse
+from service.errors import PROBLEM_RESPONSES, Conflict, LimitExceeded
+from service.jobs import Job
 from service.routers.exports import (
     CSV,
     PNG,
@@ -52,65 +39,44 @@ from service.routers.exports import (
     waypoint_content,
     waypoint_response,
 )
-from service.schemas.jobs import JobError, JobOut, JobState, JobSummary, job_fields
+from service.routers.job_routes import BUSY, EXPORT, JobRoutes, Responses, link_name
+from service.schemas.jobs import JobOut
 from service.schemas.refinements import RefineRequest, RefineResponse
 from service.settings import Settings
+from service.usecases.convert import DomainError, check_refine_options, to_plant
+from service.usecases.exports import geo_origin
 
 router = APIRouter(prefix="/v1/refinements", tags=["refinements"], responses=PROBLEM_RESPONSES)
 
 RefinementJob = JobOut[RefineResponse]
 KIND = "refinement"
-
-Wait = Annotated[
-    float,
-    Query(ge=0, le=3600, description="block up to this many seconds for the job to end"),
-]
-JobId = Annotated[str, Path(max_length=64, description="the job's id")]
-
-_PROBLEM_CONTENT: dict[str, Any] = {
-    "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
-}
-_CONFLICT: dict[int | str, dict[str, Any]] = {
-    409: {
-        "model": Problem,
-        "description": "the job is not in a state for this",
-        "content": _PROBLEM_CONTENT,
-    }
-}
-_BUSY: dict[int | str, dict[str, Any]] = {
-    429: {"model": Problem, "description": "too many jobs queued", "content": _PROBLEM_CONTENT},
-    503: {"model": Problem, "description": "job store not running", "content": _PROBLEM_CONTENT},
-}
-
-
-def _link(path: str, method: str, description: str) -> dict[str, Any]:
-    pointer = "/v1/refinements/{job_id}" + path
-    return {
-        "operationRef": "#/paths/" + pointer.replace("~", "~0").replace("/", "~1") + "/" + method,
-        "parameters": {"job_id": "$response.body#/id"},
-        "description": description,
-    }
-
+JOBS = JobRoutes(
+    router,
+    KIND,
+    path="",
+    noun="refinement",
+    title="refinement",
+    names=("refinement", "refinements"),
+    links="Refinement",
+)
 
 # OpenAPI links: the id in a 202 answer is the job_id of the job's own operations (client
 # generators and stateful testers follow them).
-_CREATED: dict[int | str, dict[str, Any]] = {
+_CREATED: Responses = {
     202: {
         "description": "the job, stored; ``Location`` and ``links.self`` name it",
-        "links": {
-            "GetRefinement": _link("", "get", "read the job's state, result and error"),
-            "CancelRefinement": _link("", "delete", "cancel the job"),
-            "RefinementControlsCsv": _link("/controls.csv", "get", "the controls as CSV"),
-            "RefinementGainsCsv": _link("/gains.csv", "get", "the tracking gains as CSV"),
-            "RefinementSamplesCsv": _link("/samples.csv", "get", "the samples as CSV"),
-            "RefinementFigurePng": _link("/figure.png", "get", "a figure of the motion"),
+        "links": JOBS.created_links(
+            RefinementControlsCsv=JOBS.link("/controls.csv", "get", "the controls as CSV"),
+            RefinementGainsCsv=JOBS.link("/gains.csv", "get", "the tracking gains as CSV"),
+            RefinementSamplesCsv=JOBS.link("/samples.csv", "get", "the samples as CSV"),
+            RefinementFigurePng=JOBS.link("/figure.png", "get", "a figure of the motion"),
             **{
-                f"Refinement{''.join(c for c in fmt.file_name.title() if c.isalnum())}": _link(
+                link_name("Refinement", fmt.file_name): JOBS.link(
                     f"/{fmt.file_name}", "get", f"the waypoints as {fmt.file_name} ({fmt.tool})"
                 )
                 for fmt in FORMATS.values()
             },
-        },
+        ),
     }
 }
 
@@ -140,106 +106,23 @@ def check_limits(request: RefineRequest, settings: Settings) -> None:
             )
 
 
-def job_url(job_id: str) -> str:
-    return f"/v1/refinements/{job_id}"
+def check_request(request: RefineRequest, settings: Settings) -> None:
+    """What the job would refuse, refused now (422 naming the field): the service's
+    limits, the vehicle and actuators, and a trim the plan cannot fly from."""
+    check_limits(request, settings)
+    to_plant(request)
+    if request.refine.trim_rpm is not None:
+        from service.usecases.refinement import check_trim
+
+        check_trim(request)
 
 
-def job_json(job: Job, url: str | None = None) -> dict[str, Any]:
-    """The job resource as JSON (``result`` as stored); ``url``: its own, when it is not
-    a refinement's."""
-    fields = job_fields(job, url or job_url(job.id))
-    for key in ("created_at", "started_at", "finished_at"):
-        value = fields[key]
-        fields[key] = value.isoformat() if isinstance(value, datetime) else None
-    error = fields["error"]
-    fields["error"] = error.model_dump() if isinstance(error, JobError) else None
-    return fields
-
-
-def job_response(job: Job, status_code: int = 200, **headers: str) -> Response:
-    return SafeJSONResponse(job_json(job), status_code=status_code, headers=headers or None)
-
-
-def _job(jobs: JobBackend, job_id: str, owner: str | None) -> Job:
-    """The refinement job ``job_id`` if ``owner`` may see it (another key's job is
-    not found, as one that does not exist: its id says nothing)."""
-    job = jobs.get(job_id)
-    if job is None or job.kind != KIND or not visible(job, owner):
-        raise NotFound(f"no refinement job {job_id!r}", field="path.job_id")
-    return job
-
-
-@router.post(
-    "",
-    status_code=202,
-    response_model=RefinementJob,
+JOBS.add_create(
+    check_request,
     summary="Start a refinement job (202, Location); ?wait= blocks for a short solve",
-    responses={**_CREATED, **_BUSY},
+    responses={**_CREATED, **BUSY},
 )
-async def create_refinement(
-    body: RefineRequest, jobs: JobsDep, settings: SettingsDep, owner: OwnerDep, wait: Wait = 0.0
-) -> Response:
-    check_limits(body, settings)
-    # The request is checked now, not in the job: a bad vehicle is a 422 here.
-    vehicle = to_vehicle(body.vehicle)
-    to_actuators(body.actuators, vehicle)
-    if body.refine.trim_rpm is not None:  # and a trim the plan cannot fly from
-        from service.commands.refine import check_trim
-
-        await run_in_threadpool(check_trim, body)
-    await run_in_threadpool(check_quota, jobs, settings, owner)
-    job = await run_in_threadpool(jobs.submit, KIND, body.model_dump(mode="json"), owner)
-    if wait > 0:
-        job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
-    return job_response(job, 202, location=job_url(job.id))
-
-
-@router.get(
-    "",
-    response_model=list[JobSummary],
-    summary="The latest refinement jobs, newest first (without their results)",
-)
-async def list_refinements(
-    jobs: JobsDep,
-    owner: OwnerDep,
-    state: Annotated[JobState | None, Query(description="only jobs in this state")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-) -> Response:
-    found = await run_in_threadpool(jobs.list, KIND, state, limit, owner)
-    out = []
-    for job in found:
-        full = job_json(job)
-        out.append({key: full[key] for key in JobSummary.model_fields})
-    return SafeJSONResponse(out)
-
-
-@router.get(
-    "/{job_id}",
-    response_model=RefinementJob,
-    summary="A refinement job: state, result, error",
-    responses=NOT_FOUND_RESPONSES,
-)
-async def get_refinement(
-    job_id: JobId, jobs: JobsDep, settings: SettingsDep, owner: OwnerDep, wait: Wait = 0.0
-) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id, owner)
-    if wait > 0 and not job.finished:
-        job = await jobs.wait(job.id, min(wait, settings.max_wait_s)) or job
-    return job_response(job)
-
-
-@router.delete(
-    "/{job_id}",
-    response_model=RefinementJob,
-    summary="Cancel a queued or running refinement job",
-    responses={**NOT_FOUND_RESPONSES, **_CONFLICT},
-)
-async def cancel_refinement(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id, owner)
-    if job.finished:
-        raise Conflict(f"the job has already ended ({job.state})", field="path.job_id")
-    cancelled = await run_in_threadpool(jobs.cancel, job.id)
-    return job_response(cancelled or job)
+JOBS.add_routes()
 
 
 # -- exports of a finished result ----------------------------------------------
@@ -249,46 +132,39 @@ def _result_table(job: Job) -> TrajectoryTable:
     if job.result is None or "samples" not in job.result:
         raise Conflict(f"the job has no result to export ({job.state})", field="path.job_id")
     result: dict[str, Any] = job.result
-    request = RefineRequest.model_validate(job.request)
-    vehicle = to_vehicle(request.vehicle)
+    plant = to_plant(RefineRequest.model_validate(job.request))
     # the result's own units (rpm and deg for physical actuators); a result stored
     # before it carried them is in the actuator set's units
-    units = result.get("input_units") or to_actuators(request.actuators, vehicle).units
-    title = f"{vehicle.name}: refinement ({result.get('status')})"
+    units = result.get("input_units") or plant.actuators.units
+    title = f"{plant.vehicle.name}: refinement ({result.get('status')})"
     return TrajectoryTable.from_result(result, units, title)
 
 
-async def _finished_table(jobs: JobBackend, job_id: str, owner: str | None) -> TrajectoryTable:
-    job = await run_in_threadpool(_job, jobs, job_id, owner)
+async def _table(job: Job) -> TrajectoryTable:
     return await run_in_threadpool(_result_table, job)
 
 
-_EXPORT: dict[int | str, dict[str, Any]] = {**NOT_FOUND_RESPONSES, **_CONFLICT}
-
-
-@router.get(
-    "/{job_id}/controls.csv",
-    response_class=Response,
+@JOBS.export(
+    "controls.csv",
     summary="The refined controls against time, as CSV",
-    responses={**_EXPORT, **content(CSV, "t_s and one column per control")},
+    responses={**EXPORT, **content(CSV, "t_s and one column per control")},
+    name="refinement_controls_csv",
 )
-async def refinement_controls_csv(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
-    table = await _finished_table(jobs, job_id, owner)
-    return Response(controls_csv(table), media_type=CSV)
+async def refinement_controls_csv(job: Job) -> Response:
+    return Response(controls_csv(await _table(job)), media_type=CSV)
 
 
-@router.get(
-    "/{job_id}/gains.csv",
-    response_class=Response,
+@JOBS.export(
+    "gains.csv",
     summary="The refinement's tracking gains, as CSV",
     responses={
-        **_EXPORT,
+        **EXPORT,
         **content(CSV, "t_s, input, unit and the 12 gains on the error state"),
     },
+    name="refinement_gains_csv",
 )
-async def refinement_gains_csv(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
-    job = await run_in_threadpool(_job, jobs, job_id, owner)
-    table = await run_in_threadpool(_result_table, job)
+async def refinement_gains_csv(job: Job) -> Response:
+    table = await _table(job)
     if table.gains is None:
         # a file of headers only would look like a law without feedback
         request = RefineRequest.model_validate(job.request)
@@ -301,53 +177,47 @@ async def refinement_gains_csv(job_id: JobId, jobs: JobsDep, owner: OwnerDep) ->
     return Response(gains_csv(table), media_type=CSV)
 
 
-@router.get(
-    "/{job_id}/samples.csv",
-    response_class=Response,
+@JOBS.export(
+    "samples.csv",
     summary="The refined trajectory's samples, as CSV",
-    responses={**_EXPORT, **content(CSV, "one row per sample")},
+    responses={**EXPORT, **content(CSV, "one row per sample")},
+    name="refinement_samples_csv",
 )
-async def refinement_samples_csv(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
-    table = await _finished_table(jobs, job_id, owner)
-    return Response(samples_csv(table), media_type=CSV)
+async def refinement_samples_csv(job: Job) -> Response:
+    return Response(samples_csv(await _table(job)), media_type=CSV)
 
 
-@router.get(
-    "/{job_id}/figure.png",
-    response_class=Response,
+@JOBS.export(
+    "figure.png",
     summary="A figure of the refined motion: path from above, from the side, controls",
-    responses={**_EXPORT, **content(PNG, "PNG image")},
+    responses={**EXPORT, **content(PNG, "PNG image")},
+    name="refinement_figure_png",
 )
-async def refinement_figure_png(job_id: JobId, jobs: JobsDep, owner: OwnerDep) -> Response:
-    table = await _finished_table(jobs, job_id, owner)
-    return Response(await run_in_threadpool(figure_png, table), media_type=PNG)
+async def refinement_figure_png(job: Job) -> Response:
+    return Response(await run_in_threadpool(figure_png, await _table(job)), media_type=PNG)
 
 
 def _refinement_export(fmt: WaypointFormat) -> None:
+    @JOBS.export(
+        fmt.file_name,
+        summary=f"The refined path's waypoints as {fmt.file_name} ({fmt.tool})",
+        responses={**EXPORT, **waypoint_content(fmt)},
+        name=f"refinement_{fmt.file_name}",
+    )
     async def export(
-        job_id: JobId,
-        jobs: JobsDep,
-        owner: OwnerDep,
+        job: Job,
         latitude_deg: Latitude,
         longitude_deg: Longitude,
         altitude_m: SurfaceAltitude = 0.0,
         waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
     ) -> Response:
-        table = await _finished_table(jobs, job_id, owner)
+        table = await _table(job)
         origin = geo_origin(latitude_deg, longitude_deg, altitude_m)
         try:
             route = route_from_table(table, origin, spacing_m=waypoint_spacing_m, name="refinement")
         except ModelError as exc:
             raise DomainError(f"query.{exc.field}", exc.reason) from exc
         return waypoint_response(fmt, fmt.render(route))
-
-    router.get(
-        f"/{{job_id}}/{fmt.file_name}",
-        response_class=Response,
-        summary=f"The refined path's waypoints as {fmt.file_name} ({fmt.tool})",
-        responses={**_EXPORT, **waypoint_content(fmt)},
-        name=f"refinement_{fmt.file_name}",
-    )(export)
 
 
 for _fmt in FORMATS.values():

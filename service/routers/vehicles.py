@@ -13,11 +13,11 @@ from starlette.concurrency import run_in_threadpool
 from models.physical_actuators import DEG_PER_RAD, PhysicalActuatorSet
 from models.trims import envelope
 from models.vehicle import VEHICLE_PRESETS, Vehicle
-from service.adapter import DomainError, to_vehicle
 from service.errors import NOT_FOUND_RESPONSES, PROBLEM_RESPONSES, NotFound
 from service.schemas.common import PresetActuators, VehiclePresetWithParameters
 from service.schemas.presets import CoefficientOut, LiftEntryOut, VehicleOut
 from service.schemas.trims import EnvelopeOut, EnvelopePointOut
+from service.usecases.convert import DomainError, to_vehicle
 
 router = APIRouter(prefix="/v1/vehicles", tags=["presets"])
 
@@ -88,7 +88,7 @@ def _envelope(
 ) -> EnvelopeOut:
     """The envelope (cached: it costs a few hundred trims, and it is a pure function of
     its arguments)."""
-    from service.routers.trims import physical_model  # its router imports this module's kin
+    from service.usecases.trims import physical_model
 
     spec = (
         name

@@ -436,7 +436,7 @@ class PoseSpec(RequestModel):
 
     @model_validator(mode="after")
     def _one_attitude(self) -> PoseSpec:
-        # a zero quaternion is a domain error (service.adapter.to_pose): no schema says it
+        # a zero quaternion is a domain error (service.usecases.convert.to_pose): no schema says it
         if self.quaternion is not None and self.euler_deg is not None:
             raise ValueError("give quaternion or euler_deg, not both")
         return self

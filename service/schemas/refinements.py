@@ -99,7 +99,7 @@ class RefineSolveSpec(RequestModel):
 
     def relation_problem(self) -> tuple[str, str] | None:
         """``(field, reason)`` of a relation between values that JSON Schema cannot state
-        (``service.adapter.check_refine_options`` answers it as a domain error)."""
+        (``service.usecases.convert.check_refine_options`` answers it as a domain error)."""
         if isinstance(self.horizon_s, list) and self.horizon_s[0] > self.horizon_s[1]:
             return "refine.horizon_s", "need min <= max"
         return None
@@ -143,7 +143,7 @@ class RefineOptionsSpec(RefineSolveSpec):
 
     def relation_problem(self) -> tuple[str, str] | None:
         """``(field, reason)`` of a relation between values that JSON Schema cannot state
-        (``service.adapter.check_refine_options`` answers it as a domain error)."""
+        (``service.usecases.convert.check_refine_options`` answers it as a domain error)."""
         problem = super().relation_problem()
         if problem is not None:
             return problem

@@ -16,8 +16,8 @@ import shapely
 from missions.refined_survey import refine_survey_turns, turn_keep_in
 from missions.survey import Survey
 from models.plant import Plant
-from service.commands.survey import build_survey, turn_options
 from service.schemas.survey import SurveyRequest
+from service.usecases.survey import build_survey, turn_options
 
 
 def geojson_example(**refine: object) -> SurveyRequest:

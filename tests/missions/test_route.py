@@ -133,9 +133,9 @@ def test_2_km_survey_of_199_legs_plans_a_handful() -> None:
 
 @pytest.mark.slow
 def test_thousands_of_legs_within_the_response_bound() -> None:
-    from service.commands.survey import run_survey
     from service.schemas.survey import SurveyRequest
     from service.settings import Settings
+    from service.usecases.survey import run as run_survey
 
     body = {
         "vehicle": "remus100-paper",

@@ -7,7 +7,7 @@ import numpy as np
 
 from models.dynamics import STATE_SIZE
 from models.trim import TRIM_EQUATIONS, Trim
-from service.commands.refine import _no_trim_reason
+from ocp.warm_plan import no_trim_reason as _no_trim_reason
 
 
 def _trim(residuals: list[float]) -> Trim:

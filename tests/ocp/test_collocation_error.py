@@ -13,8 +13,9 @@ import pytest
 from models.dynamics import simulate, state_pose
 from models.se3 import se3_distance
 from ocp.driver import refine
-from service.commands.refine import refinement_problem, run_refine
 from service.schemas.refinements import RefineRequest
+from service.usecases.refinement import refinement_problem
+from service.usecases.refinement import run as run_refine
 
 
 def example(intervals: int) -> RefineRequest:

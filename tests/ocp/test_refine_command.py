@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from service.cli import main
-from service.commands.refine import refinement_problem
 from service.schemas.refinements import RefineRequest, RefineResponse
+from service.usecases.refinement import refinement_problem
 
 
 def example() -> dict[str, Any]:

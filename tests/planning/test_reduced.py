@@ -14,8 +14,9 @@ from models.vehicle import remus100, remus100_paper, remus100_paper_inertia
 from ocp.guess import initial_guess, nominal_commands
 from planning.planner import Limits, plan_motion
 from planning.reduced import reduced_plant
-from service.commands.refine import refinement_problem, run_refine
 from service.schemas.refinements import RefineRequest
+from service.usecases.refinement import refinement_problem
+from service.usecases.refinement import run as run_refine
 
 
 def pose(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:

@@ -6,7 +6,7 @@ import os
 import time
 from typing import Any
 
-from service.adapter import DomainError
+from service.usecases.convert import DomainError
 
 
 def echo(request: dict[str, Any]) -> dict[str, Any]:

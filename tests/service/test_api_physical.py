@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from service.commands.refine import refinement_problem, run_refine
 from service.schemas.plans import PlanRequest
 from service.schemas.refinements import RefineRequest
+from service.usecases.refinement import refinement_problem
+from service.usecases.refinement import run as run_refine
 
 PROBLEM = "application/problem+json"
 

@@ -407,8 +407,8 @@ def test_a_robust_kinematic_turn_kept_over_its_refinement_does_not_fail_the_job(
     # two lanes of the schema GeoJSON survey's spacing, turning to port: the refinement
     # (30 intervals) flies nominally but ends 4.2 m off with the model error, and the
     # kinematic turn (the robust 29.7 s plan) 0.45 m (measured): the turn is kept
-    from service.commands.survey import run_refined_survey
     from service.schemas.survey import SurveyRequest
+    from service.usecases.survey import run_refined as run_refined_survey
 
     body = {
         "vehicle": "remus100-paper",

@@ -2,7 +2,7 @@
 
 Two layers refuse bad input with a 422 naming a field: the schema (pydantic, problem
 type ``/problems/validation-error``, with ``errors`` listing each bad field) and the
-domain (``service.adapter``, ``models``: ``/problems/domain-error``); the service's
+domain (``service.usecases.convert``, ``models``: ``/problems/domain-error``); the service's
 limits are a third (``/problems/limit-exceeded``).  A test that checks the status and
 the field only cannot tell them apart: a schema validator switched off still gives a
 422 with the same field when the domain refuses the same input too.  So every row of
@@ -356,7 +356,7 @@ CASES = [
         "body.refine.warm_start",
         "best",
     ),
-    # -- the domain's refusals (service.adapter, models) -----------------------------
+    # -- the domain's refusals (service.usecases.convert, models) -----------------------------
     _case(
         "/v1/decoupling",
         {"vehicle": {**PARAMETERS, "metric": INDEFINITE}},

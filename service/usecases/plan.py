@@ -1,27 +1,23 @@
-"""``auvplan plan``: a kinematic motion plan between two configurations.
+"""The plan use-case (``POST /v1/plans``, ``auvplan plan``): a kinematic motion plan
+between two configurations.
 
-:func:`run_plan` serves a :class:`~service.schemas.plans.PlanRequest` (the HTTP
-router calls it too); :func:`plan_response` turns a :class:`planning.planner.Plan`
-into its JSON schema.
+:func:`run` serves a :class:`~service.schemas.plans.PlanRequest` (physical actuators:
+:mod:`service.usecases.physical_plan`); :func:`plan_response` turns a
+:class:`planning.planner.Plan` into its JSON schema.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from models.physical_actuators import PhysicalActuatorSet
-from models.plant import Plant
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Trajectory, Verification
 from models.vehicle import ModelError
 from planning.planner import Limits, Plan, PlanSegment, plan_motion
-from service.adapter import DomainError, constant_fields, rows, to_actuators, to_pose, to_vehicle
-from service.commands.jsonio import add_input_argument, run_json_command
 from service.schemas.plans import (
     PlanRequest,
     PlanResponse,
@@ -31,7 +27,8 @@ from service.schemas.plans import (
     VerificationOut,
 )
 from service.schemas.tracking import finite_or_none
-from service.tracking_io import closed_loop_out, tracking_options, tracking_out
+from service.usecases.convert import DomainError, constant_fields, rows, to_plant, to_pose
+from service.usecases.tracking_io import closed_loop_out, tracking_options, tracking_out
 from tracking import TrackingController, TrackingVerification
 
 DEFAULT_MAX_SAMPLES = 5000
@@ -124,19 +121,18 @@ def plan_response(
     )
 
 
-def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> PlanResponse:
+def run(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> PlanResponse:
     """Serve a plan request; domain problems raise :class:`DomainError` naming the field."""
     t0 = time.perf_counter()
-    vehicle = to_vehicle(request.vehicle)
-    chosen = to_actuators(request.actuators, vehicle)
-    if isinstance(chosen, PhysicalActuatorSet):
+    plant = to_plant(request)
+    if isinstance(plant.actuators, PhysicalActuatorSet):
         # a propeller and fins: trims and maneuvers (planning.maneuvers), not kinematic
         # motions (their fields vanish at rest)
-        from service.commands.physical_plan import run_physical_plan
+        from service.usecases.physical_plan import run_physical_plan
 
-        return run_physical_plan(request, vehicle, chosen, max_samples=max_samples)
-    actuators = constant_fields(chosen, vehicle)
-    from service.commands.physical_plan import no_cruise_for_kinematic
+        return run_physical_plan(request, plant, max_samples=max_samples)
+    constant_fields(plant.actuators, plant.vehicle)
+    from service.usecases.physical_plan import no_cruise_for_kinematic
 
     no_cruise_for_kinematic(request.cruise_rpm, "plan")
     if request.limits is None:
@@ -146,9 +142,6 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
     try:
-        plant = Plant(
-            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
-        )
         limits = Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
         plan = plan_motion(
             plant,
@@ -167,17 +160,3 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
     return plan_response(
         plan, time.perf_counter() - t0, include_gains=request.tracking.include_gains
     )
-
-
-def _handle(args: argparse.Namespace) -> int:
-    return run_json_command(args, PlanRequest, run_plan)
-
-
-def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser(
-        "plan",
-        help="concatenated kinematic motions from a start to a goal, with controls and a "
-        "simulation check",
-    )
-    add_input_argument(parser)
-    parser.set_defaults(handler=_handle)

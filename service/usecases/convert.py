@@ -1,20 +1,25 @@
-"""The one adapter between pydantic schemas and the numpy models.
+"""The schema-to-library conversions every use-case shares (``service.usecases``).
 
-Every domain problem becomes a :class:`DomainError` naming the request field and
-the reason; the CLI prints it and the HTTP API answers it as problem+json.
+:func:`to_plant` turns a request's vehicle, actuators, fluid and current into the
+library's :class:`models.plant.Plant`; :func:`to_vehicle`, :func:`to_actuators` and
+:func:`to_pose` convert their parts.  Every domain problem becomes a
+:class:`DomainError` naming the request field and the reason; the CLI prints it and
+the HTTP API answers it as problem+json.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models import actuators as act
 from models import remus100 as remus
-from models.decoupling import analyse_decoupling, check_candidate
 from models.physical_actuators import PhysicalActuator, physical_actuator_set
+from models.plant import Plant
 from models.se3 import (
     euler_zyx_to_rotation,
     normalize_quaternion,
@@ -26,6 +31,7 @@ from service.schemas.common import (
     ActuatorSpec,
     CoordinateActuators,
     FieldActuators,
+    Fluid,
     PhysicalActuators,
     PhysicalActuatorSpec,
     PoseSpec,
@@ -33,12 +39,6 @@ from service.schemas.common import (
     VehicleParameters,
     VehiclePresetWithParameters,
     VehicleSpec,
-)
-from service.schemas.decoupling import (
-    CandidateOut,
-    DecouplingRequest,
-    DecouplingResponse,
-    FamilyOut,
 )
 from service.schemas.refinements import RefineSolveSpec
 
@@ -57,6 +57,36 @@ class DomainError(ValueError):
 def _prefixed(exc: ModelError, prefix: str) -> DomainError:
     field = exc.field if exc.field.startswith(prefix) else f"{prefix}.{exc.field}"
     return DomainError(field, exc.reason)
+
+
+class PlantRequest(Protocol):
+    """What :func:`to_plant` reads of a request (``fluid`` and ``current_ned_mps``, when
+    the request has them)."""
+
+    @property
+    def vehicle(self) -> VehicleSpec: ...
+
+    @property
+    def actuators(self) -> ActuatorSpec: ...
+
+
+def to_plant(
+    request: PlantRequest, *, current: Sequence[float] | None = None, root: str = ""
+) -> Plant:
+    """The request's :class:`Plant`: its vehicle, actuators, fluid (viscous if the
+    request names none) and current (NED, m/s; ``current`` in its place when given, a
+    zero current if the request has none).  A bad current is named under ``root``
+    (e.g. ``"refine"``: the refinement's own current)."""
+    vehicle = to_vehicle(request.vehicle)
+    # the input fields depend on the metric only, the same in either fluid
+    actuators = to_actuators(request.actuators, vehicle)
+    fluid: Fluid = getattr(request, "fluid", "viscous")
+    if current is None:
+        current = getattr(request, "current_ned_mps", (0.0, 0.0, 0.0))
+    try:
+        return Plant(vehicle, actuators, fluid, np.asarray(current, dtype=float))
+    except ModelError as exc:
+        raise DomainError(f"{root}.{exc.field}" if root else exc.field, exc.reason) from exc
 
 
 def to_vehicle(spec: VehicleSpec) -> Vehicle:
@@ -241,52 +271,3 @@ def rows(matrix: ArrayLike) -> list[list[float]]:
     ``float`` of each entry, at a tenth of the cost of a Python loop on a plan's
     samples)."""
     return np.atleast_2d(np.asarray(matrix, dtype=float)).tolist()  # type: ignore[no-any-return]
-
-
-def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
-    """Serve a decoupling request."""
-    vehicle = to_vehicle(request.vehicle)
-    actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
-    result = analyse_decoupling(vehicle, actuators, request.fluid)
-    families = [
-        FamilyOut(
-            kind=f.kind,
-            dimension=f.dimension,
-            basis=rows(f.basis.T),
-            equations=[rows(q) for q in f.equations],
-            sign_conditions=[(int(i), int(s)) for i, s in f.sign_conditions],
-            members=rows(f.members),
-            description=f.description,
-        )
-        for f in result.families
-    ]
-    candidates = []
-    for k, candidate in enumerate(request.candidates):
-        try:
-            check = check_candidate(vehicle, actuators, request.fluid, np.asarray(candidate))
-        except ModelError as exc:
-            raise DomainError(f"candidates[{k}]", exc.reason) from exc
-        candidates.append(
-            CandidateOut(
-                field=list(candidate),
-                in_span=check.in_span,
-                span_residual=check.span_residual,
-                decoupling=check.decoupling,
-                residual=check.residual,
-            )
-        )
-    return DecouplingResponse(
-        fluid=request.fluid,
-        input_names=list(actuators.names),
-        input_fields=rows(actuators.fields.T),
-        fully_actuated=result.fully_actuated,
-        families=families,
-        candidates=candidates,
-        kinematically_controllable=result.kinematically_controllable,
-        lie_algebra_dimension=result.lie_algebra_dimension,
-        missing_directions=rows(result.missing_directions.T)
-        if result.missing_directions.size
-        else [],
-        missing_direction_names=list(result.missing_direction_names),
-        elapsed_s=result.elapsed_s,
-    )

@@ -12,7 +12,7 @@ import numpy as np
 from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
 from models.trajectory import Trajectory
-from models.vehicle import ModelError, Vehicle
+from models.vehicle import ModelError
 from planning.maneuvers.library import LibraryError, LibraryOptions
 from planning.maneuvers.planner import (
     TRIM_SAMPLE_S,
@@ -21,11 +21,11 @@ from planning.maneuvers.planner import (
     PlanPiece,
     plan_physical,
 )
-from service.adapter import DomainError, to_pose
-from service.commands.plan import samples_out, verification_out
 from service.schemas.plans import PhysicalSegmentOut, PlanRequest, PlanResponse
 from service.schemas.survey import SurveyRequest
-from service.tracking_io import tracking_options, tracking_out
+from service.usecases.convert import DomainError, to_pose
+from service.usecases.plan import samples_out, verification_out
+from service.usecases.tracking_io import tracking_options, tracking_out
 
 DEFAULT_CRUISE_RPM = 1250.0
 
@@ -55,8 +55,12 @@ def _thinned(reference: Trajectory, max_samples: int) -> slice:
 
 
 def physical_plan_response(
-    plan: PhysicalPlan, actuators: PhysicalActuatorSet, elapsed_s: float, *,
-    include_gains: bool = True, max_samples: int = 5000,
+    plan: PhysicalPlan,
+    actuators: PhysicalActuatorSet,
+    elapsed_s: float,
+    *,
+    include_gains: bool = True,
+    max_samples: int = 5000,
 ) -> PlanResponse:
     """The plan schema's answer for a :class:`PhysicalPlan`: commands, feedforward and
     gains in the actuators' API units (``input_units``), as refinements give them."""
@@ -64,7 +68,10 @@ def physical_plan_response(
     controller = None if plan.tracking is None else plan.tracking.in_units(per_internal)
     reference = plan.samples
     in_units = Trajectory(
-        reference.t_s, reference.position, reference.quaternion, reference.velocity,
+        reference.t_s,
+        reference.position,
+        reference.quaternion,
+        reference.velocity,
         reference.controls * per_internal,
     )
     keep = _thinned(in_units, max_samples)
@@ -101,21 +108,17 @@ def no_cruise_for_kinematic(cruise_rpm: float | None, what: str) -> None:
     survey)."""
     if cruise_rpm is not None:
         raise DomainError(
-            "cruise_rpm", f"only for physical actuators (a propeller and fins): kinematic "
-            f"{what}s are rest to rest, time-scaled within limits"
+            "cruise_rpm",
+            f"only for physical actuators (a propeller and fins): kinematic "
+            f"{what}s are rest to rest, time-scaled within limits",
         )
 
 
-def physical_plant_options(
-    request: PlanRequest | SurveyRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet
-) -> tuple[Plant, PhysicalPlanOptions]:
-    """The plant (its current from the request) and the planner's options (cruise,
-    margin, tracking) of a physical plan or survey request."""
+def physical_plan_options(request: PlanRequest | SurveyRequest) -> PhysicalPlanOptions:
+    """The planner's options (cruise, margin, tracking) of a physical plan or survey
+    request."""
     rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
     try:
-        plant = Plant(
-            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
-        )
         options = PhysicalPlanOptions(
             library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
             tracking=tracking_options(request.tracking),
@@ -124,18 +127,18 @@ def physical_plant_options(
         raise DomainError(exc.field, exc.reason) from exc
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc
-    return plant, options
+    return options
 
 
-def run_physical_plan(
-    request: PlanRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet, *, max_samples: int
-) -> PlanResponse:
+def run_physical_plan(request: PlanRequest, plant: Plant, *, max_samples: int) -> PlanResponse:
     """Serve a plan request for physical actuators; :class:`DomainError` names the field
     where no plan can be made (no trim at the cruise rpm, no turn within the margin)."""
     t0 = time.perf_counter()
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
-    plant, options = physical_plant_options(request, vehicle, actuators)
+    options = physical_plan_options(request)
+    actuators = plant.actuators
+    assert isinstance(actuators, PhysicalActuatorSet)
     try:
         plan = plan_physical(plant, start, goal, options)
     except LibraryError as exc:
@@ -143,8 +146,11 @@ def run_physical_plan(
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc
     return physical_plan_response(
-        plan, actuators, time.perf_counter() - t0,
-        include_gains=request.tracking.include_gains, max_samples=max_samples,
+        plan,
+        actuators,
+        time.perf_counter() - t0,
+        include_gains=request.tracking.include_gains,
+        max_samples=max_samples,
     )
 
 

@@ -1,12 +1,13 @@
-"""``auvplan survey``: a lawnmower survey from kinematic motions.
+"""The survey use-cases: a lawnmower survey from kinematic motions (or a physical
+vehicle's trims and maneuvers), and the same with its turn-arounds refined.
 
-:func:`run_survey` serves a :class:`~service.schemas.survey.SurveyRequest` (the HTTP
-router calls it too).
+:func:`run` serves a :class:`~service.schemas.survey.SurveyRequest` (``POST
+/v1/missions/survey``, ``auvplan survey``); :func:`run_refined` is the refined
+survey's job, and :func:`job_error` its judge.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from typing import TYPE_CHECKING, Any
@@ -20,17 +21,9 @@ from missions.survey import Survey, SurveyArea, SurveyLeg, plan_survey
 from models.actuators import ActuatorSet
 from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
-from models.vehicle import ModelError, Vehicle
+from models.vehicle import ModelError
 from planning.maneuvers.planner import PhysicalPlan
 from planning.planner import Limits
-from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
-from service.commands.jsonio import add_input_argument, run_json_command
-from service.commands.physical_plan import (
-    REFINE_TURNS_REFUSAL,
-    no_cruise_for_kinematic,
-    physical_plant_options,
-)
-from service.commands.plan import pose_out, samples_out, segment_out, verification_out
 from service.schemas.survey import (
     GeoPoint,
     SurveyLegOut,
@@ -39,8 +32,17 @@ from service.schemas.survey import (
     SurveyResponse,
     TurnRefinementOut,
 )
-from service.tracking_io import tracking_options, tracking_out
+from service.usecases.convert import DomainError, constant_fields, to_plant
+from service.usecases.physical_plan import (
+    REFINE_TURNS_REFUSAL,
+    no_cruise_for_kinematic,
+    physical_plan_options,
+)
+from service.usecases.plan import pose_out, samples_out, segment_out, verification_out
+from service.usecases.tracking_io import tracking_options, tracking_out
 from tracking.verification import FRAGILE_M
+
+JSON = dict[str, Any]
 
 if TYPE_CHECKING:
     from missions.refined_survey import RefinedSurvey, TurnRefinement, TurnRefinementOptions
@@ -132,17 +134,13 @@ def build_survey(
 ) -> tuple[Survey, Plant, GeoOrigin | None]:
     """The planned survey of a request, its plant (vehicle, actuators, fluid and
     current) and its geodetic origin."""
-    vehicle = to_vehicle(request.vehicle)
-    chosen = to_actuators(request.actuators, vehicle)
-    if isinstance(chosen, PhysicalActuatorSet):
-        return _physical_survey(request, vehicle, chosen, max_legs)
-    actuators = constant_fields(chosen, vehicle)
+    plant = to_plant(request)
+    if isinstance(plant.actuators, PhysicalActuatorSet):
+        return _physical_survey(request, plant, max_legs)
+    constant_fields(plant.actuators, plant.vehicle)
     limits = kinematic_limits(request)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     try:
-        plant = Plant(
-            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
-        )
         survey = plan_survey(
             plant,
             lanes,
@@ -169,7 +167,7 @@ def kinematic_limits(request: SurveyRequest) -> Limits:
 
 
 def _physical_survey(
-    request: SurveyRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet, max_legs: int | None
+    request: SurveyRequest, plant: Plant, max_legs: int | None
 ) -> tuple[Survey, Plant, GeoOrigin | None]:
     """A physical vehicle's survey: lanes on its cruise trim, turns of trims and
     maneuvers (:mod:`missions.physical_survey`)."""
@@ -179,7 +177,7 @@ def _physical_survey(
     if request.refine_turns is not None:
         raise DomainError(*REFINE_TURNS_REFUSAL)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
-    plant, options = physical_plant_options(request, vehicle, actuators)
+    options = physical_plan_options(request)
     try:
         survey = plan_physical_survey(plant, lanes, options)
     except LibraryError as exc:
@@ -189,12 +187,12 @@ def _physical_survey(
     return survey, plant, origin
 
 
-def run_survey(request: SurveyRequest, *, max_legs: int | None = None) -> SurveyResponse:
+def run(request: SurveyRequest, *, max_legs: int | None = None) -> SurveyResponse:
     """Serve a survey request; ``max_legs`` bounds transects plus turns.  With
-    ``refine_turns`` every turn-around is refined too (:func:`run_refined_survey`: what
+    ``refine_turns`` every turn-around is refined too (:func:`run_refined`: what
     a survey job runs; the CLI runs it in-process)."""
     if request.refine_turns is not None:
-        return run_refined_survey(request, max_legs=max_legs)
+        return run_refined(request, max_legs=max_legs)
     t0 = time.perf_counter()
     survey, plant, origin = build_survey(request, max_legs=max_legs)
     return survey_response(request, survey, plant.actuators, origin, None, t0)
@@ -209,8 +207,7 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
 
     spec = request.refine_turns
     assert spec is not None
-    vehicle = to_vehicle(request.vehicle)
-    if isinstance(to_actuators(request.actuators, vehicle), PhysicalActuatorSet):
+    if isinstance(to_plant(request).actuators, PhysicalActuatorSet):
         raise DomainError(*REFINE_TURNS_REFUSAL)
     limits = kinematic_limits(request)
     problem = spec.relation_problem()
@@ -253,7 +250,7 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
 TURN_SAMPLE_DT_S = 0.1
 
 
-def run_refined_survey(
+def run_refined(
     request: SurveyRequest, *, max_legs: int | None = None, progress: Any = None
 ) -> SurveyResponse:
     """The survey with every turn-around refined by the OCP, tracked and flown
@@ -273,7 +270,7 @@ def _physical_leg_out(
 ) -> SurveyLegOut:
     """A physical vehicle's leg: its trims and maneuvers, feedforward and gains in the
     actuators' API units (rpm, degrees)."""
-    from service.commands.physical_plan import physical_plan_response
+    from service.usecases.physical_plan import physical_plan_response
 
     assert isinstance(actuators, PhysicalActuatorSet)
     out = physical_plan_response(plan, actuators, 0.0, include_gains=gains)
@@ -468,13 +465,25 @@ def survey_response(
     )
 
 
-def _handle(args: argparse.Namespace) -> int:
-    return run_json_command(args, SurveyRequest, run_survey)
-
-
-def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser(
-        "survey", help="lawnmower survey: transects and turn-arounds from kinematic motions"
-    )
-    add_input_argument(parser)
-    parser.set_defaults(handler=_handle)
+def job_error(result: JSON) -> JSON | None:
+    """A refined survey none of whose turn-arounds was refined or kept (a robust
+    kinematic turn over a refinement that is not) fails its job, keeping the result
+    (each turn's reason is in its leg); one with some refined or kept succeeds, its
+    ``refinement.status`` (``partial``), ``kept_legs`` and ``failed_legs`` saying which
+    were not refined."""
+    refinement = result.get("refinement") or {}
+    if refinement.get("status") != "failed":
+        return None
+    reasons = [
+        f"leg {leg['index']}: {leg['refinement']['reason']}"
+        for leg in result.get("legs", [])
+        if leg.get("refinement") and leg["refinement"].get("status") == "failed"
+    ]
+    return {
+        "type": "/problems/survey-refinement-failed",
+        "detail": "no turn-around of the survey was refined ("
+        + "; ".join(reasons[:3])
+        + ("; ..." if len(reasons) > 3 else "")
+        + ")",
+        "field": "body.refine_turns",
+    }
