@@ -38,7 +38,6 @@ sectors when drag makes only one orientation exact.
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -50,6 +49,7 @@ from scipy.optimize import least_squares, linprog
 
 from models.actuators import COORDINATE_NAMES, ActuatorSet
 from models.connection import connection_with_drag, levi_civita
+from models.lru import LRU
 from models.se3 import lie_bracket
 from models.vehicle import ModelError, Vehicle
 
@@ -782,8 +782,8 @@ def _lie_algebras(families: list[DecouplingFamily]) -> tuple[Array, Array]:
     return lie, lie_sym
 
 
-_CACHE: OrderedDict[tuple[bytes, bytes, bytes, str], DecouplingResult] = OrderedDict()
 _CACHE_SIZE = 256
+_CACHE: LRU[tuple[bytes, bytes, bytes, str], DecouplingResult] = LRU(_CACHE_SIZE)
 
 
 def analyse_decoupling(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> DecouplingResult:
@@ -793,15 +793,7 @@ def analyse_decoupling(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -
     metric, the drag and the input fields."""
     _drag(vehicle, fluid)
     key = (vehicle.metric.tobytes(), vehicle.drag.tobytes(), actuators.fields.tobytes(), fluid)
-    hit = _CACHE.get(key)
-    if hit is not None:
-        _CACHE.move_to_end(key)
-        return hit
-    result = _analyse(vehicle, actuators, fluid)
-    _CACHE[key] = result
-    if len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return result
+    return _CACHE.get_or_build(key, lambda: _analyse(vehicle, actuators, fluid))
 
 
 def clear_cache() -> None:

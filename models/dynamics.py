@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import re
 import threading
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -45,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from models.actuators import ActuatorSet
+from models.lru import LRU
 from models.se3 import quaternion_to_rotation, se3_from_parts
 from models.vehicle import Vehicle
 
@@ -121,8 +121,8 @@ def build_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Func
     )
 
 
-_FUNCTIONS: OrderedDict[bytes, ca.Function] = OrderedDict()
 _FUNCTIONS_CACHED = 64
+_FUNCTIONS: LRU[bytes, ca.Function] = LRU(_FUNCTIONS_CACHED)
 
 
 def _content_key(vehicle: Vehicle, actuators: ActuatorSet) -> bytes:
@@ -146,15 +146,7 @@ def _cached_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Fu
     takes milliseconds; every request of the service brings new but equal objects)."""
     key = _content_key(vehicle, actuators)
     with CASADI_BUILD_LOCK:
-        function = _FUNCTIONS.get(key)
-        if function is None:
-            function = build_dynamics_function(vehicle, actuators)
-            _FUNCTIONS[key] = function
-            if len(_FUNCTIONS) > _FUNCTIONS_CACHED:
-                _FUNCTIONS.popitem(last=False)
-        else:
-            _FUNCTIONS.move_to_end(key)
-        return function
+        return _FUNCTIONS.get_or_build(key, lambda: build_dynamics_function(vehicle, actuators))
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,8 +308,8 @@ class SerialIntegrator:
             return self.function.stats()  # type: ignore[no-any-return]
 
 
-_INTEGRATORS: OrderedDict[tuple[object, ...], SerialIntegrator] = OrderedDict()
-_INTEGRATORS_LOCK = threading.Lock()  # the cache is shared by the threads of a process
+# shared by the threads of a process (the LRU holds its own lock)
+_INTEGRATORS: LRU[tuple[object, ...], SerialIntegrator] = LRU(_FUNCTIONS_CACHED)
 
 
 @dataclass(frozen=True)
@@ -387,11 +379,9 @@ def _build_segment_integrator(
     points: int,
     gravity: bool,
 ) -> SerialIntegrator:
-    with _INTEGRATORS_LOCK:
-        integrator = _INTEGRATORS.get(key)
-        if integrator is not None:
-            _INTEGRATORS.move_to_end(key)
-            return integrator
+    integrator = _INTEGRATORS.get(key)
+    if integrator is not None:
+        return integrator
     m = model.actuators.size
     x = ca.SX.sym("x", STATE_SIZE)
     tau = ca.SX.sym("tau")
@@ -425,10 +415,7 @@ def _build_segment_integrator(
     }
     grid = np.arange(1, points + 1) / points
     integrator = SerialIntegrator(ca.integrator("plan_segment", "cvodes", dae, 0.0, grid, options))
-    with _INTEGRATORS_LOCK:
-        _INTEGRATORS[key] = integrator
-        if len(_INTEGRATORS) > _FUNCTIONS_CACHED:
-            _INTEGRATORS.popitem(last=False)
+    _INTEGRATORS.put(key, integrator)
     return integrator
 
 

@@ -44,7 +44,6 @@ with the trim).  ``1/s``; a positive real part is an instability.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -54,6 +53,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from models.dynamics import CASADI_BUILD_LOCK, STATE_SIZE, DynamicsModel
+from models.lru import LRU
 from models.physical_actuators import (
     DEG_PER_RAD,
     RPM_PER_RAD_S,
@@ -317,9 +317,9 @@ class _TrimEquations:
         return np.asarray(self.jacobian(z, p), dtype=float)
 
 
-_EQUATIONS: OrderedDict[tuple[object, ...], _TrimEquations] = OrderedDict()
-_JACOBIANS: OrderedDict[int, tuple[ca.Function, ca.Function]] = OrderedDict()
 _CACHED = 64
+_EQUATIONS: LRU[tuple[object, ...], _TrimEquations] = LRU(_CACHED)
+_JACOBIANS: LRU[int, tuple[ca.Function, ca.Function]] = LRU(_CACHED)
 
 
 def _equations(
@@ -341,9 +341,7 @@ def _equations(
             found = _TrimEquations(
                 model, layout, rate_given, rudder_given, stern_given, depth_given
             )
-            _EQUATIONS[key] = found
-            if len(_EQUATIONS) > _CACHED:
-                _EQUATIONS.popitem(last=False)
+            _EQUATIONS.put(key, found)
         return found
 
 
@@ -365,9 +363,7 @@ def _reduced_eigenvalues(model: DynamicsModel, x: Array, sigma: Array) -> NDArra
             pitch_dot = q_ * ca.cos(roll) - r_ * ca.sin(roll)
             flow = ca.vertcat(roll_dot, pitch_dot, rates)
             cached = (function, ca.Function("A", [s, u], [ca.jacobian(flow, s)]))
-            _JACOBIANS[id(function)] = cached
-            if len(_JACOBIANS) > _CACHED:
-                _JACOBIANS.popitem(last=False)
+            _JACOBIANS.put(id(function), cached)
     A = cached[1]
     q = x[3:7]
     roll0 = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))

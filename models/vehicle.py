@@ -28,18 +28,11 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from models.errors import ModelError as ModelError  # re-exported: the library imports it from here
+
 Array = NDArray[np.float64]
 
 GRAVITY_MPS2 = 9.81
-
-
-class ModelError(ValueError):
-    """An invalid model parameter; ``field`` names the parameter, the message the reason."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
 
 
 def _finite_array(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:

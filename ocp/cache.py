@@ -3,33 +3,28 @@ least recently used dropped beyond ``CACHE_SIZE``."""
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 from collections.abc import Hashable
 
+from models.lru import LRU
 from ocp.nlp import CollocationNLP
 from ocp.options import RefineOptions
 from ocp.problem import RefinementProblem
 from ocp.structure import structure_key
 
 CACHE_SIZE = 16
-_cache: OrderedDict[tuple[Hashable, ...], CollocationNLP] = OrderedDict()
-_cache_lock = threading.Lock()
+_cache: LRU[tuple[Hashable, ...], CollocationNLP] = LRU(CACHE_SIZE)
 
 
 def clear_cache() -> None:
-    with _cache_lock:
-        _cache.clear()
+    _cache.clear()
 
 
 def cached_nlp(problem: RefinementProblem, options: RefineOptions) -> tuple[CollocationNLP, bool]:
     """The built NLP for this structure, and whether it came from the cache."""
     key = structure_key(problem, options)
-    with _cache_lock:
-        nlp = _cache.get(key)
-        if nlp is not None:
-            _cache.move_to_end(key)
-            return nlp, True
+    nlp = _cache.get(key)
+    if nlp is not None:
+        return nlp, True
     nlp = CollocationNLP(
         problem.dynamics,
         intervals=options.intervals,
@@ -42,10 +37,7 @@ def cached_nlp(problem: RefinementProblem, options: RefineOptions) -> tuple[Coll
         speed_limited=problem.limits.max_speed_mps is not None,
         keep_in_planes=0 if problem.limits.keep_in is None else len(problem.limits.keep_in),
     )
-    with _cache_lock:
-        _cache[key] = nlp
-        while len(_cache) > CACHE_SIZE:
-            _cache.popitem(last=False)
+    _cache.put(key, nlp)
     return nlp, False
 
 

@@ -24,9 +24,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from models.actuators import ActuatorSet
 from models.dynamics import STATE_SIZE, DynamicsModel
+from models.errors import ModelError
 from models.plant import Plant
 from models.se3 import normalize_quaternion
-from models.vehicle import ModelError, Vehicle
+from models.vehicle import Vehicle
 
 Array = NDArray[np.float64]
 
@@ -34,8 +35,9 @@ ObjectiveKind = Literal["energy", "time", "weighted"]
 OBJECTIVE_KINDS: tuple[ObjectiveKind, ...] = ("energy", "time", "weighted")
 
 
-class ProblemError(ModelError):
-    """An invalid refinement problem; ``field`` names the offending entry."""
+# An invalid refinement problem; ``field`` names the offending entry (the one
+# field-error type, models.errors).
+ProblemError = ModelError
 
 
 def _state(value: ArrayLike, name: str) -> Array:

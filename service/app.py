@@ -12,8 +12,8 @@ import asyncio
 import importlib
 import logging
 import time
-from collections.abc import AsyncIterator, Mapping
-from contextlib import asynccontextmanager
+from collections.abc import AsyncIterator, Callable, Mapping
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from importlib.resources import files
 from typing import Any
 
@@ -155,15 +155,9 @@ def _install_bearer_scheme(app: FastAPI, keys: ApiKeys) -> None:
     app.openapi_schema = schema
 
 
-def create_app(
-    settings: Settings | None = None, *, tasks: Mapping[str, str] | None = None
-) -> FastAPI:
-    """A new app.  ``settings`` default to :func:`get_settings`; ``tasks`` (job kind to
-    ``"module:function"``) to the registry plus ``settings.extra_job_tasks``."""
-    settings = settings if settings is not None else get_settings()
-    metrics = Metrics()
-    kinds = dict(job_tasks(settings.extra_job_tasks) if tasks is None else tasks)
-    keys = ApiKeys.from_settings(settings)  # a bad keys file stops the start here
+def _observer(metrics: Metrics) -> Callable[[Job, float], None]:
+    """The job engines' ``on_finished``: a finished job's metric, its state and (for a
+    result that has one) the result's status, as ``succeeded:solved``."""
 
     def observe_job(job: Job, seconds: float) -> None:
         status = job.state
@@ -171,54 +165,72 @@ def create_app(
             status = f"{job.state}:{job.result['status']}"
         metrics.observe_solve(job.kind, status, seconds)
 
-    def judge_job(kind: str, result: dict[str, Any]) -> dict[str, Any] | None:
-        return judge_result(kind, result)
+    return observe_job
+
+
+async def _warm(current: Settings, solves: SolvePool, manager: Any) -> None:
+    """Start the job engine, warming the solver processes first when the settings say
+    so.  Before the lifespan yields uvicorn does not listen: no request (and no
+    readiness probe) is answered before the processes are warm.  The plan processes
+    first (one compiles into numba's cache, the others load it), then the job
+    engine's, which load it too."""
+    started = time.perf_counter()
+    warmed: dict[str, Any] = {}
+    if current.warm_up:
+        warmed = await warm_up_solves(solves)
+    manager.start()
+    if current.warm_up:
+        await _wait_warm(manager)
+        logger.info(
+            "solver processes warmed",
+            extra={
+                "seconds": round(time.perf_counter() - started, 3),
+                **{k: round(float(v), 3) for k, v in warmed.items() if k.endswith("_s")},
+            },
+        )
+
+
+def _log_start(current: Settings, keys: ApiKeys, manager: Any) -> None:
+    if keys.enabled:
+        logger.info(
+            "API keys required",
+            extra={"keys": len(keys.digests), "max_jobs_per_key": current.max_jobs_per_key},
+        )
+    else:
+        logger.warning(
+            "no API keys configured: anyone who reaches the port may use the service "
+            "and read or cancel every job (set AUVPLAN_API_KEYS or AUVPLAN_API_KEYS_FILE)"
+        )
+    logger.info(
+        "service started",
+        extra={
+            "db_path": str(current.db_path),
+            "jobs_backend": manager.name,
+            "workers": current.workers,
+        },
+    )
+
+
+def _lifespan(
+    kinds: Mapping[str, str], keys: ApiKeys, metrics: Metrics
+) -> Callable[[FastAPI], AbstractAsyncContextManager[None]]:
+    """The app's lifespan: its job store, job engine (running ``kinds``) and solver
+    processes, opened at start-up (with the settings the app is served with) and closed
+    at shutdown."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         current = app.dependency_overrides.get(get_settings, get_settings)()
         store = JobStore(current.db_path)
-        manager = create_backend(current, store, kinds, on_finished=observe_job, judge=judge_job)
+        manager = create_backend(
+            current, store, kinds, on_finished=_observer(metrics), judge=judge_result
+        )
         solves = SolvePool(current.plan_workers, {**SOLVES, WARM_UP: WARM_UP_TASK})
         solves.start()
-        started = time.perf_counter()
-        warmed: dict[str, Any] = {}
-        if current.warm_up:
-            # before the lifespan yields, uvicorn does not listen: no request (and no
-            # readiness probe) is answered before the processes are warm.  The plan
-            # processes first (one compiles into numba's cache, the others load it),
-            # then the job engine's, which load it too
-            warmed = await warm_up_solves(solves)
-        manager.start()
-        if current.warm_up:
-            await _wait_warm(manager)
-            logger.info(
-                "solver processes warmed",
-                extra={
-                    "seconds": round(time.perf_counter() - started, 3),
-                    **{k: round(float(v), 3) for k, v in warmed.items() if k.endswith("_s")},
-                },
-            )
+        await _warm(current, solves, manager)
         app.state.jobs = manager
         app.state.solves = solves
-        if keys.enabled:
-            logger.info(
-                "API keys required",
-                extra={"keys": len(keys.digests), "max_jobs_per_key": current.max_jobs_per_key},
-            )
-        else:
-            logger.warning(
-                "no API keys configured: anyone who reaches the port may use the service "
-                "and read or cancel every job (set AUVPLAN_API_KEYS or AUVPLAN_API_KEYS_FILE)"
-            )
-        logger.info(
-            "service started",
-            extra={
-                "db_path": str(current.db_path),
-                "jobs_backend": manager.name,
-                "workers": current.workers,
-            },
-        )
+        _log_start(current, keys, manager)
         try:
             yield
         finally:
@@ -229,13 +241,25 @@ def create_app(
             app.state.jobs = None
             logger.info("service stopped")
 
+    return lifespan
+
+
+def create_app(
+    settings: Settings | None = None, *, tasks: Mapping[str, str] | None = None
+) -> FastAPI:
+    """A new app.  ``settings`` default to :func:`get_settings`; ``tasks`` (job kind to
+    ``"module:function"``) to the registry plus ``settings.extra_job_tasks``."""
+    settings = settings if settings is not None else get_settings()
+    metrics = Metrics()
+    kinds = dict(job_tasks(settings.extra_job_tasks) if tasks is None else tasks)
+    keys = ApiKeys.from_settings(settings)  # a bad keys file stops the start here
     app = FastAPI(
         title="auvplan",
         version=API_VERSION,
         description=DESCRIPTION,
         docs_url=None,
         redoc_url=None,
-        lifespan=lifespan,
+        lifespan=_lifespan(kinds, keys, metrics),
         default_response_class=SafeJSONResponse,
     )
     app.state.metrics = metrics

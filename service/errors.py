@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -22,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
-from models.vehicle import ModelError
+from models.errors import ModelError
 from service.responses import SafeJSONResponse
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
@@ -85,13 +86,9 @@ class TooManyJobs(ServiceError):
     type = "/problems/too-many-jobs"
 
 
-class DomainFailure(Exception):
-    """A domain error (``field``, ``reason``) carried back from a solver process."""
-
-    def __init__(self, field: str | None, reason: str) -> None:
-        super().__init__(f"{field}: {reason}" if field else reason)
-        self.field = field
-        self.reason = reason
+# A domain error (``field``, ``reason``) carried back from a solver process (the one
+# field-error type, models.errors).
+DomainFailure = ModelError
 
 
 class FieldError(BaseModel):
@@ -135,33 +132,43 @@ class Problem(BaseModel):
     )
 
 
+@dataclass(frozen=True)
+class ProblemInfo:
+    """The members of a problem document that say what went wrong: its HTTP
+    ``status``, ``title``, ``detail``, ``type`` (a URI reference), the offending
+    ``field`` (dotted path) and the schema ``errors``, one per field."""
+
+    status: int
+    title: str
+    detail: str
+    type: str = "about:blank"
+    field: str | None = None
+    errors: Sequence[FieldError] | None = None
+
+
 def problem_response(
     request: Request,
-    status: int,
-    title: str,
-    detail: str,
+    info: ProblemInfo,
     *,
-    type_: str = "about:blank",
-    field: str | None = None,
-    errors: Sequence[FieldError] | None = None,
     headers: dict[str, str] | None = None,
     extensions: dict[str, Any] | None = None,
 ) -> JSONResponse:
-    """An RFC 9457 document; ``extensions`` are added as members (RFC 9457, 3.2)."""
+    """An RFC 9457 document of ``info`` about ``request`` (its path the ``instance``,
+    its id the ``request_id``); ``extensions`` are added as members (RFC 9457, 3.2)."""
     problem = Problem(
-        type=type_,
-        title=title,
-        status=status,
-        detail=detail,
+        type=info.type,
+        title=info.title,
+        status=info.status,
+        detail=info.detail,
         instance=request.url.path,
-        field=field,
-        errors=list(errors) if errors is not None else None,
+        field=info.field,
+        errors=list(info.errors) if info.errors is not None else None,
         request_id=getattr(request.state, "request_id", None),
     )
     content = {**problem.model_dump(exclude_none=True), **(extensions or {})}
     return SafeJSONResponse(
         content,
-        status_code=status,
+        status_code=info.status,
         media_type=PROBLEM_MEDIA_TYPE,
         headers=headers,
     )
@@ -232,38 +239,33 @@ async def _validation_handler(request: Request, exc: Exception) -> JSONResponse:
     summary = "; ".join(f"{e.path}: {e.msg}" for e in errors[:5]) or "invalid request"
     if len(errors) > 5:
         summary += f"; and {len(errors) - 5} more"
-    return problem_response(
-        request,
+    info = ProblemInfo(
         422,
         "Invalid request",
         summary,
-        type_="/problems/validation-error",
+        type="/problems/validation-error",
         field=errors[0].path if errors else None,
         errors=errors,
     )
+    return problem_response(request, info)
 
 
 async def _service_error_handler(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, ServiceError)
-    return problem_response(
-        request,
-        exc.status,
-        exc.title,
-        exc.detail,
-        type_=exc.type,
-        field=exc.field,
-        headers=exc.headers,
-    )
+    info = ProblemInfo(exc.status, exc.title, exc.detail, type=exc.type, field=exc.field)
+    return problem_response(request, info, headers=exc.headers)
 
 
 async def _domain_error_handler(request: Request, exc: Exception) -> JSONResponse:
-    """``ModelError`` from models/, and the adapter's ``DomainError``: ``field`` + ``reason``."""
+    """A :class:`models.errors.ModelError` (from the library or a use-case, or carried
+    back from a solver process): ``field`` + ``reason``."""
     field = domain_field(getattr(exc, "field", None))
     reason = getattr(exc, "reason", None) or str(exc)
     detail = f"{field.removeprefix('body.')}: {reason}" if field else str(reason)
-    return problem_response(
-        request, 422, "Unprocessable request", detail, type_="/problems/domain-error", field=field
+    info = ProblemInfo(
+        422, "Unprocessable request", detail, type="/problems/domain-error", field=field
     )
+    return problem_response(request, info)
 
 
 _METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS")
@@ -296,26 +298,26 @@ async def _http_exception_handler(request: Request, exc: Exception) -> JSONRespo
         methods = allowed_methods(request)
         if methods:
             headers["Allow"] = ", ".join(methods)
-    return problem_response(request, exc.status_code, title, detail, headers=headers or None)
+    return problem_response(
+        request, ProblemInfo(exc.status_code, title, detail), headers=headers or None
+    )
 
 
 async def _unexpected_handler(request: Request, exc: Exception) -> JSONResponse:
     logger.exception("unhandled error", extra={"path": request.url.path})
-    return problem_response(
-        request,
+    info = ProblemInfo(
         500,
         "Internal error",
         f"the service failed on this request ({type(exc).__name__}); it has been logged",
-        type_="/problems/internal-error",
+        type="/problems/internal-error",
     )
+    return problem_response(request, info)
 
 
 def domain_error_types() -> tuple[type[Exception], ...]:
-    """``ModelError``, the solver processes' ``DomainFailure`` and the adapter's
-    ``DomainError``."""
-    from service.usecases.convert import DomainError  # the adapter imports the models: keep it lazy
-
-    return (ModelError, DomainFailure, DomainError)
+    """The one field-error type (``ModelError``, the use-cases' ``DomainError``, a
+    solver process's ``DomainFailure``: :class:`models.errors.ModelError`)."""
+    return (ModelError,)
 
 
 def install_error_handlers(app: FastAPI) -> None:

@@ -141,7 +141,7 @@ class SolvePool:
             result: JSON = payload
             return result
         if outcome == "domain":
-            raise DomainFailure(payload.get("field"), str(payload.get("reason")))
+            raise DomainFailure(payload.get("field") or "", str(payload.get("reason")))
         if outcome == "timeout":
             raise LimitExceeded(
                 f"the solve exceeded the time limit of {timeout_s:g} s; "

@@ -14,6 +14,8 @@ from typing import Literal
 from pydantic import Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from service.errors import LimitExceeded
+
 
 class Settings(BaseSettings):
     """Every knob of the HTTP service.  Limits stop one request from taking the machine."""
@@ -131,3 +133,24 @@ class Settings(BaseSettings):
 def get_settings() -> Settings:
     """The process's settings (read once, from the environment)."""
     return Settings()
+
+
+def check_solve_limits(
+    intervals: int, horizon_s: float | list[float] | None, settings: Settings, root: str
+) -> float | None:
+    """Refuse (:class:`service.errors.LimitExceeded`, naming ``root.intervals`` or
+    ``root.horizon_s``) a refinement's options beyond the service's limits: more
+    collocation intervals than ``max_intervals``, a horizon (s; fixed, or the longer end
+    of a range) beyond ``max_horizon_s``.  The longest horizon asked for, if any."""
+    if intervals > settings.max_intervals:
+        raise LimitExceeded(
+            f"{intervals} intervals exceed the limit of {settings.max_intervals}",
+            f"{root}.intervals",
+        )
+    longest = max(horizon_s) if isinstance(horizon_s, list) else horizon_s
+    if longest is not None and longest > settings.max_horizon_s:
+        raise LimitExceeded(
+            f"a horizon of {longest:g} s exceeds the limit of {settings.max_horizon_s:g} s",
+            f"{root}.horizon_s",
+        )
+    return longest

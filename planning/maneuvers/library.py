@@ -29,12 +29,13 @@ import math
 import os
 import threading
 import time
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from models.errors import ModelError
+from models.lru import LRU
 from models.plant import Plant
 from models.trajectory import Trajectory
 from models.trims import TrimSolution, envelope, solve_trim
@@ -42,19 +43,14 @@ from planning.maneuvers.maneuver import Maneuver, ManeuverSpec, solve_maneuver
 from planning.maneuvers.poses import PlanarPose
 
 LIBRARY_FORMAT = 3  # bump when what is stored changes: old files are then ignored
-_MEMORY: OrderedDict[str, ManeuverLibrary] = OrderedDict()
 _MEMORY_SIZE = 8
-_LOCK = threading.Lock()
+_MEMORY: LRU[str, ManeuverLibrary] = LRU(_MEMORY_SIZE)
 
 
-class LibraryError(ValueError):
-    """No library for this vehicle and cruise: ``field`` names the request's entry,
-    ``reason`` why (no trim at the cruise rpm, no turn within the margin)."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
+# No library for this vehicle and cruise: ``field`` names the request's entry,
+# ``reason`` why (no trim at the cruise rpm, no turn within the margin); the one
+# field-error type, models.errors.
+LibraryError = ModelError
 
 
 @dataclass(frozen=True)
@@ -309,11 +305,9 @@ def maneuver_library(
     options = options or LibraryOptions()
     still = plant.with_current(np.zeros(3)) if plant.has_current else plant
     key = library_key(still, options)
-    with _LOCK:
-        cached = _MEMORY.get(key)
-        if cached is not None:
-            _MEMORY.move_to_end(key)
-            return cached
+    cached = _MEMORY.get(key)
+    if cached is not None:
+        return cached
     t0 = time.perf_counter()
     trims, notes = library_trims(still, options)
     folder = (cache_dir or default_cache_dir()) / key
@@ -335,10 +329,7 @@ def maneuver_library(
         else:
             notes.append(f"maneuver {spec.name}: the OCP ended {maneuver.status}")
     library = ManeuverLibrary(options, trims, maneuvers, time.perf_counter() - t0, loaded, notes)
-    with _LOCK:
-        _MEMORY[key] = library
-        while len(_MEMORY) > _MEMORY_SIZE:
-            _MEMORY.popitem(last=False)
+    _MEMORY.put(key, library)
     return library
 
 

@@ -15,9 +15,10 @@ request; the origin is the area's, or the query's for a local rectangle), with
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Annotated, Any, NamedTuple
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Depends, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
@@ -203,6 +204,54 @@ def waypoint_response(fmt: WaypointFormat, text: str) -> Response:
     return Response(text, media_type=fmt.media_type, headers=_filename(fmt.file_name))
 
 
+@dataclass(frozen=True)
+class SurveyFileQuery:
+    """The query of a survey's mission file: the origin of a local rectangle's NED
+    frame (deg; an area in latitude and longitude has its own), the sea surface's
+    ellipsoidal height there (m), the largest spacing of the waypoints (m) and MOOS's
+    grid."""
+
+    latitude_deg: OptionalLatitude = None
+    longitude_deg: OptionalLongitude = None
+    altitude_m: SurfaceAltitude = 0.0
+    waypoint_spacing_m: Spacing = DEFAULT_SPACING_M
+    moos_grid: MoosGridQuery = "utm"
+
+
+SurveyFileQueryDep = Annotated[SurveyFileQuery, Depends()]
+
+
+async def survey_file(
+    services: Services,
+    fmt: WaypointFormat,
+    request: SurveyRequest | dict[str, Any],
+    query: SurveyFileQuery,
+    refined: dict[str, Any] | None = None,
+) -> Response:
+    """The survey of ``request`` as the mission file ``fmt``, planned in a solver
+    process (``refined``: with the refined turns of that refined-survey job result); its
+    metric is the survey's (``exported``)."""
+    out = await solve(
+        services,
+        "survey_export",
+        FileResponse,
+        request,
+        outcome=lambda _: "exported",
+        metric="survey",
+        max_legs=services.settings.max_survey_legs,
+        export={
+            "file_name": fmt.file_name,
+            "latitude_deg": query.latitude_deg,
+            "longitude_deg": query.longitude_deg,
+            "surface_altitude_m": query.altitude_m,
+            "spacing_m": query.waypoint_spacing_m,
+            "moos_grid": query.moos_grid,
+        },
+        refined=refined,
+    )
+    return waypoint_response(fmt, out.model.text)
+
+
 def _plan_export(fmt: WaypointFormat) -> None:
     async def export(
         body: PlanRequest,
@@ -233,13 +282,7 @@ def _plan_export(fmt: WaypointFormat) -> None:
 
 def _survey_export(fmt: WaypointFormat) -> None:
     async def export(
-        body: SurveyRequest,
-        services: ServicesDep,
-        latitude_deg: OptionalLatitude = None,
-        longitude_deg: OptionalLongitude = None,
-        altitude_m: SurfaceAltitude = 0.0,
-        waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
-        moos_grid: MoosGridQuery = "utm",
+        body: SurveyRequest, services: ServicesDep, query: SurveyFileQueryDep
     ) -> Response:
         if body.refine_turns is not None:
             raise DomainError(
@@ -247,25 +290,8 @@ def _survey_export(fmt: WaypointFormat) -> None:
                 "a survey with refined turns runs as a job: POST /v1/missions/survey, then GET "
                 f"/v1/missions/survey/jobs/{{id}}/{fmt.file_name} once it has ended",
             )
-        survey_origin(body, latitude_deg, longitude_deg, altitude_m)
-        out = await solve(
-            services,
-            "survey_export",
-            FileResponse,
-            body,
-            outcome=lambda _: "exported",
-            metric="survey",
-            max_legs=services.settings.max_survey_legs,
-            export={
-                "file_name": fmt.file_name,
-                "latitude_deg": latitude_deg,
-                "longitude_deg": longitude_deg,
-                "surface_altitude_m": altitude_m,
-                "spacing_m": waypoint_spacing_m,
-                "moos_grid": moos_grid,
-            },
-        )
-        return waypoint_response(fmt, out.model.text)
+        survey_origin(body, query.latitude_deg, query.longitude_deg, query.altitude_m)
+        return await survey_file(services, fmt, body, query)
 
     router.post(
         f"/surveys/{fmt.file_name}",

@@ -15,7 +15,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
 from service.deps import Services, ServicesDep
-from service.errors import PROBLEM_RESPONSES, problem_response
+from service.errors import PROBLEM_RESPONSES, ProblemInfo, problem_response
 from service.responses import SafeJSONResponse
 from service.schemas.plans import PlanRequest, PlanResponse
 from service.solve import Solved, solve
@@ -58,15 +58,8 @@ def unreachable(http_request: Request, plan: Solved[PlanResponse]) -> Response:
     """The 422 problem of a plan that is not ``planned``: an unreachable goal, or an
     exact plan that even the closed loop cannot fly (``unflyable``)."""
     title, default, type_, field = _NOT_PLANNED[plan.model.status]
-    return problem_response(
-        http_request,
-        422,
-        title,
-        plan.model.reason or default,
-        type_=type_,
-        field=field,
-        extensions={"plan": plan.json},
-    )
+    info = ProblemInfo(422, title, plan.model.reason or default, type=type_, field=field)
+    return problem_response(http_request, info, extensions={"plan": plan.json})
 
 
 @router.post(

@@ -42,8 +42,8 @@ from service.routers.exports import (
 from service.routers.job_routes import BUSY, EXPORT, JobRoutes, Responses, link_name
 from service.schemas.jobs import JobOut
 from service.schemas.refinements import RefineRequest, RefineResponse
-from service.settings import Settings
-from service.usecases.convert import DomainError, check_refine_options, to_plant
+from service.settings import Settings, check_solve_limits
+from service.usecases.convert import check_refine_options, to_plant
 from service.usecases.exports import geo_origin
 
 router = APIRouter(prefix="/v1/refinements", tags=["refinements"], responses=PROBLEM_RESPONSES)
@@ -84,18 +84,7 @@ _CREATED: Responses = {
 def check_limits(request: RefineRequest, settings: Settings) -> None:
     options = request.refine
     check_refine_options(options)
-    if options.intervals > settings.max_intervals:
-        raise LimitExceeded(
-            f"{options.intervals} intervals exceed the limit of {settings.max_intervals}",
-            "body.refine.intervals",
-        )
-    horizon = options.horizon_s
-    longest = max(horizon) if isinstance(horizon, list) else horizon
-    if longest is not None and longest > settings.max_horizon_s:
-        raise LimitExceeded(
-            f"a horizon of {longest:g} s exceeds the limit of {settings.max_horizon_s:g} s",
-            "body.refine.horizon_s",
-        )
+    longest = check_solve_limits(options.intervals, options.horizon_s, settings, "body.refine")
     if longest is not None and request.sample_dt_s is not None:
         samples = longest / request.sample_dt_s
         if samples > settings.max_samples:
@@ -216,7 +205,7 @@ def _refinement_export(fmt: WaypointFormat) -> None:
         try:
             route = route_from_table(table, origin, spacing_m=waypoint_spacing_m, name="refinement")
         except ModelError as exc:
-            raise DomainError(f"query.{exc.field}", exc.reason) from exc
+            raise exc.under("query") from exc
         return waypoint_response(fmt, fmt.render(route))
 
 

@@ -18,25 +18,15 @@ from fastapi import APIRouter
 from fastapi.responses import Response
 
 from missions.exports.formats import FORMATS, WaypointFormat
-from missions.route import DEFAULT_SPACING_M
 from service.deps import JobsDep, OwnerDep, ServicesDep, SettingsDep
-from service.errors import PROBLEM_RESPONSES, Conflict, LimitExceeded
+from service.errors import PROBLEM_RESPONSES, Conflict
 from service.jobs import Job
-from service.registry import FileResponse
 from service.responses import SafeJSONResponse
-from service.routers.exports import (
-    MoosGridQuery,
-    OptionalLatitude,
-    OptionalLongitude,
-    Spacing,
-    SurfaceAltitude,
-    waypoint_content,
-    waypoint_response,
-)
+from service.routers.exports import SurveyFileQueryDep, survey_file, waypoint_content
 from service.routers.job_routes import BUSY, EXPORT, JobRoutes, Wait, link_name
 from service.schemas.jobs import JobOut
 from service.schemas.survey import SurveyRequest, SurveyResponse
-from service.settings import Settings
+from service.settings import Settings, check_solve_limits
 from service.solve import solve
 from service.usecases.convert import constant_fields, to_plant
 from service.usecases.survey import survey_lanes, turn_options
@@ -82,18 +72,7 @@ def check_refined_survey(body: SurveyRequest, settings: Settings) -> None:
     spec = body.refine_turns
     assert spec is not None
     turn_options(body)
-    if spec.intervals > settings.max_intervals:
-        raise LimitExceeded(
-            f"{spec.intervals} intervals exceed the limit of {settings.max_intervals}",
-            "body.refine_turns.intervals",
-        )
-    horizon = spec.horizon_s
-    longest = max(horizon) if isinstance(horizon, list) else horizon
-    if longest is not None and longest > settings.max_horizon_s:
-        raise LimitExceeded(
-            f"a horizon of {longest:g} s exceeds the limit of {settings.max_horizon_s:g} s",
-            "body.refine_turns.horizon_s",
-        )
+    check_solve_limits(spec.intervals, spec.horizon_s, settings, "body.refine_turns")
     plant = to_plant(body)
     constant_fields(plant.actuators, plant.vehicle)
     survey_lanes(body, max_legs=settings.max_survey_legs)
@@ -141,38 +120,12 @@ def _survey_job_export(fmt: WaypointFormat) -> None:
         responses={**EXPORT, **waypoint_content(fmt)},
         name=f"survey_job_{fmt.file_name}",
     )
-    async def export(
-        job: Job,
-        services: ServicesDep,
-        latitude_deg: OptionalLatitude = None,
-        longitude_deg: OptionalLongitude = None,
-        altitude_m: SurfaceAltitude = 0.0,
-        waypoint_spacing_m: Spacing = DEFAULT_SPACING_M,
-        moos_grid: MoosGridQuery = "utm",
-    ) -> Response:
+    async def export(job: Job, services: ServicesDep, query: SurveyFileQueryDep) -> Response:
         if job.result is None or "legs" not in job.result:
             raise Conflict(f"the job has no result to export ({job.state})", field="path.job_id")
         request = dict(job.request)
         request.pop("refine_turns", None)  # the kinematic survey, planned again
-        out = await solve(
-            services,
-            "survey_export",
-            FileResponse,
-            request,
-            outcome=lambda _: "exported",
-            metric="survey",
-            max_legs=services.settings.max_survey_legs,
-            export={
-                "file_name": fmt.file_name,
-                "latitude_deg": latitude_deg,
-                "longitude_deg": longitude_deg,
-                "surface_altitude_m": altitude_m,
-                "spacing_m": waypoint_spacing_m,
-                "moos_grid": moos_grid,
-            },
-            refined=job.result,
-        )
-        return waypoint_response(fmt, out.model.text)
+        return await survey_file(services, fmt, request, query, refined=job.result)
 
 
 for _fmt in FORMATS.values():

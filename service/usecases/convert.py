@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models import actuators as act
 from models import remus100 as remus
+from models.errors import ModelError
 from models.physical_actuators import PhysicalActuator, physical_actuator_set
 from models.plant import Plant
 from models.se3 import (
@@ -26,7 +27,7 @@ from models.se3 import (
     quaternion_to_rotation,
     se3_from_parts,
 )
-from models.vehicle import ModelError, Vehicle, diagonal_vehicle, vehicle_preset
+from models.vehicle import Vehicle, diagonal_vehicle, vehicle_preset
 from service.schemas.common import (
     ActuatorSpec,
     CoordinateActuators,
@@ -41,22 +42,17 @@ from service.schemas.common import (
     VehicleSpec,
 )
 from service.schemas.refinements import RefineSolveSpec
+from service.schemas.tracking import TrackingSpec
+
+if TYPE_CHECKING:
+    from ocp.options import RefineOptions
 
 Array = NDArray[np.float64]
 
 
-class DomainError(ValueError):
-    """A request that is well formed but cannot be served: ``field`` and ``reason``."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
-
-
-def _prefixed(exc: ModelError, prefix: str) -> DomainError:
-    field = exc.field if exc.field.startswith(prefix) else f"{prefix}.{exc.field}"
-    return DomainError(field, exc.reason)
+# A request that is well formed but cannot be served: ``field`` and ``reason`` (the
+# one field-error type, models.errors; the service's name for it).
+DomainError = ModelError
 
 
 class PlantRequest(Protocol):
@@ -86,7 +82,7 @@ def to_plant(
     try:
         return Plant(vehicle, actuators, fluid, np.asarray(current, dtype=float))
     except ModelError as exc:
-        raise DomainError(f"{root}.{exc.field}" if root else exc.field, exc.reason) from exc
+        raise exc.under(root) from exc
 
 
 def to_vehicle(spec: VehicleSpec) -> Vehicle:
@@ -98,7 +94,7 @@ def to_vehicle(spec: VehicleSpec) -> Vehicle:
             return _preset_with_parameters(spec)
         return _vehicle_from_parameters(spec)
     except ModelError as exc:
-        raise _prefixed(exc, "vehicle") from exc
+        raise exc.under("vehicle") from exc
 
 
 def _preset_with_parameters(spec: VehiclePresetWithParameters) -> Vehicle:
@@ -218,7 +214,7 @@ def to_actuators(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
         bounds = result.max_controls if spec.max_controls is None else spec.max_controls
         return act.ActuatorSet(result.fields, names, result.units, np.asarray(bounds, float))
     except ModelError as exc:
-        raise _prefixed(exc, "actuators") from exc
+        raise exc.under("actuators") from exc
 
 
 def constant_fields(actuators: act.ActuatorSet, vehicle: Vehicle) -> act.ActuatorSet:
@@ -271,3 +267,27 @@ def rows(matrix: ArrayLike) -> list[list[float]]:
     ``float`` of each entry, at a tenth of the cost of a Python loop on a plan's
     samples)."""
     return np.atleast_2d(np.asarray(matrix, dtype=float)).tolist()  # type: ignore[no-any-return]
+
+
+def to_refine_options(
+    spec: RefineSolveSpec, *, sample_dt_s: float, tracking: TrackingSpec | None
+) -> RefineOptions:
+    """The library's solve options of a refinement (or a survey's refined turns):
+    transcription size, solver and its limits from ``spec``, the dense trajectory's
+    spacing ``sample_dt_s`` (s), the tracking options from ``tracking``."""
+    # imported here: the ocp package loads the transcription (casadi), which only the
+    # use-cases that refine need
+    from ocp.options import RefineOptions
+    from service.usecases.tracking_io import tracking_options
+
+    return RefineOptions(
+        intervals=spec.intervals,
+        degree=spec.degree,
+        scheme=spec.scheme,
+        solver=spec.solver,
+        tolerance=spec.tolerance,
+        max_iterations=spec.max_iterations,
+        max_cpu_s=spec.max_cpu_s,
+        sample_dt_s=sample_dt_s,
+        tracking=tracking_options(tracking),
+    )

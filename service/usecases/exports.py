@@ -54,10 +54,7 @@ def geo_origin(
             f"{field}.latitude_deg",
             "the request has no geodetic origin: give latitude_deg and longitude_deg",
         )
-    try:
-        return GeoOrigin(latitude_deg, longitude_deg, surface_altitude_m, field=field)
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    return GeoOrigin(latitude_deg, longitude_deg, surface_altitude_m, field=field)
 
 
 def route_of_result(

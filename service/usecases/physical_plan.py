@@ -12,8 +12,7 @@ import numpy as np
 from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
 from models.trajectory import Trajectory
-from models.vehicle import ModelError
-from planning.maneuvers.library import LibraryError, LibraryOptions
+from planning.maneuvers.library import LibraryOptions
 from planning.maneuvers.planner import (
     TRIM_SAMPLE_S,
     PhysicalPlan,
@@ -118,15 +117,10 @@ def physical_plan_options(request: PlanRequest | SurveyRequest) -> PhysicalPlanO
     """The planner's options (cruise, margin, tracking) of a physical plan or survey
     request."""
     rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
-    try:
-        options = PhysicalPlanOptions(
-            library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
-            tracking=tracking_options(request.tracking),
-        )
-    except LibraryError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    options = PhysicalPlanOptions(
+        library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
+        tracking=tracking_options(request.tracking),
+    )
     return options
 
 
@@ -139,12 +133,7 @@ def run_physical_plan(request: PlanRequest, plant: Plant, *, max_samples: int) -
     options = physical_plan_options(request)
     actuators = plant.actuators
     assert isinstance(actuators, PhysicalActuatorSet)
-    try:
-        plan = plan_physical(plant, start, goal, options)
-    except LibraryError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    plan = plan_physical(plant, start, goal, options)
     return physical_plan_response(
         plan,
         actuators,

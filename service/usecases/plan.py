@@ -16,7 +16,6 @@ from numpy.typing import NDArray
 from models.physical_actuators import PhysicalActuatorSet
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Trajectory, Verification
-from models.vehicle import ModelError
 from planning.planner import Limits, Plan, PlanSegment, plan_motion
 from service.schemas.plans import (
     PlanRequest,
@@ -141,22 +140,19 @@ def run(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> Plan
         )
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
-    try:
-        limits = Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
-        plan = plan_motion(
-            plant,
-            start,
-            goal,
-            limits,
-            profile=request.profile,
-            sample_dt_s=request.sample_dt_s,
-            segment_budget=request.segment_budget,
-            seed=request.seed,
-            max_samples=max_samples,
-            tracking=tracking_options(request.tracking),
-        )
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    limits = Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
+    plan = plan_motion(
+        plant,
+        start,
+        goal,
+        limits,
+        profile=request.profile,
+        sample_dt_s=request.sample_dt_s,
+        segment_budget=request.segment_budget,
+        seed=request.seed,
+        max_samples=max_samples,
+        tracking=tracking_options(request.tracking),
+    )
     return plan_response(
         plan, time.perf_counter() - t0, include_gains=request.tracking.include_gains
     )

@@ -41,9 +41,10 @@ from service.usecases.convert import (
     rows,
     to_plant,
     to_pose,
+    to_refine_options,
 )
 from service.usecases.plan import samples_out, verification_out
-from service.usecases.tracking_io import tracking_options, tracking_out
+from service.usecases.tracking_io import tracking_out
 
 if TYPE_CHECKING:
     from planning.planner import Plan
@@ -203,25 +204,20 @@ def refinement_problem(request: RefineRequest) -> RefinementSetup:
                 control_margin=spec.control_margin,
             ),
         )
-        options = RefineOptions(
-            intervals=spec.intervals,
-            degree=spec.degree,
-            scheme=spec.scheme,
-            solver=spec.solver,
-            tolerance=spec.tolerance,
-            max_iterations=spec.max_iterations,
-            max_cpu_s=spec.max_cpu_s,
+        options = to_refine_options(
+            spec,
             # the dense trajectory is the reference the client flies with the gains: at
             # most MAX_SAMPLES samples, so that the response carries all of it
             sample_dt_s=max(
                 request.sample_dt_s or max(horizon.maximum_s / 200.0, 0.05),
                 horizon.maximum_s / (MAX_SAMPLES - 1),
             ),
-            tracking=tracking_options(request.tracking),
+            tracking=request.tracking,
         )
     except ProblemError as exc:
-        field = exc.field if exc.field.startswith(("start", "goal")) else f"refine.{exc.field}"
-        raise DomainError(field, exc.reason) from exc
+        if exc.field.startswith(("start", "goal")):  # the request's own start and goal
+            raise
+        raise exc.under("refine") from exc
     except ValueError as exc:
         field, _, reason = str(exc).partition(": ")
         raise DomainError(f"refine.{field}", reason or str(exc)) from exc

@@ -32,7 +32,7 @@ from service.schemas.survey import (
     SurveyResponse,
     TurnRefinementOut,
 )
-from service.usecases.convert import DomainError, constant_fields, to_plant
+from service.usecases.convert import DomainError, constant_fields, to_plant, to_refine_options
 from service.usecases.physical_plan import (
     REFINE_TURNS_REFUSAL,
     no_cruise_for_kinematic,
@@ -119,8 +119,7 @@ def survey_lanes(
             )
             origin = area.origin
     except ModelError as exc:
-        field = exc.field if exc.field.startswith("area") else f"area.{exc.field}"
-        raise DomainError(field, exc.reason) from exc
+        raise exc.under("area") from exc
     legs = 2 * lanes.lane_count - 1
     if max_legs is not None and legs > max_legs:
         raise DomainError(
@@ -140,18 +139,15 @@ def build_survey(
     constant_fields(plant.actuators, plant.vehicle)
     limits = kinematic_limits(request)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
-    try:
-        survey = plan_survey(
-            plant,
-            lanes,
-            limits,
-            profile=request.profile,
-            average_speed_mps=request.average_speed_mps,
-            turn_segment_budget=request.turn_segment_budget,
-            tracking=tracking_options(request.tracking),
-        )
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    survey = plan_survey(
+        plant,
+        lanes,
+        limits,
+        profile=request.profile,
+        average_speed_mps=request.average_speed_mps,
+        turn_segment_budget=request.turn_segment_budget,
+        tracking=tracking_options(request.tracking),
+    )
     return survey, plant, origin
 
 
@@ -172,18 +168,12 @@ def _physical_survey(
     """A physical vehicle's survey: lanes on its cruise trim, turns of trims and
     maneuvers (:mod:`missions.physical_survey`)."""
     from missions.physical_survey import plan_physical_survey
-    from planning.maneuvers.library import LibraryError
 
     if request.refine_turns is not None:
         raise DomainError(*REFINE_TURNS_REFUSAL)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     options = physical_plan_options(request)
-    try:
-        survey = plan_physical_survey(plant, lanes, options)
-    except LibraryError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    survey = plan_physical_survey(plant, lanes, options)
     return survey, plant, origin
 
 
@@ -202,7 +192,6 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
     """The library's options for refining a survey's turns, from ``refine_turns``;
     :class:`DomainError` naming the field for a relation the schema cannot state."""
     from missions.refined_survey import TurnRefinementOptions
-    from ocp.options import RefineOptions
     from ocp.problem import Objective, ProblemError
 
     spec = request.refine_turns
@@ -219,17 +208,7 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
         raise DomainError("refine_turns.horizon_s", "a time-optimal refinement needs [min, max]")
     try:
         return TurnRefinementOptions(
-            refine=RefineOptions(
-                intervals=spec.intervals,
-                degree=spec.degree,
-                scheme=spec.scheme,
-                solver=spec.solver,
-                tolerance=spec.tolerance,
-                max_iterations=spec.max_iterations,
-                max_cpu_s=spec.max_cpu_s,
-                sample_dt_s=TURN_SAMPLE_DT_S,
-                tracking=tracking_options(request.tracking),
-            ),
+            refine=to_refine_options(spec, sample_dt_s=TURN_SAMPLE_DT_S, tracking=request.tracking),
             objective=Objective(spec.objective, time_weight=spec.time_weight),
             horizon_s=horizon,
             warm_start=spec.warm_start,
@@ -239,7 +218,7 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
             keep_in=spec.keep_in,
         )
     except ProblemError as exc:
-        raise DomainError(f"refine_turns.{exc.field}", exc.reason) from exc
+        raise exc.under("refine_turns") from exc
     except ValueError as exc:
         field, _, reason = str(exc).partition(": ")
         raise DomainError(f"refine_turns.{field}", reason or str(exc)) from exc

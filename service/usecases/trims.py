@@ -17,7 +17,7 @@ import numpy as np
 from models.dynamics import DynamicsModel
 from models.physical_actuators import DEG_PER_RAD, PhysicalActuatorSet
 from models.trims import TrimSolution, solve_trim
-from models.vehicle import ModelError, Vehicle
+from models.vehicle import Vehicle
 from service.schemas.common import ActuatorSpec, Fluid
 from service.schemas.trims import CommandOut, TrimRequest, TrimResponse
 from service.usecases.convert import DomainError, to_actuators, to_vehicle
@@ -87,16 +87,13 @@ def run(body: TrimRequest) -> TrimResponse:
         raise DomainError(
             "rpm", f"{body.rpm:g} rpm is beyond the propeller's max_rpm {propellers[0].max_rpm:g}"
         )
-    try:
-        trim = solve_trim(
-            model,
-            body.rpm,
-            turn_rate_rad_s=None
-            if body.turn_rate_deg_s is None
-            else body.turn_rate_deg_s / DEG_PER_RAD,
-            rudder_rad=None if body.rudder_deg is None else body.rudder_deg / DEG_PER_RAD,
-            depth_rate_mps=body.depth_rate_mps,
-        )
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    trim = solve_trim(
+        model,
+        body.rpm,
+        turn_rate_rad_s=None
+        if body.turn_rate_deg_s is None
+        else body.turn_rate_deg_s / DEG_PER_RAD,
+        rudder_rad=None if body.rudder_deg is None else body.rudder_deg / DEG_PER_RAD,
+        depth_rate_mps=body.depth_rate_mps,
+    )
     return trim_out(trim)
