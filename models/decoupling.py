@@ -47,9 +47,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import linalg
 from scipy.optimize import least_squares, linprog
 
-from models.actuators import COORDINATE_NAMES, ActuatorSet
+from models.actuators import COORDINATE_NAMES
 from models.connection import connection_with_drag, levi_civita
 from models.lru import LRU
+from models.plant import Plant
 from models.se3 import lie_bracket
 from models.vehicle import ModelError, Vehicle
 
@@ -210,33 +211,43 @@ def _residual_scale(vehicle: Vehicle, drag: Array | None, v: Array) -> float:
     return float(scale)
 
 
-def relative_decoupling_residual(
-    vehicle: Vehicle, fields: Array, fluid: Fluid, v: ArrayLike
-) -> tuple[float, Array]:
-    """``(|A^T nabla~_V V| / scale, nabla~_V V)`` with ``A`` the complement of ``span Y``."""
+def relative_decoupling_residual(plant: Plant, v: ArrayLike) -> tuple[float, Array]:
+    """``(|A^T nabla~_V V| / scale, nabla~_V V)`` with ``A`` the complement of ``span Y``
+    (the plant's input fields), ``V = v`` in body-velocity coordinates and the scale of
+    :func:`_residual_scale`; ``nabla~_V V`` in m/s^2 and rad/s^2 per unit speed^2."""
     V = np.asarray(v, dtype=float)
-    drag = _drag(vehicle, fluid)
+    vehicle = plant.vehicle
+    drag = _drag(vehicle, plant.fluid)
     acc = connection_with_drag(vehicle.metric, drag, V)
-    _, complement = _span_basis(fields)
+    _, complement = _span_basis(plant.actuators.fields)
     scale = _residual_scale(vehicle, drag, V)
     if scale == 0.0 or complement.shape[1] == 0:
         return 0.0, acc
     return float(np.linalg.norm(complement.T @ acc)) / scale, acc
 
 
-def check_candidate(
-    vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid, v: ArrayLike
-) -> CandidateCheck:
-    """Is ``v`` in ``span Y``, is it decoupling, and by how much does it miss."""
+def check_candidate(plant: Plant, v: ArrayLike) -> CandidateCheck:
+    """Is ``v`` in ``span Y``, is it decoupling, and by how much does it miss.
+
+    Parameters
+    ----------
+    plant : Plant
+        The vehicle, its actuators (``Y``, body-velocity coordinates) and the fluid;
+        the current does not enter (it only adds to the position rate).
+    v : (6,) array_like
+        The candidate field in body-velocity coordinates ``(u, v, w, p, q, r)``
+        (m/s, rad/s per unit of the motion's parameter).
+    """
     V = np.asarray(v, dtype=float).reshape(-1)
     if V.shape != (6,) or not np.all(np.isfinite(V)):
         raise ModelError("candidate", "must be a finite 6-vector")
     n = float(np.linalg.norm(V))
     if n == 0.0:
         raise ModelError("candidate", "is a field of zeros")
-    span, _ = _span_basis(actuators.fields)
+    fields = plant.actuators.fields
+    span, _ = _span_basis(fields)
     span_residual = float(np.linalg.norm(V - span @ (span.T @ V))) / n
-    residual, acc = relative_decoupling_residual(vehicle, actuators.fields, fluid, V)
+    residual, acc = relative_decoupling_residual(plant, V)
     in_span = span_residual <= SPAN_TOLERANCE
     return CandidateCheck(
         in_span=in_span,
@@ -599,9 +610,10 @@ def _single_quadric_sampler(q: Array) -> Callable[[Array], Array | None]:
     return sample
 
 
-def _analyse(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> DecouplingResult:
+def _analyse(plant: Plant) -> DecouplingResult:
     start = time.perf_counter()
-    fields = actuators.fields
+    vehicle, fluid = plant.vehicle, plant.fluid
+    fields = plant.actuators.fields
     m = fields.shape[1]
     drag = _drag(vehicle, fluid)
     rng = np.random.default_rng(20081)
@@ -612,7 +624,7 @@ def _analyse(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> Decoupli
         for y in y_members:
             v = system.span @ y
             v = v / np.linalg.norm(v)
-            residual, _ = relative_decoupling_residual(vehicle, fields, fluid, v)
+            residual, _ = relative_decoupling_residual(plant, v)
             if residual <= DECOUPLING_TOLERANCE:
                 out.append(v)
         return np.array(out).reshape(-1, 6)
@@ -786,14 +798,28 @@ _CACHE_SIZE = 256
 _CACHE: LRU[tuple[bytes, bytes, bytes, str], DecouplingResult] = LRU(_CACHE_SIZE)
 
 
-def analyse_decoupling(vehicle: Vehicle, actuators: ActuatorSet, fluid: Fluid) -> DecouplingResult:
-    """All decoupling families of ``actuators`` on ``vehicle`` in ``fluid``.
+def analyse_decoupling(plant: Plant) -> DecouplingResult:
+    """All decoupling families of the plant's actuators on its vehicle in its fluid.
+
+    Parameters
+    ----------
+    plant : Plant
+        The vehicle (metric ``G`` and drag ``D``), the actuators' input fields ``Y``
+        (body-velocity coordinates) and the fluid (the vehicle's drag acts only in
+        the viscous fluid).  The current does not enter: it only adds to the
+        position rate, never to the connection.
 
     Results are cached (least recently used) on the numbers that decide them: the
-    metric, the drag and the input fields."""
+    metric, the drag, the input fields and the fluid."""
+    vehicle, fluid = plant.vehicle, plant.fluid
     _drag(vehicle, fluid)
-    key = (vehicle.metric.tobytes(), vehicle.drag.tobytes(), actuators.fields.tobytes(), fluid)
-    return _CACHE.get_or_build(key, lambda: _analyse(vehicle, actuators, fluid))
+    key = (
+        vehicle.metric.tobytes(),
+        vehicle.drag.tobytes(),
+        plant.actuators.fields.tobytes(),
+        fluid,
+    )
+    return _CACHE.get_or_build(key, lambda: _analyse(plant))
 
 
 def clear_cache() -> None:

@@ -9,7 +9,7 @@ from models.lru import LRU
 from ocp.nlp import CollocationNLP
 from ocp.options import RefineOptions
 from ocp.problem import RefinementProblem
-from ocp.structure import structure_key
+from ocp.structure import NLPStructure, structure_key
 
 CACHE_SIZE = 16
 _cache: LRU[tuple[Hashable, ...], CollocationNLP] = LRU(CACHE_SIZE)
@@ -25,18 +25,7 @@ def cached_nlp(problem: RefinementProblem, options: RefineOptions) -> tuple[Coll
     nlp = _cache.get(key)
     if nlp is not None:
         return nlp, True
-    nlp = CollocationNLP(
-        problem.dynamics,
-        intervals=options.intervals,
-        degree=options.degree,
-        scheme=options.scheme,
-        objective_kind=problem.objective.kind,
-        free_horizon=not problem.horizon.is_fixed,
-        rate_limited=problem.has_rate_limits,
-        depth_limited=problem.limits.depth_band_m is not None,
-        speed_limited=problem.limits.max_speed_mps is not None,
-        keep_in_planes=0 if problem.limits.keep_in is None else len(problem.limits.keep_in),
-    )
+    nlp = CollocationNLP(problem.dynamics, NLPStructure.of(problem, options))
     _cache.put(key, nlp)
     return nlp, False
 

@@ -23,9 +23,8 @@ def run(request: DecouplingRequest) -> DecouplingResponse:
     """Serve a decoupling request: the families of decoupling fields of the plant's
     actuator set, the candidates' checks and kinematic controllability."""
     plant = to_plant(request)
-    vehicle = plant.vehicle
-    actuators = constant_fields(plant.actuators, vehicle)
-    result = analyse_decoupling(vehicle, actuators, request.fluid)
+    actuators = constant_fields(plant.actuators, plant.vehicle)
+    result = analyse_decoupling(plant)
     families = [
         FamilyOut(
             kind=f.kind,
@@ -41,7 +40,7 @@ def run(request: DecouplingRequest) -> DecouplingResponse:
     candidates = []
     for k, candidate in enumerate(request.candidates):
         try:
-            check = check_candidate(vehicle, actuators, request.fluid, np.asarray(candidate))
+            check = check_candidate(plant, np.asarray(candidate))
         except ModelError as exc:
             raise DomainError(f"candidates[{k}]", exc.reason) from exc
         candidates.append(
