@@ -219,8 +219,8 @@ def test_a_drawn_areas_physical_turns_refine_inside_the_run_out_buffer():
     import shapely
 
     from missions.refined_survey import refine_survey_turns
-    from service.commands.survey import build_survey, turn_options
     from service.schemas.survey import SurveyRequest
+    from service.usecases.survey import build_survey, turn_options
 
     body = copy.deepcopy(SurveyRequest.model_config["json_schema_extra"]["examples"][1])
     body.update(vehicle="remus100", actuators={"preset": "remus100-fins"})

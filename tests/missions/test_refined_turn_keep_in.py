@@ -17,8 +17,8 @@ from missions.lanes import LanePattern
 from missions.refined_survey import refine_survey_turns, turn_keep_in
 from missions.survey import Survey
 from models.plant import Plant
-from service.commands.survey import build_survey, turn_options
 from service.schemas.survey import SurveyRequest
+from service.usecases.survey import build_survey, turn_options
 
 
 def geojson_example(**refine: object) -> SurveyRequest:
@@ -147,7 +147,7 @@ def test_a_turn_begun_at_the_buffers_edge_backs_round_and_is_not_flown(
     from missions.refined_survey import _solve_turn
     from missions.survey import SurveyOptions, plan_survey
     from planning.planner import Limits
-    from service.tracking_io import tracking_options
+    from service.usecases.tracking_io import tracking_options
 
     request, survey, plant = example
     options = turn_options(request)
