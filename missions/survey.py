@@ -317,8 +317,9 @@ def turns_kept_in(
     plan_turn: Callable[[Array, Array], Plan | PhysicalPlan],
 ) -> tuple[list[tuple[Array, Array]], list[str]]:
     """The lane poses with each turn-around between antiparallel lanes moved back along
-    the lane it leaves until its kinematic plan keeps within the area buffered by the
-    run-out, and notes for people.
+    the lane it leaves until its plan (``plan_turn``'s: kinematic, or a physical
+    vehicle's trims and maneuvers) keeps within the area buffered by the run-out, and
+    notes for people.
 
     A turn starts at the end of its lane's run-out, which is the buffered area's edge:
     the kinematic turn of the schema's GeoJSON example swung 4.5 m past it, and its
@@ -361,8 +362,8 @@ def turns_kept_in(
     if moved:
         notes.append(
             f"{len(moved)} turn-around(s) begun {min(moved):.2g} to {max(moved):.2g} m before "
-            f"the end of the {r:g} m run-out, so that they keep within the area buffered by "
-            "it (the run-outs at those ends shortened by as much)"
+            f"the end of the {r:g} m run-out to keep them within the area buffered by it "
+            "(the run-outs at those ends shortened by as much)"
         )
     if leaving:
         worst = max(off for _, off, _ in leaving)
