@@ -23,6 +23,14 @@ Usage::
     .venv/bin/python bench/mutation_run.py                 # every module below
     .venv/bin/python bench/mutation_run.py models/se3.py   # one of them
     .venv/bin/python bench/mutation_run.py --list          # the mutants, not run
+    .venv/bin/python bench/mutation_run.py --only models/se3.py#54 \\
+        --only "tracking/errors.py:70:Div -> Mult"         # chosen mutants only
+
+``--only`` (repeatable) re-runs a previous run's survivors without the whole run:
+``FILE#INDEX`` is one mutant (the index ``--list`` and a run print, stable while the
+file is unchanged), ``FILE:LINE`` the mutants of a line, ``FILE:LINE:EDIT`` those whose
+edit starts with ``EDIT``.  A selection that matches no mutant is an error (a line that
+moved since would otherwise pass as "nothing survived").
 """
 
 from __future__ import annotations
@@ -237,7 +245,43 @@ def _write(path: Path, outcomes: list[Outcome]) -> None:
     path.write_text(json.dumps(rows, indent=1, default=str))
 
 
-def run(paths: list[str], json_path: Path | None = None) -> list[Outcome]:
+@dataclass(frozen=True)
+class Selector:
+    """``--only``: one mutant (``FILE#INDEX``), the mutants of a line (``FILE:LINE``), or
+    those of one edit on it (``FILE:LINE:EDIT``, the edit as ``--list`` prints it)."""
+
+    text: str
+    path: str
+    index: int | None = None
+    line: int | None = None
+    edit: str | None = None
+
+    @classmethod
+    def parse(cls, text: str) -> Selector:
+        if "#" in text:
+            path, _, index = text.partition("#")
+            if index.isdigit():
+                return cls(text, path, index=int(index))
+        else:
+            path, _, rest = text.partition(":")
+            line, _, edit = rest.partition(":")
+            if line.isdigit():
+                return cls(text, path, line=int(line), edit=edit.strip() or None)
+        raise SystemExit(f"--only {text!r}: expected FILE#INDEX, FILE:LINE or FILE:LINE:EDIT")
+
+    def matches(self, mutant: Mutant) -> bool:
+        if mutant.path != self.path:
+            return False
+        if self.index is not None:
+            return mutant.index == self.index
+        return mutant.line == self.line and (
+            self.edit is None or mutant.description.startswith(self.edit)
+        )
+
+
+def run(
+    paths: list[str], json_path: Path | None = None, only: list[Selector] | None = None
+) -> list[Outcome]:
     outcomes = []
     with tempfile.TemporaryDirectory(prefix="auvplan-mutation-") as tmp:
         workdir = Path(tmp)
@@ -251,6 +295,8 @@ def run(paths: list[str], json_path: Path | None = None) -> list[Outcome]:
             original = (workdir / path).read_text()
             try:
                 for mutant, source in mutants(path):
+                    if only and not any(sel.matches(mutant) for sel in only):
+                        continue
                     (workdir / path).write_text(source)
                     passed, seconds, last = _run_tests(workdir, tests)
                     outcome = Outcome(mutant, not passed, seconds, last)
@@ -259,8 +305,8 @@ def run(paths: list[str], json_path: Path | None = None) -> list[Outcome]:
                         _write(json_path, outcomes)
                     verdict = "killed  " if outcome.killed else "SURVIVED"
                     print(
-                        f"  {verdict} {path}:{mutant.line} {mutant.description} "
-                        f"({seconds:.1f} s)",
+                        f"  {verdict} {path}#{mutant.index} line {mutant.line} "
+                        f"{mutant.description} ({seconds:.1f} s)",
                         flush=True,
                     )
             finally:
@@ -273,18 +319,27 @@ def main() -> None:
     parser.add_argument("paths", nargs="*", help="modules to mutate (default: all)")
     parser.add_argument("--list", action="store_true", help="list the mutants, run nothing")
     parser.add_argument("--json", type=Path, help="write the outcomes to this file")
+    parser.add_argument(
+        "--only", action="append", default=[], metavar="FILE:LINE[:EDIT]",
+        help="run only these mutants (repeatable); their modules need not be named",
+    )  # fmt: skip
     args = parser.parse_args()
-    paths = args.paths or list(MODULES)
+    only = [Selector.parse(text) for text in args.only]
+    paths = list(dict.fromkeys(args.paths + [s.path for s in only])) or list(MODULES)
     unknown = [p for p in paths if p not in MODULES]
     if unknown:
         raise SystemExit(f"not in the run: {unknown} (known: {', '.join(MODULES)})")
+    for selector in only:
+        if not any(selector.matches(m) for m, _ in mutants(selector.path)):
+            raise SystemExit(f"--only {selector.text}: no such mutant (see --list)")
     if args.list:
         for path in paths:
             for mutant, _ in mutants(path):
-                print(f"{path}:{mutant.line} {mutant.description}")
+                if not only or any(sel.matches(mutant) for sel in only):
+                    print(f"{path}#{mutant.index} {path}:{mutant.line} {mutant.description}")
         return
     started = time.perf_counter()
-    outcomes = run(paths, args.json)
+    outcomes = run(paths, args.json, only)
     killed = sum(o.killed for o in outcomes)
     total = len(outcomes)
     print(f"\n{killed} of {total} mutants killed ({100 * killed / max(total, 1):.1f} %) "
@@ -297,7 +352,7 @@ def main() -> None:
     if survivors:
         print("survivors:")
         for o in survivors:
-            print(f"  {o.mutant.path}:{o.mutant.line} {o.mutant.description}")
+            print(f"  {o.mutant.path}#{o.mutant.index} line {o.mutant.line} {o.mutant.description}")
     if args.json:
         _write(args.json, outcomes)
 
