@@ -329,12 +329,13 @@ def main() -> None:
     unknown = [p for p in paths if p not in MODULES]
     if unknown:
         raise SystemExit(f"not in the run: {unknown} (known: {', '.join(MODULES)})")
+    listed = {path: [m for m, _ in mutants(path)] for path in paths}  # each file once
     for selector in only:
-        if not any(selector.matches(m) for m, _ in mutants(selector.path)):
+        if not any(selector.matches(m) for m in listed[selector.path]):
             raise SystemExit(f"--only {selector.text}: no such mutant (see --list)")
     if args.list:
         for path in paths:
-            for mutant, _ in mutants(path):
+            for mutant in listed[path]:
                 if not only or any(sel.matches(mutant) for sel in only):
                     print(f"{path}#{mutant.index} {path}:{mutant.line} {mutant.description}")
         return

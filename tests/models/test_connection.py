@@ -114,3 +114,27 @@ def test_stacks_of_fields_are_each_field_s_product(rng: np.random.Generator) -> 
     assert stacked.shape == (4, 6)
     for row, v in zip(stacked, V, strict=True):
         np.testing.assert_allclose(row, -kirchhoff_velocity_rate(G, v), rtol=1e-10, atol=1e-12)
+
+
+def test_drag_tensor_on_the_orthants_boundaries() -> None:
+    # velocities with zero components (pure surge; surge and yaw; one zero among
+    # six) are where a vehicle mostly flies: np.sign gives 0 there (as the service's
+    # drag_signs does), and Delta_s(V, V) must still be G^-1 D V|V|, computed here
+    # from the definition (a solve, not the module's drag_acceleration), with the
+    # components of sign 0 giving nothing: measured 2.0e-16 of the term; bound 2e-15
+    v = remus100_paper()
+    G, D = np.asarray(v.metric), np.asarray(v.drag)
+    assert np.all(D > 0.0)  # every component's drag is seen
+    for V in (
+        np.array([1.5, 0, 0, 0, 0, 0.0]),
+        np.array([1.5, 0, 0, 0, 0, -0.2]),
+        np.array([-0.4, 0.1, 0.3, 0.0, 0.05, 0.2]),
+    ):
+        T = con.drag_tensor(G, D, np.sign(V))
+        assert np.all(np.isfinite(T))
+        for j in np.flatnonzero(V == 0.0):
+            assert np.all(T[:, j, j] == 0.0)
+        expected = np.linalg.solve(G, D * V * np.abs(V))
+        np.testing.assert_allclose(
+            np.einsum("ijk,j,k->i", T, V, V), expected, rtol=0, atol=2e-15 * np.abs(expected).max()
+        )

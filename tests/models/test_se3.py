@@ -229,3 +229,69 @@ def test_inverse_of_a_stack_is_each_pose_s_inverse(rng: np.random.Generator) -> 
     inverses = se3.se3_inverse(stack)
     for g, g_inv in zip(stack, inverses, strict=True):
         np.testing.assert_allclose(g_inv, np.linalg.inv(g), rtol=0, atol=1e-13)
+
+
+def _left_jacobian_by_series(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # the left Jacobian from its definition, V = sum_k hat(w)^k / (k + 1)!, and its
+    # inverse, in 40-digit arithmetic (mpmath): independent of the code's closed forms
+    # and of its series alike
+    import mpmath as mp
+
+    with mp.workdps(40):
+        x, y, z = (mp.mpf(float(c)) for c in w)
+        W = mp.matrix([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+        V, term, k = mp.zeros(3, 3), mp.eye(3), 0
+        while True:
+            step = term / mp.factorial(k + 1)
+            V += step
+            if mp.mnorm(step, 1) < mp.mpf(10) ** -38:
+                break
+            term, k = term * W, k + 1
+        inverse = mp.inverse(V)
+        return (
+            np.array(V.tolist(), dtype=float),
+            np.array(inverse.tolist(), dtype=float),
+        )
+
+
+@pytest.mark.parametrize(
+    ("angle", "rtol"),
+    [
+        # the series side of the 1e-4 rad threshold: measured 2.2e-16 (bound 10x)
+        (3e-5, 2e-15),
+        (9.9e-5, 2e-15),
+        # the closed forms, where (t - sin t) / t^3 and 1 - (t/2) cot(t/2) cancel:
+        # measured 7.5e-15 at 0.3 rad, 6.7e-16 at 5 rad (bound 10x the larger)
+        (0.3, 8e-14),
+        (5.0, 8e-14),
+    ],
+)
+def test_left_jacobian_s_quadratic_coefficient_to_full_precision(angle: float, rtol: float) -> None:
+    # with the axis in the x-y plane (w_z = 0), the (0, 1) entry of
+    # V = I + a hat(w) + c hat(w)^2 is c w_x w_y alone (hat(w)'s own (0, 1) entry is
+    # -w_z = 0), and of V^-1 = I - hat(w) / 2 + c' hat(w)^2 it is c' w_x w_y: each
+    # entry, compared relatively, resolves the coefficient of hat(w)^2 to rounding.
+    # A general axis hides it under the linear term (1e-4 of the entry below the
+    # threshold), and the round trips see it only through a term below 1e-8 of the
+    # translation: the series' t^2 terms were changed (sign, factor 2, t^3, 2t) in the
+    # mutation run without any test failing
+    w = angle * np.array([np.cos(0.7), np.sin(0.7), 0.0])
+    V, V_inverse = _left_jacobian_by_series(w)
+    np.testing.assert_allclose(se3.so3_left_jacobian(w), V, rtol=rtol, atol=0)
+    np.testing.assert_allclose(se3.so3_left_jacobian_inverse(w), V_inverse, rtol=rtol, atol=0)
+
+
+def test_log_takes_the_skew_part_at_moderate_angles(rng: np.random.Generator) -> None:
+    # just above 0.14 rad (cos = 0.99, the mirror of the near-pi switch) the skew part
+    # 2 sin(theta) u gives the axis to rounding, while the symmetric part
+    # (1 - cos theta) u u^T has lost a factor 1 / (1 - cos theta) ~ 100 of it: against
+    # the rotation vector that made R (scipy), measured at most 4.2e-16 of the angle
+    # over 300 axes at 0.145 to 1 rad; bound 1.5e-15 (the symmetric part's median is
+    # 1.1e-15 to 2.4e-15 at 0.145 to 0.2 rad, its maximum 6e-15 to 7e-15)
+    from scipy.spatial.transform import Rotation
+
+    for angle in (0.145, 0.2):
+        axes = rng.normal(size=(40, 3))
+        w = angle * axes / np.linalg.norm(axes, axis=1, keepdims=True)
+        R = Rotation.from_rotvec(w).as_matrix()
+        np.testing.assert_allclose(se3.so3_log(R), w, rtol=0, atol=1.5e-15 * angle)

@@ -140,3 +140,30 @@ def test_the_symbolic_rotation_vector_of_the_identity_is_zero() -> None:
     for s in (1.0, -3.0):
         q_z = s * np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])
         np.testing.assert_allclose(np.asarray(f(q_z)).ravel(), [0, 0, np.pi / 2], atol=1e-15)
+
+
+def test_agrees_with_scipy_for_quaternions_of_any_scale() -> None:
+    # "quaternions need not be normalised": scaled by 1e-3 or 1e3 (the random states
+    # above stay within 0.1 to 10), at attitude errors of 1e-3 to 0.3 rad.  The norm
+    # must divide out before the small-angle branch (|v| < 1e-8) is chosen: a
+    # quaternion of norm 1e-3 taken as it is has |v| of 1e-3 sin(theta / 2), and the
+    # branch's 2 v / w is 2 tan(theta / 2) u, off by theta^3 / 12 (8e-8 at 0.01 rad).
+    # Against scipy (which normalises) and the rotation vector that made q, measured
+    # 2.2e-16 (positions of tens of metres included); bound 3e-15
+    rng = np.random.default_rng(10)
+    r = _states(rng, 8)
+    axes = rng.normal(size=(8, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    for angle in (1e-3, 1e-2, 0.3):
+        turn = Rotation.from_rotvec(axes * angle)
+        q = (Rotation.from_quat(r[:, 3:7], scalar_first=True) * turn).as_quat(scalar_first=True)
+        for scale in (1e-3, 1e3):
+            x = r.copy()
+            x[:, 3:7] = scale * q
+            mine = error_state(x, r)
+            np.testing.assert_allclose(mine, scipy_error_state(x, r), rtol=0, atol=3e-15)
+            np.testing.assert_allclose(mine[:, 3:6], axes * angle, rtol=0, atol=3e-15)
+            # the reference's scale divides out too
+            rs = r.copy()
+            rs[:, 3:7] *= scale
+            np.testing.assert_allclose(error_state(x, rs), mine, rtol=0, atol=3e-15)
