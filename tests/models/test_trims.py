@@ -3,17 +3,21 @@
 - The residual from an independent evaluation of the dynamics: Prestero's equations
   written here term by term from the coefficient tables (Kirchhoff by the numpy
   oracle, restoring forces by Fossen's formula, drag, lift, fins and propeller from
-  the published numbers), not the casadi function: every velocity rate below 1e-9
-  at the trim (measured 1e-15; the solver's 1e-10 and rounding in a second
-  implementation).
+  the published numbers), not the casadi function: every velocity rate below 1e-14
+  at the trim (measured 9.3e-16 over the six cases: the solver's contract is 1e-10,
+  and its Newton polish reaches rounding, which this bound holds it to).
 - Simulated (the project's DOP853, rtol 1e-12) from the trim placed anywhere, the
-  body velocity stays constant (measured 6e-11 over 20 s on the straight run, whose
-  sway-yaw divergence grows errors as e^(0.73 t); 4e-14 on the turns; asserted 1e-8)
-  and the position follows the stated line, circle or helix (measured 1e-10;
-  asserted 1e-7 m) at the stated radius and turn rate.
-- An independent integration (scipy's solve_ivp, Radau) of a helix agrees.
+  body velocity stays constant over 20 s (measured 4.8e-10 to 2.6e-9 on the straight
+  runs, whose sway-yaw divergence grows errors as e^(0.73 t), asserted 1e-8; 1.3e-14
+  to 2.1e-14 on the turns, asserted 2e-13) and the position follows the stated line,
+  circle or helix (measured 1e-10 to 3.3e-9 m straight, asserted 3e-8; 5.5e-14 to
+  1.3e-13 m turning, asserted 1.5e-12) at the stated radius (measured 1.1e-14
+  relative, asserted 1e-13) and turn rate (measured 2e-15 rad/s, asserted 2e-14).
+- An independent integration (scipy's solve_ivp, Radau) of a helix agrees (velocity
+  measured 1.1e-15, asserted 1e-14; position 2.6e-13 m, asserted 3e-12).
 - The eigenvalues against central differences of the independent equations in
-  (roll, pitch, xi): 3e-10 1/s on turns, 9e-7 on the straight run (asserted 1e-5).
+  (roll, pitch, xi): 3.4e-10 1/s on turns (asserted 3e-9), 9e-7 on the straight run
+  (asserted 1e-5).
 - Stern planes jammed: the depth rate is solved for; the ballast parameter's bounds.
 - A command beyond its bound is ``infeasible`` naming it; a rudder given with a turn
   rate is refused.
@@ -124,7 +128,7 @@ def test_trim_is_an_equilibrium_of_prestero_equations(
     rpm_, rudder, stern = trim.api_commands
     assert rpm_ == pytest.approx(rpm, abs=1e-9)
     rates = prestero_rates(7.0, trim.state, rpm, rudder / DEG_PER_RAD, stern / DEG_PER_RAD)
-    assert np.max(np.abs(rates)) < 1e-9, (name, rates)
+    assert np.max(np.abs(rates)) < 1e-14, (name, rates)  # measured 9.3e-16
     # the motion the request asked for, from the state itself
     velocity = quaternion_to_rotation(trim.state[3:7]) @ trim.state[7:10]
     assert velocity[2] == pytest.approx(request_.get("depth_rate_mps", 0.0), abs=1e-10)
@@ -152,26 +156,32 @@ def test_simulated_trim_keeps_its_velocity_and_flies_its_helix(
     sim = simulate(m, placed(trim, origin, heading), lambda _t: trim.controls, t, rtol=1e-12,
                    atol=1e-12)  # fmt: skip
     assert sim.success
+    # the straight runs diverge in sway-yaw (e^(0.73 t)), the turns hold: bounds
+    # about 10x the measured figures of each kind (module docstring)
+    turning = "turn_rate_rad_s" in request_ or "rudder_rad" in request_
+    velocity_bound, position_bound = (2e-13, 1.5e-12) if turning else (1e-8, 3e-8)
     drift = np.max(np.abs(sim.states[:, 7:13] - trim.state[7:13]))
-    assert drift < 1e-8, (name, drift)
+    assert drift < velocity_bound, (name, drift)
     expected = np.array([origin + trim.pose_at(tk, heading)[0] for tk in t])
-    assert np.max(np.linalg.norm(sim.states[:, :3] - expected, axis=1)) < 1e-7
+    assert np.max(np.linalg.norm(sim.states[:, :3] - expected, axis=1)) < position_bound
     # the whole state, attitude included, as state_at gives it (quaternions up to sign)
     for tk, x in zip(t, sim.states, strict=True):
         exact = state_at(trim, float(tk), origin, heading)
         q = exact[3:7] * np.sign(exact[3:7] @ x[3:7])
-        assert np.max(np.abs(np.r_[exact[:3], q, exact[7:]] - x)) < 1e-7
+        assert np.max(np.abs(np.r_[exact[:3], q, exact[7:]] - x)) < position_bound
     # the radius and rate the trim states, from the simulated path itself: the
     # horizontal path stays at one distance from the circle's centre
-    if math.isfinite(trim.radius_m):
+    assert math.isfinite(trim.radius_m) == turning  # the turns, and only they, have one
+    if turning:
         horizontal = sim.states[:, :2]
         centre = origin[:2] + trim.pose_at(math.pi / abs(trim.turn_rate_rad_s), heading)[0][:2]
         centre = 0.5 * (origin[:2] + centre)  # half a turn later: the far side
         distances = np.linalg.norm(horizontal - centre, axis=1)
-        assert np.allclose(distances, trim.radius_m, rtol=1e-8)
+        np.testing.assert_allclose(distances, trim.radius_m, rtol=1e-13, atol=0)
         R = [quaternion_to_rotation(x[3:7]) for x in sim.states]
         headings = np.unwrap([math.atan2(Rk[1, 0], Rk[0, 0]) for Rk in R])
-        assert np.allclose(np.diff(headings) / np.diff(t), trim.turn_rate_rad_s, atol=1e-9)
+        rates = np.diff(headings) / np.diff(t)
+        np.testing.assert_allclose(rates, trim.turn_rate_rad_s, rtol=0, atol=2e-14)
 
 
 def test_helix_by_an_independent_integrator() -> None:
@@ -194,10 +204,11 @@ def test_helix_by_an_independent_integrator() -> None:
     sol = solve_ivp(rhs, (0.0, 30.0), trim.state, method="Radau", rtol=1e-11, atol=1e-12,
                     t_eval=[0.0, 10.0, 20.0, 30.0])  # fmt: skip
     assert sol.success
-    assert np.max(np.abs(sol.y[7:13].T - trim.state[7:13])) < 1e-8
-    assert sol.y[2, -1] == pytest.approx(0.15 * 30.0, abs=1e-6)
+    # measured 1.1e-15 (velocity), 3.6e-15 m (depth), 2.6e-13 m (position); bounds ~10x
+    assert np.max(np.abs(sol.y[7:13].T - trim.state[7:13])) < 1e-14
+    assert sol.y[2, -1] == pytest.approx(0.15 * 30.0, abs=5e-14)
     expected = trim.pose_at(30.0)[0]
-    assert np.linalg.norm(sol.y[:3, -1] - expected) < 1e-6
+    assert np.linalg.norm(sol.y[:3, -1] - expected) < 3e-12
     assert trim.radius_m == pytest.approx(trim.horizontal_speed_mps / math.radians(8.0))
 
 
@@ -302,9 +313,9 @@ def test_eigenvalues_from_finite_differences_of_the_independent_equations(
 ) -> None:
     """The linearisation in the turning frame: central differences (step 1e-7) of
     Prestero's equations written here, in (roll, pitch, xi), against the trim's
-    eigenvalues from the casadi Jacobian (measured agreement 3e-10 1/s on the turns, 9e-7
-    on the straight run, where p = q = r = 0 and a central difference of x|x| at 0 is
-    off by the step; asserted 1e-5 1/s)."""
+    eigenvalues from the casadi Jacobian (measured agreement 3.4e-10 1/s on the turns,
+    asserted 3e-9; 9e-7 on the straight run, where p = q = r = 0 and a central
+    difference of x|x| at 0 is off by the step, asserted 1e-5 1/s)."""
     from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 
     trim = solve_trim(model(), rpm, **request_)
@@ -322,9 +333,10 @@ def test_eigenvalues_from_finite_differences_of_the_independent_equations(
         return np.r_[euler_rates, rates]
 
     s0 = np.r_[trim.roll_rad, trim.pitch_rad, trim.state[7:13]]
-    assert np.max(np.abs(flow(s0))) < 1e-9  # an equilibrium of the reduced flow too
+    assert np.max(np.abs(flow(s0))) < 1e-14  # an equilibrium of the reduced flow too (6.6e-16)
     h = 1e-7
     A = np.column_stack([(flow(s0 + h * e) - flow(s0 - h * e)) / (2 * h) for e in np.eye(8)])
     expected = np.sort_complex(np.linalg.eigvals(A))
     got = np.sort_complex(trim.eigenvalues)
-    assert np.max(np.abs(got - expected)) < 1e-5, (got, expected)
+    bound = 3e-9 if request_ else 1e-5
+    assert np.max(np.abs(got - expected)) < bound, (got, expected)
