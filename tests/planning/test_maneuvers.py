@@ -88,13 +88,15 @@ def test_maneuvers_are_motions_of_the_dynamics_anywhere(plant, library):
         first = man.trajectory.states[0]
         assert np.max(np.abs(first - man.start.state)) < 1e-12
         # its last state is the second trim placed at its displacement (the OCP's goal
-        # rows, solved to 1e-6 and measured 1e-16 here)
+        # rows, solved to 1e-6; the displacement is read from the last state, so the
+        # two agree to rounding: measured 0 m, 1.1e-16 (quaternion), 1.6e-27 (velocity)
+        # over the 12 maneuvers; bound 1e-15)
         goal = placed(man.end, man.displacement.position, man.displacement.heading_rad)
         last = man.trajectory.states[-1]
         sign = 1.0 if float(np.dot(last[3:7], goal[3:7])) >= 0 else -1.0
-        assert np.max(np.abs(last[0:3] - goal[0:3])) < 1e-8, (start_name, end_name)
-        assert np.max(np.abs(sign * last[3:7] - goal[3:7])) < 1e-8
-        assert np.max(np.abs(last[7:13] - goal[7:13])) < 1e-8
+        assert np.max(np.abs(last[0:3] - goal[0:3])) < 1e-15, (start_name, end_name)
+        assert np.max(np.abs(sign * last[3:7] - goal[3:7])) < 1e-15
+        assert np.max(np.abs(last[7:13] - goal[7:13])) < 1e-15
         # the commands as flown: constant on each interval of the OCP
         t, u = man.trajectory.t_s, man.trajectory.controls
         for at in (PlanarPose(0.0, 0.0, 0.0, 0.0), PlanarPose(120.0, -40.0, 5.0, 2.0)):
@@ -165,8 +167,9 @@ def test_words_compose_to_the_goal(library, goal):
             assert piece.duration_s >= 0.0
         reached = _compose_4x4(START, word)
         dp, da = se3_distance(reached, g)
-        # planar poses composed against 4x4 matrices: the same to rounding (1e-9 m)
-        assert dp < 1e-7 and da < 1e-9, (word.label, dp, da)
+        # planar poses composed against 4x4 matrices: the same to rounding (measured
+        # 3.4e-13 m and 1.1e-15 rad over the 3 fastest words of each goal; bounds ~10x)
+        assert dp < 3e-12 and da < 1e-14, (word.label, dp, da)
 
 
 def test_the_fastest_word_is_not_slower_than_the_path_needs(library):
@@ -208,10 +211,11 @@ def test_a_plan_flies_with_its_own_gains_in_an_independent_closed_loop(plant, li
     plan = plan_physical(plant, START, pose(*goal))
     assert plan.planned, plan.reason
     assert plan.tracking_verification is not None and plan.tracking_verification.robust
-    assert plan.composition_error[0] < 1e-8 and plan.composition_error[1] < 1e-9
-    # ends on the straight trim at the goal: its position, its heading
+    # measured 1.8e-15 and 6.4e-14 m, 1.4e-17 and 2.4e-16 rad; bounds ~10x
+    assert plan.composition_error[0] < 6e-13 and plan.composition_error[1] < 3e-15
+    # ends on the straight trim at the goal: its position (measured 6.4e-14 m), its heading
     end = plan.samples.states[-1]
-    assert np.linalg.norm(end[0:3] - np.array(goal[:3])) < 1e-8
+    assert np.linalg.norm(end[0:3] - np.array(goal[:3])) < 6e-13
     t_end = float(plan.samples.t_s[-1])
     x = _fly(plant, plan.tracking, t_end + 2.0)
     # the goal run on for 2 s along the straight trim's line, as the docs judge it
@@ -220,12 +224,14 @@ def test_a_plan_flies_with_its_own_gains_in_an_independent_closed_loop(plant, li
     run_on = np.array([c * v_ned[0] - s * v_ned[1], s * v_ned[0] + c * v_ned[1], v_ned[2]]) * 2.0
     miss = float(np.linalg.norm(x[0:3] - (np.array(goal[:3]) + run_on)))
     # the planner's own nominal case ended 0.2 to 0.4 mm off; the held-sample law here
-    # differs from the verification's only in its integration: asserted 1 cm, the tolerance
+    # (each sample's command held over its interval) measured 4.9 mm (the lane change)
+    # and 0.6 mm (the turn-around): asserted 1 cm, the goal tolerance
     assert miss < 0.01, miss
-    for piece in plan.pieces:
-        if piece.kind == "trim":
-            bounds = plant.actuators.max_controls
-            assert np.all(np.abs(piece.commands) <= 0.9 * bounds * (1 + 1e-9))
+    trims_ = [piece for piece in plan.pieces if piece.kind == "trim"]
+    assert trims_  # a word has trims: the loop below checks something
+    for piece in trims_:
+        bounds = plant.actuators.max_controls
+        assert np.all(np.abs(piece.commands) <= 0.9 * bounds * (1 + 1e-9))
 
 
 def test_a_goal_dead_ahead_takes_the_straight_run_and_an_adjustment(plant, library):
@@ -259,4 +265,4 @@ def test_a_small_depth_change_takes_a_climb_and_a_dive(library):
     names = {piece.trim_name for piece in words[0].pieces}
     assert {"climb", "dive"} <= names
     reached = _compose_4x4(np.eye(4), words[0])
-    assert abs(reached[2, 3] - 0.3) < 1e-9
+    assert abs(reached[2, 3] - 0.3) < 3e-12  # as the compositions above (3.4e-13 m)
