@@ -393,3 +393,26 @@ def test_a_jammed_rudder_beyond_its_stop_is_refused_naming_the_parameter(angle: 
     assert refused.value.field == "actuators.parameters.rudder_jammed_deg"
     at_the_stop = remus.remus100_actuators("remus100-rudder-jammed", rudder_jammed_deg=-20.0)
     assert [p.jammed_deg for p in at_the_stop.jammed] == [-20.0]
+
+
+@pytest.mark.parametrize("net", [-50.0, -3.0, 0.0, 2.26, 50.0])
+def test_the_ballast_sets_the_buoyancy_the_table_and_the_dynamics_use(net: float) -> None:
+    # remus100_vehicle(net_buoyancy_n): "the weight stays 299 N, the buoyancy is
+    # 299 + net_buoyancy_n", in the published table (GET /v1/vehicles) as in the model
+    v = remus.remus100_vehicle(net)
+    table = {c.symbol: c for c in v.coefficients}
+    assert v.weight_n == table["W"].value == 299.0
+    assert v.buoyancy_n == pytest.approx(299.0 + net, abs=1e-12)
+    assert table["B"].value == pytest.approx(299.0 + net, abs=1e-12)
+    assert f"{net:g} N" in table["B"].source
+    # the default is the mission's 7 N: 306 N of buoyancy, [S]'s number
+    assert {c.symbol: c for c in remus.remus100_vehicle().coefficients}["B"].value == 306.0
+
+
+@pytest.mark.parametrize("net", [50.5, -50.5, 60.0, float("nan"), float("inf")])
+def test_a_ballast_beyond_50_n_or_not_finite_is_refused(net: float) -> None:
+    # "ModelError on vehicle.parameters.net_buoyancy_n unless finite and within +-50 N"
+    # (the edges themselves are accepted: the test above)
+    with pytest.raises(ModelError) as refused:
+        remus.remus100_vehicle(net)
+    assert refused.value.field == "vehicle.parameters.net_buoyancy_n"

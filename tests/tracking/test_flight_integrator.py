@@ -23,6 +23,7 @@ from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
 from planning.planner import Limits, plan_motion
+from tests.ci import in_ci
 from tests.oracles import fly_closed_loop
 from tracking.closed_loop import Flight, simulate_flights
 from tracking.errors import error_state, state_from_error
@@ -30,9 +31,18 @@ from tracking.flight_integrator import compile_flights, fly_compiled
 from tracking.lqr import TrackingController
 from tracking.verification import VerificationOptions, _with_settling, perturbed_vehicle
 
-pytestmark = pytest.mark.skipif(compiled_rhs.compiler() is None, reason="no C compiler")
+# Skipped without a C compiler, except in CI (CI=true), where .ci/run installs gcc:
+# there the compiled flights' tests run and fail, as tests/tracking/test_compiled_rhs.py's
+# do, instead of leaving the compiled path untested (issue 30)
+pytestmark = pytest.mark.skipif(
+    compiled_rhs.compiler() is None and not in_ci(), reason="no C compiler"
+)
 
-AGREEMENT_M = 1e-6  # the issue's: compiled against DOP853 at rtol 1e-10
+# the issue's: compiled against DOP853 at rtol 1e-10; measured at most 2.0e-7 m (the
+# reduced plan's four cases) and 2.5e-7 m (the physical refinement's)
+AGREEMENT_M = 1e-6
+# the quaternions' components: measured at most 2.0e-8 (reduced) and 6.4e-8 (physical)
+AGREEMENT_Q = 5e-7
 RTOL = VerificationOptions().compiled_rtol
 START = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
 
@@ -119,7 +129,7 @@ def _agreement(plant: Plant, controller: TrackingController, current: Any) -> li
         gap = float(np.linalg.norm(run.states[:, 0:3] - truth[:, 0:3], axis=1).max())
         assert gap < AGREEMENT_M, (flight, gap)
         # the attitude too (the quaternion's components, sign fixed by the flights)
-        assert np.abs(run.states[:, 3:7] - truth[:, 3:7]).max() < AGREEMENT_M
+        assert np.abs(run.states[:, 3:7] - truth[:, 3:7]).max() < AGREEMENT_Q
         gaps.append(gap)
     # the cases differ: nothing was flown once and copied
     for run in runs[1:]:
@@ -149,7 +159,8 @@ def test_the_nominal_compiled_flight_ends_where_kirchhoffs_equations_do(reduced:
     final, _ = fly_closed_loop(
         vehicle.metric, vehicle.drag, plant.actuators.fields, controller, START
     )
-    assert np.linalg.norm(run[0].states[-1, 0:3] - final[:3, 3]) < AGREEMENT_M
+    # measured 2.9e-9 m
+    assert np.linalg.norm(run[0].states[-1, 0:3] - final[:3, 3]) < 3e-8
 
 
 def test_compiled_flights_agree_with_cvodes(reduced: Any) -> None:
@@ -164,7 +175,7 @@ def test_compiled_flights_agree_with_cvodes(reduced: Any) -> None:
         cvodes = simulate_flights(settled, [flight], rtol=1e-12, atol=1e-12)[0]
         assert cvodes.success
         gap = np.linalg.norm(run.states[:, 0:3] - cvodes.states[:, 0:3], axis=1).max()
-        assert gap < 1e-5
+        assert gap < 1e-5  # measured 3.3e-9 to 4.4e-6 m over the four cases
 
 
 def test_a_compiled_flight_that_blows_up_fails_alone(
@@ -213,7 +224,8 @@ def test_the_verification_flies_compiled_and_cvodes_on_request(reduced: Any) -> 
     assert [c.name for c in on.cases] == [c.name for c in off.cases]
     for a, b in zip(on.cases, off.cases, strict=True):
         assert a.success and b.success
-        # CVODES stacked at rtol 1e-8 against the compiled flights at 1e-9
+        # CVODES stacked at rtol 1e-8 against the compiled flights at 1e-9: measured
+        # 1.4e-5 m (final errors) and 6.1e-5 m (largest deviations) at most
         assert a.final_position_error_m == pytest.approx(b.final_position_error_m, abs=1e-4)
         assert a.max_deviation_m == pytest.approx(b.max_deviation_m, abs=1e-4)
 
