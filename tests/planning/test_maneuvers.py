@@ -266,3 +266,40 @@ def test_a_small_depth_change_takes_a_climb_and_a_dive(library):
     assert {"climb", "dive"} <= names
     reached = _compose_4x4(np.eye(4), words[0])
     assert abs(reached[2, 3] - 0.3) < 3e-12  # as the compositions above (3.4e-13 m)
+
+
+def test_the_library_s_trims_are_the_documented_shares_of_the_envelope(plant, library):
+    # docs/remus100.md: the turns "0.6 of the fastest turn within the margin", the
+    # gentle ones "0.2 of it", the dive "0.6 of the steepest straight dive", the climb
+    # 0.15 m/s (0.6 of the steepest climb, 0.93 m/s, is beyond that cap: the cap holds);
+    # the envelope at the cruise rpm and margin scanned here again
+    from models.dynamics import DynamicsModel
+    from models.trims import envelope
+
+    point = envelope(DynamicsModel(plant.vehicle, plant.actuators), [1250.0], 0.1)[0]
+    assert point.starboard is not None and point.port is not None
+    assert point.dive is not None and point.climb is not None
+    trims = library.trims
+    for side in ("port", "starboard"):
+        fastest = getattr(point, side).turn_rate_rad_s
+        assert trims[side].turn_rate_rad_s == pytest.approx(0.6 * fastest, rel=1e-12)
+        gentle = trims[f"gentle {side}"].turn_rate_rad_s
+        assert gentle == pytest.approx(0.2 * fastest, rel=1e-12)
+    assert trims["dive"].depth_rate_mps == pytest.approx(0.6 * point.dive.depth_rate_mps, rel=1e-12)
+    assert 0.6 * -point.climb.depth_rate_mps > 0.15
+    assert trims["climb"].depth_rate_mps == pytest.approx(-0.15, abs=1e-12)
+
+
+def test_the_maneuvers_ride_the_margin_s_bound(plant, library):
+    # each maneuver keeps its commands within (1 - 0.1) of their bounds, and the bound
+    # is active, not only respected: the climbs and dives ride it with the propeller
+    # and the stern planes (measured 4e-6 and 1.6e-5 below 0.9 at the closest; the
+    # OCP's interior point stops short of it; bound 1e-4); the rudder reaches 0.52
+    bounds = plant.actuators.max_controls
+    shares = np.array(
+        [np.abs(m.trajectory.controls).max(axis=0) for m in library.maneuvers.values()]
+    )
+    shares = shares / bounds
+    assert np.all(shares <= 0.9 * (1 + 1e-9)), shares
+    propeller, _, stern = shares.max(axis=0)  # the commands: propeller, rudder, stern
+    assert propeller > 0.9 - 1e-4 and stern > 0.9 - 1e-4, shares
