@@ -42,17 +42,18 @@ def test_lanes_are_flown_on_their_lines_and_legs_join(plant):
     for leg, (a, b) in zip(transects, lanes, strict=True):
         plan = leg.plan
         assert isinstance(plan, PhysicalPlan) and plan.planned and plan.word == "S"
-        # every sample on the lane's segment (the straight run's course is the lane)
+        # every sample on the lane's segment (the straight run's course is the lane):
+        # measured 4.6e-14 m off it, 0 m at the start, 3.2e-14 m at the end; bounds ~10x
         p = plan.samples.position
         start, end = a[:3, 3], b[:3, 3]
         direction = (end - start) / np.linalg.norm(end - start)
         offset = (p - start) - np.outer((p - start) @ direction, direction)
-        assert np.max(np.linalg.norm(offset, axis=1)) < 1e-6
-        assert np.linalg.norm(p[0] - start) < 1e-9 and np.linalg.norm(p[-1] - end) < 1e-6
+        assert np.max(np.linalg.norm(offset, axis=1)) < 5e-13
+        assert np.linalg.norm(p[0] - start) < 1e-13 and np.linalg.norm(p[-1] - end) < 3e-13
     for before, after in zip(survey.legs[:-1], survey.legs[1:], strict=True):
         end = before.plan.samples.states[-1]
         begin = after.plan.samples.states[0]
-        assert np.linalg.norm(end[0:3] - begin[0:3]) < 1e-6
+        assert np.linalg.norm(end[0:3] - begin[0:3]) < 3.5e-13  # measured 3.5e-14 m
         assert after.t_start_s == pytest.approx(before.t_start_s + before.plan.total_duration_s)
     for leg in survey.legs:
         assert leg.plan.tracking_verification is not None
@@ -76,7 +77,9 @@ def test_a_leg_placed_by_symmetry_flies_with_its_gains(plant):
 
     run_on = Rotation.from_quat(goal[3:7], scalar_first=True).apply(goal[7:10]) * 2.0
     miss = float(np.linalg.norm(x[0:3] - (goal[0:3] + run_on)))
-    assert miss < 0.01, miss  # the original's nominal case: 0.6 mm
+    # the original's nominal case: 0.6 mm; this held-sample loop measured 1.2 mm; the
+    # goal tolerance 1 cm
+    assert miss < 0.01, miss
 
 
 def test_lanes_closer_than_the_turn_take_the_longer_way(plant):
