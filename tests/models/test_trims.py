@@ -282,6 +282,19 @@ def test_envelope_entries_are_trims_within_the_margin() -> None:
     # the least radius: a slightly faster turn passes the margin (the scan's last step)
     faster = solve_trim(model(), 1300.0, turn_rate_rad_s=high.starboard.turn_rate_rad_s + 0.01)
     assert faster.status == "infeasible" or any(m.fraction < 0.1 for m in faster.margins)
+    # the steepest climb rides the 30 deg pitch bound (the margin is far: 0.54 of the
+    # stern planes' bound left): its pitch within the bisection's step of 30 deg
+    # (measured 29.9986 deg; 0.05 m/s / 256 moves the pitch by about 0.006 deg), and
+    # a climb 0.005 m/s steeper pitches past 30 deg
+    assert 30.0 - 0.02 < math.degrees(high.climb.pitch_rad) <= 30.0 + 1e-9
+    steeper = solve_trim(model(), 1300.0, depth_rate_mps=high.climb.depth_rate_mps - 0.005)
+    assert steeper.status == "trimmed" and math.degrees(steeper.pitch_rad) > 30.0
+    # the steepest dive is the edge of the trims within the bounds, not of the margin
+    # (0.57 of the stern planes' bound left there): 0.005 m/s steeper the stern planes
+    # jump past their bound (measured 8.6 deg to 24.9 deg: the trims fold, the buoyancy
+    # wins)
+    deeper = solve_trim(model(), 1300.0, depth_rate_mps=high.dive.depth_rate_mps + 0.005)
+    assert deeper.status == "infeasible" and deeper.reason.startswith("stern_planes at")
 
 
 def test_jammed_stern_planes_trim_where_they_climb_or_dive() -> None:
