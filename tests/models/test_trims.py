@@ -292,9 +292,11 @@ def test_envelope_entries_are_trims_within_the_margin() -> None:
     # the steepest dive is the edge of the trims within the bounds, not of the margin
     # (0.57 of the stern planes' bound left there): 0.005 m/s steeper the stern planes
     # jump past their bound (measured 8.6 deg to 24.9 deg: the trims fold, the buoyancy
-    # wins)
+    # wins; so near the fold the reason is the bound or, when Newton's polish stops
+    # at 1.4e-10, the residual: both were seen, the stern planes past their bound either way)
     deeper = solve_trim(model(), 1300.0, depth_rate_mps=high.dive.depth_rate_mps + 0.005)
-    assert deeper.status == "infeasible" and deeper.reason.startswith("stern_planes at")
+    assert deeper.status == "infeasible", deeper.reason
+    assert next(m for m in deeper.margins if m.name == "stern_planes").margin < 0, deeper
 
 
 def test_jammed_stern_planes_trim_where_they_climb_or_dive() -> None:
