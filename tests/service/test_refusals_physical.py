@@ -135,3 +135,44 @@ def test_the_envelope_of_a_reduced_vehicle_is_the_domain_s_refusal(client: TestC
     _problem(r, DOMAIN, "path.name", "reduced model")
     r = client.get("/v1/vehicles/remus100-paper/envelope", params={"net_buoyancy_n": 2.0})
     _problem(r, DOMAIN, "query.net_buoyancy_n", "remus100")
+
+
+# A physical survey: the body tests/service/test_api_physical_plans.py's
+# test_a_physical_survey_over_http_and_its_mission_file answers with a 200 (not planned
+# again here: it builds the maneuver library and flies every leg).
+SURVEY: dict[str, Any] = {
+    "vehicle": "remus100",
+    "actuators": {"preset": "remus100-fins"},
+    "area": {
+        "origin_ned": [0.0, 0.0, 10.0],
+        "heading_deg": 0.0,
+        "length_m": 120.0,
+        "width_m": 60.0,
+        "lane_spacing_m": 30.0,
+    },
+}
+KINEMATIC = {"vehicle": "remus100-paper", "actuators": {"preset": "torpedo-surge-rudder"}}
+
+SURVEY_CASES = [
+    # the schema's: the ControlMargin and CruiseRpm types of service/schemas/plans.py
+    ({"control_margin": 0.95}, SCHEMA, "body.control_margin", "0.9"),
+    ({"control_margin": -0.1}, SCHEMA, "body.control_margin", "greater than or equal to 0"),
+    ({"cruise_rpm": -5}, SCHEMA, "body.cruise_rpm", "greater than 0"),
+    # the domain's: service/commands/survey.py (refine_turns on a physical vehicle,
+    # REFINE_TURNS_REFUSAL), service/commands/physical_plan.py (cruise_rpm for a
+    # kinematic one) and the library's LibraryError (a cruise beyond the margin)
+    ({"refine_turns": {}}, DOMAIN, "body.refine_turns", "not built"),
+    ({"cruise_rpm": 1500}, DOMAIN, "body.cruise_rpm", "1350 rpm"),
+    ({**KINEMATIC, "cruise_rpm": 1200}, DOMAIN, "body.cruise_rpm", "only for physical"),
+]
+
+
+@pytest.mark.parametrize(
+    ("changes", "type_", "field", "reason"),
+    [pytest.param(*case, id=f"{case[2]}:{case[1].rsplit('/', 1)[-1]}") for case in SURVEY_CASES],
+)
+def test_each_physical_survey_refusal_is_its_own_layers(
+    client: TestClient, changes: dict[str, Any], type_: str, field: str, reason: str
+) -> None:
+    body = {**copy.deepcopy(SURVEY), **changes}
+    _problem(client.post("/v1/missions/survey", json=body), type_, field, reason)
