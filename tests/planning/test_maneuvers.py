@@ -303,3 +303,31 @@ def test_the_maneuvers_ride_the_margin_s_bound(plant, library):
     assert np.all(shares <= 0.9 * (1 + 1e-9)), shares
     propeller, _, stern = shares.max(axis=0)  # the commands: propeller, rudder, stern
     assert propeller > 0.9 - 1e-4 and stern > 0.9 - 1e-4, shares
+
+
+def test_the_straight_word_needs_the_line_and_the_heading(library):
+    # words.straight_word: ``S`` where the goal lies ahead on the straight run's line
+    # (CROSS_TRACK_TOLERANCE_M, 1e-7 m, across it) with its heading (1e-9 rad): each
+    # rule on both sides, the other one met (an "and" of the two: a goal on the line at
+    # another heading, or at the heading off the line, is no S)
+    from planning.maneuvers.words import straight_word
+
+    v = library.velocity_ned_mps("straight")[:2]
+    speed = float(np.linalg.norm(v))
+    ahead, across = v / speed, np.array([-v[1], v[0]]) / speed  # the line, its normal
+
+    def goal(along: float, off: float = 0.0, heading: float = 0.0) -> PlanarPose:
+        north, east = along * ahead + off * across
+        return PlanarPose(float(north), float(east), 0.0, heading)
+
+    word = straight_word(library, goal(100.0), [])
+    assert word is not None and word.label == "S"
+    assert word.duration_s == pytest.approx(100.0 / speed, rel=1e-12)
+    assert straight_word(library, goal(100.0, off=5e-8), []) is not None
+    assert straight_word(library, goal(100.0, off=-5e-8), []) is not None
+    assert straight_word(library, goal(100.0, off=5e-7), []) is None
+    assert straight_word(library, goal(100.0, off=-5e-7), []) is None
+    assert straight_word(library, goal(100.0, heading=5e-10), []) is not None
+    assert straight_word(library, goal(100.0, heading=-5e-9), []) is None
+    assert straight_word(library, goal(100.0, off=5e-7, heading=5e-9), []) is None
+    assert straight_word(library, goal(-100.0), []) is None  # behind: no S
