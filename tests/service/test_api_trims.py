@@ -41,13 +41,15 @@ def test_a_helix_answered_as_the_model_solves_it(client: TestClient) -> None:
     assert r.status_code == 200, r.text
     out = r.json()
     assert out["status"] == "trimmed" and out["reason"] == ""
+    # measured: residual 2.4e-16 (the solver's contract 1e-10), the turn and depth rates
+    # exact, R nu 2.2e-16 m/s, the radius 1.1e-16 relative; bounds about 10x
     assert out["residual"] <= 1e-10
-    assert out["turn_rate_deg_s"] == pytest.approx(-6.0, abs=1e-9)
-    assert out["depth_rate_mps"] == pytest.approx(-0.2, abs=1e-10)
+    assert out["turn_rate_deg_s"] == pytest.approx(-6.0, abs=1e-13)
+    assert out["depth_rate_mps"] == pytest.approx(-0.2, abs=1e-15)
     state = np.array(out["state"])
     velocity = quaternion_to_rotation(state[3:7]) @ state[7:10]
-    assert out["velocity_ned_mps"] == pytest.approx(list(velocity), abs=1e-12)
-    assert out["radius_m"] == pytest.approx(np.hypot(*velocity[:2]) / math.radians(6.0), rel=1e-9)
+    assert out["velocity_ned_mps"] == pytest.approx(list(velocity), abs=2e-15)
+    assert out["radius_m"] == pytest.approx(np.hypot(*velocity[:2]) / math.radians(6.0), rel=1e-14)
     names = [c["name"] for c in out["commands"]]
     assert names == ["propeller", "rudder", "stern_planes"]
     units = [c["unit"] for c in out["commands"]]
