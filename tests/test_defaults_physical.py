@@ -186,9 +186,9 @@ def test_the_keys_documented_defaults() -> None:
 def test_the_api_s_cruise_and_margin_reach_the_library() -> None:
     # POST /v1/plans with physical actuators: "cruise_rpm, default 1250 rpm; the margin
     # control_margin, default 0.1"; values other than the defaults pass on unchanged
-    from service.adapter import to_actuators, to_vehicle
-    from service.commands.physical_plan import physical_plant_options
     from service.schemas.plans import PlanRequest
+    from service.usecases.convert import to_plant
+    from service.usecases.physical_plan import physical_plan_options
 
     base = {
         "vehicle": "remus100",
@@ -201,8 +201,6 @@ def test_the_api_s_cruise_and_margin_reach_the_library() -> None:
         ({"cruise_rpm": 1300, "control_margin": 0.2}, (1300.0, 0.2)),
     ):
         request = PlanRequest.model_validate({**base, **fields})
-        vehicle = to_vehicle(request.vehicle)
-        actuators = to_actuators(request.actuators, vehicle)
-        assert isinstance(actuators, PhysicalActuatorSet)
-        _, options = physical_plant_options(request, vehicle, actuators)
+        assert isinstance(to_plant(request).actuators, PhysicalActuatorSet)
+        options = physical_plan_options(request)
         assert (options.library.cruise_rpm, options.library.control_margin) == (rpm, margin)
