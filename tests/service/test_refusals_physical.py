@@ -158,10 +158,16 @@ SURVEY_CASES = [
     ({"control_margin": 0.95}, SCHEMA, "body.control_margin", "0.9"),
     ({"control_margin": -0.1}, SCHEMA, "body.control_margin", "greater than or equal to 0"),
     ({"cruise_rpm": -5}, SCHEMA, "body.cruise_rpm", "greater than 0"),
-    # the domain's: service/commands/survey.py (refine_turns on a physical vehicle,
-    # REFINE_TURNS_REFUSAL), service/commands/physical_plan.py (cruise_rpm for a
-    # kinematic one) and the library's LibraryError (a cruise beyond the margin)
-    ({"refine_turns": {}}, DOMAIN, "body.refine_turns", "not built"),
+    # the domain's: service/usecases/survey.py (refine_turns, accepted on a physical
+    # vehicle since issue 25 item 6, with a relation the schema cannot state),
+    # service/usecases/physical_plan.py (cruise_rpm for a kinematic one) and the
+    # library's LibraryError (a cruise beyond the margin)
+    (
+        {"refine_turns": {"objective": "time", "horizon_s": 30.0}},
+        DOMAIN,
+        "body.refine_turns.horizon_s",
+        "needs [min, max]",
+    ),
     ({"cruise_rpm": 1500}, DOMAIN, "body.cruise_rpm", "1350 rpm"),
     ({**KINEMATIC, "cruise_rpm": 1200}, DOMAIN, "body.cruise_rpm", "only for physical"),
 ]
