@@ -202,21 +202,23 @@ def one_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece
     return words
 
 
-def _poses(pose: PlanarPose, n: int) -> Array:
-    """``pose`` repeated as ``n`` rows ``(north, east, down, heading)``."""
-    return np.tile([pose.north_m, pose.east_m, pose.down_m, pose.heading_rad], (n, 1))
+def _row(pose: PlanarPose) -> Array:
+    """``pose`` as one row ``(north, east, down, heading)``, broadcast against ``(N, 4)``
+    rows by :func:`_compose_rows`."""
+    return np.array([[pose.north_m, pose.east_m, pose.down_m, pose.heading_rad]])
 
 
 def _compose_rows(a: Array, b: Array) -> Array:
-    """Row-wise :meth:`PlanarPose.compose` of ``(N, 4)`` poses."""
+    """Row-wise :meth:`PlanarPose.compose` of ``(N, 4)`` poses (either may be one row,
+    broadcast)."""
     c, s = np.cos(a[:, 3]), np.sin(a[:, 3])
     return np.column_stack(
-        [
+        np.broadcast_arrays(
             a[:, 0] + c * b[:, 0] - s * b[:, 1],
             a[:, 1] + s * b[:, 0] + c * b[:, 1],
             a[:, 2] + b[:, 2],
             a[:, 3] + b[:, 3],
-        ]
+        )
     )
 
 
@@ -235,9 +237,8 @@ def _arc_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
 
 def _block_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
     """The turn or depth block ``name`` held ``tau`` (s) each, as rows."""
-    n = len(tau)
-    into = _poses(library.maneuver("straight", name).displacement, n)
-    back = _poses(library.maneuver(name, "straight").displacement, n)
+    into = _row(library.maneuver("straight", name).displacement)
+    back = _row(library.maneuver(name, "straight").displacement)
     return _compose_rows(_compose_rows(into, _arc_rows(library, name, tau)), back)
 
 
@@ -252,21 +253,26 @@ class _Pair:
 
 
 def _residual(
-    library: ManeuverLibrary, goal: PlanarPose, pair: _Pair, k: int, tau1: Array
+    library: ManeuverLibrary, goal: PlanarPose, pair: _Pair, tau1: Array
 ) -> tuple[Array, Array, Array]:
     """For ``X S Y`` at each ``tau1`` (s): the cross-track residual (m), the along-track
-    length (m) and ``tau2`` (s, from the heading; may be negative).
+    length (m) and ``tau2`` (s, from the heading, with no whole turn added; may be
+    negative).
 
     ``goal = head (x) line(L) (x) tail`` with ``head`` the first block and the depth
     pieces: in ``head``'s end frame the goal less the tail is ``L v``, the straight run's
-    velocity times its duration, so its component across ``v`` must vanish."""
+    velocity times its duration, so its component across ``v`` must vanish.  The tail's
+    horizontal displacement is periodic in ``tau2`` with the second turn's period (a
+    level turn: its arc's north and east go with the sine and cosine of ``psi'_Y
+    tau2``), so the residual and the length are the same for ``tau2`` and ``tau2`` plus
+    any whole turns: one evaluation serves every count of them (the search evaluated
+    them one count at a time, four to six times over, before)."""
     v = _line_velocity(library)
     speed = float(np.linalg.norm(v))
     r2 = library.trims[pair.second].turn_rate_rad_s
-    n = len(tau1)
-    head = _compose_rows(_block_rows(library, pair.first, tau1), _poses(pair.depth, n))
-    tau2 = (goal.heading_rad - head[:, 3] - pair.tail_heading_rad + 2.0 * math.pi * k) / r2
-    tail = _block_rows(library, pair.second, np.maximum(tau2, 0.0))
+    head = _compose_rows(_block_rows(library, pair.first, tau1), _row(pair.depth))
+    tau2 = (goal.heading_rad - head[:, 3] - pair.tail_heading_rad) / r2
+    tail = _block_rows(library, pair.second, tau2)
     # head^-1 (x) goal, row by row
     c, s = np.cos(head[:, 3]), np.sin(head[:, 3])
     dn, de = goal.north_m - head[:, 0], goal.east_m - head[:, 1]
@@ -306,61 +312,66 @@ def _roots(
 def two_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece]) -> list[Word]:
     """``X S Y`` for each pair of sides: the turn block ``X`` (``tau1`` scanned over
     one loop and :data:`EXTRA_LOOPS` more), the depth pieces, a straight run, the turn
-    block ``Y``."""
+    block ``Y`` (``tau2`` from the heading, plus whole turns while it stays within
+    ``EXTRA_LOOPS + 1`` periods).
+
+    The cross-track residual does not depend on the whole turns ``k`` of the second
+    block (:func:`_residual`), so each pair is scanned and its roots refined once; a
+    bracket then gives a word for each ``k`` that keeps ``tau2`` within its range at
+    both of its ends (the words, and so the fastest, of a scan and a refinement per
+    ``k``)."""
     words = []
     v = _line_velocity(library)
     speed = float(np.linalg.norm(v))
+    depth_pose = compose_all(depth)
     for first in TURN_SIDES:
         for second in TURN_SIDES:
             if not (library.has(first) and library.has(second)):
                 continue
             span = (EXTRA_LOOPS + 1) * _loops(library, first)
             taus = np.linspace(0.0, span, (EXTRA_LOOPS + 1) * SCAN_POINTS)
-            r2 = library.trims[second].turn_rate_rad_s
             period2 = _loops(library, second)
+            most = (EXTRA_LOOPS + 1) * period2
             pair = _Pair(
                 first,
                 second,
-                compose_all(depth),
+                depth_pose,
                 float(_block_rows(library, second, np.zeros(1))[0, 3]),
             )
-            # the whole turns k of the second block for which tau2 lies in
-            # [0, (EXTRA_LOOPS + 1) periods] somewhere over the scan
-            base = _residual(library, goal, pair, 0, taus)[2]
-            loop = 2.0 * math.pi / abs(r2)
-            k_lo = int(math.floor(-(base.max()) / loop)) - 1
-            k_hi = int(math.ceil(((EXTRA_LOOPS + 1) * period2 - base.min()) / loop)) + 1
-            for k in range(k_lo, k_hi + 1):
-                kk = k if r2 > 0 else -k
-                cross, along_s, tau2s = _residual(library, goal, pair, kk, taus)
-                valid = (tau2s >= 0.0) & (tau2s <= (EXTRA_LOOPS + 1) * period2)
-                change = valid[:-1] & valid[1:] & (np.sign(cross[:-1]) != np.sign(cross[1:]))
-                # a root whose straight run would go backwards is no word: skip the bracket
-                # when both its ends say so by more than a metre
-                change &= np.maximum(along_s[:-1], along_s[1:]) > -1.0
-                brackets = np.flatnonzero(change)
-                if not brackets.size:
-                    continue
+            cross, along_s, base = _residual(library, goal, pair, taus)
+            change = np.sign(cross[:-1]) != np.sign(cross[1:])
+            # a root whose straight run would go backwards is no word: skip the bracket
+            # when both its ends say so by more than a metre
+            change &= np.maximum(along_s[:-1], along_s[1:]) > -1.0
+            # the whole turns k for which tau2 = base + k period2 lies in [0, most]
+            # somewhere over the scan, and where it does so at both ends of a bracket
+            k_lo = int(math.floor(-(base.max()) / period2)) - 1
+            k_hi = int(math.ceil((most - base.min()) / period2)) + 1
+            ks = np.arange(k_lo, k_hi + 1)
+            shifted = base[None, :] + ks[:, None] * period2
+            valid = (shifted >= 0.0) & (shifted <= most)
+            usable = valid[:, :-1] & valid[:, 1:] & change[None, :]
+            brackets = np.flatnonzero(usable.any(axis=0))
+            if not brackets.size:
+                continue
 
-                def cross_at(t: Array, kk: int = kk, pair: _Pair = pair) -> Array:
-                    return _residual(library, goal, pair, kk, t)[0]
+            def cross_at(t: Array, pair: _Pair = pair) -> Array:
+                return _residual(library, goal, pair, t)[0]
 
-                roots = _roots(
-                    cross_at,
-                    taus[brackets],
-                    taus[brackets + 1],
-                    cross[brackets],
-                    cross[brackets + 1],
-                )
-                _, along_r, tau2_r = _residual(library, goal, pair, kk, roots)
-                for tau1, along, tau2 in zip(roots, along_r, tau2_r, strict=True):
-                    if along < 0.0 or tau2 < 0.0:
+            roots = _roots(
+                cross_at, taus[brackets], taus[brackets + 1], cross[brackets], cross[brackets + 1]
+            )
+            _, along_r, base_r = _residual(library, goal, pair, roots)
+            for row, k in enumerate(ks):
+                for j, tau1, along, tau2_base in zip(brackets, roots, along_r, base_r, strict=True):
+                    tau2 = float(tau2_base) + float(k) * period2
+                    if not usable[row, j] or along < 0.0 or tau2 < 0.0:
                         continue
                     pieces = (
                         *_block(library, first, float(tau1)),
                         *depth,
                         _straight(library, float(along) / speed),
-                        *_block(library, second, float(tau2)),
+                        *_block(library, second, tau2),
                     )
                     words.append(Word(f"{first} S {second}", pieces))
     return words
