@@ -108,6 +108,12 @@ def _block(library: ManeuverLibrary, name: str, tau_s: float) -> list[Piece]:
     ]
 
 
+def turn_block(library: ManeuverLibrary, name: str, tau_s: float) -> list[Piece]:
+    """The block ``name`` (a turn, climb or dive) held ``tau_s`` (s): straight-to-``name``,
+    ``name``, and back (its least turn, or depth change, at ``tau_s = 0``)."""
+    return _block(library, name, tau_s)
+
+
 def _straight(library: ManeuverLibrary, duration_s: float) -> Piece:
     return Piece("straight", library.trims["straight"], duration_s)
 
@@ -439,6 +445,7 @@ def solve_words(library: ManeuverLibrary, goal: PlanarPose) -> tuple[list[Word],
 
 __all__ = [
     "ADJUSTMENT_S",
+    "TURN_SIDES",
     "Piece",
     "Word",
     "adjustment_target",
@@ -447,4 +454,5 @@ __all__ = [
     "depth_blocks",
     "solve_words",
     "trim_displacement",
+    "turn_block",
 ]
