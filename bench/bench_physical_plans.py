@@ -93,16 +93,18 @@ def main() -> None:
         warm_up()
         for _ in range(3):
             plan_physical(plant, START, pose(60.0, 15.0, 10.0, 0.0))
-        times, plan = [], None
+        times, searches, plan = [], [], None
         for _ in range(max(1, args.repeats)):
             t0 = time.perf_counter()
             plan = plan_physical(plant, START, goal)
             times.append(time.perf_counter() - t0)
+            searches.append(plan.timings_s["search"])
         assert plan is not None
         planned = statistics.median(times)
         print(
             f"plan 100 m / 40 m aside / 5 m deeper: {planned:.3f} s (median of {len(times)}), "
-            f"{plan.status}, {plan.word}, {plan.total_duration_s:.1f} s long"
+            f"{plan.status}, {plan.word}, {plan.total_duration_s:.1f} s long; its word search "
+            f"{statistics.median(searches):.3f} s"
         )
         refined, status = refinement_seconds(plan.total_duration_s)
         ratio = refined / planned
