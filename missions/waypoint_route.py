@@ -138,12 +138,15 @@ def local_waypoints(
     points: Sequence[Waypoint | GeodeticWaypoint],
     origin: GeoOrigin | None,
     field_name: str = "waypoints",
+    *,
+    surface_altitude_m: float = 0.0,
 ) -> tuple[list[Waypoint], GeoOrigin | None]:
     """The waypoints in local NED and the geodetic origin of that frame.  Local waypoints
     are taken as NED at ``origin`` (or in a frame of no stated origin, where ``origin``
     is ``None`` and every waypoint is local); geodetic ones are converted at ``origin``,
     by default the first waypoint (when every waypoint is geodetic, as a drawn survey
-    area's origin is its first vertex).  Mixing the two without an origin is a
+    area's origin is its first vertex; its sea surface at ``surface_altitude_m``, m, on
+    the ellipsoid).  Mixing the two without an origin is a
     :class:`~models.vehicle.ModelError` naming ``origin``."""
     geodetic = [k for k, p in enumerate(points) if isinstance(p, GeodeticWaypoint)]
     if geodetic and origin is None:
@@ -155,7 +158,9 @@ def local_waypoints(
             )
         first = points[0]
         assert isinstance(first, GeodeticWaypoint)
-        origin = GeoOrigin(first.latitude_deg, first.longitude_deg, field=f"{field_name}[0]")
+        origin = GeoOrigin(
+            first.latitude_deg, first.longitude_deg, surface_altitude_m, field=f"{field_name}[0]"
+        )
     out: list[Waypoint] = []
     for k, p in enumerate(points):
         if isinstance(p, Waypoint):

@@ -56,6 +56,7 @@ ROUTERS = (
     "decoupling",
     "plans",
     "survey",
+    "route",
     "refinements",
     "exports",
     "trims",

@@ -34,6 +34,7 @@ JSON = dict[str, Any]
 SOLVES: dict[str, str] = {
     "plan": "service.tasks:run_plan_task",
     "survey": "service.tasks:run_survey_task",
+    "route": "service.commands.route:run_task",
     "decoupling": "service.tasks:run_decoupling_task",
 }
 
