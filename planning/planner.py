@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from models.actuators import COORDINATE_NAMES
 from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
-from models.dynamics import rest_state, simulate_piecewise_polynomial
+from models.dynamics import IntegrationOptions, rest_state, simulate_piecewise_polynomial
 from models.plant import Plant
 from models.se3 import (
     rotation_to_quaternion,
@@ -230,7 +230,7 @@ def _members_verified(
             continue
         if not families[idx].contains(xi):
             return False
-        if not check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi).decoupling:
+        if not check_candidate(plant, xi).decoupling:
             return False
     return True
 
@@ -289,7 +289,7 @@ def _segments(
             # a longer duration asked for (a survey's average speed); never a shorter one
             duration, binding = float(wanted), "requested"
         extent = float(np.linalg.norm(xi))
-        check = check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi)
+        check = check_candidate(plant, xi)
         text, unusual = describe_motion(xi)
         out.append(
             PlanSegment(
@@ -429,9 +429,8 @@ def _open_loop_replay(
         controls.breakpoints,
         controls.coefficients,
         current_ned=plant.current_ned,
-        rtol=SCREEN_RTOL,
-        atol=SCREEN_RTOL,
         gravity=gravity,
+        options=IntegrationOptions(rtol=SCREEN_RTOL, atol=SCREEN_RTOL),
     )
     return compare_with_plan(sim, _poses_at(segments, start, sim.t_s)[0][:, :3, 3], goal)
 
@@ -695,7 +694,7 @@ def plan_motion(
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     actuators = plant.actuators
-    analysis = analyse_decoupling(plant.vehicle, actuators, plant.fluid)
+    analysis = analyse_decoupling(plant)
     families = list(analysis.families)
     timings["analysis"] = time.perf_counter() - t0
 
