@@ -39,6 +39,7 @@ from planning.maneuvers.maneuver import Maneuver
 from planning.maneuvers.poses import IDENTITY, PlanarPose, wrap_angle
 
 Array = NDArray[np.float64]
+Index = NDArray[np.intp]
 
 TURN_SIDES = ("port", "starboard", "gentle port", "gentle starboard")
 SCAN_POINTS = 361  # per scanned turn of one loop: 1 deg steps (roots refined after)
@@ -208,12 +209,6 @@ def one_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece
     return words
 
 
-def _row(pose: PlanarPose) -> Array:
-    """``pose`` as one row ``(north, east, down, heading)``, broadcast against ``(N, 4)``
-    rows by :func:`_compose_rows`."""
-    return np.array([[pose.north_m, pose.east_m, pose.down_m, pose.heading_rad]])
-
-
 def _compose_rows(a: Array, b: Array) -> Array:
     """Row-wise :meth:`PlanarPose.compose` of ``(N, 4)`` poses (either may be one row,
     broadcast)."""
@@ -228,42 +223,70 @@ def _compose_rows(a: Array, b: Array) -> Array:
     )
 
 
-def _arc_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
-    """:func:`trim_displacement` of trim ``name`` for each duration of ``tau`` (s), as
-    rows."""
-    v = library.velocity_ned_mps(name)
-    rate = library.trims[name].turn_rate_rad_s
+@dataclass(frozen=True)
+class _Blocks:
+    """Turn blocks, one a row: the maneuver into the turn and back out of it (``(N, 4)``
+    planar displacements), the turn's velocity at heading 0 (``(N, 3)``, m/s, NED) and
+    its rate (``(N,)``, rad/s, never 0)."""
+
+    into: Array
+    back: Array
+    velocity: Array
+    rate: Array
+
+    def take(self, index: Index) -> _Blocks:
+        return _Blocks(self.into[index], self.back[index], self.velocity[index], self.rate[index])
+
+
+def _turn_blocks(library: ManeuverLibrary, sides: list[str]) -> _Blocks:
+    def row(pose: PlanarPose) -> list[float]:
+        return [pose.north_m, pose.east_m, pose.down_m, pose.heading_rad]
+
+    return _Blocks(
+        np.array([row(library.maneuver("straight", s).displacement) for s in sides]),
+        np.array([row(library.maneuver(s, "straight").displacement) for s in sides]),
+        np.array([library.velocity_ned_mps(s) for s in sides]),
+        np.array([library.trims[s].turn_rate_rad_s for s in sides]),
+    )
+
+
+def _block_rows(blocks: _Blocks, tau: Array) -> Array:
+    """Row ``i``: the turn block ``i`` held ``tau[i]`` (s), as a planar displacement (the
+    turn's arc is :func:`trim_displacement`'s closed form)."""
+    v, rate = blocks.velocity, blocks.rate
     a = rate * tau
-    if abs(rate) < 1e-15:
-        return np.column_stack([v[0] * tau, v[1] * tau, v[2] * tau, np.zeros_like(tau)])
-    north = (v[0] * np.sin(a) + v[1] * (np.cos(a) - 1.0)) / rate
-    east = (-v[0] * (np.cos(a) - 1.0) + v[1] * np.sin(a)) / rate
-    return np.column_stack([north, east, v[2] * tau, a])
-
-
-def _block_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
-    """The turn or depth block ``name`` held ``tau`` (s) each, as rows."""
-    into = _row(library.maneuver("straight", name).displacement)
-    back = _row(library.maneuver(name, "straight").displacement)
-    return _compose_rows(_compose_rows(into, _arc_rows(library, name, tau)), back)
+    north = (v[:, 0] * np.sin(a) + v[:, 1] * (np.cos(a) - 1.0)) / rate
+    east = (-v[:, 0] * (np.cos(a) - 1.0) + v[:, 1] * np.sin(a)) / rate
+    arc = np.column_stack([north, east, v[:, 2] * tau, a])
+    return _compose_rows(_compose_rows(blocks.into, arc), blocks.back)
 
 
 @dataclass(frozen=True)
-class _Pair:
-    """What the ``X S Y`` residual needs of a pair of sides, computed once."""
+class _Pairs:
+    """What the ``X S Y`` residual needs, one row per scanned ``tau1``: the first and the
+    second turn block, the second's least turn (rad) and the depth pieces' displacement
+    (one row)."""
 
-    first: str
-    second: str
-    depth: PlanarPose  # the depth pieces' displacement
-    tail_heading_rad: float  # the second block's least turn (rad)
+    first: _Blocks
+    second: _Blocks
+    tail_heading_rad: Array
+    depth: Array
+
+    def take(self, index: Index) -> _Pairs:
+        return _Pairs(
+            self.first.take(index),
+            self.second.take(index),
+            self.tail_heading_rad[index],
+            self.depth,
+        )
 
 
 def _residual(
-    library: ManeuverLibrary, goal: PlanarPose, pair: _Pair, tau1: Array
+    library: ManeuverLibrary, goal: PlanarPose, pairs: _Pairs, tau1: Array
 ) -> tuple[Array, Array, Array]:
-    """For ``X S Y`` at each ``tau1`` (s): the cross-track residual (m), the along-track
-    length (m) and ``tau2`` (s, from the heading, with no whole turn added; may be
-    negative).
+    """For ``X S Y`` at each ``tau1`` (s, row by row of ``pairs``): the cross-track
+    residual (m), the along-track length (m) and ``tau2`` (s, from the heading, with no
+    whole turn added; may be negative).
 
     ``goal = head (x) line(L) (x) tail`` with ``head`` the first block and the depth
     pieces: in ``head``'s end frame the goal less the tail is ``L v``, the straight run's
@@ -275,10 +298,9 @@ def _residual(
     them one count at a time, four to six times over, before)."""
     v = _line_velocity(library)
     speed = float(np.linalg.norm(v))
-    r2 = library.trims[pair.second].turn_rate_rad_s
-    head = _compose_rows(_block_rows(library, pair.first, tau1), _row(pair.depth))
-    tau2 = (goal.heading_rad - head[:, 3] - pair.tail_heading_rad) / r2
-    tail = _block_rows(library, pair.second, tau2)
+    head = _compose_rows(_block_rows(pairs.first, tau1), pairs.depth)
+    tau2 = (goal.heading_rad - head[:, 3] - pairs.tail_heading_rad) / pairs.second.rate
+    tail = _block_rows(pairs.second, tau2)
     # head^-1 (x) goal, row by row
     c, s = np.cos(head[:, 3]), np.sin(head[:, 3])
     dn, de = goal.north_m - head[:, 0], goal.east_m - head[:, 1]
@@ -325,61 +347,76 @@ def two_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece
     block (:func:`_residual`), so each pair is scanned and its roots refined once; a
     bracket then gives a word for each ``k`` that keeps ``tau2`` within its range at
     both of its ends (the words, and so the fastest, of a scan and a refinement per
-    ``k``)."""
-    words = []
+    ``k``).  Every pair's scan is one evaluation of the residual, and every bracket's
+    refinement one evaluation an iteration (16 pairs: the per-call cost of numpy, not
+    the arithmetic, was most of the search's time)."""
+    sides = [s for s in TURN_SIDES if library.has(s)]
+    if not sides:
+        return []
     v = _line_velocity(library)
     speed = float(np.linalg.norm(v))
+    blocks = _turn_blocks(library, sides)
+    periods = 2.0 * math.pi / np.abs(blocks.rate)
+    least_turns = _block_rows(blocks, np.zeros(len(sides)))[:, 3]
+    first_index = np.repeat(np.arange(len(sides)), len(sides))
+    second_index = np.tile(np.arange(len(sides)), len(sides))
+    n = (EXTRA_LOOPS + 1) * SCAN_POINTS
+    # one row per pair and scanned tau1, pair by pair
+    taus = np.linspace(0.0, 1.0, n)[None, :] * ((EXTRA_LOOPS + 1) * periods[first_index])[:, None]
+    row_first = np.repeat(first_index, n)
+    row_second = np.repeat(second_index, n)
     depth_pose = compose_all(depth)
-    for first in TURN_SIDES:
-        for second in TURN_SIDES:
-            if not (library.has(first) and library.has(second)):
-                continue
-            span = (EXTRA_LOOPS + 1) * _loops(library, first)
-            taus = np.linspace(0.0, span, (EXTRA_LOOPS + 1) * SCAN_POINTS)
-            period2 = _loops(library, second)
-            most = (EXTRA_LOOPS + 1) * period2
-            pair = _Pair(
-                first,
-                second,
-                depth_pose,
-                float(_block_rows(library, second, np.zeros(1))[0, 3]),
-            )
-            cross, along_s, base = _residual(library, goal, pair, taus)
-            change = np.sign(cross[:-1]) != np.sign(cross[1:])
-            # a root whose straight run would go backwards is no word: skip the bracket
-            # when both its ends say so by more than a metre
-            change &= np.maximum(along_s[:-1], along_s[1:]) > -1.0
-            # the whole turns k for which tau2 = base + k period2 lies in [0, most]
-            # somewhere over the scan, and where it does so at both ends of a bracket
-            k_lo = int(math.floor(-(base.max()) / period2)) - 1
-            k_hi = int(math.ceil((most - base.min()) / period2)) + 1
-            ks = np.arange(k_lo, k_hi + 1)
-            shifted = base[None, :] + ks[:, None] * period2
-            valid = (shifted >= 0.0) & (shifted <= most)
-            usable = valid[:, :-1] & valid[:, 1:] & change[None, :]
-            brackets = np.flatnonzero(usable.any(axis=0))
-            if not brackets.size:
-                continue
+    d = [depth_pose.north_m, depth_pose.east_m, depth_pose.down_m, depth_pose.heading_rad]
+    pairs = _Pairs(
+        blocks.take(row_first), blocks.take(row_second), least_turns[row_second], np.array([d])
+    )
+    cross, along_s, base = (
+        x.reshape(len(first_index), n) for x in _residual(library, goal, pairs, taus.ravel())
+    )
+    change = np.sign(cross[:, :-1]) != np.sign(cross[:, 1:])
+    # a root whose straight run would go backwards is no word: skip the bracket when both
+    # its ends say so by more than a metre
+    change &= np.maximum(along_s[:, :-1], along_s[:, 1:]) > -1.0
+    # the whole turns k for which tau2 = base + k period2 lies in [0, most] somewhere over
+    # a pair's scan, and where it does so at both ends of a bracket
+    period2 = periods[second_index]
+    most = (EXTRA_LOOPS + 1) * period2
+    k_lo = int(np.min(np.floor(-base.max(axis=1) / period2))) - 1
+    k_hi = int(np.max(np.ceil((most - base.min(axis=1)) / period2))) + 1
+    ks = np.arange(k_lo, k_hi + 1)
+    shifted = base[:, None, :] + ks[None, :, None] * period2[:, None, None]
+    valid = (shifted >= 0.0) & (shifted <= most[:, None, None])
+    usable = valid[:, :, :-1] & valid[:, :, 1:] & change[:, None, :]
+    pair_of, start_of = np.nonzero(usable.any(axis=1))
+    if not pair_of.size:
+        return []
+    at = pair_of * n + start_of  # the brackets' left ends, as rows of the scan
+    flat_taus, flat_cross = taus.ravel(), cross.ravel()
+    bracketed = pairs.take(at)
 
-            def cross_at(t: Array, pair: _Pair = pair) -> Array:
-                return _residual(library, goal, pair, t)[0]
+    def cross_at(t: Array) -> Array:
+        return _residual(library, goal, bracketed, t)[0]
 
-            roots = _roots(
-                cross_at, taus[brackets], taus[brackets + 1], cross[brackets], cross[brackets + 1]
-            )
-            _, along_r, base_r = _residual(library, goal, pair, roots)
-            for row, k in enumerate(ks):
-                for j, tau1, along, tau2_base in zip(brackets, roots, along_r, base_r, strict=True):
-                    tau2 = float(tau2_base) + float(k) * period2
-                    if not usable[row, j] or along < 0.0 or tau2 < 0.0:
-                        continue
-                    pieces = (
-                        *_block(library, first, float(tau1)),
-                        *depth,
-                        _straight(library, float(along) / speed),
-                        *_block(library, second, tau2),
-                    )
-                    words.append(Word(f"{first} S {second}", pieces))
+    roots = _roots(cross_at, flat_taus[at], flat_taus[at + 1], flat_cross[at], flat_cross[at + 1])
+    _, along_r, base_r = _residual(library, goal, bracketed, roots)
+    words = []
+    for p in range(len(first_index)):
+        mine = np.flatnonzero(pair_of == p)
+        if not mine.size:
+            continue
+        first, second = sides[first_index[p]], sides[second_index[p]]
+        for row, k in enumerate(ks):
+            for b in mine:
+                tau2 = float(base_r[b]) + float(k) * float(period2[p])
+                if not usable[p, row, start_of[b]] or along_r[b] < 0.0 or tau2 < 0.0:
+                    continue
+                pieces = (
+                    *_block(library, first, float(roots[b])),
+                    *depth,
+                    _straight(library, float(along_r[b]) / speed),
+                    *_block(library, second, tau2),
+                )
+                words.append(Word(f"{first} S {second}", pieces))
     return words
 
 
