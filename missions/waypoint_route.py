@@ -10,8 +10,12 @@ each waypoint to the next:
   next one's, both on the cruise trim, so the vehicle passes every waypoint at cruise
   speed without stopping and the legs join on the straight trim exactly.  A heading
   not given is chosen along the bisector of the incoming and outgoing legs' horizontal
-  directions (along the only leg at the first and the last waypoint): the vehicle then
-  passes the waypoint turning as much before it as after.  The chosen heading is the
+  directions, so the vehicle passes the waypoint turning as much before it as after;
+  at a corner gentler than twice :func:`least_turn_rad`, at a straight-through
+  waypoint and at the ends, that room outside the corner instead (a turn block turns
+  no less than its two maneuvers do, and a goal on the line ahead at another heading
+  is reached by no word of turn blocks without a loop: :func:`chosen_courses`).  The
+  chosen heading is the
   straight run's *course*: its yaw is the course less the straight run's drift (the
   propeller's torque rolls it, 0.011 deg at 1250 rpm), as a survey's lanes
   (:mod:`missions.physical_survey`); a heading given is the yaw itself.
