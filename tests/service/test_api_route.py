@@ -314,3 +314,25 @@ def test_the_waypoint_schema_and_model_agree() -> None:
         except ValidationError:
             accepted = False
         assert validator.is_valid(body) == accepted, body
+
+
+def test_a_route_through_a_live_server(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """The route and one of its files from a real ``auvplan serve`` (uvicorn and its
+    solver process), as a user runs it."""
+    import httpx
+
+    from tests.service.live import LiveServer
+
+    folder = tmp_path_factory.getbasetemp().parent / "maneuver-library"
+    db = tmp_path_factory.mktemp("route-live") / "jobs.sqlite3"
+    with LiveServer(db, env={"AUVPLAN_MANEUVER_CACHE_DIR": str(folder)}) as live:
+        r = httpx.post(f"{live.url}/v1/missions/route", json=physical(), timeout=300.0)
+        assert r.status_code == 200, r.text
+        route = r.json()
+        assert route["planned"] and len(route["legs"]) == 3, route["notes"]
+        r = httpx.post(f"{live.url}/v1/exports/routes/path.geojson", json=physical(),
+                       timeout=300.0)  # fmt: skip
+        assert r.status_code == 200 and r.headers["content-type"] == "application/geo+json"
+        assert geojson.loads(r.text).is_valid
+        r = httpx.post(f"{live.url}/v1/missions/route", json=physical(waypoints=FOUR[:1]))
+        assert r.status_code == 422 and r.json()["field"] == "body.waypoints"
