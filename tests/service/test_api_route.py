@@ -336,3 +336,42 @@ def test_a_route_through_a_live_server(tmp_path_factory: pytest.TempPathFactory)
         assert geojson.loads(r.text).is_valid
         r = httpx.post(f"{live.url}/v1/missions/route", json=physical(waypoints=FOUR[:1]))
         assert r.status_code == 422 and r.json()["field"] == "body.waypoints"
+
+
+def test_the_cli_plans_a_route_and_writes_its_file(
+    tmp_path: Any, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    """``auvplan route request.json`` and ``auvplan export geojson request.json`` as
+    processes, on a reduced model's local route (the export at a given origin)."""
+    import os
+    import subprocess
+    import sys
+
+    request = tmp_path / "route.json"
+    request.write_text(json.dumps(reduced()))
+    env = {
+        **os.environ,
+        "AUVPLAN_MANEUVER_CACHE_DIR": str(
+            tmp_path_factory.getbasetemp().parent / "maneuver-library"
+        ),
+    }
+    out = subprocess.run(
+        [sys.executable, "-m", "service.cli", "route", str(request)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        check=False,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    route = json.loads(out.stdout)
+    assert route["planned"] and len(route["legs"]) == 2
+    out = subprocess.run(
+        [sys.executable, "-m", "service.cli", "export", "geojson", str(request),
+         "--latitude-deg", "41.52", "--longitude-deg", "-70.672"],
+        capture_output=True, text=True, env=env, timeout=600, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    coords = np.array(json.loads(out.stdout)["features"][0]["geometry"]["coordinates"])
+    for w in reduced()["waypoints"]:
+        assert _geodetic_miss_m(coords[:, 1], coords[:, 0], w) < 1e-3

@@ -1,10 +1,12 @@
-"""The route use-case: a route through waypoints (``POST /v1/missions/route``).
+"""The route use-cases: a route through waypoints (``POST /v1/missions/route``,
+``auvplan route``), and its mission files (``POST /v1/exports/routes/{file}``).
 
-:func:`run` serves a :class:`~service.schemas.route.RouteRequest`: the waypoints to local
-NED (:func:`missions.waypoint_route.local_waypoints`), the route planned leg by leg
-(:mod:`missions.waypoint_route`), the answer in the schema's shape (each leg as a
-survey's, with its status, closed-loop figures and segments).  :func:`route_file`
-renders its mission files.  The only place that converts a route request.
+:func:`run` serves a :class:`~service.schemas.route.RouteRequest` (the kind ``route``):
+the waypoints to local NED (:func:`missions.waypoint_route.local_waypoints`), the route
+planned leg by leg (:mod:`missions.waypoint_route`), the answer in the schema's shape
+(each leg as a survey's, with its status, closed-loop figures and segments).
+:func:`run_file` renders one of its mission files (the kind ``route_export``).  The only
+place that converts a route request.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 from missions.exports.formats import ExportOptions
 from missions.exports.moos_bhv import MoosGrid
 from missions.geodesy import GeoOrigin, ned_to_geodetic
-from missions.route import DEFAULT_SPACING_M
+from missions.route import DEFAULT_SPACING_M, Route
 from missions.waypoint_route import (
     GeodeticWaypoint,
     KinematicRouteOptions,
@@ -34,19 +36,20 @@ from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
 from models.se3 import rotation_to_euler_zyx
 from models.vehicle import ModelError
-from planning.maneuvers.library import LibraryError, LibraryOptions
+from planning.maneuvers.library import LibraryOptions
 from planning.maneuvers.planner import PhysicalPlan, PhysicalPlanOptions
 from planning.planner import Limits
-from service.adapter import DomainError, constant_fields, to_actuators, to_vehicle
-from service.commands.physical_plan import (
+from service.registry import FileResponse
+from service.schemas.route import RouteLegOut, RouteRequest, RouteResponse, RouteWaypointOut
+from service.schemas.survey import GeoPoint
+from service.usecases.convert import DomainError, constant_fields, to_plant
+from service.usecases.physical_plan import (
     DEFAULT_CRUISE_RPM,
     no_cruise_for_kinematic,
     physical_plan_response,
 )
-from service.commands.plan import pose_out, samples_out, segment_out, verification_out
-from service.schemas.route import RouteLegOut, RouteRequest, RouteResponse, RouteWaypointOut
-from service.schemas.survey import GeoPoint
-from service.tracking_io import tracking_options, tracking_out
+from service.usecases.plan import pose_out, samples_out, segment_out, verification_out
+from service.usecases.tracking_io import tracking_options, tracking_out
 from tracking.verification import FRAGILE_M
 
 
@@ -72,65 +75,54 @@ def route_waypoints(
             assert w.latitude_deg is not None and w.longitude_deg is not None
             assert w.depth_m is not None
             given.append(GeodeticWaypoint(w.latitude_deg, w.longitude_deg, w.depth_m, heading))
-    try:
-        origin = None
-        if request.origin is not None:
-            origin = GeoOrigin(
-                request.origin.latitude_deg,
-                request.origin.longitude_deg,
-                surface_altitude_m,
-                field="origin",
-            )
-        return local_waypoints(given, origin, surface_altitude_m=surface_altitude_m)
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    origin = None
+    if request.origin is not None:
+        origin = GeoOrigin(
+            request.origin.latitude_deg,
+            request.origin.longitude_deg,
+            surface_altitude_m,
+            field="origin",
+        )
+    return local_waypoints(given, origin, surface_altitude_m=surface_altitude_m)
 
 
 def route_plant(request: RouteRequest) -> tuple[Plant, RouteOptions]:
-    """The plant and the route's options: a physical set's cruise, margin and tracking,
-    or a reduced model's limits, profile, segment budget and tracking."""
-    vehicle = to_vehicle(request.vehicle)
-    chosen = to_actuators(request.actuators, vehicle)
-    current = np.asarray(request.current_ned_mps, dtype=float)
+    """The plant (:func:`~service.usecases.convert.to_plant`) and the route's options: a
+    physical set's cruise, margin and tracking, or a reduced model's limits, profile,
+    segment budget and tracking."""
+    plant = to_plant(request)
     options: RouteOptions
-    try:
-        if isinstance(chosen, PhysicalActuatorSet):
-            rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
-            plant = Plant(vehicle, chosen, request.fluid, current)
-            options = PhysicalPlanOptions(
-                library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
-                tracking=tracking_options(request.tracking),
-            )
-        else:
-            no_cruise_for_kinematic(request.cruise_rpm, "route")
-            if request.limits is None:
-                raise DomainError(
-                    "limits",
-                    "required for a kinematic route: max_speed_mps and max_angular_rate_radps",
-                )
-            plant = Plant(vehicle, constant_fields(chosen, vehicle), request.fluid, current)
-            options = KinematicRouteOptions(
-                limits=Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
-                profile=request.profile,
-                segment_budget=request.turn_segment_budget,
-                tracking=tracking_options(request.tracking),
-            )
-    except (LibraryError, ModelError) as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    if isinstance(plant.actuators, PhysicalActuatorSet):
+        rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
+        options = PhysicalPlanOptions(
+            library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
+            tracking=tracking_options(request.tracking),
+        )
+        return plant, options
+    constant_fields(plant.actuators, plant.vehicle)
+    no_cruise_for_kinematic(request.cruise_rpm, "route")
+    if request.limits is None:
+        raise DomainError(
+            "limits", "required for a kinematic route: max_speed_mps and max_angular_rate_radps"
+        )
+    options = KinematicRouteOptions(
+        limits=Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
+        profile=request.profile,
+        segment_budget=request.turn_segment_budget,
+        tracking=tracking_options(request.tracking),
+    )
     return plant, options
 
 
 def build_route(
     request: RouteRequest, surface_altitude_m: float = 0.0
 ) -> tuple[WaypointRoute, Plant, GeoOrigin | None]:
-    """The planned route of a request, its plant and its geodetic origin."""
+    """The planned route of a request, its plant and its geodetic origin; a bad waypoint,
+    a cruise the library cannot hold or a vehicle without one is a
+    :class:`~service.usecases.convert.DomainError` naming the field."""
     waypoints, origin = route_waypoints(request, surface_altitude_m)
     plant, options = route_plant(request)
-    try:
-        route = plan_route(plant, waypoints, options)
-    except (LibraryError, ModelError) as exc:
-        raise DomainError(exc.field, exc.reason) from exc
-    return route, plant, origin
+    return plan_route(plant, waypoints, options), plant, origin
 
 
 def _leg_out(leg: RouteLeg, plant: Plant, gains: bool) -> RouteLegOut:
@@ -270,46 +262,48 @@ def route_origin(
         )
 
 
-def route_file(
+def route_waypoints_for_files(
     request: RouteRequest,
-    file_name: str,
     *,
     latitude_deg: float | None = None,
     longitude_deg: float | None = None,
     surface_altitude_m: float = 0.0,
     spacing_m: float = DEFAULT_SPACING_M,
-    moos_grid: MoosGrid = "utm",
-) -> dict[str, str]:
-    """The route as the mission file ``file_name`` (``text``, ``media_type``): its
-    waypoints exactly, the legs sampled at ``spacing_m``."""
-    from service.commands.export import export_format, geo_origin
+) -> Route:
+    """The waypoints the mission files of a route hold (:func:`missions.waypoint_route.
+    mission_route`): its waypoints exactly, the legs sampled ``spacing_m`` apart at most,
+    at the request's origin, or at ``latitude_deg``, ``longitude_deg`` for a local
+    route without one; the sea surface ``surface_altitude_m`` on the ellipsoid."""
+    from service.usecases.exports import geo_origin
 
-    fmt = export_format(file_name)
     route_origin(request, latitude_deg, longitude_deg)
     route, _, origin = build_route(request, surface_altitude_m)
     if origin is None:
         origin = geo_origin(latitude_deg, longitude_deg, surface_altitude_m)
     try:
-        files = mission_route(route, origin, spacing_m=spacing_m)
+        return mission_route(route, origin, spacing_m=spacing_m)
     except ModelError as exc:
-        field = "query.waypoint_spacing_m" if exc.field == "waypoint_spacing_m" else exc.field
-        raise DomainError(field, exc.reason) from exc
-    text = fmt.render(files, ExportOptions(moos_grid=moos_grid))
-    return {"text": text, "media_type": fmt.media_type}
+        if exc.field != "waypoint_spacing_m":
+            raise
+        raise DomainError("query.waypoint_spacing_m", exc.reason) from exc
 
 
-def run_task(request: dict[str, Any], *, export: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Solve-process entry: the route response, or with ``export`` (``file_name``, the
-    origin, ``spacing_m``, ``moos_grid``) the route as that mission file."""
-    parsed = RouteRequest.model_validate(request)
-    if export is None:
-        return run(parsed).model_dump(mode="json")
-    return route_file(
-        parsed,
-        export["file_name"],
+def run_file(request: RouteRequest, *, export: dict[str, Any]) -> FileResponse:
+    """The route as the mission file ``export["file_name"]`` (the kind ``route_export``):
+    :func:`route_waypoints_for_files` with ``export``'s ``latitude_deg``,
+    ``longitude_deg``, ``surface_altitude_m`` and ``spacing_m``, rendered with its
+    ``moos_grid``."""
+    from service.usecases.exports import export_format
+
+    fmt = export_format(export["file_name"])
+    files = route_waypoints_for_files(
+        request,
         latitude_deg=export.get("latitude_deg"),
         longitude_deg=export.get("longitude_deg"),
-        surface_altitude_m=export.get("surface_altitude_m", 0.0),
-        spacing_m=export.get("spacing_m", DEFAULT_SPACING_M),
-        moos_grid=export.get("moos_grid", "utm"),
+        surface_altitude_m=float(export.get("surface_altitude_m", 0.0)),
+        spacing_m=float(export.get("spacing_m", DEFAULT_SPACING_M)),
+    )
+    grid: MoosGrid = "local" if export.get("moos_grid") == "local" else "utm"
+    return FileResponse(
+        text=fmt.render(files, ExportOptions(moos_grid=grid)), media_type=fmt.media_type
     )
