@@ -88,13 +88,15 @@ def test_maneuvers_are_motions_of_the_dynamics_anywhere(plant, library):
         first = man.trajectory.states[0]
         assert np.max(np.abs(first - man.start.state)) < 1e-12
         # its last state is the second trim placed at its displacement (the OCP's goal
-        # rows, solved to 1e-6 and measured 1e-16 here)
+        # rows, solved to 1e-6; the displacement is read from the last state, so the
+        # two agree to rounding: measured 0 m, 1.1e-16 (quaternion), 1.6e-27 (velocity)
+        # over the 12 maneuvers; bound 1e-15)
         goal = placed(man.end, man.displacement.position, man.displacement.heading_rad)
         last = man.trajectory.states[-1]
         sign = 1.0 if float(np.dot(last[3:7], goal[3:7])) >= 0 else -1.0
-        assert np.max(np.abs(last[0:3] - goal[0:3])) < 1e-8, (start_name, end_name)
-        assert np.max(np.abs(sign * last[3:7] - goal[3:7])) < 1e-8
-        assert np.max(np.abs(last[7:13] - goal[7:13])) < 1e-8
+        assert np.max(np.abs(last[0:3] - goal[0:3])) < 1e-15, (start_name, end_name)
+        assert np.max(np.abs(sign * last[3:7] - goal[3:7])) < 1e-15
+        assert np.max(np.abs(last[7:13] - goal[7:13])) < 1e-15
         # the commands as flown: constant on each interval of the OCP
         t, u = man.trajectory.t_s, man.trajectory.controls
         for at in (PlanarPose(0.0, 0.0, 0.0, 0.0), PlanarPose(120.0, -40.0, 5.0, 2.0)):
@@ -165,8 +167,9 @@ def test_words_compose_to_the_goal(library, goal):
             assert piece.duration_s >= 0.0
         reached = _compose_4x4(START, word)
         dp, da = se3_distance(reached, g)
-        # planar poses composed against 4x4 matrices: the same to rounding (1e-9 m)
-        assert dp < 1e-7 and da < 1e-9, (word.label, dp, da)
+        # planar poses composed against 4x4 matrices: the same to rounding (measured
+        # 3.4e-13 m and 1.1e-15 rad over the 3 fastest words of each goal; bounds ~10x)
+        assert dp < 3e-12 and da < 1e-14, (word.label, dp, da)
 
 
 def test_the_fastest_word_is_not_slower_than_the_path_needs(library):
@@ -208,10 +211,11 @@ def test_a_plan_flies_with_its_own_gains_in_an_independent_closed_loop(plant, li
     plan = plan_physical(plant, START, pose(*goal))
     assert plan.planned, plan.reason
     assert plan.tracking_verification is not None and plan.tracking_verification.robust
-    assert plan.composition_error[0] < 1e-8 and plan.composition_error[1] < 1e-9
-    # ends on the straight trim at the goal: its position, its heading
+    # measured 1.8e-15 and 6.4e-14 m, 1.4e-17 and 2.4e-16 rad; bounds ~10x
+    assert plan.composition_error[0] < 6e-13 and plan.composition_error[1] < 3e-15
+    # ends on the straight trim at the goal: its position (measured 6.4e-14 m), its heading
     end = plan.samples.states[-1]
-    assert np.linalg.norm(end[0:3] - np.array(goal[:3])) < 1e-8
+    assert np.linalg.norm(end[0:3] - np.array(goal[:3])) < 6e-13
     t_end = float(plan.samples.t_s[-1])
     x = _fly(plant, plan.tracking, t_end + 2.0)
     # the goal run on for 2 s along the straight trim's line, as the docs judge it
@@ -220,12 +224,14 @@ def test_a_plan_flies_with_its_own_gains_in_an_independent_closed_loop(plant, li
     run_on = np.array([c * v_ned[0] - s * v_ned[1], s * v_ned[0] + c * v_ned[1], v_ned[2]]) * 2.0
     miss = float(np.linalg.norm(x[0:3] - (np.array(goal[:3]) + run_on)))
     # the planner's own nominal case ended 0.2 to 0.4 mm off; the held-sample law here
-    # differs from the verification's only in its integration: asserted 1 cm, the tolerance
+    # (each sample's command held over its interval) measured 4.9 mm (the lane change)
+    # and 0.6 mm (the turn-around): asserted 1 cm, the goal tolerance
     assert miss < 0.01, miss
-    for piece in plan.pieces:
-        if piece.kind == "trim":
-            bounds = plant.actuators.max_controls
-            assert np.all(np.abs(piece.commands) <= 0.9 * bounds * (1 + 1e-9))
+    trims_ = [piece for piece in plan.pieces if piece.kind == "trim"]
+    assert trims_  # a word has trims: the loop below checks something
+    for piece in trims_:
+        bounds = plant.actuators.max_controls
+        assert np.all(np.abs(piece.commands) <= 0.9 * bounds * (1 + 1e-9))
 
 
 def test_a_goal_dead_ahead_takes_the_straight_run_and_an_adjustment(plant, library):
@@ -259,4 +265,69 @@ def test_a_small_depth_change_takes_a_climb_and_a_dive(library):
     names = {piece.trim_name for piece in words[0].pieces}
     assert {"climb", "dive"} <= names
     reached = _compose_4x4(np.eye(4), words[0])
-    assert abs(reached[2, 3] - 0.3) < 1e-9
+    assert abs(reached[2, 3] - 0.3) < 3e-12  # as the compositions above (3.4e-13 m)
+
+
+def test_the_library_s_trims_are_the_documented_shares_of_the_envelope(plant, library):
+    # docs/remus100.md: the turns "0.6 of the fastest turn within the margin", the
+    # gentle ones "0.2 of it", the dive "0.6 of the steepest straight dive", the climb
+    # 0.15 m/s (0.6 of the steepest climb, 0.93 m/s, is beyond that cap: the cap holds);
+    # the envelope at the cruise rpm and margin scanned here again
+    from models.dynamics import DynamicsModel
+    from models.trims import envelope
+
+    point = envelope(DynamicsModel(plant.vehicle, plant.actuators), [1250.0], 0.1)[0]
+    assert point.starboard is not None and point.port is not None
+    assert point.dive is not None and point.climb is not None
+    trims = library.trims
+    for side in ("port", "starboard"):
+        fastest = getattr(point, side).turn_rate_rad_s
+        assert trims[side].turn_rate_rad_s == pytest.approx(0.6 * fastest, rel=1e-12)
+        gentle = trims[f"gentle {side}"].turn_rate_rad_s
+        assert gentle == pytest.approx(0.2 * fastest, rel=1e-12)
+    assert trims["dive"].depth_rate_mps == pytest.approx(0.6 * point.dive.depth_rate_mps, rel=1e-12)
+    assert 0.6 * -point.climb.depth_rate_mps > 0.15
+    assert trims["climb"].depth_rate_mps == pytest.approx(-0.15, abs=1e-12)
+
+
+def test_the_maneuvers_ride_the_margin_s_bound(plant, library):
+    # each maneuver keeps its commands within (1 - 0.1) of their bounds, and the bound
+    # is active, not only respected: the climbs and dives ride it with the propeller
+    # and the stern planes (measured 4e-6 and 1.6e-5 below 0.9 at the closest; the
+    # OCP's interior point stops short of it; bound 1e-4); the rudder reaches 0.52
+    bounds = plant.actuators.max_controls
+    shares = np.array(
+        [np.abs(m.trajectory.controls).max(axis=0) for m in library.maneuvers.values()]
+    )
+    shares = shares / bounds
+    assert np.all(shares <= 0.9 * (1 + 1e-9)), shares
+    propeller, _, stern = shares.max(axis=0)  # the commands: propeller, rudder, stern
+    assert propeller > 0.9 - 1e-4 and stern > 0.9 - 1e-4, shares
+
+
+def test_the_straight_word_needs_the_line_and_the_heading(library):
+    # words.straight_word: ``S`` where the goal lies ahead on the straight run's line
+    # (CROSS_TRACK_TOLERANCE_M, 1e-7 m, across it) with its heading (1e-9 rad): each
+    # rule on both sides, the other one met (an "and" of the two: a goal on the line at
+    # another heading, or at the heading off the line, is no S)
+    from planning.maneuvers.words import straight_word
+
+    v = library.velocity_ned_mps("straight")[:2]
+    speed = float(np.linalg.norm(v))
+    ahead, across = v / speed, np.array([-v[1], v[0]]) / speed  # the line, its normal
+
+    def goal(along: float, off: float = 0.0, heading: float = 0.0) -> PlanarPose:
+        north, east = along * ahead + off * across
+        return PlanarPose(float(north), float(east), 0.0, heading)
+
+    word = straight_word(library, goal(100.0), [])
+    assert word is not None and word.label == "S"
+    assert word.duration_s == pytest.approx(100.0 / speed, rel=1e-12)
+    assert straight_word(library, goal(100.0, off=5e-8), []) is not None
+    assert straight_word(library, goal(100.0, off=-5e-8), []) is not None
+    assert straight_word(library, goal(100.0, off=5e-7), []) is None
+    assert straight_word(library, goal(100.0, off=-5e-7), []) is None
+    assert straight_word(library, goal(100.0, heading=5e-10), []) is not None
+    assert straight_word(library, goal(100.0, heading=-5e-9), []) is None
+    assert straight_word(library, goal(100.0, off=5e-7, heading=5e-9), []) is None
+    assert straight_word(library, goal(-100.0), []) is None  # behind: no S
