@@ -29,6 +29,7 @@ from pydantic import BaseModel
 from service.schemas.decoupling import DecouplingRequest, DecouplingResponse
 from service.schemas.plans import PlanRequest, PlanResponse
 from service.schemas.refinements import RefineRequest, RefineResponse
+from service.schemas.route import RouteRequest, RouteResponse
 from service.schemas.survey import SurveyRequest, SurveyResponse
 from service.schemas.trims import TrimRequest, TrimResponse
 
@@ -140,6 +141,16 @@ KINDS: dict[str, Kind] = {
             FileResponse,
             "service.usecases.exports:run_survey_file",
         ),
+        Kind(
+            "route",
+            RouteRequest,
+            RouteResponse,
+            "service.usecases.route:run",
+            cli="route",
+            cli_help="a route through waypoints: each leg planned (trims and maneuvers, or "
+            "kinematic motions) and flown in closed loop",
+        ),
+        Kind("route_export", RouteRequest, FileResponse, "service.usecases.route:run_file"),
         Kind(
             "refinement",
             RefineRequest,

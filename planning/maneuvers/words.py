@@ -39,6 +39,7 @@ from planning.maneuvers.maneuver import Maneuver
 from planning.maneuvers.poses import IDENTITY, PlanarPose, wrap_angle
 
 Array = NDArray[np.float64]
+Index = NDArray[np.intp]
 
 TURN_SIDES = ("port", "starboard", "gentle port", "gentle starboard")
 SCAN_POINTS = 361  # per scanned turn of one loop: 1 deg steps (roots refined after)
@@ -106,6 +107,12 @@ def _block(library: ManeuverLibrary, name: str, tau_s: float) -> list[Piece]:
         Piece(name, trims[name], tau_s),
         Piece("straight", trims["straight"], 0.0, library.maneuver(name, "straight")),
     ]
+
+
+def turn_block(library: ManeuverLibrary, name: str, tau_s: float) -> list[Piece]:
+    """The block ``name`` (a turn, climb or dive) held ``tau_s`` (s): straight-to-``name``,
+    ``name``, and back (its least turn, or depth change, at ``tau_s = 0``)."""
+    return _block(library, name, tau_s)
 
 
 def _straight(library: ManeuverLibrary, duration_s: float) -> Piece:
@@ -202,71 +209,98 @@ def one_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece
     return words
 
 
-def _poses(pose: PlanarPose, n: int) -> Array:
-    """``pose`` repeated as ``n`` rows ``(north, east, down, heading)``."""
-    return np.tile([pose.north_m, pose.east_m, pose.down_m, pose.heading_rad], (n, 1))
-
-
 def _compose_rows(a: Array, b: Array) -> Array:
-    """Row-wise :meth:`PlanarPose.compose` of ``(N, 4)`` poses."""
+    """Row-wise :meth:`PlanarPose.compose` of ``(N, 4)`` poses (either may be one row,
+    broadcast)."""
     c, s = np.cos(a[:, 3]), np.sin(a[:, 3])
     return np.column_stack(
-        [
+        np.broadcast_arrays(
             a[:, 0] + c * b[:, 0] - s * b[:, 1],
             a[:, 1] + s * b[:, 0] + c * b[:, 1],
             a[:, 2] + b[:, 2],
             a[:, 3] + b[:, 3],
-        ]
+        )
     )
 
 
-def _arc_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
-    """:func:`trim_displacement` of trim ``name`` for each duration of ``tau`` (s), as
-    rows."""
-    v = library.velocity_ned_mps(name)
-    rate = library.trims[name].turn_rate_rad_s
+@dataclass(frozen=True)
+class _Blocks:
+    """Turn blocks, one a row: the maneuver into the turn and back out of it (``(N, 4)``
+    planar displacements), the turn's velocity at heading 0 (``(N, 3)``, m/s, NED) and
+    its rate (``(N,)``, rad/s, never 0)."""
+
+    into: Array
+    back: Array
+    velocity: Array
+    rate: Array
+
+    def take(self, index: Index) -> _Blocks:
+        return _Blocks(self.into[index], self.back[index], self.velocity[index], self.rate[index])
+
+
+def _turn_blocks(library: ManeuverLibrary, sides: list[str]) -> _Blocks:
+    def row(pose: PlanarPose) -> list[float]:
+        return [pose.north_m, pose.east_m, pose.down_m, pose.heading_rad]
+
+    return _Blocks(
+        np.array([row(library.maneuver("straight", s).displacement) for s in sides]),
+        np.array([row(library.maneuver(s, "straight").displacement) for s in sides]),
+        np.array([library.velocity_ned_mps(s) for s in sides]),
+        np.array([library.trims[s].turn_rate_rad_s for s in sides]),
+    )
+
+
+def _block_rows(blocks: _Blocks, tau: Array) -> Array:
+    """Row ``i``: the turn block ``i`` held ``tau[i]`` (s), as a planar displacement (the
+    turn's arc is :func:`trim_displacement`'s closed form)."""
+    v, rate = blocks.velocity, blocks.rate
     a = rate * tau
-    if abs(rate) < 1e-15:
-        return np.column_stack([v[0] * tau, v[1] * tau, v[2] * tau, np.zeros_like(tau)])
-    north = (v[0] * np.sin(a) + v[1] * (np.cos(a) - 1.0)) / rate
-    east = (-v[0] * (np.cos(a) - 1.0) + v[1] * np.sin(a)) / rate
-    return np.column_stack([north, east, v[2] * tau, a])
-
-
-def _block_rows(library: ManeuverLibrary, name: str, tau: Array) -> Array:
-    """The turn or depth block ``name`` held ``tau`` (s) each, as rows."""
-    n = len(tau)
-    into = _poses(library.maneuver("straight", name).displacement, n)
-    back = _poses(library.maneuver(name, "straight").displacement, n)
-    return _compose_rows(_compose_rows(into, _arc_rows(library, name, tau)), back)
+    north = (v[:, 0] * np.sin(a) + v[:, 1] * (np.cos(a) - 1.0)) / rate
+    east = (-v[:, 0] * (np.cos(a) - 1.0) + v[:, 1] * np.sin(a)) / rate
+    arc = np.column_stack([north, east, v[:, 2] * tau, a])
+    return _compose_rows(_compose_rows(blocks.into, arc), blocks.back)
 
 
 @dataclass(frozen=True)
-class _Pair:
-    """What the ``X S Y`` residual needs of a pair of sides, computed once."""
+class _Pairs:
+    """What the ``X S Y`` residual needs, one row per scanned ``tau1``: the first and the
+    second turn block, the second's least turn (rad) and the depth pieces' displacement
+    (one row)."""
 
-    first: str
-    second: str
-    depth: PlanarPose  # the depth pieces' displacement
-    tail_heading_rad: float  # the second block's least turn (rad)
+    first: _Blocks
+    second: _Blocks
+    tail_heading_rad: Array
+    depth: Array
+
+    def take(self, index: Index) -> _Pairs:
+        return _Pairs(
+            self.first.take(index),
+            self.second.take(index),
+            self.tail_heading_rad[index],
+            self.depth,
+        )
 
 
 def _residual(
-    library: ManeuverLibrary, goal: PlanarPose, pair: _Pair, k: int, tau1: Array
+    library: ManeuverLibrary, goal: PlanarPose, pairs: _Pairs, tau1: Array
 ) -> tuple[Array, Array, Array]:
-    """For ``X S Y`` at each ``tau1`` (s): the cross-track residual (m), the along-track
-    length (m) and ``tau2`` (s, from the heading; may be negative).
+    """For ``X S Y`` at each ``tau1`` (s, row by row of ``pairs``): the cross-track
+    residual (m), the along-track length (m) and ``tau2`` (s, from the heading, with no
+    whole turn added; may be negative).
 
     ``goal = head (x) line(L) (x) tail`` with ``head`` the first block and the depth
     pieces: in ``head``'s end frame the goal less the tail is ``L v``, the straight run's
-    velocity times its duration, so its component across ``v`` must vanish."""
+    velocity times its duration, so its component across ``v`` must vanish.  The tail's
+    horizontal displacement is periodic in ``tau2`` with the second turn's period (a
+    level turn: its arc's north and east go with the sine and cosine of ``psi'_Y
+    tau2``), so the residual and the length are the same for ``tau2`` and ``tau2`` plus
+    any whole turns: one evaluation serves every count of them (the search evaluated
+    them one count at a time, four to six times over, before)."""
     v = _line_velocity(library)
     speed = float(np.linalg.norm(v))
-    r2 = library.trims[pair.second].turn_rate_rad_s
-    n = len(tau1)
-    head = _compose_rows(_block_rows(library, pair.first, tau1), _poses(pair.depth, n))
-    tau2 = (goal.heading_rad - head[:, 3] - pair.tail_heading_rad + 2.0 * math.pi * k) / r2
-    tail = _block_rows(library, pair.second, np.maximum(tau2, 0.0))
+    head = _compose_rows(_block_rows(pairs.first, tau1), pairs.depth)
+    tau2 = (goal.heading_rad - head[:, 3] - pairs.tail_heading_rad) / pairs.second.rate
+    tail = _block_rows(pairs.second, tau2)
     # head^-1 (x) goal, row by row
     c, s = np.cos(head[:, 3]), np.sin(head[:, 3])
     dn, de = goal.north_m - head[:, 0], goal.east_m - head[:, 1]
@@ -306,63 +340,83 @@ def _roots(
 def two_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece]) -> list[Word]:
     """``X S Y`` for each pair of sides: the turn block ``X`` (``tau1`` scanned over
     one loop and :data:`EXTRA_LOOPS` more), the depth pieces, a straight run, the turn
-    block ``Y``."""
-    words = []
+    block ``Y`` (``tau2`` from the heading, plus whole turns while it stays within
+    ``EXTRA_LOOPS + 1`` periods).
+
+    The cross-track residual does not depend on the whole turns ``k`` of the second
+    block (:func:`_residual`), so each pair is scanned and its roots refined once; a
+    bracket then gives a word for each ``k`` that keeps ``tau2`` within its range at
+    both of its ends (the words, and so the fastest, of a scan and a refinement per
+    ``k``).  Every pair's scan is one evaluation of the residual, and every bracket's
+    refinement one evaluation an iteration (16 pairs: the per-call cost of numpy, not
+    the arithmetic, was most of the search's time)."""
+    sides = [s for s in TURN_SIDES if library.has(s)]
+    if not sides:
+        return []
     v = _line_velocity(library)
     speed = float(np.linalg.norm(v))
-    for first in TURN_SIDES:
-        for second in TURN_SIDES:
-            if not (library.has(first) and library.has(second)):
-                continue
-            span = (EXTRA_LOOPS + 1) * _loops(library, first)
-            taus = np.linspace(0.0, span, (EXTRA_LOOPS + 1) * SCAN_POINTS)
-            r2 = library.trims[second].turn_rate_rad_s
-            period2 = _loops(library, second)
-            pair = _Pair(
-                first,
-                second,
-                compose_all(depth),
-                float(_block_rows(library, second, np.zeros(1))[0, 3]),
-            )
-            # the whole turns k of the second block for which tau2 lies in
-            # [0, (EXTRA_LOOPS + 1) periods] somewhere over the scan
-            base = _residual(library, goal, pair, 0, taus)[2]
-            loop = 2.0 * math.pi / abs(r2)
-            k_lo = int(math.floor(-(base.max()) / loop)) - 1
-            k_hi = int(math.ceil(((EXTRA_LOOPS + 1) * period2 - base.min()) / loop)) + 1
-            for k in range(k_lo, k_hi + 1):
-                kk = k if r2 > 0 else -k
-                cross, along_s, tau2s = _residual(library, goal, pair, kk, taus)
-                valid = (tau2s >= 0.0) & (tau2s <= (EXTRA_LOOPS + 1) * period2)
-                change = valid[:-1] & valid[1:] & (np.sign(cross[:-1]) != np.sign(cross[1:]))
-                # a root whose straight run would go backwards is no word: skip the bracket
-                # when both its ends say so by more than a metre
-                change &= np.maximum(along_s[:-1], along_s[1:]) > -1.0
-                brackets = np.flatnonzero(change)
-                if not brackets.size:
+    blocks = _turn_blocks(library, sides)
+    periods = 2.0 * math.pi / np.abs(blocks.rate)
+    least_turns = _block_rows(blocks, np.zeros(len(sides)))[:, 3]
+    first_index = np.repeat(np.arange(len(sides)), len(sides))
+    second_index = np.tile(np.arange(len(sides)), len(sides))
+    n = (EXTRA_LOOPS + 1) * SCAN_POINTS
+    # one row per pair and scanned tau1, pair by pair
+    taus = np.linspace(0.0, 1.0, n)[None, :] * ((EXTRA_LOOPS + 1) * periods[first_index])[:, None]
+    row_first = np.repeat(first_index, n)
+    row_second = np.repeat(second_index, n)
+    depth_pose = compose_all(depth)
+    d = [depth_pose.north_m, depth_pose.east_m, depth_pose.down_m, depth_pose.heading_rad]
+    pairs = _Pairs(
+        blocks.take(row_first), blocks.take(row_second), least_turns[row_second], np.array([d])
+    )
+    cross, along_s, base = (
+        x.reshape(len(first_index), n) for x in _residual(library, goal, pairs, taus.ravel())
+    )
+    change = np.sign(cross[:, :-1]) != np.sign(cross[:, 1:])
+    # a root whose straight run would go backwards is no word: skip the bracket when both
+    # its ends say so by more than a metre
+    change &= np.maximum(along_s[:, :-1], along_s[:, 1:]) > -1.0
+    # the whole turns k for which tau2 = base + k period2 lies in [0, most] somewhere over
+    # a pair's scan, and where it does so at both ends of a bracket
+    period2 = periods[second_index]
+    most = (EXTRA_LOOPS + 1) * period2
+    k_lo = int(np.min(np.floor(-base.max(axis=1) / period2))) - 1
+    k_hi = int(np.max(np.ceil((most - base.min(axis=1)) / period2))) + 1
+    ks = np.arange(k_lo, k_hi + 1)
+    shifted = base[:, None, :] + ks[None, :, None] * period2[:, None, None]
+    valid = (shifted >= 0.0) & (shifted <= most[:, None, None])
+    usable = valid[:, :, :-1] & valid[:, :, 1:] & change[:, None, :]
+    pair_of, start_of = np.nonzero(usable.any(axis=1))
+    if not pair_of.size:
+        return []
+    at = pair_of * n + start_of  # the brackets' left ends, as rows of the scan
+    flat_taus, flat_cross = taus.ravel(), cross.ravel()
+    bracketed = pairs.take(at)
+
+    def cross_at(t: Array) -> Array:
+        return _residual(library, goal, bracketed, t)[0]
+
+    roots = _roots(cross_at, flat_taus[at], flat_taus[at + 1], flat_cross[at], flat_cross[at + 1])
+    _, along_r, base_r = _residual(library, goal, bracketed, roots)
+    words = []
+    for p in range(len(first_index)):
+        mine = np.flatnonzero(pair_of == p)
+        if not mine.size:
+            continue
+        first, second = sides[first_index[p]], sides[second_index[p]]
+        for row, k in enumerate(ks):
+            for b in mine:
+                tau2 = float(base_r[b]) + float(k) * float(period2[p])
+                if not usable[p, row, start_of[b]] or along_r[b] < 0.0 or tau2 < 0.0:
                     continue
-
-                def cross_at(t: Array, kk: int = kk, pair: _Pair = pair) -> Array:
-                    return _residual(library, goal, pair, kk, t)[0]
-
-                roots = _roots(
-                    cross_at,
-                    taus[brackets],
-                    taus[brackets + 1],
-                    cross[brackets],
-                    cross[brackets + 1],
+                pieces = (
+                    *_block(library, first, float(roots[b])),
+                    *depth,
+                    _straight(library, float(along_r[b]) / speed),
+                    *_block(library, second, tau2),
                 )
-                _, along_r, tau2_r = _residual(library, goal, pair, kk, roots)
-                for tau1, along, tau2 in zip(roots, along_r, tau2_r, strict=True):
-                    if along < 0.0 or tau2 < 0.0:
-                        continue
-                    pieces = (
-                        *_block(library, first, float(tau1)),
-                        *depth,
-                        _straight(library, float(along) / speed),
-                        *_block(library, second, float(tau2)),
-                    )
-                    words.append(Word(f"{first} S {second}", pieces))
+                words.append(Word(f"{first} S {second}", pieces))
     return words
 
 
@@ -428,6 +482,7 @@ def solve_words(library: ManeuverLibrary, goal: PlanarPose) -> tuple[list[Word],
 
 __all__ = [
     "ADJUSTMENT_S",
+    "TURN_SIDES",
     "Piece",
     "Word",
     "adjustment_target",
@@ -436,4 +491,5 @@ __all__ = [
     "depth_blocks",
     "solve_words",
     "trim_displacement",
+    "turn_block",
 ]
