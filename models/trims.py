@@ -43,6 +43,7 @@ with the trim).  ``1/s``; a positive real part is an instability.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
@@ -60,6 +61,7 @@ from models.physical_actuators import (
     FinPair,
     PhysicalActuatorSet,
     Propeller,
+    physical_actuator_set,
 )
 from models.se3 import euler_zyx_to_rotation, quaternion_to_rotation, rotation_to_quaternion
 from models.vehicle import ModelError
@@ -463,6 +465,121 @@ def _rudder_branch(
     return np.delete(best, slot)
 
 
+def _warm(
+    eq: _TrimEquations, layout: _Layout, near: TrimSolution | None, final: Array
+) -> Array | None:
+    """The solution from ``near`` (a scan's previous step), or ``None`` where it does not
+    converge there (or ``near`` is of another layout)."""
+    if near is None or near.state.shape != (STATE_SIZE,):
+        return None
+    free_commands = [near.controls[i] for i in layout.free]
+    guess = np.r_[near.state[7:10], near.roll_rad, near.pitch_rad, near.turn_rate_rad_s,
+                  free_commands]  # fmt: skip
+    if guess.shape != (eq.size,):
+        return None
+    warm = _solve(eq, guess, final)
+    return warm if np.max(np.abs(eq.f(warm, final))) <= RESIDUAL_TOLERANCE else None
+
+
+def _margins(
+    actuators: PhysicalActuatorSet, api: Array, given: set[int]
+) -> tuple[CommandMargin, ...]:
+    return tuple(
+        CommandMargin(
+            name=actuators.names[i],
+            unit=actuators.api_units[i],
+            value=float(api[i]),
+            bound=float(actuators.max_controls[i] * actuators.api_per_internal[i]),
+            given=i in given,
+        )
+        for i in range(actuators.size)
+    )
+
+
+def _trim_reason(
+    rpm: float, residuals: Array, names: list[str], surge: float,
+    margins: tuple[CommandMargin, ...],
+) -> str:  # fmt: skip
+    """Why a solution is no trim ("" where it is one): an equation left unsolved, no
+    forward flight, or a command beyond its bound."""
+    if not np.all(np.isfinite(residuals)) or np.max(np.abs(residuals)) > RESIDUAL_TOLERANCE:
+        left = np.where(np.isfinite(residuals), np.abs(residuals), np.inf)
+        worst = int(np.argmax(left))
+        return (
+            f"no trim at {rpm:g} rpm with these commands: the {names[worst]} equation is "
+            f"left at {left[worst]:.3g} (tolerance {RESIDUAL_TOLERANCE:g})"
+        )
+    if surge <= 0.0:
+        return f"the solution at {rpm:g} rpm does not fly forward (surge {surge:.3g} m/s)"
+    beyond = [m for m in margins if m.margin < 0.0]
+    if not beyond:
+        return ""
+    w = min(beyond, key=lambda m: m.fraction)
+    return f"{w.name} at {w.value:.4g} {w.unit} is beyond its bound {w.bound:.4g} {w.unit}"
+
+
+def freed(actuators: PhysicalActuatorSet) -> PhysicalActuatorSet:
+    """The set with its jammed fin pairs commanded again (same parts, same limits): a
+    trim of the jammed set is a trim of this one with those pairs held at their jam."""
+    if not actuators.jammed:
+        return actuators
+    assert actuators.vehicle is not None
+    parts = [
+        dataclasses.replace(a, jammed_deg=None) if isinstance(a, FinPair) else a
+        for a in actuators.parts
+    ]
+    return physical_actuator_set(
+        actuators.vehicle, parts, reference_speed_mps=actuators.reference_speed_mps
+    )
+
+
+def _solve_jammed(
+    model: DynamicsModel, rpm: float, turn_rate_rad_s: float | None, rudder_rad: float | None,
+    depth_rate_mps: float | None, stern_rad: float | None, near: TrimSolution | None,
+) -> TrimSolution:  # fmt: skip
+    """A trim of a set with jammed fin pairs: the trim of :func:`freed` with each jammed
+    pair held at its jam (the same forces, so the same equations), its commands then
+    those of the jammed set.  Held this way, a jammed rudder reaches the outermost turn
+    of :func:`_rudder_branch` (the turn-rate-free equations from the straight run find
+    no trim: the straight run is far from the turn a jam leaves)."""
+    actuators = model.actuators
+    assert isinstance(actuators, PhysicalActuatorSet)
+    jams = {
+        a.plane: a.jammed_deg / DEG_PER_RAD for a in actuators.jammed if a.jammed_deg is not None
+    }
+    if "rudder" in jams and (rudder_rad is not None or turn_rate_rad_s is not None):
+        raise ModelError("rudder_deg", "the rudder is jammed: its turn follows from the jam")
+    full = DynamicsModel(model.vehicle, freed(actuators))
+    if "rudder" in jams:
+        rudder_rad = jams["rudder"]
+    if "stern" in jams:  # a depth rate with both jammed is solved as the set is
+        stern_rad = jams["stern"]
+    trim = solve_trim(
+        full, rpm, turn_rate_rad_s=turn_rate_rad_s, rudder_rad=rudder_rad,
+        depth_rate_mps=depth_rate_mps, stern_rad=stern_rad,
+    )  # fmt: skip
+    names = full.actuators.names
+    keep = [i for i, name in enumerate(names) if name in actuators.names]
+    del near  # the freed set's equations differ from the jammed set's: no warm start
+    return dataclasses.replace(
+        trim, controls=trim.controls[keep], api_commands=trim.api_commands[keep],
+        margins=tuple(trim.margins[i] for i in keep),
+    )  # fmt: skip
+
+
+def _check_request(
+    actuators: object, turn_rate_rad_s: float | None, rudder_rad: float | None,
+    depth_rate_mps: float | None, stern_rad: float | None,
+) -> None:  # fmt: skip
+    """``ModelError`` for a request that names no trim (:func:`solve_trim`)."""
+    if depth_rate_mps is not None and stern_rad is not None:
+        raise ModelError("stern_deg", "give the depth rate or the stern planes, not both")
+    if not isinstance(actuators, PhysicalActuatorSet):
+        raise ModelError("actuators", "trims need physical actuators (a propeller, fins)")
+    if turn_rate_rad_s is not None and rudder_rad is not None:
+        raise ModelError("rudder_deg", "give the turn rate or the rudder, not both")
+
+
 def solve_trim(
     model: DynamicsModel,
     rpm: float,
@@ -487,16 +604,16 @@ def solve_trim(
     rudder_rad
         the rudder's deflection (rad), held; the turn rate is then solved for.  Neither
         given: a straight run for a set with a rudder (turn rate 0), the turn rate
-        solved for in a set without one.
+        solved for in a set without one.  A jammed rudder is held at its jam (the
+        outermost turn it holds, :func:`_solve_jammed`).
     depth_rate_mps
         NED down velocity (m/s, positive: diving), default 0 (level) for a set with
         commanded stern planes, solved for in a set without them; or
     stern_rad
         the stern planes' deflection (rad), held; the depth rate is then solved for.
     near
-        A trim of the same model close to the one asked for (a scan's previous step):
-        solved from it directly, without the continuation from the straight run; if
-        that fails, from the straight run as usual.
+        A nearby trim of the same model (a scan's previous step) to solve from; if that
+        fails, the continuation from the straight run as usual.
 
     Returns
     -------
@@ -505,43 +622,32 @@ def solve_trim(
         that names no trim at all (both a turn rate and a rudder; no propeller; a
         rudder given to a set without one; non-physical actuators).
     """
-    if depth_rate_mps is not None and stern_rad is not None:
-        raise ModelError("stern_deg", "give the depth rate or the stern planes, not both")
     actuators = model.actuators
-    if not isinstance(actuators, PhysicalActuatorSet):
-        raise ModelError("actuators", "trims need physical actuators (a propeller, fins)")
-    if turn_rate_rad_s is not None and rudder_rad is not None:
-        raise ModelError("rudder_deg", "give the turn rate or the rudder, not both")
-    rudder_given = rudder_rad is not None
-    stern_given = stern_rad is not None
+    _check_request(actuators, turn_rate_rad_s, rudder_rad, depth_rate_mps, stern_rad)
+    assert isinstance(actuators, PhysicalActuatorSet)
+    if any(a.plane == "rudder" for a in actuators.jammed) and not (
+        depth_rate_mps is not None and any(a.plane == "stern" for a in actuators.jammed)
+    ):
+        return _solve_jammed(model, rpm, turn_rate_rad_s, rudder_rad, depth_rate_mps,
+                             stern_rad, near)  # fmt: skip
+    rudder_given, stern_given = rudder_rad is not None, stern_rad is not None
     layout = _layout(actuators, rudder_given, stern_given)
     rate_given = turn_rate_rad_s is not None or (not rudder_given and layout.rudder is not None)
-    target_rate = 0.0 if turn_rate_rad_s is None else float(turn_rate_rad_s)
     # the depth rate is an equation unless the stern planes are held, or the set has
-    # none to command and no depth rate is asked for (a jammed or removed pair: the
-    # vehicle climbs or dives where its trim does)
+    # none to command and no depth rate is asked for (a removed pair: the vehicle climbs
+    # or dives where its trim does)
     depth_given = not stern_given and (depth_rate_mps is not None or layout.stern is not None)
     eq = _equations(model, layout, rate_given, rudder_given, stern_given, depth_given)
     omega = rpm / RPM_PER_RAD_S
-    final = np.array(
-        [omega, rudder_rad or 0.0, target_rate, depth_rate_mps or 0.0, stern_rad or 0.0]
-    )
-
+    final = np.array([omega, rudder_rad or 0.0, turn_rate_rad_s or 0.0, depth_rate_mps or 0.0,
+                      stern_rad or 0.0])  # fmt: skip
     # start: the straight level run at this rpm, from rest at the reference speed
     z = np.zeros(eq.size)
-    z[0] = max(float(getattr(actuators, "reference_speed_mps", 1.0)), 0.1) * max(
+    z[0] = max(float(actuators.reference_speed_mps), 0.1) * max(
         abs(omega) / actuators.propellers[0].nominal_rad_s, 0.05
     )
     straight = np.array([omega, 0.0, 0.0, 0.0, 0.0])
-    warm = None
-    if near is not None and near.state.shape == (STATE_SIZE,):
-        free_commands = [near.controls[i] for i in layout.free]
-        guess = np.r_[near.state[7:10], near.roll_rad, near.pitch_rad, near.turn_rate_rad_s,
-                      free_commands]  # fmt: skip
-        if guess.shape == (eq.size,):
-            warm = _solve(eq, guess, final)
-            if not np.max(np.abs(eq.f(warm, final))) <= RESIDUAL_TOLERANCE:
-                warm = None
+    warm = _warm(eq, layout, near, final)
     if warm is not None:
         z = warm
     elif rudder_given and layout.rudder is not None:
@@ -549,55 +655,37 @@ def solve_trim(
     else:
         z = _continue(eq, z, straight, final)
     z = _newton(eq, z, final)
+    held = {layout.propeller} | ({layout.rudder} if rudder_given else set()) | (
+        {layout.stern} if stern_given else set())  # fmt: skip
+    names = ["surge", "sway", "heave", "roll", "pitch", "yaw"]
+    names += (["depth rate"] if depth_given else []) + (["turn rate"] if rate_given else [])
+    return _trim_solution(model, eq, z, final, rpm, {i for i in held if i is not None}, names)
+
+
+def _trim_solution(
+    model: DynamicsModel, eq: _TrimEquations, z: Array, final: Array, rpm: float,
+    held: set[int], names: list[str],
+) -> TrimSolution:  # fmt: skip
+    """The :class:`TrimSolution` at the solved ``z``: state, commands, margins (``held``:
+    the request's commands), the reason it is no trim (``names``: the equations'), and
+    the eigenvalues."""
+    actuators = model.actuators
+    assert isinstance(actuators, PhysicalActuatorSet)
     residuals = eq.f(z, final)
     x = np.asarray(eq.state(z), dtype=float).reshape(-1)
-    assert x.shape == (STATE_SIZE,)
     sigma = np.asarray(eq.commands(z, final), dtype=float).reshape(-1)
-    rate = float(z[5])
     api = actuators.to_api(sigma)
-    margins = tuple(
-        CommandMargin(
-            name=actuators.names[i],
-            unit=actuators.api_units[i],
-            value=float(api[i]),
-            bound=float(actuators.max_controls[i] * actuators.api_per_internal[i]),
-            given=i == layout.propeller
-            or (rudder_given and i == layout.rudder)
-            or (stern_given and i == layout.stern),
-        )
-        for i in range(actuators.size)
-    )
-    reason = ""
-    if not np.all(np.isfinite(residuals)) or np.max(np.abs(residuals)) > RESIDUAL_TOLERANCE:
-        left = np.where(np.isfinite(residuals), np.abs(residuals), np.inf)
-        names = ["surge", "sway", "heave", "roll", "pitch", "yaw"]
-        names += ["depth rate"] if depth_given else []
-        names += ["turn rate"] if rate_given else []
-        worst = int(np.argmax(left))
-        reason = (
-            f"no trim at {rpm:g} rpm with these commands: the {names[worst]} equation is "
-            f"left at {left[worst]:.3g} (tolerance {RESIDUAL_TOLERANCE:g})"
-        )
-    elif x[7] <= 0.0:
-        reason = f"the solution at {rpm:g} rpm does not fly forward (surge {x[7]:.3g} m/s)"
-    else:
-        beyond = [m for m in margins if m.margin < 0.0]
-        if beyond:
-            worst_margin = min(beyond, key=lambda m: m.fraction)
-            reason = (
-                f"{worst_margin.name} at {worst_margin.value:.4g} {worst_margin.unit} is beyond "
-                f"its bound {worst_margin.bound:.4g} {worst_margin.unit}"
-            )
-    eigenvalues = _reduced_eigenvalues(model, x, sigma)
+    margins = _margins(actuators, api, held)
+    reason = _trim_reason(rpm, residuals, names, float(x[7]), margins)
     return TrimSolution(
         status="infeasible" if reason else "trimmed",
         reason=reason,
         state=x,
         controls=sigma,
-        turn_rate_rad_s=rate,
+        turn_rate_rad_s=float(z[5]),
         depth_rate_mps=float(placed_velocity(x)[2]),
         residuals=residuals,
-        eigenvalues=eigenvalues,
+        eigenvalues=_reduced_eigenvalues(model, x, sigma),
         margins=margins,
         api_commands=api,
     )

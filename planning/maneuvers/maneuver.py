@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from models.plant import Plant
+from models.se3 import quaternion_to_rotation, rotation_to_euler_zyx
 from models.trajectory import Trajectory
 from models.trims import TrimSolution, placed
 from ocp.driver import refine
@@ -209,6 +210,26 @@ def solve_maneuver(plant: Plant, spec: ManeuverSpec) -> Maneuver:
     )
 
 
+def solve_maneuver_from_flight(plant: Plant, spec: ManeuverSpec) -> Maneuver:
+    """The maneuver of ``spec`` ending where its blended open-loop flight ends (position,
+    depth, heading), on ``spec.end``'s trim: for a vehicle with a jammed fin, whose
+    heading the remaining commands barely move, the flight settling onto the turn the
+    jam holds is the motion to follow, and the OCP only removes what is left of the
+    transient (the kinematic blend of :func:`blended_displacement` put the end of a
+    recovery onto a jammed turn where no motion reached: 27 s of IPOPT, not solved)."""
+    t0 = time.perf_counter()
+    still = plant.with_current(np.zeros(3)) if plant.has_current else plant
+    guess = blended_flight(still, spec)
+    end = guess.states[-1]
+    heading = float(rotation_to_euler_zyx(quaternion_to_rotation(end[3:7]))[2])
+    displacement = PlanarPose(float(end[0]), float(end[1]), float(end[2]), heading)
+    goal = placed(spec.end, displacement.position, heading)
+    problem = _problem(still, spec.start, goal, spec.duration_s, spec.control_margin)
+    return _solved(
+        spec.name, spec.start, spec.end, displacement, problem, spec.intervals, guess, t0
+    )
+
+
 def solve_adjustment(
     plant: Plant,
     straight: TrimSolution,
@@ -230,4 +251,11 @@ def solve_adjustment(
     )
 
 
-__all__ = ["Maneuver", "ManeuverSpec", "blended_flight", "solve_adjustment", "solve_maneuver"]
+__all__ = [
+    "Maneuver",
+    "ManeuverSpec",
+    "blended_flight",
+    "solve_adjustment",
+    "solve_maneuver",
+    "solve_maneuver_from_flight",
+]

@@ -280,6 +280,92 @@ def _goal_on_trim(library: ManeuverLibrary, goal: PlanarPose) -> Array:
     return g
 
 
+def unreachable_plan(
+    library: ManeuverLibrary, start: PlanarPose, goal: PlanarPose, why: str,
+    timings: dict[str, float],
+) -> PhysicalPlan:  # fmt: skip
+    """The ``unreachable`` answer: the straight trim's first sample at the start, the
+    goal's distance and heading difference as the composition error."""
+    empty = _trim_samples(Piece("straight", library.trims["straight"], 0.0), 0.0)
+    relative = start.inverse().compose(goal)
+    return PhysicalPlan(
+        "unreachable", why, _goal_on_trim(library, start), _goal_on_trim(library, goal), "", (),
+        place_trajectory(empty, start, 0.0), 0.0,
+        (float(np.linalg.norm(relative.position)), abs(relative.heading_rad)),
+        None, None, library, timings, tuple(library.notes),
+    )  # fmt: skip
+
+
+def _flown(
+    plant: Plant, word: Word, start: PlanarPose, goal: PlanarPose, library: ManeuverLibrary,
+    options: PhysicalPlanOptions, timings: dict[str, float],
+) -> PhysicalPlan:  # fmt: skip
+    """``word`` sampled from ``start``, its miss of ``goal``, and (``options.verify``)
+    its feedback and closed-loop flights."""
+    goal_4x4 = _goal_on_trim(library, goal)
+    t2 = time.perf_counter()
+    reference, pieces = sample_word(word, start)
+    reached = reference.states[-1]
+    heading_end = float(rotation_to_euler_zyx(quaternion_to_rotation(reached[3:7]))[2])
+    miss = (
+        float(np.linalg.norm(reached[0:3] - goal.position)),
+        abs(float(np.angle(np.exp(1j * (heading_end - goal.heading_rad))))),
+    )
+    timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t2
+    controller, tracked = None, None
+    status: Status = "planned"
+    duration = float(reference.t_s[-1])
+    reason = f"{word.label}: {len(pieces)} trims and maneuvers, {duration:.6g} s"
+    if options.verify:
+        t3 = time.perf_counter()
+        controller, tracked, failure = _verify(plant, reference, goal_4x4, options)
+        timings["tracking"] = timings.get("tracking", 0.0) + time.perf_counter() - t3
+        if tracked is None:
+            status, reason = "unflyable", f"no tracking feedback could be designed: {failure}"
+        elif not tracked.flown:
+            status = "unflyable"
+            reason = (
+                f"{word.label} reaches the goal, but the tracking feedback cannot "
+                f"hold the vehicle on it: {tracked.reason}"
+            )
+        else:
+            reason += f"; {tracked.reason}"
+    return PhysicalPlan(
+        status, reason, _goal_on_trim(library, start), goal_4x4, word.label, pieces, reference,
+        duration, miss, controller, tracked, library, dict(timings), tuple(library.notes),
+    )  # fmt: skip
+
+
+def fly_words(
+    plant: Plant, library: ManeuverLibrary, start: PlanarPose, goal: PlanarPose,
+    words: list[Word], options: PhysicalPlanOptions, timings: dict[str, float],
+) -> PhysicalPlan:  # fmt: skip
+    """The first of the fastest ``options.max_verifications`` words (fastest first) whose
+    closed loop flies robustly; else the fastest that flies nominally; else the first
+    tried (``unflyable``).  ``words`` must not be empty."""
+    best: PhysicalPlan | None = None
+    fragile: list[PhysicalPlan] = []
+    for word in words[: max(1, options.max_verifications)]:
+        plan = _flown(plant, word, start, goal, library, options, timings)
+        tracked = plan.tracking_verification
+        if plan.planned and (tracked is None or tracked.robust is not False):
+            if fragile:
+                plan = dataclasses.replace(
+                    plan,
+                    reason=plan.reason + f"; preferred to {len(fragile)} faster word(s) the "
+                    "closed loop flies only nominally",
+                )
+            return plan
+        if plan.planned:
+            fragile.append(plan)
+        elif best is None:
+            best = plan
+    if fragile:
+        return fragile[0]
+    assert best is not None
+    return best
+
+
 def plan_physical(
     plant: Plant,
     start_pose: ArrayLike,
@@ -301,95 +387,18 @@ def plan_physical(
     words, why = solve_words(library, relative)
     timings["search"] = time.perf_counter() - t1
     words = _with_adjustment(plant, library, relative, words, timings)
-    goal_4x4 = _goal_on_trim(library, goal)
-    start_4x4 = _goal_on_trim(library, start)
-    notes = tuple(library.notes)
     if not words:
-        empty = _trim_samples(Piece("straight", library.trims["straight"], 0.0), 0.0)
-        empty = place_trajectory(empty, start, 0.0)
-        return PhysicalPlan(
-            "unreachable",
-            why,
-            start_4x4,
-            goal_4x4,
-            "",
-            (),
-            empty,
-            0.0,
-            (float(np.linalg.norm(relative.position)), abs(relative.heading_rad)),
-            None,
-            None,
-            library,
-            timings,
-            notes,
-        )
-    best: PhysicalPlan | None = None
-    fragile: list[PhysicalPlan] = []
-    for word in words[: max(1, options.max_verifications)]:
-        t2 = time.perf_counter()
-        reference, pieces = sample_word(word, start)
-        reached = reference.states[-1]
-        R_end = quaternion_to_rotation(reached[3:7])
-        heading_end = float(rotation_to_euler_zyx(R_end)[2])
-        miss = (
-            float(np.linalg.norm(reached[0:3] - goal.position)),
-            abs(float(np.angle(np.exp(1j * (heading_end - goal.heading_rad))))),
-        )
-        timings["sampling"] = timings.get("sampling", 0.0) + time.perf_counter() - t2
-        controller, tracked, failure = None, None, ""
-        status: Status = "planned"
-        duration = float(reference.t_s[-1])
-        reason = f"{word.label}: {len(pieces)} trims and maneuvers, {duration:.6g} s"
-        if options.verify:
-            t3 = time.perf_counter()
-            controller, tracked, failure = _verify(plant, reference, goal_4x4, options)
-            timings["tracking"] = timings.get("tracking", 0.0) + time.perf_counter() - t3
-            if tracked is None:
-                status, reason = "unflyable", f"no tracking feedback could be designed: {failure}"
-            elif not tracked.flown:
-                status = "unflyable"
-                reason = (
-                    f"{word.label} reaches the goal, but the tracking feedback cannot "
-                    f"hold the vehicle on it: {tracked.reason}"
-                )
-            else:
-                reason += f"; {tracked.reason}"
-        plan = PhysicalPlan(
-            status,
-            reason,
-            start_4x4,
-            goal_4x4,
-            word.label,
-            pieces,
-            reference,
-            duration,
-            miss,
-            controller,
-            tracked,
-            library,
-            dict(timings),
-            notes,
-        )
-        robust = tracked is None or tracked.robust is not False
-        if plan.planned and robust:
-            if fragile:
-                plan = dataclasses.replace(
-                    plan,
-                    reason=plan.reason
-                    + (
-                        f"; preferred to {len(fragile)} faster word(s) the closed loop flies "
-                        "only nominally"
-                    ),
-                )
-            return plan
-        if plan.planned:
-            fragile.append(plan)
-        elif best is None:
-            best = plan
-    if fragile:
-        return fragile[0]
-    assert best is not None
-    return best
+        return unreachable_plan(library, start, goal, why, timings)
+    return fly_words(plant, library, start, goal, words, options, timings)
 
 
-__all__ = ["PhysicalPlan", "PhysicalPlanOptions", "PlanPiece", "plan_physical", "sample_word"]
+__all__ = [
+    "PhysicalPlan",
+    "PhysicalPlanOptions",
+    "PlanPiece",
+    "fly_words",
+    "plan_physical",
+    "planar",
+    "sample_word",
+    "unreachable_plan",
+]
