@@ -554,13 +554,19 @@ def _solve_jammed(
         rudder_rad = jams["rudder"]
     if "stern" in jams:  # a depth rate with both jammed is solved as the set is
         stern_rad = jams["stern"]
-    trim = solve_trim(
-        full, rpm, turn_rate_rad_s=turn_rate_rad_s, rudder_rad=rudder_rad,
-        depth_rate_mps=depth_rate_mps, stern_rad=stern_rad,
-    )  # fmt: skip
     names = full.actuators.names
     keep = [i for i, name in enumerate(names) if name in actuators.names]
-    del near  # the freed set's equations differ from the jammed set's: no warm start
+    if near is not None:  # in the freed set's commands: the jammed pairs at their jams
+        commands = np.zeros(len(names))
+        commands[keep] = near.controls
+        for i, part in enumerate(full.actuators.commanded):
+            if isinstance(part, FinPair) and part.plane in jams:
+                commands[i] = jams[part.plane]
+        near = dataclasses.replace(near, controls=commands)
+    trim = solve_trim(
+        full, rpm, turn_rate_rad_s=turn_rate_rad_s, rudder_rad=rudder_rad,
+        depth_rate_mps=depth_rate_mps, stern_rad=stern_rad, near=near,
+    )  # fmt: skip
     return dataclasses.replace(
         trim, controls=trim.controls[keep], api_commands=trim.api_commands[keep],
         margins=tuple(trim.margins[i] for i in keep),

@@ -284,8 +284,10 @@ def crippled_analysis(plant: Plant, rpm: float, control_margin: float) -> Crippl
     failures = failures_of(actuators)
     trims: dict[str, TrimSolution] = {}
     radii: dict[float, float] = {}
+    first = solve_trim(model, rpm)
     for value in sorted({*RPM_SCAN, rpm}):
-        trim = solve_trim(model, value)
+        # from the trim at the asked rpm: the same (outermost) turn, continued
+        trim = first if value == rpm else solve_trim(model, value, near=first)
         if trim.status == "trimmed" and trim.least_margin_fraction >= control_margin - 1e-9:
             radii[value] = trim.radius_m
             if value == rpm:
@@ -293,7 +295,7 @@ def crippled_analysis(plant: Plant, rpm: float, control_margin: float) -> Crippl
     has_stern = any(isinstance(a, FinPair) and a.plane == "stern" for a in actuators.commanded)
     for name, depth_rate in (("dive helix", 0.1), ("climb helix", -0.15)):
         if has_stern and "loiter" in trims:
-            helix = solve_trim(model, rpm, depth_rate_mps=depth_rate)
+            helix = solve_trim(model, rpm, depth_rate_mps=depth_rate, near=trims["loiter"])
             if helix.status == "trimmed" and helix.least_margin_fraction >= control_margin - 1e-9:
                 trims[name] = helix
     loiter = trims.get("loiter")
