@@ -549,17 +549,18 @@ def _solve_jammed(
     }
     if "rudder" in jams and (rudder_rad is not None or turn_rate_rad_s is not None):
         raise ModelError("rudder_deg", "the rudder is jammed: its turn follows from the jam")
-    full = DynamicsModel(model.vehicle, freed(actuators))
+    released = freed(actuators)
+    full = DynamicsModel(model.vehicle, released)
     if "rudder" in jams:
         rudder_rad = jams["rudder"]
     if "stern" in jams:  # a depth rate with both jammed is solved as the set is
         stern_rad = jams["stern"]
-    names = full.actuators.names
+    names = released.names
     keep = [i for i, name in enumerate(names) if name in actuators.names]
     if near is not None:  # in the freed set's commands: the jammed pairs at their jams
         commands = np.zeros(len(names))
         commands[keep] = near.controls
-        for i, part in enumerate(full.actuators.commanded):
+        for i, part in enumerate(released.commanded):
             if isinstance(part, FinPair) and part.plane in jams:
                 commands[i] = jams[part.plane]
         near = dataclasses.replace(near, controls=commands)
