@@ -1,6 +1,7 @@
-"""The re-plan: from where the vehicle is (moving, its commands in effect) and the actuator
-set as it now is (a fin pair jammed or lost, the propeller lost), to a goal, or the answer
-that says what can no longer be reached and what the safe alternative is.
+"""The re-plan of the physical vehicle: from where the vehicle is (moving, its commands
+in effect) and the actuator set as it now is (a fin pair jammed or lost, the propeller
+lost), to a goal, or the answer that says what can no longer be reached and what the
+safe alternative is.
 
 Frames and units: poses 4x4 (rotation body to NED, position NED in m); the start's body
 velocity ``(u, v, w, p, q, r)`` in m/s and rad/s (body frame); commands SI inside (rad/s,
