@@ -69,6 +69,13 @@ class StopSegment:
     samples: Trajectory
     binding: str
     decoupling_residual: float
+    alpha: Array  # Y alpha = V (actuator units)
+    beta: Array  # Y beta = nabla~_V V
+
+    def controls_at(self, t_s: float) -> Array:
+        """The controls (actuator units) at local time ``t_s``: exact, not sampled."""
+        tau = np.array([min(max(t_s / self.duration_s, 0.0), 1.0)])
+        return _stop_controls(self.alpha, self.beta, self.speed, self.duration_s, tau)[0]
 
 
 @dataclass(frozen=True)
@@ -140,7 +147,9 @@ def stop_segment(plant: Plant, start_pose: ArrayLike, velocity: ArrayLike) -> St
         controls=_stop_controls(alpha, beta, speed, T, tau_t),
     )
     binding = plant.actuators.names[int(np.argmax(use))]
-    return StopSegment(V, speed, T, float(s[-1]), poses[-1], samples, binding, check.residual)
+    return StopSegment(
+        V, speed, T, float(s[-1]), poses[-1], samples, binding, check.residual, alpha, beta
+    )
 
 
 def _joined(stop: Trajectory, plan: Trajectory) -> Trajectory:
