@@ -548,7 +548,8 @@ def _solve_jammed(
         a.plane: a.jammed_deg / DEG_PER_RAD for a in actuators.jammed if a.jammed_deg is not None
     }
     if "rudder" in jams and (rudder_rad is not None or turn_rate_rad_s is not None):
-        raise ModelError("rudder_deg", "the rudder is jammed: its turn follows from the jam")
+        given = "rudder_deg" if rudder_rad is not None else "turn_rate_deg_s"
+        raise ModelError(given, "the rudder is jammed: its turn follows from the jam")
     released = freed(actuators)
     full = DynamicsModel(model.vehicle, released)
     if "rudder" in jams:

@@ -150,6 +150,13 @@ def library_trims(
     straight = solve_trim(model, rpm)
     if straight.status != "trimmed":
         raise LibraryError("cruise_rpm", f"no level straight run: {straight.reason}")
+    if math.isfinite(straight.radius_m):  # a jammed rudder: its trim is a turn
+        raise LibraryError(
+            "actuators",
+            f"no level straight run at {rpm:g} rpm: the jammed rudder holds the vehicle in a "
+            f"turn of {straight.radius_m:.3g} m radius (POST /v1/replans plans with the "
+            "turns that remain)",
+        )
     if not _fits(straight, options.control_margin):
         worst = min((m for m in straight.margins if not m.given), key=lambda m: m.fraction)
         raise LibraryError(

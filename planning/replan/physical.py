@@ -39,8 +39,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from models.physical_actuators import DEG_PER_RAD, FinPair, PhysicalActuatorSet, Propeller
+from models.physical_actuators import (
+    DEG_PER_RAD,
+    FinPair,
+    PhysicalActuatorSet,
+    Propeller,
+    physical_actuator_set,
+)
 from models.plant import Plant
+from models.remus100 import rudder
 from models.se3 import euler_zyx_to_rotation, rotation_to_euler_zyx, rotation_to_quaternion
 from models.trims import TrimSolution, solve_trim
 from planning.maneuvers.library import LibraryError, ManeuverLibrary, maneuver_library
@@ -267,22 +274,28 @@ def _surface_alternative(plant: Plant, start: MovingStart, x0: Array) -> Alterna
                            f"(depth rate {rate:+.3g} m/s): it is not positively buoyant",
                            depth_rate_mps=rate)  # fmt: skip
     seconds = depth / -rate if depth > 0 else 0.0
+    actuators = plant.actuators
+    assert isinstance(actuators, PhysicalActuatorSet)
+    lost = not any(isinstance(a, Propeller) for a in actuators.parts)
+    stopped = "with the propeller lost" if lost else "stop the propeller"
     return Alternative(
         "surface",
-        f"stop the propeller: the vehicle (positively buoyant) rises at {-rate:.3g} m/s and "
+        f"{stopped}: the vehicle (positively buoyant) rises at {-rate:.3g} m/s and "
         f"reaches the surface from {depth:.3g} m in about {seconds:.0f} s",
         depth_rate_mps=rate, duration_s=seconds,
     )  # fmt: skip
 
 
-def crippled_analysis(plant: Plant, rpm: float, control_margin: float) -> CrippledAnalysis:
+def crippled_analysis(
+    plant: Plant, rpm: float, control_margin: float, failures: tuple[str, ...] | None = None
+) -> CrippledAnalysis:
     """The remaining trims of a set whose rudder is jammed or lost: the level turn at
     ``rpm`` (the loiter) and at :data:`RPM_SCAN`, the straight dive and climb at the jam
     (helices), each kept where it trims within ``control_margin``."""
     actuators = plant.actuators
     assert isinstance(actuators, PhysicalActuatorSet)
     model = plant.dynamics
-    failures = failures_of(actuators)
+    failures = failures_of(actuators) if failures is None else failures
     trims: dict[str, TrimSolution] = {}
     radii: dict[float, float] = {}
     first = solve_trim(model, rpm)
@@ -348,7 +361,7 @@ def _crippled_library(trim: TrimSolution, options: PhysicalPlanOptions) -> Maneu
 
 def _plan_crippled(
     plant: Plant, start: MovingStart, goal: Array, options: PhysicalPlanOptions,
-    timings: dict[str, float],
+    timings: dict[str, float], failures: tuple[str, ...],
 ) -> Replan:  # fmt: skip
     """A jammed or lost rudder: the recovery onto the loiter turn, the loiter to the goal
     if it lies on the circle; else ``unreachable`` with the analysis and alternatives."""
@@ -360,7 +373,7 @@ def _plan_crippled(
         options, tracking=dataclasses.replace(options.tracking, verification=verification)
     )
     t0 = time.perf_counter()
-    analysis = crippled_analysis(plant, options.library.cruise_rpm, margin)
+    analysis = crippled_analysis(plant, options.library.cruise_rpm, margin, failures)
     timings["trims"] = time.perf_counter() - t0
     x0 = _placed_state(start)
     loiter = analysis.trims.get("loiter")
@@ -427,6 +440,52 @@ def _placed_state(start: MovingStart) -> Array:
     return x
 
 
+LEVEL_TOLERANCE_MPS = 1e-3  # a straight run climbing or diving slower than this is level
+
+
+def _depth_lost(
+    plant: Plant, start: MovingStart, options: PhysicalPlanOptions, failures: tuple[str, ...]
+) -> Replan | None:
+    """Stern planes jammed or lost: the straight run at the cruise rpm climbs or dives at
+    the rate its trim has (no command holds the depth).  ``unreachable`` with that rate
+    and the surface where it is not level; ``None`` where it is (the library then
+    plans).  No maneuver library is built for a set that cannot hold a depth."""
+    rpm = options.library.cruise_rpm
+    straight = solve_trim(plant.dynamics, rpm)
+    surface = _surface_alternative(plant, start, _placed_state(start))
+    if straight.status == "trimmed" and abs(straight.depth_rate_mps) <= LEVEL_TOLERANCE_MPS:
+        return None
+    if straight.status == "trimmed":
+        way = "dives" if straight.depth_rate_mps > 0 else "climbs"
+        what = (f"the straight run at {rpm:g} rpm {way} at {abs(straight.depth_rate_mps):.3g} "
+                f"m/s (pitch {straight.pitch_rad * DEG_PER_RAD:+.3g} deg)")  # fmt: skip
+        remaining: tuple[str, ...] = (what,)
+    else:
+        what, remaining = f"no straight run at {rpm:g} rpm: {straight.reason}", ()
+    analysis = CrippledAnalysis(
+        failures, ("level runs: no command holds the depth",), remaining,
+        {"straight": straight} if straight.status == "trimmed" else {},
+        reachable="no goal at a held depth; the surface",
+    )  # fmt: skip
+    return Replan("unreachable", f"{', '.join(failures)}: {what}", None, analysis, (surface,), {})
+
+
+def _with_idle_rudder(plant: Plant) -> Plant:
+    """The plant of a set without a rudder, with one jammed at 0 deg added: the same forces
+    (a fin at zero deflection has no lift in the model), so the same dynamics, but its
+    trims are then solved as a jam's (:func:`models.trims.solve_trim`: the outermost
+    turn, the one the vehicle settles into; the turn-rate-free solve of the set without
+    one lands on the inner, unstable branch: 66 m at 1250 rpm against 11.8 m).  The
+    schema's fin pairs carry the REMUS 100's coefficients: so does this one."""
+    actuators = plant.actuators
+    assert isinstance(actuators, PhysicalActuatorSet) and actuators.vehicle is not None
+    parts = (*actuators.parts, rudder(jammed_deg=0.0))
+    with_rudder = physical_actuator_set(
+        actuators.vehicle, parts, reference_speed_mps=actuators.reference_speed_mps
+    )
+    return dataclasses.replace(plant, actuators=with_rudder)
+
+
 def replan_physical(
     plant: Plant, start: MovingStart, goal_pose: ArrayLike, heading_free: bool = False,
     options: PhysicalPlanOptions | None = None,
@@ -452,8 +511,14 @@ def replan_physical(
         return Replan("unreachable", "propeller lost: no trim exists without thrust", None,
                       analysis, (surface,), timings)  # fmt: skip
     rudder_ok = any(isinstance(a, FinPair) and a.plane == "rudder" for a in actuators.commanded)
+    if "rudder lost" in failures:
+        return _plan_crippled(_with_idle_rudder(plant), start, goal, options, timings, failures)
     if not rudder_ok:
-        return _plan_crippled(plant, start, goal, options, timings)
+        return _plan_crippled(plant, start, goal, options, timings, failures)
+    if any("stern planes" in f for f in failures):
+        depth_lost = _depth_lost(plant, start, options, failures)
+        if depth_lost is not None:
+            return depth_lost
     try:
         t0 = time.perf_counter()
         library = maneuver_library(plant, options.library)

@@ -15,6 +15,8 @@
   independently (scipy Radau, propeller stopped): 1e-4 m/s.
 - Every actuator working, from a turning cruise state: ``planned``, the reference and the
   closed loop start from the given state, the nominal flight ends at the goal.
+- The rudder lost is answered as a jam at 0 deg (the same turn); the propeller or the
+  stern planes lost: ``unreachable`` with the surface and its rate.
 """
 
 from __future__ import annotations
@@ -27,8 +29,16 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
+from models.physical_actuators import physical_actuator_set
 from models.plant import Plant
-from models.remus100 import remus100_actuators, remus100_vehicle
+from models.remus100 import (
+    nominal_speed_mps,
+    propeller,
+    remus100_actuators,
+    remus100_vehicle,
+    rudder,
+    stern_planes,
+)
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.trims import solve_trim
 from planning.replan import MovingStart, Replan, replan_physical, surface_rise
@@ -170,3 +180,39 @@ def test_a_replan_with_every_actuator_working_starts_where_the_vehicle_is(cruise
     assert answer.plan.composition_error[0] < 0.05
     tracked = answer.plan.tracking_verification
     assert tracked is not None and tracked.flown, tracked.reason
+
+
+def _set_of(parts: list) -> Plant:
+    v = remus100_vehicle()
+    return Plant(v, physical_actuator_set(v, parts, reference_speed_mps=nominal_speed_mps()))
+
+
+def test_a_lost_rudder_is_answered_as_a_jam_at_zero(cruise) -> None:
+    """No rudder: the same forces as one jammed at 0 deg, so the same outermost turn
+    (11.8 m at 1250 rpm), and the answer names the rudder lost."""
+    plant = _set_of([propeller(), stern_planes()])
+    start = _cruise_start(cruise, cruise.controls[[0, 2]])
+    answer = replan_physical(plant, start, pose(200.0, 50.0, 10.0, 0, 0, 0), heading_free=True)
+    assert answer.status == "unreachable" and answer.analysis is not None
+    assert answer.analysis.failures == ("rudder lost",)
+    at_zero = solve_trim(jammed(0.0).dynamics, RPM)
+    loiter = answer.analysis.trims["loiter"]
+    assert loiter.radius_m == pytest.approx(at_zero.radius_m, rel=1e-9)
+    assert {a.kind for a in answer.alternatives} == {"loiter", "nearest", "surface"}
+
+
+def test_without_thrust_or_depth_control_the_answer_is_the_surface(cruise) -> None:
+    """The propeller lost: no trim; the stern planes lost: the straight run climbs or
+    dives at its trim's rate (no library is built for it).  Both: ``unreachable`` with
+    the surface alternative and its rate."""
+    goal = pose(200.0, 50.0, 10.0, 0, 0, 0)
+    for parts, commands, lost in (
+        ([rudder(), stern_planes()], cruise.controls[[1, 2]], "propeller lost"),
+        ([propeller(), rudder()], cruise.controls[[0, 1]], "stern planes lost"),
+    ):
+        answer = replan_physical(_set_of(parts), _cruise_start(cruise, commands), goal)
+        assert answer.status == "unreachable"
+        assert answer.reason.startswith(lost), answer.reason
+        assert [a.kind for a in answer.alternatives] == ["surface"]
+        rate = answer.alternatives[0].depth_rate_mps
+        assert rate is not None and rate < -0.1
