@@ -16,8 +16,9 @@ The physical vehicle (:func:`replan_physical`):
   (:func:`recovery_maneuver`).  The closed-loop flights start from the given state: it is
   the reference's first sample;
 - with every actuator working, the word of trims and maneuvers of
-  :mod:`planning.maneuvers` follows (a goal with its heading free takes the fastest word
-  over eight headings);
+  :mod:`planning.maneuvers` follows (a goal with its heading free: the fastest of a turn
+  block and a straight run to the point, :mod:`.heading_free`, and the pose words at
+  eight headings);
 - with the rudder jammed (or lost) there is no straight run: every remaining trim turns
   the same way on a circle of nearly the same radius at every rpm and depth rate
   (:func:`crippled_analysis`, ``docs/replanning.md``).  A goal on the loiter circle is
@@ -65,10 +66,12 @@ from planning.maneuvers.planner import (
     unreachable_plan,
 )
 from planning.maneuvers.poses import PlanarPose, wrap_angle
-from planning.maneuvers.words import Piece, Word, solve_words, trim_displacement
+from planning.maneuvers.words import Piece, Word, compose_all, solve_words, trim_displacement
+from planning.replan.heading_free import point_words
 
 Array = NDArray[np.float64]
 ReplanStatus = Literal["planned", "unflyable", "unreachable"]
+AlternativeKind = Literal["loiter", "nearest", "surface"]
 
 RECOVERY_S = 8.0  # the recovery maneuver's duration (s): a 6 s turn maneuver, and slack
 CRIPPLED_RECOVERY_S = 12.0  # onto a jammed turn: its slow pitch-heave mode (-0.024 1/s)
@@ -108,7 +111,7 @@ class Alternative:
     ``radius_m``, ``turn_rate_rad_s``, ``depth_rate_mps`` (positive down) and
     ``duration_s`` where they apply; ``flown``: its closed loop was flown and held."""
 
-    kind: str
+    kind: AlternativeKind
     description: str
     position_m: Array | None = None
     radius_m: float | None = None
@@ -215,9 +218,13 @@ def _plan_working(
     after = at if recovery is None else at.compose(recovery.displacement)
     target = planar(goal)
     relative = after.inverse().compose(target)
-    headings = _heading_candidates(relative) if heading_free else [relative.heading_rad]
     t1 = time.perf_counter()
     words: list[tuple[Word, PlanarPose]] = []
+    if heading_free:  # turn, then straight to the point (:mod:`.heading_free`)
+        words = [(w, after.compose(compose_all(w.pieces))) for w in point_words(library, relative)]
+    # and the pose words, at the goal's heading or, free, at eight (behind and deeper, a
+    # two-turn pose word beat the point's turn and run: 110 s against 129 s)
+    headings = _heading_candidates(relative) if heading_free else [relative.heading_rad]
     why = ""
     for heading in headings:
         rel = dataclasses.replace(relative, heading_rad=heading)

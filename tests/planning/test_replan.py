@@ -15,6 +15,8 @@
   independently (scipy Radau, propeller stopped): 1e-4 m/s.
 - Every actuator working, from a turning cruise state: ``planned``, the reference and the
   closed loop start from the given state, the nominal flight ends at the goal.
+- Heading-free words (turn, then straight) end on the goal's position and are no slower
+  than the fastest pose word at any of 16 headings.
 - The rudder lost is answered as a jam at 0 deg (the same turn); the propeller or the
   stern planes lost: ``unreachable`` with the surface and its rate.
 """
@@ -41,7 +43,11 @@ from models.remus100 import (
 )
 from models.se3 import euler_zyx_to_rotation, rotation_to_quaternion
 from models.trims import solve_trim
+from planning.maneuvers.library import maneuver_library
+from planning.maneuvers.poses import PlanarPose
+from planning.maneuvers.words import compose_all, solve_words
 from planning.replan import MovingStart, Replan, replan_physical, surface_rise
+from planning.replan.heading_free import point_words
 from tests.models.test_trims import prestero_rates
 
 RPM = 1250.0
@@ -216,3 +222,29 @@ def test_without_thrust_or_depth_control_the_answer_is_the_surface(cruise) -> No
         assert [a.kind for a in answer.alternatives] == ["surface"]
         rate = answer.alternatives[0].depth_rate_mps
         assert rate is not None and rate < -0.1
+
+
+@pytest.mark.parametrize(
+    ("goal", "fastest"), [((200.0, 50.0, 0.0), True), ((40.0, -60.0, 0.0), True),
+                          ((-30.0, 25.0, 2.0), False)],
+)  # fmt: skip
+def test_heading_free_words_reach_the_point(goal, fastest) -> None:
+    """Turn then straight (``planning.replan.heading_free``): its composition ends on the
+    goal's position (1e-9 m); for a goal ahead or aside it is no slower than the fastest
+    pose word at any of 16 headings (``planning.maneuvers.words``, a different search).
+    Behind and deeper a two-turn pose word is faster (measured 110 s against 129 s): the
+    re-plan searches both."""
+    v = remus100_vehicle()
+    library = maneuver_library(Plant(v, remus100_actuators("remus100-fins", v)))
+    target = PlanarPose(goal[0], goal[1], goal[2], 0.0)
+    words = point_words(library, target)
+    assert words
+    reached = compose_all(words[0].pieces)
+    assert np.linalg.norm(reached.position - target.position) < 1e-9
+    best_pose_word = min(
+        solve_words(library, PlanarPose(goal[0], goal[1], goal[2], k * math.pi / 8))[0][
+            0
+        ].duration_s
+        for k in range(16)
+    )
+    assert (words[0].duration_s <= best_pose_word + 1e-6) == fastest
