@@ -76,6 +76,9 @@ AlternativeKind = Literal["loiter", "nearest", "surface"]
 RECOVERY_S = 8.0  # the recovery maneuver's duration (s): a 6 s turn maneuver, and slack
 CRIPPLED_RECOVERY_S = 12.0  # onto a jammed turn: its slow pitch-heave mode (-0.024 1/s)
 RECOVERY_INTERVALS_PER_S = 5.0  # as the library's maneuvers
+# onto a jammed turn: 26 IPOPT iterations on 60 intervals (1.9 s warm), 27 on 36 (1.2 s),
+# the loiter's closed loop as good
+CRIPPLED_INTERVALS_PER_S = 3.0
 HEADING_CANDIDATES = 8  # a free heading: the bearing to the goal and 45 deg steps
 ON_CIRCLE_TOLERANCE_M = 0.5  # a goal this close to the loiter circle is on it
 SURFACE_SIMULATION_S = 120.0  # propeller stopped: the rise settles within a minute
@@ -168,6 +171,7 @@ def _moving_trim(start: MovingStart, like: TrimSolution, commands: Array) -> Tri
 def recovery_maneuver(
     plant: Plant, start: MovingStart, target: TrimSolution, control_margin: float,
     duration_s: float = RECOVERY_S, *, from_flight: bool = False,
+    intervals_per_s: float = RECOVERY_INTERVALS_PER_S,
 ) -> Maneuver:  # fmt: skip
     """The OCP maneuver from the moving ``start`` (solved at the origin, heading 0) onto
     ``target``'s trim, placed where the blend of the start's speed, course and turn rate
@@ -179,7 +183,7 @@ def recovery_maneuver(
     commands = target.controls if start.commands is None else start.commands
     spec = ManeuverSpec(
         "recovery", _moving_trim(start, target, commands), target, duration_s, control_margin,
-        max(4, math.ceil(RECOVERY_INTERVALS_PER_S * duration_s)), level=False,
+        max(4, math.ceil(intervals_per_s * duration_s)), level=False,
     )  # fmt: skip
     return solve_maneuver_from_flight(plant, spec) if from_flight else solve_maneuver(plant, spec)
 
@@ -222,9 +226,15 @@ def _plan_working(
     words: list[tuple[Word, PlanarPose]] = []
     if heading_free:  # turn, then straight to the point (:mod:`.heading_free`)
         words = [(w, after.compose(compose_all(w.pieces))) for w in point_words(library, relative)]
-    # and the pose words, at the goal's heading or, free, at eight (behind and deeper, a
-    # two-turn pose word beat the point's turn and run: 110 s against 129 s)
-    headings = _heading_candidates(relative) if heading_free else [relative.heading_rad]
+    # and the pose words, at the goal's heading or, free, at eight where no point word was
+    # found or the goal lies behind (there a two-turn pose word beat the point's turn and
+    # run: 110 s against 129 s; ahead and aside it never did, tests/planning/test_replan.py,
+    # and the eight searches took 1.6 to 2 s of a 2.8 s warm re-plan)
+    behind = relative.north_m < 0.0
+    headings = (
+        [relative.heading_rad] if not heading_free
+        else _heading_candidates(relative) if behind or not words else []
+    )  # fmt: skip
     why = ""
     for heading in headings:
         rel = dataclasses.replace(relative, heading_rad=heading)
@@ -395,8 +405,9 @@ def _plan_crippled(
     if start.velocity is not None:
         t1 = time.perf_counter()
         recovery = recovery_maneuver(
-            plant, start, loiter, margin, CRIPPLED_RECOVERY_S, from_flight=True
-        )
+            plant, start, loiter, margin, CRIPPLED_RECOVERY_S, from_flight=True,
+            intervals_per_s=CRIPPLED_INTERVALS_PER_S,
+        )  # fmt: skip
         timings["recovery"] = time.perf_counter() - t1
         if recovery.solved:
             pieces.append(Piece("recovery", loiter, 0.0, recovery))
