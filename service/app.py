@@ -59,6 +59,7 @@ ROUTERS = (
     "refinements",
     "exports",
     "trims",
+    "replans",
 )
 
 # Job kinds and the task each runs (service.tasks.JOB_TASKS, the registry).

@@ -35,6 +35,7 @@ SOLVES: dict[str, str] = {
     "plan": "service.tasks:run_plan_task",
     "survey": "service.tasks:run_survey_task",
     "decoupling": "service.tasks:run_decoupling_task",
+    "replan": "service.tasks:run_replan_task",
 }
 
 

@@ -45,6 +45,16 @@ def run_plan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
     return run_plan(parsed, max_samples=max_samples).model_dump(mode="json")
 
 
+def run_replan_task(request: JSON, *, max_samples: int | None = None) -> JSON:
+    from service.commands.replan import run_replan
+    from service.schemas.replans import ReplanRequest
+
+    parsed = ReplanRequest.model_validate(request)
+    if max_samples is None:
+        return run_replan(parsed).model_dump(mode="json")
+    return run_replan(parsed, max_samples=max_samples).model_dump(mode="json")
+
+
 def run_survey_task(
     request: JSON,
     *,
