@@ -61,7 +61,7 @@ _CONFIG = SchemathesisConfig.from_dict(
                 "generation": {"max-examples": EXAMPLES_PER_SURVEY},
             },
             {
-                "include-path-regex": "^/v1/(plans|missions|exports|refinements)",
+                "include-path-regex": "^/v1/(plans|replans|missions|exports|refinements)",
                 "generation": {"max-examples": EXAMPLES_PER_SOLVE},
             },
         ],
