@@ -126,6 +126,11 @@ def plan_response(
 
 def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> PlanResponse:
     """Serve a plan request; domain problems raise :class:`DomainError` naming the field."""
+    if request.start.velocity is not None or request.start.commands is not None:
+        # a moving start: the re-plan's use-case, answered as a plan (docs/replanning.md)
+        from service.commands.replan import plan_from_moving_start
+
+        return plan_from_moving_start(request, max_samples=max_samples)
     t0 = time.perf_counter()
     vehicle = to_vehicle(request.vehicle)
     chosen = to_actuators(request.actuators, vehicle)

@@ -31,6 +31,7 @@ from planning.replan import KinematicReplan, MovingStart, Replan, replan_kinemat
 from service.adapter import DomainError, constant_fields, rows, to_actuators, to_pose, to_vehicle
 from service.commands.physical_plan import physical_plan_response, physical_plant_options
 from service.commands.plan import DEFAULT_MAX_SAMPLES, plan_response, samples_out
+from service.schemas.plans import PlanRequest, PlanResponse
 from service.schemas.replans import (
     AlternativeOut,
     CrippledOut,
@@ -238,4 +239,18 @@ def run_replan(request: ReplanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES
     return _kinematic(request, vehicle, chosen, t0)
 
 
-__all__ = ["run_replan"]
+def plan_from_moving_start(
+    request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES
+) -> PlanResponse:
+    """``POST /v1/plans`` (and so every plan export) from a moving start: the re-plan of
+    the same request, its goal's attitude as given (a plan's goal is a pose), answered as
+    a plan (the analysis and alternatives are the re-plan's to give)."""
+    body = request.model_dump(mode="json")
+    if request.goal.quaternion is None and request.goal.euler_deg is None:
+        body["goal"]["euler_deg"] = [0.0, 0.0, 0.0]  # a plan's goal: the identity attitude
+    replan = run_replan(ReplanRequest.model_validate(body), max_samples=max_samples)
+    fields = set(PlanResponse.model_fields)
+    return PlanResponse.model_validate({k: v for k, v in dict(replan).items() if k in fields})
+
+
+__all__ = ["plan_from_moving_start", "run_replan"]

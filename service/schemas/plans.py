@@ -14,6 +14,7 @@ from pydantic import ConfigDict, Field
 
 from service.schemas.common import (
     Current3,
+    FiniteFloat,
     JsonInt,
     PoseSpec,
     RateLimit,
@@ -103,11 +104,49 @@ ControlMargin = Annotated[
 ]
 
 
+class MovingStartSpec(PoseSpec):
+    """Where the vehicle is: its pose, and (optionally) its body velocity and the commands
+    in effect."""
+
+    velocity: Vector6 | None = Field(
+        None,
+        description="body velocity (u, v, w, p, q, r) in m/s and rad/s, body frame; absent: "
+        "on the cruise trim (physical sets) or at rest (reduced models)",
+    )
+    commands: list[FiniteFloat] | None = Field(
+        None,
+        max_length=16,
+        description="physical sets only: the commands in effect, one per command of the set "
+        "in its order (rpm, then degrees in Prestero's sign: a positive rudder turns to "
+        "port); a jammed fin is no command; absent: the trim's",
+    )
+
+    model_config = ConfigDict(
+        extra="forbid",
+        strict=True,
+        json_schema_extra={
+            "examples": [
+                {
+                    "position": [0.0, 0.0, 10.0],
+                    "euler_deg": [-3.84, -4.04, 0.0],
+                    "velocity": [1.1931, 0.0054, -0.0842, 0.0, 0.0, 0.0],
+                    "commands": [1250.0, -1.02, -13.22],
+                }
+            ],
+            "anyOf": [
+                {"properties": {"quaternion": {"type": "null"}}},
+                {"properties": {"euler_deg": {"type": "null"}}},
+            ],
+        },
+    )
+
+
 class PlanRequest(PlanFields):
     """A plan request: kinematic motions for the reduced models' actuator sets (with
     ``limits``), trims and maneuvers for physical ones (``cruise_rpm``,
     ``control_margin``)."""
 
+    start: MovingStartSpec
     limits: OptionalLimits = None
     cruise_rpm: CruiseRpm = None
     control_margin: ControlMargin = 0.1

@@ -14,50 +14,20 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field
 
-from service.schemas.common import FiniteFloat, PoseSpec, StrictModel, Vector3, Vector6
-from service.schemas.plans import PlanRequest, PlanResponse
+from service.schemas.common import StrictModel, Vector3, Vector6
+from service.schemas.plans import MovingStartSpec, PlanRequest, PlanResponse
 
 _EXAMPLE: dict[str, Any] = {
     "vehicle": "remus100",
     "actuators": {"preset": "remus100-rudder-jammed", "parameters": {"rudder_jammed_deg": 5}},
     "start": {
         "position": [0.0, 0.0, 10.0],
-        "euler_deg": [-1.92, -4.04, 0.0],
-        "velocity": [1.1931, 0.0054, -0.0842, -0.0009, 0.0, 0.0],
-        "commands": [1250.0, -13.3],
+        "euler_deg": [-3.84, -4.04, 0.0],
+        "velocity": [1.1931, 0.0054, -0.0842, 0.0, 0.0, 0.0],
+        "commands": [1250.0, -13.22],
     },
     "goal": {"position": [200.0, 50.0, 10.0]},
 }
-
-
-class MovingStartSpec(PoseSpec):
-    """Where the vehicle is: its pose, and (optionally) its body velocity and the commands
-    in effect."""
-
-    velocity: Vector6 | None = Field(
-        None,
-        description="body velocity (u, v, w, p, q, r) in m/s and rad/s, body frame; absent: "
-        "on the cruise trim (physical sets) or at rest (reduced models)",
-    )
-    commands: list[FiniteFloat] | None = Field(
-        None,
-        max_length=16,
-        description="physical sets only: the commands in effect, one per command of the set "
-        "in its order (rpm, then degrees in Prestero's sign: a positive rudder turns to "
-        "port); a jammed fin is no command; absent: the trim's",
-    )
-
-    model_config = ConfigDict(
-        extra="forbid",
-        strict=True,
-        json_schema_extra={
-            "examples": [_EXAMPLE["start"]],
-            "anyOf": [
-                {"properties": {"quaternion": {"type": "null"}}},
-                {"properties": {"euler_deg": {"type": "null"}}},
-            ],
-        },
-    )
 
 
 class ReplanRequest(PlanRequest):

@@ -155,3 +155,27 @@ def test_commands_for_a_reduced_model_are_refused(client: TestClient) -> None:
     }  # fmt: skip
     r = client.post("/v1/replans", json=body)
     assert r.status_code == 422 and "start.commands" in r.text, r.text
+
+
+def test_plans_and_their_exports_start_where_the_vehicle_is(client: TestClient, cruise) -> None:
+    """``POST /v1/plans`` with a moving start is the re-plan answered as a plan, and the
+    plan exports (the same body) give its mission files: the samples CSV's first row is
+    the given state."""
+    body = {"vehicle": "remus100", "actuators": {"preset": "remus100-fins"}, "start": cruise,
+            "goal": {"position": [120.0, -40.0, 10.0], "euler_deg": [0, 0, -60]}}  # fmt: skip
+    r = client.post("/v1/plans", json=body)
+    assert r.status_code == 200, r.text
+    plan = r.json()
+    assert plan["status"] == "planned" and plan["word"].startswith("recovery ")
+    assert "analysis" not in plan
+    _starts_at(plan, cruise)
+    csv = client.post("/v1/exports/plans/samples.csv", json=body)
+    assert csv.status_code == 200, csv.text
+    header, first = csv.text.splitlines()[:2]
+    row = dict(zip(header.split(","), (float(v) for v in first.split(",")), strict=True))
+    assert row["t_s"] == 0.0
+    assert [row["north_m"], row["east_m"], row["down_m"]] == pytest.approx(cruise["position"])
+    assert row["u_mps"] == pytest.approx(cruise["velocity"][0], abs=1e-9)
+    kml = client.post("/v1/exports/plans/path.kml?latitude_deg=41.5&longitude_deg=-70.6",
+                      json=body)  # fmt: skip
+    assert kml.status_code == 200 and "<coordinates>" in kml.text, kml.text[:300]
