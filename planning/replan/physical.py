@@ -175,15 +175,16 @@ def recovery_maneuver(
 ) -> Maneuver:  # fmt: skip
     """The OCP maneuver from the moving ``start`` (solved at the origin, heading 0) onto
     ``target``'s trim, placed where the blend of the start's speed, course and turn rate
-    into the trim's ends (:func:`.maneuvers.maneuver.blended_displacement`), at the depth
-    that blend reaches; warm-started from the open-loop flight whose commands blend from
-    the start's (``start.commands``, else the trim's) into the trim's.  ``from_flight``:
+    into the trim's ends (:func:`.maneuvers.maneuver.blended_displacement`), at the start's
+    depth (a blended 0.3 m off it sent the word on a climb and a dive to make it up);
+    warm-started from the open-loop flight whose commands blend from the start's
+    (``start.commands``, else the trim's) into the trim's.  ``from_flight``:
     placed where that flight ends instead (a jammed set:
     :func:`~planning.maneuvers.maneuver.solve_maneuver_from_flight`)."""
     commands = target.controls if start.commands is None else start.commands
     spec = ManeuverSpec(
         "recovery", _moving_trim(start, target, commands), target, duration_s, control_margin,
-        max(4, math.ceil(intervals_per_s * duration_s)), level=False,
+        max(4, math.ceil(intervals_per_s * duration_s)), level=not from_flight,
     )  # fmt: skip
     return solve_maneuver_from_flight(plant, spec) if from_flight else solve_maneuver(plant, spec)
 
