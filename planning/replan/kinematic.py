@@ -146,7 +146,9 @@ def stop_segment(plant: Plant, start_pose: ArrayLike, velocity: ArrayLike) -> St
         velocity=np.outer(speed * (1.0 - tau_t) ** 2, V),
         controls=_stop_controls(alpha, beta, speed, T, tau_t),
     )
-    binding = plant.actuators.names[int(np.argmax(use))]
+    # the least duration tried is an operating floor: then no control sets it
+    floor = T == float(STOP_DURATIONS_S[0])
+    binding = "minimum duration" if floor else plant.actuators.names[int(np.argmax(use))]
     return StopSegment(
         V, speed, T, float(s[-1]), poses[-1], samples, binding, check.residual, alpha, beta
     )

@@ -341,7 +341,7 @@ def crippled_analysis(
             f"{min(spread):.3g} to {max(spread):.3g} m")  # fmt: skip
     remaining = tuple(
         f"{name}: turning to {side} at {abs(t.turn_rate_rad_s) * DEG_PER_RAD:.3g} deg/s, "
-        f"radius {t.radius_m:.3g} m, depth rate {t.depth_rate_mps:+.3g} m/s"
+        f"radius {t.radius_m:.3g} m, depth rate {round(t.depth_rate_mps, 6) + 0.0:+.3g} m/s"
         for name, t in trims.items()
     )
     reach = (f"points on the loiter circle (radius {loiter.radius_m:.3g} m about its centre) "
