@@ -112,7 +112,7 @@ def stop_segment(plant: Plant, start_pose: ArrayLike, velocity: ArrayLike) -> St
     xi0 = np.asarray(velocity, dtype=float)
     speed = float(np.linalg.norm(xi0))
     V = xi0 / speed
-    check = check_candidate(plant.model_vehicle, plant.actuators, plant.fluid, V)
+    check = check_candidate(plant, V)
     if not check.decoupling:
         where = "outside span Y" if not check.in_span else "not decoupling"
         return (
@@ -185,7 +185,7 @@ def replan_kinematic(
     stop = stop_segment(plant, start_pose, xi0)
     timings["stop"] = time.perf_counter() - t0
     if isinstance(stop, str):
-        residual = check_candidate(plant.model_vehicle, plant.actuators, plant.fluid, xi0).residual
+        residual = check_candidate(plant, xi0).residual
         return KinematicReplan("unreachable", stop, None, None, None, None, None, residual,
                                timings_s=timings)  # fmt: skip
     plan = plan_motion(plant, stop.end_pose, goal_pose, limits, tracking=options)
