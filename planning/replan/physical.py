@@ -345,8 +345,8 @@ def crippled_analysis(
         for name, t in trims.items()
     )
     reach = (f"points on the loiter circle (radius {loiter.radius_m:.3g} m about its centre) "
-             f"at any depth its helices reach; a run out of the circle needs a trim of another "
-             f"radius, and those remaining differ by "
+             f"at its depth; the helices change the depth on circles of other radii, and a run "
+             f"out of the circle needs a trim of another radius: those remaining differ by "
              f"{max(spread) - min(spread):.2g} m")  # fmt: skip
     return CrippledAnalysis(failures, lost, remaining, trims, radii, reach)
 

@@ -17,6 +17,8 @@
   closed loop start from the given state, the nominal flight ends at the goal.
 - Heading-free words (turn, then straight) end on the goal's position and are no slower
   than the fastest pose word at any of 16 headings.
+- A goal on the loiter circle (the first answer's nearest point) is planned and flown
+  with the jam held.
 - The rudder lost is answered as a jam at 0 deg (the same turn); the propeller or the
   stern planes lost: ``unreachable`` with the surface and its rate.
 """
@@ -248,3 +250,22 @@ def test_heading_free_words_reach_the_point(goal, fastest) -> None:
         for k in range(16)
     )
     assert (words[0].duration_s <= best_pose_word + 1e-6) == fastest
+
+
+def test_a_goal_on_the_loiter_circle_is_planned_and_flown_with_the_jam_held(cruise) -> None:
+    """The nearest point the first answer offers lies on the loiter circle: asked for it,
+    the re-plan answers ``planned`` (recovery, loiter), flown in closed loop on the jammed
+    plant from the given state, ending within the tracking tolerance of that point."""
+    plant = jammed(5.0)
+    start = _cruise_start(cruise, cruise.controls[[0, 2]])
+    first = replan_physical(plant, start, pose(200.0, 50.0, 10.0, 0, 0, 0), heading_free=True)
+    nearest = next(a for a in first.alternatives if a.kind == "nearest")
+    assert nearest.position_m is not None
+    goal = pose(*nearest.position_m, 0, 0, 0)
+    answer = replan_physical(plant, start, goal, heading_free=True)
+    assert answer.status == "planned", answer.reason
+    assert answer.plan is not None and answer.plan.word == "recovery loiter"
+    _starts_at_the_given_state(answer, start)
+    assert np.linalg.norm(answer.plan.samples.position[-1] - nearest.position_m) < 1e-6
+    tracked = answer.plan.tracking_verification
+    assert tracked is not None and tracked.flown, tracked.reason
