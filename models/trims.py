@@ -320,7 +320,7 @@ class _TrimEquations:
 
 
 _EQUATIONS: OrderedDict[tuple[object, ...], _TrimEquations] = OrderedDict()
-_JACOBIANS: OrderedDict[int, tuple[ca.Function, ca.Function]] = OrderedDict()
+_JACOBIANS: OrderedDict[int, tuple[ca.Function, ca.Function]] = OrderedDict()  # (A, B)
 _CACHED = 64
 
 
@@ -349,10 +349,12 @@ def _equations(
         return found
 
 
-def _reduced_eigenvalues(model: DynamicsModel, x: Array, sigma: Array) -> NDArray[np.complex128]:
-    """Eigenvalues of the linearised ``(phi, theta, xi)`` dynamics about ``(x, sigma)``
-    (Euler-angle kinematics ``phi' = p + (q sin phi + r cos phi) tan theta``,
-    ``theta' = q cos phi - r sin phi``, and the velocity rates)."""
+def reduced_linearisation(model: DynamicsModel, x: Array, sigma: Array) -> tuple[Array, Array]:
+    """``(A, B)``: the Jacobians of the ``(phi, theta, xi)`` dynamics (8 states: roll and
+    pitch in rad, the body velocity) in those states and in the commands, at the state
+    ``x`` (13; its heading and position do not enter: the dynamics do not change with
+    them) and the commands ``sigma`` (SI).  Euler-angle kinematics
+    ``phi' = p + (q sin phi + r cos phi) tan theta``, ``theta' = q cos phi - r sin phi``."""
     function = model.function
     with CASADI_BUILD_LOCK:  # symbolic construction is not thread-safe
         cached = _JACOBIANS.get(id(function))
@@ -366,15 +368,27 @@ def _reduced_eigenvalues(model: DynamicsModel, x: Array, sigma: Array) -> NDArra
             roll_dot = p_ + (q_ * ca.sin(roll) + r_ * ca.cos(roll)) * ca.tan(pitch)
             pitch_dot = q_ * ca.cos(roll) - r_ * ca.sin(roll)
             flow = ca.vertcat(roll_dot, pitch_dot, rates)
-            cached = (function, ca.Function("A", [s, u], [ca.jacobian(flow, s)]))
+            jacobians = ca.Function("AB", [s, u], [ca.jacobian(flow, s), ca.jacobian(flow, u)])
+            cached = (function, jacobians)
             _JACOBIANS[id(function)] = cached
             if len(_JACOBIANS) > _CACHED:
                 _JACOBIANS.popitem(last=False)
-    A = cached[1]
+    A, B = cached[1](np.r_[reduced_attitude(x), x[7:13]], sigma)
+    return np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+
+
+def reduced_attitude(x: Array) -> Array:
+    """(roll, pitch) (rad, ZYX) of a state's quaternion."""
     q = x[3:7]
-    roll0 = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
-    pitch0 = math.asin(max(-1.0, min(1.0, 2 * (q[0] * q[2] - q[3] * q[1]))))
-    values = np.linalg.eigvals(np.asarray(A(np.r_[roll0, pitch0, x[7:13]], sigma), dtype=float))
+    roll = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (q[0] * q[2] - q[3] * q[1]))))
+    return np.array([roll, pitch])
+
+
+def _reduced_eigenvalues(model: DynamicsModel, x: Array, sigma: Array) -> NDArray[np.complex128]:
+    """Eigenvalues of the linearised ``(phi, theta, xi)`` dynamics about ``(x, sigma)``
+    (:func:`reduced_linearisation`)."""
+    values = np.linalg.eigvals(reduced_linearisation(model, x, sigma)[0]).astype(np.complex128)
     return values[np.lexsort((-values.imag, -values.real))]
 
 
@@ -867,6 +881,8 @@ __all__ = [
     "CommandMargin",
     "TrimSolution",
     "placed",
+    "reduced_attitude",
+    "reduced_linearisation",
     "solve_trim",
     "state_at",
 ]

@@ -49,6 +49,7 @@ class ManeuverSpec:
     control_margin: float = 0.1
     intervals: int = 30
     level: bool = True
+    max_cpu_s: float = 30.0  # IPOPT's budget (s of CPU): the OCP's default
 
 
 @dataclass(frozen=True)
@@ -158,10 +159,13 @@ def _solved(
     intervals: int,
     warm_start: Trajectory | None,
     started_s: float,
+    max_cpu_s: float = 30.0,
 ) -> Maneuver:
     """The OCP of ``problem`` (energy, fixed horizon, from trim to placed trim) solved
     and its result as a :class:`Maneuver`."""
-    options = RefineOptions(intervals=intervals, track=False, sample_dt_s=GUESS_SAMPLE_S)
+    options = RefineOptions(
+        intervals=intervals, track=False, sample_dt_s=GUESS_SAMPLE_S, max_cpu_s=max_cpu_s
+    )
     result = refine(problem, options, warm_start=warm_start)
     trajectory = result.dense
     last = trajectory.states[-1].copy()
@@ -206,27 +210,51 @@ def solve_maneuver(plant: Plant, spec: ManeuverSpec) -> Maneuver:
     goal = placed(spec.end, displacement.position, displacement.heading_rad)
     problem = _problem(still, spec.start, goal, spec.duration_s, spec.control_margin)
     return _solved(
-        spec.name, spec.start, spec.end, displacement, problem, spec.intervals, guess, t0
+        spec.name,
+        spec.start,
+        spec.end,
+        displacement,
+        problem,
+        spec.intervals,
+        guess,
+        t0,
+        spec.max_cpu_s,
     )
 
 
-def solve_maneuver_from_flight(plant: Plant, spec: ManeuverSpec) -> Maneuver:
+def solve_maneuver_from_flight(
+    plant: Plant,
+    spec: ManeuverSpec,
+    flight: Trajectory | None = None,
+    displacement: PlanarPose | None = None,
+) -> Maneuver:
     """The maneuver of ``spec`` ending where its blended open-loop flight ends (position,
     depth, heading), on ``spec.end``'s trim: for a vehicle with a jammed fin, whose
     heading the remaining commands barely move, the flight settling onto the turn the
     jam holds is the motion to follow, and the OCP only removes what is left of the
     transient (the kinematic blend of :func:`blended_displacement` put the end of a
-    recovery onto a jammed turn where no motion reached: 27 s of IPOPT, not solved)."""
+    recovery onto a jammed turn where no motion reached: 27 s of IPOPT, not solved).
+    ``flight`` (and where it ends, ``displacement``): another flight to follow instead
+    of the blended one (:mod:`planning.replan.recovery`'s, flown onto the trim)."""
     t0 = time.perf_counter()
     still = plant.with_current(np.zeros(3)) if plant.has_current else plant
-    guess = blended_flight(still, spec)
-    end = guess.states[-1]
-    heading = float(rotation_to_euler_zyx(quaternion_to_rotation(end[3:7]))[2])
-    displacement = PlanarPose(float(end[0]), float(end[1]), float(end[2]), heading)
-    goal = placed(spec.end, displacement.position, heading)
+    guess = blended_flight(still, spec) if flight is None else flight
+    if displacement is None:
+        end = guess.states[-1]
+        heading = float(rotation_to_euler_zyx(quaternion_to_rotation(end[3:7]))[2])
+        displacement = PlanarPose(float(end[0]), float(end[1]), float(end[2]), heading)
+    goal = placed(spec.end, displacement.position, displacement.heading_rad)
     problem = _problem(still, spec.start, goal, spec.duration_s, spec.control_margin)
     return _solved(
-        spec.name, spec.start, spec.end, displacement, problem, spec.intervals, guess, t0
+        spec.name,
+        spec.start,
+        spec.end,
+        displacement,
+        problem,
+        spec.intervals,
+        guess,
+        t0,
+        spec.max_cpu_s,
     )
 
 

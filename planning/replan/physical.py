@@ -11,10 +11,10 @@ The physical vehicle (:func:`replan_physical`):
 
 - every plan from a moving start begins with a *recovery*: an OCP maneuver from the given
   state onto the trim the rest of the plan starts on (the straight run with every
-  actuator working, the loiter turn with the rudder jammed), warm-started from the open
-  loop flight whose commands blend from the given ones into the trim's
-  (:func:`recovery_maneuver`).  The closed-loop flights start from the given state: it is
-  the reference's first sample;
+  actuator working, the loiter turn with the rudder jammed), ending where the vehicle
+  flown onto the trim by an LQR on its roll, pitch and velocity settles, warm-started
+  from that flight (:mod:`.recovery`).  The closed-loop flights start from the given
+  state: it is the reference's first sample;
 - with every actuator working, the word of trims and maneuvers of
   :mod:`planning.maneuvers` follows (a goal with its heading free: the fastest of a turn
   block and a straight run to the point, :mod:`.heading_free`, and the pose words at
@@ -54,9 +54,6 @@ from models.trims import TrimSolution, solve_trim
 from planning.maneuvers.library import LibraryError, ManeuverLibrary, maneuver_library
 from planning.maneuvers.maneuver import (
     Maneuver,
-    ManeuverSpec,
-    solve_maneuver,
-    solve_maneuver_from_flight,
 )
 from planning.maneuvers.planner import (
     PhysicalPlan,
@@ -68,13 +65,12 @@ from planning.maneuvers.planner import (
 from planning.maneuvers.poses import PlanarPose, wrap_angle
 from planning.maneuvers.words import Piece, Word, compose_all, solve_words, trim_displacement
 from planning.replan.heading_free import point_words
+from planning.replan.recovery import solve_recovery
 
 Array = NDArray[np.float64]
 ReplanStatus = Literal["planned", "unflyable", "unreachable"]
 AlternativeKind = Literal["loiter", "nearest", "surface"]
 
-RECOVERY_S = 8.0  # the recovery maneuver's duration (s): a 6 s turn maneuver, and slack
-CRIPPLED_RECOVERY_S = 12.0  # onto a jammed turn: its slow pitch-heave mode (-0.024 1/s)
 RECOVERY_INTERVALS_PER_S = 5.0  # as the library's maneuvers
 # onto a jammed turn: 26 IPOPT iterations on 60 intervals (1.9 s warm), 27 on 36 (1.2 s),
 # the loiter's closed loop as good
@@ -153,40 +149,15 @@ class Replan:
     timings_s: dict[str, float]
 
 
-def _moving_trim(start: MovingStart, like: TrimSolution, commands: Array) -> TrimSolution:
-    """The moving start as the maneuver machinery reads a trim: its state at the origin,
-    its commands and its heading rate (``psi' = (R Omega)_D / cos`` terms: the NED yaw
-    rate of ZYX angles).  Not an equilibrium: only the start of the recovery."""
-    x = start.local_state()
-    roll, pitch, _ = rotation_to_euler_zyx(np.asarray(start.pose, dtype=float)[:3, :3])
-    _, q, r = x[10:13]
-    rate = (q * math.sin(roll) + r * math.cos(roll)) / max(math.cos(pitch), 1e-6)
-    return dataclasses.replace(
-        like, status="moving", reason="", state=x, controls=np.asarray(commands, dtype=float),
-        turn_rate_rad_s=float(rate), depth_rate_mps=float((euler_zyx_to_rotation(
-            float(roll), float(pitch), 0.0) @ x[7:10])[2]),
-    )  # fmt: skip
-
-
 def recovery_maneuver(
     plant: Plant, start: MovingStart, target: TrimSolution, control_margin: float,
-    duration_s: float = RECOVERY_S, *, from_flight: bool = False,
     intervals_per_s: float = RECOVERY_INTERVALS_PER_S,
 ) -> Maneuver:  # fmt: skip
-    """The OCP maneuver from the moving ``start`` (solved at the origin, heading 0) onto
-    ``target``'s trim, placed where the blend of the start's speed, course and turn rate
-    into the trim's ends (:func:`.maneuvers.maneuver.blended_displacement`), at the start's
-    depth (a blended 0.3 m off it sent the word on a climb and a dive to make it up);
-    warm-started from the open-loop flight whose commands blend from the start's
-    (``start.commands``, else the trim's) into the trim's.  ``from_flight``:
-    placed where that flight ends instead (a jammed set:
-    :func:`~planning.maneuvers.maneuver.solve_maneuver_from_flight`)."""
-    commands = target.controls if start.commands is None else start.commands
-    spec = ManeuverSpec(
-        "recovery", _moving_trim(start, target, commands), target, duration_s, control_margin,
-        max(4, math.ceil(intervals_per_s * duration_s)), level=not from_flight,
-    )  # fmt: skip
-    return solve_maneuver_from_flight(plant, spec) if from_flight else solve_maneuver(plant, spec)
+    """The OCP maneuver from the moving ``start`` (solved at the origin, heading 0, and
+    placed at the start) onto ``target``'s trim, ending where the vehicle flown onto the
+    trim by an LQR on its roll, pitch and velocity settles, warm-started from that flight
+    (:mod:`planning.replan.recovery`)."""
+    return solve_recovery(plant, start.local_state(), target, control_margin, intervals_per_s)
 
 
 def _heading_candidates(relative: PlanarPose) -> list[float]:
@@ -218,7 +189,7 @@ def _plan_working(
         if not recovery.solved:
             return unreachable_plan(library, at, planar(goal), (
                 f"no recovery from the given state onto the straight run at "
-                f"{library.options.cruise_rpm:g} rpm in {RECOVERY_S:g} s: the OCP ended "
+                f"{library.options.cruise_rpm:g} rpm in {recovery.duration_s:.3g} s: the OCP ended "
                 f"{recovery.status}"), timings)  # fmt: skip
     after = at if recovery is None else at.compose(recovery.displacement)
     target = planar(goal)
@@ -406,9 +377,8 @@ def _plan_crippled(
     if start.velocity is not None:
         t1 = time.perf_counter()
         recovery = recovery_maneuver(
-            plant, start, loiter, margin, CRIPPLED_RECOVERY_S, from_flight=True,
-            intervals_per_s=CRIPPLED_INTERVALS_PER_S,
-        )  # fmt: skip
+            plant, start, loiter, margin, intervals_per_s=CRIPPLED_INTERVALS_PER_S
+        )
         timings["recovery"] = time.perf_counter() - t1
         if recovery.solved:
             pieces.append(Piece("recovery", loiter, 0.0, recovery))

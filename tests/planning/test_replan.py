@@ -269,3 +269,22 @@ def test_a_goal_on_the_loiter_circle_is_planned_and_flown_with_the_jam_held(crui
     assert np.linalg.norm(answer.plan.samples.position[-1] - nearest.position_m) < 1e-6
     tracked = answer.plan.tracking_verification
     assert tracked is not None and tracked.flown, tracked.reason
+
+
+@pytest.mark.parametrize(
+    "velocity", [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [1.6, 0.1, 0.0, 0.05, 0.0, 0.1]],
+    ids=["at rest", "fast, sliding, rolling and turning"],
+)  # fmt: skip
+def test_the_recovery_holds_from_far_off_the_trim(velocity) -> None:
+    """From rest (the fins without authority, the vehicle rising) and from 1.6 m/s with
+    sway, roll and yaw rates, every actuator working: ``planned``, from the given state,
+    flown (the recovery flown onto the trim by the LQR, then solved by the OCP)."""
+    v = remus100_vehicle()
+    plant = Plant(v, remus100_actuators("remus100-fins", v))
+    start = MovingStart(pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0), np.array(velocity), None)
+    answer = replan_physical(plant, start, pose(200.0, 50.0, 10.0, 0, 0, 0), heading_free=True)
+    assert answer.status == "planned", answer.reason
+    _starts_at_the_given_state(answer, start)
+    assert answer.plan is not None and answer.plan.word.startswith("recovery ")
+    tracked = answer.plan.tracking_verification
+    assert tracked is not None and tracked.flown, tracked.reason
