@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -55,6 +54,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from models.dynamics import CASADI_BUILD_LOCK, STATE_SIZE, DynamicsModel
+from models.lru import LRU
 from models.physical_actuators import (
     DEG_PER_RAD,
     RPM_PER_RAD_S,
@@ -319,9 +319,9 @@ class _TrimEquations:
         return np.asarray(self.jacobian(z, p), dtype=float)
 
 
-_EQUATIONS: OrderedDict[tuple[object, ...], _TrimEquations] = OrderedDict()
-_JACOBIANS: OrderedDict[int, tuple[ca.Function, ca.Function]] = OrderedDict()  # (A, B)
 _CACHED = 64
+_EQUATIONS: LRU[tuple[object, ...], _TrimEquations] = LRU(_CACHED)
+_JACOBIANS: LRU[int, tuple[ca.Function, ca.Function]] = LRU(_CACHED)
 
 
 def _equations(
@@ -343,9 +343,7 @@ def _equations(
             found = _TrimEquations(
                 model, layout, rate_given, rudder_given, stern_given, depth_given
             )
-            _EQUATIONS[key] = found
-            if len(_EQUATIONS) > _CACHED:
-                _EQUATIONS.popitem(last=False)
+            _EQUATIONS.put(key, found)
         return found
 
 
@@ -369,10 +367,8 @@ def reduced_linearisation(model: DynamicsModel, x: Array, sigma: Array) -> tuple
             pitch_dot = q_ * ca.cos(roll) - r_ * ca.sin(roll)
             flow = ca.vertcat(roll_dot, pitch_dot, rates)
             jacobians = ca.Function("AB", [s, u], [ca.jacobian(flow, s), ca.jacobian(flow, u)])
-            cached = (function, jacobians)
-            _JACOBIANS[id(function)] = cached
-            if len(_JACOBIANS) > _CACHED:
-                _JACOBIANS.popitem(last=False)
+            cached = (function, jacobians)  # (A, B)
+            _JACOBIANS.put(id(function), cached)
     A, B = cached[1](np.r_[reduced_attitude(x), x[7:13]], sigma)
     return np.asarray(A, dtype=float), np.asarray(B, dtype=float)
 

@@ -1,25 +1,24 @@
 """``POST /v1/replans``: a plan from where the vehicle is, with the actuator set as it now
-is (docs/replanning.md); the use-case is :mod:`service.commands.replan`.
+is (docs/replanning.md); the use-case is :mod:`service.usecases.replan`, a sync kind of
+the registry.
 
-It runs in a solver process (:mod:`service.pool`), as a plan does.  Every answer about the
-vehicle is a 200 with its ``status``: ``planned``, ``unflyable``, or ``unreachable`` with
-the reason, the crippled set's analysis and the alternatives (the answer an operator
-needs, not a refusal: the request was well formed and the answer is about the vehicle,
-as ``POST /v1/trims`` answers ``infeasible``).  A request that names no re-plan is a 422
-naming its field.
+Every answer about the vehicle is a 200 with its ``status``: ``planned``, ``unflyable``,
+or ``unreachable`` with the reason, the crippled set's analysis and the alternatives (the
+answer an operator needs, not a refusal: the request was well formed and the answer is
+about the vehicle, as ``POST /v1/trims`` answers ``infeasible``).  A request that names
+no re-plan is a 422 naming its field.
 """
 
 from __future__ import annotations
 
-import time
-
 from fastapi import APIRouter
 from fastapi.responses import Response
 
-from service.deps import MetricsDep, SettingsDep, SolvesDep
+from service.deps import ServicesDep
 from service.errors import PROBLEM_RESPONSES
 from service.responses import SafeJSONResponse
 from service.schemas.replans import ReplanRequest, ReplanResponse
+from service.solve import solve
 
 router = APIRouter(prefix="/v1/replans", tags=["replans"], responses=PROBLEM_RESPONSES)
 
@@ -36,19 +35,13 @@ router = APIRouter(prefix="/v1/replans", tags=["replans"], responses=PROBLEM_RES
     "closed loop, the nearest reachable point, the surface and its rate); for the reduced "
     "models a stop along the decoupled motion the start is on, then the kinematic plan.",
 )
-async def create_replan(
-    body: ReplanRequest, solves: SolvesDep, settings: SettingsDep, metrics: MetricsDep
-) -> Response:
-    started = time.perf_counter()
-    status = "failed"
-    try:
-        result = await solves.run(
-            "replan",
-            body.model_dump(mode="json"),
-            timeout_s=settings.sync_time_limit_s,
-            max_samples=settings.max_samples,
-        )
-        status = str(result.get("status", "planned"))
-        return SafeJSONResponse(result)
-    finally:
-        metrics.observe_solve("replan", status, time.perf_counter() - started)
+async def create_replan(body: ReplanRequest, services: ServicesDep) -> Response:
+    replan = await solve(
+        services,
+        "replan",
+        ReplanResponse,
+        body,
+        outcome=lambda answer: answer.status,
+        max_samples=services.settings.max_samples,
+    )
+    return SafeJSONResponse(replan.json)

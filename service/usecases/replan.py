@@ -19,18 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from models.actuators import ActuatorSet
 from models.physical_actuators import DEG_PER_RAD, PhysicalActuatorSet
 from models.plant import Plant
 from models.se3 import rotation_to_quaternion
 from models.trajectory import Trajectory
-from models.vehicle import ModelError, Vehicle
-from planning.maneuvers.library import LibraryError
 from planning.planner import Limits
 from planning.replan import KinematicReplan, MovingStart, Replan, replan_kinematic, replan_physical
-from service.adapter import DomainError, constant_fields, rows, to_actuators, to_pose, to_vehicle
-from service.commands.physical_plan import physical_plan_response, physical_plant_options
-from service.commands.plan import DEFAULT_MAX_SAMPLES, plan_response, samples_out
 from service.schemas.plans import PlanRequest, PlanResponse
 from service.schemas.replans import (
     AlternativeOut,
@@ -40,7 +34,10 @@ from service.schemas.replans import (
     StopOut,
     TrimOut,
 )
-from service.tracking_io import tracking_options
+from service.usecases.convert import DomainError, constant_fields, rows, to_plant, to_pose
+from service.usecases.physical_plan import physical_plan_options, physical_plan_response
+from service.usecases.plan import DEFAULT_MAX_SAMPLES, plan_response, samples_out
+from service.usecases.tracking_io import tracking_options
 
 
 def _commands(request: ReplanRequest, actuators: PhysicalActuatorSet) -> np.ndarray | None:
@@ -121,7 +118,7 @@ def _at_start(start: MovingStart, actuators: PhysicalActuatorSet) -> Trajectory:
 
 
 def _physical(
-    request: ReplanRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet, t0: float,
+    request: ReplanRequest, plant: Plant, actuators: PhysicalActuatorSet, t0: float,
     max_samples: int,
 ) -> ReplanResponse:  # fmt: skip
     start = MovingStart(
@@ -131,11 +128,7 @@ def _physical(
     )
     goal = to_pose(request.goal, "goal")
     free = request.goal.quaternion is None and request.goal.euler_deg is None
-    plant, options = physical_plant_options(request, vehicle, actuators)
-    try:
-        replan = replan_physical(plant, start, goal, free, options)
-    except (LibraryError, ModelError) as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    replan = replan_physical(plant, start, goal, free, physical_plan_options(request))
     extras: dict[str, Any] = {
         "status": replan.status,
         "reason": replan.reason,
@@ -175,9 +168,7 @@ def _stop_out(answer: KinematicReplan) -> StopOut | None:
     )  # fmt: skip
 
 
-def _kinematic(
-    request: ReplanRequest, vehicle: Vehicle, chosen: ActuatorSet, t0: float
-) -> ReplanResponse:
+def _kinematic(request: ReplanRequest, plant: Plant, t0: float) -> ReplanResponse:
     if request.start.commands is not None:
         raise DomainError(
             "start.commands", "only for physical actuators: a reduced model's controls follow "
@@ -189,16 +180,13 @@ def _kinematic(
         )
     if request.cruise_rpm is not None:
         raise DomainError("cruise_rpm", "only for physical actuators (a propeller and fins)")
-    actuators = constant_fields(chosen, vehicle)
-    try:
-        plant = Plant(vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, float))
-        limits = Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
-        answer = replan_kinematic(
-            plant, to_pose(request.start, "start"), request.start.velocity,
-            to_pose(request.goal, "goal"), limits, tracking_options(request.tracking),
-        )  # fmt: skip
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    actuators = constant_fields(plant.actuators, plant.vehicle)
+    plant = dataclasses.replace(plant, actuators=actuators)
+    limits = Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps)
+    answer = replan_kinematic(
+        plant, to_pose(request.start, "start"), request.start.velocity,
+        to_pose(request.goal, "goal"), limits, tracking_options(request.tracking),
+    )  # fmt: skip
     elapsed = time.perf_counter() - t0
     extras: dict[str, Any] = {
         "status": answer.status,
@@ -229,14 +217,13 @@ def _kinematic(
     return ReplanResponse(**{**dict(base), **extras})
 
 
-def run_replan(request: ReplanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> ReplanResponse:
-    """Serve a re-plan request (:mod:`service.commands.replan`)."""
+def run(request: ReplanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> ReplanResponse:
+    """Serve a re-plan request (:mod:`service.usecases.replan`)."""
     t0 = time.perf_counter()
-    vehicle = to_vehicle(request.vehicle)
-    chosen = to_actuators(request.actuators, vehicle)
-    if isinstance(chosen, PhysicalActuatorSet):
-        return _physical(request, vehicle, chosen, t0, max_samples)
-    return _kinematic(request, vehicle, chosen, t0)
+    plant = to_plant(request)
+    if isinstance(plant.actuators, PhysicalActuatorSet):
+        return _physical(request, plant, plant.actuators, t0, max_samples)
+    return _kinematic(request, plant, t0)
 
 
 def plan_from_moving_start(
@@ -248,9 +235,9 @@ def plan_from_moving_start(
     body = request.model_dump(mode="json")
     if request.goal.quaternion is None and request.goal.euler_deg is None:
         body["goal"]["euler_deg"] = [0.0, 0.0, 0.0]  # a plan's goal: the identity attitude
-    replan = run_replan(ReplanRequest.model_validate(body), max_samples=max_samples)
+    replan = run(ReplanRequest.model_validate(body), max_samples=max_samples)
     fields = set(PlanResponse.model_fields)
     return PlanResponse.model_validate({k: v for k, v in dict(replan).items() if k in fields})
 
 
-__all__ = ["plan_from_moving_start", "run_replan"]
+__all__ = ["plan_from_moving_start", "run"]
