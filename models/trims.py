@@ -630,15 +630,13 @@ def solve_trim(
     stern_rad
         the stern planes' deflection (rad), held; the depth rate is then solved for.
     near
-        A nearby trim of the same model (a scan's previous step) to solve from; if that
-        fails, the continuation from the straight run as usual.
+        A nearby trim (a scan's previous step) to solve from; else as usual.
 
     Returns
     -------
     TrimSolution
-        ``trimmed``, or ``infeasible`` with the reason.  ``ModelError`` for a request
-        that names no trim at all (both a turn rate and a rudder; no propeller; a
-        rudder given to a set without one; non-physical actuators).
+        ``trimmed``, or ``infeasible`` with the reason.  ``ModelError`` for a request that
+        names no trim (a turn rate and a rudder; no propeller; non-physical actuators).
     """
     actuators = model.actuators
     _check_request(actuators, turn_rate_rad_s, rudder_rad, depth_rate_mps, stern_rad)
