@@ -18,6 +18,7 @@ from fastapi import APIRouter
 from fastapi.responses import Response
 
 from missions.exports.formats import FORMATS, WaypointFormat
+from models.physical_actuators import PhysicalActuatorSet
 from service.deps import JobsDep, OwnerDep, ServicesDep, SettingsDep
 from service.errors import PROBLEM_RESPONSES, Conflict
 from service.jobs import Job
@@ -74,7 +75,8 @@ def check_refined_survey(body: SurveyRequest, settings: Settings) -> None:
     turn_options(body)
     check_solve_limits(spec.intervals, spec.horizon_s, settings, "body.refine_turns")
     plant = to_plant(body)
-    constant_fields(plant.actuators, plant.vehicle)
+    if not isinstance(plant.actuators, PhysicalActuatorSet):  # a physical set is as it is
+        constant_fields(plant.actuators, plant.vehicle)
     survey_lanes(body, max_legs=settings.max_survey_legs)
 
 

@@ -8,6 +8,7 @@ survey's job, and :func:`job_error` its judge.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import TYPE_CHECKING, Any
@@ -16,8 +17,8 @@ import numpy as np
 
 from missions.areas import area_from_corner, area_from_geojson, area_from_kml, area_from_qgc_plan
 from missions.geodesy import GeoOrigin
-from missions.lanes import LanePattern, plan_lanes
-from missions.survey import Survey, SurveyArea, SurveyLeg, plan_survey
+from missions.lanes import LaneOptions, LanePattern, plan_lanes
+from missions.survey import Survey, SurveyArea, SurveyLeg, SurveyOptions, plan_survey
 from models.actuators import ActuatorSet
 from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
@@ -33,11 +34,7 @@ from service.schemas.survey import (
     TurnRefinementOut,
 )
 from service.usecases.convert import DomainError, constant_fields, to_plant, to_refine_options
-from service.usecases.physical_plan import (
-    REFINE_TURNS_REFUSAL,
-    no_cruise_for_kinematic,
-    physical_plan_options,
-)
+from service.usecases.physical_plan import no_cruise_for_kinematic, physical_plan_options
 from service.usecases.plan import pose_out, samples_out, segment_out, verification_out
 from service.usecases.tracking_io import tracking_options, tracking_out
 from tracking.verification import FRAGILE_M
@@ -108,14 +105,16 @@ def survey_lanes(
                 angle = a.bearing_deg if a.lane_angle_deg is None else a.lane_angle_deg
             lanes = plan_lanes(
                 area,
-                spacing_m=spacing,
-                angle_deg=angle,
-                turn_around_distance_m=a.turn_around_distance_m,
-                entry_corner=a.entry_corner,
-                depth_m=a.depth_m,
-                altitude_m=a.altitude_m,
-                seafloor_depth_m=a.seafloor_depth_m,
-                max_lanes=max_lanes,
+                LaneOptions(
+                    spacing_m=spacing,
+                    angle_deg=angle,
+                    turn_around_distance_m=a.turn_around_distance_m,
+                    entry_corner=a.entry_corner,
+                    depth_m=a.depth_m,
+                    altitude_m=a.altitude_m,
+                    seafloor_depth_m=a.seafloor_depth_m,
+                    max_lanes=max_lanes,
+                ),
             )
             origin = area.origin
     except ModelError as exc:
@@ -143,10 +142,12 @@ def build_survey(
         plant,
         lanes,
         limits,
-        profile=request.profile,
-        average_speed_mps=request.average_speed_mps,
-        turn_segment_budget=request.turn_segment_budget,
-        tracking=tracking_options(request.tracking),
+        SurveyOptions(
+            profile=request.profile,
+            average_speed_mps=request.average_speed_mps,
+            turn_segment_budget=request.turn_segment_budget,
+            tracking=tracking_options(request.tracking),
+        ),
     )
     return survey, plant, origin
 
@@ -169,8 +170,6 @@ def _physical_survey(
     maneuvers (:mod:`missions.physical_survey`)."""
     from missions.physical_survey import plan_physical_survey
 
-    if request.refine_turns is not None:
-        raise DomainError(*REFINE_TURNS_REFUSAL)
     lanes, origin = survey_lanes(request, max_legs=max_legs)
     options = physical_plan_options(request)
     survey = plan_physical_survey(plant, lanes, options)
@@ -197,8 +196,15 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
     spec = request.refine_turns
     assert spec is not None
     if isinstance(to_plant(request).actuators, PhysicalActuatorSet):
-        raise DomainError(*REFINE_TURNS_REFUSAL)
-    limits = kinematic_limits(request)
+        # a physical vehicle's survey flies at its cruise trim: no kinematic limits (its
+        # turns are refined from trim to trim at the speed the dynamics give; the rate
+        # is the library's default, for the duration guess of a turn without a plan,
+        # which a physical survey's turns always have)
+        max_speed: float | None = None
+        max_rate = TurnRefinementOptions.max_angular_rate_radps
+    else:
+        limits = kinematic_limits(request)
+        max_speed, max_rate = limits.max_speed_mps, limits.max_angular_rate_radps
     problem = spec.relation_problem()
     if problem is not None:
         raise DomainError(problem[0].replace("refine.", "refine_turns.", 1), problem[1])
@@ -212,8 +218,8 @@ def turn_options(request: SurveyRequest) -> TurnRefinementOptions:
             objective=Objective(spec.objective, time_weight=spec.time_weight),
             horizon_s=horizon,
             warm_start=spec.warm_start,
-            max_speed_mps=limits.max_speed_mps,
-            max_angular_rate_radps=limits.max_angular_rate_radps,
+            max_speed_mps=max_speed,
+            max_angular_rate_radps=max_rate,
             control_margin=spec.control_margin,
             keep_in=spec.keep_in,
         )
@@ -329,11 +335,12 @@ def _turn_refinement_out(turn: TurnRefinement) -> TurnRefinementOut:
 
 
 def _refined_leg_out(
-    leg: SurveyLeg, turn: TurnRefinement, gains: bool, t_start_s: float
+    leg: SurveyLeg, turn: TurnRefinement, gains: bool, t_start_s: float, actuators: ActuatorSet
 ) -> SurveyLegOut:
     """A turn-around leg of a refined survey: the refined turn where it was refined, the
-    kinematic leg with the refinement's reason where not."""
-    out = _leg_out(leg, gains, t_start_s)
+    kinematic leg with the refinement's reason where not.  A physical set's refined
+    turn in its API units (rpm, degrees: the feedforward and the gains alike)."""
+    out = _leg_out(leg, gains, t_start_s, actuators)
     refinement = _turn_refinement_out(turn)
     r = turn.result
     if not turn.refined or r is None:
@@ -345,6 +352,12 @@ def _refined_leg_out(
             }
         )
     v = r.verification if r.verification is not None and r.verification.success else None
+    dense, controller, units = r.dense, r.tracking, None
+    if isinstance(actuators, PhysicalActuatorSet):
+        scale = np.asarray(actuators.api_per_internal, dtype=float)
+        dense = dataclasses.replace(dense, controls=dense.controls * scale)
+        controller = None if controller is None else controller.in_units(scale)
+        units = list(actuators.api_units)
     return out.model_copy(
         update={
             "status": "refined",
@@ -355,10 +368,10 @@ def _refined_leg_out(
             "duration_s": float(r.horizon_s),
             "segments": [],
             "verification": verification_out(
-                v, r.tracking_verification, r.tracking, positions=False
+                v, r.tracking_verification, controller, positions=False
             ),
-            "samples": samples_out(r.dense),
-            "tracking": tracking_out(r.tracking, gains),
+            "samples": samples_out(dense),
+            "tracking": tracking_out(controller, gains, units),
             "refinement": refinement,
         }
     )
@@ -388,9 +401,9 @@ def survey_response(
         if refined is None:
             out.append(_leg_out(leg, gains, leg.t_start_s, actuators))
         elif turn is None:
-            out.append(_leg_out(leg, gains, refined.t_start_s[leg.index]))
+            out.append(_leg_out(leg, gains, refined.t_start_s[leg.index], actuators))
         else:
-            out.append(_refined_leg_out(leg, turn, gains, refined.t_start_s[leg.index]))
+            out.append(_refined_leg_out(leg, turn, gains, refined.t_start_s[leg.index], actuators))
     pattern = area if isinstance(area, LanePattern) else None
     needs = list(survey.needs_refinement) if refined is None else list(refined.not_flown)
     notes = list(survey.notes)

@@ -6,6 +6,7 @@ brute-force search over lane angles for the fewest lanes."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -17,7 +18,7 @@ from shapely.geometry import LineString, Polygon
 
 from missions.areas import Area, area_from_corner, area_from_geojson
 from missions.geodesy import GeoOrigin, ned_to_geodetic
-from missions.lanes import fewest_lanes_angle_deg, lanes_geometry, plan_lanes
+from missions.lanes import LaneOptions, fewest_lanes_angle_deg, lanes_geometry, plan_lanes
 from models.vehicle import ModelError
 
 ORIGIN = GeoOrigin(41.52, -70.67)
@@ -86,7 +87,7 @@ def gaps_across(area: Polygon, lanes: list[LineString], angle_deg: float, spacin
 def test_polygon_lanes_lie_inside_and_leave_no_gap_wider_than_the_spacing() -> None:
     area = area_from_geojson(bay_and_island(), ORIGIN)
     spacing = 20.0
-    pattern = plan_lanes(area, spacing_m=spacing, angle_deg=0.0, depth_m=15.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=spacing, angle_deg=0.0, depth_m=15.0))
     lanes = [LineString([lane.start, lane.end]) for lane in pattern.lanes]
     union = lanes_geometry(pattern)
     assert area.polygon.buffer(1e-6).contains(union)  # inside the area, off the island
@@ -104,7 +105,7 @@ def test_polygon_lanes_lie_inside_and_leave_no_gap_wider_than_the_spacing() -> N
 @pytest.mark.parametrize("angle_deg", [0.0, 33.0, 90.0, 147.5])
 def test_lanes_cover_at_any_angle(angle_deg: float) -> None:
     area = area_from_geojson(bay_and_island(), ORIGIN)
-    pattern = plan_lanes(area, spacing_m=25.0, angle_deg=angle_deg, depth_m=5.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=25.0, angle_deg=angle_deg, depth_m=5.0))
     lanes = [LineString([lane.start, lane.end]) for lane in pattern.lanes]
     for lane in pattern.lanes:  # every lane runs along the angle
         d = np.subtract(lane.end, lane.start)
@@ -115,7 +116,7 @@ def test_lanes_cover_at_any_angle(angle_deg: float) -> None:
 
 def test_concave_area_and_hole_split_into_boustrophedon_cells() -> None:
     area = area_from_geojson(bay_and_island(), ORIGIN)
-    pattern = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=15.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=20.0, angle_deg=0.0, depth_m=15.0))
     # lanes north-south: west of the island, the island's column, east of it to the
     # bay, then the two arms of the U and the part beyond the bay
     assert pattern.cells >= 4
@@ -143,10 +144,10 @@ def test_fewest_lanes_angle_beats_every_other_angle() -> None:
     strip = area_from_corner(41.5, -70.7, 30.0, 3000.0, 200.0)
     angle = fewest_lanes_angle_deg(strip.polygon)
     assert angle == pytest.approx(30.0, abs=1e-6)
-    best = plan_lanes(strip, spacing_m=20.0, depth_m=10.0)
+    best = plan_lanes(strip, LaneOptions(spacing_m=20.0, depth_m=10.0))
     assert best.lane_count == 10  # 200 m / 20 m
     for trial in np.arange(0.0, 180.0, 7.5):
-        other = plan_lanes(strip, spacing_m=20.0, angle_deg=float(trial), depth_m=10.0)
+        other = plan_lanes(strip, LaneOptions(spacing_m=20.0, angle_deg=float(trial), depth_m=10.0))
         assert other.lane_count >= best.lane_count
     # the bay's narrowest direction is east-west (400 m against 600 m)
     bay = area_from_geojson(bay_and_island(), ORIGIN)
@@ -165,21 +166,23 @@ def test_imc_rows_rectangle_matches_geodesics() -> None:
         # the tangent plane is 0.1 mm short of the geodesic at 2 km (s^3 / 6 R^2)
         d = min(wgs.Inverse(lat, lon, a, b)["s12"] for a, b in found)
         assert d < 1e-3  # measured 3e-5 m
-    pattern = plan_lanes(area, spacing_m=50.0, angle_deg=30.0, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=50.0, angle_deg=30.0, depth_m=10.0))
     assert pattern.lane_count == 10 and pattern.cells == 1
     assert all(lane.length_m == pytest.approx(2000.0) for lane in pattern.lanes)
 
 
 def test_a_2_km_square_at_20_m_has_100_lanes_199_legs() -> None:
     area = area_from_corner(41.5, -70.7, 0.0, 2000.0, 2000.0)
-    pattern = plan_lanes(area, spacing_m=20.0, angle_deg=0.0, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=20.0, angle_deg=0.0, depth_m=10.0))
     assert pattern.lane_count == 100 and 2 * pattern.lane_count - 1 == 199
 
 
 @pytest.mark.parametrize("corner", ["north-west", "north-east", "south-west", "south-east"])
 def test_entry_corner(corner: str) -> None:
     area = area_from_corner(41.5, -70.7, 0.0, 1000.0, 600.0)  # north 0..1000, east 0..600
-    pattern = plan_lanes(area, spacing_m=50.0, angle_deg=0.0, depth_m=10.0, entry_corner=corner)  # type: ignore[arg-type]
+    pattern = plan_lanes(
+        area, LaneOptions(spacing_m=50.0, angle_deg=0.0, depth_m=10.0, entry_corner=corner)
+    )  # type: ignore[arg-type]
     target = {
         "north-west": (1000, 0),
         "north-east": (1000, 600),
@@ -195,11 +198,13 @@ def test_turn_around_run_out_and_altitude_mode() -> None:
     area = area_from_corner(41.5, -70.7, 0.0, 500.0, 100.0)
     pattern = plan_lanes(
         area,
-        spacing_m=50.0,
-        angle_deg=0.0,
-        turn_around_distance_m=15.0,
-        altitude_m=5.0,
-        seafloor_depth_m=40.0,
+        LaneOptions(
+            spacing_m=50.0,
+            angle_deg=0.0,
+            turn_around_distance_m=15.0,
+            altitude_m=5.0,
+            seafloor_depth_m=40.0,
+        ),
     )
     assert pattern.depth_m == 35.0
     for lane, (a, b) in zip(pattern.lanes, pattern.lane_poses(), strict=True):
@@ -227,7 +232,7 @@ def test_turn_around_run_out_and_altitude_mode() -> None:
 def test_bad_lane_options_name_the_field(kwargs: dict[str, Any], field: str) -> None:
     area = Area(Polygon([(0, 0), (0, 100), (100, 100), (100, 0)]), ORIGIN)
     with pytest.raises(ModelError) as err:
-        plan_lanes(area, **kwargs)
+        plan_lanes(area, LaneOptions(**kwargs))
     assert err.value.field == field
 
 
@@ -340,7 +345,7 @@ def test_concave_areas_are_covered_within_half_a_spacing(
     # U 0.74 %, the comb 0.45 %, the square with a hole 1.1 % (fewest-lanes angle)
     area = concave_area(name)
     spacing = 30.0
-    pattern = plan_lanes(area, spacing_m=spacing, angle_deg=angle_deg, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=spacing, angle_deg=angle_deg, depth_m=10.0))
     d = distance_to_lanes(area.polygon, [(lane.start, lane.end) for lane in pattern.lanes], 1.0)
     far = float(np.mean(d > spacing / 2 + 1e-6))
     assert far < 1e-3, f"{100 * far:.2f} % of the area beyond half a spacing (max {d.max():.1f} m)"
@@ -353,7 +358,7 @@ def test_concave_areas_are_covered_within_half_a_spacing(
 def test_a_step_of_the_outline_starts_a_cell_with_its_own_lanes() -> None:
     # the issue's case: lanes east-west across an L whose lower arm ends at a step
     area = concave_area("L")
-    pattern = plan_lanes(area, spacing_m=30.0, angle_deg=90.0, depth_m=10.0)
+    pattern = plan_lanes(area, LaneOptions(spacing_m=30.0, angle_deg=90.0, depth_m=10.0))
     assert pattern.cells == 2
     norths = sorted({round(lane.start[0], 6) for lane in pattern.lanes})
     below = [n for n in norths if n < 100.0]
@@ -363,3 +368,61 @@ def test_a_step_of_the_outline_starts_a_cell_with_its_own_lanes() -> None:
     assert min(above) - 100.0 <= pattern.lane_offset_m / 2 + 1e-6
     wide = [lane for lane in pattern.lanes if lane.start[0] < 100.0]
     assert all(lane.length_m == pytest.approx(400.0, abs=1e-6) for lane in wide)
+
+
+@pytest.mark.parametrize("angle_deg", [20.0, 55.0])
+@pytest.mark.parametrize("name", list(CONCAVE))
+def test_lanes_slanted_to_the_edges_cover_within_half_a_spacing(
+    name: str, angle_deg: float
+) -> None:
+    # issue 27: with the lanes at 20 deg to the edges, the band of a lane reached past
+    # its end along a slanted edge, and 0.6 % (the square with a hole) to 1.9 % (the L)
+    # of the area was beyond half a spacing (farthest 20-22 m); the lanes now reach the
+    # ends of their bands (measured: 0.00 % on the L, U and comb, farthest 15.0 m)
+    area = concave_area(name)
+    spacing = 30.0
+    pattern = plan_lanes(area, LaneOptions(spacing_m=spacing, angle_deg=angle_deg, depth_m=10.0))
+    d = distance_to_lanes(area.polygon, [(lane.start, lane.end) for lane in pattern.lanes], 1.0)
+    far = float(np.mean(d > spacing / 2 + 1e-6))
+    holes = [Polygon(ring) for ring in area.polygon.interiors]
+    # beside an island's slanted edges a lane stops at the edge, and a sliver stays
+    # (measured 0.13 % at 20 deg, 0.20 % at 55 deg)
+    assert far < (3e-3 if holes else 1e-3), f"{100 * far:.2f} % beyond half a spacing"
+    if not holes:
+        assert float(d.max()) <= spacing / 2 + 1.0
+    lanes = lanes_geometry(pattern)
+    for hole in holes:  # never into the island
+        assert lanes.intersection(hole.buffer(-1e-6)).length == 0.0
+    # a lane reaches past the area by at most h cot(angle to the edge it crosses) at
+    # each end (h half the offset; the edges run north and east)
+    h = pattern.lane_offset_m / 2
+    slant = math.radians(min(angle_deg % 90.0, 90.0 - angle_deg % 90.0))
+    for lane in pattern.lanes:
+        outside = LineString([lane.start, lane.end]).difference(area.polygon).length
+        assert outside <= 2 * h / math.tan(slant) + 1e-6
+
+
+def test_the_keep_in_region_holds_every_lane_and_its_run_outs() -> None:
+    area = concave_area("L")
+    options = LaneOptions(spacing_m=30.0, angle_deg=20.0, depth_m=10.0, turn_around_distance_m=10.0)
+    pattern = plan_lanes(area, options)
+    region = pattern.keep_in_region
+    for a, b in pattern.lane_poses():
+        run = LineString([tuple(a[:2, 3]), tuple(b[:2, 3])])
+        # (the run-out's end is on the buffer's round corner, whose chords sag 3 mm)
+        assert region.buffer(0.005).contains(run)
+    # and it is the drawn area buffered by the run-out where the lanes stay inside
+    square = plan_lanes(area, dataclasses.replace(options, angle_deg=0.0))
+    exact = area.polygon.buffer(10.0, quad_segs=1024)  # round corners to 0.01 mm
+    assert square.keep_in_region.hausdorff_distance(exact) < 0.005
+
+
+def test_lanes_kept_inside_the_area_leave_the_slanted_edges_slivers() -> None:
+    # stretch_lanes=False: every lane ends at the area's edge, as before (measured on
+    # the L at 20 deg: 1.87 % beyond half a spacing, farthest 21.9 m)
+    area = concave_area("L")
+    options = LaneOptions(spacing_m=30.0, angle_deg=20.0, depth_m=10.0, stretch_lanes=False)
+    pattern = plan_lanes(area, options)
+    assert area.polygon.buffer(1e-6).contains(lanes_geometry(pattern))
+    d = distance_to_lanes(area.polygon, [(lane.start, lane.end) for lane in pattern.lanes], 1.0)
+    assert float(np.mean(d > 15.0 + 1e-6)) > 0.01

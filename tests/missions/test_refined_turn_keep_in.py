@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import shapely
 
+from missions.lanes import LanePattern
 from missions.refined_survey import refine_survey_turns, turn_keep_in
 from missions.survey import Survey
 from models.plant import Plant
@@ -39,6 +40,17 @@ def example() -> tuple[SurveyRequest, Survey, Plant]:
     return request, survey, plant
 
 
+def room_ahead_m(survey: Survey, pose: np.ndarray) -> float:
+    """How far (m) the buffered area reaches ahead of ``pose`` along its heading: the
+    length of the ray from the pose inside the region (shapely's intersection)."""
+    area = survey.area
+    assert isinstance(area, LanePattern)
+    region = area.area.polygon.buffer(area.turn_around_distance_m)
+    p, h = pose[:2, 3], pose[:2, 0] / np.linalg.norm(pose[:2, 0])
+    ray = shapely.LineString([tuple(p), tuple(p + 1e4 * h)])
+    return float(region.intersection(ray).length)
+
+
 def test_the_keep_in_box_holds_both_ends_of_every_turn(
     example: tuple[SurveyRequest, Survey, Plant],
 ) -> None:
@@ -51,35 +63,40 @@ def test_the_keep_in_box_holds_both_ends_of_every_turn(
         rows = np.asarray(keep.rows)
         for pose in (leg.plan.start_pose, leg.plan.goal_pose):
             assert np.all(rows[:, :2] @ pose[:2, 3] - rows[:, 2] <= 1e-6)
-        # the rectangle's edges are square to the lanes: the run-out's end is the
-        # region's edge, and the box reaches no further along the lane (to 1 mm: the
-        # edges drawn in lat/lon are off square by 0.4 mm in the tangent plane)
-        assert keep.relative[0] == pytest.approx(0.0, abs=1e-3)
+        # the rectangle's edges are square to the lanes: the box reaches along the lane
+        # to the region's edge, the room the turn was left ahead of its start (to 1 mm:
+        # the edges drawn in lat/lon are off square by 0.4 mm in the tangent plane)
+        assert keep.relative[0] == pytest.approx(
+            room_ahead_m(survey, leg.plan.start_pose), abs=1e-3
+        )
 
 
-def test_refined_turns_stay_inside_the_area_buffered_by_the_run_out(
+def test_every_turn_keeps_inside_the_area_buffered_by_the_run_out(
     example: tuple[SurveyRequest, Survey, Plant],
 ) -> None:
+    """Issue 27: every turn refines or is kept as a robust kinematic turn, and none, as
+    the mission flies it, leaves the buffer.  Before, the turns began at the run-out's
+    end, the buffer's edge: the kinematic turns swung 4.47 m past it, and the four
+    south-to-north refinements, left no room ahead, backed round in reverse, were not
+    flown (12.4 m off) and fell back to those kinematic turns."""
     request, survey, plant = example
-    # without the keep-in (as before) the refined turns at one end leave the region by
-    # 3.35 m and the kinematic turns by 4.47 m (measured)
+    for leg in survey.legs:
+        if leg.kind == "turn":
+            # begun inside the run-out: the kinematic turn keeps in (measured 0.00 m,
+            # begun 4.47 m before the run-out's end)
+            assert outside_m(survey, leg.plan.samples.position) <= 0.05
+            assert 0.0 < room_ahead_m(survey, leg.plan.start_pose) < 10.0
     refined = refine_survey_turns(survey, plant, turn_options(request))
     assert refined.solves == 2
-    inside = 0
     for turn in refined.turns:
         leg = survey.legs[turn.leg_index]
-        kinematic_out = outside_m(survey, leg.plan.samples.position)
-        if turn.refined:
-            assert turn.result is not None
-            assert outside_m(survey, turn.result.dense.position) <= 0.05
-            inside += 1
-        else:
-            # a turn that is not refined says why, and that its kinematic turn leaves
-            assert turn.status == "failed" and turn.reason
-            if kinematic_out > 0.05:
-                assert "leaves the area buffered by the run-out" in turn.reason
-    assert inside >= 4  # measured: the four south-to-north turns (the others: the
-    # refinement stays in but its closed loop does not fly it: 12.4 m off)
+        assert turn.status in ("refined", "kept"), turn.reason
+        flown = turn.result.dense.position if turn.refined else leg.plan.samples.position
+        assert turn.result is not None
+        assert outside_m(survey, flown) <= 0.05
+        if turn.status == "kept":  # a robust kinematic turn, kept over a fragile one
+            assert leg.plan.tracking_verification.robust is True
+    assert sum(t.refined for t in refined.turns) >= 4  # measured: the four north turns
 
 
 def test_the_keep_in_can_be_turned_off(example: tuple[SurveyRequest, Survey, Plant]) -> None:
@@ -98,8 +115,9 @@ def test_the_keep_in_can_be_turned_off(example: tuple[SurveyRequest, Survey, Pla
 def test_the_issues_l_shaped_area_refines_every_turn_inside_the_buffer() -> None:
     # issue 27: on an L (400 m by 300 m, 30 m lanes, 10 m run-outs) 3 of 10 turns failed
     # to refine and the refined east-end turns swung 12.5 m past the edge, 2.5 m beyond
-    # the run-out; measured now: 10 of 10 refined in 5 solves (77 s), 0.4 mm at most
-    # outside the buffer (the kinematic turns: 4.5 m)
+    # the run-out; measured now: 10 of 10 refined in 5 solves (19 s), 2.2 mm at most
+    # outside the buffer; the kinematic turns, begun inside the run-out, inside it too
+    # (they left it by 4.5 m when begun at the run-out's end)
     from tests.missions.test_lanes import CONCAVE, lonlat_ring
 
     body = copy.deepcopy(SurveyRequest.model_config["json_schema_extra"]["examples"][1])
@@ -108,9 +126,50 @@ def test_the_issues_l_shaped_area_refines_every_turn_inside_the_buffer() -> None
     body["refine_turns"] = {"intervals": 40}
     request = SurveyRequest.model_validate(body)
     survey, plant, _ = build_survey(request)
+    for leg in survey.legs:
+        if leg.kind == "turn":
+            assert outside_m(survey, leg.plan.samples.position) <= 0.05
     refined = refine_survey_turns(survey, plant, turn_options(request))
     assert len(refined.turns) == 10
     for turn in refined.turns:
         assert turn.refined, turn.reason
         assert turn.result is not None
         assert outside_m(survey, turn.result.dense.position) <= 0.05
+
+
+def test_a_turn_begun_at_the_buffers_edge_backs_round_and_is_not_flown(
+    example: tuple[SurveyRequest, Survey, Plant],
+) -> None:
+    """Why the four turns failed before: begun at the run-out's end, the buffer's edge,
+    the keep-in leaves no room ahead, and the OCP's turn backs round in reverse (surge
+    down to -1.9 m/s, measured), which the closed loop does not fly (12.4 m off).
+    Begun inside the run-out, the same turn is flown forward and arrives."""
+    from missions.refined_survey import _solve_turn
+    from missions.survey import SurveyOptions, plan_survey
+    from planning.planner import Limits
+    from service.usecases.tracking_io import tracking_options
+
+    request, survey, plant = example
+    options = turn_options(request)
+    assert request.limits is not None
+    at_edge = plan_survey(
+        plant,
+        survey.area,
+        Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
+        SurveyOptions(
+            average_speed_mps=request.average_speed_mps,
+            tracking=tracking_options(request.tracking),
+            keep_turns_in=False,
+        ),
+    )
+    for label, planned in (("at the edge", at_edge), ("inside", survey)):
+        leg = planned.legs[1]
+        keep = turn_keep_in(planned, leg)
+        status, reason, result = _solve_turn(plant, leg, options, keep)
+        assert result is not None and result.status == "solved", reason
+        surge = result.dense.states[:, 7]
+        if label == "at the edge":
+            assert keep is not None and keep.relative[0] < 1e-2  # no room ahead
+            assert surge.min() < -1.0 and status == "failed", (surge.min(), reason)
+        else:
+            assert status == "refined", reason
