@@ -179,3 +179,14 @@ def test_plans_and_their_exports_start_where_the_vehicle_is(client: TestClient, 
     kml = client.post("/v1/exports/plans/path.kml?latitude_deg=41.5&longitude_deg=-70.6",
                       json=body)  # fmt: skip
     assert kml.status_code == 200 and "<coordinates>" in kml.text, kml.text[:300]
+
+
+def test_a_jammed_rudders_turn_is_not_asked_for(client: TestClient) -> None:
+    """``POST /v1/trims`` of the jammed set: the turn follows from the jam, so a turn rate
+    or a rudder angle asked of it is refused naming that field."""
+    actuators = {"preset": "remus100-rudder-jammed", "parameters": {"rudder_jammed_deg": 5}}
+    for field, value in (("turn_rate_deg_s", 5.0), ("rudder_deg", 3.0)):
+        body = {"vehicle": "remus100", "actuators": actuators, "rpm": 1250.0, field: value}
+        r = client.post("/v1/trims", json=body)
+        assert r.status_code == 422 and r.headers["content-type"] == PROBLEM, r.text
+        assert r.json()["field"].endswith(field), r.text
