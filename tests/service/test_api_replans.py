@@ -13,7 +13,9 @@ models' stop, and the refusals naming their field.
 - A reduced model from 1 m/s of surge: ``planned`` with the stop, whose controls at
   ``t = 0`` hold the start's motion (``s'' alpha + s'^2 beta`` against the samples).
 - Refusals: commands of the wrong number, beyond a bound, for a reduced model; a
-  velocity that is not six numbers.
+  velocity that is not six numbers; a turn asked of the jammed set's trim.
+- ``POST /v1/plans`` with a moving start is the re-plan answered as a plan, and the plan
+  exports give its files (samples.csv's first row the given state; path.kml).
 """
 
 from __future__ import annotations
