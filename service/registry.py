@@ -29,6 +29,7 @@ from pydantic import BaseModel
 from service.schemas.decoupling import DecouplingRequest, DecouplingResponse
 from service.schemas.plans import PlanRequest, PlanResponse
 from service.schemas.refinements import RefineRequest, RefineResponse
+from service.schemas.replans import ReplanRequest, ReplanResponse
 from service.schemas.route import RouteRequest, RouteResponse
 from service.schemas.survey import SurveyRequest, SurveyResponse
 from service.schemas.trims import TrimRequest, TrimResponse
@@ -174,6 +175,15 @@ KINDS: dict[str, Kind] = {
             progress="turn-arounds",
         ),
         Kind("trim", TrimRequest, TrimResponse, "service.usecases.trims:run", in_process=True),
+        Kind(
+            "replan",
+            ReplanRequest,
+            ReplanResponse,
+            "service.usecases.replan:run",
+            cli="replan",
+            cli_help="a plan from a moving start with the actuator set as it now is (a fin "
+            "jammed or lost): the plan, or what remains and the alternatives",
+        ),
     )
 }
 
