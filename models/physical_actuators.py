@@ -11,8 +11,12 @@ Forces (body frame, at the body velocity ``xi = (u, v, w, p, q, r)`` through the
 - propeller: thrust ``X = T(n, u)`` along +x and the reaction of its torque,
   ``K = -Q(n, u)`` about x (the torque that turns the propeller rolls the vehicle the
   other way; :class:`Propeller` says where the numbers come from);
-- rudder pair: ``Y = Y_uudr u|u| delta_r``, ``N = N_uudr u|u| delta_r``;
-  stern-plane pair: ``Z = Z_uuds u|u| delta_s``, ``M = M_uuds u|u| delta_s``.  Lift
+- rudder pair: ``Y = -Y_uudr u|u| delta_r``, ``N = -N_uudr u|u| delta_r``;
+  stern-plane pair: ``Z = Z_uuds u|u| delta_s``, ``M = M_uuds u|u| delta_s``.  The
+  signs are the project's (DESIGN.md): a positive rudder turns the vehicle to starboard,
+  a positive stern plane pitches its nose down.  Prestero's published coefficients
+  (``N_uudr < 0``, ``M_uuds < 0``) are for his convention, whose positive rudder turns
+  to port: his ``delta_r`` is our ``-delta_r``, his ``delta_s`` is ours.  Lift
   grows with the square of the flow speed at the fin and vanishes at rest; ``u|u|``
   (not Prestero's ``u^2``, equal for ``u >= 0``) so that a fin in reversed flow pushes
   the other way, as a flat plate does.  The deflection is bounded by its limit
@@ -154,12 +158,18 @@ class FinPair:
 
     def wrench(self, u: Any, delta: Any) -> list[Any]:
         """The 6 components of the pair's force at surge speed ``u`` and deflection
-        ``delta`` (rad)."""
-        lift = u * ca.fabs(u) * delta
+        ``delta`` (rad), in the project's sign convention (DESIGN.md): a positive rudder
+        turns the vehicle to starboard, a positive stern plane pitches its nose down.
+
+        The coefficients are the published ones, in Prestero's convention.  His stern
+        planes agree with ours (``M_uuds < 0``: nose down); his positive rudder turns to
+        port (``N_uudr < 0``), so the rudder's force is his at ``-delta``."""
         out: list[Any] = [0.0] * 6
         if self.plane == "rudder":
+            lift = -u * ca.fabs(u) * delta  # Prestero's delta_r is -delta
             out[1], out[5] = self.force_coefficient * lift, self.moment_coefficient * lift
         else:
+            lift = u * ca.fabs(u) * delta
             out[2], out[4] = self.force_coefficient * lift, self.moment_coefficient * lift
         return out
 

@@ -25,7 +25,11 @@ table numbers could not be checked, so the source given is the republication.
 
 Frames: body origin at the centre of buoyancy, x forward, y starboard, z down.  Signs are
 Prestero's: a coefficient is the force derivative (``Y = Y_uv u v``); drag coefficients
-are negative.
+are negative.  The fin *angles* are the project's (DESIGN.md): a positive rudder turns to
+starboard, a positive stern plane pitches the nose down.  Prestero's rudder angle is the
+negative of ours (his ``N_uudr < 0`` is for his positive rudder, which turns to port), so
+the rudder's force is his coefficients at ``-delta_r``
+(:meth:`models.physical_actuators.FinPair.wrench`); his stern planes agree with ours.
 
 What the metric already holds (no double counting)
 --------------------------------------------------

@@ -42,7 +42,7 @@ from models.trims import TrimSolution, envelope, solve_trim
 from planning.maneuvers.maneuver import Maneuver, ManeuverSpec, solve_maneuver
 from planning.maneuvers.poses import PlanarPose
 
-LIBRARY_FORMAT = 3  # bump when what is stored changes: old files are then ignored
+LIBRARY_FORMAT = 4  # bump when what is stored changes: old files are then ignored
 _MEMORY_SIZE = 8
 _MEMORY: LRU[str, ManeuverLibrary] = LRU(_MEMORY_SIZE)
 

@@ -247,9 +247,10 @@ class PhysicalActuatorSpec(RequestModel):
     max_deflection_deg: FiniteFloat | None = Field(None, gt=0, le=90, description="fin limit")
     max_rate_deg_s: PositivePhysical | None = Field(None, description="fin rate limit")
     jammed_deg: FiniteFloat | None = Field(
-        None, ge=-90, le=90, description="a jammed fin's fixed deflection (deg), in the model's "
-        "convention (Prestero's, as every fin angle of the API): a positive rudder turns to "
-        "port (N_uudr < 0), a positive stern plane pitches the nose down (docs/replanning.md)",
+        None, ge=-90, le=90, description="a jammed fin's fixed deflection (deg), as every "
+        "fin angle of the API: a positive rudder turns to starboard (the negative of "
+        "Prestero's delta_r), a positive stern plane pitches the nose down "
+        "(docs/replanning.md)",
     )  # fmt: skip
     position_m: BodyPoint3 | None = Field(None, description="thruster: point, body frame (m)")
     direction: Direction3 | None = Field(None, description="thruster: direction, body frame")
@@ -285,7 +286,7 @@ class TorpedoParameters(RequestModel):
     rudder_jammed_deg: Annotated[float, _within(-90.0, 90.0)] | None = Field(
         None,
         description="remus100-rudder-jammed: the rudder's fixed deflection (deg); "
-        "positive turns to port, as every rudder angle of the API (docs/replanning.md)",
+        "positive turns to starboard, as every rudder angle of the API (docs/replanning.md)",
     )
 
     def given(self) -> dict[str, float]:

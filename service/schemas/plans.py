@@ -117,8 +117,9 @@ class MovingStartSpec(PoseSpec):
         None,
         max_length=16,
         description="physical sets only: the commands in effect, one per command of the set "
-        "in its order (rpm, then degrees in Prestero's sign: a positive rudder turns to "
-        "port); a jammed fin is no command; absent: the trim's",
+        "in its order (rpm, then degrees: a positive rudder turns to starboard, a "
+        "positive stern plane pitches the nose down); a jammed fin is no command; "
+        "absent: the trim's",
     )
 
     model_config = ConfigDict(

@@ -2,7 +2,7 @@
 with the actuator set as it now is (docs/replanning.md).
 
 Units SI; body velocities ``(u, v, w, p, q, r)`` (m/s, rad/s); commands in the set's API
-units (rpm, degrees in Prestero's sign: a positive rudder turns to port); positions NED
+units (rpm, degrees: a positive rudder turns to starboard); positions NED
 (m).  The answer is a plan's (``POST /v1/plans``) with the crippled set's ``analysis``,
 the ``alternatives`` where the goal cannot be reached, and for the reduced models the
 ``stop`` that brings the vehicle to rest first.

@@ -54,8 +54,8 @@ class TrimRequest(RequestModel):
     rudder_deg: FinAngle | None = Field(
         None,
         description="the rudder's deflection (deg), held; the turn rate is solved for.  "
-        "Prestero's sign, as the actuator's command: negative turns to starboard "
-        "(N_uudr < 0)",
+        "as every rudder angle of the API: positive turns to starboard (the negative "
+        "of Prestero's delta_r)",
     )
     depth_rate_mps: DepthRate | None = Field(
         None,

@@ -199,7 +199,9 @@ def combined_terms(xi: np.ndarray, minus_added_mass: bool) -> np.ndarray:
 def fin_terms(xi: np.ndarray, rudder_deg: float, stern_deg: float) -> np.ndarray:
     u = xi[0]
     f = remus.FINS
-    dr, ds = np.radians(rudder_deg), np.radians(stern_deg)
+    # Prestero's delta_r is minus the API's rudder (a positive rudder turns to starboard,
+    # DESIGN.md; his N_uudr < 0 is for his positive rudder, which turns to port)
+    dr, ds = -np.radians(rudder_deg), np.radians(stern_deg)
     return np.array(
         [0, f["Y_uudr"] * u**2 * dr, f["Z_uuds"] * u**2 * ds, 0, f["M_uuds"] * u**2 * ds,
          f["N_uudr"] * u**2 * dr]

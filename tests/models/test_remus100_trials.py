@@ -97,8 +97,8 @@ def test_turn_at_four_degrees_of_rudder(rudder_deg: float) -> None:
     trim = solve_trim(model, TRIAL_RPM, rudder_rad=math.radians(rudder_deg))
     assert trim.status == "trimmed", trim.reason
     rate = math.degrees(trim.turn_rate_rad_s)
-    # negative rudder turns to starboard (N_uudr < 0): positive rate
-    assert math.copysign(1.0, rate) == -math.copysign(1.0, rudder_deg)
+    # a positive rudder turns to starboard (DESIGN.md; Prestero's sign is the opposite)
+    assert math.copysign(1.0, rate) == math.copysign(1.0, rudder_deg)
     assert TRIAL_YAW_RATE_DEG_S[0] - 0.5 <= abs(rate) <= TRIAL_YAW_RATE_DEG_S[1] + 0.5
     assert TRIAL_SURGE_MPS[0] - 0.05 <= trim.state[7] <= TRIAL_SURGE_MPS[1] + 0.05
     assert TRIAL_SWAY_MPS[0] - 0.02 <= abs(trim.state[8]) <= TRIAL_SWAY_MPS[1] + 0.02
@@ -114,7 +114,7 @@ def test_turn_at_four_degrees_of_rudder(rudder_deg: float) -> None:
 
 def test_the_symmetric_cross_flow_drag_turns_too_tightly() -> None:
     """The old default ``Y_vv = -131`` ([S]): outside the trials' window."""
-    trim = solve_trim(trial_model(y_vv=-131.0), TRIAL_RPM, rudder_rad=math.radians(-4.0))
+    trim = solve_trim(trial_model(y_vv=-131.0), TRIAL_RPM, rudder_rad=math.radians(4.0))
     assert trim.status == "trimmed"
     assert math.degrees(trim.turn_rate_rad_s) > TRIAL_YAW_RATE_DEG_S[1] + 2.0
 

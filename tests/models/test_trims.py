@@ -63,7 +63,10 @@ def model(net_buoyancy_n: float = 7.0, preset: str = "remus100-fins") -> Dynamic
 def prestero_rates(net_buoyancy_n: float, x: np.ndarray, rpm: float, rudder: float,
                    stern: float) -> np.ndarray:  # fmt: skip
     """The velocity rates of Prestero's model, written independently of models/:
-    ``G xi' = ad*_xi G xi + drag + lift + restoring + propeller + fins``."""
+    ``G xi' = ad*_xi G xi + drag + lift + restoring + propeller + fins``.  ``rudder`` is
+    the API's (rad; positive turns to starboard, DESIGN.md), Prestero's ``delta_r`` its
+    negative (his ``N_uudr < 0`` is for his positive rudder, which turns to port)."""
+    delta_r = -rudder
     G = remus100_vehicle(net_buoyancy_n).metric  # the metric is checked in test_remus100
     u, v, w, p, q, r = x[7:13]
     a = ADDED_MASS
@@ -80,14 +83,14 @@ def prestero_rates(net_buoyancy_n: float, x: np.ndarray, rpm: float, rudder: flo
         [
             DRAG["X_uu"] * u * abs(u),
             DRAG["Y_vv"] * v * abs(v) + CROSS_DRAG["Y_rr"] * r * abs(r) + Y_uv * u * v
-            + Y_ur * u * r + FINS["Y_uudr"] * u * abs(u) * rudder,
+            + Y_ur * u * r + FINS["Y_uudr"] * u * abs(u) * delta_r,
             DRAG["Z_ww"] * w * abs(w) + CROSS_DRAG["Z_qq"] * q * abs(q) + Z_uw * u * w
             + Z_uq * u * q + FINS["Z_uuds"] * u * abs(u) * stern,
             DRAG["K_pp"] * p * abs(p),
             DRAG["M_qq"] * q * abs(q) + CROSS_DRAG["M_ww"] * w * abs(w) + M_uw * u * w
             + M_uq * u * q + FINS["M_uuds"] * u * abs(u) * stern,
             DRAG["N_rr"] * r * abs(r) + CROSS_DRAG["N_vv"] * v * abs(v) + N_uv * u * v
-            + N_ur * u * r + FINS["N_uudr"] * u * abs(u) * rudder,
+            + N_ur * u * r + FINS["N_uudr"] * u * abs(u) * delta_r,
         ]
     )  # fmt: skip
     # the propeller: Prestero's thrust and torque at 1500 rpm and u0 = sqrt(X_prop/-X_uu),
@@ -216,7 +219,7 @@ def test_a_command_past_its_bound_is_infeasible_and_named() -> None:
     # 15 deg/s at 1500 rpm needs about 26 deg of rudder
     trim = solve_trim(model(2.26), 1500.0, turn_rate_rad_s=math.radians(15.0))
     assert trim.status == "infeasible"
-    assert trim.reason.startswith("rudder at -2"), trim.reason
+    assert trim.reason.startswith("rudder at 2"), trim.reason  # to starboard: positive
     name = trim.reason.split(" at ")[0]
     worst = next(m for m in trim.margins if m.name == name)
     assert worst.margin < 0 and f"bound {worst.bound:.4g}" in trim.reason
@@ -313,8 +316,9 @@ def test_jammed_stern_planes_trim_where_they_climb_or_dive() -> None:
     fin = math.radians(-5.0) * trim.state[7] ** 2
     wrench = np.zeros(6)
     wrench[2], wrench[4] = FINS["Z_uuds"] * fin, FINS["M_uuds"] * fin
-    wrench[1] = FINS["Y_uudr"] * trim.state[7] ** 2 * rudder_deg / DEG_PER_RAD
-    wrench[5] = FINS["N_uudr"] * trim.state[7] ** 2 * rudder_deg / DEG_PER_RAD
+    # Prestero's delta_r is minus the API's rudder
+    wrench[1] = -FINS["Y_uudr"] * trim.state[7] ** 2 * rudder_deg / DEG_PER_RAD
+    wrench[5] = -FINS["N_uudr"] * trim.state[7] ** 2 * rudder_deg / DEG_PER_RAD
     G = v.metric
     assert np.max(np.abs(rates + np.linalg.solve(G, wrench))) < 1e-9
     # a level run asked of it is refused with the equation left

@@ -85,7 +85,7 @@ def test_a_jammed_rudder_answers_what_remains(client: TestClient, cruise) -> Non
                                           "rpm": 1250.0})  # fmt: skip
     assert trim.status_code == 200, trim.text
     assert loiter["radius_m"] == pytest.approx(trim.json()["radius_m"], rel=1e-9)
-    assert loiter["turn_rate_deg_s"] < 0  # +5 deg turns to port: Prestero's sign
+    assert loiter["turn_rate_deg_s"] > 0  # +5 deg turns to starboard (DESIGN.md's sign)
     kinds = {a["kind"]: a for a in answer["alternatives"]}
     assert set(kinds) == {"loiter", "nearest", "surface"}
     assert kinds["surface"]["depth_rate_mps"] < 0 and kinds["loiter"]["flown"] is True

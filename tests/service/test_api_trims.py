@@ -71,15 +71,15 @@ def test_a_helix_answered_as_the_model_solves_it(client: TestClient) -> None:
 
 def test_the_trials_turn_with_the_trials_ballast(client: TestClient) -> None:
     vehicle = {"preset": "remus100", "parameters": {"net_buoyancy_n": 2.26}}
-    r = client.post("/v1/trims", json=body(vehicle=vehicle, rpm=1500, rudder_deg=-4.0))
+    r = client.post("/v1/trims", json=body(vehicle=vehicle, rpm=1500, rudder_deg=4.0))
     assert r.status_code == 200, r.text
     out = r.json()
     assert out["status"] == "trimmed"
     assert 8.5 <= out["turn_rate_deg_s"] <= 9.8  # Prestero's trials: 9.0 to 9.3 deg/s
     rudder = out["commands"][1]
-    assert rudder["value"] == -4.0 and rudder["given"]
+    assert rudder["value"] == 4.0 and rudder["given"]  # a positive rudder: to starboard
     # the ballast changes the stern planes' trim: 7 N needs more of them
-    heavy = client.post("/v1/trims", json=body(rpm=1500, rudder_deg=-4.0)).json()
+    heavy = client.post("/v1/trims", json=body(rpm=1500, rudder_deg=4.0)).json()
     assert abs(heavy["commands"][2]["value"]) > abs(out["commands"][2]["value"]) + 3.0
 
 

@@ -158,11 +158,11 @@ def test_the_api_gains_are_the_si_design_scaled_by_first_principles(refined: Any
         np.testing.assert_allclose(
             tracking[key], getattr(si, key) * API_PER_SI, rtol=1e-12, err_msg=key
         )
-    # signs as a pilot reads them: a yaw error to starboard gets positive rudder (which
-    # turns to port: N_uudr < 0), measured 510 deg per rad; too fast gets fewer rpm,
-    # measured 9800 rpm per m/s
+    # signs as a pilot reads them (u = u_r - K e): a yaw error to starboard gets negative
+    # rudder, which turns to port (DESIGN.md's sign), measured 510 deg per rad; too fast
+    # gets fewer rpm, measured 9800 rpm per m/s
     mid = gains[len(gains) // 2]
-    assert mid[1, 5] < 0 and mid[0, 6] > 0
+    assert mid[1, 5] > 0 and mid[0, 6] > 0
 
 
 def _fly_api_law(result: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
