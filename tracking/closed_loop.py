@@ -49,6 +49,7 @@ from models.dynamics import (
 from tracking.compiled_rhs import compiled_dae
 from tracking.errors import ERROR_SIZE, error_state_casadi
 from tracking.lqr import TrackingController
+from tracking.uncertainty import PERTURBATION_SIZE
 
 Array = NDArray[np.float64]
 
@@ -60,29 +61,60 @@ _CACHED = 32
 MAX_STEPS = 2_000
 
 
-def _closed_loop_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
+def _closed_loop_dae(
+    models: tuple[DynamicsModel, ...], perturbed: tuple[bool, ...] | None = None
+) -> dict[str, ca.SX]:
     """The closed loop's right-hand side for one or more plants flown with the same
     law, as casadi's DAE dictionary (``t``, ``x``, ``u``, ``p``, ``ode``): ``x`` stacks
     one state (13) per plant, ``u`` holds the interval's data (see
-    :func:`_run_function`) and ``p = (max_controls[m], current_ned[3] per plant)``.
+    :func:`_run_function`) and ``p = (max_controls[m], current_ned[3] per plant, a
+    model error's parameters per perturbed plant)``: a plant marked in ``perturbed``
+    flies another metric and drag given as numbers (:func:`_perturbed_rate`), so that
+    one graph, and one compiled library, serves every model of the uncertainty box.
     The reference's interpolation is shared; each plant has its own error, command and
     dynamics.  The graph is cached on the plants' numbers (building it takes
     milliseconds); each integrator makes its own function from it (or its own handle
     on the compiled library), so that no two integrators share a function object."""
-    key = tuple(_content_key(mo.vehicle, mo.actuators) for mo in models)
+    flags = perturbed or (False,) * len(models)
+    key = (*(_content_key(mo.vehicle, mo.actuators) for mo in models), flags)
     with CASADI_BUILD_LOCK:
         dae = _DAES.get(key)
         if dae is not None:
             _DAES.move_to_end(key)
             return dae
-        dae = _build_dae(models)
+        dae = _build_dae(models, flags)
         _DAES[key] = dae
         if len(_DAES) > _CACHED:
             _DAES.popitem(last=False)
         return dae
 
 
-def _build_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
+def _perturbed_rate(model: DynamicsModel, x: ca.SX, u: ca.SX, rate: ca.SX, w: ca.SX) -> ca.SX:
+    """The state's rate under another metric ``G'`` and quadratic drag, from the nominal
+    rate ``rate`` of ``model`` at ``(x, u)`` and the parameters ``w`` of
+    :func:`tracking.uncertainty.perturbation` (``inv(G')``, ``dG = G' - G`` and the
+    drag matrices' change ``dD``).  The nominal ``G xi'`` is the forces (Kirchhoff's,
+    drag, restoring, a physical actuator's state-dependent wrench) plus, for constant
+    input fields, ``G Y u``; the forces depend on the metric through the momentum only,
+    linearly, so ``G' xi'' = G xi' + ad*_xi(dG xi) - dD (xi|xi|)`` with the input
+    acceleration ``Y u`` of constant fields held (the input fields are accelerations per
+    unit of control: :func:`tracking.verification.perturbed_vehicle`'s model error)."""
+    g_inv = ca.reshape(w[0:36], 6, 6)
+    d_metric = ca.reshape(w[36:72], 6, 6)
+    d_drag = ca.reshape(w[72:108], 6, 6)
+    xi = x[7:13]
+    nu, omega = xi[0:3], xi[3:6]
+    G = ca.DM(model.vehicle.metric)
+    constant_fields = model.actuators.state_wrench(xi, u) is None
+    accel = ca.DM(model.actuators.fields) @ u if constant_fields else ca.SX.zeros(6)
+    mu = d_metric @ xi
+    mu_n, mu_o = mu[0:3], mu[3:6]
+    ad_t = ca.vertcat(-ca.cross(omega, mu_n), -ca.cross(nu, mu_n) - ca.cross(omega, mu_o))
+    forces = G @ (rate[7:13] - accel) + ad_t - d_drag @ (xi * ca.fabs(xi))
+    return ca.vertcat(rate[0:7], g_inv @ forces + accel)
+
+
+def _build_dae(models: tuple[DynamicsModel, ...], perturbed: tuple[bool, ...]) -> dict[str, ca.SX]:
     n = len(models)
     m = models[0].actuators.size
     x = ca.SX.sym("x", STATE_SIZE * n)
@@ -100,14 +132,20 @@ def _build_dae(models: tuple[DynamicsModel, ...]) -> dict[str, ca.SX]:
     x_ref = (1 - tau) * xa + tau * xb
     u_ref = (1 - tau) * ua + tau * ub
     rates = []
+    errors = []
     for i, model in enumerate(models):
         xi = x[STATE_SIZE * i : STATE_SIZE * (i + 1)]
         u = ca.fmin(ca.fmax(u_ref - gain @ error_state_casadi(xi, x_ref), -bound), bound)
-        rates.append(model.function(xi, u, current[3 * i : 3 * (i + 1)]))
+        rate = model.function(xi, u, current[3 * i : 3 * (i + 1)])
+        if perturbed[i]:
+            w = ca.SX.sym(f"model_error_{i}", PERTURBATION_SIZE)
+            errors.append(w)
+            rate = _perturbed_rate(model, xi, u, rate, w)
+        rates.append(rate)
     return {
         "t": t,
         "x": x,
-        "p": ca.vertcat(bound, current),
+        "p": ca.vertcat(bound, current, *errors),
         "u": ca.vertcat(tk, h, xa, xb, ua, ub, ca.vec(gain)),
         "ode": ca.vertcat(*rates),
     }
@@ -124,15 +162,21 @@ def compile_right_hand_side(models: tuple[DynamicsModel, ...]) -> bool:
 
 
 def _run_function(
-    models: tuple[DynamicsModel, ...], times: tuple[float, ...], rtol: float, atol: float
+    models: tuple[DynamicsModel, ...],
+    perturbed: tuple[bool, ...],
+    times: tuple[float, ...],
+    rtol: float,
+    atol: float,
 ) -> SerialIntegrator:
     """CVODES over the whole reference: ``x0`` (one state per plant, stacked) and the
     per-interval inputs ``U`` (one column per interval ``k``: ``(t_k, h_k, x_k[13],
     x_k1[13], u_k[m], u_k1[m], vec(K_k)[12 m])``, piecewise constant, which is
     casadi's ``u`` input of an integrator) and ``p = (max_controls[m], current_ned[3]
-    per plant)``; states at the grid times.  The integrator stops at every grid time
+    per plant, the model errors of the ``perturbed`` plants)``; states at the grid
+    times.  The integrator stops at every grid time
     (the gain and the interpolation kink there) without leaving compiled code."""
-    key = (tuple(_content_key(mo.vehicle, mo.actuators) for mo in models), times, rtol, atol)
+    plants = (*(_content_key(mo.vehicle, mo.actuators) for mo in models), perturbed)
+    key = (plants, times, rtol, atol)
     with CASADI_BUILD_LOCK:
         run = _RUNS.get(key)
         # the compiled right-hand side where it is built (the same numbers, faster:
@@ -141,8 +185,8 @@ def _run_function(
         if run is not None and run.compiled:
             _RUNS.move_to_end(key)
             return run
-        graph = _closed_loop_dae(models)
-        compiled = compiled_dae(key[0], graph)
+        graph = _closed_loop_dae(models, perturbed)
+        compiled = compiled_dae(plants, graph)
         if run is not None and compiled is None:
             _RUNS.move_to_end(key)
             return run
@@ -183,11 +227,15 @@ class ClosedLoopRun:
 @dataclass(frozen=True)
 class Flight:
     """One closed-loop run to make: the plant flown (``model``, possibly not the one
-    the law was designed on), its start state and the current (m/s, NED)."""
+    the law was designed on), its start state and the current (m/s, NED);
+    ``perturbation``: ``model`` flown with another metric and drag
+    (:func:`tracking.uncertainty.perturbation`, a model of the uncertainty box) through
+    the parameters of one right-hand side, not a plant of its own."""
 
     model: DynamicsModel
     x0: Array
     current_ned: Array
+    perturbation: Array | None = None
 
 
 def simulate_closed_loop(
@@ -254,9 +302,11 @@ def _fly(
     m = flights[0].model.actuators.size
     times, U, bounds = flight_grid(controller, m)
     currents = [np.asarray(f.current_ned, dtype=float).reshape(3) for f in flights]
-    p = np.concatenate([bounds, *currents])
+    errors = [f.perturbation for f in flights if f.perturbation is not None]
+    p = np.concatenate([bounds, *currents, *errors])
     models = tuple(f.model for f in flights)
-    run = _run_function(models, tuple(float(v) for v in times), rtol, atol)
+    perturbed = tuple(f.perturbation is not None for f in flights)
+    run = _run_function(models, perturbed, tuple(float(v) for v in times), rtol, atol)
     try:
         out = np.asarray(run(x0=x_start, p=p, u=U)["xf"]).T
     except RuntimeError as error:  # CVODES gave up (a blow-up, too many steps)

@@ -401,12 +401,14 @@ _libraries: dict[str, _Library] = {}
 _libraries_lock = threading.Lock()
 
 
-def _library(model: DynamicsModel, *, wait: bool) -> _Library | None:
+def _library(model: DynamicsModel, *, wait: bool, perturbed: bool = False) -> _Library | None:
     """The compiled single-plant right-hand side of ``model`` (the graph CVODES flies
-    a single flight on), or ``None`` (not compiled yet, no compiler, not loadable)."""
-    key = (_content_key(model.vehicle, model.actuators),)
+    a single flight on; ``perturbed``: the one with a model error's parameters, which
+    flies every model of the uncertainty box), or ``None`` (not compiled yet, no
+    compiler, not loadable)."""
+    key = (_content_key(model.vehicle, model.actuators), (perturbed,))
     with CASADI_BUILD_LOCK:
-        graph = _closed_loop_dae((model,))
+        graph = _closed_loop_dae((model,), (perturbed,))
     found = compiled_library(key, graph, wait=wait)
     if found is None:
         return None
@@ -422,9 +424,13 @@ def _library(model: DynamicsModel, *, wait: bool) -> _Library | None:
     return library
 
 
-def compile_flights(models: Sequence[DynamicsModel]) -> bool:
-    """Compile (or load) each plant's right-hand side now: whether all are ready."""
-    return all(_library(model, wait=True) is not None for model in models)
+def compile_flights(models: Sequence[DynamicsModel], *, perturbed: bool = False) -> bool:
+    """Compile (or load) each plant's right-hand side now (``perturbed``: its model
+    errors' one too, which the uncertainty box flies): whether all are ready."""
+    flags = (False, True) if perturbed else (False,)
+    return all(
+        _library(model, wait=True, perturbed=flag) is not None for model in models for flag in flags
+    )
 
 
 def fly_compiled(
@@ -452,16 +458,20 @@ def fly_compiled(
             sampled_run(t, np.asarray(f.x0, dtype=float).reshape(1, STATE_SIZE).copy())
             for f in flights
         ]
-    # one library per distinct plant (each counts once toward its compilation)
+    # one library per distinct plant (each counts once toward its compilation), the
+    # perturbed flights (the uncertainty box) one more for all of them
     by_plant: dict[object, _Library] = {}
+    keys = []
     for flight in flights:
-        key = _content_key(flight.model.vehicle, flight.model.actuators)
+        perturbed = flight.perturbation is not None
+        key = (_content_key(flight.model.vehicle, flight.model.actuators), perturbed)
+        keys.append(key)
         if key not in by_plant:
-            library = _library(flight.model, wait=wait)
+            library = _library(flight.model, wait=wait, perturbed=perturbed)
             if library is None:
                 return None
             by_plant[key] = library
-    libraries = [by_plant[_content_key(f.model.vehicle, f.model.actuators)] for f in flights]
+    libraries = [by_plant[key] for key in keys]
     m = flights[0].model.actuators.size
     times = flight_times(controller)
     n = len(times) - 1
@@ -469,12 +479,7 @@ def fly_compiled(
     functions = np.array([lib.address for lib in libraries], dtype=np.intp)
     sizes = np.array([lib.sizes for lib in libraries], dtype=np.int64)
     _, bounds = interval_data(controller, times, m, 0, 0)
-    params = np.array(
-        [
-            np.concatenate([bounds, np.asarray(f.current_ned, dtype=float).reshape(3)])
-            for f in flights
-        ]
-    )
+    params = _params(bounds, flights)
     y = np.array([np.asarray(f.x0, dtype=float).reshape(STATE_SIZE) for f in flights])
     k = np.zeros_like(y)
     carry = np.zeros((F, 2))
@@ -522,6 +527,23 @@ def fly_compiled(
     return runs
 
 
+def _params(bounds: Array, flights: Sequence[Flight]) -> Array:
+    """Each flight's ``p`` (one row a flight): the bounds, its current and its model
+    error's parameters, zero-padded to the longest (a library reads its own only)."""
+    rows = [
+        np.concatenate(
+            [
+                bounds,
+                np.asarray(f.current_ned, dtype=float).reshape(3),
+                np.zeros(0) if f.perturbation is None else np.asarray(f.perturbation, float),
+            ]
+        )
+        for f in flights
+    ]
+    width = max(len(r) for r in rows)
+    return np.array([np.pad(r, (0, width - len(r))) for r in rows])
+
+
 def flight_steps(
     controller: TrackingController,
     flights: Sequence[Flight],
@@ -532,12 +554,14 @@ def flight_steps(
     interval (for the benchmarks); the libraries must be built
     (:func:`compile_flights`)."""
     pair = PAIRS[method]
-    libraries = [_library(f.model, wait=True) for f in flights]
+    libraries = [
+        _library(f.model, wait=True, perturbed=f.perturbation is not None) for f in flights
+    ]
     if any(lib is None for lib in libraries):
         raise RuntimeError("no compiled right-hand side")
     m = flights[0].model.actuators.size
     times, U, bounds = flight_grid(controller, m)
-    params = np.array([np.concatenate([bounds, np.asarray(f.current_ned, float)]) for f in flights])
+    params = _params(bounds, flights)
     y = np.array([np.asarray(f.x0, dtype=float) for f in flights])
     _, counts = fly_intervals(
         np.array([lib.address for lib in libraries if lib], dtype=np.intp),

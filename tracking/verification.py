@@ -14,6 +14,18 @@ compiled, else together in one CVODES run of
   every torpedo actuator set here can correct; depth is not, for a planar set).
 * ``current``: the nominal plant in a current the reference did not assume (the
   request's current, for a kinematic plan planned in still water).
+* ``box_drag_..._inertia_...``: the corners and the centre of the uncertainty box
+  (``VerificationOptions.uncertainty``, :mod:`tracking.uncertainty`: drag x0.75 to
+  x1.3, translational inertia with its added mass x0.92 to x1.08 by default), each a
+  model of its own flown with the same controller from the reference's start.
+
+Then the margin (:class:`tracking.uncertainty.Margin`): the largest fraction of the box
+(shrunk or grown about the nominal model, to twice the box at most) whose every corner
+ends within the box tolerance (0.5 m and 5 deg after the settling time), by bisection on
+the worst corner, the others flown again where the bisection ends (so that every corner
+of the reported margin was flown).  ``robust`` means the requested box holds: its
+corners and its centre end within the box tolerance, and the offset and current cases
+within :data:`FRAGILE_M`.
 
 Each run goes on for ``settle_s`` (2 s) after the reference ends, at rest at its last
 pose with the controls that hold it there (``TrackingController.hold_controls``) and
@@ -36,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dynamics import DynamicsModel, state_pose
+from models.dynamics import state_pose
 from models.plant import Plant
 from models.se3 import se3_distance
 from models.trajectory import Trajectory
@@ -44,6 +56,16 @@ from models.vehicle import ModelError, Vehicle
 from tracking.closed_loop import ClosedLoopRun, Flight, simulate_flights
 from tracking.errors import error_state, state_from_error
 from tracking.lqr import TrackingController, continued_state, ends_moving
+from tracking.uncertainty import (
+    MARGIN_RESOLUTION,
+    BoxPoint,
+    BoxTolerance,
+    Margin,
+    UncertaintyBox,
+    added_mass_part,
+    perturbation,
+    point_perturbation,
+)
 
 Array = NDArray[np.float64]
 
@@ -87,6 +109,14 @@ class VerificationOptions:
     # (tests/tracking/test_flight_integrator.py)
     compiled: bool = True
     compiled_rtol: float = 1e-9
+    # the uncertainty box whose corners and centre are flown (None: not flown, no margin)
+    # and where its models must end; ``margin``: search the margin (the flights it takes)
+    uncertainty: UncertaintyBox | None = field(default_factory=UncertaintyBox)
+    box_tolerance: BoxTolerance = field(default_factory=BoxTolerance)
+    margin: bool = True
+    # the margin's flights (compiled): the worst corner's end is decided against half a
+    # metre; at 1e-6 it moved by 1e-7 m against 1e-9 on a rudder turn, for 0.74 of the time
+    margin_rtol: float = 1e-6
 
 
 @dataclass(frozen=True)
@@ -131,6 +161,10 @@ class TrackingVerification:
     timings_s: dict[str, float]
     # which flew the cases: "compiled" (tracking.flight_integrator) or "cvodes"
     integrator: str = "cvodes"
+    # the box flown (None: none), where its models had to end, and the margin found
+    box: UncertaintyBox | None = None
+    box_tolerance: BoxTolerance = field(default_factory=BoxTolerance)
+    margin: Margin | None = None
 
     @property
     def nominal(self) -> CaseResult:
@@ -141,29 +175,19 @@ class TrackingVerification:
 
     @property
     def robust(self) -> bool | None:
-        """Whether every disturbed case flew and ended within :data:`FRAGILE_M` of the
-        goal; ``None`` when none was flown."""
+        """Whether the requested box holds: every box case (its corners and centre)
+        ended within the box tolerance, and every other disturbed case flew and ended
+        within :data:`FRAGILE_M` of the goal; ``None`` when none was flown."""
         disturbed = self.cases[1:]
-        return all(_holds(c) for c in disturbed) if disturbed else None
+        if not disturbed:
+            return None
+        return all(_holds(c, self.box_tolerance) for c in disturbed)
 
     @property
     def fragility(self) -> str:
-        """``"not robust: ..."`` naming the disturbed cases that fail or end more than
-        :data:`FRAGILE_M` off, or ``""``."""
-        return _fragility(self.cases[1:])
-
-
-def added_mass_part(vehicle: Vehicle) -> Array:
-    """The added-mass part of the metric (6x6): ``G`` less the rigid body's ``m I`` in
-    the translational block, where the vehicle carries no split of its own (the paper's
-    metric has the mass in its translational entries and only added inertias in the
-    rotational ones, eq. 42)."""
-    own = getattr(vehicle, "added_mass", None)
-    if own is not None:
-        return np.asarray(own, dtype=float)
-    added = np.array(vehicle.metric, dtype=float)
-    added[:3, :3] -= vehicle.mass_kg * np.eye(3)
-    return added
+        """``"not robust: ..."`` naming the disturbed cases that fail or end off, or
+        ``""``."""
+        return _fragility(self.cases[1:], self.box_tolerance)
 
 
 def perturbed_vehicle(vehicle: Vehicle, drag_factor: float, added_mass_factor: float) -> Vehicle:
@@ -245,6 +269,98 @@ def _with_settling(controller: TrackingController, settle_s: float) -> TrackingC
     return dataclasses.replace(controller, reference=extended)
 
 
+def _settled_goal(controller: TrackingController, goal: Array, settle_s: float) -> Array:
+    """Where the vehicle should be ``settle_s`` after the reference: the goal, or, for a
+    reference ending in motion or at rest in the water of a current, where the goal
+    has run or drifted to along the straight line."""
+    if not (ends_moving(controller.reference) or np.any(controller.current_ned != 0.0)):
+        return goal
+    run_on = continued_state(controller.reference, settle_s, controller.current_ned)
+    settled = goal.copy()
+    settled[:3, 3] += run_on[0:3] - controller.reference.position[-1]
+    return settled
+
+
+def _flights(
+    plant: Plant,
+    ref: Trajectory,
+    opts: VerificationOptions,
+    unexpected_current_ned: ArrayLike | None,
+) -> list[tuple[str, Flight]]:
+    """The named cases to fly (nominal first)."""
+    x0 = ref.states[0].copy()
+    nominal_model = plant.dynamics
+    current = np.asarray(plant.current_ned, dtype=float)
+    flights = [("nominal", Flight(nominal_model, x0, current))]
+    if not (opts.disturbances and len(ref.t_s) > 1):
+        return flights
+    vehicle = plant.model_vehicle
+    wrong = perturbed_vehicle(vehicle, opts.drag_factor, opts.added_mass_factor)
+    # through the perturbed right-hand side, as the box's models: one compiled library
+    # flies every model error of a plant
+    error = perturbation(vehicle, wrong.metric, wrong.drag, wrong.drag_coupling)
+    flights.append(("model_error", Flight(nominal_model, x0, current, error)))
+    offset = np.zeros(12)
+    offset[1] = opts.initial_offset_m
+    offset[5] = opts.initial_offset_rad
+    flights.append(("initial_offset", Flight(nominal_model, state_from_error(x0, offset), current)))
+    if unexpected_current_ned is not None and np.any(np.asarray(unexpected_current_ned)):
+        c = current + np.asarray(unexpected_current_ned, dtype=float)
+        flights.append(("current", Flight(nominal_model, x0, c)))
+    if opts.uncertainty is not None:
+        for point in (*opts.uncertainty.corners(), opts.uncertainty.centre()):
+            model_error = point_perturbation(vehicle, point)
+            flights.append((point.name, Flight(nominal_model, x0, current, model_error)))
+    return flights
+
+
+def _fly(
+    controller: TrackingController, flights: Sequence[Flight], opts: VerificationOptions
+) -> tuple[list[ClosedLoopRun], str]:
+    """The runs of ``flights`` and which integrator flew them: the compiled one where
+    the plants' libraries are built, CVODES otherwise."""
+    if opts.compiled:
+        # imported here: numba's load is paid by processes that fly, not by importers
+        from tracking.flight_integrator import fly_compiled
+
+        results = fly_compiled(controller, flights, rtol=opts.compiled_rtol)
+        if results is not None:
+            return results, "compiled"
+    return simulate_flights(controller, flights, rtol=opts.rtol, atol=opts.rtol), "cvodes"
+
+
+def _verdict(
+    nominal: CaseResult, cases: Sequence[CaseResult], opts: VerificationOptions
+) -> tuple[bool, str]:
+    """Whether the nominal case met the tolerance, and the reason."""
+    tol = opts.tolerance
+    if not nominal.success:
+        return False, f"the closed-loop simulation failed: {nominal.message}"
+    if (
+        nominal.final_position_error_m > tol.position_m
+        or nominal.final_attitude_error_rad > tol.attitude_rad
+    ):
+        saturation = (
+            f", saturated {100 * nominal.saturated_fraction:.0f} % of the time"
+            if nominal.saturated_fraction > 0
+            else ""
+        )
+        return False, (
+            f"the nominal closed loop ends {nominal.final_position_error_m:.3g} m and "
+            f"{np.rad2deg(nominal.final_attitude_error_rad):.3g} deg from the goal "
+            f"{opts.settle_s:g} s after the reference (allowed "
+            f"{tol.position_m:.3g} m, {np.rad2deg(tol.attitude_rad):.3g} deg){saturation}"
+        )
+    reason = (
+        f"the nominal closed loop ends {nominal.final_position_error_m:.2g} m and "
+        f"{np.rad2deg(nominal.final_attitude_error_rad):.2g} deg from the goal "
+        f"{opts.settle_s:g} s after the reference "
+        f"({nominal.end_position_error_m:.2g} m at its end)"
+    )
+    fragility = _fragility(cases[1:], opts.box_tolerance)
+    return True, reason + (f"; {fragility}" if fragility else "")
+
+
 def verify_tracking(
     plant: Plant,
     controller: TrackingController,
@@ -255,91 +371,135 @@ def verify_tracking(
     max_rates: ArrayLike | None = None,
 ) -> TrackingVerification:
     """Simulate ``controller`` on ``plant`` (the nominal model, its current included) and
-    on the disturbed cases; ``unexpected_current_ned`` adds the ``current`` case;
-    ``max_rates`` (the inputs' rate limits, ``inf``: none) adds each case's
+    on the disturbed cases and the uncertainty box's corners and centre; then search
+    the margin (:func:`box_margin`).  ``unexpected_current_ned`` adds the ``current``
+    case; ``max_rates`` (the inputs' rate limits, ``inf``: none) adds each case's
     ``peak_rate_fraction``."""
     opts = options or VerificationOptions()
     goal = np.asarray(goal_pose, dtype=float)
     t_end = float(controller.reference.t_s[-1])
-    if ends_moving(controller.reference) or np.any(controller.current_ned != 0.0):
-        # the goal of a reference ending in motion, or at rest in the water of a current,
-        # moves on with it: after settling, the vehicle is where the goal has run or
-        # drifted to along the straight line
-        run_on = continued_state(controller.reference, opts.settle_s, controller.current_ned)
-        settled_goal = goal.copy()
-        settled_goal[:3, 3] += run_on[0:3] - controller.reference.position[-1]
-    else:
-        settled_goal = goal
+    settled_goal = _settled_goal(controller, goal, opts.settle_s)
     controller = _with_settling(controller, opts.settle_s)
-    ref = controller.reference
-    x0 = ref.states[0].copy()
     t0 = time.perf_counter()
-    nominal_model = plant.dynamics
-    current = np.asarray(plant.current_ned, dtype=float)
-    flights = [("nominal", Flight(nominal_model, x0, current))]
-    if opts.disturbances and len(ref.t_s) > 1:
-        wrong = perturbed_vehicle(plant.model_vehicle, opts.drag_factor, opts.added_mass_factor)
-        flights.append(("model_error", Flight(DynamicsModel(wrong, plant.actuators), x0, current)))
-        offset = np.zeros(12)
-        offset[1] = opts.initial_offset_m
-        offset[5] = opts.initial_offset_rad
-        flights.append(
-            ("initial_offset", Flight(nominal_model, state_from_error(x0, offset), current))
-        )
-        if unexpected_current_ned is not None and np.any(np.asarray(unexpected_current_ned)):
-            c = current + np.asarray(unexpected_current_ned, dtype=float)
-            flights.append(("current", Flight(nominal_model, x0, c)))
-    results = None
-    if opts.compiled:
-        # imported here: numba's load is paid by processes that fly, not by importers
-        from tracking.flight_integrator import fly_compiled
-
-        results = fly_compiled(
-            controller, [flight for _, flight in flights], rtol=opts.compiled_rtol
-        )
-    integrator = "cvodes" if results is None else "compiled"
-    if results is None:
-        results = simulate_flights(
-            controller, [flight for _, flight in flights], rtol=opts.rtol, atol=opts.rtol
-        )
-    runs = [(name, run) for (name, _), run in zip(flights, results, strict=True)]
+    flights = _flights(plant, controller.reference, opts, unexpected_current_ned)
+    results, integrator = _fly(controller, [flight for _, flight in flights], opts)
     rates = None if max_rates is None else np.asarray(max_rates, dtype=float)
     cases = tuple(
-        _case(name, run, controller, settled_goal, goal, t_end, rates) for name, run in runs
+        _case(name, run, controller, settled_goal, goal, t_end, rates)
+        for (name, _), run in zip(flights, results, strict=True)
     )
     elapsed = time.perf_counter() - t0
-    nominal = cases[0]
-    tol = opts.tolerance
-    if not nominal.success:
-        flown, reason = False, f"the closed-loop simulation failed: {nominal.message}"
-    elif (
-        nominal.final_position_error_m > tol.position_m
-        or nominal.final_attitude_error_rad > tol.attitude_rad
-    ):
-        flown = False
-        saturation = (
-            f", saturated {100 * nominal.saturated_fraction:.0f} % of the time"
-            if nominal.saturated_fraction > 0
-            else ""
-        )
-        reason = (
-            f"the nominal closed loop ends {nominal.final_position_error_m:.3g} m and "
-            f"{np.rad2deg(nominal.final_attitude_error_rad):.3g} deg from the goal "
-            f"{opts.settle_s:g} s after the reference (allowed "
-            f"{tol.position_m:.3g} m, {np.rad2deg(tol.attitude_rad):.3g} deg){saturation}"
-        )
+    flown, reason = _verdict(cases[0], cases, opts)
+    margin = None
+    box = opts.uncertainty if len(cases) > 1 else None
+    t1 = time.perf_counter()
+    if box is not None and opts.margin and flown:
+        tol = opts.box_tolerance
+        score = [
+            _score(c.final_position_error_m, c.final_attitude_error_rad, c.success, tol)
+            for c in cases
+        ]
+        boxed = [k for k, c in enumerate(cases) if c.name.startswith(BOX_PREFIX)]
+        corners = [score[k] for k in boxed[: len(box.corners())]]
+        margin = box_margin(plant, controller, settled_goal, box, (score[0], corners), opts)
+    timings = {"simulation": elapsed, "margin": time.perf_counter() - t1}
+    return TrackingVerification(
+        cases, opts.tolerance, flown, reason, timings, integrator, box, opts.box_tolerance, margin
+    )
+
+
+# the box's cases are named so (tracking.uncertainty.BoxPoint.name)
+BOX_PREFIX = "box_"
+
+
+def _score(dp: float, da: float, success: bool, tol: BoxTolerance) -> float:
+    """How far a model of the box ends over its tolerance (at most 1: it holds; ``inf``:
+    the flight failed or is not finite)."""
+    if not success or not (np.isfinite(dp) and np.isfinite(da)):
+        return float("inf")
+    return max(dp / tol.position_m, da / tol.attitude_rad)
+
+
+def _scores(
+    plant: Plant,
+    controller: TrackingController,
+    settled_goal: Array,
+    points: Sequence[BoxPoint],
+    opts: VerificationOptions,
+) -> list[float]:
+    """Fly the models ``points`` of the box (one call) and score their ends."""
+    ref = controller.reference
+    x0 = ref.states[0].copy()
+    current = np.asarray(plant.current_ned, dtype=float)
+    vehicle, model = plant.model_vehicle, plant.dynamics
+    flights = [Flight(model, x0, current, point_perturbation(vehicle, p)) for p in points]
+    runs, _ = _fly(controller, flights, opts)
+    out = []
+    for run in runs:
+        if not run.success:
+            out.append(float("inf"))
+            continue
+        dp, da = se3_distance(state_pose(run.states[-1]), settled_goal)
+        out.append(_score(dp, da, True, opts.box_tolerance))
+    return out
+
+
+def box_margin(
+    plant: Plant,
+    controller: TrackingController,
+    settled_goal: Array,
+    box: UncertaintyBox,
+    scores: tuple[float, Sequence[float]],
+    opts: VerificationOptions,
+) -> Margin:
+    """The margin of ``controller`` (already continued by the settling time) over
+    ``box``, from the nominal case's score and those of the box's corners
+    (:func:`_score`, in the order of :meth:`UncertaintyBox.corners`).
+
+    Where the box holds, every corner is flown at the largest box first; then a
+    bracket ``[good, bad]`` of the fraction (``good``: every corner flown and held) is
+    narrowed to :data:`MARGIN_RESOLUTION` by bisection with the worst corner alone, and
+    the other corners are flown at its lower end; one that fails there takes over the bracket.
+    Every corner of the margin reported was flown and held.  The flights are at
+    ``opts.margin_rtol`` (the tolerance decided is half a metre)."""
+    _, corner_scores = scores
+    n = len(corner_scores)
+    fast = dataclasses.replace(opts, compiled_rtol=opts.margin_rtol)
+    flights = 0
+
+    def fly(fraction: float, which: Sequence[int]) -> list[float]:
+        nonlocal flights
+        flights += len(which)
+        corners = box.scaled(fraction).corners()
+        return _scores(plant, controller, settled_goal, [corners[i] for i in which], fast)
+
+    top = box.largest_fraction()
+    if max(corner_scores) <= 1.0:
+        at_top = fly(top, range(n))
+        if max(at_top) <= 1.0:
+            return Margin(top, box.scaled(top), True, flights)
+        good, bad, worst = 1.0, top, int(np.argmax(at_top))
     else:
-        flown = True
-        reason = (
-            f"the nominal closed loop ends {nominal.final_position_error_m:.2g} m and "
-            f"{np.rad2deg(nominal.final_attitude_error_rad):.2g} deg from the goal "
-            f"{opts.settle_s:g} s after the reference "
-            f"({nominal.end_position_error_m:.2g} m at its end)"
-        )
-        fragility = _fragility(cases[1:])
-        if fragility:
-            reason += f"; {fragility}"
-    return TrackingVerification(cases, tol, flown, reason, {"simulation": elapsed}, integrator)
+        good, bad, worst = 0.0, 1.0, int(np.argmax(corner_scores))
+    while True:
+        lo, hi = good, bad
+        while hi - lo > MARGIN_RESOLUTION:
+            # bisection: the scores jump where the closed loop loses the reference (a
+            # rudder turn's worst corner went from 0.9 to 6.5 within 4 % of the box), so
+            # a secant's guesses did no better (18 flights against 13)
+            trial = 0.5 * (lo + hi)
+            if fly(trial, [worst])[0] <= 1.0:
+                lo = trial
+            else:
+                hi = trial
+        limiting = box.scaled(hi).corners()[worst]
+        if lo == good:
+            return Margin(good, box.scaled(good), False, flights, limiting)
+        others = [i for i in range(n) if i != worst]
+        confirm = fly(lo, others)
+        if max(confirm) <= 1.0:
+            return Margin(lo, box.scaled(lo), False, flights, limiting)
+        bad, worst = lo, others[int(np.argmax(confirm))]
 
 
 # a disturbed case that ends farther than this from the goal (m), or whose flight fails,
@@ -352,11 +512,21 @@ def verify_tracking(
 FRAGILE_M = 1.0
 
 
-def _holds(case: CaseResult) -> bool:
-    return case.success and case.final_position_error_m <= FRAGILE_M
+def _holds(case: CaseResult, box_tolerance: BoxTolerance | None = None) -> bool:
+    """A disturbed case holds: it flew and ended within :data:`FRAGILE_M` of the goal,
+    or, a model of the uncertainty box, within ``box_tolerance``."""
+    if not case.success:
+        return False
+    if case.name.startswith(BOX_PREFIX):
+        tol = box_tolerance or BoxTolerance()
+        return (
+            case.final_position_error_m <= tol.position_m
+            and case.final_attitude_error_rad <= tol.attitude_rad
+        )
+    return case.final_position_error_m <= FRAGILE_M
 
 
-def _fragility(disturbed: Sequence[CaseResult]) -> str:
+def _fragility(disturbed: Sequence[CaseResult], box_tolerance: BoxTolerance | None = None) -> str:
     """``"not robust: ..."`` naming the disturbed cases that fail or end off, or
     ``""``."""
     named = []
@@ -364,6 +534,11 @@ def _fragility(disturbed: Sequence[CaseResult]) -> str:
         label = case.name.replace("_", " ")
         if not case.success:
             named.append(f"the {label} flight failed ({case.message})")
-        elif not _holds(case):
+        elif not _holds(case, box_tolerance) and case.name.startswith(BOX_PREFIX):
+            named.append(
+                f"{label} ends {case.final_position_error_m:.3g} m and "
+                f"{np.rad2deg(case.final_attitude_error_rad):.3g} deg off"
+            )
+        elif not _holds(case, box_tolerance):
             named.append(f"{label} ends {case.final_position_error_m:.3g} m off")
     return f"not robust: {', '.join(named)}" if named else ""
