@@ -31,7 +31,7 @@ from models.actuators import coordinate_inputs, torpedo_inputs  # noqa: E402
 from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
-from planning.planner import Limits, plan_motion  # noqa: E402
+from planning.planner import Limits, PlanOptions, plan_motion  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeats: int, clock: str = "wall") -> float:
@@ -64,7 +64,7 @@ def main() -> None:
 
     def three(verify: bool) -> Callable[[], object]:
         return lambda: plan_motion(
-            Plant(vehicle, rudder, "viscous"), start, goal, limits, verify=verify
+            Plant(vehicle, rudder, "viscous"), start, goal, limits, PlanOptions(verify=verify)
         )
 
     plan = plan_motion(Plant(vehicle, rudder, "viscous"), start, goal, limits)
@@ -80,7 +80,7 @@ def main() -> None:
     screw_goal = se3_from_parts(euler_zyx_to_rotation(0.2, 0.1, 1.0), [5.0, 3.0, 12.0])
     screw = median_time(
         lambda: plan_motion(
-            Plant(vehicle, full, "viscous"), start, screw_goal, limits, verify=False
+            Plant(vehicle, full, "viscous"), start, screw_goal, limits, PlanOptions(verify=False)
         ),
         repeats,
     )

@@ -33,7 +33,7 @@ from models.actuators import torpedo_inputs  # noqa: E402
 from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
-from planning.planner import Limits, Plan, plan_motion  # noqa: E402
+from planning.planner import Limits, Plan, PlanOptions, plan_motion  # noqa: E402
 from tests.service.test_refined_survey import MAX_CONTROLS, turn_ends  # noqa: E402
 from tests.tracking.test_flown_plans import GOALS, random_goal  # noqa: E402
 from tracking import TrackingOptions  # noqa: E402
@@ -75,7 +75,7 @@ def main() -> None:
     goal = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, np.pi), [0.0, 24.1137, 10.0])
     compare(
         "GeoJSON survey turn",
-        lambda o: plan_motion(rudder, start, goal, Limits(2.5, 0.5), tracking=o),
+        lambda o: plan_motion(rudder, start, goal, Limits(2.5, 0.5), PlanOptions(tracking=o)),
         repeats,
     )
     bounded = Plant(
@@ -86,7 +86,7 @@ def main() -> None:
     a, b = turn_ends(0)
     compare(
         "bounded test-survey turn",
-        lambda o: plan_motion(bounded, a, b, Limits(2.0, 0.5), tracking=o),
+        lambda o: plan_motion(bounded, a, b, Limits(2.0, 0.5), PlanOptions(tracking=o)),
         repeats,
     )
     origin = se3_from_parts(np.eye(3), [0.0, 0.0, 20.0])
@@ -99,7 +99,7 @@ def main() -> None:
                 origin,
                 random_goal(rng, "torpedo-surge-rudder"),
                 Limits(2.0, 0.5),
-                tracking=options,
+                PlanOptions(tracking=options),
             )
             for _ in range(GOALS)
         ]

@@ -37,7 +37,7 @@ from models.dynamics import simulate_piecewise_polynomial  # noqa: E402
 from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
-from planning.planner import Limits, plan_motion  # noqa: E402
+from planning.planner import Limits, PlanOptions, plan_motion  # noqa: E402
 from tracking import VerificationOptions, design_tracking, verify_tracking  # noqa: E402
 
 TARGET_RATIO = 2.0
@@ -84,7 +84,7 @@ def main() -> None:
     before, after = [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        plan = plan_motion(plant, start, goal, limits, verify=False)
+        plan = plan_motion(plant, start, goal, limits, PlanOptions(verify=False))
         t1 = time.perf_counter()
         simulate_piecewise_polynomial(
             plant.dynamics,
@@ -113,8 +113,7 @@ def main() -> None:
         start,
         goal,
         Limits(0.55, 0.14),
-        sample_dt_s=0.05,
-        verify=False,
+        PlanOptions(sample_dt_s=0.05, verify=False),
     )
     reference = slow.samples
     design_tracking(plant, reference)

@@ -259,8 +259,7 @@ def run(paths: list[str], json_path: Path | None = None) -> list[Outcome]:
                         _write(json_path, outcomes)
                     verdict = "killed  " if outcome.killed else "SURVIVED"
                     print(
-                        f"  {verdict} {path}:{mutant.line} {mutant.description} "
-                        f"({seconds:.1f} s)",
+                        f"  {verdict} {path}:{mutant.line} {mutant.description} ({seconds:.1f} s)",
                         flush=True,
                     )
             finally:

@@ -49,8 +49,7 @@ def _key(a: Array, b: Array) -> tuple[float, ...]:
     relative = planar(a).inverse().compose(planar(b))
     heading = math.remainder(relative.heading_rad, 2 * math.pi)
     return tuple(
-        round(v, 6) + 0.0
-        for v in (relative.north_m, relative.east_m, relative.down_m, heading)
+        round(v, 6) + 0.0 for v in (relative.north_m, relative.east_m, relative.down_m, heading)
     )
 
 
@@ -63,9 +62,7 @@ def _moved(plan: PhysicalPlan, start: Array, goal: Array) -> PhysicalPlan:
     tracking = plan.tracking
     if tracking is not None:
         tracking = dataclasses.replace(tracking, reference=samples)
-    pieces = tuple(
-        dataclasses.replace(p, start=motion.compose(p.start)) for p in plan.pieces
-    )
+    pieces = tuple(dataclasses.replace(p, start=motion.compose(p.start)) for p in plan.pieces)
     return dataclasses.replace(
         plan,
         start_pose=_placed_pose(plan.start_pose, motion),

@@ -44,7 +44,7 @@ from models.plant import Fluid, Plant
 from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
 from models.vehicle import ModelError, remus100_paper
 from planning.maneuvers.planner import PhysicalPlan
-from planning.planner import Limits, Plan, assemble_plan, plan_motion
+from planning.planner import Limits, Motions, Plan, PlanOptions, assemble_plan, plan_motion
 from planning.timescaling import Profile
 from tracking import TrackingOptions
 
@@ -217,16 +217,12 @@ def _transect_plan(
                 plant,
                 start,
                 end,
-                xi[None, :],
-                limits=limits,
-                profile=profile,
-                family_indices=[idx],
-                families=analysis.families,
-                durations_s=[wanted],
-                tracking=tracking,
-                missing_directions=analysis.missing_directions,
+                Motions(xi[None, :], (idx,), (wanted,)),
+                limits,
+                PlanOptions(profile=profile, tracking=tracking),
+                analysis=analysis,
             )
-    return plan_motion(plant, start, end, limits, profile=profile, tracking=tracking)
+    return plan_motion(plant, start, end, limits, PlanOptions(profile=profile, tracking=tracking))
 
 
 def plan_survey(
@@ -274,10 +270,12 @@ def plan_survey(
                     a,
                     b,
                     limits,
-                    profile=profile,
-                    segment_budget=turn_segment_budget,
-                    tracking=tracking,
-                    seed=seed,
+                    PlanOptions(
+                        profile=profile,
+                        segment_budget=turn_segment_budget,
+                        tracking=tracking,
+                        seed=seed,
+                    ),
                 )
             cache[key] = plan
         else:
@@ -329,19 +327,19 @@ def _moved(
     are too)."""
     if not plan.segments:
         return dataclasses.replace(plan, start_pose=start, goal_pose=goal, closest_pose=None)
+    motions = Motions(
+        np.array([s.extent * s.field for s in plan.segments]),
+        tuple(s.family_index for s in plan.segments),
+        tuple(s.duration_s for s in plan.segments),
+    )
     moved = assemble_plan(
         plant,
         start,
         goal,
-        np.array([s.extent * s.field for s in plan.segments]),
-        limits=limits,
-        profile=profile,
-        family_indices=[s.family_index for s in plan.segments],
-        families=analyse_decoupling(plant.vehicle, plant.actuators, plant.fluid).families,
-        durations_s=[s.duration_s for s in plan.segments],
-        verify=False,
-        missing_directions=plan.missing_directions,
-        sample_dt_s=plan.sample_dt_s,
+        motions,
+        limits,
+        PlanOptions(profile=profile, sample_dt_s=plan.sample_dt_s, verify=False),
+        analysis=analyse_decoupling(plant.vehicle, plant.actuators, plant.fluid),
     )
     tracking = plan.tracking
     if tracking is not None:

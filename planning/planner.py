@@ -43,7 +43,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -51,7 +51,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models.actuators import COORDINATE_NAMES
-from models.decoupling import DecouplingFamily, analyse_decoupling, check_candidate
+from models.decoupling import (
+    DecouplingFamily,
+    DecouplingResult,
+    analyse_decoupling,
+    check_candidate,
+)
 from models.dynamics import rest_state, simulate_piecewise_polynomial
 from models.plant import Plant
 from models.se3 import (
@@ -450,36 +455,105 @@ def direction_names(missing: Array) -> tuple[str, ...]:
 # --- the planner --------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class PlanOptions:
+    """How :func:`plan_motion` searches, samples and verifies a plan.
+
+    Attributes
+    ----------
+    profile : {"cubic", "quintic"}
+        The rest-to-rest time scaling of every segment.
+    sample_dt_s : float, optional
+        Step of the sampled trajectory (s); default 1/200 of the plan.  Coarsened if the
+        plan would have more than ``max_samples`` samples (``Plan.sample_dt_s`` says).
+    segment_budget : int
+        Largest number of kinematic motions in a sequence.
+    starts, max_sequences, seed
+        Random starts per sequence, the most sequences tried, and the seed: the
+        search is deterministic for a given seed.
+    exhaustive : bool
+        Search every sequence up to the budget for the least duration; by default the
+        search stops after the shortest length that has a solution (more rest-to-rest
+        segments rarely make a faster plan, and each length costs more than the last).
+    max_verifications : int
+        How many distinct exact plans (least duration first) to fly in closed loop
+        before answering ``unflyable``, or (``tracking.prefer_robust``) before turning
+        to slower and more tightly held versions of the fastest flown ones
+        (:func:`_for_the_box`).
+    max_samples : int
+        The most samples of a plan's reference.
+    verify : bool
+        Design the tracking feedback and fly the plan in closed loop (the plan is
+        ``unflyable`` if the nominal closed loop misses the goal).
+    tracking : TrackingOptions, optional
+        LQR weights, the closed-loop verification's cases, uncertainty box and
+        tolerances, and ``prefer_robust``: a plan whose nominal closed loop flies but
+        that does not hold across the box (or under the offset and current cases) gives
+        way to the next plan that does, then to the fastest flown plans flown slower or
+        with heavier gains; when none holds, the plan with the largest margin is the
+        answer, its reason saying it is not robust.
+    """
+
+    profile: Profile = "cubic"
+    sample_dt_s: float | None = None
+    segment_budget: int = 6
+    starts: int = 4
+    max_sequences: int = 48
+    exhaustive: bool = False
+    max_verifications: int = 8
+    max_samples: int = _MAX_SAMPLES
+    seed: int = 0
+    verify: bool = True
+    tracking: TrackingOptions | None = None
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ModelError("profile", f"must be one of {', '.join(PROFILES)}")
+        if self.segment_budget < 1:
+            raise ModelError("segment_budget", "must be at least 1")
+        dt = self.sample_dt_s
+        if dt is not None and (not np.isfinite(dt) or dt <= 0):
+            raise ModelError("sample_dt_s", "must be a positive finite number")
+
+
+@dataclass(frozen=True)
+class Motions:
+    """The displacements a plan is assembled from: ``xis (k, 6)``, one row a motion
+    ``exp(xi_i)`` (body frame at its start); the decoupling family of each
+    (``family_indices``, default the first) and any longer durations asked for
+    (``durations_s``, s, ``None``: the least under the limits)."""
+
+    xis: Array
+    family_indices: tuple[int, ...] | None = None
+    durations_s: tuple[float | None, ...] | None = None
+
+
 def assemble_plan(
     plant: Plant,
     g_start: ArrayLike,
     g_goal: ArrayLike,
-    xis: ArrayLike,
-    *,
+    motions: Motions,
     limits: Limits,
-    profile: Profile = "cubic",
-    family_indices: Sequence[int] | None = None,
-    families: Sequence[DecouplingFamily] = (),
-    durations_s: Sequence[float | None] | None = None,
-    sample_dt_s: float | None = None,
-    verify: bool = True,
-    tracking: TrackingOptions | None = None,
-    missing_directions: Array | None = None,
+    options: PlanOptions | None = None,
+    *,
+    analysis: DecouplingResult | None = None,
     timings_s: dict[str, float] | None = None,
-    max_samples: int = _MAX_SAMPLES,
 ) -> Plan:
-    """A plan from given displacements ``xi_i`` (rows) on ``plant``: durations, controls,
-    samples, the tracking feedback and the closed-loop check (``verify``).
-    ``durations_s`` may ask for longer durations of some segments (a shorter one than
-    the least under the limits is raised to it).  Used by :func:`plan_motion` and the
-    survey; the parameters are those of :func:`plan_motion`."""
+    """A plan from given displacements on ``plant``: durations, controls, samples, the
+    tracking feedback and the closed-loop check (``options.verify``).
+    ``motions.durations_s`` may ask for longer durations of some segments (a shorter
+    one than the least under the limits is raised to it); ``analysis``: the decoupling
+    analysis the motions' families and the missing directions come from.  Used by
+    :func:`plan_motion` and the survey."""
+    opts = options or PlanOptions()
     timings = dict(timings_s or {})
     t0 = time.perf_counter()
     start = np.asarray(g_start, dtype=float)
     goal = np.asarray(g_goal, dtype=float)
-    X = np.asarray(xis, dtype=float).reshape(-1, 6)
-    indices = list(family_indices) if family_indices is not None else [0] * len(X)
-    segments = _segments(plant, X, indices, families, limits, profile, durations_s)
+    X = np.asarray(motions.xis, dtype=float).reshape(-1, 6)
+    indices = list(motions.family_indices or [0] * len(X))
+    families = analysis.families if analysis is not None else ()
+    segments = _segments(plant, X, indices, families, limits, opts.profile, motions.durations_s)
     total = segment_duration(segments)
     controls = PiecewisePolynomial(
         breakpoints=np.array([s.t_start_s for s in segments] + [total]),
@@ -487,15 +561,15 @@ def assemble_plan(
         size=plant.actuators.size,
     )
     # at most max_samples samples: a finer step than that is coarsened (and reported)
-    if sample_dt_s is None:
-        dt = max(total / min(200, max_samples - 1), 1e-3)
+    if opts.sample_dt_s is None:
+        dt = max(total / min(200, opts.max_samples - 1), 1e-3)
     else:
-        dt = max(float(sample_dt_s), total / max(max_samples - 1, 1))
+        dt = max(float(opts.sample_dt_s), total / max(opts.max_samples - 1, 1))
     samples, unbalanced = _sample(plant, segments, start, controls, dt)
     reached = se3_compose(start, compose(X)) if len(X) else start
     composition = se3_distance(reached, goal)
     timings["assembly"] = time.perf_counter() - t0
-    missing = missing_directions if missing_directions is not None else np.zeros((6, 0))
+    missing = analysis.missing_directions if analysis is not None else np.zeros((6, 0))
 
     status: Status = "planned"
     reason = f"{len(segments)} kinematic motion(s), {total:.6g} s"
@@ -508,56 +582,15 @@ def assemble_plan(
     verification = None
     controller: TrackingController | None = None
     tracked: TrackingVerification | None = None
-    if verify and segments:
-        t1 = time.perf_counter()
-        options = tracking or TrackingOptions()
-        # the kinematic motions are exact in still water: that is the nominal plant the
-        # gains are designed on and the closed loop must fly; the plant's current is
-        # one of the disturbance cases
-        still = plant.with_current(np.zeros(3)) if plant.has_current else plant
-        design_failure = ""
-        try:
-            controller = design_tracking(still, samples, options.weights)
-        except TrackingDesignError as error:
-            design_failure = error.reason
-        t2 = time.perf_counter()
-        if controller is not None:
-            tracked = verify_tracking(
-                still,
-                controller,
-                goal,
-                options.verification,
-                unexpected_current_ned=plant.current_ned,
-            )
-            tracked.timings_s["design"] = t2 - t1
-        timings["tracking"] = time.perf_counter() - t1
+    if opts.verify and segments:
+        controller, tracked, design_failure = _track(plant, samples, goal, opts, timings)
         # the open-loop replay stays as information (screening accuracy): it tells how
         # far the feedforward alone gets, not whether the plan can be flown
         t3 = time.perf_counter()
         verification = _open_loop_replay(plant, segments, start, goal, controls)
         timings["verification"] = time.perf_counter() - t3
-        if status == "planned" and tracked is None:
-            status = "unflyable"
-            reason = (
-                "the kinematic motions reach the goal exactly, but no tracking feedback "
-                f"could be designed for them: {design_failure}"
-            )
-        elif status == "planned" and tracked is not None and not tracked.flown:
-            status = "unflyable"
-            reason = (
-                "the kinematic motions reach the goal exactly, but the tracking feedback "
-                f"cannot hold the vehicle on them: {tracked.reason}"
-            )
-        elif status == "planned" and tracked is not None:
-            reason += f"; {tracked.reason}"
-        if unbalanced > UNBALANCED_RESTORING:
-            # the restoring forces along the motions have a part no input reaches: the
-            # motions are then not exact on the full dynamics, whatever the feedback does
-            reason += (
-                f"; the restoring forces (C_G not at C_B) have a part the inputs cannot "
-                f"balance along the motions, up to {100 * unbalanced:.3g} % of their largest"
-            )
-    elif verify:
+        status, reason = _tracked_status(status, reason, tracked, design_failure, unbalanced)
+    elif opts.verify:
         verification = Verification(
             composition[0], composition[1], 0.0, 0.0, True, "empty plan", samples.states
         )
@@ -584,9 +617,95 @@ def assemble_plan(
     )
 
 
-def _over_fragile(plan: Plan, passed: Sequence[Plan]) -> Plan:
+def _track(
+    plant: Plant, samples: Trajectory, goal: Array, opts: PlanOptions, timings: dict[str, float]
+) -> tuple[TrackingController | None, TrackingVerification | None, str]:
+    """The tracking feedback along ``samples`` and its closed-loop verification, or why
+    no feedback could be designed.  The kinematic motions are exact in still water:
+    that is the nominal plant the gains are designed on and the closed loop must fly;
+    the plant's current is one of the disturbance cases."""
+    t1 = time.perf_counter()
+    options = opts.tracking or TrackingOptions()
+    still = plant.with_current(np.zeros(3)) if plant.has_current else plant
+    controller: TrackingController | None = None
+    tracked: TrackingVerification | None = None
+    design_failure = ""
+    try:
+        controller = design_tracking(still, samples, options.weights)
+    except TrackingDesignError as error:
+        design_failure = error.reason
+    t2 = time.perf_counter()
+    if controller is not None:
+        tracked = verify_tracking(
+            still,
+            controller,
+            goal,
+            options.verification,
+            unexpected_current_ned=plant.current_ned,
+        )
+        tracked.timings_s["design"] = t2 - t1
+    timings["tracking"] = time.perf_counter() - t1
+    return controller, tracked, design_failure
+
+
+def _tracked_status(
+    status: Status,
+    reason: str,
+    tracked: TrackingVerification | None,
+    design_failure: str,
+    unbalanced: float,
+) -> tuple[Status, str]:
+    """The plan's status and reason once its closed loop is flown (or no feedback could
+    be designed)."""
+    if status == "planned" and tracked is None:
+        status = "unflyable"
+        reason = (
+            "the kinematic motions reach the goal exactly, but no tracking feedback "
+            f"could be designed for them: {design_failure}"
+        )
+    elif status == "planned" and tracked is not None and not tracked.flown:
+        status = "unflyable"
+        reason = (
+            "the kinematic motions reach the goal exactly, but the tracking feedback "
+            f"cannot hold the vehicle on them: {tracked.reason}"
+        )
+    elif status == "planned" and tracked is not None:
+        reason += f"; {tracked.reason}"
+        if tracked.margin is not None:
+            reason += f"; {_margin_text(tracked)}"
+    if unbalanced > UNBALANCED_RESTORING:
+        # the restoring forces along the motions have a part no input reaches: the
+        # motions are then not exact on the full dynamics, whatever the feedback does
+        reason += (
+            f"; the restoring forces (C_G not at C_B) have a part the inputs cannot "
+            f"balance along the motions, up to {100 * unbalanced:.3g} % of their largest"
+        )
+    return status, reason
+
+
+def _margin_text(tracked: TrackingVerification) -> str:
+    m = tracked.margin
+    assert m is not None
+    d, i = m.box.drag_scale, m.box.inertia_scale
+    at_least = "at least " if m.at_limit else ""
+    return (
+        f"margin {at_least}{m.fraction:.2f} of the uncertainty box (drag x{d[0]:.3g} to "
+        f"x{d[1]:.3g}, inertia x{i[0]:.3g} to x{i[1]:.3g}), {m.flights} more flights"
+    )
+
+
+def _robust(plan: Plan) -> bool:
+    return plan.tracking_verification is None or plan.tracking_verification.robust is not False
+
+
+def _margin_of(plan: Plan) -> float:
+    tv = plan.tracking_verification
+    return -1.0 if tv is None or tv.margin is None else tv.margin.fraction
+
+
+def _over_fragile(plan: Plan, passed: Sequence[Plan], how: str = "") -> Plan:
     """``plan``, its reason naming the faster plans flown only nominally that it was
-    preferred to (none: ``plan`` as it is)."""
+    preferred to (none: ``plan`` as it is) and ``how`` it was made to hold."""
     if not passed:
         return plan
     fastest = passed[0]
@@ -594,19 +713,140 @@ def _over_fragile(plan: Plan, passed: Sequence[Plan]) -> Plan:
     return dataclasses.replace(
         plan,
         reason=plan.reason
-        + f"; preferred to {len(passed)} faster plan(s) that the closed loop flies only "
-        f"nominally (the fastest, {fastest.total_duration_s:.4g} s, is {fragility})",
+        + f"; chosen for the uncertainty box{how}: preferred to {len(passed)} faster "
+        f"plan(s) that the closed loop flies only nominally (the fastest, "
+        f"{fastest.total_duration_s:.4g} s, is {fragility})",
     )
 
 
-def _none_robust(plan: Plan, others: int) -> Plan:
-    """The fastest plan flown only nominally, when no plan tried holds under the
-    disturbed cases: its reason says so."""
-    if others == 0:
-        return plan
+def _none_robust(plans: Sequence[Plan]) -> Plan:
+    """The flown plan of the largest margin (the fastest of equal ones), when no plan
+    tried holds across the box: its reason says so."""
+    best = max(plans, key=lambda p: (_margin_of(p), -p.total_duration_s))
+    if len(plans) == 1:
+        return best
     return dataclasses.replace(
-        plan, reason=plan.reason + f" (and so are the {others} other flown plan(s) tried)"
+        best,
+        reason=best.reason + f" (and so are the {len(plans) - 1} other flown plan(s) tried; "
+        "this one has the largest margin)",
     )
+
+
+# the fastest flown plans given a second chance for the box (each is flown again slower
+# and with heavier gains): more than two cost more than they found on the random goals
+REMEDIED_PLANS = 2
+# how a plan that holds nominally but not across the box is tried again, in order: the
+# same motions more tightly held (Bryson's position and attitude tolerances halved: a
+# heavier weight where the margin is lost), then flown slower (the drag disturbance
+# falls with the square of the speed, and a kinematic plan can always be flown slower),
+# then both.  ("weights", "slower"): the tolerances' factor and the durations' factor
+REMEDIES = ((0.5, 1.0), (1.0, 1.5), (0.5, 1.5), (1.0, 2.25), (0.5, 2.25))
+
+
+def _heavier(options: TrackingOptions, factor: float) -> TrackingOptions:
+    w = options.weights
+    weights = dataclasses.replace(
+        w, position_m=w.position_m * factor, attitude_rad=w.attitude_rad * factor
+    )
+    return dataclasses.replace(options, weights=weights)
+
+
+def _for_the_box(
+    plant: Plant,
+    fragile: Sequence[Plan],
+    limits: Limits,
+    opts: PlanOptions,
+    analysis: DecouplingResult,
+    timings: dict[str, float],
+) -> Plan:
+    """The first of the fastest fragile plans' motions, flown with heavier gains or
+    slower (:data:`REMEDIES`), that holds across the box; else the plan of the largest
+    margin of all those flown."""
+    tracking = opts.tracking or TrackingOptions()
+    tried = list(fragile)
+    for plan in fragile[:REMEDIED_PLANS]:
+        xis = np.array([s.extent * s.field for s in plan.segments])
+        indices = tuple(s.family_index for s in plan.segments)
+        for weight, slower in REMEDIES:
+            durations = tuple(s.duration_s * slower for s in plan.segments)
+            options = dataclasses.replace(
+                opts, tracking=_heavier(tracking, weight) if weight != 1.0 else tracking
+            )
+            motions = Motions(xis, indices, durations)
+            again = assemble_plan(
+                plant,
+                plan.start_pose,
+                plan.goal_pose,
+                motions,
+                limits,
+                options,
+                analysis=analysis,
+                timings_s=timings,
+            )
+            _count(timings, again)
+            if not again.planned:
+                continue
+            if _robust(again):
+                how = f" ({slower:g} times slower" if slower != 1.0 else " (as fast"
+                how += (
+                    ", gains with the position and attitude tolerances halved)"
+                    if (weight != 1.0)
+                    else ", the default gains)"
+                )
+                return _over_fragile(again, fragile, how)
+            tried.append(again)
+    return _none_robust(tried)
+
+
+def _count(timings: dict[str, float], plan: Plan) -> None:
+    """Add a candidate's simulation (open loop) and tracking (gains and closed-loop
+    flights) to the plan's timings: every candidate counts, those passed over too."""
+    for part in ("verification", "tracking"):
+        timings[part] = timings.get(part, 0.0) + plan.timings_s.get(part, 0.0)
+    plan.timings_s.update(timings)
+
+
+def _choose(
+    plant: Plant,
+    start: Array,
+    goal: Array,
+    candidates: Iterator[Candidate],
+    limits: Limits,
+    opts: PlanOptions,
+    analysis: DecouplingResult,
+    timings: dict[str, float],
+) -> Plan:
+    """The first plan that flies, among the exact ones by least duration: a plan the
+    closed loop does not fly (saturated controls, say) gives way to the next, and so
+    does one that it flies only nominally (a model of the box or the offset or current
+    case ends off: the schema's survey turn-around in reverse, 17.9 s, ends 20 m off
+    with 10 % more drag).  A vehicle's model is never right to 10 %."""
+    rejected: Plan | None = None
+    fragile: list[Plan] = []
+    prefer_robust = (opts.tracking or TrackingOptions()).prefer_robust
+    simulated = 0
+    for cand in itertools.islice(candidates, max(1, opts.max_verifications)):
+        simulated += 1
+        motions = Motions(cand.xis, tuple(cand.indices))
+        plan = assemble_plan(
+            plant, start, goal, motions, limits, opts, analysis=analysis, timings_s=timings
+        )
+        _count(timings, plan)
+        if plan.planned:
+            if _robust(plan) or not prefer_robust:
+                return _over_fragile(plan, fragile)
+            fragile.append(plan)
+            continue
+        rejected = rejected or plan
+    if fragile:
+        return _for_the_box(plant, fragile, limits, opts, analysis, timings)
+    assert rejected is not None
+    if simulated > 1:
+        rejected = dataclasses.replace(
+            rejected,
+            reason=rejected.reason + f" (and {simulated - 1} other exact plan(s) also failed)",
+        )
+    return rejected
 
 
 def _configuration(g: ArrayLike, name: str) -> Array:
@@ -624,219 +864,111 @@ def _configuration(g: ArrayLike, name: str) -> Array:
     return m
 
 
-def plan_motion(
-    plant: Plant,
-    g_start: ArrayLike,
-    g_goal: ArrayLike,
-    limits: Limits,
-    *,
-    profile: Profile = "cubic",
-    sample_dt_s: float | None = None,
-    segment_budget: int = 6,
-    starts: int = 4,
-    max_sequences: int = 48,
-    exhaustive: bool = False,
-    max_verifications: int = 8,
-    max_samples: int = _MAX_SAMPLES,
-    seed: int = 0,
-    verify: bool = True,
-    tracking: TrackingOptions | None = None,
-) -> Plan:
-    """Plan rest-to-rest kinematic motions from ``g_start`` to ``g_goal`` (4x4, NED).
+@dataclass
+class _Search:
+    """What the search found: the exact candidates by least duration (their fields
+    re-checked as decoupling lazily, least duration first, since only the few that get
+    flown need it), the closest one, how many sequences were tried and the budget."""
 
-    Parameters
-    ----------
-    plant : Plant
-        The vehicle, its actuators, the fluid (``"ideal"``: no drag, ``"viscous"``: drag
-        ``-D v|v|``) and the constant current (m/s, NED).  The kinematic motions are
-        exact in still water: the tracking gains are designed and the nominal closed
-        loop is flown without the current, which is one of the disturbance cases of the
-        closed-loop check and part of the open-loop replay.
-    g_start, g_goal : (4, 4) arrays
-        Configurations (rotation body to NED, position NED in m).
-    limits : Limits
-        Speed and angular-rate limits; control bounds are ``actuators.max_controls``.
-    profile : {"cubic", "quintic"}
-    sample_dt_s : float, optional
-        Step of the sampled trajectory (s); default 1/200 of the plan.  Coarsened if the
-        plan would have more than ``max_samples`` samples (``Plan.sample_dt_s`` says).
-    segment_budget : int
-        Largest number of kinematic motions in a sequence.
-    starts, max_sequences, seed
-        Random starts per sequence, the most sequences tried, and the seed: the
-        search is deterministic for a given seed.
-    exhaustive : bool
-        Search every sequence up to the budget for the least duration; by default the
-        search stops after the shortest length that has a solution (more rest-to-rest
-        segments rarely make a faster plan, and each length costs more than the last).
-    verify : bool
-        Design the tracking feedback and fly the plan in closed loop (the plan is
-        ``unflyable`` if the nominal closed loop misses the goal).
-    max_verifications : int
-        How many distinct exact plans (least duration first) to fly in closed loop
-        before answering ``unflyable``, or (``tracking.prefer_robust``) before
-        answering the fastest of those flown only nominally.
-    tracking : TrackingOptions, optional
-        LQR weights, the closed-loop verification's cases and tolerance, and
-        ``prefer_robust``: a plan whose nominal closed loop flies but one of whose
-        disturbed cases fails or ends more than :data:`tracking.verification.FRAGILE_M`
-        off gives way to the next plan that holds under them all (its reason names the
-        faster plan passed over); when none does, the fastest flown plan is the answer,
-        its reason saying it is not robust.
-    """
-    if profile not in PROFILES:
-        raise ModelError("profile", f"must be one of {', '.join(PROFILES)}")
-    if segment_budget < 1:
-        raise ModelError("segment_budget", "must be at least 1")
-    if sample_dt_s is not None and (not np.isfinite(sample_dt_s) or sample_dt_s <= 0):
-        raise ModelError("sample_dt_s", "must be a positive finite number")
-    start = _configuration(g_start, "start")
-    goal = _configuration(g_goal, "goal")
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    actuators = plant.actuators
-    analysis = analyse_decoupling(plant.vehicle, actuators, plant.fluid)
-    families = list(analysis.families)
-    timings["analysis"] = time.perf_counter() - t0
-
-    t1 = time.perf_counter()
-    target = se3_compose(se3_inverse(start), goal)
-    screw = se3_log(target)
-    common = dict(
-        limits=limits,
-        profile=profile,
-        families=families,
-        sample_dt_s=sample_dt_s,
-        verify=verify,
-        tracking=tracking,
-        missing_directions=analysis.missing_directions,
-        max_samples=max_samples,
-    )
-    if float(np.linalg.norm(screw)) <= 1e-12:
-        timings["search"] = time.perf_counter() - t1
-        return assemble_plan(
-            plant,
-            start,
-            goal,
-            np.zeros((0, 6)),
-            timings_s=timings,
-            **common,  # type: ignore[arg-type]
-        )
-
-    # exact solutions by duration; their fields are re-checked as decoupling lazily,
-    # least duration first, since only the few that get simulated need it
-    exact: list[tuple[float, Candidate]] = []
-    checked: dict[int, bool] = {}
-
-    def verified(cand: Candidate) -> bool:
-        if id(cand) not in checked:
-            checked[id(cand)] = _members_verified(plant, families, cand)
-        return checked[id(cand)]
-
-    def least(items: list[tuple[float, Candidate]]) -> tuple[float, Candidate | None]:
-        items.sort(key=lambda item: item[0])
-        return next(((d, c) for d, c in items if verified(c)), (np.inf, None))
-
+    plant: Plant
+    families: list[DecouplingFamily]
+    exact: list[tuple[float, Candidate]] = field(default_factory=list)
     closest: Candidate | None = None
-    tried = 0
-    # the single screw motion, when it is a member of some family
+    tried: int = 0
+    segment_budget: int = 0
+    checked: dict[int, bool] = field(default_factory=dict)
+
+    def verified(self, cand: Candidate) -> bool:
+        if id(cand) not in self.checked:
+            self.checked[id(cand)] = _members_verified(self.plant, self.families, cand)
+        return self.checked[id(cand)]
+
+    def least(self) -> tuple[float, Candidate | None]:
+        self.exact.sort(key=lambda item: item[0])
+        return next(((d, c) for d, c in self.exact if self.verified(c)), (np.inf, None))
+
+    def distinct(self) -> Iterator[Candidate]:
+        """The verified exact candidates by least duration, repeats left out."""
+        self.exact.sort(key=lambda item: item[0])
+        for k, (_, c) in enumerate(self.exact):
+            if (k == 0 or not c.same_motions(self.exact[k - 1][1])) and self.verified(c):
+                yield c
+
+
+def _search(
+    plant: Plant,
+    target: Array,
+    limits: Limits,
+    opts: PlanOptions,
+    analysis: DecouplingResult,
+) -> _Search:
+    """The exact sequences of decoupling motions to the displacement ``target`` (body
+    frame at the start): the single screw motion where it is a member of a family, then
+    (if none, or ``exhaustive``) the batched search, shortest sequences first."""
+    families = list(analysis.families)
+    found = _Search(plant, families, segment_budget=opts.segment_budget)
+    screw = se3_log(target)
     for idx, fam in enumerate(families):
         cand = Candidate(screw[None, :], (idx,), 0.0, True)
         if fam.contains(screw):
-            duration = _total_durations(plant, [cand], limits, profile)[0]
-            exact.append((duration, cand))
-    best_duration, best = least(exact)
+            duration = _total_durations(plant, [cand], limits, opts.profile)[0]
+            found.exact.append((duration, cand))
+    best_duration, best = found.least()
     missing = analysis.missing_directions
     off_algebra = bool(missing.size) and float(np.linalg.norm(missing.T @ screw)) > 1e-9
+    budget, starts, max_sequences = opts.segment_budget, opts.starts, opts.max_sequences
     if off_algebra:
         # the goal is (almost surely) outside the reachable set: search only for the
         # closest configuration, with a smaller effort
-        segment_budget, starts, max_sequences = min(segment_budget, 3), min(starts, 2), 12
+        budget, starts, max_sequences = min(budget, 3), min(starts, 2), 12
+    found.segment_budget = budget
     needed = 0 if off_algebra else analysis.lie_algebra_dimension
-    if best is None or (exhaustive and not analysis.fully_actuated):
-        rng = np.random.default_rng(seed)
-        # the size of the goal's displacement (m, rad) sets that of the random starts
-        scale = (
-            max(float(np.linalg.norm(target[:3, 3])), 1.0),
-            max(float(np.linalg.norm(screw[3:])), 0.5),
-        )
-        sequences = family_sequences(families, segment_budget, max_sequences, needed)
-        bound = duration_lower_bound(target, limits, profile)
-        slow = SLOW_PLAN_FACTOR
-        target_inverse = se3_inverse(target)
-        for _, group in itertools.groupby(sequences, key=len):
-            # more rest-to-rest segments rarely make a faster plan: stop at the first
-            # length with a solution, unless that solution is far slower than the
-            # physics requires (a goal only reached by long detours at that length)
-            if best is not None and not exhaustive and best_duration <= slow * bound:
-                break
-            level = list(group)
-            tried += len(level)
-            # every sequence of one length, from every start, in one batched search
-            found = solve_sequences(families, level, target_inverse, rng, starts, scale, needed)
-            for cand in found:
-                if closest is None or cand.error < closest.error:
-                    closest = cand
-            solved = [_drop_empty(c) for c in found if c.exact]
-            durations = _total_durations(plant, solved, limits, profile)
-            exact.extend(zip(durations, solved, strict=True))
-            best_duration, best = least(exact)
-    timings["search"] = time.perf_counter() - t1
+    if best is not None and not (opts.exhaustive and not analysis.fully_actuated):
+        return found
+    rng = np.random.default_rng(opts.seed)
+    # the size of the goal's displacement (m, rad) sets that of the random starts
+    scale = (
+        max(float(np.linalg.norm(target[:3, 3])), 1.0),
+        max(float(np.linalg.norm(screw[3:])), 0.5),
+    )
+    sequences = family_sequences(families, budget, max_sequences, needed)
+    bound = duration_lower_bound(target, limits, opts.profile)
+    target_inverse = se3_inverse(target)
+    for _, group in itertools.groupby(sequences, key=len):
+        # more rest-to-rest segments rarely make a faster plan: stop at the first
+        # length with a solution, unless that solution is far slower than the
+        # physics requires (a goal only reached by long detours at that length)
+        if best is not None and not opts.exhaustive and best_duration <= SLOW_PLAN_FACTOR * bound:
+            break
+        level = list(group)
+        found.tried += len(level)
+        # every sequence of one length, from every start, in one batched search
+        result = solve_sequences(families, level, target_inverse, rng, starts, scale, needed)
+        for cand in result:
+            if found.closest is None or cand.error < found.closest.error:
+                found.closest = cand
+        solved = [_drop_empty(c) for c in result if c.exact]
+        durations = _total_durations(plant, solved, limits, opts.profile)
+        found.exact.extend(zip(durations, solved, strict=True))
+        best_duration, best = found.least()
+    return found
 
-    if best is not None:
-        # least duration first; a plan that the closed loop does not fly (saturated
-        # controls, say) gives way to the next, and so does one that it flies only
-        # nominally (a disturbed case fails or ends off): the schema's survey
-        # turn-around in reverse (17.9 s) ends 20 m off with 10 % more drag, the next
-        # plans that hold it take 29.7 s.  A vehicle's model is never right to 10 %
-        rejected: Plan | None = None
-        fragile: list[Plan] = []
-        prefer_robust = (tracking or TrackingOptions()).prefer_robust
-        exact.sort(key=lambda item: item[0])
-        distinct = [
-            c for k, (_, c) in enumerate(exact) if k == 0 or not c.same_motions(exact[k - 1][1])
-        ]
-        checked_ok = (c for c in distinct if verified(c))
-        simulated = 0
-        for cand in itertools.islice(checked_ok, max(1, max_verifications)):
-            simulated += 1
-            plan = assemble_plan(
-                plant,
-                start,
-                goal,
-                cand.xis,
-                family_indices=cand.indices,
-                timings_s=timings,
-                **common,  # type: ignore[arg-type]
-            )
-            # the time spent on every candidate's simulation (open loop) and tracking
-            # (gains and closed-loop flights) counts, the plans passed over included
-            for part in ("verification", "tracking"):
-                timings[part] = timings.get(part, 0.0) + plan.timings_s.get(part, 0.0)
-            plan.timings_s.update(timings)
-            if plan.planned:
-                robust = plan.tracking_verification is None or (
-                    plan.tracking_verification.robust is not False
-                )
-                if robust or not prefer_robust:
-                    return _over_fragile(plan, fragile)
-                fragile.append(plan)
-                continue
-            rejected = rejected or plan
-        if fragile:
-            return _none_robust(fragile[0], len(fragile) - 1)
-        assert rejected is not None
-        if simulated > 1:
-            rejected = dataclasses.replace(
-                rejected,
-                reason=rejected.reason + f" (and {simulated - 1} other exact plan(s) also failed)",
-            )
-        return rejected
 
-    # unreachable: say what cannot change and how close the search came
+def _unreachable(
+    plant: Plant,
+    start: Array,
+    goal: Array,
+    analysis: DecouplingResult,
+    found: _Search,
+    timings: dict[str, float],
+) -> Plan:
+    """The answer when no sequence reaches the goal: what cannot change and how close
+    the search came."""
+    screw = se3_log(se3_compose(se3_inverse(start), goal))
+    missing = analysis.missing_directions
     off = missing.T @ screw if missing.size else np.zeros(0)
     names = direction_names(missing)
-    if off_algebra:
+    if bool(missing.size) and float(np.linalg.norm(off)) > 1e-9:
         parts = ", ".join(
             f"{n} {abs(c):.3g}" for n, c in zip(names, off, strict=True) if abs(c) > 1e-9
         )
@@ -846,12 +978,13 @@ def plan_motion(
         )
     else:
         reason = (
-            f"no concatenation of up to {segment_budget} decoupling motions reaches the goal "
-            f"(tried {tried} sequences); raise segment_budget or refine with the OCP"
+            f"no concatenation of up to {found.segment_budget} decoupling motions reaches "
+            f"the goal (tried {found.tried} sequences); raise segment_budget or refine "
+            "with the OCP"
         )
-    closest_xis = closest.xis if closest is not None else np.zeros((0, 6))
+    closest_xis = found.closest.xis if found.closest is not None else np.zeros((0, 6))
     closest_pose = se3_compose(start, compose(closest_xis)) if len(closest_xis) else start
-    empty = PiecewisePolynomial(np.zeros(1), (), actuators.size)
+    actuators = plant.actuators
     samples = Trajectory(
         t_s=np.zeros(1),
         position=start[None, :3, 3].copy(),
@@ -867,7 +1000,7 @@ def plan_motion(
         start_pose=start,
         goal_pose=goal,
         segments=(),
-        controls=empty,
+        controls=PiecewisePolynomial(np.zeros(1), (), actuators.size),
         samples=samples,
         verification=None,
         composition_error=se3_distance(start, goal),
@@ -878,3 +1011,58 @@ def plan_motion(
         sample_dt_s=0.0,
         timings_s=timings,
     )
+
+
+def plan_motion(
+    plant: Plant,
+    g_start: ArrayLike,
+    g_goal: ArrayLike,
+    limits: Limits,
+    options: PlanOptions | None = None,
+) -> Plan:
+    """Plan rest-to-rest kinematic motions from ``g_start`` to ``g_goal`` (4x4, NED).
+
+    Parameters
+    ----------
+    plant : Plant
+        The vehicle, its actuators, the fluid (``"ideal"``: no drag, ``"viscous"``: drag
+        ``-D v|v|``) and the constant current (m/s, NED).  The kinematic motions are
+        exact in still water: the tracking gains are designed and the nominal closed
+        loop is flown without the current, which is one of the disturbance cases of the
+        closed-loop check and part of the open-loop replay.
+    g_start, g_goal : (4, 4) arrays
+        Configurations (rotation body to NED, position NED in m).
+    limits : Limits
+        Speed and angular-rate limits; control bounds are ``actuators.max_controls``.
+    options : PlanOptions, optional
+        The search, the sampling and the verification (:class:`PlanOptions`).
+
+    Three steps: the search (:func:`_search`), the choice of the first plan that flies
+    across the uncertainty box (:func:`_choose`), and the unreachable answer.
+    """
+    opts = options or PlanOptions()
+    start = _configuration(g_start, "start")
+    goal = _configuration(g_goal, "goal")
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    analysis = analyse_decoupling(plant.vehicle, plant.actuators, plant.fluid)
+    timings["analysis"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    target = se3_compose(se3_inverse(start), goal)
+    if float(np.linalg.norm(se3_log(target))) <= 1e-12:
+        timings["search"] = time.perf_counter() - t1
+        return assemble_plan(
+            plant,
+            start,
+            goal,
+            Motions(np.zeros((0, 6))),
+            limits,
+            opts,
+            analysis=analysis,
+            timings_s=timings,
+        )
+    found = _search(plant, target, limits, opts, analysis)
+    timings["search"] = time.perf_counter() - t1
+    if found.least()[1] is not None:
+        return _choose(plant, start, goal, found.distinct(), limits, opts, analysis, timings)
+    return _unreachable(plant, start, goal, analysis, found, timings)

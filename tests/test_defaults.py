@@ -25,7 +25,7 @@ from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
 from ocp.options import RefineOptions
 from ocp.problem import PathLimits
-from planning.planner import Limits, assemble_plan
+from planning.planner import Limits, Motions, PlanOptions, assemble_plan
 from planning.timescaling import peak_rate
 from service.adapter import to_pose
 from service.commands.refine import refinement_problem
@@ -247,9 +247,8 @@ def _composed(goal_offset_m: float, goal_yaw_rad: float) -> planner.Plan:
     goal = se3_from_parts(
         euler_zyx_to_rotation(0.0, 0.0, goal_yaw_rad), [20.0, goal_offset_m, 10.0]
     )
-    return assemble_plan(
-        plant, start, goal, [[20.0, 0, 0, 0, 0, 0]], limits=Limits(2.0, 0.5), verify=False
-    )
+    motions = Motions(np.array([[20.0, 0, 0, 0, 0, 0]]))
+    return assemble_plan(plant, start, goal, motions, Limits(2.0, 0.5), PlanOptions(verify=False))
 
 
 @pytest.mark.parametrize(

@@ -55,8 +55,12 @@ def _thinned(reference: Trajectory, max_samples: int) -> slice:
 
 
 def physical_plan_response(
-    plan: PhysicalPlan, actuators: PhysicalActuatorSet, elapsed_s: float, *,
-    include_gains: bool = True, max_samples: int = 5000,
+    plan: PhysicalPlan,
+    actuators: PhysicalActuatorSet,
+    elapsed_s: float,
+    *,
+    include_gains: bool = True,
+    max_samples: int = 5000,
 ) -> PlanResponse:
     """The plan schema's answer for a :class:`PhysicalPlan`: commands, feedforward and
     gains in the actuators' API units (``input_units``), as refinements give them."""
@@ -64,7 +68,10 @@ def physical_plan_response(
     controller = None if plan.tracking is None else plan.tracking.in_units(per_internal)
     reference = plan.samples
     in_units = Trajectory(
-        reference.t_s, reference.position, reference.quaternion, reference.velocity,
+        reference.t_s,
+        reference.position,
+        reference.quaternion,
+        reference.velocity,
         reference.controls * per_internal,
     )
     keep = _thinned(in_units, max_samples)
@@ -101,8 +108,9 @@ def no_cruise_for_kinematic(cruise_rpm: float | None, what: str) -> None:
     survey)."""
     if cruise_rpm is not None:
         raise DomainError(
-            "cruise_rpm", f"only for physical actuators (a propeller and fins): kinematic "
-            f"{what}s are rest to rest, time-scaled within limits"
+            "cruise_rpm",
+            f"only for physical actuators (a propeller and fins): kinematic "
+            f"{what}s are rest to rest, time-scaled within limits",
         )
 
 
@@ -143,8 +151,11 @@ def run_physical_plan(
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc
     return physical_plan_response(
-        plan, actuators, time.perf_counter() - t0,
-        include_gains=request.tracking.include_gains, max_samples=max_samples,
+        plan,
+        actuators,
+        time.perf_counter() - t0,
+        include_gains=request.tracking.include_gains,
+        max_samples=max_samples,
     )
 
 

@@ -19,7 +19,7 @@ from models.plant import Plant
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Trajectory, Verification
 from models.vehicle import ModelError
-from planning.planner import Limits, Plan, PlanSegment, plan_motion
+from planning.planner import Limits, Plan, PlanOptions, PlanSegment, plan_motion
 from service.adapter import DomainError, constant_fields, rows, to_actuators, to_pose, to_vehicle
 from service.commands.jsonio import add_input_argument, run_json_command
 from service.schemas.plans import (
@@ -155,12 +155,14 @@ def run_plan(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) ->
             start,
             goal,
             limits,
-            profile=request.profile,
-            sample_dt_s=request.sample_dt_s,
-            segment_budget=request.segment_budget,
-            seed=request.seed,
-            max_samples=max_samples,
-            tracking=tracking_options(request.tracking),
+            PlanOptions(
+                profile=request.profile,
+                sample_dt_s=request.sample_dt_s,
+                segment_budget=request.segment_budget,
+                seed=request.seed,
+                max_samples=max_samples,
+                tracking=tracking_options(request.tracking),
+            ),
         )
     except ModelError as exc:
         raise DomainError(exc.field, exc.reason) from exc

@@ -84,7 +84,7 @@ def _warm_plan(request: RefineRequest, plant: Plant) -> WarmStart:
             "model's kinematic plans are rest-to-rest and are no guess between trim ends",
         )
     try:
-        from planning.planner import Limits, plan_motion
+        from planning.planner import Limits, PlanOptions, plan_motion
         from planning.reduced import reduced_plant
     except ImportError:  # planning not shipped in this build
         return WarmStart(None, None)
@@ -97,10 +97,12 @@ def _warm_plan(request: RefineRequest, plant: Plant) -> WarmStart:
             to_pose(request.start, "start"),
             to_pose(request.goal, "goal"),
             Limits(request.limits.max_speed_mps, request.limits.max_angular_rate_radps),
-            profile=request.profile,
-            segment_budget=request.segment_budget,
-            seed=request.seed,
-            verify=False,
+            PlanOptions(
+                profile=request.profile,
+                segment_budget=request.segment_budget,
+                seed=request.seed,
+                verify=False,
+            ),
         )
     except (ModelError, ValueError):
         return WarmStart(None, None)

@@ -220,8 +220,9 @@ class PlanResponse(StrictModel):
         "force depends on the state"
     )
     input_units: list[str] | None = Field(
-        default=None, description="physical actuators: the units of samples.controls, segments' "
-        "commands and tracking (rpm, deg)"
+        default=None,
+        description="physical actuators: the units of samples.controls, segments' "
+        "commands and tracking (rpm, deg)",
     )
     segments: list[PlanSegment] = Field(
         description="kinematic motions (kind: kinematic) or, for physical actuators, trims and "

@@ -23,7 +23,7 @@ from models.se3 import (
     so3_log,
 )
 from models.vehicle import ModelError, Vehicle, remus100_paper, remus100_righting
-from planning.planner import Limits, Plan, plan_motion
+from planning.planner import Limits, Plan, PlanOptions, plan_motion
 from tests.oracles import fly_closed_loop, kirchhoff_velocity_rate
 
 LIMITS = Limits(max_speed_mps=1.5, max_angular_rate_radps=0.5)
@@ -251,7 +251,9 @@ def test_plans_are_not_far_longer_than_the_physics_requires(
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     for _ in range(3):
         goal = pose(*rng.uniform(-15, 15, 2), 10.0 + rng.uniform(-5, 5), *rng.uniform(-0.4, 0.4, 3))
-        plan = plan_motion(Plant(remus, actuators, "viscous"), start, goal, LIMITS, verify=False)
+        plan = plan_motion(
+            Plant(remus, actuators, "viscous"), start, goal, LIMITS, PlanOptions(verify=False)
+        )
         assert plan.planned, plan.reason
         angle = float(np.linalg.norm(so3_log(goal[:3, :3])))
         bound = max(
@@ -286,7 +288,7 @@ def test_duration_lower_bound_is_met_by_a_straight_speed_limited_motion(remus: V
         (pose(0, 0, 0, 0, 0, 1.2), 3.6),
     ):
         plan = plan_motion(
-            Plant(remus, actuators, "viscous"), np.eye(4), goal, limits, verify=False
+            Plant(remus, actuators, "viscous"), np.eye(4), goal, limits, PlanOptions(verify=False)
         )
         assert len(plan.segments) == 1
         assert duration_lower_bound(goal, limits, "cubic") == pytest.approx(expected, rel=1e-12)
@@ -301,9 +303,15 @@ def test_exhaustive_search_is_never_slower_to_fly(remus: Vehicle) -> None:
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(12.0, -6.0, 10.0, 0.0, 0.0, 2.0)
     limits = Limits(2.0, 0.5)
-    first = plan_motion(Plant(remus, actuators, "viscous"), start, goal, limits, segment_budget=4)
+    first = plan_motion(
+        Plant(remus, actuators, "viscous"), start, goal, limits, PlanOptions(segment_budget=4)
+    )
     every = plan_motion(
-        Plant(remus, actuators, "viscous"), start, goal, limits, segment_budget=4, exhaustive=True
+        Plant(remus, actuators, "viscous"),
+        start,
+        goal,
+        limits,
+        PlanOptions(segment_budget=4, exhaustive=True),
     )
     assert first.planned and every.planned, (first.reason, every.reason)
     assert every.total_duration_s <= first.total_duration_s * (1 + 1e-12)
@@ -359,7 +367,9 @@ def test_controls_respect_their_bounds_and_one_binds(remus: Vehicle) -> None:
     actuators = coordinate_inputs(remus, (1, 5, 6), max_controls=bounds)
     goal = pose(8.0, 3.0, 12.0, 0.2, 0.1, 1.0)
     fast = Limits(10.0, 10.0)  # only the control bounds limit the durations
-    plan = plan_motion(Plant(remus, actuators, "ideal"), START, goal, fast, profile="quintic")
+    plan = plan_motion(
+        Plant(remus, actuators, "ideal"), START, goal, fast, PlanOptions(profile="quintic")
+    )
     assert plan.status == "planned", plan.reason
     t = np.linspace(0.0, plan.total_duration_s, 40001)
     sigma = plan.controls(t)
@@ -382,8 +392,12 @@ def test_start_equal_to_goal_is_an_empty_plan(remus: Vehicle) -> None:
 def test_search_is_deterministic_for_a_seed(remus: Vehicle) -> None:
     actuators = coordinate_inputs(remus, (1, 5, 6))
     goal = reachable_goal(remus, actuators, "ideal", np.random.default_rng(2), k=2)
-    a = plan_motion(Plant(remus, actuators, "ideal"), START, goal, LIMITS, seed=5, verify=False)
-    b = plan_motion(Plant(remus, actuators, "ideal"), START, goal, LIMITS, seed=5, verify=False)
+    a = plan_motion(
+        Plant(remus, actuators, "ideal"), START, goal, LIMITS, PlanOptions(seed=5, verify=False)
+    )
+    b = plan_motion(
+        Plant(remus, actuators, "ideal"), START, goal, LIMITS, PlanOptions(seed=5, verify=False)
+    )
     assert [s.extent for s in a.segments] == [s.extent for s in b.segments]
 
 
@@ -399,7 +413,7 @@ def test_bad_limits_and_profile_are_errors() -> None:
             START,
             START,
             LIMITS,
-            profile="septic",  # type: ignore[arg-type]
+            PlanOptions(profile="septic"),  # type: ignore[arg-type]
         )
 
 
@@ -409,7 +423,9 @@ def test_samples_follow_the_plan(remus: Vehicle) -> None:
     goal = START @ se3_exp(1.5 * families[0].members[0]) @ se3_exp(1.0 * families[1].members[0])
     # pitch has no input: an error the interpolated reference leaves in it at the end
     # cannot be undone at rest, so the samples must be fine (0.25 s ended 0.2 deg off)
-    plan = plan_motion(Plant(remus, actuators, "viscous"), START, goal, LIMITS, sample_dt_s=0.05)
+    plan = plan_motion(
+        Plant(remus, actuators, "viscous"), START, goal, LIMITS, PlanOptions(sample_dt_s=0.05)
+    )
     assert plan.status == "planned", plan.reason
     assert len(plan.segments) >= 2
     samples = plan.samples
@@ -474,8 +490,7 @@ def test_quintic_controls_are_continuous_and_cubic_ones_jump(remus: Vehicle) -> 
             start,
             goal,
             Limits(2.0, 0.5),
-            profile=profile,
-            verify=False,
+            PlanOptions(profile=profile, verify=False),
         )
         assert plan.segments
         for s in plan.segments:

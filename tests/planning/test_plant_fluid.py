@@ -17,7 +17,7 @@ from models.actuators import coordinate_inputs, torpedo_inputs
 from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
-from planning.planner import Limits, Plan, plan_motion
+from planning.planner import Limits, Plan, PlanOptions, plan_motion
 
 START = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
 TOLERANCE = 1e-12  # measured: bit-for-bit equal (0.0) on this machine
@@ -71,6 +71,8 @@ def test_an_ideal_fluid_plant_plans_as_the_drag_free_vehicle_in_the_viscous_flui
         ideal.samples.controls, explicit.samples.controls, rtol=0, atol=TOLERANCE * scale
     )
     # not a vacuous agreement: with its drag, the same vehicle's plan differs
-    viscous = plan_motion(Plant(vehicle, actuators, "viscous"), START, goal, limits, verify=False)
+    viscous = plan_motion(
+        Plant(vehicle, actuators, "viscous"), START, goal, limits, PlanOptions(verify=False)
+    )
     a, b = viscous.samples.controls, ideal.samples.controls
     assert a.shape != b.shape or not np.allclose(a, b, rtol=0, atol=1e-3 * scale)

@@ -12,7 +12,7 @@ from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_distance, se3_exp, se3_from_parts
 from models.vehicle import remus100, remus100_paper, remus100_paper_inertia
 from ocp.guess import initial_guess, nominal_commands
-from planning.planner import Limits, plan_motion
+from planning.planner import Limits, PlanOptions, plan_motion
 from planning.reduced import reduced_plant
 from service.commands.refine import refinement_problem, run_refine
 from service.schemas.refinements import RefineRequest
@@ -60,7 +60,7 @@ def test_the_reduced_model_plans_the_turns_the_physical_fins_cannot_plan() -> No
     start, goal = pose(0, 0, 10, 0), pose(15, 10, 10, 90)
     fins = reduced_plant(Plant(vehicle, remus.remus100_actuators("remus100-fins", vehicle)))
     assert fins is not None
-    plan = plan_motion(fins.plant, start, goal, Limits(2.0, 0.5), verify=False)
+    plan = plan_motion(fins.plant, start, goal, Limits(2.0, 0.5), PlanOptions(verify=False))
     assert plan.planned, plan.reason
     g = start
     for segment in plan.segments:  # the flows of the segments' fields, composed
@@ -71,7 +71,7 @@ def test_the_reduced_model_plans_the_turns_the_physical_fins_cannot_plan() -> No
         Plant(vehicle, remus.remus100_actuators("remus100-no-rudder", vehicle))
     )
     assert no_rudder is not None
-    other = plan_motion(no_rudder.plant, start, goal, Limits(2.0, 0.5), verify=False)
+    other = plan_motion(no_rudder.plant, start, goal, Limits(2.0, 0.5), PlanOptions(verify=False))
     assert other.status == "unreachable" and "yaw" in other.reason
 
 

@@ -11,7 +11,7 @@ from models.actuators import coordinate_inputs, torpedo_inputs
 from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_distance, se3_from_parts
 from models.vehicle import remus100_paper
-from planning.planner import Limits, plan_motion
+from planning.planner import Limits, PlanOptions, plan_motion
 from tests.oracles import fly_closed_loop
 from tracking import (
     TrackingOptions,
@@ -248,7 +248,7 @@ def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> N
     plant = Plant(vehicle, actuators, "viscous")
     goal = _pose(0.0, 24.1137, 10.0, 180.0)
     fastest = TrackingOptions(prefer_robust=False)
-    plan = plan_motion(plant, START, goal, Limits(2.5, 0.5), tracking=fastest)
+    plan = plan_motion(plant, START, goal, Limits(2.5, 0.5), PlanOptions(tracking=fastest))
     assert plan.planned, plan.reason
     model_error = plan.tracking_verification.cases[1]
     assert model_error.name == "model_error" and model_error.final_position_error_m > 5.0
@@ -287,13 +287,20 @@ def test_when_no_flown_plan_tried_is_robust_the_fastest_is_the_answer() -> None:
     vehicle = remus100_paper()
     plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"), "viscous")
     goal = _pose(0.0, 24.1137, 10.0, 180.0)
-    kwargs = dict(exhaustive=True, max_verifications=3)
-    plan = plan_motion(plant, START, goal, Limits(2.5, 0.5), **kwargs)
+    plan = plan_motion(
+        plant, START, goal, Limits(2.5, 0.5), PlanOptions(exhaustive=True, max_verifications=3)
+    )
     assert plan.planned and plan.tracking_verification.robust is False
     assert plan.reason.endswith("(and so are the 1 other flown plan(s) tried)")
     assert "preferred" not in plan.reason
     # it is the plan the planner answers without the preference, reason apart
     options = TrackingOptions(prefer_robust=False)
-    fastest = plan_motion(plant, START, goal, Limits(2.5, 0.5), tracking=options, **kwargs)
+    fastest = plan_motion(
+        plant,
+        START,
+        goal,
+        Limits(2.5, 0.5),
+        PlanOptions(exhaustive=True, max_verifications=3, tracking=options),
+    )
     assert fastest.total_duration_s == plan.total_duration_s
     assert plan.reason.startswith(fastest.reason)

@@ -15,7 +15,7 @@ from models.dynamics import DynamicsModel
 from models.plant import Plant
 from models.se3 import euler_zyx_to_rotation, se3_from_parts
 from models.vehicle import remus100_paper
-from planning.planner import Limits, plan_motion
+from planning.planner import Limits, PlanOptions, plan_motion
 from tests.ci import in_ci
 from tracking.closed_loop import Flight, compile_right_hand_side, simulate_flights
 from tracking.errors import state_from_error
@@ -167,7 +167,9 @@ def test_a_flight_repeated_moves_to_the_compiled_function_once_it_is_built(
     plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20, 10]))
     start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
     goal = se3_from_parts(np.eye(3), [15.0, 0.0, 10.0])
-    plan = plan_motion(plant, start, goal, Limits(2.0, 0.5), verify=False)  # not flown yet
+    plan = plan_motion(
+        plant, start, goal, Limits(2.0, 0.5), PlanOptions(verify=False)
+    )  # not flown yet
     controller = design_tracking(plant, plan.samples)
     flight = [Flight(plant.dynamics, controller.reference.states[0], np.zeros(3))]
     runs = [simulate_flights(controller, flight)[0] for _ in range(compiled_rhs.COMPILE_AFTER)]

@@ -205,13 +205,13 @@ def test_a_design_in_chunks_is_the_design_at_once(
     steps) in chunks of 37 steps, a prime, so that no chunk boundary falls on a sample."""
     import tracking.lqr as lqr
     from models.se3 import euler_zyx_to_rotation, se3_from_parts
-    from planning.planner import Limits, plan_motion
+    from planning.planner import Limits, PlanOptions, plan_motion
 
     vehicle = remus100_paper()
     plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20, 10]))
     start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
     goal = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, np.pi), [20.0, 10.0, 10.0])
-    plan = plan_motion(plant, start, goal, Limits(2.0, 0.5), verify=False)
+    plan = plan_motion(plant, start, goal, Limits(2.0, 0.5), PlanOptions(verify=False))
     at_once = lqr.design_tracking(plant, plan.samples, gains_at_samples=gains_at_samples)
     monkeypatch.setattr(lqr, "DESIGN_CHUNK", 37)
     chunked = lqr.design_tracking(plant, plan.samples, gains_at_samples=gains_at_samples)
@@ -233,14 +233,16 @@ def test_a_reference_longer_than_the_design_bound_is_designed_on_coarser_steps(
     loop with the gains of the coarser design still ends within the default 1 cm."""
     import tracking.lqr as lqr
     from models.se3 import se3_from_parts
-    from planning.planner import Limits, plan_motion
+    from planning.planner import Limits, PlanOptions, plan_motion
     from tracking import verify_tracking
 
     vehicle = remus100_paper()
     plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder", max_controls=[20, 10]))
     start = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
     goal = se3_from_parts(np.eye(3), [20.0, 0.0, 10.0])
-    plan = plan_motion(plant, start, goal, Limits(2.0, 0.5), verify=False, sample_dt_s=0.5)
+    plan = plan_motion(
+        plant, start, goal, Limits(2.0, 0.5), PlanOptions(verify=False, sample_dt_s=0.5)
+    )
     grids: list[int] = []
     real_grid = lqr.design_grid
 
