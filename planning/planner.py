@@ -44,7 +44,7 @@ import dataclasses
 import itertools
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -732,15 +732,19 @@ def _none_robust(plans: Sequence[Plan]) -> Plan:
     )
 
 
-# the fastest flown plans given a second chance for the box (each is flown again slower
-# and with heavier gains): more than two cost more than they found on the random goals
+# the flown plans of the largest margins given a second chance for the box (each flown
+# again slower and with heavier gains)
 REMEDIED_PLANS = 2
-# how a plan that holds nominally but not across the box is tried again, in order: the
-# same motions more tightly held (Bryson's position and attitude tolerances halved: a
-# heavier weight where the margin is lost), then flown slower (the drag disturbance
-# falls with the square of the speed, and a kinematic plan can always be flown slower),
-# then both.  ("weights", "slower"): the tolerances' factor and the durations' factor
-REMEDIES = ((0.5, 1.0), (1.0, 1.5), (0.5, 1.5), (1.0, 2.25), (0.5, 2.25))
+# how a plan that holds nominally but not across the box is tried again, in order:
+# flown slower (the drag disturbance falls with the square of the speed, and a
+# kinematic plan can always be flown slower), then more tightly held (Bryson's position
+# and attitude tolerances halved: a heavier weight where the margin is lost).
+# ("weights", "slower"): the tolerances' factor and the durations' factor.  On the
+# schema's survey turn-around (motions in reverse) neither held: its margins went from
+# 0.60 to 0.70 (1.5 times slower), 0.63, 0.54; the halved tolerances 0.55, 0.42
+REMEDIES = ((1.0, 1.5), (1.0, 2.25), (0.5, 1.0), (0.5, 1.5))
+# the longer sequences flown when nothing else held across the box
+WIDENED_PLANS = 3
 
 
 def _heavier(options: TrackingOptions, factor: float) -> TrackingOptions:
@@ -758,13 +762,13 @@ def _for_the_box(
     opts: PlanOptions,
     analysis: DecouplingResult,
     timings: dict[str, float],
-) -> Plan:
-    """The first of the fastest fragile plans' motions, flown with heavier gains or
-    slower (:data:`REMEDIES`), that holds across the box; else the plan of the largest
-    margin of all those flown."""
+    tried: list[Plan],
+) -> Plan | None:
+    """The first of the fragile plans' motions (those of the largest margins first),
+    flown slower or with heavier gains (:data:`REMEDIES`), that holds across the box;
+    else ``None``."""
     tracking = opts.tracking or TrackingOptions()
-    tried = list(fragile)
-    for plan in fragile[:REMEDIED_PLANS]:
+    for plan in sorted(fragile, key=lambda p: -_margin_of(p))[:REMEDIED_PLANS]:
         xis = np.array([s.extent * s.field for s in plan.segments])
         indices = tuple(s.family_index for s in plan.segments)
         for weight, slower in REMEDIES:
@@ -795,7 +799,7 @@ def _for_the_box(
                 )
                 return _over_fragile(again, fragile, how)
             tried.append(again)
-    return _none_robust(tried)
+    return None
 
 
 def _count(timings: dict[str, float], plan: Plan) -> None:
@@ -810,7 +814,7 @@ def _choose(
     plant: Plant,
     start: Array,
     goal: Array,
-    candidates: Iterator[Candidate],
+    found: _Search,
     limits: Limits,
     opts: PlanOptions,
     analysis: DecouplingResult,
@@ -820,26 +824,52 @@ def _choose(
     closed loop does not fly (saturated controls, say) gives way to the next, and so
     does one that it flies only nominally (a model of the box or the offset or current
     case ends off: the schema's survey turn-around in reverse, 17.9 s, ends 20 m off
-    with 10 % more drag).  A vehicle's model is never right to 10 %."""
+    with 10 % more drag).  A vehicle's model is never right to 10 %.  Where none of
+    them holds across the box: the fragile ones of the largest margins slower or more
+    tightly held (:func:`_for_the_box`), then the sequences of every length up to the
+    budget (the search made exhaustive, where it was not); where none holds still, the
+    plan of the largest margin."""
     rejected: Plan | None = None
     fragile: list[Plan] = []
     prefer_robust = (opts.tracking or TrackingOptions()).prefer_robust
     simulated = 0
-    for cand in itertools.islice(candidates, max(1, opts.max_verifications)):
-        simulated += 1
-        motions = Motions(cand.xis, tuple(cand.indices))
-        plan = assemble_plan(
-            plant, start, goal, motions, limits, opts, analysis=analysis, timings_s=timings
-        )
-        _count(timings, plan)
-        if plan.planned:
-            if _robust(plan) or not prefer_robust:
-                return _over_fragile(plan, fragile)
-            fragile.append(plan)
-            continue
-        rejected = rejected or plan
+    flown: list[Candidate] = []
+
+    def fly(candidates: Iterator[Candidate], most: int) -> Plan | None:
+        nonlocal rejected, simulated
+        fresh = (c for c in candidates if not any(c.same_motions(f) for f in flown))
+        for cand in itertools.islice(fresh, max(1, most)):
+            simulated += 1
+            flown.append(cand)
+            motions = Motions(cand.xis, tuple(cand.indices))
+            plan = assemble_plan(
+                plant, start, goal, motions, limits, opts, analysis=analysis, timings_s=timings
+            )
+            _count(timings, plan)
+            if plan.planned:
+                if _robust(plan) or not prefer_robust:
+                    return _over_fragile(plan, fragile)
+                fragile.append(plan)
+                continue
+            rejected = rejected or plan
+        return None
+
+    chosen = fly(found.distinct(), opts.max_verifications)
+    if chosen is not None:
+        return chosen
     if fragile:
-        return _for_the_box(plant, fragile, limits, opts, analysis, timings)
+        tried = list(fragile)
+        chosen = _for_the_box(plant, fragile, limits, opts, analysis, timings, tried)
+        if chosen is None and not opts.exhaustive:
+            # other sequences: longer ones than any flown (the same length's others are
+            # the flown ones' near twins: on the survey turn-around, 8 more reverse
+            # plans of 18 s, none holding)
+            target = se3_compose(se3_inverse(start), goal)
+            wider = _search(plant, target, limits, replace(opts, exhaustive=True), analysis)
+            longest = max(len(c.xis) for c in flown)
+            chosen = fly((c for c in wider.distinct() if len(c.xis) > longest), WIDENED_PLANS)
+            tried = tried + [p for p in fragile if p not in tried]
+        return chosen if chosen is not None else _none_robust(tried)
     assert rejected is not None
     if simulated > 1:
         rejected = dataclasses.replace(
@@ -1064,5 +1094,5 @@ def plan_motion(
     found = _search(plant, target, limits, opts, analysis)
     timings["search"] = time.perf_counter() - t1
     if found.least()[1] is not None:
-        return _choose(plant, start, goal, found.distinct(), limits, opts, analysis, timings)
+        return _choose(plant, start, goal, found, limits, opts, analysis, timings)
     return _unreachable(plant, start, goal, analysis, found, timings)
