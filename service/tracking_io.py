@@ -10,6 +10,7 @@ import numpy as np
 from service.schemas.tracking import (
     ClosedLoopCaseOut,
     ClosedLoopOut,
+    MarginOut,
     TrackingOut,
     TrackingSpec,
     TrackingWeightsSpec,
@@ -23,6 +24,7 @@ from tracking import (
     TrackingWeights,
     VerificationOptions,
 )
+from tracking.uncertainty import UncertaintyBox
 
 
 def tracking_options(spec: TrackingSpec | None) -> TrackingOptions:
@@ -37,10 +39,30 @@ def tracking_options(spec: TrackingSpec | None) -> TrackingOptions:
         control_fraction=w.control_fraction,
     )
     tolerance = TrackingTolerance(s.goal_tolerance_m, float(np.deg2rad(s.goal_tolerance_deg)))
-    return TrackingOptions(
-        weights,
-        VerificationOptions(tolerance, disturbances=s.disturbances),
-        prefer_robust=s.prefer_robust,
+    u = s.uncertainty
+    added = None if u.added_mass_scale is None else (u.added_mass_scale[0], u.added_mass_scale[1])
+    box = UncertaintyBox(
+        (u.drag_scale[0], u.drag_scale[1]), (u.inertia_scale[0], u.inertia_scale[1]), added
+    )
+    verification = VerificationOptions(
+        tolerance, disturbances=s.disturbances, uncertainty=box, margin=u.margin
+    )
+    return TrackingOptions(weights, verification, prefer_robust=s.prefer_robust)
+
+
+def margin_out(verification: TrackingVerification) -> MarginOut | None:
+    m = verification.margin
+    if m is None:
+        return None
+    box = m.box
+    return MarginOut(
+        fraction=m.fraction,
+        drag_scale=list(box.drag_scale),
+        inertia_scale=list(box.inertia_scale),
+        added_mass_scale=None if box.added_mass_scale is None else list(box.added_mass_scale),
+        at_limit=m.at_limit,
+        limiting_case=None if m.limiting is None else m.limiting.name,
+        flights=m.flights,
     )
 
 
@@ -91,6 +113,7 @@ def closed_loop_out(
         uncontrolled_dimension=controller.uncontrolled_dimension,
         uncontrolled_growth_per_s=controller.uncontrolled_growth_per_s,
         robust=verification.robust,
+        margin=margin_out(verification),
         cases=[
             ClosedLoopCaseOut(
                 name=c.name,
@@ -113,4 +136,5 @@ def closed_loop_out(
         ),
         design_s=verification.timings_s.get("design", 0.0),
         simulation_s=verification.timings_s.get("simulation", 0.0),
+        margin_s=verification.timings_s.get("margin", 0.0),
     )

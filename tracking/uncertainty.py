@@ -104,13 +104,13 @@ class UncertaintyBox:
         object.__setattr__(
             self,
             "inertia_scale",
-            _interval(self.inertia_scale, "tracking.uncertainty.inertia_scale", low=0.05),
+            _interval(self.inertia_scale, "tracking.uncertainty.inertia_scale", low=0.1),
         )
         if self.added_mass_scale is not None:
             object.__setattr__(
                 self,
                 "added_mass_scale",
-                _interval(self.added_mass_scale, "tracking.uncertainty.added_mass_scale", low=0),
+                _interval(self.added_mass_scale, "tracking.uncertainty.added_mass_scale", low=0.1),
             )
 
     def _scales(self) -> list[Interval]:

@@ -39,6 +39,7 @@ from service.schemas.survey import (
     SurveyResponse,
     TurnRefinementOut,
 )
+from service.schemas.tracking import MarginOut
 from service.tracking_io import tracking_options, tracking_out
 from tracking.verification import FRAGILE_M
 
@@ -388,6 +389,21 @@ def _refined_leg_out(
     )
 
 
+def _least_margin(legs: list[SurveyLegOut]) -> tuple[MarginOut | None, int | None]:
+    """The least margin of the legs the mission flies, and its leg."""
+    margins = [
+        (leg.verification.closed_loop.margin, leg.index)
+        for leg in legs
+        if leg.status in ("planned", "refined")
+        and leg.verification is not None
+        and leg.verification.closed_loop is not None
+        and leg.verification.closed_loop.margin is not None
+    ]
+    if not margins:
+        return None, None
+    return min(margins, key=lambda item: item[0].fraction)
+
+
 def _only_nominal(leg: SurveyLegOut) -> bool:
     """A leg the mission flies (planned or refined) whose disturbed cases do not all
     hold."""
@@ -447,6 +463,7 @@ def survey_response(
             f"{len(refined.turns)} in {refined.solves} distinct solves{kept}); the mission "
             "duration counts the refined turns' durations"
         )
+    least_margin, least_margin_leg = _least_margin(out)
     return SurveyResponse(
         fluid=request.fluid,
         origin=None
@@ -462,6 +479,8 @@ def survey_response(
         needs_refinement=needs,
         exact=not needs,
         not_robust=fragile,
+        least_margin=least_margin,
+        least_margin_leg=least_margin_leg,
         notes=notes,
         refinement=summary,
         elapsed_s=time.perf_counter() - t0,

@@ -31,7 +31,7 @@ from service.schemas.plans import (
     VerificationOut,
 )
 from service.schemas.refinements import HorizonSpec, RefineSolveSpec
-from service.schemas.tracking import TrackingOut, TrackingSpec
+from service.schemas.tracking import MarginOut, TrackingOut, TrackingSpec
 
 _EXAMPLE: dict[str, Any] = {
     "vehicle": "remus100-paper",
@@ -480,6 +480,12 @@ class SurveyResponse(StrictModel):
         "offset, current) fails or ends more than 1 m off (verification.closed_loop."
         "robust is false)",
     )
+    least_margin: MarginOut | None = Field(
+        None,
+        description="the least uncertainty-box margin of the legs the mission flies "
+        "(verification.closed_loop.margin; null: none searched)",
+    )
+    least_margin_leg: int | None = Field(None, description="the leg of least_margin")
     notes: list[str]
     refinement: SurveyRefinementOut | None = Field(
         None, description="refined surveys (refine_turns): what the job's refinements did"

@@ -13,8 +13,9 @@ this order: m, rad, m/s, rad/s, all in the reference's body frame) and the comma
 from __future__ import annotations
 
 import math
+from typing import Annotated
 
-from pydantic import Field
+from pydantic import Field, ValidationInfo, field_validator
 
 from service.schemas.common import FiniteFloat, RequestModel, StrictModel
 from tracking.errors import ERROR_NAMES, ERROR_STATE_TEXT, ERROR_UNITS, LAW_TEXT
@@ -41,6 +42,49 @@ class TrackingWeightsSpec(RequestModel):
         le=1e6,
         description="control tolerance as a fraction of each bound (smaller: gentler)",
     )
+
+
+Scales = Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]
+
+
+class UncertaintySpec(RequestModel):
+    """The box of models every plan is flown across (scales of the nominal model's
+    coefficients, ``[lo, hi]`` with ``lo <= 1 <= hi``): its 4 corners (8 with
+    ``added_mass_scale``) and its centre are closed-loop cases, and the margin says how
+    far it may be grown or must be shrunk about the nominal model and still hold."""
+
+    drag_scale: Scales = Field(
+        default_factory=lambda: [0.75, 1.3],
+        description="scales of every quadratic drag coefficient (diagonal and cross)",
+    )
+    inertia_scale: Scales = Field(
+        default_factory=lambda: [0.92, 1.08],
+        description="scales of the translational inertia with its added mass (the "
+        "metric's translational block); with added_mass_scale, of the rigid body's mass",
+    )
+    added_mass_scale: Scales | None = Field(
+        default=None, description="scales of the whole added-mass matrix (null: not apart)"
+    )
+    margin: bool = Field(
+        default=True,
+        description="search the margin (by bisection on the worst corner, about 5 to 13 "
+        "more flights a plan); false: the box's own cases only",
+    )
+
+    @field_validator("drag_scale", "inertia_scale", "added_mass_scale")
+    @classmethod
+    def _holds_nominal(cls, value: list[float] | None, info: ValidationInfo) -> list[float] | None:
+        if value is None:
+            return value
+        lo, hi = value
+        if not lo <= 1.0 <= hi:
+            raise ValueError(f"must hold the nominal model: lo <= 1 <= hi (got [{lo}, {hi}])")
+        floor = 0.0 if info.field_name == "drag_scale" else 0.1
+        if lo < floor:
+            raise ValueError(f"lo must be at least {floor:g}")
+        if hi > 100.0:
+            raise ValueError("hi must be at most 100")
+        return value
 
 
 class TrackingSpec(RequestModel):
@@ -70,6 +114,10 @@ class TrackingSpec(RequestModel):
         "says 'not robust'). No effect without disturbances",
     )
     include_gains: bool = Field(default=True, description="false leaves tracking.gains empty")
+    uncertainty: UncertaintySpec = Field(
+        default_factory=lambda: UncertaintySpec(),
+        description="the box of models flown with the disturbances (robust: it holds)",
+    )
 
 
 class TrackingOut(StrictModel):
@@ -118,7 +166,10 @@ class TrackingOut(StrictModel):
 class ClosedLoopCaseOut(StrictModel):
     """One closed-loop flight of the reference with its feedback (CVODES, full dynamics)."""
 
-    name: str = Field(description="nominal, model_error, initial_offset or current")
+    name: str = Field(
+        description="nominal, model_error, initial_offset, current, or a model of the "
+        "uncertainty box: box_drag_<scale>_inertia_<scale> (its corners, then its centre)"
+    )
     success: bool = Field(description="false: the simulation failed (message says why)")
     message: str
     final_position_error_m: float | None = Field(
@@ -142,6 +193,22 @@ class ClosedLoopCaseOut(StrictModel):
     )
 
 
+class MarginOut(StrictModel):
+    """How far the uncertainty box holds: the requested box shrunk or grown about the
+    nominal model by ``fraction`` (at most 2), every corner of which was flown and
+    ended within 0.5 m and 5 deg of the goal 2 s after the reference."""
+
+    fraction: float = Field(description="of the requested box (1: it holds just so)")
+    drag_scale: list[float]
+    inertia_scale: list[float]
+    added_mass_scale: list[float] | None = None
+    at_limit: bool = Field(description="the search stopped at twice the box: at least this")
+    limiting_case: str | None = Field(
+        None, description="the corner that failed just beyond the margin (null at the limit)"
+    )
+    flights: int = Field(description="closed-loop flights the search took beyond the cases")
+
+
 class ClosedLoopOut(StrictModel):
     """The closed-loop verification: the nominal case decides ``flown``."""
 
@@ -162,9 +229,12 @@ class ClosedLoopOut(StrictModel):
     )
     robust: bool | None = Field(
         None,
-        description="whether every disturbed case flew and ended within 1 m of the goal "
-        "(null: none was flown); flown decides the status, this says whether it holds "
-        "under the model error, the offset start and the current",
+        description="whether the uncertainty box holds (its corners and centre end within "
+        "0.5 m and 5 deg of the goal 2 s after the reference) and every other disturbed "
+        "case flew and ended within 1 m (null: none was flown); flown decides the status",
+    )
+    margin: MarginOut | None = Field(
+        None, description="how far the box holds (null: not searched, or not flown)"
     )
     cases: list[ClosedLoopCaseOut]
     nominal_position: list[list[float]] = Field(
@@ -173,6 +243,7 @@ class ClosedLoopOut(StrictModel):
     )
     design_s: float
     simulation_s: float
+    margin_s: float = Field(0.0, description="the margin's search (s)")
 
 
 def finite_or_none(value: float) -> float | None:
