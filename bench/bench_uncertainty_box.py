@@ -93,9 +93,7 @@ def part1(repeats: int) -> None:
             )
         for label, tracking in (("before", BEFORE), ("with the box", TrackingOptions())):
             opts = PlanOptions(tracking=tracking)
-            t = cpu_median(
-                lambda o=opts: plan_motion(plant, START, goal, Limits(2.0, 0.5), o), repeats
-            )
+            t = cpu_median(lambda o=opts, g=goal: plan_motion(plant, START, g, LIMITS, o), repeats)
             print(f"  {name}, whole plan {label}: {1e3 * t:.1f} ms")
 
 
