@@ -22,6 +22,7 @@ from tracking import (
 )
 from tracking.closed_loop import simulate_closed_loop
 from tracking.errors import state_from_error
+from tracking.uncertainty import UncertaintyBox
 
 START = se3_from_parts(np.eye(3), [0.0, 0.0, 10.0])
 
@@ -262,13 +263,24 @@ def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> N
     final, _ = fly_closed_loop(wrong.metric, wrong.drag, actuators.fields, plan.tracking, START)
     dp, _ = se3_distance(final, plan.goal_pose)
     assert dp > 5.0
-    # by default the planner passes it over for the fastest plan that holds under every
-    # disturbed case (29.7 s, measured: the model error ends 0.45 m off), and says so
-    robust = plan_motion(plant, START, goal, Limits(2.5, 0.5))
+    # across the default uncertainty box no plan tried holds (the margins of the plans
+    # in reverse reach 0.6 to 0.7 of it, measured): the answer is the plan of the
+    # largest margin, robust false, and it says so
+    best = plan_motion(plant, START, goal, Limits(2.5, 0.5))
+    assert best.planned and best.tracking_verification.robust is False
+    assert "this one has the largest margin" in best.reason
+    assert 0.0 < best.tracking_verification.margin.fraction < 1.0
+    # over half the box the planner passes the fastest over for the fastest plan that
+    # holds under every case (29.7 s, measured: the model error ends 0.45 m off), and
+    # says so
+    half_box = VerificationOptions(uncertainty=UncertaintyBox().scaled(0.5))
+    half = TrackingOptions(verification=half_box)
+    robust = plan_motion(plant, START, goal, Limits(2.5, 0.5), PlanOptions(tracking=half))
     assert robust.planned and robust.tracking_verification.robust is True
     assert robust.total_duration_s > plan.total_duration_s
-    assert "not robust" in robust.reason and "preferred to 3 faster plan(s)" in robust.reason
+    assert "not robust" in robust.reason and "faster plan(s)" in robust.reason
     assert f"the fastest, {plan.total_duration_s:.4g} s" in robust.reason
+    assert robust.tracking_verification.margin.fraction >= 1.0
     # and the independent flight of the perturbed model holds it too (the oracle flies
     # the reference without the settling, so it is held to the metre of FRAGILE_M)
     final, _ = fly_closed_loop(wrong.metric, wrong.drag, actuators.fields, robust.tracking, START)
@@ -280,10 +292,11 @@ def test_a_flown_plan_whose_disturbed_cases_diverge_says_it_is_not_robust() -> N
     assert straight.tracking_verification.robust is True
 
 
-def test_when_no_flown_plan_tried_is_robust_the_fastest_is_the_answer() -> None:
+def test_when_no_flown_plan_tried_is_robust_the_largest_margin_is_the_answer() -> None:
     # the same turn-around, searched exhaustively: the three fastest exact plans are in
     # reverse, the first and third flown only nominally (20 m and 5.8 m off with the
-    # model error, measured), the second not flown at all (0.52 m from the goal)
+    # model error, measured), the second not flown at all (0.52 m from the goal); flown
+    # slower and with heavier gains, none holds across the box either
     vehicle = remus100_paper()
     plant = Plant(vehicle, torpedo_inputs(vehicle, "torpedo-surge-rudder"), "viscous")
     goal = _pose(0.0, 24.1137, 10.0, 180.0)
@@ -291,9 +304,9 @@ def test_when_no_flown_plan_tried_is_robust_the_fastest_is_the_answer() -> None:
         plant, START, goal, Limits(2.5, 0.5), PlanOptions(exhaustive=True, max_verifications=3)
     )
     assert plan.planned and plan.tracking_verification.robust is False
-    assert plan.reason.endswith("(and so are the 1 other flown plan(s) tried)")
+    assert plan.reason.endswith("tried; this one has the largest margin)")
     assert "preferred" not in plan.reason
-    # it is the plan the planner answers without the preference, reason apart
+    # without the preference: the fastest flown plan, whose margin is no larger
     options = TrackingOptions(prefer_robust=False)
     fastest = plan_motion(
         plant,
@@ -302,5 +315,6 @@ def test_when_no_flown_plan_tried_is_robust_the_fastest_is_the_answer() -> None:
         Limits(2.5, 0.5),
         PlanOptions(exhaustive=True, max_verifications=3, tracking=options),
     )
-    assert fastest.total_duration_s == plan.total_duration_s
-    assert plan.reason.startswith(fastest.reason)
+    assert fastest.total_duration_s <= plan.total_duration_s
+    margin = plan.tracking_verification.margin.fraction
+    assert fastest.tracking_verification.margin.fraction <= margin
