@@ -560,25 +560,13 @@ def assemble_plan(
         coefficients=tuple(s.coefficients for s in segments),
         size=plant.actuators.size,
     )
-    # at most max_samples samples: a finer step than that is coarsened (and reported)
-    if opts.sample_dt_s is None:
-        dt = max(total / min(200, opts.max_samples - 1), 1e-3)
-    else:
-        dt = max(float(opts.sample_dt_s), total / max(opts.max_samples - 1, 1))
+    dt = _sample_step(total, opts)
     samples, unbalanced = _sample(plant, segments, start, controls, dt)
     reached = se3_compose(start, compose(X)) if len(X) else start
     composition = se3_distance(reached, goal)
     timings["assembly"] = time.perf_counter() - t0
     missing = analysis.missing_directions if analysis is not None else np.zeros((6, 0))
-
-    status: Status = "planned"
-    reason = f"{len(segments)} kinematic motion(s), {total:.6g} s"
-    if composition[0] > GOAL_TOLERANCE_M or composition[1] > GOAL_TOLERANCE_RAD:
-        status = "unreachable"
-        reason = (
-            f"the kinematic composition misses the goal by {composition[0]:.3g} m and "
-            f"{composition[1]:.3g} rad"
-        )
+    status, reason = _composed_status(composition, len(segments), total)
     verification = None
     controller: TrackingController | None = None
     tracked: TrackingVerification | None = None
@@ -615,6 +603,26 @@ def assemble_plan(
         tracking=controller,
         tracking_verification=tracked,
     )
+
+
+def _sample_step(total: float, opts: PlanOptions) -> float:
+    """The samples' step (s): at most ``max_samples`` samples, a finer step than that
+    coarsened (and reported)."""
+    if opts.sample_dt_s is None:
+        return max(total / min(200, opts.max_samples - 1), 1e-3)
+    return max(float(opts.sample_dt_s), total / max(opts.max_samples - 1, 1))
+
+
+def _composed_status(
+    composition: tuple[float, float], count: int, total: float
+) -> tuple[Status, str]:
+    """``planned`` where the kinematic composition reaches the goal (1e-6 m and rad)."""
+    if composition[0] > GOAL_TOLERANCE_M or composition[1] > GOAL_TOLERANCE_RAD:
+        return "unreachable", (
+            f"the kinematic composition misses the goal by {composition[0]:.3g} m and "
+            f"{composition[1]:.3g} rad"
+        )
+    return "planned", f"{count} kinematic motion(s), {total:.6g} s"
 
 
 def _track(

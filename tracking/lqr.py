@@ -37,6 +37,7 @@ kept symmetric at every step; ``S`` is positive definite since ``R > 0``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -521,40 +522,18 @@ def _design(
     spread = np.unique(np.linspace(0, n_steps, min(200, n_steps + 1)).round().astype(int))
     T = reachable_subspace(*at(spread), points=len(spread))
     Q_z, R_z = T.T @ np.diag(Q) @ T, R
-    h_hold = np.array([max_step_s])
-    A_hold, B_hold = at(np.array([n_steps]))
-    Phi_hold, Gamma_hold = zero_order_hold(A_hold, B_hold, h_hold)
-    Phi_hold_z, Gamma_hold_z = T.T @ Phi_hold @ T, T.T @ Gamma_hold
-    terminal = hold_cost(Phi_hold_z[0], Gamma_hold_z[0], Q_z * max_step_s, R_z * max_step_s)
-    hold_z = riccati_sweep(Phi_hold_z, Gamma_hold_z, h_hold, Q_z, R_z, terminal)[0]
+    terminal, hold_z = _terminal(at(np.array([n_steps])), T, Q_z, R_z, max_step_s)
     # the gains wanted: at the samples only (the gain designed for the step that starts
     # there): a client's integrator stops (or restarts) at every sample and every gain
     # time, and gain times between the samples doubled the closed loop's stops for
     # 1e-7 m of accuracy (bench/bench_tracking.py, part 3)
     # (``gains_at_samples=False`` keeps every design point a candidate, for comparison)
     wanted = np.searchsorted(grid, t) if gains_at_samples else everything
-    wanted_gains = np.empty((len(wanted), m, ERROR_SIZE))
-    wanted_gains[wanted == n_steps] = hold_z[0] @ T.T  # the hold gain from the end on
-    P = terminal
-    for stop in range(n_steps, 0, -DESIGN_CHUNK):
-        steps = np.arange(max(0, stop - DESIGN_CHUNK), stop)
-        A, B = at(steps)
-        Phi, Gamma = zero_order_hold(A, B, h[steps])
-        gains_z, P = riccati_sweep(T.T @ Phi @ T, T.T @ Gamma, h[steps], Q_z, R_z, P)
-        inside = (wanted >= steps[0]) & (wanted < stop)
-        wanted_gains[inside] = gains_z[wanted[inside] - steps[0]] @ T.T
+    wanted_gains = _swept_gains(at, h, wanted, T, (Q_z, R_z, terminal), hold_z[0] @ T.T)
     keep = compress_gains(wanted_gains, gain_change)
     if wanted[keep[-1]] != n_steps:
         keep = np.append(keep, len(wanted) - 1)  # the hold gain from the end on
-    A_probe, _ = at(np.arange(0, n_steps, max(1, n_steps // 64)))
-    growth = float(np.linalg.eigvals(A_probe).real.max())
-    U, _, _ = np.linalg.svd(T, full_matrices=True)
-    complement = U[:, T.shape[1] :]
-    uncontrolled = (
-        float(np.linalg.eigvals(complement.T @ A_probe @ complement).real.max())
-        if complement.shape[1]
-        else 0.0
-    )
+    growth = _growth(at(np.arange(0, n_steps, max(1, n_steps // 64)))[0], T)
     return TrackingController(
         reference,
         grid[wanted[keep]],
@@ -563,8 +542,59 @@ def _design(
         w,
         scale,
         hold,
-        growth,
-        complement.shape[1],
-        uncontrolled,
+        *growth,
         current_ned=np.array(plant.current_ned, dtype=float),
     )
+
+
+def _swept_gains(
+    at: Callable[[NDArray[np.intp]], tuple[Array, Array]],
+    h: Array,
+    wanted: NDArray[np.intp],
+    T: Array,
+    costs: tuple[Array, Array, Array],
+    hold_gain: Array,
+) -> Array:
+    """The gains ``(len(wanted), m, 12)`` at the design steps ``wanted`` (index
+    ``len(h)``: the hold gain from the end on), swept backwards from the terminal cost
+    ``DESIGN_CHUNK`` steps at a time (``at``: the steps' ``A, B``; ``costs = (Q_z,
+    R_z, terminal)`` on the reachable coordinates ``T``)."""
+    Q_z, R_z, P = costs
+    n_steps = len(h)
+    wanted_gains = np.empty((len(wanted), *hold_gain.shape))
+    wanted_gains[wanted == n_steps] = hold_gain
+    for stop in range(n_steps, 0, -DESIGN_CHUNK):
+        steps = np.arange(max(0, stop - DESIGN_CHUNK), stop)
+        A, B = at(steps)
+        Phi, Gamma = zero_order_hold(A, B, h[steps])
+        gains_z, P = riccati_sweep(T.T @ Phi @ T, T.T @ Gamma, h[steps], Q_z, R_z, P)
+        inside = (wanted >= steps[0]) & (wanted < stop)
+        wanted_gains[inside] = gains_z[wanted[inside] - steps[0]] @ T.T
+    return wanted_gains
+
+
+def _terminal(
+    hold_jacobians: tuple[Array, Array], T: Array, Q_z: Array, R_z: Array, step_s: float
+) -> tuple[Array, Array]:
+    """The terminal cost of holding the end for ever (the reachable coordinates ``T``,
+    steps of ``step_s``) and the gain that holds it, from the continuation's ``A, B``."""
+    h_hold = np.array([step_s])
+    Phi_hold, Gamma_hold = zero_order_hold(*hold_jacobians, h_hold)
+    Phi_hold_z, Gamma_hold_z = T.T @ Phi_hold @ T, T.T @ Gamma_hold
+    terminal = hold_cost(Phi_hold_z[0], Gamma_hold_z[0], Q_z * step_s, R_z * step_s)
+    hold_z = riccati_sweep(Phi_hold_z, Gamma_hold_z, h_hold, Q_z, R_z, terminal)[0]
+    return terminal, hold_z
+
+
+def _growth(A_probe: Array, T: Array) -> tuple[float, int, float]:
+    """The open-loop error dynamics' largest growth rate (1/s) at the probed steps, the
+    number of directions outside the reachable subspace ``T`` and their growth rate."""
+    growth = float(np.linalg.eigvals(A_probe).real.max())
+    U, _, _ = np.linalg.svd(T, full_matrices=True)
+    complement = U[:, T.shape[1] :]
+    uncontrolled = (
+        float(np.linalg.eigvals(complement.T @ A_probe @ complement).real.max())
+        if complement.shape[1]
+        else 0.0
+    )
+    return growth, complement.shape[1], uncontrolled
