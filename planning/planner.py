@@ -44,7 +44,7 @@ import dataclasses
 import itertools
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -740,19 +740,19 @@ def _none_robust(plans: Sequence[Plan]) -> Plan:
     )
 
 
-# the flown plans of the largest margins given a second chance for the box (each flown
-# again slower and with heavier gains)
-REMEDIED_PLANS = 2
-# how a plan that holds nominally but not across the box is tried again, in order:
-# flown slower (the drag disturbance falls with the square of the speed, and a
-# kinematic plan can always be flown slower), then more tightly held (Bryson's position
-# and attitude tolerances halved: a heavier weight where the margin is lost).
-# ("weights", "slower"): the tolerances' factor and the durations' factor.  On the
-# schema's survey turn-around (motions in reverse) neither held: its margins went from
-# 0.60 to 0.70 (1.5 times slower), 0.63, 0.54; the halved tolerances 0.55, 0.42
-REMEDIES = ((1.0, 1.5), (1.0, 2.25), (0.5, 1.0), (0.5, 1.5))
-# the longer sequences flown when nothing else held across the box
-WIDENED_PLANS = 3
+# the flown plans of the largest margins given a second chance for the box, and how:
+# ("weights", "slower"), the factor of Bryson's position and attitude tolerances (a
+# heavier weight where the margin is lost) and that of the durations (the drag
+# disturbance falls with the square of the speed, and a kinematic plan can always be
+# flown slower).  Measured on 30 random surge-and-rudder goals (bench/
+# bench_uncertainty_box.py) with the two plans of the largest margins each flown 1.5
+# and 2.25 times slower and with halved tolerances, then 3 longer sequences: none of
+# those made a plan hold that the plain preference had not found, and they cost 2.5 to
+# 5.4 s of CPU a goal; on the survey turn-around, slower raised the margin from 0.60 to
+# 0.70 at most, halved tolerances lowered it (0.55, 0.42).  So one try is left: the plan
+# of the largest margin 1.5 times slower, the default gains
+REMEDIED_PLANS = 1
+REMEDIES = ((1.0, 1.5),)
 
 
 def _heavier(options: TrackingOptions, factor: float) -> TrackingOptions:
@@ -834,9 +834,8 @@ def _choose(
     case ends off: the schema's survey turn-around in reverse, 17.9 s, ends 20 m off
     with 10 % more drag).  A vehicle's model is never right to 10 %.  Where none of
     them holds across the box: the fragile ones of the largest margins slower or more
-    tightly held (:func:`_for_the_box`), then the sequences of every length up to the
-    budget (the search made exhaustive, where it was not); where none holds still, the
-    plan of the largest margin."""
+    tightly held (:func:`_for_the_box`); where none holds still, the plan of the
+    largest margin."""
     rejected: Plan | None = None
     fragile: list[Plan] = []
     prefer_robust = (opts.tracking or TrackingOptions()).prefer_robust
@@ -868,15 +867,6 @@ def _choose(
     if fragile:
         tried = list(fragile)
         chosen = _for_the_box(plant, fragile, limits, opts, analysis, timings, tried)
-        if chosen is None and not opts.exhaustive:
-            # other sequences: longer ones than any flown (the same length's others are
-            # the flown ones' near twins: on the survey turn-around, 8 more reverse
-            # plans of 18 s, none holding)
-            target = se3_compose(se3_inverse(start), goal)
-            wider = _search(plant, target, limits, replace(opts, exhaustive=True), analysis)
-            longest = max(len(c.xis) for c in flown)
-            chosen = fly((c for c in wider.distinct() if len(c.xis) > longest), WIDENED_PLANS)
-            tried = tried + [p for p in fragile if p not in tried]
         return chosen if chosen is not None else _none_robust(tried)
     assert rejected is not None
     if simulated > 1:
