@@ -11,7 +11,8 @@ from models.plant import Plant
 from models.vehicle import remus100_paper
 from ocp.options import RefineOptions
 from planning.planner import Limits
-from tracking import TrackingOptions
+from tracking import TrackingOptions, VerificationOptions
+from tracking.uncertainty import UncertaintyBox
 from tracking.verification import FRAGILE_M
 
 # the port turn-around of the schema's GeoJSON survey (lanes 24.1137 m apart, 2.5 m/s,
@@ -27,7 +28,11 @@ def _survey(prefer_robust: bool) -> tuple[Plant, Survey]:
     area = SurveyArea(
         (0.0, 0.0, 10.0), 0.0, 100.0, SPACING_M, lane_spacing_m=SPACING_M, side="port"
     )
-    tracking = TrackingOptions(prefer_robust=prefer_robust)
+    # over half the default uncertainty box: across the whole box no kinematic plan of
+    # this turn holds (margins 0.6 to 0.7, docs/tracking.md), over half of it the 29.7 s
+    # plan does
+    half = VerificationOptions(uncertainty=UncertaintyBox().scaled(0.5))
+    tracking = TrackingOptions(verification=half, prefer_robust=prefer_robust)
     return plant, plan_survey(plant, area, LIMITS, tracking=tracking, average_speed_mps=1.6)
 
 

@@ -25,6 +25,7 @@ from models.se3 import (
 from models.vehicle import ModelError, Vehicle, remus100_paper, remus100_righting
 from planning.planner import Limits, Plan, PlanOptions, plan_motion
 from tests.oracles import fly_closed_loop, kirchhoff_velocity_rate
+from tracking import TrackingOptions
 
 LIMITS = Limits(max_speed_mps=1.5, max_angular_rate_radps=0.5)
 START = se3_from_parts(euler_zyx_to_rotation(0.0, 0.0, 0.3), [5.0, -2.0, 10.0])
@@ -303,15 +304,23 @@ def test_exhaustive_search_is_never_slower_to_fly(remus: Vehicle) -> None:
     start = pose(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     goal = pose(12.0, -6.0, 10.0, 0.0, 0.0, 2.0)
     limits = Limits(2.0, 0.5)
+    # the search's claim, so the fastest flown plan (no plan of this goal holds across
+    # the uncertainty box, and the plan of the largest margin among the ones tried is
+    # another plan in each: 21.4 s, margin 0.94, and 30.0 s, margin 0.47, measured)
+    fastest = TrackingOptions(prefer_robust=False)
     first = plan_motion(
-        Plant(remus, actuators, "viscous"), start, goal, limits, PlanOptions(segment_budget=4)
+        Plant(remus, actuators, "viscous"),
+        start,
+        goal,
+        limits,
+        PlanOptions(segment_budget=4, tracking=fastest),
     )
     every = plan_motion(
         Plant(remus, actuators, "viscous"),
         start,
         goal,
         limits,
-        PlanOptions(segment_budget=4, exhaustive=True),
+        PlanOptions(segment_budget=4, exhaustive=True, tracking=fastest),
     )
     assert first.planned and every.planned, (first.reason, every.reason)
     assert every.total_duration_s <= first.total_duration_s * (1 + 1e-12)

@@ -151,6 +151,9 @@ def test_survey_small_area(client: TestClient) -> None:
     assert survey["legs"][0]["status"] == "planned"
 
 
+HALF_BOX = {"drag_scale": [0.875, 1.15], "inertia_scale": [0.96, 1.04]}
+
+
 def test_a_survey_names_its_legs_flown_only_nominally(client: TestClient) -> None:
     # the schema's GeoJSON survey's geometry, 3 lanes: the fastest turn-around is three
     # motions in reverse, flown nominally to 0.4 mm but 20 m and 40 m off with the
@@ -166,7 +169,9 @@ def test_a_survey_names_its_legs_flown_only_nominally(client: TestClient) -> Non
             "lane_spacing_m": 24.1137,
         },
         "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 0.5},
-        "tracking": {"prefer_robust": False},
+        # over half the default uncertainty box (across the whole box no kinematic plan
+        # of this turn holds: docs/tracking.md)
+        "tracking": {"prefer_robust": False, "uncertainty": HALF_BOX},
     }
     r = client.post("/v1/missions/survey", json=body)
     assert r.status_code == 200, r.text
@@ -178,7 +183,7 @@ def test_a_survey_names_its_legs_flown_only_nominally(client: TestClient) -> Non
         assert leg["status"] == "planned" and "not robust" in leg["reason"]
         assert leg["verification"]["closed_loop"]["robust"] is False
     # by default each turn gives way to the fastest plan that holds under every case
-    body["tracking"] = {}
+    body["tracking"] = {"uncertainty": HALF_BOX}
     r = client.post("/v1/missions/survey", json=body)
     assert r.status_code == 200, r.text
     robust = r.json()

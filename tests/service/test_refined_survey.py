@@ -424,6 +424,9 @@ def test_a_robust_kinematic_turn_kept_over_its_refinement_does_not_fail_the_job(
         "limits": {"max_speed_mps": 2.5, "max_angular_rate_radps": 0.5},
         "average_speed_mps": 1.6,
         "refine_turns": {"intervals": 30},
+        # over half the default uncertainty box: across the whole box no kinematic plan
+        # of this turn holds (docs/tracking.md), over half of it the 29.7 s plan does
+        "tracking": {"uncertainty": {"drag_scale": [0.875, 1.15], "inertia_scale": [0.96, 1.04]}},
     }
     result = run_refined_survey(SurveyRequest.model_validate(body)).model_dump(mode="json")
     summary = result["refinement"]

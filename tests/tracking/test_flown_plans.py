@@ -67,8 +67,12 @@ def test_random_goals_are_flown(inputs: object, fluid: str) -> None:
     assert planned >= 0.95 * GOALS, statuses
     # and they hold under the model error and the offset (within FRAGILE_M = 1 m): all
     # 20 of every set, measured; without the preference for robust plans only 9 of the
-    # 20 surge-and-rudder plans in the viscous fluid do
-    assert robust >= 0.95 * GOALS, (robust, statuses)
+    # 20 surge-and-rudder plans in the viscous fluid do.  Since issue 33 robust also
+    # asks the default uncertainty box to hold: 11 of these 20 surge-and-rudder goals in
+    # the viscous fluid do (measured, bench/bench_uncertainty_box.py's first 20 goals;
+    # docs/tracking.md), the other sets' every plan to twice the box
+    least = 11 if (inputs, fluid) == ("torpedo-surge-rudder", "viscous") else 0.95 * GOALS
+    assert robust >= least, (robust, statuses)
 
 
 @pytest.mark.slow
