@@ -433,6 +433,24 @@ def compile_flights(models: Sequence[DynamicsModel], *, perturbed: bool = False)
     )
 
 
+def _libraries_of(flights: Sequence[Flight], wait: bool) -> list[_Library] | None:
+    """Each flight's library, or ``None`` where one is not built: one library per
+    distinct plant (each counts once toward its compilation), the perturbed flights (the
+    uncertainty box) one more for all of them."""
+    by_plant: dict[object, _Library] = {}
+    keys = []
+    for flight in flights:
+        perturbed = flight.perturbation is not None
+        key = (_content_key(flight.model.vehicle, flight.model.actuators), perturbed)
+        keys.append(key)
+        if key not in by_plant:
+            library = _library(flight.model, wait=wait, perturbed=perturbed)
+            if library is None:
+                return None
+            by_plant[key] = library
+    return [by_plant[key] for key in keys]
+
+
 def fly_compiled(
     controller: TrackingController,
     flights: Sequence[Flight],
@@ -458,20 +476,9 @@ def fly_compiled(
             sampled_run(t, np.asarray(f.x0, dtype=float).reshape(1, STATE_SIZE).copy())
             for f in flights
         ]
-    # one library per distinct plant (each counts once toward its compilation), the
-    # perturbed flights (the uncertainty box) one more for all of them
-    by_plant: dict[object, _Library] = {}
-    keys = []
-    for flight in flights:
-        perturbed = flight.perturbation is not None
-        key = (_content_key(flight.model.vehicle, flight.model.actuators), perturbed)
-        keys.append(key)
-        if key not in by_plant:
-            library = _library(flight.model, wait=wait, perturbed=perturbed)
-            if library is None:
-                return None
-            by_plant[key] = library
-    libraries = [by_plant[key] for key in keys]
+    libraries = _libraries_of(flights, wait)
+    if libraries is None:
+        return None
     m = flights[0].model.actuators.size
     times = flight_times(controller)
     n = len(times) - 1
@@ -517,14 +524,16 @@ def fly_compiled(
         )
         inside = (at_samples > lo) & (at_samples <= hi)
         sampled[:, inside] = states[:, at_samples[inside] - (lo - first)]
-    runs = []
-    for i in range(F):
-        if status[i] != OK:
-            nan = np.full((len(t), STATE_SIZE), np.nan)
-            runs.append(ClosedLoopRun(t, nan, False, _MESSAGES[int(status[i])]))
-        else:
-            runs.append(sampled_run(t, sampled[i]))  # views of one array, no copies
-    return runs
+    return [_run(t, sampled[i], int(status[i])) for i in range(F)]
+
+
+def _run(t: Array, states: Array, status: int) -> ClosedLoopRun:
+    """A case's run from its states at the samples (a view of all cases' array, not
+    copied) and its status."""
+    if status != OK:
+        nan = np.full((len(t), STATE_SIZE), np.nan)
+        return ClosedLoopRun(t, nan, False, _MESSAGES[status])
+    return sampled_run(t, states)
 
 
 def _params(bounds: Array, flights: Sequence[Flight]) -> Array:
