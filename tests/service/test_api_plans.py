@@ -42,7 +42,14 @@ def test_plan_example_reaches_the_goal(client: TestClient) -> None:
     closed = plan["verification"]["closed_loop"]
     assert closed["flown"] and closed["cases"][0]["name"] == "nominal"
     assert closed["cases"][0]["final_position_error_m"] < closed["goal_tolerance_m"]
-    assert {c["name"] for c in closed["cases"]} == {"nominal", "model_error", "initial_offset"}
+    box = {f"box_drag_{d:g}_inertia_{i:g}" for d in (0.75, 1.3) for i in (0.92, 1.08)} | {
+        "box_drag_1.025_inertia_1"
+    }
+    assert {c["name"] for c in closed["cases"]} == {
+        "nominal",
+        "model_error",
+        "initial_offset",
+    } | box
     # the turn-around is open-loop unstable: the growth rate says so
     assert closed["open_loop_growth_per_s"] > 1.0
     assert len(samples["controls"][0]) == 2
