@@ -103,15 +103,18 @@ class TrackingSpec(RequestModel):
     disturbances: bool = Field(
         default=True,
         description="also fly the model-error (drag +20 %, added mass -10 %), initial-offset "
-        "(0.5 m sideways, 5 deg of yaw) and current cases",
+        "(0.5 m sideways, 5 deg of yaw) and current cases, and the uncertainty box's "
+        "corners and centre (tracking.uncertainty) with its margin",
     )
     prefer_robust: bool = Field(
         default=True,
         description="kinematic plans and survey legs: a plan that the closed loop flies "
-        "only nominally (a disturbed case fails or ends more than 1 m off) gives way to "
+        "only nominally (a model of the uncertainty box ends more than 0.5 m or 5 deg "
+        "off, or another disturbed case fails or ends more than 1 m off) gives way to "
         "the next exact plan that holds under every case, its reason naming the faster "
-        "plan passed over; false: the fastest plan flown nominally (its reason still "
-        "says 'not robust'). No effect without disturbances",
+        "plan passed over; where none holds, the plan of the largest margin; false: the "
+        "fastest plan flown nominally (its reason still says 'not robust'). No effect "
+        "without disturbances",
     )
     include_gains: bool = Field(default=True, description="false leaves tracking.gains empty")
     uncertainty: UncertaintySpec = Field(
