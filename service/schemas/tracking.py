@@ -16,6 +16,7 @@ import math
 from typing import Annotated
 
 from pydantic import Field, ValidationInfo, field_validator
+from pydantic.json_schema import JsonDict
 
 from service.schemas.common import FiniteFloat, RequestModel, StrictModel
 from tracking.errors import ERROR_NAMES, ERROR_STATE_TEXT, ERROR_UNITS, LAW_TEXT
@@ -47,6 +48,17 @@ class TrackingWeightsSpec(RequestModel):
 Scales = Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]
 
 
+def _scales_schema(floor: float) -> JsonDict:
+    """The rule ``floor <= lo <= 1 <= hi <= 100`` in the JSON Schema too (prefixItems),
+    so that a generated client does not build a box the validator refuses."""
+    return {
+        "prefixItems": [
+            {"type": "number", "minimum": floor, "maximum": 1.0},
+            {"type": "number", "minimum": 1.0, "maximum": 100.0},
+        ]
+    }
+
+
 class UncertaintySpec(RequestModel):
     """The box of models every plan is flown across (scales of the nominal model's
     coefficients, ``[lo, hi]`` with ``lo <= 1 <= hi``): its 4 corners (8 with
@@ -56,18 +68,22 @@ class UncertaintySpec(RequestModel):
     drag_scale: Scales = Field(
         default_factory=lambda: [0.75, 1.3],
         description="scales of every quadratic drag coefficient (diagonal and cross)",
+        json_schema_extra=_scales_schema(0.0),
     )
     inertia_scale: Scales = Field(
         default_factory=lambda: [0.92, 1.08],
         description="scales of the translational inertia with its added mass (the "
         "metric's translational block); with added_mass_scale, of the rigid body's mass",
+        json_schema_extra=_scales_schema(0.1),
     )
     added_mass_scale: Scales | None = Field(
-        default=None, description="scales of the whole added-mass matrix (null: not apart)"
+        default=None,
+        description="scales of the whole added-mass matrix (null: not apart)",
+        json_schema_extra=_scales_schema(0.1),
     )
     margin: bool = Field(
         default=True,
-        description="search the margin (by bisection on the worst corner, about 5 to 13 "
+        description="search the margin (by bisection on the worst corner, about 4 to 13 "
         "more flights a plan); false: the box's own cases only",
     )
 

@@ -14,6 +14,7 @@ from tests.service.test_tracking_api import straight
     ("uncertainty", "field"),
     [
         ({"drag_scale": [1.1, 1.3]}, "body.tracking.uncertainty.drag_scale"),
+        ({"drag_scale": [0.9, 0.95]}, "body.tracking.uncertainty.drag_scale"),
         ({"inertia_scale": [0.01, 1.1]}, "body.tracking.uncertainty.inertia_scale"),
         ({"drag_scale": [0.9]}, "body.tracking.uncertainty.drag_scale"),
         ({"added_mass_scale": [0.9, "x"]}, "body.tracking.uncertainty.added_mass_scale[1]"),
@@ -28,6 +29,14 @@ def test_a_bad_box_is_named(client: TestClient, uncertainty: dict, field: str) -
     problem = r.json()
     fields = [problem.get("field")] + [e.get("field") for e in problem.get("errors", [])]
     assert field in fields, problem
+
+
+def test_the_schema_states_the_rule_the_validator_holds(client: TestClient) -> None:
+    spec = client.get("/openapi.json").json()
+    box = spec["components"]["schemas"]["UncertaintySpec"]["properties"]
+    lo, hi = box["drag_scale"]["prefixItems"]
+    assert (lo["minimum"], lo["maximum"], hi["minimum"], hi["maximum"]) == (0.0, 1.0, 1.0, 100.0)
+    assert box["inertia_scale"]["prefixItems"][0]["minimum"] == 0.1
 
 
 def test_the_answer_carries_the_box_and_its_margin(client: TestClient) -> None:
