@@ -139,4 +139,5 @@ def test_the_cli_prints_the_apis_json(
     for doc in (api, cli):  # timings differ from run to run
         doc["verification"]["closed_loop"].pop("design_s")
         doc["verification"]["closed_loop"].pop("simulation_s")
+        doc["verification"]["closed_loop"].pop("margin_s")
     assert cli == api
