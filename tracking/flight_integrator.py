@@ -161,25 +161,184 @@ def _dop853() -> _Pair:
 PAIRS = {"dopri5": _dopri5(), "dop853": _dop853()}
 
 
-@numba.njit(cache=True, nogil=True)
-def _rhs(
-    fn: int,
-    argv: NDArray[np.intp],
-    resv: NDArray[np.intp],
-    iw: NDArray[np.int64],
-    w: Array,
-    t_in: Array,
-    x_in: Array,
-    out: Array,
-    t: float,
-    x: Array,
-    k: Array,
-) -> bool:  # pragma: no cover - compiled
+# inlined at numba's level (as the single kernel was): called as functions, the helpers
+# cost 9 % of a flight (3.11 against 2.85 ms on the straight plan), inlined 0.96 of it
+@numba.njit(cache=True, nogil=True, inline="always")
+def _rhs(call: Any, t: float, x: Array, k: Array) -> bool:  # pragma: no cover - compiled
+    """``k = f(t, x)`` through casadi's C function; ``call``: its address, argument and
+    result pointer arrays, integer and real work, and the arrays its arguments ``t``,
+    ``x`` and result point at (a tuple: numba passes it without boxing).  Whether the
+    function succeeded."""
+    fn, argv, resv, iw, w, t_in, x_in, out = call
     t_in[0] = t
     x_in[:] = x
     flag = _call(fn, argv.ctypes.data, resv.ctypes.data, iw.ctypes.data, w.ctypes.data)
     k[:] = out
     return flag == 0
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _try_step(
+    call: Any, pair: Any, t: float, h: float, y: Array, K: Array, work: Any, scales: Any
+) -> float:  # pragma: no cover - compiled
+    """One step of the pair from ``(t, y)`` with ``K[0] = f(t, y)``: the stages in ``K``,
+    the solution in ``work[0]`` (``work[1]``: the stages' states), and the error norm
+    (``inf`` where a stage failed or is not finite).  ``scales = (rtol, atol, exponent,
+    combined)``."""
+    c, a, e, e3 = pair
+    rtol, atol, _, combined = scales
+    y_new, y_stage = work
+    stages = a.shape[0]
+    S = y.shape[0]
+    for s in range(1, stages):
+        for i in range(S):
+            acc = 0.0
+            for r in range(s):
+                acc += a[s, r] * K[r, i]
+            y_stage[i] = y[i] + h * acc
+        if s == stages - 1:
+            y_new[:] = y_stage
+        if not _rhs(call, t + c[s] * h, y_stage, K[s]):
+            return np.inf
+    err = 0.0
+    err3 = 0.0
+    for i in range(S):
+        local = 0.0
+        local3 = 0.0
+        for r in range(stages):
+            local += e[r] * K[r, i]
+            local3 += e3[r] * K[r, i]
+        scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+        err += (local / scale) ** 2
+        err3 += (local3 / scale) ** 2
+    if not combined:
+        err = abs(h) * np.sqrt(err / S)
+    elif err > 0.0 or err3 > 0.0:
+        # Hairer's estimate for 8(5,3): the fifth-order error, damped where the
+        # third-order one says the step is far from the asymptotic regime (as scipy's
+        # DOP853 computes it)
+        err = abs(h) * err / np.sqrt((err + 0.01 * err3) * S)
+    return err if np.isfinite(err) else np.inf
+
+
+@numba.njit(cache=True, nogil=True)
+def _fly_interval(
+    call: Any,
+    pair: Any,
+    span: Any,
+    y: Array,
+    K: Array,
+    steps: Any,
+    counts: NDArray[np.int64],
+    scales: Any,
+) -> int:  # pragma: no cover - compiled
+    """Step ``y`` (``K[0] = f`` there) over the hold interval ``span = (t, t_end)``:
+    ``steps = (h_next, h_first, work)`` in and out (the proposed step, the one proposed
+    after the previous interval's first step, and two work states), ``counts =
+    [accepted, rejected]``; ``scales = (rtol, atol, exponent, combined, max_steps)``.
+    ``OK`` or the failure."""
+    t, t_end = span
+    stages = pair[1].shape[0]
+    exponent = scales[2]
+    max_steps = scales[4]
+    proposals, work = steps
+    y_new = work[0]
+    h_next, h_first = proposals[0], proposals[1]
+    first = True
+    tries = 0
+    while t < t_end:
+        tries += 1
+        if tries > max_steps:
+            return TOO_MUCH_WORK
+        last = h_next >= t_end - t
+        h = t_end - t if last else h_next
+        if h <= 1e-15 * max(1.0, abs(t)) and not last:
+            return STEP_UNDERFLOW
+        err = _try_step(call, pair, t, h, y, K, work, scales[:4])
+        if not np.isfinite(err):
+            # a stage left the domain (or the numbers): a much shorter step
+            counts[1] += 1
+            h_next = 0.2 * h
+        elif err <= 1.0:
+            counts[0] += 1
+            t = t_end if last else t + h
+            y[:] = y_new
+            K[0] = K[stages - 1]  # first same as last
+            factor = 0.9 * err**-exponent if err > 0.0 else 10.0
+            grown = h * min(10.0, max(0.2, factor))
+            # a last step cut short to the interval's end says little of the steps
+            # that follow: not grown from it
+            h_next = max(grown, h_next) if h < h_next else grown
+            if first:
+                h_first = h_next
+                first = False
+        else:
+            counts[1] += 1
+            h_next = h * max(0.2, 0.9 * err**-exponent)
+        proposals[0], proposals[1] = h_next, h_first
+    for i in range(y.shape[0]):
+        if not np.isfinite(y[i]):
+            return NOT_FINITE
+    return OK
+
+
+@numba.njit(cache=True, nogil=True)
+def _fly_case(
+    call: Any,
+    pair: Any,
+    times: Array,
+    data: Array,
+    y: Array,
+    K: Array,
+    steps: Array,
+    grid: Any,
+) -> tuple[int, Array, NDArray[np.int64]]:  # pragma: no cover - compiled
+    """One case over the intervals ``j`` from ``first_interval`` on (``grid =
+    (first_interval, gain_start, scales)``): the casadi call's ``u`` (its last array,
+    ``call[3]``'s pointee) set to each interval's data; ``y``, ``K[0]`` and ``steps``
+    carried in and out.  The status, the states at the grid times and the steps'
+    counts per interval."""
+    first_interval, gain_start, scales = grid
+    n = times.shape[0] - 1
+    S = y.shape[0]
+    u_in = call[8]
+    states = np.full((n + 1, S), np.nan)
+    counts = np.zeros((n, 2), dtype=np.int64)
+    states[first_interval] = y
+    if steps[0] <= 0.0:  # the start: the first interval cuts it, its error test too
+        steps[0] = times[n] - times[0]
+        steps[1] = steps[0]
+    inner = call[:8]
+    work = (np.empty(S), np.empty(S))
+    for j in range(first_interval, n):
+        # the first stage afresh where the gain changes; where it does not, the law is
+        # continuous to the last bit (the interpolation at tau = 1 of one sample
+        # interval is the next one's at tau = 0: (1 - 1) x_k + 1 x_k1 = x_k1), and the
+        # last stage of the previous interval is this one's first
+        fresh = j == 0
+        if not fresh:
+            for i in range(gain_start, data.shape[1]):
+                if data[j, i] != data[j - 1, i]:
+                    fresh = True
+                    break
+        u_in[:] = data[j]
+        if fresh and not _rhs(inner, times[j], y, K[0]):
+            return RHS_FAILED, states, counts
+        # just after a sample or gain time the local error is larger than at the end
+        # of the interval before: the kink of the interpolation or the gain's step sets
+        # off the closed loop's fast modes, which die out within the interval
+        # (measured on the schema's plan: the first step at the proposal carried over
+        # failed its test, err 2 to 4, in every interval, the steps then growing
+        # through it).  So an interval's first step is at most the one proposed after
+        # the previous interval's first step
+        if j > 0:  # (j is 1 or more in a chunk that goes on)
+            steps[0] = min(steps[0], steps[1])
+        span = (times[j], times[j + 1])
+        failed = _fly_interval(inner, pair, span, y, K, (steps, work), counts[j], scales)
+        if failed != OK:
+            return failed, states, counts
+        states[j + 1] = y
+    return OK, states, counts
 
 
 @numba.njit(cache=True, nogil=True)
@@ -189,21 +348,10 @@ def fly_intervals(
     times: Array,
     data: Array,
     params: Array,
-    y_io: Array,
-    k_io: Array,
-    carry: Array,
-    status: NDArray[np.int64],
+    carried: Any,
     first_interval: int,
-    rtol: float,
-    atol: float,
-    c: Array,
-    a: Array,
-    e: Array,
-    e3: Array,
-    combined: bool,
-    exponent: float,
-    gain_start: int,
-    max_steps: int,
+    pair: Any,
+    scales: Any,
 ) -> tuple[Array, NDArray[np.int64]]:  # pragma: no cover - compiled
     """Fly each of ``F`` cases over the hold intervals ``[times[j], times[j+1]]`` (s),
     ``j`` from ``first_interval`` (0, or 1 to go on from a previous call whose last
@@ -212,32 +360,32 @@ def fly_intervals(
     ``functions (F,)``: the address of each case's casadi function ``(t, x[13], p, u)
     -> xdot[13]``; ``sizes (F, 4)``: its work sizes (``sz_arg, sz_res, sz_iw, sz_w``);
     ``data (n, nu)``: interval ``j``'s input ``u`` (C order, one row an interval);
-    ``params (F, np)``: each case's ``p``.  Carried from call to call, in and out:
-    ``y_io (F, 13)`` the states at ``times[first_interval]``, ``k_io (F, 13)`` the
-    right-hand sides there (read when going on), ``carry (F, 2)`` the proposed step
-    and the proposed first step of a law (0: none yet), ``status (F,)`` ``OK`` or the
-    failure (a failed case is not flown on).  ``c, a, e, e3, combined, exponent``: the
-    pair (:class:`_Pair`); ``gain_start``: where the gain begins in a row of ``data``.
+    ``params (F, np)``: each case's ``p``.  ``carried = (y_io, k_io, carry, status)``,
+    from call to call, in and out: ``y_io (F, 13)`` the states at
+    ``times[first_interval]``, ``k_io (F, 13)`` the right-hand sides there (read when
+    going on), ``carry (F, 2)`` the proposed step and the proposed first step of a law
+    (0: none yet), ``status (F,)`` ``OK`` or the failure (a failed case is not flown
+    on).  ``pair = (c, a, e, e3)`` (:class:`_Pair`); ``scales = (rtol, atol, exponent,
+    combined, max_steps, gain_start)``, ``gain_start`` where the gain begins in a row
+    of ``data``.  Tuples, not objects: a numba kernel takes arrays and numbers.
     Returns the states ``(F, n + 1, 13)`` at the grid times (``nan`` where not flown)
     and the accepted and rejected steps in each interval ``(F, n, 2)``."""
+    y_io, k_io, carry, status = carried
     F = y_io.shape[0]
     n = times.shape[0] - 1
     S = y_io.shape[1]
     out_states = np.full((F, n + 1, S), np.nan)
     counts = np.zeros((F, n, 2), dtype=np.int64)
-    stages = a.shape[0]
-    K = np.empty((stages, S))
+    K = np.empty((pair[1].shape[0], S))
     y = np.empty(S)
-    y_stage = np.empty(S)
-    y_new = np.empty(S)
     t_in = np.empty(1)
     x_in = np.empty(S)
     res = np.empty(S)
     u_in = np.empty(data.shape[1])
+    grid = (first_interval, scales[5], scales[:5])
     for f in range(F):
         if status[f] != OK:
             continue
-        fn = functions[f]
         argv = np.zeros(max(sizes[f, 0], 4), dtype=np.intp)
         resv = np.zeros(max(sizes[f, 1], 1), dtype=np.intp)
         iw = np.zeros(max(sizes[f, 2], 1), dtype=np.int64)
@@ -248,124 +396,35 @@ def fly_intervals(
         argv[2] = p_in.ctypes.data
         argv[3] = u_in.ctypes.data
         resv[0] = res.ctypes.data
+        # p_in in the tuple too: numba frees an array after its last use, and casadi
+        # reads it through argv's address (without it, a chunk's flight read freed
+        # memory for its bounds and current: a test of chunked flights caught it)
+        call = (functions[f], argv, resv, iw, w, t_in, x_in, res, u_in, p_in)
         y[:] = y_io[f]
-        out_states[f, first_interval] = y
         K[0] = k_io[f]
-        h_next = carry[f, 0]
-        h_first = carry[f, 1]
-        if h_next <= 0.0:  # the start: the first interval cuts it, its error test too
-            h_next = times[n] - times[0]
-            h_first = h_next
-        failed = OK
-        for j in range(first_interval, n):
-            t = times[j]
-            t_end = times[j + 1]
-            # the first stage afresh where the gain changes; where it does not, the
-            # law is continuous to the last bit (the interpolation at tau = 1 of one
-            # sample interval is the next one's at tau = 0: (1 - 1) x_k + 1 x_k1 =
-            # x_k1), and the last stage of the previous interval is this one's first
-            fresh = j == 0
-            if not fresh:
-                for i in range(gain_start, data.shape[1]):
-                    if data[j, i] != data[j - 1, i]:
-                        fresh = True
-                        break
-            u_in[:] = data[j]
-            if fresh and not _rhs(fn, argv, resv, iw, w, t_in, x_in, res, t, y, K[0]):
-                failed = RHS_FAILED
-                break
-            # just after a sample or gain time the local error is larger than at the
-            # end of the interval before: the kink of the interpolation or the gain's
-            # step sets off the closed loop's fast modes, which die out within the
-            # interval (measured on the schema's plan: the first step at the proposal
-            # carried over failed its test, err 2 to 4, in every interval, the steps
-            # then growing through it).  So an interval's first step is at most the
-            # one proposed after the previous interval's first step
-            if j > 0:  # (j is 1 or more in a chunk that goes on)
-                h_next = min(h_next, h_first)
-            first = True
-            tries = 0
-            while t < t_end:
-                tries += 1
-                if tries > max_steps:
-                    failed = TOO_MUCH_WORK
-                    break
-                last = h_next >= t_end - t
-                h = t_end - t if last else h_next
-                if h <= 1e-15 * max(1.0, abs(t)) and not last:
-                    failed = STEP_UNDERFLOW
-                    break
-                ok = True
-                for s in range(1, stages):
-                    for i in range(S):
-                        acc = 0.0
-                        for r in range(s):
-                            acc += a[s, r] * K[r, i]
-                        y_stage[i] = y[i] + h * acc
-                    if s == stages - 1:
-                        y_new[:] = y_stage
-                    if not _rhs(
-                        fn, argv, resv, iw, w, t_in, x_in, res, t + c[s] * h, y_stage, K[s]
-                    ):
-                        ok = False
-                        break
-                err = 0.0
-                if ok:
-                    err3 = 0.0
-                    for i in range(S):
-                        local = 0.0
-                        local3 = 0.0
-                        for r in range(stages):
-                            local += e[r] * K[r, i]
-                            local3 += e3[r] * K[r, i]
-                        scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
-                        err += (local / scale) ** 2
-                        err3 += (local3 / scale) ** 2
-                    if not combined:
-                        err = abs(h) * np.sqrt(err / S)
-                    elif err > 0.0 or err3 > 0.0:
-                        # Hairer's estimate for 8(5,3): the fifth-order error, damped
-                        # where the third-order one says the step is far from the
-                        # asymptotic regime (as scipy's DOP853 computes it)
-                        err = abs(h) * err / np.sqrt((err + 0.01 * err3) * S)
-                if not (ok and np.isfinite(err)):
-                    # a stage left the domain (or the numbers): a much shorter step
-                    counts[f, j, 1] += 1
-                    h_next = 0.2 * h
-                    continue
-                if err <= 1.0:
-                    counts[f, j, 0] += 1
-                    t = t_end if last else t + h
-                    y[:] = y_new
-                    K[0] = K[stages - 1]  # first same as last
-                    factor = 0.9 * err**-exponent if err > 0.0 else 10.0
-                    grown = h * min(10.0, max(0.2, factor))
-                    # a last step cut short to the interval's end says little of the
-                    # steps that follow: not grown from it
-                    h_next = max(grown, h_next) if h < h_next else grown
-                    if first:
-                        h_first = h_next
-                        first = False
-                else:
-                    counts[f, j, 1] += 1
-                    h_next = h * max(0.2, 0.9 * err**-exponent)
-            if failed != OK:
-                break
-            for i in range(S):
-                if not np.isfinite(y[i]):
-                    failed = NOT_FINITE
-            if failed != OK:
-                break
-            out_states[f, j + 1] = y
+        steps = carry[f].copy()
+        failed, states, counts[f] = _fly_case(call, pair, times, data, y, K, steps, grid)
         if failed != OK:
             status[f] = failed
-            out_states[f, :, :] = np.nan
-        else:
-            y_io[f] = y
-            k_io[f] = K[0]
-            carry[f, 0] = h_next
-            carry[f, 1] = h_first
+            continue
+        out_states[f] = states
+        y_io[f] = y
+        k_io[f] = K[0]
+        carry[f] = steps
     return out_states, counts
+
+
+def _kernel_arguments(pair: _Pair, rtol: float, atol: float, m: int) -> tuple[Any, Any]:
+    """The pair and the step control as :func:`fly_intervals` takes them."""
+    scales = (
+        float(rtol),
+        float(atol),
+        float(pair.exponent),
+        bool(pair.combined),
+        MAX_STEPS,
+        _gain_start(m),
+    )
+    return (pair.c, pair.a, pair.e, pair.e3), scales
 
 
 def _gain_start(m: int) -> int:
@@ -492,6 +551,7 @@ def fly_compiled(
     carry = np.zeros((F, 2))
     status = np.zeros(F, dtype=np.int64)
     at_samples = np.searchsorted(times, t)  # where each sample is on the grid
+    kernel = _kernel_arguments(pair, rtol, rtol if atol is None else atol, m)
     sampled = np.empty((F, len(t), STATE_SIZE))
     sampled[:, 0] = y
     # the grid in chunks of FLIGHT_CHUNK intervals: the intervals' data and the states
@@ -506,21 +566,9 @@ def fly_compiled(
             times[lo - first : hi + 1],
             np.ascontiguousarray(U.T),
             params,
-            y,
-            k,
-            carry,
-            status,
+            (y, k, carry, status),
             first,
-            float(rtol),
-            float(rtol if atol is None else atol),
-            pair.c,
-            pair.a,
-            pair.e,
-            pair.e3,
-            pair.combined,
-            pair.exponent,
-            _gain_start(m),
-            MAX_STEPS,
+            *kernel,
         )
         inside = (at_samples > lo) & (at_samples <= hi)
         sampled[:, inside] = states[:, at_samples[inside] - (lo - first)]
@@ -572,27 +620,16 @@ def flight_steps(
     times, U, bounds = flight_grid(controller, m)
     params = _params(bounds, flights)
     y = np.array([np.asarray(f.x0, dtype=float) for f in flights])
+    carried = (y, np.zeros_like(y), np.zeros((len(flights), 2)), np.zeros(len(y), dtype=np.int64))
     _, counts = fly_intervals(
         np.array([lib.address for lib in libraries if lib], dtype=np.intp),
         np.array([lib.sizes for lib in libraries if lib], dtype=np.int64),
         times,
         np.ascontiguousarray(U.T),
         params,
-        y,
-        np.zeros_like(y),
-        np.zeros((len(flights), 2)),
-        np.zeros(len(flights), dtype=np.int64),
+        carried,
         0,
-        rtol,
-        rtol,
-        pair.c,
-        pair.a,
-        pair.e,
-        pair.e3,
-        pair.combined,
-        pair.exponent,
-        _gain_start(m),
-        MAX_STEPS,
+        *_kernel_arguments(pair, rtol, rtol, m),
     )
     return np.asarray(counts)
 
@@ -603,25 +640,19 @@ def warm_up() -> None:
     request does not wait for numba."""
     nu = _gain_start(1) + 12
     for pair in PAIRS.values():
+        carried = (
+            np.zeros((0, STATE_SIZE)),
+            np.zeros((0, STATE_SIZE)),
+            np.zeros((0, 2)),
+            np.zeros(0, dtype=np.int64),
+        )
         fly_intervals(
             np.zeros(0, dtype=np.intp),
             np.zeros((0, 4), dtype=np.int64),
             np.array([0.0, 1.0]),
             np.zeros((1, nu)),
             np.zeros((0, 4)),
-            np.zeros((0, STATE_SIZE)),
-            np.zeros((0, STATE_SIZE)),
-            np.zeros((0, 2)),
-            np.zeros(0, dtype=np.int64),
+            carried,
             0,
-            1e-9,
-            1e-9,
-            pair.c,
-            pair.a,
-            pair.e,
-            pair.e3,
-            pair.combined,
-            pair.exponent,
-            _gain_start(1),
-            MAX_STEPS,
+            *_kernel_arguments(pair, 1e-9, 1e-9, 1),
         )
