@@ -30,11 +30,42 @@ tests compare them.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+
+
+# the kernels' helpers are inlined at numba's level: one machine-code loop, as when they
+# were written out in it
+@numba.njit(cache=True, nogil=True, inline="always")
+def _cholesky_solve(S: Array, rhs: Array, L: Array, K: Array) -> None:  # pragma: no cover
+    """``K = S^-1 rhs`` by ``S = L L^T`` (``S`` symmetric positive definite, m x m;
+    ``L``'s lower triangle is written), column by column."""
+    m, n = rhs.shape
+    for i in range(m):  # S = L L^T
+        for j in range(i + 1):
+            s = S[i, j]
+            for r in range(j):
+                s -= L[i, r] * L[j, r]
+            if i == j:
+                L[i, i] = np.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    for c in range(n):  # K = L^-T L^-1 rhs
+        for i in range(m):
+            s = rhs[i, c]
+            for r in range(i):
+                s -= L[i, r] * K[r, c]
+            K[i, c] = s / L[i, i]
+        for i in range(m - 1, -1, -1):
+            s = K[i, c]
+            for r in range(i + 1, m):
+                s -= L[r, i] * K[r, c]
+            K[i, c] = s / L[i, i]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -80,26 +111,7 @@ def riccati_sweep_compiled(
                 for r in range(n):
                     s += PG[r, i] * F[r, j]
                 rhs[i, j] = s
-        for i in range(m):  # S = L L^T
-            for j in range(i + 1):
-                s = S[i, j]
-                for r in range(j):
-                    s -= L[i, r] * L[j, r]
-                if i == j:
-                    L[i, i] = np.sqrt(s)
-                else:
-                    L[i, j] = s / L[j, j]
-        for c in range(n):  # K = L^-T L^-1 rhs, column by column
-            for i in range(m):
-                s = rhs[i, c]
-                for r in range(i):
-                    s -= L[i, r] * K[r, c]
-                K[i, c] = s / L[i, i]
-            for i in range(m - 1, -1, -1):
-                s = K[i, c]
-                for r in range(i + 1, m):
-                    s -= L[r, i] * K[r, c]
-                K[i, c] = s / L[i, i]
+        _cholesky_solve(S, rhs, L, K)
         for i in range(n):  # D = P F - P G K
             for j in range(n):
                 s = PF[i, j]
@@ -125,6 +137,81 @@ def riccati_sweep_compiled(
 def _matmul(a: Array, b: Array, out: Array) -> None:  # pragma: no cover - compiled
     # BLAS through numba: 0.8 us for 12 x 12, against 2 us for the loops written out
     np.dot(a, b, out)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _halvings(A: Array, B: Array, h: float) -> int:  # pragma: no cover - compiled
+    """The fewest halvings ``s`` that bring the 1-norm (largest column sum) of
+    ``[A, B] h`` to 1/2."""
+    n, m = B.shape
+    norm = 0.0
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(A[i, j])
+        norm = max(norm, col * h)
+    for j in range(m):
+        col = 0.0
+        for i in range(n):
+            col += abs(B[i, j])
+        norm = max(norm, col * h)
+    s = 0
+    while norm > 0.5:
+        norm *= 0.5
+        s += 1
+    return s
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _taylor_exp(powers: Any, c: Array, T: Array, G: Array) -> None:  # pragma: no cover
+    """``T = exp(X)`` to degree 12, from ``powers = (X, X^2, X^3, X^4)`` and ``c[k] =
+    1 / k!``: ``((c12 X4 + G2) X4 + G1) X4 + G0``, ``G_j = sum_i c_{4j+i} X^i``, i < 4
+    (``G``: work)."""
+    X, X2, X3, X4 = powers
+    n = X.shape[0]
+    for i in range(n):
+        for j in range(n):
+            T[i, j] = c[12] if i == j else 0.0
+    for first in (8, 4, 0):
+        _matmul(T, X4, G)
+        for i in range(n):
+            for j in range(n):
+                T[i, j] = (
+                    G[i, j]
+                    + (c[first] if i == j else 0.0)
+                    + c[first + 1] * X[i, j]
+                    + c[first + 2] * X2[i, j]
+                    + c[first + 3] * X3[i, j]
+                )
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _taylor_phi1(powers: Any, Y: Array, c: Array, work: Any) -> None:  # pragma: no cover
+    """``Z = phi_1(X) Y = sum_k X^k Y / (k + 1)!``, k = 0..12, the groups of
+    :func:`_taylor_exp` applied to ``Y``; ``work = (XY (4, n, m), Z, TZ)``."""
+    X, X2, X3, X4 = powers
+    XY, Z, TZ = work
+    n, m = Y.shape
+    for i in range(n):
+        for j in range(m):
+            XY[0, i, j] = Y[i, j]
+    _matmul(X, Y, XY[1])
+    _matmul(X2, Y, XY[2])
+    _matmul(X3, Y, XY[3])
+    for i in range(n):
+        for j in range(m):
+            Z[i, j] = c[13] * XY[0, i, j]
+    for first in (8, 4, 0):
+        _matmul(X4, Z, TZ)
+        for i in range(n):
+            for j in range(m):
+                Z[i, j] = (
+                    TZ[i, j]
+                    + c[first + 1] * XY[0, i, j]
+                    + c[first + 2] * XY[1, i, j]
+                    + c[first + 3] * XY[2, i, j]
+                    + c[first + 4] * XY[3, i, j]
+                )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -154,21 +241,7 @@ def zero_order_hold_compiled(
     for k in range(1, 14):
         c[k] = c[k - 1] / k
     for q in range(N):
-        norm = 0.0  # the block's largest column sum
-        for j in range(n):
-            col = 0.0
-            for i in range(n):
-                col += abs(A[q, i, j])
-            norm = max(norm, col * h[q])
-        for j in range(m):
-            col = 0.0
-            for i in range(n):
-                col += abs(B[q, i, j])
-            norm = max(norm, col * h[q])
-        s = 0
-        while norm > 0.5:
-            norm *= 0.5
-            s += 1
+        s = _halvings(A[q], B[q], h[q])
         scale = h[q] / 2.0**s
         for i in range(n):
             for j in range(n):
@@ -178,42 +251,9 @@ def zero_order_hold_compiled(
         _matmul(X, X, X2)
         _matmul(X2, X, X3)
         _matmul(X2, X2, X4)
-        # exp(X) = ((c12 X4 + G2) X4 + G1) X4 + G0, G_j = sum_i c_{4j+i} X^i, i < 4
-        for i in range(n):
-            for j in range(n):
-                T[i, j] = c[12] if i == j else 0.0
-        for first in (8, 4, 0):
-            _matmul(T, X4, G)
-            for i in range(n):
-                for j in range(n):
-                    T[i, j] = (
-                        G[i, j]
-                        + (c[first] if i == j else 0.0)
-                        + c[first + 1] * X[i, j]
-                        + c[first + 2] * X2[i, j]
-                        + c[first + 3] * X3[i, j]
-                    )
-        # phi_1(X) Y = sum_k X^k Y / (k + 1)!, k = 0..12: the same groups applied to Y
-        for i in range(n):
-            for j in range(m):
-                XY[0, i, j] = Y[i, j]
-        _matmul(X, Y, XY[1])
-        _matmul(X2, Y, XY[2])
-        _matmul(X3, Y, XY[3])
-        for i in range(n):
-            for j in range(m):
-                Z[i, j] = c[13] * XY[0, i, j]
-        for first in (8, 4, 0):
-            _matmul(X4, Z, TZ)
-            for i in range(n):
-                for j in range(m):
-                    Z[i, j] = (
-                        TZ[i, j]
-                        + c[first + 1] * XY[0, i, j]
-                        + c[first + 2] * XY[1, i, j]
-                        + c[first + 3] * XY[2, i, j]
-                        + c[first + 4] * XY[3, i, j]
-                    )
+        powers = (X, X2, X3, X4)
+        _taylor_exp(powers, c, T, G)
+        _taylor_phi1(powers, Y, c, (XY, Z, TZ))
         for _ in range(s):
             _matmul(T, Z, TZ)
             for i in range(n):
