@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import re
 import threading
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -45,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from models.actuators import ActuatorSet
+from models.lru import LRU
 from models.se3 import quaternion_to_rotation, se3_from_parts
 from models.vehicle import Vehicle
 
@@ -121,8 +121,8 @@ def build_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Func
     )
 
 
-_FUNCTIONS: OrderedDict[bytes, ca.Function] = OrderedDict()
 _FUNCTIONS_CACHED = 64
+_FUNCTIONS: LRU[bytes, ca.Function] = LRU(_FUNCTIONS_CACHED)
 
 
 def _content_key(vehicle: Vehicle, actuators: ActuatorSet) -> bytes:
@@ -146,15 +146,7 @@ def _cached_dynamics_function(vehicle: Vehicle, actuators: ActuatorSet) -> ca.Fu
     takes milliseconds; every request of the service brings new but equal objects)."""
     key = _content_key(vehicle, actuators)
     with CASADI_BUILD_LOCK:
-        function = _FUNCTIONS.get(key)
-        if function is None:
-            function = build_dynamics_function(vehicle, actuators)
-            _FUNCTIONS[key] = function
-            if len(_FUNCTIONS) > _FUNCTIONS_CACHED:
-                _FUNCTIONS.popitem(last=False)
-        else:
-            _FUNCTIONS.move_to_end(key)
-        return function
+        return _FUNCTIONS.get_or_build(key, lambda: build_dynamics_function(vehicle, actuators))
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,6 +284,25 @@ POINTS_PER_SEGMENT = 64  # output points per segment of simulate_piecewise_polyn
 MAX_STEPS = 5_000
 
 
+@dataclass(frozen=True)
+class IntegrationOptions:
+    """How :func:`simulate_piecewise_polynomial` integrates and what it returns.
+
+    Attributes
+    ----------
+    rtol, atol : float
+        CVODES's relative and absolute tolerances (``atol`` in the state's own units:
+        m, quaternion, m/s, rad/s).
+    points_per_segment : int
+        Output states per segment, evenly spaced in time, its end included (1: the
+        segments' ends only).
+    """
+
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    points_per_segment: int = POINTS_PER_SEGMENT
+
+
 class SerialIntegrator:
     """A casadi integrator that one thread at a time evaluates.
 
@@ -316,8 +327,8 @@ class SerialIntegrator:
             return self.function.stats()  # type: ignore[no-any-return]
 
 
-_INTEGRATORS: OrderedDict[tuple[object, ...], SerialIntegrator] = OrderedDict()
-_INTEGRATORS_LOCK = threading.Lock()  # the cache is shared by the threads of a process
+# shared by the threads of a process (the LRU holds its own lock)
+_INTEGRATORS: LRU[tuple[object, ...], SerialIntegrator] = LRU(_FUNCTIONS_CACHED)
 
 
 @dataclass(frozen=True)
@@ -387,11 +398,9 @@ def _build_segment_integrator(
     points: int,
     gravity: bool,
 ) -> SerialIntegrator:
-    with _INTEGRATORS_LOCK:
-        integrator = _INTEGRATORS.get(key)
-        if integrator is not None:
-            _INTEGRATORS.move_to_end(key)
-            return integrator
+    integrator = _INTEGRATORS.get(key)
+    if integrator is not None:
+        return integrator
     m = model.actuators.size
     x = ca.SX.sym("x", STATE_SIZE)
     tau = ca.SX.sym("tau")
@@ -425,10 +434,7 @@ def _build_segment_integrator(
     }
     grid = np.arange(1, points + 1) / points
     integrator = SerialIntegrator(ca.integrator("plan_segment", "cvodes", dae, 0.0, grid, options))
-    with _INTEGRATORS_LOCK:
-        _INTEGRATORS[key] = integrator
-        if len(_INTEGRATORS) > _FUNCTIONS_CACHED:
-            _INTEGRATORS.popitem(last=False)
+    _INTEGRATORS.put(key, integrator)
     return integrator
 
 
@@ -439,23 +445,24 @@ def simulate_piecewise_polynomial(
     coefficients: Sequence[ArrayLike],
     *,
     current_ned: ArrayLike = (0.0, 0.0, 0.0),
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
-    points_per_segment: int = POINTS_PER_SEGMENT,
     gravity: GravityFeedforward | None = None,
+    options: IntegrationOptions | None = None,
 ) -> SimulationResult:
     """Integrate the dynamics from ``x0`` under piecewise-polynomial controls: on
     ``[breakpoints[k], breakpoints[k+1]]`` (s) control ``a`` (in its actuator's units) is
     ``sum_j coefficients[k][a, j] (t - breakpoints[k])^j`` (the form of
     ``planning.controls.PiecewisePolynomial``), plus ``gravity``'s term where given
     (one set of its parameters per segment), with a constant current ``current_ned``
-    (m/s, NED).
+    (m/s, NED).  ``options`` (:class:`IntegrationOptions`) sets the tolerances and the
+    output points; ``None``: its defaults.
 
     CVODES (sundials, as casadi ships it) integrates each segment in compiled code, about
     fifty times faster than :func:`simulate` with its Python right-hand side, and
     restarts at every breakpoint (where the controls may kink).  The states come at
     ``breakpoints[0]`` and at ``points_per_segment`` evenly spaced times in each segment
     (its end included)."""
+    options = options or IntegrationOptions()
+    points_per_segment = options.points_per_segment
     breaks = np.asarray(breakpoints, dtype=float)
     c = np.asarray(current_ned, dtype=float).reshape(3)
     x = np.asarray(x0, dtype=float).reshape(STATE_SIZE).copy()
@@ -469,7 +476,12 @@ def simulate_piecewise_polynomial(
             continue
         grid = breaks[k] + T * np.arange(1, points_per_segment + 1) / points_per_segment
         integrator = _segment_integrator(
-            model, C.shape[1] - 1, rtol, atol, points_per_segment, gravity is not None
+            model,
+            C.shape[1] - 1,
+            options.rtol,
+            options.atol,
+            points_per_segment,
+            gravity is not None,
         )
         p = np.concatenate([[T], C.T.reshape(-1), c])
         if gravity is not None:

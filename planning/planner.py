@@ -57,7 +57,7 @@ from models.decoupling import (
     analyse_decoupling,
     check_candidate,
 )
-from models.dynamics import rest_state, simulate_piecewise_polynomial
+from models.dynamics import IntegrationOptions, rest_state, simulate_piecewise_polynomial
 from models.plant import Plant
 from models.se3 import (
     rotation_to_quaternion,
@@ -235,7 +235,7 @@ def _members_verified(
             continue
         if not families[idx].contains(xi):
             return False
-        if not check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi).decoupling:
+        if not check_candidate(plant, xi).decoupling:
             return False
     return True
 
@@ -294,7 +294,7 @@ def _segments(
             # a longer duration asked for (a survey's average speed); never a shorter one
             duration, binding = float(wanted), "requested"
         extent = float(np.linalg.norm(xi))
-        check = check_candidate(plant.vehicle, plant.actuators, plant.fluid, xi)
+        check = check_candidate(plant, xi)
         text, unusual = describe_motion(xi)
         out.append(
             PlanSegment(
@@ -434,9 +434,8 @@ def _open_loop_replay(
         controls.breakpoints,
         controls.coefficients,
         current_ned=plant.current_ned,
-        rtol=SCREEN_RTOL,
-        atol=SCREEN_RTOL,
         gravity=gravity,
+        options=IntegrationOptions(rtol=SCREEN_RTOL, atol=SCREEN_RTOL),
     )
     return compare_with_plan(sim, _poses_at(segments, start, sim.t_s)[0][:, :3, 3], goal)
 
@@ -1073,7 +1072,7 @@ def plan_motion(
     goal = _configuration(g_goal, "goal")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    analysis = analyse_decoupling(plant.vehicle, plant.actuators, plant.fluid)
+    analysis = analyse_decoupling(plant)
     timings["analysis"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     target = se3_compose(se3_inverse(start), goal)

@@ -5,7 +5,7 @@ accepted, with those words, where the kinematic turn is not robust either."""
 from __future__ import annotations
 
 from missions.refined_survey import TurnRefinementOptions, refine_survey_turns
-from missions.survey import Survey, SurveyArea, plan_survey
+from missions.survey import Survey, SurveyArea, SurveyOptions, plan_survey
 from models.actuators import torpedo_inputs
 from models.plant import Plant
 from models.vehicle import remus100_paper
@@ -33,7 +33,9 @@ def _survey(prefer_robust: bool) -> tuple[Plant, Survey]:
     # plan does
     half = VerificationOptions(uncertainty=UncertaintyBox().scaled(0.5))
     tracking = TrackingOptions(verification=half, prefer_robust=prefer_robust)
-    return plant, plan_survey(plant, area, LIMITS, tracking=tracking, average_speed_mps=1.6)
+    return plant, plan_survey(
+        plant, area, LIMITS, SurveyOptions(tracking=tracking, average_speed_mps=1.6)
+    )
 
 
 def test_a_robust_kinematic_turn_is_kept_over_a_refinement_that_is_not() -> None:

@@ -13,6 +13,7 @@ from missions.survey import (
     PAPER_TURN_FIELD,
     Survey,
     SurveyArea,
+    SurveyOptions,
     paper_mission,
     plan_survey,
 )
@@ -103,7 +104,7 @@ def test_paper_turn_is_not_decoupling_in_either_fluid() -> None:
     # u : v : r = cos a / m1 : sin a / m2 : -d sin a / j3); with the preset's angle it
     # leaves span Y by 0.5 %, and nabla~_V V leaves span Y in both fluids
     for fluid in ("viscous", "ideal"):
-        check = check_candidate(vehicle, actuators, fluid, np.array(PAPER_TURN_FIELD))
+        check = check_candidate(Plant(vehicle, actuators, fluid), np.array(PAPER_TURN_FIELD))
         assert not check.decoupling
         assert check.span_residual > 1e-3
         assert check.residual > 1e-5
@@ -185,6 +186,6 @@ def test_average_speed_must_give_a_finite_duration(speed: float) -> None:
             Plant(v, coordinate_inputs(v, range(1, 7)), "viscous"),
             area,
             Limits(1.0, 0.3),
-            average_speed_mps=speed,
+            SurveyOptions(average_speed_mps=speed),
         )
     assert info.value.field == "average_speed_mps"

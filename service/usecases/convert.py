@@ -1,31 +1,38 @@
-"""The one adapter between pydantic schemas and the numpy models.
+"""The schema-to-library conversions every use-case shares (``service.usecases``).
 
-Every domain problem becomes a :class:`DomainError` naming the request field and
-the reason; the CLI prints it and the HTTP API answers it as problem+json.
+:func:`to_plant` turns a request's vehicle, actuators, fluid and current into the
+library's :class:`models.plant.Plant`; :func:`to_vehicle`, :func:`to_actuators` and
+:func:`to_pose` convert their parts.  Every domain problem becomes a
+:class:`DomainError` naming the request field and the reason; the CLI prints it and
+the HTTP API answers it as problem+json.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models import actuators as act
 from models import remus100 as remus
-from models.decoupling import analyse_decoupling, check_candidate
+from models.errors import ModelError
 from models.physical_actuators import PhysicalActuator, physical_actuator_set
+from models.plant import Plant
 from models.se3 import (
     euler_zyx_to_rotation,
     normalize_quaternion,
     quaternion_to_rotation,
     se3_from_parts,
 )
-from models.vehicle import ModelError, Vehicle, diagonal_vehicle, vehicle_preset
+from models.vehicle import Vehicle, diagonal_vehicle, vehicle_preset
 from service.schemas.common import (
     ActuatorSpec,
     CoordinateActuators,
     FieldActuators,
+    Fluid,
     PhysicalActuators,
     PhysicalActuatorSpec,
     PoseSpec,
@@ -34,29 +41,48 @@ from service.schemas.common import (
     VehiclePresetWithParameters,
     VehicleSpec,
 )
-from service.schemas.decoupling import (
-    CandidateOut,
-    DecouplingRequest,
-    DecouplingResponse,
-    FamilyOut,
-)
 from service.schemas.refinements import RefineSolveSpec
+from service.schemas.tracking import TrackingSpec
+
+if TYPE_CHECKING:
+    from ocp.options import RefineOptions
 
 Array = NDArray[np.float64]
 
 
-class DomainError(ValueError):
-    """A request that is well formed but cannot be served: ``field`` and ``reason``."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
+# A request that is well formed but cannot be served: ``field`` and ``reason`` (the
+# one field-error type, models.errors; the service's name for it).
+DomainError = ModelError
 
 
-def _prefixed(exc: ModelError, prefix: str) -> DomainError:
-    field = exc.field if exc.field.startswith(prefix) else f"{prefix}.{exc.field}"
-    return DomainError(field, exc.reason)
+class PlantRequest(Protocol):
+    """What :func:`to_plant` reads of a request (``fluid`` and ``current_ned_mps``, when
+    the request has them)."""
+
+    @property
+    def vehicle(self) -> VehicleSpec: ...
+
+    @property
+    def actuators(self) -> ActuatorSpec: ...
+
+
+def to_plant(
+    request: PlantRequest, *, current: Sequence[float] | None = None, root: str = ""
+) -> Plant:
+    """The request's :class:`Plant`: its vehicle, actuators, fluid (viscous if the
+    request names none) and current (NED, m/s; ``current`` in its place when given, a
+    zero current if the request has none).  A bad current is named under ``root``
+    (e.g. ``"refine"``: the refinement's own current)."""
+    vehicle = to_vehicle(request.vehicle)
+    # the input fields depend on the metric only, the same in either fluid
+    actuators = to_actuators(request.actuators, vehicle)
+    fluid: Fluid = getattr(request, "fluid", "viscous")
+    if current is None:
+        current = getattr(request, "current_ned_mps", (0.0, 0.0, 0.0))
+    try:
+        return Plant(vehicle, actuators, fluid, np.asarray(current, dtype=float))
+    except ModelError as exc:
+        raise exc.under(root) from exc
 
 
 def to_vehicle(spec: VehicleSpec) -> Vehicle:
@@ -68,7 +94,7 @@ def to_vehicle(spec: VehicleSpec) -> Vehicle:
             return _preset_with_parameters(spec)
         return _vehicle_from_parameters(spec)
     except ModelError as exc:
-        raise _prefixed(exc, "vehicle") from exc
+        raise exc.under("vehicle") from exc
 
 
 def _preset_with_parameters(spec: VehiclePresetWithParameters) -> Vehicle:
@@ -188,7 +214,7 @@ def to_actuators(spec: ActuatorSpec, vehicle: Vehicle) -> act.ActuatorSet:
         bounds = result.max_controls if spec.max_controls is None else spec.max_controls
         return act.ActuatorSet(result.fields, names, result.units, np.asarray(bounds, float))
     except ModelError as exc:
-        raise _prefixed(exc, "actuators") from exc
+        raise exc.under("actuators") from exc
 
 
 def constant_fields(actuators: act.ActuatorSet, vehicle: Vehicle) -> act.ActuatorSet:
@@ -243,50 +269,25 @@ def rows(matrix: ArrayLike) -> list[list[float]]:
     return np.atleast_2d(np.asarray(matrix, dtype=float)).tolist()  # type: ignore[no-any-return]
 
 
-def run_decoupling(request: DecouplingRequest) -> DecouplingResponse:
-    """Serve a decoupling request."""
-    vehicle = to_vehicle(request.vehicle)
-    actuators = constant_fields(to_actuators(request.actuators, vehicle), vehicle)
-    result = analyse_decoupling(vehicle, actuators, request.fluid)
-    families = [
-        FamilyOut(
-            kind=f.kind,
-            dimension=f.dimension,
-            basis=rows(f.basis.T),
-            equations=[rows(q) for q in f.equations],
-            sign_conditions=[(int(i), int(s)) for i, s in f.sign_conditions],
-            members=rows(f.members),
-            description=f.description,
-        )
-        for f in result.families
-    ]
-    candidates = []
-    for k, candidate in enumerate(request.candidates):
-        try:
-            check = check_candidate(vehicle, actuators, request.fluid, np.asarray(candidate))
-        except ModelError as exc:
-            raise DomainError(f"candidates[{k}]", exc.reason) from exc
-        candidates.append(
-            CandidateOut(
-                field=list(candidate),
-                in_span=check.in_span,
-                span_residual=check.span_residual,
-                decoupling=check.decoupling,
-                residual=check.residual,
-            )
-        )
-    return DecouplingResponse(
-        fluid=request.fluid,
-        input_names=list(actuators.names),
-        input_fields=rows(actuators.fields.T),
-        fully_actuated=result.fully_actuated,
-        families=families,
-        candidates=candidates,
-        kinematically_controllable=result.kinematically_controllable,
-        lie_algebra_dimension=result.lie_algebra_dimension,
-        missing_directions=rows(result.missing_directions.T)
-        if result.missing_directions.size
-        else [],
-        missing_direction_names=list(result.missing_direction_names),
-        elapsed_s=result.elapsed_s,
+def to_refine_options(
+    spec: RefineSolveSpec, *, sample_dt_s: float, tracking: TrackingSpec | None
+) -> RefineOptions:
+    """The library's solve options of a refinement (or a survey's refined turns):
+    transcription size, solver and its limits from ``spec``, the dense trajectory's
+    spacing ``sample_dt_s`` (s), the tracking options from ``tracking``."""
+    # imported here: the ocp package loads the transcription (casadi), which only the
+    # use-cases that refine need
+    from ocp.options import RefineOptions
+    from service.usecases.tracking_io import tracking_options
+
+    return RefineOptions(
+        intervals=spec.intervals,
+        degree=spec.degree,
+        scheme=spec.scheme,
+        solver=spec.solver,
+        tolerance=spec.tolerance,
+        max_iterations=spec.max_iterations,
+        max_cpu_s=spec.max_cpu_s,
+        sample_dt_s=sample_dt_s,
+        tracking=tracking_options(tracking),
     )

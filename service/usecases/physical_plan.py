@@ -12,8 +12,7 @@ import numpy as np
 from models.physical_actuators import PhysicalActuatorSet
 from models.plant import Plant
 from models.trajectory import Trajectory
-from models.vehicle import ModelError, Vehicle
-from planning.maneuvers.library import LibraryError, LibraryOptions
+from planning.maneuvers.library import LibraryOptions
 from planning.maneuvers.planner import (
     TRIM_SAMPLE_S,
     PhysicalPlan,
@@ -21,11 +20,11 @@ from planning.maneuvers.planner import (
     PlanPiece,
     plan_physical,
 )
-from service.adapter import DomainError, to_pose
-from service.commands.plan import samples_out, verification_out
 from service.schemas.plans import PhysicalSegmentOut, PlanRequest, PlanResponse
 from service.schemas.survey import SurveyRequest
-from service.tracking_io import tracking_options, tracking_out
+from service.usecases.convert import DomainError, to_pose
+from service.usecases.plan import samples_out, verification_out
+from service.usecases.tracking_io import tracking_options, tracking_out
 
 DEFAULT_CRUISE_RPM = 1250.0
 
@@ -95,14 +94,6 @@ def physical_plan_response(
     )
 
 
-# the refusal of refine_turns for a physical vehicle's survey (its pre-check and its run)
-REFINE_TURNS_REFUSAL = (
-    "refine_turns",
-    "a physical vehicle's turns are trims and maneuvers solved by the OCP already; refining "
-    "them again is not built (plan the survey without it)",
-)
-
-
 def no_cruise_for_kinematic(cruise_rpm: float | None, what: str) -> None:
     """:class:`DomainError` on ``cruise_rpm`` given for a kinematic ``what`` (plan,
     survey)."""
@@ -114,42 +105,27 @@ def no_cruise_for_kinematic(cruise_rpm: float | None, what: str) -> None:
         )
 
 
-def physical_plant_options(
-    request: PlanRequest | SurveyRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet
-) -> tuple[Plant, PhysicalPlanOptions]:
-    """The plant (its current from the request) and the planner's options (cruise,
-    margin, tracking) of a physical plan or survey request."""
+def physical_plan_options(request: PlanRequest | SurveyRequest) -> PhysicalPlanOptions:
+    """The planner's options (cruise, margin, tracking) of a physical plan or survey
+    request."""
     rpm = DEFAULT_CRUISE_RPM if request.cruise_rpm is None else request.cruise_rpm
-    try:
-        plant = Plant(
-            vehicle, actuators, request.fluid, np.asarray(request.current_ned_mps, dtype=float)
-        )
-        options = PhysicalPlanOptions(
-            library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
-            tracking=tracking_options(request.tracking),
-        )
-    except LibraryError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
-    return plant, options
+    options = PhysicalPlanOptions(
+        library=LibraryOptions(cruise_rpm=rpm, control_margin=request.control_margin),
+        tracking=tracking_options(request.tracking),
+    )
+    return options
 
 
-def run_physical_plan(
-    request: PlanRequest, vehicle: Vehicle, actuators: PhysicalActuatorSet, *, max_samples: int
-) -> PlanResponse:
+def run_physical_plan(request: PlanRequest, plant: Plant, *, max_samples: int) -> PlanResponse:
     """Serve a plan request for physical actuators; :class:`DomainError` names the field
     where no plan can be made (no trim at the cruise rpm, no turn within the margin)."""
     t0 = time.perf_counter()
     start = to_pose(request.start, "start")
     goal = to_pose(request.goal, "goal")
-    plant, options = physical_plant_options(request, vehicle, actuators)
-    try:
-        plan = plan_physical(plant, start, goal, options)
-    except LibraryError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
-    except ModelError as exc:
-        raise DomainError(exc.field, exc.reason) from exc
+    options = physical_plan_options(request)
+    actuators = plant.actuators
+    assert isinstance(actuators, PhysicalActuatorSet)
+    plan = plan_physical(plant, start, goal, options)
     return physical_plan_response(
         plan,
         actuators,
