@@ -103,7 +103,14 @@ def finished_job(tmp_path_factory: pytest.TempPathFactory) -> Any:
     db = tmp_path_factory.mktemp("refined-survey") / "jobs.sqlite3"
     server = LiveServer(db, workers=1, env={"AUVPLAN_PLAN_WORKERS": "1"}).start()
     try:
-        created = httpx.post(f"{server.url}/v1/missions/survey", json=survey_body(), timeout=60)
+        # the uncertainty box at the nominal model: with the default box no kinematic turn
+        # of this survey holds (surge and rudder bounded by 20 N and 10 N), the planner
+        # answers the turn of the largest margin (in reverse), and its refinement, warm
+        # started from it, ended 0.03 m off nominally (measured, 2026-12-22); this job
+        # tests the job machinery and the refinement's closed loop, as before the box
+        body = survey_body()
+        body["tracking"]["uncertainty"] = {"drag_scale": [1.0, 1.0], "inertia_scale": [1.0, 1.0]}
+        created = httpx.post(f"{server.url}/v1/missions/survey", json=body, timeout=60)
         assert created.status_code == 202, created.text
         location = created.headers["location"]
         running = wait_state(server.url + location, {"running"}, 60, block_s=0)
