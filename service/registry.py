@@ -29,6 +29,8 @@ from pydantic import BaseModel
 from service.schemas.decoupling import DecouplingRequest, DecouplingResponse
 from service.schemas.plans import PlanRequest, PlanResponse
 from service.schemas.refinements import RefineRequest, RefineResponse
+from service.schemas.replans import ReplanRequest, ReplanResponse
+from service.schemas.route import RouteRequest, RouteResponse
 from service.schemas.survey import SurveyRequest, SurveyResponse
 from service.schemas.trims import TrimRequest, TrimResponse
 
@@ -141,6 +143,16 @@ KINDS: dict[str, Kind] = {
             "service.usecases.exports:run_survey_file",
         ),
         Kind(
+            "route",
+            RouteRequest,
+            RouteResponse,
+            "service.usecases.route:run",
+            cli="route",
+            cli_help="a route through waypoints: each leg planned (trims and maneuvers, or "
+            "kinematic motions) and flown in closed loop",
+        ),
+        Kind("route_export", RouteRequest, FileResponse, "service.usecases.route:run_file"),
+        Kind(
             "refinement",
             RefineRequest,
             RefineResponse,
@@ -163,6 +175,15 @@ KINDS: dict[str, Kind] = {
             progress="turn-arounds",
         ),
         Kind("trim", TrimRequest, TrimResponse, "service.usecases.trims:run", in_process=True),
+        Kind(
+            "replan",
+            ReplanRequest,
+            ReplanResponse,
+            "service.usecases.replan:run",
+            cli="replan",
+            cli_help="a plan from a moving start with the actuator set as it now is (a fin "
+            "jammed or lost): the plan, or what remains and the alternatives",
+        ),
     )
 }
 

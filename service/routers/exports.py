@@ -33,10 +33,12 @@ from service.errors import PROBLEM_RESPONSES
 from service.registry import FileResponse
 from service.routers.plans import compute_plan, unreachable
 from service.schemas.plans import PlanRequest
+from service.schemas.route import RouteRequest
 from service.schemas.survey import SurveyRequest
 from service.solve import solve
 from service.usecases.convert import DomainError, to_plant
 from service.usecases.exports import geo_origin, route_of_result, survey_origin
+from service.usecases.route import route_origin
 
 router = APIRouter(prefix="/v1/exports", tags=["exports"], responses=PROBLEM_RESPONSES)
 
@@ -302,6 +304,40 @@ def _survey_export(fmt: WaypointFormat) -> None:
     )(export)
 
 
+def _route_export(fmt: WaypointFormat) -> None:
+    async def export(
+        body: RouteRequest, services: ServicesDep, query: SurveyFileQueryDep
+    ) -> Response:
+        route_origin(body, query.latitude_deg, query.longitude_deg)  # before the route is planned
+        out = await solve(
+            services,
+            "route_export",
+            FileResponse,
+            body,
+            outcome=lambda _: "exported",
+            metric="route",
+            export={
+                "file_name": fmt.file_name,
+                "latitude_deg": query.latitude_deg,
+                "longitude_deg": query.longitude_deg,
+                "surface_altitude_m": query.altitude_m,
+                "spacing_m": query.waypoint_spacing_m,
+                "moos_grid": query.moos_grid,
+            },
+        )
+        return waypoint_response(fmt, out.model.text)
+
+    router.post(
+        f"/routes/{fmt.file_name}",
+        response_class=Response,
+        summary=f"A route's waypoints as {fmt.file_name} ({fmt.tool}); body: a route request "
+        "(?latitude_deg=&longitude_deg= only for local waypoints without an origin)",
+        responses=waypoint_content(fmt),
+        name=f"route_{fmt.file_name}",
+    )(export)
+
+
 for _fmt in FORMATS.values():
     _plan_export(_fmt)
     _survey_export(_fmt)
+    _route_export(_fmt)

@@ -26,6 +26,7 @@ from service.responses import SafeJSONResponse
 from service.routers.exports import SurveyFileQueryDep, survey_file, waypoint_content
 from service.routers.job_routes import BUSY, EXPORT, JobRoutes, Wait, link_name
 from service.schemas.jobs import JobOut
+from service.schemas.route import RouteRequest, RouteResponse
 from service.schemas.survey import SurveyRequest, SurveyResponse
 from service.settings import Settings, check_solve_limits
 from service.solve import solve
@@ -110,6 +111,23 @@ async def create_survey(
         max_legs=settings.max_survey_legs,
     )
     return SafeJSONResponse(survey.json)
+
+
+def _route_outcome(route: RouteResponse) -> str:
+    return "planned" if route.planned else "needs_refinement"
+
+
+@router.post(
+    "/route",
+    response_model=RouteResponse,
+    summary="A route through waypoints: each leg planned (trims and maneuvers on a physical "
+    "set, kinematic motions on a reduced model) and flown in closed loop",
+)
+async def create_route(body: RouteRequest, services: ServicesDep) -> Response:
+    # synchronous: a leg costs 0.1 to 0.4 s warm, and the schema bounds the waypoints so
+    # that a route stays within sync_time_limit_s (docs/routes.md)
+    route = await solve(services, "route", RouteResponse, body, outcome=_route_outcome)
+    return SafeJSONResponse(route.json)
 
 
 JOBS.add_routes()

@@ -122,6 +122,11 @@ def plan_response(
 
 def run(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> PlanResponse:
     """Serve a plan request; domain problems raise :class:`DomainError` naming the field."""
+    if request.start.velocity is not None or request.start.commands is not None:
+        # a moving start: the re-plan's use-case, answered as a plan (docs/replanning.md)
+        from service.usecases.replan import plan_from_moving_start
+
+        return plan_from_moving_start(request, max_samples=max_samples)
     t0 = time.perf_counter()
     plant = to_plant(request)
     if isinstance(plant.actuators, PhysicalActuatorSet):
