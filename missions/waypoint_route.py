@@ -57,7 +57,7 @@ from models.vehicle import ModelError
 from planning.maneuvers.library import ManeuverLibrary, maneuver_library
 from planning.maneuvers.planner import PhysicalPlan, PhysicalPlanOptions, plan_physical
 from planning.maneuvers.words import TURN_SIDES, compose_all, turn_block
-from planning.planner import Limits, Plan, plan_motion
+from planning.planner import Limits, Plan, PlanOptions, plan_motion
 from planning.timescaling import Profile
 from tracking import TrackingOptions
 
@@ -405,10 +405,12 @@ def plan_kinematic_route(
             a,
             b,
             options.limits,
-            profile=options.profile,
-            segment_budget=options.segment_budget,
-            tracking=options.tracking,
-            seed=options.seed,
+            PlanOptions(
+                profile=options.profile,
+                segment_budget=options.segment_budget,
+                tracking=options.tracking,
+                seed=options.seed,
+            ),
         )
         for a, b in zip(poses[:-1], poses[1:], strict=True)
     ]

@@ -33,7 +33,7 @@ from models.plant import Plant
 from models.se3 import rotation_to_quaternion, se3_exp
 from models.trajectory import Trajectory
 from planning.controls import segment_control_factors
-from planning.planner import Limits, Plan, Status, plan_motion
+from planning.planner import Limits, Plan, PlanOptions, Status, plan_motion
 from tracking import (
     TrackingController,
     TrackingDesignError,
@@ -177,7 +177,7 @@ def replan_kinematic(
     options = tracking or TrackingOptions()
     xi0 = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float)
     if float(np.linalg.norm(xi0)) <= REST_SPEED:
-        plan = plan_motion(plant, start_pose, goal_pose, limits, tracking=options)
+        plan = plan_motion(plant, start_pose, goal_pose, limits, PlanOptions(tracking=options))
         return KinematicReplan(plan.status, plan.reason, None, plan, plan.samples, plan.tracking,
                                plan.tracking_verification, 0.0, plan.unreachable_directions,
                                plan.timings_s)  # fmt: skip
@@ -188,7 +188,7 @@ def replan_kinematic(
         residual = check_candidate(plant, xi0).residual
         return KinematicReplan("unreachable", stop, None, None, None, None, None, residual,
                                timings_s=timings)  # fmt: skip
-    plan = plan_motion(plant, stop.end_pose, goal_pose, limits, tracking=options)
+    plan = plan_motion(plant, stop.end_pose, goal_pose, limits, PlanOptions(tracking=options))
     timings.update({f"plan {k}": v for k, v in plan.timings_s.items()})
     reason = (f"to rest in {stop.duration_s:.3g} s over {stop.extent:.3g} (the decoupled "
               f"motion the start is on; {stop.binding} sets its duration), "
