@@ -99,8 +99,17 @@ def test_every_turn_keeps_inside_the_area_buffered_by_the_run_out(
     assert sum(t.refined for t in refined.turns) >= 4  # measured: the four north turns
 
 
-def test_the_keep_in_can_be_turned_off(example: tuple[SurveyRequest, Survey, Plant]) -> None:
-    request, survey, plant = example
+def test_the_keep_in_can_be_turned_off() -> None:
+    # the uncertainty box at the nominal model: across the default box no kinematic turn
+    # of this example holds, the turns are the plans of the largest margins, and their
+    # refinements, warm started from them, kept inside without the keep-in too (0.0 m,
+    # measured 2026-12-22); the turns chosen as before the box swing out
+    body = copy.deepcopy(SurveyRequest.model_config["json_schema_extra"]["examples"][1])
+    body["refine_turns"] = {"intervals": 40}
+    nominal = {"drag_scale": [1.0, 1.0], "inertia_scale": [1.0, 1.0]}
+    body.setdefault("tracking", {})["uncertainty"] = nominal
+    request = SurveyRequest.model_validate(body)
+    survey, plant, _ = build_survey(request)
     options = dataclasses.replace(turn_options(request), keep_in=False)
     refined = refine_survey_turns(survey, plant, options)
     worst = max(
