@@ -343,8 +343,7 @@ def _fly_case(
 
 @numba.njit(cache=True, nogil=True)
 def fly_intervals(
-    functions: NDArray[np.intp],
-    sizes: NDArray[np.int64],
+    libraries: Any,
     times: Array,
     data: Array,
     params: Array,
@@ -357,8 +356,9 @@ def fly_intervals(
     ``j`` from ``first_interval`` (0, or 1 to go on from a previous call whose last
     interval is this one's first, given for its data only).
 
-    ``functions (F,)``: the address of each case's casadi function ``(t, x[13], p, u)
-    -> xdot[13]``; ``sizes (F, 4)``: its work sizes (``sz_arg, sz_res, sz_iw, sz_w``);
+    ``libraries = (functions, sizes)``: ``functions (F,)`` the address of each case's
+    casadi function ``(t, x[13], p, u) -> xdot[13]``, ``sizes (F, 4)`` its work sizes
+    (``sz_arg, sz_res, sz_iw, sz_w``);
     ``data (n, nu)``: interval ``j``'s input ``u`` (C order, one row an interval);
     ``params (F, np)``: each case's ``p``.  ``carried = (y_io, k_io, carry, status)``,
     from call to call, in and out: ``y_io (F, 13)`` the states at
@@ -371,6 +371,7 @@ def fly_intervals(
     Returns the states ``(F, n + 1, 13)`` at the grid times (``nan`` where not flown)
     and the accepted and rejected steps in each interval ``(F, n, 2)``."""
     y_io, k_io, carry, status = carried
+    functions, sizes = libraries
     F = y_io.shape[0]
     n = times.shape[0] - 1
     S = y_io.shape[1]
@@ -561,8 +562,7 @@ def fly_compiled(
         first = 0 if lo == 0 else 1  # going on: the previous interval's data too
         U, _ = interval_data(controller, times, m, lo - first, hi)
         states, _ = fly_intervals(
-            functions,
-            sizes,
+            (functions, sizes),
             times[lo - first : hi + 1],
             np.ascontiguousarray(U.T),
             params,
@@ -622,8 +622,10 @@ def flight_steps(
     y = np.array([np.asarray(f.x0, dtype=float) for f in flights])
     carried = (y, np.zeros_like(y), np.zeros((len(flights), 2)), np.zeros(len(y), dtype=np.int64))
     _, counts = fly_intervals(
-        np.array([lib.address for lib in libraries if lib], dtype=np.intp),
-        np.array([lib.sizes for lib in libraries if lib], dtype=np.int64),
+        (
+            np.array([lib.address for lib in libraries if lib], dtype=np.intp),
+            np.array([lib.sizes for lib in libraries if lib], dtype=np.int64),
+        ),
         times,
         np.ascontiguousarray(U.T),
         params,
@@ -647,8 +649,7 @@ def warm_up() -> None:
             np.zeros(0, dtype=np.int64),
         )
         fly_intervals(
-            np.zeros(0, dtype=np.intp),
-            np.zeros((0, 4), dtype=np.int64),
+            (np.zeros(0, dtype=np.intp), np.zeros((0, 4), dtype=np.int64)),
             np.array([0.0, 1.0]),
             np.zeros((1, nu)),
             np.zeros((0, 4)),
