@@ -37,7 +37,7 @@ from models.dynamics import IntegrationOptions, simulate_piecewise_polynomial  #
 from models.plant import Plant  # noqa: E402
 from models.se3 import euler_zyx_to_rotation, se3_from_parts  # noqa: E402
 from models.vehicle import remus100_paper  # noqa: E402
-from planning.planner import Limits, Plan, plan_motion  # noqa: E402
+from planning.planner import Limits, Plan, PlanOptions, plan_motion  # noqa: E402
 from tracking import VerificationOptions, design_tracking, verify_tracking  # noqa: E402
 
 TARGET_RATIO = 2.0
@@ -90,7 +90,7 @@ def plan_with_tracking(plant: Plant, start: np.ndarray, goal: np.ndarray, repeat
     before, after = [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        plan = plan_motion(plant, start, goal, limits, verify=False)
+        plan = plan_motion(plant, start, goal, limits, PlanOptions(verify=False))
         t1 = time.perf_counter()
         simulate_piecewise_polynomial(
             plant.dynamics,
@@ -124,8 +124,7 @@ def gain_design(
         start,
         goal,
         Limits(0.55, 0.14),
-        sample_dt_s=0.05,
-        verify=False,
+        PlanOptions(sample_dt_s=0.05, verify=False),
     )
     reference = slow.samples
     design_tracking(plant, reference)

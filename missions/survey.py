@@ -46,7 +46,7 @@ from models.plant import Fluid, Plant
 from models.se3 import euler_zyx_to_rotation, se3_compose, se3_from_parts, se3_inverse
 from models.vehicle import ModelError, remus100_paper
 from planning.maneuvers.planner import PhysicalPlan
-from planning.planner import Limits, Plan, assemble_plan, plan_motion
+from planning.planner import Limits, Motions, Plan, PlanOptions, assemble_plan, plan_motion
 from planning.timescaling import Profile
 from tracking import TrackingOptions
 
@@ -219,16 +219,12 @@ def _transect_plan(
                 plant,
                 start,
                 end,
-                xi[None, :],
-                limits=limits,
-                profile=profile,
-                family_indices=[idx],
-                families=analysis.families,
-                durations_s=[wanted],
-                tracking=tracking,
-                missing_directions=analysis.missing_directions,
+                Motions(xi[None, :], (idx,), (wanted,)),
+                limits,
+                PlanOptions(profile=profile, tracking=tracking),
+                analysis=analysis,
             )
-    return plan_motion(plant, start, end, limits, profile=profile, tracking=tracking)
+    return plan_motion(plant, start, end, limits, PlanOptions(profile=profile, tracking=tracking))
 
 
 @dataclass(frozen=True)
@@ -286,16 +282,13 @@ class _LegPlanner:
                 self.plant, a, b, self.limits, o.profile, o.average_speed_mps, o.tracking
             )
         else:
-            plan = plan_motion(
-                self.plant,
-                a,
-                b,
-                self.limits,
+            options = PlanOptions(
                 profile=o.profile,
                 segment_budget=o.turn_segment_budget,
                 tracking=o.tracking,
                 seed=o.seed,
             )
+            plan = plan_motion(self.plant, a, b, self.limits, options)
         self.cache[key] = plan
         return plan
 
@@ -454,19 +447,19 @@ def _moved(
     are too)."""
     if not plan.segments:
         return dataclasses.replace(plan, start_pose=start, goal_pose=goal, closest_pose=None)
+    motions = Motions(
+        np.array([s.extent * s.field for s in plan.segments]),
+        tuple(s.family_index for s in plan.segments),
+        tuple(s.duration_s for s in plan.segments),
+    )
     moved = assemble_plan(
         plant,
         start,
         goal,
-        np.array([s.extent * s.field for s in plan.segments]),
-        limits=limits,
-        profile=profile,
-        family_indices=[s.family_index for s in plan.segments],
-        families=analyse_decoupling(plant).families,
-        durations_s=[s.duration_s for s in plan.segments],
-        verify=False,
-        missing_directions=plan.missing_directions,
-        sample_dt_s=plan.sample_dt_s,
+        motions,
+        limits,
+        PlanOptions(profile=profile, sample_dt_s=plan.sample_dt_s, verify=False),
+        analysis=analyse_decoupling(plant),
     )
     tracking = plan.tracking
     if tracking is not None:

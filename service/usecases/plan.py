@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from models.physical_actuators import PhysicalActuatorSet
 from models.se3 import rotation_to_euler_zyx, rotation_to_quaternion
 from models.trajectory import Trajectory, Verification
-from planning.planner import Limits, Plan, PlanSegment, plan_motion
+from planning.planner import Limits, Plan, PlanOptions, PlanSegment, plan_motion
 from service.schemas.plans import (
     PlanRequest,
     PlanResponse,
@@ -151,12 +151,14 @@ def run(request: PlanRequest, *, max_samples: int = DEFAULT_MAX_SAMPLES) -> Plan
         start,
         goal,
         limits,
-        profile=request.profile,
-        sample_dt_s=request.sample_dt_s,
-        segment_budget=request.segment_budget,
-        seed=request.seed,
-        max_samples=max_samples,
-        tracking=tracking_options(request.tracking),
+        PlanOptions(
+            profile=request.profile,
+            sample_dt_s=request.sample_dt_s,
+            segment_budget=request.segment_budget,
+            seed=request.seed,
+            max_samples=max_samples,
+            tracking=tracking_options(request.tracking),
+        ),
     )
     return plan_response(
         plan, time.perf_counter() - t0, include_gains=request.tracking.include_gains

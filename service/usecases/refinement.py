@@ -80,7 +80,7 @@ def _warm_plan(request: RefineRequest, plant: Plant) -> WarmStart:
     """The request's warm start (:func:`ocp.warm_plan.warm_plan`), the kinematic
     planner bound to its start, goal, limits, profile, budget and seed."""
     try:
-        from planning.planner import Limits, plan_motion
+        from planning.planner import Limits, PlanOptions, plan_motion
         from planning.reduced import reduced_plant
     except ImportError:  # planning not shipped in this build
         return warm_plan(
@@ -94,10 +94,12 @@ def _warm_plan(request: RefineRequest, plant: Plant) -> WarmStart:
             to_pose(request.start, "start"),
             to_pose(request.goal, "goal"),
             limits,
-            profile=request.profile,
-            segment_budget=request.segment_budget,
-            seed=request.seed,
-            verify=False,
+            PlanOptions(
+                profile=request.profile,
+                segment_budget=request.segment_budget,
+                seed=request.seed,
+                verify=False,
+            ),
         )
 
     return warm_plan(
