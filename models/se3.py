@@ -139,9 +139,12 @@ def so3_log(rotation: ArrayLike) -> Array:
     cos_t = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
     theta = np.arctan2(sin_t, cos_t)
     small = theta < _SMALL_ANGLE
-    factor = np.where(small, 0.5 + theta**2 / 12.0, 0.5 * theta / np.where(small, 1.0, sin_t))
-    out = factor[..., None] * skew
     near_pi = cos_t < -_NEAR_PI
+    # near pi the axis is taken from the symmetric part below; the skew part's factor is
+    # not divided there (at pi itself sin(theta) is 0: a division by zero, then replaced)
+    safe_sin = np.where(small | near_pi, 1.0, sin_t)
+    factor = np.where(small, 0.5 + theta**2 / 12.0, 0.5 * theta / safe_sin)
+    out = factor[..., None] * skew
     if np.any(near_pi):
         Rn = R[near_pi] if R.ndim > 2 else R[None]
         cn = np.atleast_1d(cos_t[near_pi] if R.ndim > 2 else cos_t)
