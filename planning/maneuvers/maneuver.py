@@ -150,22 +150,26 @@ def blended_displacement(spec: ManeuverSpec, steps: int = 2000) -> PlanarPose:
     )
 
 
+def _options(intervals: int, max_cpu_s: float = 30.0) -> RefineOptions:
+    """A maneuver's solve: ``intervals`` collocation intervals, no tracking design (the
+    plan designs its feedback along the whole word), at most ``max_cpu_s`` of CPU."""
+    return RefineOptions(
+        intervals=intervals, track=False, sample_dt_s=GUESS_SAMPLE_S, max_cpu_s=max_cpu_s
+    )
+
+
 def _solved(
     name: str,
     start: TrimSolution,
     end: TrimSolution,
     displacement: PlanarPose,
     problem: RefinementProblem,
-    intervals: int,
+    options: RefineOptions,
     warm_start: Trajectory | None,
     started_s: float,
-    max_cpu_s: float = 30.0,
 ) -> Maneuver:
     """The OCP of ``problem`` (energy, fixed horizon, from trim to placed trim) solved
-    and its result as a :class:`Maneuver`."""
-    options = RefineOptions(
-        intervals=intervals, track=False, sample_dt_s=GUESS_SAMPLE_S, max_cpu_s=max_cpu_s
-    )
+    with ``options`` (:func:`_options`) and its result as a :class:`Maneuver`."""
     result = refine(problem, options, warm_start=warm_start)
     trajectory = result.dense
     last = trajectory.states[-1].copy()
@@ -215,10 +219,9 @@ def solve_maneuver(plant: Plant, spec: ManeuverSpec) -> Maneuver:
         spec.end,
         displacement,
         problem,
-        spec.intervals,
+        _options(spec.intervals, spec.max_cpu_s),
         guess,
         t0,
-        spec.max_cpu_s,
     )
 
 
@@ -251,10 +254,9 @@ def solve_maneuver_from_flight(
         spec.end,
         displacement,
         problem,
-        spec.intervals,
+        _options(spec.intervals, spec.max_cpu_s),
         guess,
         t0,
-        spec.max_cpu_s,
     )
 
 
@@ -275,7 +277,14 @@ def solve_adjustment(
     goal = placed(straight, displacement.position + straight.state[0:3], displacement.heading_rad)
     problem = _problem(plant, straight, goal, duration_s, control_margin)
     return _solved(
-        "straight adjustment", straight, straight, displacement, problem, intervals, None, t0
+        "straight adjustment",
+        straight,
+        straight,
+        displacement,
+        problem,
+        _options(intervals),
+        None,
+        t0,
     )
 
 

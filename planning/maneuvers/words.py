@@ -341,15 +341,12 @@ def two_turn_words(library: ManeuverLibrary, goal: PlanarPose, depth: list[Piece
     """``X S Y`` for each pair of sides: the turn block ``X`` (``tau1`` scanned over
     one loop and :data:`EXTRA_LOOPS` more), the depth pieces, a straight run, the turn
     block ``Y`` (``tau2`` from the heading, plus whole turns while it stays within
-    ``EXTRA_LOOPS + 1`` periods).
-
-    The cross-track residual does not depend on the whole turns ``k`` of the second
-    block (:func:`_residual`), so each pair is scanned and its roots refined once; a
-    bracket then gives a word for each ``k`` that keeps ``tau2`` within its range at
-    both of its ends (the words, and so the fastest, of a scan and a refinement per
-    ``k``).  Every pair's scan is one evaluation of the residual, and every bracket's
-    refinement one evaluation an iteration (16 pairs: the per-call cost of numpy, not
-    the arithmetic, was most of the search's time)."""
+    ``EXTRA_LOOPS + 1`` periods).  The cross-track residual does not depend on the
+    whole turns ``k`` of the second block (:func:`_residual`), so each pair is scanned
+    and its roots refined once, and a bracket gives a word for each ``k`` that keeps
+    ``tau2`` in range at both its ends: the words of a scan per ``k``, at one
+    evaluation of the residual for all 16 pairs (numpy's per-call cost, not the
+    arithmetic, was most of the search's time)."""
     sides = [s for s in TURN_SIDES if library.has(s)]
     if not sides:
         return []
