@@ -53,7 +53,7 @@ ROUTERS = (
     "vehicles",
     "actuator_sets",
     "connection",
-    "decoupling",
+    "kinds",  # the sync kinds answered as they are (registry routes): /v1/decoupling
     "plans",
     "survey",
     "refinements",

@@ -6,7 +6,8 @@ solver), and how it is served:
 
 - ``"sync"``: answered while the client waits, in a solver process of
   :class:`service.pool.SolvePool` (``in_process=True``: in the server's thread pool,
-  for answers of milliseconds such as a trim);
+  for answers of milliseconds such as a trim); with a :class:`Route`, its ``POST``
+  route is made from the entry (:mod:`service.routers.kinds`);
 - ``"job"``: stored and run by the job engine (:mod:`service.backends`), its routes
   made by :func:`service.routers.job_routes.job_router`.
 
@@ -44,6 +45,21 @@ class FileResponse(BaseModel):
 
 
 @dataclass(frozen=True)
+class Route:
+    """The HTTP route of a sync kind answered as it is (``POST path``, the request as
+    body, the response as 200), made by :mod:`service.routers.kinds`: its path, the
+    route's name (it makes the OpenAPI operation id), its summary, description and
+    OpenAPI tags.  A kind whose answer a route must read (a plan's status: 422 when
+    not planned) has its own router instead."""
+
+    path: str
+    name: str
+    summary: str
+    tags: tuple[str, ...]
+    description: str | None = None
+
+
+@dataclass(frozen=True)
 class Kind:
     """One kind of request.
 
@@ -72,6 +88,8 @@ class Kind:
     cli : str or None
         The ``auvplan`` subcommand that reads a request from a file and prints the
         response (:mod:`service.cli`), and ``cli_help`` its help.
+    route : Route or None
+        A sync kind's own HTTP route, made from this entry (:mod:`service.routers.kinds`).
     """
 
     name: str
@@ -85,6 +103,7 @@ class Kind:
     progress: str | None = None
     cli: str | None = None
     cli_help: str = ""
+    route: Route | None = None
 
     @property
     def task(self) -> str:
@@ -116,6 +135,12 @@ KINDS: dict[str, Kind] = {
             "service.usecases.decoupling:run",
             cli="decoupling",
             cli_help="decoupling vector fields, candidate checks and kinematic controllability",
+            route=Route(
+                "/v1/decoupling",
+                "decoupling",
+                "Decoupling vector fields of an actuator set, and kinematic controllability",
+                tags=("analysis",),
+            ),
         ),
         Kind(
             "plan",

@@ -57,6 +57,11 @@ def geo_origin(
     return GeoOrigin(latitude_deg, longitude_deg, surface_altitude_m, field=field)
 
 
+def _spacing_named(exc: ModelError) -> ModelError:
+    """A route's error, its spacing named as the query's parameter (the caller's)."""
+    return exc.under("query") if exc.field == "waypoint_spacing_m" else exc
+
+
 def route_of_result(
     result: JSON, units: list[str] | tuple[str, ...], origin: GeoOrigin, spacing_m: float, name: str
 ) -> Route:
@@ -65,10 +70,7 @@ def route_of_result(
     try:
         return route_from_table(table, origin, spacing_m=spacing_m, name=name)
     except ModelError as exc:
-        raise DomainError(
-            "query.waypoint_spacing_m" if exc.field == "waypoint_spacing_m" else exc.field,
-            exc.reason,
-        ) from exc
+        raise _spacing_named(exc) from exc
 
 
 def survey_origin(
@@ -114,10 +116,7 @@ def survey_route(
     try:
         return route_from_survey(survey, origin, spacing_m=spacing_m, override=override)
     except ModelError as exc:
-        raise DomainError(
-            "query.waypoint_spacing_m" if exc.field == "waypoint_spacing_m" else exc.field,
-            exc.reason,
-        ) from exc
+        raise _spacing_named(exc) from exc
 
 
 def leg_override(result: JSON, legs: int) -> LegOverride:

@@ -63,3 +63,22 @@ def test_a_finished_job_is_judged_by_its_kinds_judge() -> None:
     assert tasks.judge_result("refinement", {"status": "solved"}) is None
     assert tasks.judge_result("decoupling", unsolved) is None  # a sync kind has no judge
     assert tasks.judge_result("no-such-kind", unsolved) is None
+
+
+def test_each_registry_route_is_served_with_its_models() -> None:
+    from service.app import create_app
+    from service.settings import Settings
+
+    paths = create_app(Settings()).openapi()["paths"]
+    routed = [k for k in KINDS.values() if k.route is not None]
+    assert routed  # the decoupling endpoint is one
+    for kind in routed:
+        assert kind.route is not None and kind.mode == "sync" and not kind.in_process
+        operation = paths[kind.route.path]["post"]
+        body = operation["requestBody"]["content"]["application/json"]["schema"]
+        answer = operation["responses"]["200"]["content"]["application/json"]["schema"]
+        assert body["$ref"].endswith(f"/{kind.request.__name__}")
+        assert answer["$ref"].endswith(f"/{kind.response.__name__}")
+        assert operation["summary"] == kind.route.summary
+        assert operation["tags"] == list(kind.route.tags)
+        assert "422" in operation["responses"]
