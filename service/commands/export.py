@@ -3,9 +3,10 @@
 FORMAT is a file name of :data:`missions.exports.formats.FORMATS` (``mission.plan``,
 ``moos-waypoints.bhv``, ``imc-plan.json``, ``path.kml``, ``path.geojson``,
 ``ros-path.yaml``) or its short name (``qgc``, ``moos``, ``imc``, ``kml``, ``geojson``,
-``ros``).  The request is a survey request (it has an ``area``), a refinement request
-(it has ``refine``) or a plan request; the file goes to standard output.  A request
-without a geodetic origin (a plan, a refinement, a local rectangle) needs
+``ros``).  The request is a route request (it has ``waypoints``), a survey request (it
+has an ``area``), a refinement request (it has ``refine``) or a plan request; the file
+goes to standard output.  A request without a geodetic origin (a plan, a refinement, a
+local rectangle, a route of local waypoints without ``origin``) needs
 ``--latitude-deg`` and ``--longitude-deg``.
 
 The helpers here also serve the HTTP routes (:mod:`service.routers.exports`).
@@ -42,6 +43,17 @@ def _fail(field: str, reason: str) -> int:
 
 
 def _route(args: argparse.Namespace, body: JSON) -> Route:
+    if "waypoints" in body:  # a route through waypoints
+        from service.schemas.route import RouteRequest
+        from service.usecases.route import route_waypoints_for_files
+
+        return route_waypoints_for_files(
+            RouteRequest.model_validate(body),
+            latitude_deg=args.latitude_deg,
+            longitude_deg=args.longitude_deg,
+            surface_altitude_m=args.altitude_m,
+            spacing_m=args.waypoint_spacing_m,
+        )
     if "area" in body:
         request = SurveyRequest.model_validate(body)
         refined = None
