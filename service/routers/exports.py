@@ -219,6 +219,17 @@ class SurveyFileQuery:
     waypoint_spacing_m: Spacing = DEFAULT_SPACING_M
     moos_grid: MoosGridQuery = "utm"
 
+    def export(self, fmt: WaypointFormat) -> dict[str, Any]:
+        """The solver process's ``export`` option: the file and this query."""
+        return {
+            "file_name": fmt.file_name,
+            "latitude_deg": self.latitude_deg,
+            "longitude_deg": self.longitude_deg,
+            "surface_altitude_m": self.altitude_m,
+            "spacing_m": self.waypoint_spacing_m,
+            "moos_grid": self.moos_grid,
+        }
+
 
 SurveyFileQueryDep = Annotated[SurveyFileQuery, Depends()]
 
@@ -241,14 +252,7 @@ async def survey_file(
         outcome=lambda _: "exported",
         metric="survey",
         max_legs=services.settings.max_survey_legs,
-        export={
-            "file_name": fmt.file_name,
-            "latitude_deg": query.latitude_deg,
-            "longitude_deg": query.longitude_deg,
-            "surface_altitude_m": query.altitude_m,
-            "spacing_m": query.waypoint_spacing_m,
-            "moos_grid": query.moos_grid,
-        },
+        export=query.export(fmt),
         refined=refined,
     )
     return waypoint_response(fmt, out.model.text)
@@ -316,14 +320,7 @@ def _route_export(fmt: WaypointFormat) -> None:
             body,
             outcome=lambda _: "exported",
             metric="route",
-            export={
-                "file_name": fmt.file_name,
-                "latitude_deg": query.latitude_deg,
-                "longitude_deg": query.longitude_deg,
-                "surface_altitude_m": query.altitude_m,
-                "spacing_m": query.waypoint_spacing_m,
-                "moos_grid": query.moos_grid,
-            },
+            export=query.export(fmt),
         )
         return waypoint_response(fmt, out.model.text)
 
