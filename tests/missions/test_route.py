@@ -171,9 +171,10 @@ def test_thousands_of_legs_within_the_response_bound() -> None:
     # congruent legs are planned once: one transect and two mirror-image turns
     assert len({round(leg.duration_s, 9) for leg in answer.legs}) <= 3
     per_leg = len(answer.model_dump_json()) / len(answer.legs)
-    # measured 3071 bytes with each leg's closed-loop figures (1648 before them, issue 11):
-    # the leg limit bounds a response near 12 MB
-    assert per_leg < 4000
+    # measured 5498 bytes with each leg's closed-loop figures, its uncertainty box's five
+    # cases and its margin (issue 33; 3071 before the box, 1648 before the closed loop,
+    # issue 11): the leg limit bounds a response near 12 MB
+    assert per_leg < 6000
 
 
 def clustered_connection() -> TrajectoryTable:

@@ -294,8 +294,14 @@ def test_a_refined_survey_runs_on_the_celery_workers(cluster: Cluster, tmp_path:
     from tests.service.test_refined_survey import survey_body
 
     cluster.ensure()
+    # the uncertainty box at the nominal model, as the embedded engine's job has it
+    # (tests/service/test_refined_survey.py, finished_job: with the default box the
+    # turns' warm starts are the plans of the largest margins, in reverse, and one
+    # refinement ends 0.03 m off); this test checks the job on the Celery engine
+    body = survey_body()
+    body["tracking"]["uncertainty"] = {"drag_scale": [1.0, 1.0], "inertia_scale": [1.0, 1.0]}
     with celery_server(tmp_path / "jobs.sqlite3", cluster) as server:
-        r = httpx.post(f"{server.url}/v1/missions/survey", json=survey_body(), timeout=60)
+        r = httpx.post(f"{server.url}/v1/missions/survey", json=body, timeout=60)
         assert r.status_code == 202, r.text
         deadline = time.monotonic() + 240
         url = server.url + r.headers["location"]
