@@ -179,6 +179,8 @@ def test_bad_spacing_query_is_422(client: TestClient) -> None:
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM
 
 
+# the CLI as processes (22 s on 2 cores)
+@pytest.mark.slow
 def test_cli_export(tmp_path: Path) -> None:
     request = tmp_path / "survey.json"
     request.write_text(json.dumps(geo_survey()))

@@ -316,6 +316,8 @@ def test_the_waypoint_schema_and_model_agree() -> None:
         assert validator.is_valid(body) == accepted, body
 
 
+# a real `auvplan serve` (21 s): the route over HTTP in process is tested above
+@pytest.mark.slow
 def test_a_route_through_a_live_server(tmp_path_factory: pytest.TempPathFactory) -> None:
     """The route and one of its files from a real ``auvplan serve`` (uvicorn and its
     solver process), as a user runs it."""

@@ -27,6 +27,11 @@ from service.app import create_app
 from service.settings import Settings
 from tests.service import schemathesis_hooks
 
+# The fuzzing of every operation (about 70 of them, 8 to 14 s each on 2 cores) was
+# half the default suite's time once the route, re-plan and box fields came (13.4 min
+# in all, measured 2026-12-22): it runs with the slow tests, which .ci/run runs too.
+pytestmark = pytest.mark.slow
+
 STATEFUL_SCENARIOS = 8
 STATEFUL_STEPS = 6
 
